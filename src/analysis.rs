@@ -1,0 +1,367 @@
+//! From per-variant metrics to statistics and verdicts (DESIGN §3).
+//!
+//! Contract: [`analyse`] reduces a [`RunOutput`] to a [`Summary`]: per speed and metric
+//! the distribution with distribution-free quantile intervals, event probabilities with
+//! Clopper–Pearson intervals, capability against the criteria's limits, sensitivities of
+//! each metric to each tolerance, and every criterion's verdict. Only variants with
+//! status `ok` enter the statistics; the others are counted, and a criterion whose verdict
+//! could change if every excluded variant had failed is INCONCLUSIVE.
+
+use serde::Serialize;
+
+use crate::metrics::{MetricKind, Status};
+use crate::runner::RunOutput;
+use crate::stats::{self, Capability, Describe, Judgement, Proportion, Verdict};
+use crate::study::{Criterion, CriterionTarget};
+
+/// Statistics of one metric at one speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricSummary {
+    /// Unit.
+    pub unit: &'static str,
+    /// Kind.
+    pub kind: MetricKind,
+    /// Distribution (None when no ok variant has a finite value).
+    #[serde(flatten)]
+    pub describe: Option<Describe>,
+    /// Probability that the event happened (event metrics only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub probability: Option<Proportion>,
+    /// Capability against the limits of the criteria on this metric.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub capability: Option<Capability>,
+}
+
+/// Sensitivity of one metric to one tolerance.
+#[derive(Debug, Clone, Serialize)]
+pub struct InputSensitivity {
+    /// Tolerance path, e.g. `valve.mass_g`.
+    pub parameter: String,
+    /// Spearman rank correlation.
+    pub spearman: Option<f64>,
+    /// Standardised regression coefficient.
+    pub src: Option<f64>,
+    /// Share of the linear model's explained variance, %.
+    pub contribution_pct: f64,
+}
+
+/// Sensitivity of one metric.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricSensitivity {
+    /// R² of the linear regression on the standardised tolerances.
+    pub r_squared: Option<f64>,
+    /// Per tolerance.
+    pub inputs: Vec<InputSensitivity>,
+}
+
+/// Everything at one speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedSummary {
+    /// Camshaft speed, rpm.
+    pub camshaft_rpm: f64,
+    /// Engine speed, rpm (2 × camshaft).
+    pub engine_rpm: f64,
+    /// Integration step, s.
+    pub step_s: f64,
+    /// Steps per camshaft revolution.
+    pub steps_per_revolution: usize,
+    /// Variants with status ok.
+    pub n_ok: usize,
+    /// Variants that diverged.
+    pub n_diverged: usize,
+    /// Variants that could not be set up.
+    pub n_failed: usize,
+    /// Per metric.
+    pub metrics: std::collections::BTreeMap<String, MetricSummary>,
+    /// Per metric (continuous and count metrics only).
+    pub sensitivity: std::collections::BTreeMap<String, MetricSensitivity>,
+}
+
+/// One criterion at one speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct CriterionAtSpeed {
+    /// Camshaft speed, rpm.
+    pub camshaft_rpm: f64,
+    /// The judgement.
+    #[serde(flatten)]
+    pub judgement: Judgement,
+    /// Variants excluded (diverged or failed) that could have changed the verdict.
+    pub excluded: usize,
+}
+
+/// A criterion's verdict over its speeds.
+#[derive(Debug, Clone, Serialize)]
+pub struct CriterionResult {
+    /// The criterion as written.
+    #[serde(flatten)]
+    pub criterion: Criterion,
+    /// FAIL if any speed fails; else INCONCLUSIVE if any is inconclusive; else PASS.
+    pub verdict: Verdict,
+    /// The speed that decides the verdict (the worst).
+    pub worst_camshaft_rpm: f64,
+    /// Largest samples-needed over the inconclusive speeds.
+    pub samples_needed: Option<u64>,
+    /// Per speed.
+    pub speeds: Vec<CriterionAtSpeed>,
+}
+
+/// The statistics of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Per speed.
+    pub speeds: Vec<SpeedSummary>,
+    /// Per criterion.
+    pub criteria: Vec<CriterionResult>,
+    /// FAIL if any criterion fails, else INCONCLUSIVE if any is, else PASS (PASS with no
+    /// criteria is reported as INCONCLUSIVE: nothing was judged).
+    pub overall_verdict: Verdict,
+}
+
+fn ok_values(out: &RunOutput, speed: usize, metric: usize) -> Vec<f64> {
+    out.results[speed]
+        .iter()
+        .filter(|r| r.status == Status::Ok)
+        .map(|r| r.metrics[metric])
+        .filter(|x| x.is_finite())
+        .collect()
+}
+
+fn limits_for(criteria: &[Criterion], metric: &str) -> (Option<f64>, Option<f64>) {
+    let mut lo = None;
+    let mut hi = None;
+    for c in criteria {
+        if let CriterionTarget::Quantile { metric: m, .. } = &c.target {
+            if m == metric {
+                if c.below {
+                    hi = Some(hi.map_or(c.limit, |h: f64| h.min(c.limit)));
+                } else {
+                    lo = Some(lo.map_or(c.limit, |l: f64| l.max(c.limit)));
+                }
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Reduces a run to its statistics.
+pub fn analyse(out: &RunOutput) -> Summary {
+    let layout = &out.model.layout;
+    let conf = out.study.confidence;
+    let tol_columns: Vec<Vec<f64>> = (0..out.tolerances.len())
+        .map(|t| out.variants.iter().map(|v| v.draw.values[t]).collect())
+        .collect();
+    let speeds: Vec<SpeedSummary> = out
+        .plans
+        .iter()
+        .enumerate()
+        .map(|(si, plan)| {
+            let res = &out.results[si];
+            let ok_mask: Vec<bool> = res.iter().map(|r| r.status == Status::Ok).collect();
+            let n_ok = ok_mask.iter().filter(|b| **b).count();
+            let n_diverged = res.iter().filter(|r| r.status == Status::Diverged).count();
+            let n_failed = res.iter().filter(|r| r.status == Status::Failed).count();
+            let mut metrics = std::collections::BTreeMap::new();
+            let mut sensitivity = std::collections::BTreeMap::new();
+            let cols_ok: Vec<Vec<f64>> = tol_columns
+                .iter()
+                .map(|c| {
+                    c.iter()
+                        .zip(&ok_mask)
+                        .filter(|(_, m)| **m)
+                        .map(|(x, _)| *x)
+                        .collect()
+                })
+                .collect();
+            for (mi, def) in layout.metrics.iter().enumerate() {
+                let values = ok_values(out, si, mi);
+                let describe = stats::describe(&values, conf);
+                let probability = (def.kind == MetricKind::Event).then(|| {
+                    let events = values.iter().filter(|x| **x > 0.5).count() as u64;
+                    stats::clopper_pearson(events, values.len() as u64, conf)
+                });
+                let (lo, hi) = limits_for(&out.study.criteria, &def.name);
+                let capability = describe
+                    .as_ref()
+                    .and_then(|d| stats::capability(d.mean, d.sd, lo, hi));
+                metrics.insert(
+                    def.name.clone(),
+                    MetricSummary {
+                        unit: def.unit,
+                        kind: def.kind,
+                        describe,
+                        probability: probability.flatten(),
+                        capability,
+                    },
+                );
+                if def.kind != MetricKind::Event && !out.tolerances.is_empty() {
+                    let y: Vec<f64> = res
+                        .iter()
+                        .filter(|r| r.status == Status::Ok)
+                        .map(|r| r.metrics[mi])
+                        .collect();
+                    let reg = stats::standardised_regression(&cols_ok, &y);
+                    let src: Vec<Option<f64>> = reg
+                        .as_ref()
+                        .map_or(vec![None; out.tolerances.len()], |r| r.src.clone());
+                    let contrib = stats::contributions(&src);
+                    let inputs = out
+                        .tolerances
+                        .iter()
+                        .enumerate()
+                        .map(|(t, tol)| InputSensitivity {
+                            parameter: tol.path.clone(),
+                            spearman: stats::spearman(&cols_ok[t], &y),
+                            src: src[t],
+                            contribution_pct: contrib[t],
+                        })
+                        .collect();
+                    sensitivity.insert(
+                        def.name.clone(),
+                        MetricSensitivity {
+                            r_squared: reg.map(|r| r.r_squared),
+                            inputs,
+                        },
+                    );
+                }
+            }
+            SpeedSummary {
+                camshaft_rpm: plan.camshaft_rpm,
+                engine_rpm: 2.0 * plan.camshaft_rpm,
+                step_s: plan.step,
+                steps_per_revolution: plan.steps_per_revolution,
+                n_ok,
+                n_diverged,
+                n_failed,
+                metrics,
+                sensitivity,
+            }
+        })
+        .collect();
+
+    let criteria: Vec<CriterionResult> = out.study.criteria.iter().map(|c| judge(out, c)).collect();
+    let overall_verdict = if criteria.iter().any(|c| c.verdict == Verdict::Fail) {
+        Verdict::Fail
+    } else if criteria.is_empty() || criteria.iter().any(|c| c.verdict == Verdict::Inconclusive) {
+        Verdict::Inconclusive
+    } else {
+        Verdict::Pass
+    };
+    Summary {
+        speeds,
+        criteria,
+        overall_verdict,
+    }
+}
+
+fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
+    let layout = &out.model.layout;
+    let mut speeds = Vec::new();
+    for (si, plan) in out.plans.iter().enumerate() {
+        if !c.speeds_camshaft_rpm.is_empty()
+            && !c
+                .speeds_camshaft_rpm
+                .iter()
+                .any(|s| (s - plan.camshaft_rpm).abs() < 1e-9)
+        {
+            continue;
+        }
+        let excluded = out.results[si]
+            .iter()
+            .filter(|r| r.status != Status::Ok)
+            .count();
+        let (name, is_prob) = match &c.target {
+            CriterionTarget::Probability { event } => (event, true),
+            CriterionTarget::Quantile { metric, .. } => (metric, false),
+        };
+        let Some(mi) = layout.index(name) else {
+            continue;
+        };
+        let values = ok_values(out, si, mi);
+        let j = if is_prob {
+            let events = values.iter().filter(|x| **x > 0.5).count() as u64;
+            let j =
+                stats::judge_probability_below(events, values.len() as u64, c.limit, c.confidence);
+            // Pessimistic: every excluded variant had the event.
+            let worst = stats::judge_probability_below(
+                events + excluded as u64,
+                (values.len() + excluded) as u64,
+                c.limit,
+                c.confidence,
+            );
+            if excluded > 0 && worst.verdict != j.verdict {
+                Judgement {
+                    verdict: Verdict::Inconclusive,
+                    ..j
+                }
+            } else {
+                j
+            }
+        } else {
+            let CriterionTarget::Quantile { quantile, .. } = c.target else {
+                unreachable!()
+            };
+            let mut sorted = values.clone();
+            sorted.sort_by(f64::total_cmp);
+            let j = stats::judge_quantile(&sorted, quantile, c.limit, c.below, c.confidence);
+            let mut worst = sorted.clone();
+            let bad = if c.below {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
+            worst.extend(std::iter::repeat_n(bad, excluded));
+            worst.sort_by(f64::total_cmp);
+            let wj = stats::judge_quantile(&worst, quantile, c.limit, c.below, c.confidence);
+            if excluded > 0 && wj.verdict != j.verdict {
+                Judgement {
+                    verdict: Verdict::Inconclusive,
+                    ..j
+                }
+            } else {
+                j
+            }
+        };
+        speeds.push(CriterionAtSpeed {
+            camshaft_rpm: plan.camshaft_rpm,
+            judgement: j,
+            excluded,
+        });
+    }
+    let rank = |v: Verdict| match v {
+        Verdict::Fail => 2,
+        Verdict::Inconclusive => 1,
+        Verdict::Pass => 0,
+    };
+    let verdict = speeds
+        .iter()
+        .map(|s| s.judgement.verdict)
+        .max_by_key(|v| rank(*v))
+        .unwrap_or(Verdict::Inconclusive);
+    let worst_camshaft_rpm = speeds
+        .iter()
+        .filter(|s| s.judgement.verdict == verdict)
+        .max_by(|a, b| {
+            let margin = |s: &CriterionAtSpeed| {
+                let e = s.judgement.estimate;
+                if c.below {
+                    e - c.limit
+                } else {
+                    c.limit - e
+                }
+            };
+            margin(a).total_cmp(&margin(b))
+        })
+        .map_or(f64::NAN, |s| s.camshaft_rpm);
+    let samples_needed = speeds
+        .iter()
+        .filter(|s| s.judgement.verdict == Verdict::Inconclusive)
+        .filter_map(|s| s.judgement.samples_needed)
+        .max();
+    CriterionResult {
+        criterion: c.clone(),
+        verdict,
+        worst_camshaft_rpm,
+        samples_needed,
+        speeds,
+    }
+}

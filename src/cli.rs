@@ -1,0 +1,245 @@
+//! Command-line interface: `run`, `check`, `model`, `keys`.
+//!
+//! Contract: parses arguments, calls the library, prints. Exit codes: 0 ran (or valid),
+//! 1 invalid study or failed run, 2 with `--strict` when any verdict is FAIL or
+//! INCONCLUSIVE. Errors go to stderr as one line naming file, line and key.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand, ValueEnum};
+
+use crate::analysis;
+use crate::model::Model;
+use crate::report;
+use crate::runner::{self, RunOptions};
+use crate::stats::Verdict;
+use crate::study::{BackendChoice, Study};
+
+/// Monte-Carlo tolerance analysis of valve-train dynamics.
+#[derive(Parser, Debug)]
+#[command(name = "valvetol", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum BackendArg {
+    Cpu,
+    Gpu,
+    Auto,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a study: sample variants, integrate, write variants.csv and summary.json.
+    Run {
+        /// Study file (TOML).
+        study: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Override the study's sample count.
+        #[arg(long)]
+        samples: Option<u64>,
+        /// Override the study's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Backend.
+        #[arg(long, value_enum)]
+        backend: Option<BackendArg>,
+        /// Exit 2 when any verdict is FAIL or INCONCLUSIVE.
+        #[arg(long)]
+        strict: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Overwrite an output folder that holds a finished run.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Validate a study without running it.
+    Check {
+        /// Study file (TOML).
+        study: PathBuf,
+    },
+    /// Print the assembled network: coordinates, elements, equilibrium, natural frequencies.
+    Model {
+        /// Study file (TOML).
+        study: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print the reference of every study key (Markdown).
+    Keys,
+}
+
+/// Runs the command line; returns the exit code.
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            study,
+            out,
+            samples,
+            seed,
+            backend,
+            strict,
+            quiet,
+            force,
+        } => {
+            let backend = backend.map(|b| match b {
+                BackendArg::Cpu => BackendChoice::Cpu,
+                BackendArg::Gpu => BackendChoice::Gpu,
+                BackendArg::Auto => BackendChoice::Auto,
+            });
+            cmd_run(
+                study,
+                out,
+                RunOptions {
+                    samples,
+                    seed,
+                    backend,
+                },
+                strict,
+                quiet,
+                force,
+            )
+        }
+        Command::Check { study } => cmd_check(study),
+        Command::Model { study, json } => cmd_model(study, json),
+        Command::Keys => {
+            print!("{}", crate::study::schema::key_reference());
+            0
+        }
+    }
+}
+
+fn cmd_check(path: PathBuf) -> i32 {
+    match Study::load(&path)
+        .and_then(|s| Model::new(&s).and_then(|m| runner::plans(&s, &m).map(|p| (s, m, p))))
+    {
+        Ok((s, m, p)) => {
+            println!(
+                "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
+                path.display(),
+                s.name,
+                s.topology,
+                s.samples,
+                p.len(),
+                s.tolerances().len(),
+                m.nominal.coordinates.len(),
+                m.highest_frequency_hz(),
+                p.iter().map(|x| x.step).fold(f64::INFINITY, f64::min) * 1e6
+            );
+            0
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    }
+}
+
+fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
+    let (study, model) = match Study::load(&path).and_then(|s| Model::new(&s).map(|m| (s, m))) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    if as_json {
+        let v = serde_json::json!({
+            "study": study.name,
+            "topology": model.nominal.topology,
+            "network": model.nominal,
+            "equilibrium": model.equilibrium,
+            "modes": model.modes,
+        });
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+        return 0;
+    }
+    print!("{}", crate::model::describe(&study, &model));
+    0
+}
+
+fn cmd_run(
+    path: PathBuf,
+    out: PathBuf,
+    opts: RunOptions,
+    strict: bool,
+    quiet: bool,
+    force: bool,
+) -> i32 {
+    let study = match Study::load(&path) {
+        Ok(s) => runner::apply_options(s, &opts),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    if out.join("summary.json").exists() && !force {
+        eprintln!(
+            "error: {} already holds a finished run (summary.json); use --force to overwrite it",
+            out.display()
+        );
+        return 1;
+    }
+    let show = !quiet && std::io::stderr().is_terminal();
+    let bar = if show {
+        let b = indicatif::ProgressBar::new(0);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_message(format!("{} on {}", study.name, runner::cpu_device()));
+    let progress = |done: u64, total: u64| {
+        bar.set_length(total);
+        bar.set_position(done);
+    };
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let output = match runner::run(study, &progress) {
+        Ok(o) => o,
+        Err(e) => {
+            bar.abandon();
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    bar.finish_and_clear();
+    let summary = analysis::analyse(&output);
+    if let Err(e) = report::write_run(&output, &summary, &out, &command) {
+        eprintln!("error: {e}");
+        return 1;
+    }
+    eprintln!(
+        "{}: {} variants × {} speed(s) on {} in {:.1} s → {}",
+        output.study.name,
+        output.study.samples,
+        output.plans.len(),
+        output.device,
+        output.run_time_s,
+        out.display()
+    );
+    for c in &summary.criteria {
+        eprintln!(
+            "  {:<13} {}",
+            format!("{:?}", c.verdict).to_uppercase(),
+            c.criterion.name
+        );
+    }
+    eprintln!("  overall: {:?}", summary.overall_verdict);
+    if strict && summary.overall_verdict != Verdict::Pass {
+        return 2;
+    }
+    0
+}

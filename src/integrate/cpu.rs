@@ -1,0 +1,797 @@
+//! The CPU reference backend: f64, fixed-step RK4, blocks of variants integrated together.
+//!
+//! Contract: [`integrate_block`] integrates up to [`LANES`] variants that share one network
+//! structure over one speed's [`Excitation`], from their static equilibrium, and returns
+//! each variant's [`Status`] and metric vector in [`MetricLayout`] order (the kinematic
+//! spring safety factor is left NaN for the caller). Results depend only on the variants
+//! and the table — not on which block or thread ran them — so runs are bit-identical.
+//!
+//! Why blocks: the state is kept as structure of arrays with the variant index innermost
+//! (`[f64; LANES]` per coordinate), so every element law is evaluated for all lanes with
+//! the same instructions and the compiler vectorises across variants (WGPU.md measured a
+//! one-variant-at-a-time loop 10–15× slower). The hot loop is compiled for AVX-512 and
+//! AVX2 as well as the baseline and the best one is chosen at run time; no fused
+//! multiply-add is introduced, so every choice gives the same bits.
+
+use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
+use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
+use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES, MAX_TERMS};
+
+/// Variants integrated together.
+pub const LANES: usize = 8;
+type Lane = [f64; LANES];
+const ZERO: Lane = [0.0; LANES];
+
+/// A state this far from the kinematic motion (m, or m/s for velocity) is a diverged
+/// integration, not a valve train: no valve deviates a metre from its cam.
+const DIVERGED_DEVIATION: f64 = 1.0;
+const DIVERGED_RATE: f64 = 1.0e4;
+
+#[derive(Clone, Copy)]
+enum Power {
+    One,
+    ThreeHalves,
+    Two,
+    General(f64),
+}
+
+#[derive(Clone)]
+struct BlockTerm {
+    coordinate: usize,
+    projection: usize,
+    coefficient: Lane,
+}
+
+#[derive(Clone)]
+enum BlockLaw {
+    Spring {
+        preload: Lane,
+        stiffness: Lane,
+        damping: Lane,
+    },
+    Contact {
+        linear: Lane,
+        quadratic: Lane,
+        hertz: Lane,
+        power: Power,
+        pen: Lane,
+        sep: Lane,
+        inv_depth: Lane,
+    },
+}
+
+#[derive(Clone)]
+struct BlockElement {
+    terms: Vec<BlockTerm>,
+    excitation: [Lane; 3],
+    gap: Lane,
+    law: BlockLaw,
+}
+
+/// One block's parameters in structure-of-arrays form.
+struct Block {
+    coordinates: usize,
+    inv_mass: Vec<Lane>,
+    kappa: Vec<Lane>,
+    elements: Vec<BlockElement>,
+    errors: [CamErrors; LANES],
+}
+
+fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
+    std::array::from_fn(f)
+}
+
+impl Block {
+    fn new(nets: &[&Network; LANES], errors: [CamErrors; LANES]) -> Block {
+        let n0 = nets[0];
+        let nc = n0.coordinates.len();
+        let elements = n0
+            .elements
+            .iter()
+            .enumerate()
+            .map(|(ei, e)| {
+                let terms = e
+                    .terms
+                    .iter()
+                    .enumerate()
+                    .map(|(ti, t)| BlockTerm {
+                        coordinate: t.coordinate,
+                        projection: match t.projection {
+                            Projection::One => 0,
+                            Projection::CosPressureAngle => 1,
+                            Projection::SinPressureAngle => 2,
+                        },
+                        coefficient: lanes(|l| nets[l].elements[ei].terms[ti].coefficient),
+                    })
+                    .collect();
+                let exc: Vec<[f64; 3]> = (0..LANES)
+                    .map(|l| nets[l].elements[ei].kinematic_excitation(&nets[l].coordinates))
+                    .collect();
+                let law = match e.law {
+                    ElementLaw::Spring(_) => {
+                        let s = |l: usize| match nets[l].elements[ei].law {
+                            ElementLaw::Spring(s) => s,
+                            ElementLaw::Contact(_) => {
+                                unreachable!("structure checked by signature")
+                            }
+                        };
+                        BlockLaw::Spring {
+                            preload: lanes(|l| s(l).preload),
+                            stiffness: lanes(|l| s(l).stiffness),
+                            damping: lanes(|l| s(l).damping),
+                        }
+                    }
+                    ElementLaw::Contact(c0) => {
+                        let c = |l: usize| match nets[l].elements[ei].law {
+                            ElementLaw::Contact(c) => c,
+                            ElementLaw::Spring(_) => unreachable!("structure checked by signature"),
+                        };
+                        let p = c0.hertz_exponent;
+                        BlockLaw::Contact {
+                            linear: lanes(|l| c(l).linear),
+                            quadratic: lanes(|l| c(l).quadratic),
+                            hertz: lanes(|l| c(l).hertz),
+                            power: if p == 1.0 {
+                                Power::One
+                            } else if p == 1.5 {
+                                Power::ThreeHalves
+                            } else if p == 2.0 {
+                                Power::Two
+                            } else {
+                                Power::General(p)
+                            },
+                            pen: lanes(|l| c(l).penetration_damping),
+                            sep: lanes(|l| c(l).separation_damping),
+                            inv_depth: lanes(|l| {
+                                let d = c(l).damping_depth;
+                                if d > 0.0 {
+                                    1.0 / d
+                                } else {
+                                    f64::INFINITY
+                                }
+                            }),
+                        }
+                    }
+                };
+                BlockElement {
+                    terms,
+                    excitation: [
+                        lanes(|l| exc[l][0]),
+                        lanes(|l| exc[l][1]),
+                        lanes(|l| exc[l][2]),
+                    ],
+                    gap: lanes(|l| nets[l].elements[ei].gap),
+                    law,
+                }
+            })
+            .collect();
+        Block {
+            coordinates: nc,
+            inv_mass: (0..nc)
+                .map(|j| lanes(|l| 1.0 / nets[l].coordinates[j].mass))
+                .collect(),
+            kappa: (0..nc)
+                .map(|j| lanes(|l| nets[l].coordinates[j].kinematic_ratio))
+                .collect(),
+            elements,
+            errors,
+        }
+    }
+}
+
+/// Cam state of every lane at one table point.
+#[derive(Clone, Copy)]
+struct CamLanes {
+    lift: Lane,
+    rate: Lane,
+    accel: Lane,
+    proj: [Lane; 3],
+    radius: Lane,
+}
+
+#[inline(always)]
+fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f64) -> CamLanes {
+    let mut c = CamLanes {
+        lift: ZERO,
+        rate: ZERO,
+        accel: ZERO,
+        proj: [[1.0; LANES], ZERO, ZERO],
+        radius: ZERO,
+    };
+    for l in 0..LANES {
+        let s = LaneCam::at(p, &errors[l], omega, n);
+        c.lift[l] = s.lift;
+        c.rate[l] = s.lift_rate;
+        c.accel[l] = s.lift_accel;
+        c.proj[1][l] = s.cos_pressure;
+        c.proj[2][l] = s.sin_pressure;
+        c.radius[l] = s.cam_radius;
+    }
+    c
+}
+
+/// Accelerations of the deviations, element forces and deflections, for all lanes.
+#[inline(always)]
+fn rhs(
+    b: &Block,
+    cam: &CamLanes,
+    u: &[Lane],
+    v: &[Lane],
+    acc: &mut [Lane],
+    force: &mut [Lane],
+    defl: &mut [Lane],
+) {
+    for a in acc.iter_mut().take(b.coordinates) {
+        *a = ZERO;
+    }
+    for (ei, e) in b.elements.iter().enumerate() {
+        let mut d = ZERO;
+        let mut dd = ZERO;
+        for l in 0..LANES {
+            let ex = e.excitation[0][l]
+                + e.excitation[1][l] * cam.proj[1][l]
+                + e.excitation[2][l] * cam.proj[2][l];
+            d[l] = ex * cam.lift[l] - e.gap[l];
+            dd[l] = ex * cam.rate[l];
+        }
+        for t in &e.terms {
+            let pv = &cam.proj[t.projection];
+            let (uj, vj) = (&u[t.coordinate], &v[t.coordinate]);
+            for l in 0..LANES {
+                let c = t.coefficient[l] * pv[l];
+                d[l] += c * uj[l];
+                dd[l] += c * vj[l];
+            }
+        }
+        let mut f = ZERO;
+        match &e.law {
+            BlockLaw::Spring {
+                preload,
+                stiffness,
+                damping,
+            } => {
+                for l in 0..LANES {
+                    f[l] = preload[l] + stiffness[l] * d[l] + damping[l] * dd[l];
+                }
+            }
+            BlockLaw::Contact {
+                linear,
+                quadratic,
+                hertz,
+                power,
+                pen,
+                sep,
+                inv_depth,
+            } => {
+                for l in 0..LANES {
+                    let x = d[l].max(0.0);
+                    let xp = match power {
+                        Power::One => x,
+                        Power::ThreeHalves => x * x.sqrt(),
+                        Power::Two => x * x,
+                        Power::General(p) => x.powf(*p),
+                    };
+                    let elastic = linear[l] * x + quadratic[l] * x * x + hertz[l] * xp;
+                    let s = (x * inv_depth[l]).min(1.0);
+                    let step = s * s * (3.0 - 2.0 * s);
+                    let c = if dd[l] > 0.0 { pen[l] } else { sep[l] };
+                    let total = (elastic + c * step * dd[l]).max(0.0);
+                    f[l] = if d[l] > 0.0 { total } else { 0.0 };
+                }
+            }
+        }
+        for t in &e.terms {
+            let pv = &cam.proj[t.projection];
+            let a = &mut acc[t.coordinate];
+            for l in 0..LANES {
+                a[l] -= t.coefficient[l] * pv[l] * f[l];
+            }
+        }
+        force[ei] = f;
+        defl[ei] = d;
+    }
+    for j in 0..b.coordinates {
+        for l in 0..LANES {
+            acc[j][l] = acc[j][l] * b.inv_mass[j][l] - b.kappa[j][l] * cam.accel[l];
+        }
+    }
+}
+
+/// Running metric accumulators of one block.
+struct Accumulators {
+    // per monitored contact
+    loss: Vec<Lane>,
+    loss_dur_rev: Vec<Lane>,
+    loss_dur_max: Vec<Lane>,
+    loss_cnt_rev: Vec<Lane>,
+    loss_cnt_max: Vec<Lane>,
+    in_loss: Vec<Lane>,
+    gap_max: Vec<Lane>,
+    f_max: Vec<Lane>,
+    f_min: Vec<Lane>,
+    // cam
+    stress_max: Lane,
+    // seat
+    seat_opened: Lane,
+    seat_seated: Lane,
+    seat_closed_prev: Lane,
+    seating_velocity: Lane,
+    bounce_rev: Lane,
+    bounce_max: Lane,
+    bounce_height: Lane,
+    seat_f_max: Lane,
+    // spring
+    spring_f_max: Lane,
+    // valve
+    a_peak: Lane,
+    a_sq: Lane,
+    dev_max: Lane,
+    v_max: Lane,
+    dft_cos: Vec<Lane>,
+    dft_sin: Vec<Lane>,
+    samples: usize,
+}
+
+impl Accumulators {
+    fn new(contacts: usize, orders: usize) -> Self {
+        let v = |n: usize, x: f64| vec![[x; LANES]; n];
+        Accumulators {
+            loss: v(contacts, 0.0),
+            loss_dur_rev: v(contacts, 0.0),
+            loss_dur_max: v(contacts, 0.0),
+            loss_cnt_rev: v(contacts, 0.0),
+            loss_cnt_max: v(contacts, 0.0),
+            in_loss: v(contacts, 0.0),
+            gap_max: v(contacts, 0.0),
+            f_max: v(contacts, 0.0),
+            f_min: v(contacts, f64::INFINITY),
+            stress_max: ZERO,
+            seat_opened: ZERO,
+            seat_seated: ZERO,
+            seat_closed_prev: [1.0; LANES],
+            seating_velocity: ZERO,
+            bounce_rev: ZERO,
+            bounce_max: ZERO,
+            bounce_height: ZERO,
+            seat_f_max: ZERO,
+            spring_f_max: ZERO,
+            a_peak: ZERO,
+            a_sq: ZERO,
+            dev_max: ZERO,
+            v_max: ZERO,
+            dft_cos: v(orders, 0.0),
+            dft_sin: v(orders, 0.0),
+            samples: 0,
+        }
+    }
+
+    /// Closes a measured revolution: per-revolution counts become worst-case figures.
+    fn end_revolution(&mut self) {
+        for c in 0..self.loss.len() {
+            for l in 0..LANES {
+                self.loss_dur_max[c][l] = self.loss_dur_max[c][l].max(self.loss_dur_rev[c][l]);
+                self.loss_cnt_max[c][l] = self.loss_cnt_max[c][l].max(self.loss_cnt_rev[c][l]);
+            }
+            self.loss_dur_rev[c] = ZERO;
+            self.loss_cnt_rev[c] = ZERO;
+        }
+        for l in 0..LANES {
+            self.bounce_max[l] = self.bounce_max[l].max(self.bounce_rev[l]);
+        }
+        self.bounce_rev = ZERO;
+        self.seat_opened = ZERO;
+        self.seat_seated = ZERO;
+    }
+}
+
+/// What the metrics read from the network.
+struct MetricPlan<'a> {
+    layout: &'a MetricLayout,
+    valve: usize,
+    valve_lash: Lane,
+    hertz: Option<(usize, Lane, Lane, Lane)>, // element, E*/(π W), 1/r_roller, flat? (1 = roller)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn accumulate(
+    m: &MetricPlan,
+    acc: &mut Accumulators,
+    b: &Block,
+    point: &ExcitationPoint,
+    cam: &CamLanes,
+    u: &[Lane],
+    v: &[Lane],
+    a: &[Lane],
+    force: &[Lane],
+    defl: &[Lane],
+    step_angle_deg: f64,
+    orders_cs: &[(f64, f64)],
+) {
+    let on_event = point.on_event > 0.5;
+    for (ci, slots) in m.layout.contacts.iter().enumerate() {
+        let (f, d) = (&force[slots.element], &defl[slots.element]);
+        for l in 0..LANES {
+            acc.f_max[ci][l] = acc.f_max[ci][l].max(f[l]);
+            if on_event {
+                let open = f[l] <= 0.0;
+                acc.f_min[ci][l] = acc.f_min[ci][l].min(f[l]);
+                if open {
+                    acc.loss[ci][l] = 1.0;
+                    acc.loss_dur_rev[ci][l] += step_angle_deg;
+                    if acc.in_loss[ci][l] == 0.0 {
+                        acc.loss_cnt_rev[ci][l] += 1.0;
+                    }
+                    acc.gap_max[ci][l] = acc.gap_max[ci][l].max(-d[l]);
+                }
+                acc.in_loss[ci][l] = if open { 1.0 } else { 0.0 };
+            } else {
+                acc.in_loss[ci][l] = 0.0;
+            }
+        }
+    }
+    if let Some((e, k, inv_roller, _)) = &m.hertz {
+        let f = &force[*e];
+        for l in 0..LANES {
+            // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
+            let curvature = (1.0 / cam.radius[l] + inv_roller[l]).max(0.0);
+            let s = (k[l] * f[l] * curvature).max(0.0).sqrt();
+            acc.stress_max[l] = acc.stress_max[l].max(s);
+        }
+    }
+    let valve = m.valve;
+    let kappa_v = &b.kappa[valve];
+    if let Some((e, _)) = m.layout.seat {
+        let (f, d) = (&force[e], &defl[e]);
+        for l in 0..LANES {
+            acc.seat_f_max[l] = acc.seat_f_max[l].max(f[l]);
+            let closed = if d[l] > 0.0 { 1.0 } else { 0.0 };
+            let lift_above_seat = -d[l];
+            if on_event && closed == 0.0 {
+                acc.seat_opened[l] = 1.0;
+            }
+            if acc.seat_opened[l] == 1.0 && !on_event {
+                if acc.seat_seated[l] == 0.0 {
+                    if closed == 1.0 {
+                        // First impact after the event: the seating velocity.
+                        let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
+                        acc.seating_velocity[l] = acc.seating_velocity[l].max(vel.abs());
+                        acc.seat_seated[l] = 1.0;
+                    }
+                } else {
+                    if closed == 0.0 && acc.seat_closed_prev[l] == 1.0 {
+                        acc.bounce_rev[l] += 1.0;
+                    }
+                    if closed == 0.0 {
+                        acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
+                    }
+                }
+            }
+            acc.seat_closed_prev[l] = closed;
+        }
+    }
+    if let Some((e, _)) = m.layout.spring {
+        for l in 0..LANES {
+            acc.spring_f_max[l] = acc.spring_f_max[l].max(force[e][l]);
+        }
+    }
+    let mut accel = ZERO;
+    for l in 0..LANES {
+        let av = a[valve][l] + kappa_v[l] * cam.accel[l];
+        accel[l] = av;
+        acc.a_peak[l] = acc.a_peak[l].max(av.abs());
+        acc.a_sq[l] += av * av;
+        let q = u[valve][l] + kappa_v[l] * cam.lift[l];
+        let kin = (kappa_v[l] * cam.lift[l] - m.valve_lash[l]).max(0.0);
+        acc.dev_max[l] = acc.dev_max[l].max((q - kin).abs());
+        let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
+        acc.v_max[l] = acc.v_max[l].max(vel.abs());
+    }
+    for (k, (c, s)) in orders_cs.iter().enumerate() {
+        for l in 0..LANES {
+            acc.dft_cos[k][l] += accel[l] * c;
+            acc.dft_sin[k][l] += accel[l] * s;
+        }
+    }
+    acc.samples += 1;
+}
+
+fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
+    let layout = m.layout;
+    let mut out = vec![f64::NAN; layout.len()];
+    for (ci, slots) in layout.contacts.iter().enumerate() {
+        let i = slots.first;
+        out[i] = acc.loss[ci][lane];
+        out[i + 1] = acc.loss_dur_max[ci][lane];
+        out[i + 2] = acc.loss_cnt_max[ci][lane];
+        out[i + 3] = acc.gap_max[ci][lane] * 1e6;
+        out[i + 4] = acc.f_max[ci][lane];
+        let fmin = acc.f_min[ci][lane];
+        out[i + 5] = if fmin.is_finite() { fmin } else { f64::NAN };
+        debug_assert_eq!(CONTACT_METRICS, 6);
+    }
+    if let Some((_, i)) = layout.hertz {
+        out[i] = acc.stress_max[lane] * 1e-6;
+    }
+    if let Some((_, i)) = layout.seat {
+        out[i] = acc.seating_velocity[lane];
+        out[i + 1] = acc.bounce_max[lane];
+        out[i + 2] = acc.bounce_height[lane] * 1e6;
+        out[i + 3] = if acc.bounce_max[lane] > 0.0 { 1.0 } else { 0.0 };
+        out[i + 4] = acc.seat_f_max[lane];
+    }
+    if let Some((_, i)) = layout.spring {
+        out[i] = acc.spring_f_max[lane];
+    }
+    let i = layout.valve_first;
+    let n = acc.samples.max(1) as f64;
+    let rms = (acc.a_sq[lane] / n).sqrt();
+    out[i] = acc.a_peak[lane];
+    out[i + 1] = rms;
+    out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
+    out[i + 3] = acc.dev_max[lane] * 1e3;
+    out[i + 4] = acc.v_max[lane];
+    for k in 0..layout.orders {
+        // One-sided amplitude of order k over whole revolutions: (2/N)·|Σ a e^{-ikθ}|.
+        out[i + 5 + k] = 2.0 / n * acc.dft_cos[k][lane].hypot(acc.dft_sin[k][lane]);
+    }
+    out
+}
+
+/// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
+/// most [`LANES`]); all networks must share [`Network::structure_signature`].
+pub fn integrate_block(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Vec<(Status, Vec<f64>)> {
+    run_dispatch(nets, errors, initial_u, exc, layout)
+}
+
+fn run_dispatch(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Vec<(Status, Vec<f64>)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU reports AVX-512F, the only feature the function enables.
+            return unsafe { run_avx512(nets, errors, initial_u, exc, layout) };
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU reports AVX2, the only feature the function enables.
+            return unsafe { run_avx2(nets, errors, initial_u, exc, layout) };
+        }
+    }
+    run_body(nets, errors, initial_u, exc, layout)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_avx512(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Vec<(Status, Vec<f64>)> {
+    run_body(nets, errors, initial_u, exc, layout)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_avx2(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Vec<(Status, Vec<f64>)> {
+    run_body(nets, errors, initial_u, exc, layout)
+}
+
+#[inline(always)]
+fn run_body(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Vec<(Status, Vec<f64>)> {
+    let count = nets.len().min(LANES);
+    assert!(
+        count > 0 && errors.len() >= count && initial_u.len() >= count,
+        "integrate_block needs 1..=LANES variants"
+    );
+    // Pad a partial block with copies of its last variant; their results are dropped.
+    let pick = |l: usize| l.min(count - 1);
+    let lane_nets: [&Network; LANES] = std::array::from_fn(|l| nets[pick(l)]);
+    let lane_errors: [CamErrors; LANES] = std::array::from_fn(|l| errors[pick(l)]);
+    let block = Block::new(&lane_nets, lane_errors);
+    let nc = block.coordinates;
+    let ne = block.elements.len();
+    let net = lane_nets[0];
+
+    let hertz = layout.hertz.map(|(e, _)| {
+        let g = |l: usize| {
+            lane_nets[l].elements[e]
+                .hertz
+                .unwrap_or(crate::model::network::HertzGeometry {
+                    width: 1.0,
+                    contact_modulus: 0.0,
+                    roller_radius: 0.0,
+                })
+        };
+        (
+            e,
+            lanes(|l| g(l).contact_modulus / (std::f64::consts::PI * g(l).width)),
+            lanes(|l| {
+                if g(l).roller_radius > 0.0 {
+                    1.0 / g(l).roller_radius
+                } else {
+                    0.0
+                }
+            }),
+            ZERO,
+        )
+    });
+    let mplan = MetricPlan {
+        layout,
+        valve: net.valve,
+        valve_lash: lanes(|l| lane_nets[l].valve_lash),
+        hertz,
+    };
+
+    let plan = &exc.plan;
+    let (omega, n) = (plan.omega, exc.profile_order);
+    let h = plan.step;
+    let spr = plan.steps_per_revolution;
+    let step_angle = plan.step_angle();
+    let step_angle_deg = step_angle.to_degrees();
+
+    let mut u = [ZERO; MAX_COORDINATES];
+    let mut v = [ZERO; MAX_COORDINATES];
+    for l in 0..LANES {
+        for j in 0..nc {
+            u[j][l] = initial_u[pick(l)].get(j).copied().unwrap_or(0.0);
+        }
+    }
+    let mut a1 = [ZERO; MAX_COORDINATES];
+    let mut a2 = [ZERO; MAX_COORDINATES];
+    let mut a3 = [ZERO; MAX_COORDINATES];
+    let mut a4 = [ZERO; MAX_COORDINATES];
+    let mut ut = [ZERO; MAX_COORDINATES];
+    let mut v2 = [ZERO; MAX_COORDINATES];
+    let mut v3 = [ZERO; MAX_COORDINATES];
+    let mut v4 = [ZERO; MAX_COORDINATES];
+    let mut force = vec![ZERO; ne];
+    let mut defl = vec![ZERO; ne];
+    let mut scratch_f = vec![ZERO; ne];
+    let mut scratch_d = vec![ZERO; ne];
+    let mut diverged = [false; LANES];
+    let mut acc = Accumulators::new(layout.contacts.len(), layout.orders);
+    let mut orders_cs = vec![(0.0, 0.0); layout.orders];
+    let _ = MAX_TERMS;
+
+    let total = plan.total_steps();
+    let settle = plan.settling_steps();
+    for step in 0..total {
+        let k = 2 * (step % spr);
+        let (p0, p1, p2) = (&exc.points[k], &exc.points[k + 1], &exc.points[k + 2]);
+        let c0 = cam_lanes(p0, &block.errors, omega, n);
+        let c1 = cam_lanes(p1, &block.errors, omega, n);
+        let c2 = cam_lanes(p2, &block.errors, omega, n);
+
+        rhs(&block, &c0, &u, &v, &mut a1, &mut force, &mut defl);
+        if step >= settle {
+            if step > settle && step % spr == 0 {
+                acc.end_revolution();
+            }
+            // Orders k = 1..K of the cam angle, by recurrence from cos θ, sin θ (shared by all lanes).
+            let (c, s) = (p0.cos_theta, p0.sin_theta);
+            let (mut ck, mut sk) = (1.0f64, 0.0f64);
+            for o in orders_cs.iter_mut() {
+                let next_c = ck * c - sk * s;
+                let next_s = sk * c + ck * s;
+                ck = next_c;
+                sk = next_s;
+                *o = (ck, sk);
+            }
+            accumulate(
+                &mplan,
+                &mut acc,
+                &block,
+                p0,
+                &c0,
+                &u,
+                &v,
+                &a1,
+                &force,
+                &defl,
+                step_angle_deg,
+                &orders_cs,
+            );
+        }
+        for j in 0..nc {
+            for l in 0..LANES {
+                ut[j][l] = u[j][l] + 0.5 * h * v[j][l];
+                v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
+            }
+        }
+        rhs(
+            &block,
+            &c1,
+            &ut,
+            &v2,
+            &mut a2,
+            &mut scratch_f,
+            &mut scratch_d,
+        );
+        for j in 0..nc {
+            for l in 0..LANES {
+                ut[j][l] = u[j][l] + 0.5 * h * v2[j][l];
+                v3[j][l] = v[j][l] + 0.5 * h * a2[j][l];
+            }
+        }
+        rhs(
+            &block,
+            &c1,
+            &ut,
+            &v3,
+            &mut a3,
+            &mut scratch_f,
+            &mut scratch_d,
+        );
+        for j in 0..nc {
+            for l in 0..LANES {
+                ut[j][l] = u[j][l] + h * v3[j][l];
+                v4[j][l] = v[j][l] + h * a3[j][l];
+            }
+        }
+        rhs(
+            &block,
+            &c2,
+            &ut,
+            &v4,
+            &mut a4,
+            &mut scratch_f,
+            &mut scratch_d,
+        );
+        let sixth = h / 6.0;
+        let mut bad = [false; LANES];
+        for j in 0..nc {
+            for l in 0..LANES {
+                u[j][l] += sixth * (v[j][l] + 2.0 * v2[j][l] + 2.0 * v3[j][l] + v4[j][l]);
+                v[j][l] += sixth * (a1[j][l] + 2.0 * a2[j][l] + 2.0 * a3[j][l] + a4[j][l]);
+                bad[l] |= !(u[j][l].abs() < DIVERGED_DEVIATION && v[j][l].abs() < DIVERGED_RATE);
+            }
+        }
+        if bad.iter().any(|b| *b) {
+            for l in 0..LANES {
+                if bad[l] {
+                    diverged[l] = true;
+                    // Park the lane at rest so it costs nothing and poisons nothing.
+                    for j in 0..nc {
+                        u[j][l] = 0.0;
+                        v[j][l] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+    acc.end_revolution();
+    (0..count)
+        .map(|l| {
+            if diverged[l] {
+                (Status::Diverged, vec![f64::NAN; layout.len()])
+            } else {
+                (Status::Ok, finish(&mplan, &acc, l))
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,211 @@
+//! Integration of all variants at all speeds.
+//!
+//! Contract: [`prepare`] turns a study and a range of variant indices into
+//! [`PreparedVariant`]s (draws, network, cam errors, static equilibrium), independent of
+//! the speed and the backend. [`run_speed_cpu`] integrates them at one speed on the CPU
+//! backend, blocks of [`cpu::LANES`] in parallel (rayon), and returns one
+//! [`VariantResult`] per variant in index order — identical whatever the thread count.
+
+pub mod cpu;
+pub mod plan;
+
+use rayon::prelude::*;
+
+use crate::metrics::{MetricLayout, Status};
+use crate::model::network::Network;
+use crate::model::statics::{self, CamState};
+use crate::model::{topology, Model};
+use crate::sampling::{self, VariantDraw};
+use crate::study::{Study, Tolerance};
+use plan::{CamErrors, Excitation, LaneCam, SpeedPlan};
+
+/// A variant ready to integrate at any speed.
+#[derive(Debug, Clone)]
+pub struct PreparedVariant {
+    /// Draws (study units).
+    pub draw: VariantDraw,
+    /// Its network.
+    pub network: Network,
+    /// Its cam errors.
+    pub errors: CamErrors,
+    /// Static equilibrium deviations at the start angle.
+    pub initial_u: Vec<f64>,
+    /// Why the variant could not be set up, if it could not.
+    pub setup_error: Option<String>,
+}
+
+/// One variant's outcome at one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariantResult {
+    /// Ok / diverged / failed.
+    pub status: Status,
+    /// Metrics in [`MetricLayout`] order (NaN where not ok).
+    pub metrics: Vec<f64>,
+}
+
+/// Draws and sets up variants `indices`.
+pub fn prepare(
+    study: &Study,
+    model: &Model,
+    tolerances: &[Tolerance],
+    indices: std::ops::Range<u64>,
+) -> Vec<PreparedVariant> {
+    let nominal_values = crate::model::nominal_values(study);
+    let signature = model.nominal.structure_signature();
+    let point = start_point_excitation(model, study.profile_error_order);
+    indices
+        .collect::<Vec<u64>>()
+        .par_iter()
+        .map(|&index| {
+            let draw = sampling::draw(study, tolerances, index);
+            let values = sampling::variant_values(&nominal_values, tolerances, &draw);
+            let errors = CamErrors::new(
+                values.get("cam", "eccentricity_um"),
+                draw.eccentricity_phase,
+                values.get("cam", "profile_tolerance_um"),
+                draw.profile_phase,
+            );
+            let network = match topology::build(&study.topology, &values) {
+                Ok(n) => n,
+                Err(m) => return failed(draw, model, errors, m),
+            };
+            if let Err(e) = network.check() {
+                return failed(draw, model, errors, e.to_string());
+            }
+            if network.structure_signature() != signature {
+                return failed(
+                    draw,
+                    model,
+                    errors,
+                    "variant network differs in structure from the nominal".into(),
+                );
+            }
+            // Equilibrium where the integration starts: on the base circle, with this
+            // variant's cam errors at that angle.
+            let c = LaneCam::at(&point, &errors, 0.0, study.profile_error_order as f64);
+            let cam = CamState {
+                lift: c.lift,
+                cos_pressure: c.cos_pressure,
+                sin_pressure: c.sin_pressure,
+            };
+            match statics::equilibrium(&network, &cam) {
+                Ok(s) => PreparedVariant {
+                    draw,
+                    network,
+                    errors,
+                    initial_u: s.u,
+                    setup_error: None,
+                },
+                Err(m) => PreparedVariant {
+                    draw,
+                    network,
+                    errors,
+                    initial_u: vec![0.0; model.nominal.coordinates.len()],
+                    setup_error: Some(m),
+                },
+            }
+        })
+        .collect()
+}
+
+fn start_point_excitation(model: &Model, profile_order: u32) -> plan::ExcitationPoint {
+    // A one-point table at the start angle, so that equilibrium and integration see the
+    // same cam state.
+    let p = SpeedPlan {
+        camshaft_rpm: 1.0,
+        omega: 1.0,
+        steps_per_revolution: 16,
+        step: 1.0,
+        revolutions: 1,
+        settling_revolutions: 0,
+        theta_start: model.theta_start,
+    };
+    Excitation::new(&p, &model.cam, &model.geometry, profile_order).points[0]
+}
+
+fn failed(draw: VariantDraw, model: &Model, errors: CamErrors, m: String) -> PreparedVariant {
+    PreparedVariant {
+        draw,
+        network: model.nominal.clone(),
+        errors,
+        initial_u: vec![0.0; model.nominal.coordinates.len()],
+        setup_error: Some(m),
+    }
+}
+
+/// Integrates `variants` at one speed on the CPU backend; `progress` is called with the
+/// number of variants finished by each block.
+pub fn run_speed_cpu(
+    variants: &[PreparedVariant],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<VariantResult> {
+    // Variants that could not be set up are not integrated; the rest go in blocks.
+    let ok: Vec<usize> = (0..variants.len())
+        .filter(|&i| variants[i].setup_error.is_none())
+        .collect();
+    let blocks: Vec<&[usize]> = ok.chunks(cpu::LANES).collect();
+    let done: Vec<Vec<(usize, VariantResult)>> = blocks
+        .par_iter()
+        .map(|idx| {
+            let nets: Vec<&Network> = idx.iter().map(|&i| &variants[i].network).collect();
+            let errs: Vec<CamErrors> = idx.iter().map(|&i| variants[i].errors).collect();
+            let init: Vec<&[f64]> = idx
+                .iter()
+                .map(|&i| variants[i].initial_u.as_slice())
+                .collect();
+            let r = cpu::integrate_block(&nets, &errs, &init, exc, layout);
+            progress(idx.len() as u64);
+            idx.iter()
+                .zip(r)
+                .map(|(&i, (status, metrics))| (i, VariantResult { status, metrics }))
+                .collect()
+        })
+        .collect();
+    let mut out: Vec<VariantResult> = variants
+        .iter()
+        .map(|_| VariantResult {
+            status: Status::Failed,
+            metrics: vec![f64::NAN; layout.len()],
+        })
+        .collect();
+    for (i, r) in done.into_iter().flatten() {
+        out[i] = r;
+    }
+    let failed = variants.len() - ok.len();
+    if failed > 0 {
+        progress(failed as u64);
+    }
+    out
+}
+
+/// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the
+/// smallest ratio of valve-spring force to the train's inertia force, reduced to the
+/// valve, over the part of the event where the valve decelerates (where the spring must
+/// hold the train on the cam). Infinite when nothing decelerates.
+pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
+    let Some(spring) = net.find_role(crate::model::network::Role::ValveSpring) else {
+        return f64::NAN;
+    };
+    let (f0, k) = match net.elements[spring].law {
+        crate::model::network::ElementLaw::Spring(s) => (s.preload, s.stiffness),
+        crate::model::network::ElementLaw::Contact(_) => return f64::NAN,
+    };
+    let kv = net.coordinates[net.valve].kinematic_ratio;
+    // Effective mass at the valve: Σ m_j (κ_j/κ_v)².
+    let m_eff: f64 = net
+        .coordinates
+        .iter()
+        .map(|c| c.mass * (c.kinematic_ratio / kv).powi(2))
+        .sum();
+    let mut sf = f64::INFINITY;
+    for p in exc.points.iter().step_by(16) {
+        let lift = (kv * p.lift - net.valve_lash).max(0.0);
+        let decel = -kv * p.lift_accel;
+        if lift > 0.0 && decel > 0.0 {
+            sf = sf.min((f0 + k * lift) / (m_eff * decel));
+        }
+    }
+    sf
+}

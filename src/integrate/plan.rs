@@ -1,0 +1,321 @@
+//! The time grid of one speed and the cam excitation tabulated on it.
+//!
+//! Contract: a [`SpeedPlan`] fixes an integer number of steps per camshaft revolution
+//! (so every revolution sees the same cam angles and the table needs no interpolation);
+//! the [`Excitation`] table holds the nominal cam state at every half step (the RK4 stage
+//! times), shared by every variant at that speed. A variant's own cam errors
+//! (eccentricity, profile error) are sinusoids in cam angle whose coefficients it
+//! carries ([`CamErrors`]); [`LaneCam::at`] combines them with the table. Both backends
+//! read this one table.
+
+use std::f64::consts::PI;
+
+use crate::model::cam::{self, CamProfile};
+use crate::model::network::FollowerGeometry;
+
+/// Time grid of one camshaft speed.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SpeedPlan {
+    /// Camshaft speed, rpm.
+    pub camshaft_rpm: f64,
+    /// Camshaft angular velocity ω, rad/s.
+    pub omega: f64,
+    /// Integration steps per camshaft revolution.
+    pub steps_per_revolution: usize,
+    /// Step, s.
+    pub step: f64,
+    /// Revolutions simulated.
+    pub revolutions: u32,
+    /// Leading revolutions not measured.
+    pub settling_revolutions: u32,
+    /// Cam angle at the start (middle of the base circle), rad.
+    pub theta_start: f64,
+}
+
+impl SpeedPlan {
+    /// Total steps simulated.
+    pub fn total_steps(&self) -> usize {
+        self.steps_per_revolution * self.revolutions as usize
+    }
+
+    /// Steps before measuring starts.
+    pub fn settling_steps(&self) -> usize {
+        self.steps_per_revolution * self.settling_revolutions as usize
+    }
+
+    /// Cam angle advanced per step, rad.
+    pub fn step_angle(&self) -> f64 {
+        2.0 * PI / self.steps_per_revolution as f64
+    }
+}
+
+/// How the step is chosen (DESIGN: from the highest natural frequency and the cam
+/// resolution).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct StepRule {
+    /// Largest ω_max·Δt allowed (RK4 is stable to 2.83; accuracy wants far less).
+    pub omega_step: f64,
+    /// Fewest steps per camshaft revolution.
+    pub min_steps_per_revolution: usize,
+    /// Fewest steps per wave of the profile error.
+    pub steps_per_profile_wave: usize,
+}
+
+impl Default for StepRule {
+    fn default() -> Self {
+        StepRule {
+            omega_step: 0.25,
+            min_steps_per_revolution: 3600,
+            steps_per_profile_wave: 40,
+        }
+    }
+}
+
+/// RK4 on `ẍ = −ω²x` is stable while `ω·Δt < 2√2`.
+pub const RK4_STABILITY_LIMIT: f64 = 2.0 * std::f64::consts::SQRT_2;
+
+/// Chooses the grid for one speed.
+///
+/// # Errors
+/// A requested step that RK4 cannot integrate stably for the network's highest natural
+/// frequency (a sentence with both numbers).
+#[allow(clippy::too_many_arguments)]
+pub fn plan_speed(
+    camshaft_rpm: f64,
+    highest_frequency_hz: f64,
+    step_override: Option<f64>,
+    rule: &StepRule,
+    profile_order: u32,
+    revolutions: u32,
+    settling_revolutions: u32,
+    theta_start: f64,
+) -> Result<SpeedPlan, String> {
+    let omega = camshaft_rpm * 2.0 * PI / 60.0;
+    let period = 2.0 * PI / omega;
+    let omega_max = 2.0 * PI * highest_frequency_hz;
+    let dt_target = match step_override {
+        Some(dt) => {
+            if omega_max * dt >= 0.9 * RK4_STABILITY_LIMIT {
+                return Err(format!(
+                    "step {:.3} µs is unstable for the network's highest natural frequency {:.0} Hz \
+                     (RK4 needs ω·Δt < {:.2}; use step_us ≤ {:.3})",
+                    dt * 1e6,
+                    highest_frequency_hz,
+                    RK4_STABILITY_LIMIT,
+                    0.9 * RK4_STABILITY_LIMIT / omega_max * 1e6
+                ));
+            }
+            dt
+        }
+        None => rule.omega_step / omega_max.max(1e-30),
+    };
+    let mut steps = (period / dt_target).ceil() as usize;
+    if step_override.is_none() {
+        steps = steps
+            .max(rule.min_steps_per_revolution)
+            .max(rule.steps_per_profile_wave * profile_order as usize);
+    }
+    let steps = steps.max(16);
+    Ok(SpeedPlan {
+        camshaft_rpm,
+        omega,
+        steps_per_revolution: steps,
+        step: period / steps as f64,
+        revolutions,
+        settling_revolutions,
+        theta_start,
+    })
+}
+
+/// Nominal cam state at one half step (time derivatives at the plan's speed).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct ExcitationPoint {
+    /// Lift h, m.
+    pub lift: f64,
+    /// dh/dt, m/s.
+    pub lift_rate: f64,
+    /// d²h/dt², m/s².
+    pub lift_accel: f64,
+    /// cos of the nominal pressure angle.
+    pub cos_pressure: f64,
+    /// sin of the nominal pressure angle.
+    pub sin_pressure: f64,
+    /// 1 / pitch radius (roller) — how an axis offset turns the pressure angle; 0 for a
+    /// flat follower, 1/m.
+    pub inv_pitch_radius: f64,
+    /// Radius of curvature of the cam surface at the contact, m (negative: concave).
+    pub cam_radius: f64,
+    /// sin θ, cos θ (eccentricity terms).
+    pub sin_theta: f64,
+    /// cos θ.
+    pub cos_theta: f64,
+    /// sin nθ, cos nθ (profile error terms).
+    pub sin_n_theta: f64,
+    /// cos nθ.
+    pub cos_n_theta: f64,
+    /// 1 while the follower is on the cam event (lift above the ramps and the clearance), else 0.
+    pub on_event: f64,
+}
+
+/// The excitation table of one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Excitation {
+    /// Grid.
+    pub plan: SpeedPlan,
+    /// `2·steps_per_revolution + 1` points: index `2·(n mod N)`, `+1`, `+2` are the RK4
+    /// stage times of step `n`.
+    pub points: Vec<ExcitationPoint>,
+    /// Profile-error harmonic number n.
+    pub profile_order: f64,
+}
+
+/// Geometry the table needs besides the cam law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CamGeometry {
+    /// Base-circle radius, m.
+    pub base_radius: f64,
+    /// Follower at the cam.
+    pub follower: FollowerGeometry,
+    /// Lift above which the follower is on the event, m.
+    pub event_threshold: f64,
+}
+
+impl Excitation {
+    /// Tabulates the nominal cam for `plan`.
+    pub fn new(
+        plan: &SpeedPlan,
+        profile: &CamProfile,
+        geometry: &CamGeometry,
+        profile_order: u32,
+    ) -> Excitation {
+        let n_half = 2 * plan.steps_per_revolution;
+        let dtheta = plan.step_angle() / 2.0;
+        let w = plan.omega;
+        let n = profile_order as f64;
+        let points = (0..=n_half)
+            .map(|k| {
+                let theta = plan.theta_start + k as f64 * dtheta;
+                let p = profile.evaluate(theta);
+                let (cos_p, sin_p, inv_pitch, radius) = match geometry.follower {
+                    FollowerGeometry::Flat => (
+                        1.0,
+                        0.0,
+                        0.0,
+                        cam::flat_follower_curvature_radius(geometry.base_radius, &p),
+                    ),
+                    FollowerGeometry::Roller { radius } => {
+                        let a = cam::roller_pressure_angle(geometry.base_radius, radius, &p);
+                        (
+                            a.cos(),
+                            a.sin(),
+                            1.0 / (geometry.base_radius + radius + p.lift),
+                            cam::roller_curvature_radius(geometry.base_radius, radius, &p),
+                        )
+                    }
+                };
+                ExcitationPoint {
+                    lift: p.lift,
+                    lift_rate: w * p.d1,
+                    lift_accel: w * w * p.d2,
+                    cos_pressure: cos_p,
+                    sin_pressure: sin_p,
+                    inv_pitch_radius: inv_pitch,
+                    cam_radius: radius,
+                    sin_theta: theta.sin(),
+                    cos_theta: theta.cos(),
+                    sin_n_theta: (n * theta).sin(),
+                    cos_n_theta: (n * theta).cos(),
+                    on_event: if p.lift > geometry.event_threshold {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                }
+            })
+            .collect();
+        Excitation {
+            plan: plan.clone(),
+            points,
+            profile_order: n,
+        }
+    }
+}
+
+/// One variant's cam errors as sinusoid coefficients (m):
+/// eccentricity `e·sin(θ + φ_e) = ecc_sin·sin θ + ecc_cos·cos θ` (seed 000, eq 9,
+/// linearised in e), profile error `(t_p/3)·sin(nθ + φ_p) = prof_sin·sin nθ + prof_cos·cos nθ`
+/// (seed 000, eq 11).
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Default, serde::Serialize, bytemuck::Pod, bytemuck::Zeroable,
+)]
+pub struct CamErrors {
+    /// e·cos φ_e, m.
+    pub ecc_sin: f64,
+    /// e·sin φ_e, m.
+    pub ecc_cos: f64,
+    /// (t_p/3)·cos φ_p, m.
+    pub prof_sin: f64,
+    /// (t_p/3)·sin φ_p, m.
+    pub prof_cos: f64,
+}
+
+impl CamErrors {
+    /// From magnitudes and phases.
+    pub fn new(
+        eccentricity: f64,
+        ecc_phase: f64,
+        profile_tolerance: f64,
+        prof_phase: f64,
+    ) -> CamErrors {
+        let a = profile_tolerance / 3.0;
+        CamErrors {
+            ecc_sin: eccentricity * ecc_phase.cos(),
+            ecc_cos: eccentricity * ecc_phase.sin(),
+            prof_sin: a * prof_phase.cos(),
+            prof_cos: a * prof_phase.sin(),
+        }
+    }
+}
+
+/// A variant's cam state at one table point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LaneCam {
+    /// Lift, m.
+    pub lift: f64,
+    /// dh/dt, m/s.
+    pub lift_rate: f64,
+    /// d²h/dt², m/s².
+    pub lift_accel: f64,
+    /// cos of the pressure angle.
+    pub cos_pressure: f64,
+    /// sin of the pressure angle.
+    pub sin_pressure: f64,
+    /// Cam surface radius of curvature, m.
+    pub cam_radius: f64,
+}
+
+impl LaneCam {
+    /// Nominal table point plus the variant's errors. The errors move the lift by the
+    /// sinusoids, turn the pressure angle by `(Δh' − x_offset)/R` (seed 000, eq 10:
+    /// the horizontal component of the eccentricity acts as a follower offset), and change
+    /// the radius of curvature by `Δh + Δh''` — for the profile error `(1 − n²)·e_p`, far
+    /// more than the lift (DESIGN §1).
+    #[inline(always)]
+    pub fn at(p: &ExcitationPoint, e: &CamErrors, omega: f64, n: f64) -> LaneCam {
+        let ecc = e.ecc_sin * p.sin_theta + e.ecc_cos * p.cos_theta;
+        let ecc_d = e.ecc_sin * p.cos_theta - e.ecc_cos * p.sin_theta; // d/dθ, also the horizontal offset
+        let prof = e.prof_sin * p.sin_n_theta + e.prof_cos * p.cos_n_theta;
+        let prof_d = n * (e.prof_sin * p.cos_n_theta - e.prof_cos * p.sin_n_theta);
+        let d_alpha = (prof_d - ecc_d) * p.inv_pitch_radius;
+        LaneCam {
+            lift: p.lift + ecc + prof,
+            lift_rate: p.lift_rate + omega * (ecc_d + prof_d),
+            lift_accel: p.lift_accel - omega * omega * (ecc + n * n * prof),
+            cos_pressure: p.cos_pressure - p.sin_pressure * d_alpha,
+            sin_pressure: p.sin_pressure + p.cos_pressure * d_alpha,
+            cam_radius: p.cam_radius + (1.0 - n * n) * prof,
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! valvetol — Monte-Carlo tolerance analysis of engine valve-train dynamics.
+//!
+//! Flow (one direction, one module per stage):
+//! study file → [`study`] (parse, validate, units) → [`model`] (cam, topology → network)
+//! → [`sampling`] (variants) → [`integrate`] (cpu | gpu backends, same metrics)
+//! → [`stats`] (distributions, probabilities, sensitivities) → [`report`] (files).
+
+pub mod analysis;
+pub mod cli;
+pub mod integrate;
+pub mod metrics;
+pub mod model;
+pub mod report;
+pub mod runner;
+pub mod sampling;
+pub mod stats;
+pub mod study;

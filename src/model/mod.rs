@@ -1,0 +1,376 @@
+//! The valve train as a one-dimensional mechanical network (DESIGN §1): the cam, the
+//! topology builders, the nominal network with its equilibrium and modes.
+//!
+//! Contract: [`Model::new`] turns a validated study into everything the integrators need
+//! that does not depend on a variant: the cam profile, its geometry, the nominal network,
+//! its static equilibrium and natural frequencies, and the metric layout. Checks that need
+//! the assembled train (clearance against lift, ramps against the event) are made here and
+//! reported as [`StudyError`]s naming the key.
+
+pub mod cam;
+pub mod network;
+pub mod statics;
+pub mod topology;
+
+use std::f64::consts::PI;
+
+use crate::integrate::plan::CamGeometry;
+use crate::metrics::MetricLayout;
+use crate::study::{CamLawChoice, Study, StudyError};
+use cam::{CamProfile, EventCam, LiftLaw, LiftTable, Ramp};
+use network::Network;
+use statics::{CamState, Mode, StaticState};
+use topology::Values;
+
+/// Everything variant-independent about a study's valve train.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Cam profile (nominal).
+    pub cam: CamProfile,
+    /// Cam geometry for the excitation table.
+    pub geometry: CamGeometry,
+    /// Nominal network.
+    pub nominal: Network,
+    /// Nominal static equilibrium on the base circle.
+    pub equilibrium: StaticState,
+    /// Nominal natural frequencies, lowest first.
+    pub modes: Vec<Mode>,
+    /// Metric columns.
+    pub layout: MetricLayout,
+    /// Cam angle where each integration starts: the middle of the base circle, rad.
+    pub theta_start: f64,
+}
+
+fn si(study: &Study, section: &str, key: &str) -> f64 {
+    study
+        .entry(section, key)
+        .map_or(f64::NAN, |e| e.param.nominal() * e.spec.to_si)
+}
+
+/// Nominal parameter values in SI.
+pub fn nominal_values(study: &Study) -> Values {
+    let mut v = Values {
+        map: Default::default(),
+        sections: study.components.keys().cloned().collect(),
+    };
+    v.sections.push("cam".into());
+    for (k, e) in &study.cam {
+        v.map
+            .insert(format!("cam.{k}"), e.param.nominal() * e.spec.to_si);
+    }
+    for (s, sec) in &study.components {
+        for (k, e) in sec {
+            v.map
+                .insert(format!("{s}.{k}"), e.param.nominal() * e.spec.to_si);
+        }
+    }
+    v
+}
+
+/// Builds the cam profile a study describes.
+///
+/// # Errors
+/// [`StudyError`] on the `[cam]` key the cam law rejects.
+pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
+    let deg = |k: &str| si(study, "cam", k).to_radians();
+    let mm = |k: &str| si(study, "cam", k);
+    match &study.cam_law {
+        CamLawChoice::Table { angles_rad, lift_m } => {
+            let t = LiftTable::new(angles_rad, lift_m).map_err(|e| {
+                study.error("cam", "table_file", format!("lift table rejected: {e}"))
+            })?;
+            let threshold = mm("opening_ramp_mm");
+            let t = if threshold > 0.0 {
+                t.with_event_threshold(threshold)
+                    .map_err(|e| study.error("cam", "opening_ramp_mm", e.to_string()))?
+            } else {
+                // Without a stated ramp, the event is where the lift exceeds 5 % of its maximum.
+                let th = 0.05 * t.max_lift();
+                t.with_event_threshold(th)
+                    .map_err(|e| study.error("cam", "table_file", e.to_string()))?
+            };
+            Ok(CamProfile::Table(t))
+        }
+        law => {
+            let law = if matches!(law, CamLawChoice::Cycloidal) {
+                LiftLaw::Cycloidal
+            } else {
+                LiftLaw::Polynomial345
+            };
+            let total = deg("opening_ramp_deg")
+                + deg("rise_deg")
+                + deg("dwell_top_deg")
+                + deg("return_deg")
+                + deg("closing_ramp_deg");
+            if total >= 2.0 * PI {
+                return Err(study.error(
+                    "cam",
+                    "return_deg",
+                    format!("ramps, rise, dwell and return add up to {:.1}°: the event must be shorter than 360°", total.to_degrees()),
+                ));
+            }
+            for (h, d) in [
+                ("opening_ramp_mm", "opening_ramp_deg"),
+                ("closing_ramp_mm", "closing_ramp_deg"),
+            ] {
+                if (mm(h) > 0.0) != (deg(d) > 0.0) {
+                    return Err(study.error(
+                        "cam",
+                        h,
+                        format!("a ramp needs both {h} > 0 and {d} > 0"),
+                    ));
+                }
+            }
+            let ramp = |h: &str, d: &str| {
+                (mm(h) > 0.0).then(|| Ramp {
+                    height_m: mm(h),
+                    duration_rad: deg(d),
+                })
+            };
+            let base = EventCam::new(
+                law,
+                deg("open_deg"),
+                deg("rise_deg"),
+                deg("dwell_top_deg"),
+                deg("return_deg"),
+                mm("lift_mm"),
+            )
+            .map_err(|e| study.error("cam", "rise_deg", e.to_string()))?;
+            let cam = base
+                .with_ramps(
+                    ramp("opening_ramp_mm", "opening_ramp_deg"),
+                    ramp("closing_ramp_mm", "closing_ramp_deg"),
+                )
+                .map_err(|e| study.error("cam", "opening_ramp_mm", e.to_string()))?;
+            Ok(CamProfile::Event(cam))
+        }
+    }
+}
+
+impl Model {
+    /// Assembles the nominal model of a validated study.
+    ///
+    /// # Errors
+    /// [`StudyError`] naming the key when the train cannot work as described (clearance
+    /// larger than the lift, lift beyond the base radius, no static equilibrium).
+    pub fn new(study: &Study) -> Result<Model, StudyError> {
+        let cam = cam_profile(study)?;
+        let values = nominal_values(study);
+        let nominal = topology::build(&study.topology, &values)
+            .map_err(|m| study.error("study", "topology", m))?;
+        nominal
+            .check()
+            .map_err(|e| study.error("study", "topology", e.to_string()))?;
+        let base_radius = si(study, "cam", "base_radius_mm");
+        let max_lift = cam.max_lift();
+        if max_lift > 2.0 * base_radius {
+            return Err(study.error(
+                "cam",
+                "lift_mm",
+                format!(
+                    "a lift of {:.2} mm on a {:.2} mm base radius is not a valve cam (expected lift ≤ 2 × base radius)",
+                    max_lift * 1e3,
+                    base_radius * 1e3
+                ),
+            ));
+        }
+        let kappa_valve = nominal.coordinates[nominal.valve].kinematic_ratio;
+        // Largest clearance any variant can have, brought to the cam (lift scale): the
+        // clearance is given where it is (at the valve side of the train).
+        let lash_max_at_cam = study
+            .entry("lash", "clearance_mm")
+            .map_or(0.0, |e| e.param.support().1 * e.spec.to_si)
+            / kappa_valve.max(1e-12);
+        if lash_max_at_cam >= 0.5 * max_lift {
+            return Err(study.error(
+                "lash",
+                "clearance_mm",
+                format!(
+                    "a clearance of up to {:.3} mm takes {:.0} % of the {:.3} mm lift: expected well under half the lift",
+                    lash_max_at_cam * 1e3,
+                    100.0 * lash_max_at_cam / max_lift,
+                    max_lift * 1e3
+                ),
+            ));
+        }
+        let ramp_height = match &cam {
+            CamProfile::Event(c) => c
+                .opening_ramp
+                .map_or(0.0, |r| r.height_m)
+                .max(c.closing_ramp.map_or(0.0, |r| r.height_m)),
+            CamProfile::Table(_) => cam.event_threshold(),
+        };
+        // "On the event": above the ramps and above any clearance (plus 10 µm), so that
+        // normal lash take-up is never counted as contact loss.
+        let event_threshold = ramp_height.max(lash_max_at_cam + 10e-6);
+        let geometry = CamGeometry {
+            base_radius,
+            follower: nominal.follower,
+            event_threshold,
+        };
+        let (open, close) = cam.event_window();
+        let theta_start = (0.5 * (open + close) + PI).rem_euclid(2.0 * PI);
+        let p0 = cam.evaluate(theta_start);
+        if p0.lift.abs() > 1e-12 {
+            return Err(study.error(
+                "cam",
+                "open_deg",
+                "the cam has no base circle to start from (lift everywhere)",
+            ));
+        }
+        let equilibrium = statics::equilibrium(&nominal, &CamState::BASE_CIRCLE)
+            .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))?;
+        let modes = statics::modes(&nominal, &equilibrium, &CamState::BASE_CIRCLE);
+        let layout = MetricLayout::new(&nominal, study.orders);
+        for c in &study.criteria {
+            let (key, name, must_be_event) = match &c.target {
+                crate::study::CriterionTarget::Probability { event } => ("event", event, true),
+                crate::study::CriterionTarget::Quantile { metric, .. } => ("metric", metric, false),
+            };
+            let found = layout.metrics.iter().find(|m| &m.name == name);
+            let ok = found
+                .is_some_and(|m| (m.kind == crate::metrics::MetricKind::Event) == must_be_event);
+            if !ok {
+                let choices: Vec<&str> = layout
+                    .metrics
+                    .iter()
+                    .filter(|m| (m.kind == crate::metrics::MetricKind::Event) == must_be_event)
+                    .map(|m| m.name.as_str())
+                    .collect();
+                return Err(StudyError {
+                    file: study.file.display().to_string(),
+                    line: c.line,
+                    key: format!("[[criteria]] \"{}\" {key}", c.name),
+                    message: format!(
+                        "`{name}` is not {} of the {} train; expected one of: {}",
+                        if must_be_event {
+                            "an event"
+                        } else {
+                            "a metric"
+                        },
+                        study.topology,
+                        choices.join(", ")
+                    ),
+                });
+            }
+        }
+        Ok(Model {
+            cam,
+            geometry,
+            nominal,
+            equilibrium,
+            modes,
+            layout,
+            theta_start,
+        })
+    }
+
+    /// Highest natural frequency of the nominal network, Hz.
+    pub fn highest_frequency_hz(&self) -> f64 {
+        self.modes
+            .iter()
+            .map(|m| m.frequency_hz)
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The assembled network as text (`valvetol model`): coordinates, elements with their
+/// static state, natural frequencies in the style of seed 000, table 3.
+pub fn describe(study: &Study, model: &Model) -> String {
+    use network::{CoordinateKind, ElementLaw};
+    let net = &model.nominal;
+    let mut s = format!(
+        "{} — topology {}\n\nCoordinates (positive in the valve-opening direction)\n",
+        study.name, net.topology
+    );
+    s += &format!(
+        "  {:<3} {:<16} {:>14} {:>10} {:>16}\n",
+        "#", "name", "mass/inertia", "unit", "kinematic ratio"
+    );
+    for (i, c) in net.coordinates.iter().enumerate() {
+        let (m, unit) = match c.kind {
+            CoordinateKind::Translation => (c.mass * 1e3, "g"),
+            CoordinateKind::Rotation => (c.mass * 1e6, "kg·mm²"),
+        };
+        s += &format!(
+            "  {:<3} {:<16} {:>14.4} {:>10} {:>16.4}\n",
+            i, c.name, m, unit, c.kinematic_ratio
+        );
+    }
+    s += "\nElements (δ > 0 is compression; force at static equilibrium on the base circle)\n";
+    s += &format!(
+        "  {:<20} {:<8} {:>14} {:>12} {:>12} {:>12}  terms\n",
+        "name", "law", "k (N/mm)", "preload N", "δ (µm)", "force N"
+    );
+    for (i, e) in net.elements.iter().enumerate() {
+        let (law, k, f0) = match e.law {
+            ElementLaw::Spring(sp) => ("spring", sp.stiffness * 1e-3, sp.preload),
+            // A contact shows its tangent stiffness at equilibrium (k1 when it is open).
+            ElementLaw::Contact(c) => {
+                let d = model.equilibrium.deflections[i];
+                (
+                    "contact",
+                    if d > 0.0 {
+                        c.tangent_stiffness(d)
+                    } else {
+                        c.linear
+                    } * 1e-3,
+                    0.0,
+                )
+            }
+        };
+        let terms: Vec<String> = e
+            .terms
+            .iter()
+            .map(|t| {
+                format!(
+                    "{:+.4}·{}{}",
+                    t.coefficient,
+                    net.coordinates[t.coordinate].name,
+                    match t.projection {
+                        network::Projection::One => "",
+                        network::Projection::CosPressureAngle => "·cosα",
+                        network::Projection::SinPressureAngle => "·sinα",
+                    }
+                )
+            })
+            .collect();
+        let gap = if e.gap != 0.0 {
+            format!(" − gap {:.3} mm", e.gap * 1e3)
+        } else {
+            String::new()
+        };
+        let lift = if e.lift_coefficient != 0.0 {
+            format!(" {:+}·h", e.lift_coefficient)
+        } else {
+            String::new()
+        };
+        s += &format!(
+            "  {:<20} {:<8} {:>14.1} {:>12.1} {:>12.3} {:>12.2}  {}{}{}\n",
+            e.name,
+            law,
+            k,
+            f0,
+            model.equilibrium.deflections[i] * 1e6,
+            model.equilibrium.forces[i],
+            terms.join(" "),
+            lift,
+            gap
+        );
+    }
+    s += "\nNatural frequencies (linearised on the base circle, all contacts closed)\n";
+    for (i, m) in model.modes.iter().enumerate() {
+        let part: Vec<String> = m
+            .participation
+            .iter()
+            .map(|(n, p)| format!("{n} {:.0}%", p * 100.0))
+            .collect();
+        s += &format!(
+            "  f{:<2} = {:>10.1} Hz   {}\n",
+            i + 1,
+            m.frequency_hz,
+            part.join(", ")
+        );
+    }
+    s
+}

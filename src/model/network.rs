@@ -1,0 +1,373 @@
+//! The valve train as a one-dimensional mechanical network (DESIGN §1).
+//!
+//! Contract: a [`Network`] is a list of coordinates (translations in m or rotations in
+//! rad, each with a mass or inertia) and a list of elements. Every element acts on a
+//! deflection that is linear in the coordinates,
+//!
+//! `δ = Σ_m c_m(θ)·q_{j_m} + s(θ)·h(θ) − g`,
+//!
+//! where `h(θ)` is the cam lift, `c_m` are lever coefficients (constant, or scaled by the
+//! cosine / sine of the cam pressure angle for a contact that acts along the line of
+//! action), `s` the lift coefficient and `g` a gap (valve clearance). The element force
+//! `F(δ, δ̇)` acts on each coordinate `q_j` of its terms with the generalised force
+//! `−c_m·F` (virtual work), so a compressive force pushes its coordinates apart.
+//!
+//! Every coordinate also has a kinematic ratio `κ_j`: the motion it would have if every
+//! part were rigid, `q_j = κ_j·h(θ)`. The integrators work on the deviation
+//! `u_j = q_j − κ_j·h` (absolute positions of ~10 mm changed by nanometres lose the digits
+//! that carry contact deflections in f32), so each element's deflection is written as
+//! `δ = Σ c_m u_m + E(θ)·h − g` with the kinematic excitation
+//! `E(θ) = Σ c_m(θ) κ_m + s(θ)`, which vanishes for an element inside a rigid chain.
+//!
+//! The network knows nothing of files, samples or backends.
+
+use serde::Serialize;
+
+/// Most coordinates a network may have (keeps per-lane state in fixed arrays).
+pub const MAX_COORDINATES: usize = 16;
+/// Most coordinate terms in one element's deflection.
+pub const MAX_TERMS: usize = 4;
+
+/// Whether a coordinate is a translation or a rotation (units of `q`, `m`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CoordinateKind {
+    /// Position in m, mass in kg.
+    Translation,
+    /// Angle in rad, inertia in kg·m².
+    Rotation,
+}
+
+/// One degree of freedom.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Coordinate {
+    /// Engineer's name: `valve`, `tappet`, `rocker`…
+    pub name: String,
+    /// Translation or rotation.
+    pub kind: CoordinateKind,
+    /// Mass (kg) or inertia about its axis (kg·m²).
+    pub mass: f64,
+    /// Rigid-body motion per metre of cam lift (m/m or rad/m).
+    pub kinematic_ratio: f64,
+}
+
+/// How a lever coefficient depends on the cam angle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Projection {
+    /// Constant coefficient.
+    One,
+    /// Multiplied by the cosine of the pressure angle (contact along the line of action).
+    CosPressureAngle,
+    /// Multiplied by the sine of the pressure angle.
+    SinPressureAngle,
+}
+
+/// One coordinate's share of an element's deflection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Term {
+    /// Index into [`Network::coordinates`].
+    pub coordinate: usize,
+    /// Lever coefficient `c` (m/m, or m/rad for a rotation: a lever arm).
+    pub coefficient: f64,
+    /// Angle dependence of the coefficient.
+    pub projection: Projection,
+}
+
+/// A linear spring-damper with preload: `F = F0 + k δ + c δ̇` (it can pull).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SpringLaw {
+    /// Force at zero deflection, N.
+    pub preload: f64,
+    /// Rate, N/m.
+    pub stiffness: f64,
+    /// Viscous damping, N·s/m.
+    pub damping: f64,
+}
+
+/// A one-sided contact: for `δ > 0`,
+/// `F = max(0, k1 δ + k2 δ² + kh δ^p + c·STEP(δ, 0, d)·δ̇)`, else 0. It never pulls.
+///
+/// The damping is faded in over the penetration depth `d` with a cubic step (the
+/// ADAMS `IMPACT` convention), so the force is continuous at first touch: a damping term
+/// that jumps from 0 to `c δ̇` at impact drops fixed-step RK4 to first order (DESIGN §1,
+/// lessons). `c` is `penetration_damping` while `δ̇ > 0` and `separation_damping`
+/// otherwise (seed 002, eqs 1–2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ContactLaw {
+    /// Linear stiffness k1, N/m.
+    pub linear: f64,
+    /// Quadratic stiffness k2, N/m².
+    pub quadratic: f64,
+    /// Hertzian coefficient kh, N/m^p.
+    pub hertz: f64,
+    /// Hertzian exponent p (3/2 point contact, about 1 for line contact).
+    pub hertz_exponent: f64,
+    /// Damping while closing, N·s/m.
+    pub penetration_damping: f64,
+    /// Damping while opening, N·s/m.
+    pub separation_damping: f64,
+    /// Penetration over which the damping fades in, m.
+    pub damping_depth: f64,
+}
+
+/// The force law of an element.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "law", rename_all = "snake_case")]
+pub enum ElementLaw {
+    /// Linear spring-damper with preload.
+    Spring(SpringLaw),
+    /// One-sided contact.
+    Contact(ContactLaw),
+}
+
+/// What an element is to the metrics (which figures are reported for it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Plain structural element (bearing, link, spring): forces not reported.
+    Structure,
+    /// A contact that must stay closed on the cam event: loss and forces reported.
+    Contact,
+    /// The cam–follower contact: as `Contact`, plus Hertz stress.
+    CamContact,
+    /// The valve seat: bounce and seating velocity.
+    Seat,
+    /// The valve spring: force reported.
+    ValveSpring,
+}
+
+/// Geometry for the Hertz line-contact stress at the cam (seed 003, eqs 15–16):
+/// `σ = sqrt(F·E*/(π·W·R))`, `1/E* = (1−ν_f²)/E_f + (1−ν_c²)/E_c`,
+/// `1/R = 1/ρ_cam + 1/r_roller` (flat follower: `1/R = 1/ρ_cam`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HertzGeometry {
+    /// Contact width W, m.
+    pub width: f64,
+    /// Contact modulus E*, Pa.
+    pub contact_modulus: f64,
+    /// Roller radius, m (0 for a flat-faced follower).
+    pub roller_radius: f64,
+}
+
+/// One element of the network.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Element {
+    /// Engineer's name: `cam_contact`, `valve_spring`, `seat`…
+    pub name: String,
+    /// Coordinate terms of the deflection (at most [`MAX_TERMS`]).
+    pub terms: Vec<Term>,
+    /// Coefficient of the cam lift in the deflection.
+    pub lift_coefficient: f64,
+    /// Angle dependence of the lift coefficient.
+    pub lift_projection: Projection,
+    /// Gap subtracted from the deflection (valve clearance), m.
+    pub gap: f64,
+    /// Force law.
+    pub law: ElementLaw,
+    /// What the metrics make of it.
+    pub role: Role,
+    /// Hertz geometry for the cam contact.
+    pub hertz: Option<HertzGeometry>,
+}
+
+/// How the follower meets the cam: decides the pressure angle and curvature radius.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum FollowerGeometry {
+    /// Flat-faced follower: pressure angle 0, cam radius of curvature `r_b + h + h''`.
+    Flat,
+    /// In-line roller follower of the given radius (m).
+    Roller {
+        /// Roller radius, m.
+        radius: f64,
+    },
+}
+
+/// A valve train ready to integrate.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Network {
+    /// Topology name (`direct_acting`, `rocker_roller`…).
+    pub topology: String,
+    /// Degrees of freedom.
+    pub coordinates: Vec<Coordinate>,
+    /// Springs, dampers and contacts.
+    pub elements: Vec<Element>,
+    /// Index of the valve coordinate (lift and acceleration metrics).
+    pub valve: usize,
+    /// Valve lift lost to the clearance in the rigid train, m: kinematic valve lift is
+    /// `max(0, κ_valve·h − valve_lash)`.
+    pub valve_lash: f64,
+    /// Follower geometry at the cam.
+    pub follower: FollowerGeometry,
+}
+
+impl Element {
+    /// Kinematic excitation split by projection: `(E_one, E_cos, E_sin)` with
+    /// `E(θ) = E_one + E_cos·cos α + E_sin·sin α`.
+    pub fn kinematic_excitation(&self, coordinates: &[Coordinate]) -> [f64; 3] {
+        let mut e = [0.0; 3];
+        let slot = |p: Projection| match p {
+            Projection::One => 0,
+            Projection::CosPressureAngle => 1,
+            Projection::SinPressureAngle => 2,
+        };
+        for t in &self.terms {
+            e[slot(t.projection)] += t.coefficient * coordinates[t.coordinate].kinematic_ratio;
+        }
+        e[slot(self.lift_projection)] += self.lift_coefficient;
+        // Exact cancellations (a rigid chain) must read as exactly zero, not 1e-17.
+        for v in &mut e {
+            if v.abs() < 1e-12 {
+                *v = 0.0;
+            }
+        }
+        e
+    }
+
+    /// True for one-sided contacts.
+    pub fn is_contact(&self) -> bool {
+        matches!(self.law, ElementLaw::Contact(_))
+    }
+}
+
+impl ContactLaw {
+    /// Elastic part of the contact force for a penetration `delta > 0` (N).
+    pub fn elastic_force(&self, delta: f64) -> f64 {
+        if delta <= 0.0 {
+            return 0.0;
+        }
+        self.linear * delta
+            + self.quadratic * delta * delta
+            + self.hertz * delta.powf(self.hertz_exponent)
+    }
+
+    /// Tangent stiffness of the elastic part at `delta` (N/m).
+    pub fn tangent_stiffness(&self, delta: f64) -> f64 {
+        if delta <= 0.0 {
+            return 0.0;
+        }
+        self.linear
+            + 2.0 * self.quadratic * delta
+            + self.hertz * self.hertz_exponent * delta.powf(self.hertz_exponent - 1.0)
+    }
+
+    /// Full contact force, damping included (N); never negative.
+    pub fn force(&self, delta: f64, delta_rate: f64) -> f64 {
+        if delta <= 0.0 {
+            return 0.0;
+        }
+        let c = if delta_rate > 0.0 {
+            self.penetration_damping
+        } else {
+            self.separation_damping
+        };
+        (self.elastic_force(delta) + c * damping_step(delta, self.damping_depth) * delta_rate)
+            .max(0.0)
+    }
+
+    /// The penetration at which the elastic force equals `force` (N), by bisection.
+    pub fn deflection_at(&self, force: f64) -> f64 {
+        if force <= 0.0 {
+            return 0.0;
+        }
+        let mut hi = 1e-9;
+        while self.elastic_force(hi) < force && hi < 1.0 {
+            hi *= 2.0;
+        }
+        let mut lo = 0.0;
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if self.elastic_force(mid) < force {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+}
+
+/// Cubic step from 0 at `x = 0` to 1 at `x = depth` (C¹), 1 beyond; 1 when `depth <= 0`.
+pub fn damping_step(x: f64, depth: f64) -> f64 {
+    if depth <= 0.0 || x >= depth {
+        return 1.0;
+    }
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let s = x / depth;
+    s * s * (3.0 - 2.0 * s)
+}
+
+/// Error in the structure of a network (a builder's defect, not a user's).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum NetworkError {
+    /// Too many coordinates or terms, or an index out of range.
+    #[error("network `{0}`: {1}")]
+    Malformed(String, String),
+}
+
+impl Network {
+    /// Checks the structural limits the integrators rely on.
+    ///
+    /// # Errors
+    /// [`NetworkError::Malformed`] naming what is out of range.
+    pub fn check(&self) -> Result<(), NetworkError> {
+        let bad = |m: String| Err(NetworkError::Malformed(self.topology.clone(), m));
+        if self.coordinates.is_empty() || self.coordinates.len() > MAX_COORDINATES {
+            return bad(format!(
+                "{} coordinates (1..={MAX_COORDINATES} allowed)",
+                self.coordinates.len()
+            ));
+        }
+        if self.valve >= self.coordinates.len() {
+            return bad("valve coordinate out of range".into());
+        }
+        for c in &self.coordinates {
+            if !(c.mass > 0.0 && c.mass.is_finite()) {
+                return bad(format!("coordinate `{}` has mass {}", c.name, c.mass));
+            }
+        }
+        for e in &self.elements {
+            if e.terms.is_empty() || e.terms.len() > MAX_TERMS {
+                return bad(format!("element `{}` has {} terms", e.name, e.terms.len()));
+            }
+            if e.terms
+                .iter()
+                .any(|t| t.coordinate >= self.coordinates.len())
+            {
+                return bad(format!("element `{}` names a missing coordinate", e.name));
+            }
+        }
+        Ok(())
+    }
+
+    /// Index of the first element with the given role.
+    pub fn find_role(&self, role: Role) -> Option<usize> {
+        self.elements.iter().position(|e| e.role == role)
+    }
+
+    /// A string that is equal for two networks exactly when they have the same
+    /// structure (coordinates, element terms, laws and roles; not the numbers that
+    /// tolerances scatter). Variants of one study must share it to be integrated in one
+    /// block.
+    pub fn structure_signature(&self) -> String {
+        let mut s = format!("{}|{}|", self.topology, self.valve);
+        for c in &self.coordinates {
+            s += &format!("{}:{:?};", c.name, c.kind);
+        }
+        for e in &self.elements {
+            s += &format!("{}:{:?}:{:?}:", e.name, e.role, e.lift_projection);
+            for t in &e.terms {
+                s += &format!("{}/{:?},", t.coordinate, t.projection);
+            }
+            s += &match e.law {
+                ElementLaw::Spring(_) => "S;".to_string(),
+                // The exponent picks the integrator's fast path: part of the structure.
+                ElementLaw::Contact(c) => format!("C{};", c.hertz_exponent),
+            };
+        }
+        s
+    }
+}

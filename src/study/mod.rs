@@ -1,0 +1,1094 @@
+//! Study files: TOML → a validated [`Study`] (values kept in the file's units, with the
+//! factor to SI beside each).
+//!
+//! Contract: [`Study::load`] either returns a study whose every value obeys its rule over
+//! its whole distribution, or a [`StudyError`] naming the file, the line (where the key is
+//! written), the key and what was expected. It never panics on any input. Unknown
+//! sections and keys are rejected. The key reference is [`schema`].
+
+pub mod param;
+pub mod schema;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+pub use param::{Distribution, Param, RawTolerance};
+use schema::{ParamSpec, Rule, SectionSpec};
+
+/// A bad study: where, which key, what was expected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{}: {key}: {message}", file, line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct StudyError {
+    /// Study file as given.
+    pub file: String,
+    /// 1-based line of the key, when it could be found.
+    pub line: Option<usize>,
+    /// Section and key, e.g. `[valve] mass_g`.
+    pub key: String,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+/// Which backend integrates the variants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BackendChoice {
+    /// The f64 CPU reference.
+    Cpu,
+    /// A wgpu adapter.
+    Gpu,
+    /// A hardware GPU if there is one, else the CPU.
+    Auto,
+}
+
+/// The cam law named in `[cam] law`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CamLawChoice {
+    /// Cycloidal rise and return (seed 000, table 1).
+    Cycloidal,
+    /// 3-4-5 polynomial rise and return.
+    Polynomial345,
+    /// Measured lift table: angles (rad) and lifts (m).
+    Table {
+        /// Cam angles, rad.
+        angles_rad: Vec<f64>,
+        /// Lift, m.
+        lift_m: Vec<f64>,
+    },
+}
+
+/// A parameter as the study gave it, with its key spec.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Entry {
+    /// The value or distribution in the file's unit.
+    pub param: Param,
+    /// The key it belongs to.
+    pub spec: ParamSpec,
+    /// Whether the file gave it (false: the default).
+    pub given: bool,
+}
+
+/// The numeric keys of one section.
+pub type Section = BTreeMap<&'static str, Entry>;
+
+/// What a criterion judges.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum CriterionTarget {
+    /// Probability of an event (a 0/1 metric such as `cam_contact_loss`) below a limit.
+    Probability {
+        /// Event metric name.
+        event: String,
+    },
+    /// A quantile of a metric below or above a limit.
+    Quantile {
+        /// Metric name.
+        metric: String,
+        /// Probability level, e.g. 0.99865.
+        quantile: f64,
+    },
+}
+
+/// One sign-off criterion from `[[criteria]]`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Criterion {
+    /// Title shown in the report.
+    pub name: String,
+    /// What is judged.
+    pub target: CriterionTarget,
+    /// The limit (metric units, or a probability).
+    pub limit: f64,
+    /// True when the value must stay below the limit.
+    pub below: bool,
+    /// Confidence at which the verdict is given.
+    pub confidence: f64,
+    /// Camshaft speeds (rpm) the criterion applies to; empty = all.
+    pub speeds_camshaft_rpm: Vec<f64>,
+    /// Line of the `[[criteria]]` header.
+    #[serde(skip)]
+    pub line: Option<usize>,
+}
+
+/// A validated study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// Study name.
+    pub name: String,
+    /// Number of variants.
+    pub samples: u64,
+    /// Seed of every variant's random stream.
+    pub seed: u64,
+    /// Camshaft speeds, rpm, in the order given.
+    pub speeds_camshaft_rpm: Vec<f64>,
+    /// Camshaft revolutions simulated per variant and speed.
+    pub revolutions: u32,
+    /// Leading revolutions discarded (start-up transient).
+    pub settling_revolutions: u32,
+    /// Backend asked for.
+    pub backend: BackendChoice,
+    /// Topology name.
+    pub topology: String,
+    /// Step override, s.
+    pub step: Option<f64>,
+    /// Camshaft orders of valve acceleration reported.
+    pub orders: usize,
+    /// Confidence of the reported intervals.
+    pub confidence: f64,
+    /// Cam law.
+    pub cam_law: CamLawChoice,
+    /// Profile error harmonic number n (seed 000, eq 11).
+    pub profile_error_order: u32,
+    /// `[cam]` numeric keys.
+    pub cam: Section,
+    /// Component sections present, by name.
+    pub components: BTreeMap<String, Section>,
+    /// Sign-off criteria.
+    pub criteria: Vec<Criterion>,
+    /// The study file as JSON (echoed into `summary.json`).
+    pub echo: serde_json::Value,
+}
+
+/// A scattered parameter of the study: what a variant draws.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tolerance {
+    /// `section.key`, e.g. `valve.mass_g`.
+    pub path: String,
+    /// Distribution in the file's unit.
+    pub param: Param,
+    /// Its key spec (unit, factor to SI).
+    pub spec: ParamSpec,
+}
+
+struct Ctx<'a> {
+    file: String,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, section: &str, key: &str, message: impl Into<String>) -> StudyError {
+        let (line, key_text) = if key.is_empty() {
+            (find_line(self.text, section, None), format!("[{section}]"))
+        } else {
+            (
+                find_line(self.text, section, Some(key)),
+                format!("[{section}] {key}"),
+            )
+        };
+        StudyError {
+            file: self.file.clone(),
+            line,
+            key: key_text,
+            message: message.into(),
+        }
+    }
+}
+
+/// Line (1-based) of `key` in `[section]` (or of the section header when `key` is None),
+/// by scanning the text: headers `[a]`, `[[a]]`, dotted keys `a.key`, inline tables.
+pub fn find_line(text: &str, section: &str, key: Option<&str>) -> Option<usize> {
+    let section = section.split('#').next().unwrap_or(section); // "criteria#2" → "criteria"
+    let mut current = String::new();
+    let mut header_line = None;
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.starts_with('[') {
+            let name = line
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string();
+            current = name;
+            if current == section && header_line.is_none() {
+                header_line = Some(i + 1);
+                if key.is_none() {
+                    return header_line;
+                }
+            }
+            continue;
+        }
+        if let Some(key) = key {
+            let lhs = line
+                .split('=')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .trim_matches('"');
+            if line.contains('=') {
+                if current == section && lhs == key {
+                    return Some(i + 1);
+                }
+                if current.is_empty() && lhs == format!("{section}.{key}") {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    header_line
+}
+
+fn value_as_f64(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Integer(i) => Some(*i as f64),
+        toml::Value::Float(f) => Some(*f),
+        _ => None,
+    }
+}
+
+fn type_name(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::String(_) => "a string",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a number",
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Datetime(_) => "a date",
+        toml::Value::Array(_) => "an array",
+        toml::Value::Table(_) => "a table",
+    }
+}
+
+/// Reads one numeric key (fixed value or tolerance table).
+fn read_param(
+    ctx: &Ctx,
+    section: &str,
+    spec: &ParamSpec,
+    v: &toml::Value,
+) -> Result<Param, StudyError> {
+    let param = match v {
+        toml::Value::Integer(_) | toml::Value::Float(_) => {
+            let x = value_as_f64(v).unwrap_or(f64::NAN);
+            if !x.is_finite() {
+                return Err(ctx.err(
+                    section,
+                    spec.key,
+                    format!("expected a finite number in {}, got {x}", spec.unit),
+                ));
+            }
+            Param::fixed(x)
+        }
+        toml::Value::Table(t) => {
+            if !spec.tolerable {
+                return Err(ctx.err(
+                    section,
+                    spec.key,
+                    format!("is fixed by the drawing: expected a single number in {}, got a tolerance table", spec.unit),
+                ));
+            }
+            let mut raw = RawTolerance::default();
+            for (k, val) in t {
+                if k == "truncate" {
+                    match val {
+                        toml::Value::Boolean(b) => raw.truncate = Some(*b),
+                        other => {
+                            return Err(ctx.err(
+                                section,
+                                spec.key,
+                                format!(
+                                    "`truncate` must be true or false, got {}",
+                                    type_name(other)
+                                ),
+                            ))
+                        }
+                    }
+                    continue;
+                }
+                let slot = match k.as_str() {
+                    "mean" => &mut raw.mean,
+                    "sd" => &mut raw.sd,
+                    "min" => &mut raw.min,
+                    "max" => &mut raw.max,
+                    "mode" => &mut raw.mode,
+                    "nominal" => &mut raw.nominal,
+                    "tol" => &mut raw.tol,
+                    "cp" => &mut raw.cp,
+                    "lower" => &mut raw.lower,
+                    "upper" => &mut raw.upper,
+                    other => {
+                        return Err(ctx.err(
+                            section,
+                            spec.key,
+                            format!(
+                                "unknown tolerance key `{other}`; expected {}",
+                                param::TOLERANCE_KEYS.join(", ")
+                            ),
+                        ))
+                    }
+                };
+                *slot = Some(value_as_f64(val).ok_or_else(|| {
+                    ctx.err(
+                        section,
+                        spec.key,
+                        format!("`{k}` must be a number, got {}", type_name(val)),
+                    )
+                })?);
+            }
+            raw.classify().map_err(|m| ctx.err(section, spec.key, m))?
+        }
+        other => {
+            return Err(ctx.err(
+                section,
+                spec.key,
+                format!(
+                    "expected a number in {} or a tolerance table, got {}",
+                    spec.unit,
+                    type_name(other)
+                ),
+            ))
+        }
+    };
+    check_rule(ctx, section, spec, &param)?;
+    Ok(param)
+}
+
+/// Every value the parameter can take must obey its rule; a normal tail that crosses the
+/// rule's bound is rejected unless it is truncated or lies more than 6 sd away.
+fn check_rule(ctx: &Ctx, section: &str, spec: &ParamSpec, param: &Param) -> Result<(), StudyError> {
+    let (lo, hi) = param.support();
+    let nominal = param.nominal();
+    let bad_nominal = !spec.rule.admits(nominal);
+    let (lo_eff, hi_eff) = match param.distribution {
+        Distribution::Normal { mean, sd } => (
+            if lo.is_finite() { lo } else { mean - 6.0 * sd },
+            if hi.is_finite() { hi } else { mean + 6.0 * sd },
+        ),
+        _ => (lo, hi),
+    };
+    if bad_nominal || !spec.rule.admits(lo_eff) || !spec.rule.admits(hi_eff) {
+        let what = if param.is_fixed() {
+            format!("got {nominal} {}", spec.unit)
+        } else {
+            format!(
+                "{} reaches [{lo_eff:.6}, {hi_eff:.6}] {}; truncate it (lower = / upper =) or narrow it",
+                param.describe(spec.unit),
+                spec.unit
+            )
+        };
+        let rule = match spec.rule {
+            Rule::Positive if spec.unit == "g" => "a mass > 0".to_string(),
+            r => r.expectation(),
+        };
+        return Err(ctx.err(section, spec.key, format!("expected {rule}; {what}")));
+    }
+    Ok(())
+}
+
+/// Reads a section's numeric keys against its spec.
+fn read_section(
+    ctx: &Ctx,
+    spec: &SectionSpec,
+    table: &toml::Table,
+    skip: &[&str],
+) -> Result<Section, StudyError> {
+    let mut out = Section::new();
+    for (k, v) in table {
+        if skip.contains(&k.as_str()) {
+            continue;
+        }
+        let Some(ps) = spec.params.iter().find(|p| p.key == k) else {
+            let mut known: Vec<&str> = spec.params.iter().map(|p| p.key).collect();
+            known.extend_from_slice(skip);
+            return Err(ctx.err(
+                spec.name,
+                k,
+                format!("unknown key; [{}] accepts: {}", spec.name, known.join(", ")),
+            ));
+        };
+        out.insert(
+            ps.key,
+            Entry {
+                param: read_param(ctx, spec.name, ps, v)?,
+                spec: *ps,
+                given: true,
+            },
+        );
+    }
+    for ps in &spec.params {
+        if out.contains_key(ps.key) {
+            continue;
+        }
+        match ps.default {
+            Some(d) => {
+                out.insert(
+                    ps.key,
+                    Entry {
+                        param: Param::fixed(d),
+                        spec: *ps,
+                        given: false,
+                    },
+                );
+            }
+            None => {
+                return Err(ctx.err(
+                    spec.name,
+                    "",
+                    format!(
+                        "missing required key `{}` ({}, {})",
+                        ps.key, ps.unit, ps.doc
+                    ),
+                ))
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn get_table<'a>(
+    ctx: &Ctx,
+    root: &'a toml::Table,
+    name: &str,
+) -> Result<Option<&'a toml::Table>, StudyError> {
+    match root.get(name) {
+        None => Ok(None),
+        Some(toml::Value::Table(t)) => Ok(Some(t)),
+        Some(other) => Err(ctx.err(
+            name,
+            "",
+            format!("expected a table [{name}], got {}", type_name(other)),
+        )),
+    }
+}
+
+fn get_string(
+    ctx: &Ctx,
+    t: &toml::Table,
+    section: &str,
+    key: &str,
+) -> Result<Option<String>, StudyError> {
+    match t.get(key) {
+        None => Ok(None),
+        Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+        Some(other) => Err(ctx.err(
+            section,
+            key,
+            format!("expected a string, got {}", type_name(other)),
+        )),
+    }
+}
+
+fn get_integer(
+    ctx: &Ctx,
+    t: &toml::Table,
+    section: &str,
+    key: &str,
+    min: i64,
+    max: i64,
+) -> Result<Option<i64>, StudyError> {
+    match t.get(key) {
+        None => Ok(None),
+        Some(toml::Value::Integer(i)) if (min..=max).contains(i) => Ok(Some(*i)),
+        Some(toml::Value::Integer(i)) => Err(ctx.err(
+            section,
+            key,
+            format!("expected an integer in [{min}, {max}], got {i}"),
+        )),
+        Some(other) => Err(ctx.err(
+            section,
+            key,
+            format!("expected an integer, got {}", type_name(other)),
+        )),
+    }
+}
+
+fn get_number(
+    ctx: &Ctx,
+    t: &toml::Table,
+    section: &str,
+    key: &str,
+) -> Result<Option<f64>, StudyError> {
+    match t.get(key) {
+        None => Ok(None),
+        Some(v) => match value_as_f64(v) {
+            Some(x) if x.is_finite() => Ok(Some(x)),
+            Some(x) => Err(ctx.err(section, key, format!("expected a finite number, got {x}"))),
+            None => Err(ctx.err(
+                section,
+                key,
+                format!("expected a number, got {}", type_name(v)),
+            )),
+        },
+    }
+}
+
+/// Speeds: a number, an array of numbers, or `{ from, to, step }`.
+fn read_speeds(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<f64>, StudyError> {
+    let list = match v {
+        toml::Value::Array(a) => a
+            .iter()
+            .map(|x| {
+                value_as_f64(x).ok_or_else(|| {
+                    ctx.err(
+                        "study",
+                        key,
+                        format!("expected numbers in rpm, found {}", type_name(x)),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        toml::Value::Table(t) => {
+            let from = get_number(ctx, t, "study", key)?;
+            let (Some(from), Some(to), Some(step)) = (
+                from.or_else(|| t.get("from").and_then(value_as_f64)),
+                t.get("to").and_then(value_as_f64),
+                t.get("step").and_then(value_as_f64),
+            ) else {
+                return Err(ctx.err(
+                    "study",
+                    key,
+                    "a speed range needs { from = …, to = …, step = … } in rpm",
+                ));
+            };
+            if !(step > 0.0) || to < from || ((to - from) / step) > 10_000.0 {
+                return Err(ctx.err(
+                    "study",
+                    key,
+                    format!("range needs step > 0, to ≥ from and at most 10 000 speeds (from {from}, to {to}, step {step})"),
+                ));
+            }
+            let n = ((to - from) / step + 1e-9).floor() as usize;
+            (0..=n).map(|i| from + step * i as f64).collect()
+        }
+        other => vec![value_as_f64(other).ok_or_else(|| {
+            ctx.err(
+                "study",
+                key,
+                format!(
+                    "expected rpm as a number, an array or a range, got {}",
+                    type_name(other)
+                ),
+            )
+        })?],
+    };
+    if list.is_empty() {
+        return Err(ctx.err("study", key, "expected at least one speed"));
+    }
+    for s in &list {
+        if !(s.is_finite() && *s > 0.0 && *s <= 100_000.0) {
+            return Err(ctx.err(
+                "study",
+                key,
+                format!("every speed must be in (0, 100000] rpm, got {s}"),
+            ));
+        }
+    }
+    Ok(list)
+}
+
+fn read_lift_table(
+    ctx: &Ctx,
+    study_file: &Path,
+    name: &str,
+) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
+    let path = study_file.parent().unwrap_or(Path::new(".")).join(name);
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        ctx.err(
+            "cam",
+            "table_file",
+            format!("cannot read lift table {}: {e}", path.display()),
+        )
+    })?;
+    let (mut angles, mut lifts) = (Vec::new(), Vec::new());
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let cols: Vec<&str> = line
+            .split([',', ';', '\t', ' '])
+            .filter(|s| !s.is_empty())
+            .collect();
+        let parsed: Option<Vec<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
+        match parsed {
+            Some(v) if v.len() == 2 && v.iter().all(|x| x.is_finite()) => {
+                angles.push(v[0].to_radians());
+                lifts.push(v[1] * 1e-3);
+            }
+            _ if angles.is_empty() && i == 0 => continue, // header line
+            _ => {
+                return Err(ctx.err(
+                    "cam",
+                    "table_file",
+                    format!(
+                        "{}:{}: expected two numbers `angle_deg, lift_mm`, got `{line}`",
+                        path.display(),
+                        i + 1
+                    ),
+                ))
+            }
+        }
+    }
+    Ok((angles, lifts))
+}
+
+impl Study {
+    /// Reads and validates a study file.
+    ///
+    /// # Errors
+    /// [`StudyError`] naming file, line, key and what was expected.
+    pub fn load(path: &Path) -> Result<Study, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|e| StudyError {
+            file: path.display().to_string(),
+            line: None,
+            key: "(file)".into(),
+            message: format!("cannot read the study file: {e}"),
+        })?;
+        Study::parse(&text, path)
+    }
+
+    /// Validates study text; `path` names it in errors and anchors relative table files.
+    ///
+    /// # Errors
+    /// [`StudyError`] naming file, line, key and what was expected.
+    pub fn parse(text: &str, path: &Path) -> Result<Study, StudyError> {
+        let ctx = Ctx {
+            file: path.display().to_string(),
+            text,
+        };
+        let root: toml::Table = text.parse::<toml::Table>().map_err(|e| {
+            let line = e
+                .span()
+                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+            StudyError {
+                file: ctx.file.clone(),
+                line,
+                key: "(syntax)".into(),
+                message: format!("not valid TOML: {}", e.message()),
+            }
+        })?;
+
+        let study_t = get_table(&ctx, &root, "study")?
+            .ok_or_else(|| ctx.err("study", "", "missing [study] section"))?;
+        const STUDY_KEYS: [&str; 13] = [
+            "name",
+            "samples",
+            "seed",
+            "camshaft_rpm",
+            "engine_rpm",
+            "revolutions",
+            "settling_revolutions",
+            "backend",
+            "topology",
+            "step_us",
+            "orders",
+            "confidence",
+            "description",
+        ];
+        for k in study_t.keys() {
+            if !STUDY_KEYS.contains(&k.as_str()) {
+                return Err(ctx.err(
+                    "study",
+                    k,
+                    format!("unknown key; [study] accepts: {}", STUDY_KEYS.join(", ")),
+                ));
+            }
+        }
+        let name = get_string(&ctx, study_t, "study", "name")?
+            .ok_or_else(|| ctx.err("study", "", "missing required key `name`"))?;
+        let samples = get_integer(&ctx, study_t, "study", "samples", 1, 1_000_000_000)?
+            .unwrap_or(1000) as u64;
+        let seed = get_integer(&ctx, study_t, "study", "seed", 0, i64::MAX)?.unwrap_or(1) as u64;
+        let speeds = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
+            (Some(v), None) => read_speeds(&ctx, "camshaft_rpm", v)?,
+            (None, Some(v)) => read_speeds(&ctx, "engine_rpm", v)?.into_iter().map(|s| s / 2.0).collect(),
+            (Some(_), Some(_)) => {
+                return Err(ctx.err("study", "engine_rpm", "give either camshaft_rpm or engine_rpm, not both"))
+            }
+            (None, None) => {
+                return Err(ctx.err(
+                    "study",
+                    "",
+                    "missing speeds: give camshaft_rpm (or engine_rpm = 2 × camshaft) as a number, array or range",
+                ))
+            }
+        };
+        let revolutions =
+            get_integer(&ctx, study_t, "study", "revolutions", 1, 1000)?.unwrap_or(3) as u32;
+        let settling = get_integer(&ctx, study_t, "study", "settling_revolutions", 0, 999)?
+            .unwrap_or(2) as u32;
+        if settling >= revolutions {
+            return Err(ctx.err(
+                "study",
+                "settling_revolutions",
+                format!("must be less than revolutions ({revolutions}) so at least one revolution is measured, got {settling}"),
+            ));
+        }
+        let backend = match get_string(&ctx, study_t, "study", "backend")?.as_deref() {
+            None | Some("auto") => BackendChoice::Auto,
+            Some("cpu") => BackendChoice::Cpu,
+            Some("gpu") => BackendChoice::Gpu,
+            Some(other) => {
+                return Err(ctx.err(
+                    "study",
+                    "backend",
+                    format!("expected \"cpu\", \"gpu\" or \"auto\", got \"{other}\""),
+                ))
+            }
+        };
+        let topology = get_string(&ctx, study_t, "study", "topology")?.ok_or_else(|| {
+            ctx.err(
+                "study",
+                "",
+                format!(
+                    "missing required key `topology` (one of {})",
+                    schema::TOPOLOGIES.join(", ")
+                ),
+            )
+        })?;
+        let Some(sections) = schema::topology_sections(&topology) else {
+            return Err(ctx.err(
+                "study",
+                "topology",
+                format!(
+                    "unknown topology \"{topology}\"; expected one of {}",
+                    schema::TOPOLOGIES.join(", ")
+                ),
+            ));
+        };
+        let step = match get_number(&ctx, study_t, "study", "step_us")? {
+            None => None,
+            Some(s) if s > 0.0 && s <= 1000.0 => Some(s * 1e-6),
+            Some(s) => {
+                return Err(ctx.err(
+                    "study",
+                    "step_us",
+                    format!("expected a step in (0, 1000] µs, got {s}"),
+                ))
+            }
+        };
+        let orders = get_integer(&ctx, study_t, "study", "orders", 1, 200)?.unwrap_or(12) as usize;
+        let confidence = match get_number(&ctx, study_t, "study", "confidence")? {
+            None => 0.95,
+            Some(c) if c > 0.5 && c < 1.0 => c,
+            Some(c) => {
+                return Err(ctx.err(
+                    "study",
+                    "confidence",
+                    format!("expected a confidence in (0.5, 1), got {c}"),
+                ))
+            }
+        };
+        if let Some(v) = study_t.get("description") {
+            if !matches!(v, toml::Value::String(_)) {
+                return Err(ctx.err(
+                    "study",
+                    "description",
+                    format!("expected a string, got {}", type_name(v)),
+                ));
+            }
+        }
+
+        // [cam]
+        let cam_t = get_table(&ctx, &root, "cam")?
+            .ok_or_else(|| ctx.err("cam", "", "missing [cam] section"))?;
+        let cam_spec = schema::cam_section();
+        let law_name = get_string(&ctx, cam_t, "cam", "law")?.ok_or_else(|| {
+            ctx.err(
+                "cam",
+                "",
+                "missing required key `law` (\"cycloidal\", \"polynomial_345\" or \"table\")",
+            )
+        })?;
+        let mut cam_spec_eff = cam_spec.clone();
+        let cam_law = match law_name.as_str() {
+            "cycloidal" => CamLawChoice::Cycloidal,
+            "polynomial_345" => CamLawChoice::Polynomial345,
+            "table" => {
+                let file = get_string(&ctx, cam_t, "cam", "table_file")?
+                    .ok_or_else(|| ctx.err("cam", "law", "law = \"table\" needs table_file = \"lift.csv\""))?;
+                let (angles_rad, lift_m) = read_lift_table(&ctx, path, &file)?;
+                // A measured table defines the lift and the event: those keys are not used.
+                for ps in &mut cam_spec_eff.params {
+                    if matches!(ps.key, "lift_mm" | "rise_deg" | "return_deg") {
+                        ps.default = Some(0.0);
+                        ps.rule = Rule::NonNegative;
+                    }
+                }
+                CamLawChoice::Table { angles_rad, lift_m }
+            }
+            other => {
+                return Err(ctx.err(
+                    "cam",
+                    "law",
+                    format!("unknown cam law \"{other}\"; expected \"cycloidal\", \"polynomial_345\" or \"table\""),
+                ))
+            }
+        };
+        if !matches!(cam_law, CamLawChoice::Table { .. }) && cam_t.contains_key("table_file") {
+            return Err(ctx.err(
+                "cam",
+                "table_file",
+                "table_file is only used with law = \"table\"",
+            ));
+        }
+        let profile_error_order =
+            get_integer(&ctx, cam_t, "cam", "profile_error_order", 1, 1000)?.unwrap_or(30) as u32;
+        let cam = read_section(
+            &ctx,
+            &cam_spec_eff,
+            cam_t,
+            &["law", "table_file", "profile_error_order"],
+        )?;
+
+        // Component sections.
+        let mut components = BTreeMap::new();
+        for spec in &sections {
+            match get_table(&ctx, &root, spec.name)? {
+                Some(t) => {
+                    components.insert(spec.name.to_string(), read_section(&ctx, spec, t, &[])?);
+                }
+                None if spec.optional => {}
+                None => {
+                    return Err(ctx.err(
+                        spec.name,
+                        "",
+                        format!(
+                            "missing section [{}] ({}) required by topology {topology}",
+                            spec.name, spec.doc
+                        ),
+                    ))
+                }
+            }
+        }
+
+        // Criteria.
+        let mut criteria = Vec::new();
+        if let Some(v) = root.get("criteria") {
+            let toml::Value::Array(items) = v else {
+                return Err(ctx.err(
+                    "criteria",
+                    "",
+                    "criteria are written as [[criteria]] tables",
+                ));
+            };
+            for (i, item) in items.iter().enumerate() {
+                let toml::Value::Table(t) = item else {
+                    return Err(ctx.err("criteria", "", "each [[criteria]] entry must be a table"));
+                };
+                criteria.push(read_criterion(&ctx, t, i, confidence, &speeds)?);
+            }
+        }
+
+        // Unknown sections last, so a typo in a section name is reported as such.
+        for k in root.keys() {
+            let known = ["study", "cam", "criteria"].contains(&k.as_str())
+                || sections.iter().any(|s| s.name == k);
+            if !known {
+                let mut names: Vec<&str> = vec!["study", "cam", "criteria"];
+                names.extend(sections.iter().map(|s| s.name));
+                return Err(ctx.err(
+                    k,
+                    "",
+                    format!(
+                        "unknown section for topology {topology}; expected: {}",
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
+
+        let echo = serde_json::to_value(&root).unwrap_or(serde_json::Value::Null);
+        let study = Study {
+            file: path.to_path_buf(),
+            name,
+            samples,
+            seed,
+            speeds_camshaft_rpm: speeds,
+            revolutions,
+            settling_revolutions: settling,
+            backend,
+            topology,
+            step,
+            orders,
+            confidence,
+            cam_law,
+            profile_error_order,
+            cam,
+            components,
+            criteria,
+            echo,
+        };
+        Ok(study)
+    }
+
+    /// Builds a [`StudyError`] about a key of this study (for checks made after parsing).
+    pub fn error(&self, section: &str, key: &str, message: impl Into<String>) -> StudyError {
+        let text = std::fs::read_to_string(&self.file).unwrap_or_default();
+        let ctx = Ctx {
+            file: self.file.display().to_string(),
+            text: &text,
+        };
+        ctx.err(section, key, message)
+    }
+
+    /// Every scattered parameter, in a fixed order (schema order: cam first, then the
+    /// topology's sections), which is also the column order in `variants.csv`.
+    pub fn tolerances(&self) -> Vec<Tolerance> {
+        let mut out = Vec::new();
+        let mut push = |section: &str, s: &Section, order: &[ParamSpec]| {
+            for ps in order {
+                if let Some(e) = s.get(ps.key) {
+                    if !e.param.is_fixed() {
+                        out.push(Tolerance {
+                            path: format!("{section}.{}", ps.key),
+                            param: e.param,
+                            spec: e.spec,
+                        });
+                    }
+                }
+            }
+        };
+        push("cam", &self.cam, &schema::cam_section().params);
+        for spec in schema::topology_sections(&self.topology).unwrap_or_default() {
+            if let Some(s) = self.components.get(spec.name) {
+                push(spec.name, s, &spec.params);
+            }
+        }
+        out
+    }
+
+    /// A section's entry, or None if the section is absent.
+    pub fn entry(&self, section: &str, key: &str) -> Option<&Entry> {
+        if section == "cam" {
+            return self.cam.get(key);
+        }
+        self.components.get(section).and_then(|s| s.get(key))
+    }
+}
+
+fn read_criterion(
+    ctx: &Ctx,
+    t: &toml::Table,
+    index: usize,
+    default_confidence: f64,
+    speeds: &[f64],
+) -> Result<Criterion, StudyError> {
+    const KEYS: [&str; 8] = [
+        "name",
+        "event",
+        "metric",
+        "quantile",
+        "below",
+        "above",
+        "confidence",
+        "camshaft_rpm",
+    ];
+    let line = nth_criteria_line(ctx.text, index);
+    let here = |key: &str, m: String| StudyError {
+        file: ctx.file.clone(),
+        line,
+        key: format!("[[criteria]] #{} {key}", index + 1),
+        message: m,
+    };
+    for k in t.keys() {
+        if !KEYS.contains(&k.as_str()) {
+            return Err(here(
+                k,
+                format!("unknown key; [[criteria]] accepts: {}", KEYS.join(", ")),
+            ));
+        }
+    }
+    let s = |k: &str| -> Result<Option<String>, StudyError> {
+        match t.get(k) {
+            None => Ok(None),
+            Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+            Some(o) => Err(here(k, format!("expected a string, got {}", type_name(o)))),
+        }
+    };
+    let n = |k: &str| -> Result<Option<f64>, StudyError> {
+        match t.get(k) {
+            None => Ok(None),
+            Some(v) => match value_as_f64(v) {
+                Some(x) if x.is_finite() => Ok(Some(x)),
+                _ => Err(here(
+                    k,
+                    format!("expected a finite number, got {}", type_name(v)),
+                )),
+            },
+        }
+    };
+    let name = s("name")?.ok_or_else(|| here("name", "missing required key `name`".into()))?;
+    let (limit, below) = match (n("below")?, n("above")?) {
+        (Some(l), None) => (l, true),
+        (None, Some(l)) => (l, false),
+        _ => {
+            return Err(here(
+                "below",
+                "give exactly one of `below = limit` or `above = limit`".into(),
+            ))
+        }
+    };
+    let confidence = match n("confidence")? {
+        None => default_confidence,
+        Some(c) if c > 0.5 && c < 1.0 => c,
+        Some(c) => {
+            return Err(here(
+                "confidence",
+                format!("expected a confidence in (0.5, 1), got {c}"),
+            ))
+        }
+    };
+    let target = match (s("event")?, s("metric")?) {
+        (Some(event), None) => {
+            if !below {
+                return Err(here("above", "an event probability is judged with `below = limit`".into()));
+            }
+            if !(limit > 0.0 && limit < 1.0) {
+                return Err(here("below", format!("a probability limit must be in (0, 1), got {limit}")));
+            }
+            if t.contains_key("quantile") {
+                return Err(here("quantile", "`quantile` belongs to a `metric` criterion, not an `event` one".into()));
+            }
+            CriterionTarget::Probability { event }
+        }
+        (None, Some(metric)) => {
+            let quantile = n("quantile")?.unwrap_or(0.99865);
+            if !(quantile > 0.0 && quantile < 1.0) {
+                return Err(here("quantile", format!("expected a probability level in (0, 1), got {quantile}")));
+            }
+            CriterionTarget::Quantile { metric, quantile }
+        }
+        _ => {
+            return Err(here(
+                "event",
+                "give exactly one of `event = \"…_loss\"` (a probability) or `metric = \"…\"` (a quantile)".into(),
+            ))
+        }
+    };
+    let speeds_camshaft_rpm = match t.get("camshaft_rpm") {
+        None => Vec::new(),
+        Some(v) => {
+            let list: Vec<f64> = match v {
+                toml::Value::Array(a) => a.iter().filter_map(value_as_f64).collect(),
+                o => value_as_f64(o).into_iter().collect(),
+            };
+            for s in &list {
+                if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
+                    return Err(here(
+                        "camshaft_rpm",
+                        format!("{s} rpm is not one of the study's speeds {speeds:?}"),
+                    ));
+                }
+            }
+            list
+        }
+    };
+    Ok(Criterion {
+        name,
+        target,
+        limit,
+        below,
+        confidence,
+        speeds_camshaft_rpm,
+        line,
+    })
+}
+
+fn nth_criteria_line(text: &str, index: usize) -> Option<usize> {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.trim().starts_with("[[criteria]]"))
+        .nth(index)
+        .map(|(i, _)| i + 1)
+}

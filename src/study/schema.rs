@@ -1,0 +1,485 @@
+//! The keys a study file may hold, with units, defaults and meaning.
+//!
+//! Contract: one table per section lists every numeric key the section accepts: its unit
+//! (in the key's name, as engineers write it), the factor to SI, the rule its values must
+//! obey, its default, and whether it may carry a tolerance. The parser, the validator and
+//! the key reference in `studies/README.md` (`valvetol keys`) all read these tables, so
+//! they cannot disagree.
+
+/// What a numeric value must satisfy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Rule {
+    /// Strictly positive (masses, stiffnesses, radii).
+    Positive,
+    /// Zero or positive (damping, clearance, preload).
+    NonNegative,
+    /// Within `[lo, hi]`.
+    Range(f64, f64),
+}
+
+impl Rule {
+    /// True when `x` obeys the rule.
+    pub fn admits(&self, x: f64) -> bool {
+        x.is_finite()
+            && match *self {
+                Rule::Positive => x > 0.0,
+                Rule::NonNegative => x >= 0.0,
+                Rule::Range(lo, hi) => (lo..=hi).contains(&x),
+            }
+    }
+
+    /// What the rule expects, in words.
+    pub fn expectation(&self) -> String {
+        match *self {
+            Rule::Positive => "a value > 0".into(),
+            Rule::NonNegative => "a value ≥ 0".into(),
+            Rule::Range(lo, hi) => format!("a value in [{lo}, {hi}]"),
+        }
+    }
+}
+
+/// One numeric key.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    /// Key as written in the file.
+    pub key: &'static str,
+    /// Unit as written (for messages and docs).
+    pub unit: &'static str,
+    /// Factor from the file's unit to SI.
+    pub to_si: f64,
+    /// Constraint on every value the parameter can take.
+    pub rule: Rule,
+    /// Default when absent; `None` = required.
+    pub default: Option<f64>,
+    /// Whether a distribution is allowed (false: geometry fixed by the drawing).
+    pub tolerable: bool,
+    /// Meaning, for the key reference.
+    pub doc: &'static str,
+}
+
+/// One section of numeric keys.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SectionSpec {
+    /// Section name, `[name]`.
+    pub name: &'static str,
+    /// What the section describes.
+    pub doc: &'static str,
+    /// Whether the section may be left out entirely (its element is then absent).
+    pub optional: bool,
+    /// Its keys.
+    pub params: Vec<ParamSpec>,
+}
+
+const fn p(
+    key: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    rule: Rule,
+    default: Option<f64>,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        key,
+        unit,
+        to_si,
+        rule,
+        default,
+        tolerable: true,
+        doc,
+    }
+}
+
+const fn fixed(
+    key: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    rule: Rule,
+    default: Option<f64>,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        key,
+        unit,
+        to_si,
+        rule,
+        default,
+        tolerable: false,
+        doc,
+    }
+}
+
+/// Keys of a one-sided contact (`F = k1 δ + k2 δ² + kh δ^p + damping`, never pulling).
+pub fn contact_params(default_stiffness: Option<f64>, default_damping: f64) -> Vec<ParamSpec> {
+    vec![
+        ParamSpec {
+            default: default_stiffness,
+            ..p(
+                "stiffness_n_per_mm",
+                "N/mm",
+                1e3,
+                Rule::NonNegative,
+                None,
+                "linear contact stiffness k1",
+            )
+        },
+        p(
+            "quadratic_n_per_mm2",
+            "N/mm²",
+            1e6,
+            Rule::NonNegative,
+            Some(0.0),
+            "quadratic stiffness k2",
+        ),
+        p(
+            "hertz_n_per_mm_pow",
+            "N/mm^p",
+            1.0, // N/mm^p → N/m^p needs the exponent: the builder multiplies by 1000^p
+            Rule::NonNegative,
+            Some(0.0),
+            "Hertzian coefficient kh of kh·δ^p, with δ in mm",
+        ),
+        fixed(
+            "hertz_exponent",
+            "-",
+            1.0,
+            Rule::Range(1.0, 3.0),
+            Some(1.5),
+            "Hertzian exponent p (1.5 point contact, about 1.1 line contact)",
+        ),
+        ParamSpec {
+            default: Some(default_damping),
+            ..p(
+                "damping_n_s_per_m",
+                "N·s/m",
+                1.0,
+                Rule::NonNegative,
+                None,
+                "damping while the contact closes",
+            )
+        },
+        p(
+            "separation_damping_n_s_per_m",
+            "N·s/m",
+            1.0,
+            Rule::NonNegative,
+            Some(f64::NAN), // NaN = "same as damping_n_s_per_m", resolved by the builder
+            "damping while the contact opens",
+        ),
+        fixed(
+            "damping_depth_um",
+            "µm",
+            1e-6,
+            Rule::NonNegative,
+            Some(1.0),
+            "penetration over which the damping fades in (continuous force at first touch)",
+        ),
+    ]
+}
+
+fn spring_params(rate: Option<f64>, preload: Option<f64>) -> Vec<ParamSpec> {
+    vec![
+        ParamSpec {
+            default: rate,
+            ..p(
+                "rate_n_per_mm",
+                "N/mm",
+                1e3,
+                Rule::Positive,
+                None,
+                "spring rate",
+            )
+        },
+        ParamSpec {
+            default: preload,
+            ..p(
+                "preload_n",
+                "N",
+                1.0,
+                Rule::NonNegative,
+                None,
+                "installed force with the valve closed",
+            )
+        },
+        p(
+            "damping_n_s_per_m",
+            "N·s/m",
+            1.0,
+            Rule::NonNegative,
+            Some(0.0),
+            "viscous damping of the spring",
+        ),
+        p(
+            "mass_g",
+            "g",
+            1e-3,
+            Rule::NonNegative,
+            Some(0.0),
+            "spring mass; one third of it moves with the valve",
+        ),
+    ]
+}
+
+fn mass_section(name: &'static str, doc: &'static str) -> SectionSpec {
+    SectionSpec {
+        name,
+        doc,
+        optional: false,
+        params: vec![p("mass_g", "g", 1e-3, Rule::Positive, None, "moving mass")],
+    }
+}
+
+/// The `[cam]` section's numeric keys (law, table_file and profile_error_order are read apart).
+pub fn cam_section() -> SectionSpec {
+    SectionSpec {
+        name: "cam",
+        doc: "cam lobe geometry, material and its manufacturing errors",
+        optional: false,
+        params: vec![
+            fixed("base_radius_mm", "mm", 1e-3, Rule::Positive, None, "base-circle radius"),
+            fixed("lift_mm", "mm", 1e-3, Rule::Positive, None, "total lift at the follower, ramps included"),
+            fixed("open_deg", "deg", 1.0, Rule::Range(0.0, 360.0), Some(90.0), "cam angle where the event starts"),
+            fixed("rise_deg", "deg", 1.0, Rule::Range(0.0, 360.0), None, "duration of the main rise"),
+            fixed("dwell_top_deg", "deg", 1.0, Rule::Range(0.0, 360.0), Some(0.0), "dwell at full lift"),
+            fixed("return_deg", "deg", 1.0, Rule::Range(0.0, 360.0), None, "duration of the main return"),
+            fixed("opening_ramp_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "height of the opening ramp"),
+            fixed("opening_ramp_deg", "deg", 1.0, Rule::NonNegative, Some(0.0), "duration of the opening ramp"),
+            fixed("closing_ramp_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "height of the closing ramp"),
+            fixed("closing_ramp_deg", "deg", 1.0, Rule::NonNegative, Some(0.0), "duration of the closing ramp"),
+            fixed("width_mm", "mm", 1e-3, Rule::Positive, None, "lobe width W of the line contact (Hertz stress)"),
+            fixed("youngs_modulus_gpa", "GPa", 1e9, Rule::Positive, Some(205.0), "cam material Young's modulus"),
+            fixed("poisson_ratio", "-", 1.0, Rule::Range(0.0, 0.5), Some(0.3), "cam material Poisson ratio"),
+            fixed(
+                "follower_youngs_modulus_gpa",
+                "GPa",
+                1e9,
+                Rule::Positive,
+                Some(205.0),
+                "follower material Young's modulus",
+            ),
+            fixed("follower_poisson_ratio", "-", 1.0, Rule::Range(0.0, 0.5), Some(0.3), "follower Poisson ratio"),
+            p(
+                "eccentricity_um",
+                "µm",
+                1e-6,
+                Rule::NonNegative,
+                Some(0.0),
+                "camshaft eccentricity (runout) magnitude e; its phase is drawn uniformly per variant (seed 000, eqs 9–10)",
+            ),
+            p(
+                "profile_tolerance_um",
+                "µm",
+                1e-6,
+                Rule::NonNegative,
+                Some(0.0),
+                "profile tolerance t_p: error (t_p/3)·sin(nθ + φ), φ drawn uniformly per variant (seed 000, eq 11)",
+            ),
+        ],
+    }
+}
+
+/// Topologies valvetol can build.
+pub const TOPOLOGIES: [&str; 2] = ["direct_acting", "rocker_roller"];
+
+/// The component sections of a topology, or `None` for an unknown topology.
+pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
+    match topology {
+        "direct_acting" => Some(vec![
+            SectionSpec {
+                name: "tappet",
+                doc: "flat-faced bucket tappet between cam and valve stem",
+                optional: false,
+                params: vec![
+                    p("mass_g", "g", 1e-3, Rule::Positive, None, "tappet mass (shim included)"),
+                    p(
+                        "hold_force_n",
+                        "N",
+                        1.0,
+                        Rule::NonNegative,
+                        Some(5.0),
+                        "light force holding the tappet on the stem between events (gravity, oil film)",
+                    ),
+                ],
+            },
+            SectionSpec {
+                name: "lash",
+                doc: "valve clearance between cam base circle and tappet",
+                optional: true,
+                params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "valve clearance (lash)")],
+            },
+            SectionSpec {
+                name: "cam_contact",
+                doc: "cam–tappet contact",
+                optional: false,
+                params: contact_params(None, 0.0),
+            },
+            SectionSpec {
+                name: "stem_contact",
+                doc: "tappet–valve stem contact",
+                optional: false,
+                params: contact_params(Some(2.0e5), 200.0),
+            },
+            mass_section("valve", "the valve (retainer and cotters included)"),
+            SectionSpec {
+                name: "valve_spring",
+                doc: "valve spring as one rate with preload",
+                optional: false,
+                params: spring_params(None, None),
+            },
+            SectionSpec {
+                name: "seat",
+                doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
+                optional: false,
+                params: contact_params(Some(1.0e5), 520.0),
+            },
+        ]),
+        "rocker_roller" => Some(vec![
+            SectionSpec {
+                name: "camshaft",
+                doc: "camshaft mass on its bearings (seed 000: M_c, K_hs, K_vs)",
+                optional: false,
+                params: vec![
+                    p("mass_g", "g", 1e-3, Rule::Positive, None, "camshaft mass at the lobe"),
+                    p("horizontal_bearing_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "horizontal bearing stiffness"),
+                    p("vertical_bearing_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "vertical bearing stiffness"),
+                    p("bearing_damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "bearing damping"),
+                ],
+            },
+            SectionSpec {
+                name: "roller",
+                doc: "follower roller (seed 000: M_r, K_rb)",
+                optional: false,
+                params: vec![
+                    p("mass_g", "g", 1e-3, Rule::Positive, None, "roller mass"),
+                    fixed("radius_mm", "mm", 1e-3, Rule::Positive, None, "roller radius"),
+                    p("bearing_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "roller bearing stiffness (both axes)"),
+                    p("bearing_damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "roller bearing damping"),
+                ],
+            },
+            SectionSpec {
+                name: "cam_contact",
+                doc: "cam–roller contact along the line of action",
+                optional: false,
+                params: contact_params(None, 0.0),
+            },
+            SectionSpec {
+                name: "follower",
+                doc: "follower as two masses joined by a spring-damper (seed 000)",
+                optional: false,
+                params: vec![
+                    p("lower_mass_g", "g", 1e-3, Rule::Positive, None, "follower body carrying the roller"),
+                    p("upper_mass_g", "g", 1e-3, Rule::Positive, None, "follower end at the rocker"),
+                    p("link_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "stiffness between the two masses"),
+                    p("link_damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "damping between them"),
+                ],
+            },
+            SectionSpec {
+                name: "follower_rocker",
+                doc: "follower–rocker contact at arm L1",
+                optional: false,
+                params: contact_params(None, 0.0),
+            },
+            SectionSpec {
+                name: "rocker",
+                doc: "rigid rocker arm on its pivot",
+                optional: false,
+                params: vec![
+                    p("inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, None, "polar moment of inertia about the pivot"),
+                    p("follower_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm L1 from pivot to follower"),
+                    p("valve_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm L2 from pivot to valve"),
+                ],
+            },
+            SectionSpec {
+                name: "rocker_valve",
+                doc: "rocker–valve contact at arm L2 (seed 000 eq 12: F_c1 = K_h2 (y5 − L2 θs))",
+                optional: false,
+                params: contact_params(None, 0.0),
+            },
+            SectionSpec {
+                name: "lash",
+                doc: "valve clearance at the rocker–valve contact",
+                optional: true,
+                params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "valve clearance (lash)")],
+            },
+            mass_section("valve", "the valve (retainer and cotters included)"),
+            SectionSpec {
+                name: "valve_spring",
+                doc: "valve spring (seed 000: K_rs with initial deformation δ_rs)",
+                optional: false,
+                params: spring_params(None, None),
+            },
+            SectionSpec {
+                name: "seat",
+                doc: "valve seat; leave the section out for a train held on the cam by the spring alone (seed 000)",
+                optional: true,
+                params: contact_params(Some(1.0e5), 520.0),
+            },
+        ]),
+        _ => None,
+    }
+}
+
+/// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
+    ("study", "name", "string", "required", "study title shown in every output"),
+    ("study", "description", "string", "none", "free text"),
+    ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
+    ("study", "samples", "integer", "1000", "number of variants"),
+    ("study", "seed", "integer", "1", "seed of every variant's random stream"),
+    ("study", "camshaft_rpm", "number, array or { from, to, step }", "—", "camshaft speeds (give this or engine_rpm)"),
+    ("study", "engine_rpm", "number, array or { from, to, step }", "—", "engine speeds; camshaft = engine / 2"),
+    ("study", "revolutions", "integer", "3", "camshaft revolutions simulated per variant and speed"),
+    ("study", "settling_revolutions", "integer", "2", "leading revolutions discarded (start-up transient)"),
+    ("study", "backend", "string", "auto", "`cpu`, `gpu` or `auto`"),
+    ("study", "step_us", "number", "from the highest natural frequency", "integration step override, µs"),
+    ("study", "orders", "integer", "12", "camshaft orders of valve acceleration reported"),
+    ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
+    ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),
+    ("cam", "table_file", "string", "—", "with law = \"table\": CSV `angle_deg, lift_mm` beside the study"),
+    ("cam", "profile_error_order", "integer", "30", "harmonic number n of the profile error (seed 000, eq 11)"),
+    ("criteria", "name", "string", "required", "title of the criterion"),
+    ("criteria", "event / metric", "string", "one required", "an event (`…_loss`, `valve_bounce`) whose probability is judged, or a metric whose quantile is judged"),
+    ("criteria", "quantile", "number", "0.99865", "probability level of the judged quantile (metric criteria)"),
+    ("criteria", "below / above, confidence, camshaft_rpm", "number", "one of below/above required; confidence from [study]; all speeds", "the limit, the confidence of the verdict, the speeds it applies to"),
+];
+
+/// The key reference in Markdown: every key of every section, its unit, default, whether
+/// it may carry a tolerance, and its meaning. `studies/README.md` embeds this text.
+pub fn key_reference() -> String {
+    let mut s = String::new();
+    s += "### [study], [cam] text keys, [[criteria]]\n\n| section | key | type | default | meaning |\n|---|---|---|---|---|\n";
+    for (sec, key, ty, def, doc) in OTHER_KEYS {
+        s += &format!("| {sec} | `{key}` | {ty} | {def} | {doc} |\n");
+    }
+    let table = |spec: &SectionSpec| {
+        let mut t = format!(
+            "\n### [{}]{} — {}\n\n| key | unit | default | tolerance | meaning |\n|---|---|---|---|---|\n",
+            spec.name,
+            if spec.optional { " (optional)" } else { "" },
+            spec.doc
+        );
+        for p in &spec.params {
+            let def = match p.default {
+                None => "required".to_string(),
+                Some(d) if d.is_nan() => "= damping_n_s_per_m".to_string(),
+                Some(d) => format!("{d}"),
+            };
+            t += &format!(
+                "| `{}` | {} | {} | {} | {} |\n",
+                p.key,
+                p.unit,
+                def,
+                if p.tolerable { "yes" } else { "fixed" },
+                p.doc
+            );
+        }
+        t
+    };
+    s += &table(&cam_section());
+    for topo in TOPOLOGIES {
+        s += &format!("\n## Topology `{topo}`\n");
+        for spec in topology_sections(topo).unwrap_or_default() {
+            s += &table(&spec);
+        }
+    }
+    s
+}

@@ -253,6 +253,13 @@ fn ramps_have_constant_velocity_and_reach_their_height() {
             assert!(((p.d1 - vo) / vo).abs() < 1e-9, "{law:?} at {th}: {}", p.d1);
             assert!((p.lift - vo * (th - open)).abs() < 1e-15, "{law:?} at {th}");
         }
+        // At the nominal opening angle the centred blend has lifted v·b·G(1/2) = 5·v·b/64
+        // (documented price of the exact ramp velocity): rounding 1e-15 m.
+        let at_open = cam.evaluate(open).lift;
+        assert!(
+            (at_open - 5.0 / 64.0 * vo * bo).abs() < 1e-15,
+            "{law:?}: {at_open}"
+        );
         // Ramp heights reached exactly at the nominal ramp ends (rounding: 1e-15 m).
         let end_open = cam.evaluate(open + RAMP_OPEN.duration_rad);
         assert!(
@@ -383,6 +390,8 @@ fn lift_velocity_acceleration_continuous_across_segment_boundaries() {
     // A true discontinuity (e.g. a ramp 1 % off its height, or an acceleration jump of
     // 1e-6 m/rad²) would exceed this by orders of magnitude.
     let e = 1e-9;
+    // The bounds below need a blend of finite width (design: 15–25 % of the ramp).
+    assert!((0.15..=0.25).contains(&RAMP_BLEND_FRACTION));
     for law in [LiftLaw::Cycloidal, LiftLaw::Polynomial345] {
         let cam = ramp_cam(law);
         let m = ramp_cam_bounds(law);

@@ -547,7 +547,43 @@ pub fn integrate_block(
     exc: &Excitation,
     layout: &MetricLayout,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_dispatch(nets, errors, initial_u, exc, layout)
+    run_dispatch(nets, errors, initial_u, exc, layout, None)
+}
+
+/// A recorded time history of one variant (lane 0 of a block), every `every` steps of the
+/// measured revolutions: absolute positions `q = u + κh`, velocities, accelerations and
+/// element forces.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Recording {
+    /// Record every this many steps (≥ 1).
+    pub every: usize,
+    /// Time since the start of the measured revolutions, s.
+    pub time: Vec<f64>,
+    /// Cam angle, deg (continuing past 360).
+    pub cam_angle_deg: Vec<f64>,
+    /// Variant's cam lift h, m.
+    pub cam_lift: Vec<f64>,
+    /// Positions per sample, per coordinate (m or rad).
+    pub position: Vec<Vec<f64>>,
+    /// Velocities.
+    pub velocity: Vec<Vec<f64>>,
+    /// Accelerations.
+    pub acceleration: Vec<Vec<f64>>,
+    /// Element forces per sample, N.
+    pub force: Vec<Vec<f64>>,
+}
+
+/// Integrates one variant exactly as [`integrate_block`] does and records its history.
+pub fn integrate_recorded(
+    net: &Network,
+    errors: &CamErrors,
+    initial_u: &[f64],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    recording: &mut Recording,
+) -> (Status, Vec<f64>) {
+    let mut r = run_dispatch(&[net], &[*errors], &[initial_u], exc, layout, Some(recording));
+    r.remove(0)
 }
 
 fn run_dispatch(
@@ -556,19 +592,20 @@ fn run_dispatch(
     initial_u: &[&[f64]],
     exc: &Excitation,
     layout: &MetricLayout,
+    rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU reports AVX-512F, the only feature the function enables.
-            return unsafe { run_avx512(nets, errors, initial_u, exc, layout) };
+            return unsafe { run_avx512(nets, errors, initial_u, exc, layout, rec) };
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU reports AVX2, the only feature the function enables.
-            return unsafe { run_avx2(nets, errors, initial_u, exc, layout) };
+            return unsafe { run_avx2(nets, errors, initial_u, exc, layout, rec) };
         }
     }
-    run_body(nets, errors, initial_u, exc, layout)
+    run_body(nets, errors, initial_u, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -579,8 +616,9 @@ unsafe fn run_avx512(
     initial_u: &[&[f64]],
     exc: &Excitation,
     layout: &MetricLayout,
+    rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, exc, layout)
+    run_body(nets, errors, initial_u, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -591,8 +629,9 @@ unsafe fn run_avx2(
     initial_u: &[&[f64]],
     exc: &Excitation,
     layout: &MetricLayout,
+    rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, exc, layout)
+    run_body(nets, errors, initial_u, exc, layout, rec)
 }
 
 #[inline(always)]
@@ -602,6 +641,7 @@ fn run_body(
     initial_u: &[&[f64]],
     exc: &Excitation,
     layout: &MetricLayout,
+    mut rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
     let count = nets.len().min(LANES);
     assert!(
@@ -716,6 +756,19 @@ fn run_body(
                 step_angle_deg,
                 &orders_cs,
             );
+            if let Some(r) = rec.as_deref_mut() {
+                let every = r.every.max(1);
+                if (step - settle) % every == 0 {
+                    let m = (step - settle) as f64;
+                    r.time.push(m * h);
+                    r.cam_angle_deg.push(m * step_angle_deg);
+                    r.cam_lift.push(c0.lift[0]);
+                    r.position.push((0..nc).map(|j| u[j][0] + block.kappa[j][0] * c0.lift[0]).collect());
+                    r.velocity.push((0..nc).map(|j| v[j][0] + block.kappa[j][0] * c0.rate[0]).collect());
+                    r.acceleration.push((0..nc).map(|j| a1[j][0] + block.kappa[j][0] * c0.accel[0]).collect());
+                    r.force.push(force.iter().map(|f| f[0]).collect());
+                }
+            }
         }
         for j in 0..nc {
             for l in 0..LANES {

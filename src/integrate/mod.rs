@@ -8,6 +8,7 @@
 
 pub mod cpu;
 pub mod plan;
+pub mod trace;
 
 use rayon::prelude::*;
 

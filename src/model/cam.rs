@@ -31,7 +31,7 @@
 //! `v_r · (θ − θ_open)`: the ramp has exactly the velocity `h_r / L_r` over the last
 //! `1 − RAMP_BLEND_FRACTION / 2` (90 %) of its nominal duration and reaches exactly `h_r`
 //! at its nominal end. The price is that the lift leaves the base circle `b/2` before the
-//! nominal `open_rad` (by at most `v_r·b/64`, a few µm, at `open_rad` itself); likewise the
+//! nominal `open_rad` (by `5·v_r·b/64`, a few µm, at `open_rad` itself); likewise the
 //! lift returns to the base circle `b/2` after the nominal end of the closing ramp.
 //! [`CamProfile::event_window`] reports this true support of non-zero lift.
 //!

@@ -27,6 +27,10 @@ const ZERO: Lane = [0.0; LANES];
 const DIVERGED_DEVIATION: f64 = 1.0;
 const DIVERGED_RATE: f64 = 1.0e4;
 
+/// A valve re-opening after first seating counts as a bounce when it lifts more than this
+/// off the seat (m): below it is seat-contact chatter of nanometres, not a bounce.
+pub const BOUNCE_LIFT: f64 = 10e-6;
+
 #[derive(Clone, Copy)]
 enum Power {
     One,
@@ -445,29 +449,33 @@ fn accumulate(
         let (f, d) = (&force[e], &defl[e]);
         for l in 0..LANES {
             acc.seat_f_max[l] = acc.seat_f_max[l].max(f[l]);
-            let closed = if d[l] > 0.0 { 1.0 } else { 0.0 };
+            let closed = d[l] > 0.0;
             let lift_above_seat = -d[l];
-            if on_event && closed == 0.0 {
+            if on_event && !closed {
                 acc.seat_opened[l] = 1.0;
             }
             if acc.seat_opened[l] == 1.0 && !on_event {
                 if acc.seat_seated[l] == 0.0 {
-                    if closed == 1.0 {
+                    if closed {
                         // First impact after the event: the seating velocity.
                         let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
                         acc.seating_velocity[l] = acc.seating_velocity[l].max(vel.abs());
                         acc.seat_seated[l] = 1.0;
+                        acc.seat_closed_prev[l] = 1.0;
                     }
                 } else {
-                    if closed == 0.0 && acc.seat_closed_prev[l] == 1.0 {
+                    // A bounce is a re-opening by more than BOUNCE_LIFT after first seating;
+                    // the count re-arms once the valve is back on its seat.
+                    if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev[l] == 1.0 {
                         acc.bounce_rev[l] += 1.0;
+                        acc.seat_closed_prev[l] = 0.0;
                     }
-                    if closed == 0.0 {
-                        acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
+                    if closed {
+                        acc.seat_closed_prev[l] = 1.0;
                     }
+                    acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
                 }
             }
-            acc.seat_closed_prev[l] = closed;
         }
     }
     if let Some((e, _)) = m.layout.spring {

@@ -1,0 +1,375 @@
+//! The buffers the GPU integrator reads and writes, laid out once.
+//!
+//! Contract: every struct here is `#[repr(C)]`, `bytemuck::Pod`, made of 4-byte scalar
+//! members only, and mirrors the WGSL struct of the same name in `shaders/integrate.wgsl`
+//! member by member (so both layouts are the plain C layout: offset = 4 × index, no
+//! padding). `tests/shader_validation.rs` checks every size and member offset against
+//! naga's reflection of the shader, so the two cannot drift apart silently.
+//!
+//! Per-lane arrays are indexed `[i * lanes + lane]` (lane innermost) so neighbouring
+//! invocations touch neighbouring words.
+
+use bytemuck::{Pod, Zeroable};
+
+/// `NONE` in the shader: no contact slot.
+pub const NONE: u32 = u32::MAX;
+/// Element law codes (`ElementShape::law`).
+pub const LAW_SPRING: u32 = 0;
+/// One-sided contact.
+pub const LAW_CONTACT: u32 = 1;
+/// Hertz exponent codes (`ElementShape::power`): exact fast paths, then `pow`.
+pub const POWER_ONE: u32 = 0;
+/// δ^1.5 as δ·sqrt(δ).
+pub const POWER_THREE_HALVES: u32 = 1;
+/// δ².
+pub const POWER_TWO: u32 = 2;
+/// `pow(δ, p)`.
+pub const POWER_GENERAL: u32 = 3;
+/// `ElementShape::flags`: the cam contact whose Hertz stress is reported.
+pub const FLAG_HERTZ: u32 = 1;
+/// The valve seat.
+pub const FLAG_SEAT: u32 = 2;
+/// The valve spring.
+pub const FLAG_SPRING: u32 = 4;
+/// Size of the shader's per-invocation coordinate arrays.
+pub const SHADER_MAX_COORDINATES: usize = 16;
+/// Workgroup size of `main` (`@workgroup_size(64)`).
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// Uniform parameters of one batch at one speed.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct Params {
+    /// Lanes (variants) in the batch.
+    pub lanes: u32,
+    /// Coordinates of the network.
+    pub coords: u32,
+    /// Elements of the network.
+    pub elements: u32,
+    /// Monitored contacts (`ContactAcc` slots per lane).
+    pub contacts: u32,
+    /// Camshaft orders accumulated.
+    pub orders: u32,
+    /// Steps per camshaft revolution.
+    pub steps_per_rev: u32,
+    /// Steps before measuring.
+    pub settle_steps: u32,
+    /// Steps in all.
+    pub total_steps: u32,
+    /// Most steps one dispatch advances a lane.
+    pub chunk_steps: u32,
+    /// Valve coordinate.
+    pub valve: u32,
+    /// 1: compensated (Kahan) update of u, v; 0: plain.
+    pub compensated: u32,
+    /// Padding.
+    pub pad0: u32,
+    /// Step, s.
+    pub h: f32,
+    /// Camshaft angular velocity, rad/s.
+    pub omega: f32,
+    /// Profile-error harmonic number n.
+    pub profile_order: f32,
+    /// Cam angle per step, degrees.
+    pub step_angle_deg: f32,
+}
+
+/// The structure of one element, shared by every lane.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct ElementShape {
+    /// Coordinate of term 0 (unused terms: 0, with a zero coefficient).
+    pub coord0: u32,
+    /// Coordinate of term 1.
+    pub coord1: u32,
+    /// Coordinate of term 2.
+    pub coord2: u32,
+    /// Coordinate of term 3.
+    pub coord3: u32,
+    /// Projection of term 0: 0 one, 1 cos α, 2 sin α.
+    pub proj0: u32,
+    /// Projection of term 1.
+    pub proj1: u32,
+    /// Projection of term 2.
+    pub proj2: u32,
+    /// Projection of term 3.
+    pub proj3: u32,
+    /// [`LAW_SPRING`] or [`LAW_CONTACT`].
+    pub law: u32,
+    /// Hertz exponent code (`POWER_*`).
+    pub power: u32,
+    /// Hertz exponent p (for [`POWER_GENERAL`]).
+    pub exponent: f32,
+    /// Index of its `ContactAcc` slot, or [`NONE`].
+    pub contact_slot: u32,
+    /// `FLAG_*` bits.
+    pub flags: u32,
+    /// Padding.
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
+    /// Padding.
+    pub pad2: u32,
+}
+
+/// The numbers of one element for one lane.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct ElementParams {
+    /// Coefficient of term 0.
+    pub c0: f32,
+    /// Coefficient of term 1.
+    pub c1: f32,
+    /// Coefficient of term 2.
+    pub c2: f32,
+    /// Coefficient of term 3.
+    pub c3: f32,
+    /// Kinematic excitation E_one.
+    pub e_one: f32,
+    /// E_cos.
+    pub e_cos: f32,
+    /// E_sin.
+    pub e_sin: f32,
+    /// Gap, m.
+    pub gap: f32,
+    /// Spring: preload. Contact: linear stiffness.
+    pub k0: f32,
+    /// Spring: stiffness. Contact: quadratic stiffness.
+    pub k1: f32,
+    /// Spring: damping. Contact: Hertz coefficient.
+    pub k2: f32,
+    /// Contact: penetration damping.
+    pub k3: f32,
+    /// Contact: separation damping.
+    pub k4: f32,
+    /// Contact: 1 / damping depth (1e30 for no fade-in).
+    pub k5: f32,
+    /// Padding.
+    pub pad0: f32,
+    /// Padding.
+    pub pad1: f32,
+}
+
+/// One coordinate of one lane.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct CoordParams {
+    /// 1 / mass.
+    pub inv_mass: f32,
+    /// Kinematic ratio κ.
+    pub kappa: f32,
+}
+
+/// Per-lane numbers that are not per element.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct LaneParams {
+    /// Eccentricity sin θ coefficient, m.
+    pub ecc_sin: f32,
+    /// Eccentricity cos θ coefficient, m.
+    pub ecc_cos: f32,
+    /// Profile error sin nθ coefficient, m.
+    pub prof_sin: f32,
+    /// Profile error cos nθ coefficient, m.
+    pub prof_cos: f32,
+    /// Valve lash, m.
+    pub valve_lash: f32,
+    /// E* / (π W) of the cam contact, Pa/(N/m)·m.
+    pub hertz_k: f32,
+    /// 1 / roller radius (0 flat), 1/m.
+    pub inv_roller: f32,
+    /// Padding.
+    pub pad0: f32,
+}
+
+/// The nominal cam at one half step, f32 ([`crate::integrate::plan::ExcitationPoint`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct ExcitationPoint {
+    /// Lift, m.
+    pub lift: f32,
+    /// dh/dt.
+    pub lift_rate: f32,
+    /// d²h/dt².
+    pub lift_accel: f32,
+    /// cos α.
+    pub cos_pressure: f32,
+    /// sin α.
+    pub sin_pressure: f32,
+    /// 1 / pitch radius.
+    pub inv_pitch_radius: f32,
+    /// Cam radius of curvature.
+    pub cam_radius: f32,
+    /// sin θ.
+    pub sin_theta: f32,
+    /// cos θ.
+    pub cos_theta: f32,
+    /// sin nθ.
+    pub sin_n_theta: f32,
+    /// cos nθ.
+    pub cos_n_theta: f32,
+    /// 1 on the event.
+    pub on_event: f32,
+}
+
+impl From<&crate::integrate::plan::ExcitationPoint> for ExcitationPoint {
+    fn from(p: &crate::integrate::plan::ExcitationPoint) -> Self {
+        ExcitationPoint {
+            lift: p.lift as f32,
+            lift_rate: p.lift_rate as f32,
+            lift_accel: p.lift_accel as f32,
+            cos_pressure: p.cos_pressure as f32,
+            sin_pressure: p.sin_pressure as f32,
+            inv_pitch_radius: p.inv_pitch_radius as f32,
+            cam_radius: p.cam_radius as f32,
+            sin_theta: p.sin_theta as f32,
+            cos_theta: p.cos_theta as f32,
+            sin_n_theta: p.sin_n_theta as f32,
+            cos_n_theta: p.cos_n_theta as f32,
+            on_event: p.on_event as f32,
+        }
+    }
+}
+
+/// One coordinate's state in one lane (deviation and its compensation terms).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct CoordState {
+    /// Deviation u = q − κh.
+    pub u: f32,
+    /// Its rate.
+    pub v: f32,
+    /// Kahan compensation of u.
+    pub u_lo: f32,
+    /// Kahan compensation of v.
+    pub v_lo: f32,
+}
+
+/// One lane's scalar accumulators and step counter.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct LaneAcc {
+    /// Peak Hertz stress, Pa.
+    pub stress_max: f32,
+    /// Seat opened on this revolution's event.
+    pub seat_opened: f32,
+    /// Seated after this revolution's event.
+    pub seat_seated: f32,
+    /// Seat closed at the previous sample.
+    pub seat_closed_prev: f32,
+    /// Seating velocity, m/s.
+    pub seating_velocity: f32,
+    /// Bounces this revolution.
+    pub bounce_rev: f32,
+    /// Most bounces in a revolution.
+    pub bounce_max: f32,
+    /// Largest bounce lift, m.
+    pub bounce_height: f32,
+    /// Peak seat force, N.
+    pub seat_f_max: f32,
+    /// Peak valve-spring force, N.
+    pub spring_f_max: f32,
+    /// Peak |valve acceleration|.
+    pub a_peak: f32,
+    /// Σ a² (added chunk by chunk).
+    pub a_sq: f32,
+    /// Largest |lift deviation|, m.
+    pub dev_max: f32,
+    /// Peak |valve velocity|.
+    pub v_max: f32,
+    /// 1 once the lane diverged.
+    pub diverged: f32,
+    /// Steps done.
+    pub step: u32,
+}
+
+/// One monitored contact's accumulators in one lane.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct ContactAcc {
+    /// 1 once it separated on the event.
+    pub loss: f32,
+    /// Loss duration this revolution, deg.
+    pub dur_rev: f32,
+    /// Worst revolution's loss duration.
+    pub dur_max: f32,
+    /// Separations this revolution.
+    pub cnt_rev: f32,
+    /// Worst revolution's separations.
+    pub cnt_max: f32,
+    /// Separated at the previous sample.
+    pub in_loss: f32,
+    /// Largest gap, m.
+    pub gap_max: f32,
+    /// Peak force.
+    pub f_max: f32,
+    /// Smallest force on the event (f32::MAX until the event is seen).
+    pub f_min: f32,
+    /// Padding.
+    pub pad0: f32,
+    /// Padding.
+    pub pad1: f32,
+    /// Padding.
+    pub pad2: f32,
+}
+
+/// One camshaft order's running DFT sums in one lane.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct OrderAcc {
+    /// Σ a cos kθ.
+    pub c: f32,
+    /// Σ a sin kθ.
+    pub s: f32,
+}
+
+/// Name, size and `(member, offset)` list of a mirrored struct.
+pub type StructLayout = (&'static str, usize, Vec<(&'static str, usize)>);
+
+macro_rules! layout_of {
+    ($t:ident { $($m:ident),* $(,)? }) => {
+        (
+            stringify!($t),
+            std::mem::size_of::<$t>(),
+            vec![$((stringify!($m), std::mem::offset_of!($t, $m))),*],
+        )
+    };
+}
+
+/// Size and member offsets of every mirrored struct, as Rust lays them out, for the test
+/// that compares them with naga's reflection of the shader.
+pub fn struct_layouts() -> Vec<StructLayout> {
+    vec![
+        layout_of!(Params {
+            lanes, coords, elements, contacts, orders, steps_per_rev, settle_steps,
+            total_steps, chunk_steps, valve, compensated, pad0, h, omega, profile_order,
+            step_angle_deg
+        }),
+        layout_of!(ElementShape {
+            coord0, coord1, coord2, coord3, proj0, proj1, proj2, proj3, law, power,
+            exponent, contact_slot, flags, pad0, pad1, pad2
+        }),
+        layout_of!(ElementParams {
+            c0, c1, c2, c3, e_one, e_cos, e_sin, gap, k0, k1, k2, k3, k4, k5, pad0, pad1
+        }),
+        layout_of!(CoordParams { inv_mass, kappa }),
+        layout_of!(LaneParams {
+            ecc_sin, ecc_cos, prof_sin, prof_cos, valve_lash, hertz_k, inv_roller, pad0
+        }),
+        layout_of!(ExcitationPoint {
+            lift, lift_rate, lift_accel, cos_pressure, sin_pressure, inv_pitch_radius,
+            cam_radius, sin_theta, cos_theta, sin_n_theta, cos_n_theta, on_event
+        }),
+        layout_of!(CoordState { u, v, u_lo, v_lo }),
+        layout_of!(LaneAcc {
+            stress_max, seat_opened, seat_seated, seat_closed_prev, seating_velocity,
+            bounce_rev, bounce_max, bounce_height, seat_f_max, spring_f_max, a_peak, a_sq,
+            dev_max, v_max, diverged, step
+        }),
+        layout_of!(ContactAcc {
+            loss, dur_rev, dur_max, cnt_rev, cnt_max, in_loss, gap_max, f_max, f_min, pad0,
+            pad1, pad2
+        }),
+        layout_of!(OrderAcc { c, s }),
+    ]
+}

@@ -8,7 +8,12 @@ use valvetol::runner::{self, RunOutput};
 use valvetol::study::Study;
 
 /// A direct-acting train with stiff contacts, no clearance and no ramps: a cycloidal
-/// cam of `lift_mm` over `rise_deg` + `rise_deg`, spring `rate` N/mm with `preload`.
+/// 8 mm cam over 70° + 70°, spring 30 N/mm with `preload`, tappet 40 g, valve 60 g.
+/// The contacts are stiff (1e9 N/m) and well damped (ζ ≈ 0.25): the cycloidal law's jerk
+/// jumps (event ends, nose) excite the train's ~20 kHz mode, and with light damping that
+/// ringing (±15 N at 3000 rpm with 400 N·s/m) would blur the quasi-static threshold these
+/// tests compare against. The spring is undamped so that its force is the quasi-static
+/// `F0 + k·lift` (2 N·s/m would take ~5 N off it while the valve closes at 2.4 m/s).
 /// `extra` is appended (sections may be overridden by writing them there instead).
 pub fn stiff_direct_acting(camshaft_rpm: &str, preload: &str, extra: &str) -> String {
     format!(
@@ -37,11 +42,11 @@ hold_force_n = 2
 
 [cam_contact]
 stiffness_n_per_mm = 1e6
-damping_n_s_per_m = 400
+damping_n_s_per_m = 3000
 
 [stem_contact]
 stiffness_n_per_mm = 1e6
-damping_n_s_per_m = 400
+damping_n_s_per_m = 3000
 
 [valve]
 mass_g = 60
@@ -49,7 +54,7 @@ mass_g = 60
 [valve_spring]
 rate_n_per_mm = 30
 preload_n = {preload}
-damping_n_s_per_m = 2
+damping_n_s_per_m = 0
 
 [seat]
 stiffness_n_per_mm = 1e5

@@ -208,6 +208,36 @@ impl Model {
             follower: nominal.follower,
             event_threshold,
         };
+        // A cam whose surface curvature radius reaches zero under the follower is undercut:
+        // no grinder can make it and the Hertz stress would be infinite.
+        let min_radius = (0..3600)
+            .map(|i| {
+                let p = cam.evaluate(i as f64 * 2.0 * PI / 3600.0);
+                match nominal.follower {
+                    network::FollowerGeometry::Flat => cam::flat_follower_curvature_radius(base_radius, &p),
+                    network::FollowerGeometry::Roller { radius } => {
+                        let r = cam::roller_curvature_radius(base_radius, radius, &p);
+                        // A concave flank is fine while its hollow is wider than the roller.
+                        if r < 0.0 && -r > radius {
+                            f64::INFINITY
+                        } else {
+                            r
+                        }
+                    }
+                }
+            })
+            .fold(f64::INFINITY, f64::min);
+        if min_radius <= 0.0 {
+            return Err(study.error(
+                "cam",
+                "base_radius_mm",
+                format!(
+                    "the cam is undercut: its radius of curvature under the follower falls to {:.2} mm; \
+                     expected > 0 (increase base_radius_mm or the rise/return durations, or lower lift_mm)",
+                    min_radius * 1e3
+                ),
+            ));
+        }
         let (open, close) = cam.event_window();
         let theta_start = (0.5 * (open + close) + PI).rem_euclid(2.0 * PI);
         let p0 = cam.evaluate(theta_start);

@@ -148,6 +148,8 @@ pub struct Study {
     pub criteria: Vec<Criterion>,
     /// The study file as JSON (echoed into `summary.json`).
     pub echo: serde_json::Value,
+    /// The study text (for locating keys in later errors).
+    pub source: String,
 }
 
 /// A scattered parameter of the study: what a variant draws.
@@ -908,16 +910,16 @@ impl Study {
             components,
             criteria,
             echo,
+            source: text.to_string(),
         };
         Ok(study)
     }
 
     /// Builds a [`StudyError`] about a key of this study (for checks made after parsing).
     pub fn error(&self, section: &str, key: &str, message: impl Into<String>) -> StudyError {
-        let text = std::fs::read_to_string(&self.file).unwrap_or_default();
         let ctx = Ctx {
             file: self.file.display().to_string(),
-            text: &text,
+            text: &self.source,
         };
         ctx.err(section, key, message)
     }

@@ -29,7 +29,7 @@ settling_revolutions = 1
 
 [cam]
 law = "cycloidal"
-base_radius_mm = 15
+base_radius_mm = 30
 lift_mm = 8
 open_deg = 110
 rise_deg = 70

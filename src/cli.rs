@@ -1,4 +1,4 @@
-//! Command-line interface: `run`, `check`, `model`, `keys`.
+//! Command-line interface: `run`, `check`, `model`, `keys`, `report`, `trace`.
 //!
 //! Contract: parses arguments, calls the library, prints. Exit codes: 0 ran (or valid),
 //! 1 invalid study or failed run, 2 with `--strict` when any verdict is FAIL or
@@ -74,6 +74,43 @@ enum Command {
     },
     /// Print the reference of every study key (Markdown).
     Keys,
+    /// List the GPU adapters wgpu sees (what `--backend gpu|auto` can use).
+    Devices,
+    /// Re-render report.html, summary.md and criteria.xml of a finished run folder from
+    /// its summary.json, variants.csv and traces/ (no re-run).
+    Report {
+        /// Output folder of `valvetol run`.
+        dir: PathBuf,
+    },
+    /// Record the full time history of one variant (or the nominal train) at one speed:
+    /// trace.csv, trace.json and SVG plots.
+    Trace {
+        /// Study file (TOML).
+        study: PathBuf,
+        /// Variant index (as in variants.csv).
+        #[arg(long, conflicts_with = "nominal", required_unless_present = "nominal")]
+        variant: Option<u64>,
+        /// Trace the nominal train (no tolerances, no cam errors) instead of a variant.
+        #[arg(long)]
+        nominal: bool,
+        /// Camshaft speed, rpm (default: the study's first speed).
+        #[arg(long)]
+        speed: Option<f64>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Record every N-th integration step (default: about 3600 samples per revolution;
+        /// 1 records every step).
+        #[arg(long)]
+        every: Option<usize>,
+        /// The run's sample count, where it overrode the study's (variant draws of some
+        /// sampling designs depend on it).
+        #[arg(long)]
+        samples: Option<u64>,
+        /// The run's seed, where it overrode the study's.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
 }
 
 /// Runs the command line; returns the exit code.
@@ -114,7 +151,81 @@ pub fn main() -> i32 {
             print!("{}", crate::study::schema::key_reference());
             0
         }
+        Command::Devices => cmd_devices(),
+        Command::Report { dir } => match report::write_reports(&dir) {
+            Ok(files) => {
+                for f in files {
+                    eprintln!("wrote {}", f.display());
+                }
+                0
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                1
+            }
+        },
+        Command::Trace {
+            study,
+            variant,
+            nominal,
+            speed,
+            out,
+            every,
+            samples,
+            seed,
+        } => {
+            let s = match Study::load(&study) {
+                Ok(s) => runner::apply_options(
+                    s,
+                    &RunOptions {
+                        samples,
+                        seed,
+                        backend: None,
+                    },
+                ),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return 1;
+                }
+            };
+            let Some(rpm) = speed.or_else(|| s.speeds_camshaft_rpm.first().copied()) else {
+                eprintln!("error: no speed: give --speed RPM");
+                return 1;
+            };
+            let variant = if nominal { None } else { variant };
+            match report::traces::write_single_trace(&s, variant, rpm, every, &out) {
+                Ok(files) => {
+                    for f in files {
+                        eprintln!("wrote {}", f.display());
+                    }
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
     }
+}
+
+fn cmd_devices() -> i32 {
+    let adapters = crate::integrate::gpu::list_adapters();
+    if adapters.is_empty() {
+        println!(
+            "no GPU adapter (for a software one, install Mesa's lavapipe: mesa-vulkan-drivers)"
+        );
+    }
+    for a in &adapters {
+        let kind = if a.hardware { "hardware" } else { "software" };
+        println!("{kind:<8}  {a}");
+    }
+    let auto = match crate::integrate::gpu::GpuContext::hardware() {
+        Ok(Some(c)) => format!("gpu on {}", c.describe()),
+        _ => format!("cpu ({})", runner::cpu_device()),
+    };
+    println!("--backend auto uses: {auto}");
+    0
 }
 
 fn cmd_check(path: PathBuf) -> i32 {
@@ -201,13 +312,20 @@ fn cmd_run(
     } else {
         indicatif::ProgressBar::hidden()
     };
-    bar.set_message(format!("{} on {}", study.name, runner::cpu_device()));
+    let backend = match runner::Backend::select(study.backend) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    bar.set_message(format!("{} on {}", study.name, backend.device()));
     let progress = |done: u64, total: u64| {
         bar.set_length(total);
         bar.set_position(done);
     };
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let output = match runner::run(study, &progress) {
+    let output = match runner::run_on(study, &backend, &progress) {
         Ok(o) => o,
         Err(e) => {
             bar.abandon();
@@ -219,6 +337,10 @@ fn cmd_run(
     let summary = analysis::analyse(&output);
     if let Err(e) = report::write_run(&output, &summary, &out, &command) {
         eprintln!("error: {e}");
+        return 1;
+    }
+    if let Err(e) = report::finish_run(&output, &out) {
+        eprintln!("error: report (summary.json and variants.csv are complete): {e}");
         return 1;
     }
     eprintln!(

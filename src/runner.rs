@@ -6,6 +6,7 @@
 
 use std::time::Instant;
 
+use crate::integrate::gpu::GpuContext;
 use crate::integrate::plan::{self, Excitation, SpeedPlan, StepRule};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::Status;
@@ -95,21 +96,76 @@ pub fn apply_options(mut study: Study, opts: &RunOptions) -> Study {
     study
 }
 
+/// The backend a run integrates on, chosen once per run.
+#[derive(Debug)]
+pub enum Backend {
+    /// The f64 CPU reference (rayon, blocks of variants).
+    Cpu,
+    /// The WGSL integrator on a wgpu adapter.
+    Gpu(Box<GpuContext>),
+}
+
+impl Backend {
+    /// Resolves a study's backend choice: `cpu`; `gpu` — the best adapter wgpu can open
+    /// (hardware first, then a software one such as lavapipe), or an error listing what
+    /// was found; `auto` — a hardware GPU when there is one, otherwise the CPU backend
+    /// (on the 2-core development machine lavapipe measured ~10× slower than the CPU
+    /// backend: see `integrate::gpu`).
+    ///
+    /// # Errors
+    /// [`RunError::Backend`] when `gpu` is asked for and no adapter can be used.
+    pub fn select(choice: BackendChoice) -> Result<Backend, RunError> {
+        match choice {
+            BackendChoice::Cpu => Ok(Backend::Cpu),
+            BackendChoice::Gpu => GpuContext::new()
+                .map(|c| Backend::Gpu(Box::new(c)))
+                .map_err(|e| RunError::Backend(format!("--backend gpu: {e}"))),
+            BackendChoice::Auto => Ok(match GpuContext::hardware() {
+                Ok(Some(c)) => Backend::Gpu(Box::new(c)),
+                // No hardware GPU, or one that cannot be opened: the CPU backend.
+                Ok(None) | Err(_) => Backend::Cpu,
+            }),
+        }
+    }
+
+    /// `cpu` or `gpu` (summary.json's `backend`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu(_) => "gpu",
+        }
+    }
+
+    /// The device in words (summary.json's `device`, the progress line).
+    pub fn device(&self) -> String {
+        match self {
+            Backend::Cpu => cpu_device(),
+            Backend::Gpu(c) => format!("GPU {}, f32", c.describe()),
+        }
+    }
+}
+
 /// Runs a validated study; `progress(done, total)` is called as variants finish.
 ///
 /// # Errors
 /// [`RunError`] for a study the model rejects or a backend that cannot run.
 pub fn run(study: Study, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<RunOutput, RunError> {
+    let backend = Backend::select(study.backend)?;
+    run_on(study, &backend, progress)
+}
+
+/// Runs a validated study on a backend already chosen ([`Backend::select`]).
+///
+/// # Errors
+/// [`RunError`] for a study the model rejects or a backend that fails.
+pub fn run_on(
+    study: Study,
+    engine: &Backend,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<RunOutput, RunError> {
     let model = Model::new(&study)?;
     let plans = plans(&study, &model)?;
-    let (backend, device) = match study.backend {
-        BackendChoice::Cpu | BackendChoice::Auto => ("cpu".to_string(), cpu_device()),
-        BackendChoice::Gpu => {
-            return Err(RunError::Backend(
-                "the GPU backend is not available in this build: use --backend cpu".into(),
-            ))
-        }
-    };
+    let (backend, device) = (engine.name().to_string(), engine.device());
     let tolerances = study.tolerances();
     let t0 = Instant::now();
     let variants = integrate::prepare(&study, &model, &tolerances, 0..study.samples);
@@ -122,7 +178,13 @@ pub fn run(study: Study, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<RunOutp
             let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
             progress(d, total);
         };
-        let mut r = integrate::run_speed_cpu(&variants, &exc, &model.layout, &tick);
+        let mut r = match engine {
+            Backend::Cpu => integrate::run_speed_cpu(&variants, &exc, &model.layout, &tick),
+            Backend::Gpu(ctx) => {
+                integrate::gpu::run_speed_gpu(ctx, &variants, &exc, &model.layout, &tick)
+                    .map_err(|e| RunError::Backend(e.to_string()))?
+            }
+        };
         for (v, res) in variants.iter().zip(r.iter_mut()) {
             if res.status == Status::Ok {
                 res.metrics[model.layout.safety_factor] =

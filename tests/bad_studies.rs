@@ -73,10 +73,16 @@ fn every_bad_study_is_rejected_with_its_key_and_what_was_expected() {
     let mut failures = Vec::new();
     for (what, from, to, needles) in CASES {
         let text = base();
-        assert!(text.contains(from), "case `{what}`: base text lacks `{from}`");
+        assert!(
+            text.contains(from),
+            "case `{what}`: base text lacks `{from}`"
+        );
         let bad = text.replacen(from, to, 1);
         let err = std::panic::catch_unwind(|| error_of(&bad));
-        let key_line = to.lines().next().and_then(|first| bad.lines().position(|l| l.trim() == first.trim()));
+        let key_line = to
+            .lines()
+            .next()
+            .and_then(|first| bad.lines().position(|l| l.trim() == first.trim()));
         match err {
             Err(_) => failures.push(format!("{what}: accepted or panicked")),
             Ok(msg) => {
@@ -91,7 +97,14 @@ fn every_bad_study_is_rejected_with_its_key_and_what_was_expected() {
                 // Where the changed line is a key of the study, the error gives its line.
                 if let (Some(i), true) = (key_line, !to.is_empty() && to.contains(" = ")) {
                     let line = format!("bad.toml:{}:", i + 1);
-                    let named_key = to.lines().next().unwrap_or("").split('=').next().unwrap_or("").trim();
+                    let named_key = to
+                        .lines()
+                        .next()
+                        .unwrap_or("")
+                        .split('=')
+                        .next()
+                        .unwrap_or("")
+                        .trim();
                     if msg.contains(&format!("] {named_key}")) && !msg.starts_with(&line) {
                         failures.push(format!("{what}: `{msg}` lacks the line `{line}`"));
                     }
@@ -99,13 +112,22 @@ fn every_bad_study_is_rejected_with_its_key_and_what_was_expected() {
             }
         }
     }
-    assert!(failures.is_empty(), "{} case(s) wrong:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} case(s) wrong:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
 fn errors_give_the_line_of_the_key() {
     let text = base().replacen("mass_g = 60", "mass_g = -60", 1);
-    let line = text.lines().position(|l| l.trim() == "mass_g = -60").unwrap() + 1;
+    let line = text
+        .lines()
+        .position(|l| l.trim() == "mass_g = -60")
+        .unwrap()
+        + 1;
     let msg = error_of(&text);
     assert!(msg.starts_with(&format!("bad.toml:{line}: ")), "{msg}");
 }

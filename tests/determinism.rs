@@ -6,7 +6,10 @@ mod common;
 use valvetol::report;
 
 fn csv_of(text: &str, threads: usize) -> String {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("pool");
     pool.install(|| {
         let out = common::run(text);
         String::from_utf8(report::variants_csv(&out).expect("csv")).expect("utf8")
@@ -37,8 +40,22 @@ fn fewer_samples_give_the_same_first_rows() {
     let large = csv_of(&study(21), 2);
     let n = small.lines().count();
     let head: Vec<&str> = large.lines().take(n).collect();
-    assert_eq!(small.lines().collect::<Vec<_>>(), head, "prefix rows differ");
+    assert_eq!(
+        small.lines().collect::<Vec<_>>(),
+        head,
+        "prefix rows differ"
+    );
     // And the draws really scatter (a constant column would make this test vacuous).
-    let col = large.lines().nth(1).unwrap().split(',').nth(3).unwrap().to_string();
-    assert!(large.lines().skip(3).any(|l| l.split(',').nth(3).unwrap() != col));
+    let col = large
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(3)
+        .unwrap()
+        .to_string();
+    assert!(large
+        .lines()
+        .skip(3)
+        .any(|l| l.split(',').nth(3).unwrap() != col));
 }

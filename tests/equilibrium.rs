@@ -18,27 +18,62 @@ fn seated_direct_acting_train_balances_by_hand() {
     let (f0, k, k_seat, h, k_stem) = (250.0, 30e3, 1e8, 2.0, 1e9);
     let y_valve = (h - f0) / (k + k_seat);
     let y_tappet = y_valve + h / k_stem;
-    assert!((s.u[1] - y_valve).abs() < 1e-9 * y_valve.abs(), "valve {} vs {}", s.u[1], y_valve);
-    assert!((s.u[0] - y_tappet).abs() < 1e-9 * y_tappet.abs(), "tappet {} vs {}", s.u[0], y_tappet);
-    let force = |name: &str| s.forces[model.nominal.elements.iter().position(|e| e.name == name).unwrap()];
-    assert!((force("seat") - (f0 - h + k * y_valve)).abs() < 1e-6, "seat force {}", force("seat"));
-    assert_eq!(force("cam_contact"), 0.0, "the clearance keeps the cam contact open");
-    assert!((s.deflections[0] + 0.15e-3 + y_tappet).abs() < 1e-12, "cam gap = clearance + tappet travel");
+    assert!(
+        (s.u[1] - y_valve).abs() < 1e-9 * y_valve.abs(),
+        "valve {} vs {}",
+        s.u[1],
+        y_valve
+    );
+    assert!(
+        (s.u[0] - y_tappet).abs() < 1e-9 * y_tappet.abs(),
+        "tappet {} vs {}",
+        s.u[0],
+        y_tappet
+    );
+    let force = |name: &str| {
+        s.forces[model
+            .nominal
+            .elements
+            .iter()
+            .position(|e| e.name == name)
+            .unwrap()]
+    };
+    assert!(
+        (force("seat") - (f0 - h + k * y_valve)).abs() < 1e-6,
+        "seat force {}",
+        force("seat")
+    );
+    assert_eq!(
+        force("cam_contact"),
+        0.0,
+        "the clearance keeps the cam contact open"
+    );
+    assert!(
+        (s.deflections[0] + 0.15e-3 + y_tappet).abs() < 1e-12,
+        "cam gap = clearance + tappet travel"
+    );
 }
 
 #[test]
 fn rocker_roller_chain_carries_the_spring_preload_through_the_lever() {
     // Seed 000 train without a seat: the spring preload (less its own relaxation) reaches
     // the cam multiplied by L2/L1 = 2.5; every element of the chain is in compression.
-    let study = valvetol::study::Study::load(std::path::Path::new("studies/seed000_healthy.toml")).expect("study");
+    let study = valvetol::study::Study::load(std::path::Path::new("studies/seed000_healthy.toml"))
+        .expect("study");
     let model = Model::new(&study).expect("model");
     let net = &model.nominal;
-    let f = |name: &str| model.equilibrium.forces[net.elements.iter().position(|e| e.name == name).unwrap()];
+    let f = |name: &str| {
+        model.equilibrium.forces[net.elements.iter().position(|e| e.name == name).unwrap()]
+    };
     let ratio = 50.0 / 20.0;
     // Force balance is exact to Newton's 1e-9 relative tolerance.
     assert!((f("cam_contact") - ratio * f("rocker_valve")).abs() < 1e-6 * f("cam_contact"));
     assert!((f("rocker_valve") - f("valve_spring")).abs() < 1e-6 * f("valve_spring"));
-    assert!(f("valve_spring") < 940.0 && f("valve_spring") > 900.0, "spring relaxes by its travel: {}", f("valve_spring"));
+    assert!(
+        f("valve_spring") < 940.0 && f("valve_spring") > 900.0,
+        "spring relaxes by its travel: {}",
+        f("valve_spring")
+    );
     // And it really is an equilibrium: solve again from there and nothing moves.
     let again = statics::equilibrium(net, &CamState::BASE_CIRCLE).expect("equilibrium");
     assert!(again.residual <= 1e-9 * f("cam_contact"));

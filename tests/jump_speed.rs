@@ -45,6 +45,12 @@ fn dynamic_onset_of_contact_loss_agrees_with_the_quasi_static_jump_speed() {
     let preload = 150.0;
     let omega = predicted_jump_omega(preload);
     let rpm = omega * 60.0 / (2.0 * PI);
-    assert!(!loses_contact(0.98 * rpm, preload), "contact lost below the jump speed {rpm:.0} rpm");
-    assert!(loses_contact(1.02 * rpm, preload), "contact kept above the jump speed {rpm:.0} rpm");
+    assert!(
+        !loses_contact(0.98 * rpm, preload),
+        "contact lost below the jump speed {rpm:.0} rpm"
+    );
+    assert!(
+        loses_contact(1.02 * rpm, preload),
+        "contact kept above the jump speed {rpm:.0} rpm"
+    );
 }

@@ -43,15 +43,30 @@ fn contact_loss_probability_interval_covers_the_exact_value() {
     // truncated normal's, (Φ(z_c) − Φ(z_1)) / (1 − Φ(z_1)).
     let phi = |x: f64| Normal::new(0.0, 1.0).unwrap().cdf((x - mean) / sd);
     let exact = (phi(f_crit) - phi(1.0)) / (1.0 - phi(1.0));
-    let text = common::stiff_direct_acting(&format!("{rpm}"), &format!("{{ mean = {mean}, sd = {sd}, lower = 1 }}"), "")
-        .replace("samples = 16", "samples = 400");
+    let text = common::stiff_direct_acting(
+        &format!("{rpm}"),
+        &format!("{{ mean = {mean}, sd = {sd}, lower = 1 }}"),
+        "",
+    )
+    .replace("samples = 16", "samples = 400");
     let out = common::run(&text);
     let summary = valvetol::analysis::analyse(&out);
-    let p = summary.speeds[0].metrics["cam_contact_loss"].probability.clone().expect("probability");
+    let p = summary.speeds[0].metrics["cam_contact_loss"]
+        .probability
+        .clone()
+        .expect("probability");
     // The exact 95 % Clopper–Pearson interval must cover the exact value. The dynamic
     // threshold differs from the quasi-static one by ~3 N (residual ringing of the stiff,
     // damped train; measured), moving the probability by ≈ φ(z)·3/50 ≈ 0.02, inside the
     // interval's ±0.04 half-width at n = 400.
-    assert!(p.ci_low <= exact && exact <= p.ci_high, "exact {exact:.4} outside [{:.4}, {:.4}] (estimate {:.4}, {} of {})", p.ci_low, p.ci_high, p.estimate, p.events, p.n);
+    assert!(
+        p.ci_low <= exact && exact <= p.ci_high,
+        "exact {exact:.4} outside [{:.4}, {:.4}] (estimate {:.4}, {} of {})",
+        p.ci_low,
+        p.ci_high,
+        p.estimate,
+        p.events,
+        p.n
+    );
     assert!(p.events > 0 && p.events < p.n);
 }

@@ -11,8 +11,8 @@ use valvetol::integrate::cpu::{self, Recording};
 use valvetol::integrate::plan::{CamErrors, Excitation, ExcitationPoint, SpeedPlan};
 use valvetol::metrics::{MetricLayout, Status};
 use valvetol::model::network::{
-    ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, Network, Projection, Role,
-    SpringLaw, Term,
+    ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, Network,
+    Projection, Role, SpringLaw, Term,
 };
 
 const M: f64 = 0.1; // kg
@@ -22,17 +22,29 @@ const C: f64 = 20.0; // N·s/m → ζ = 0.05
 fn network(contact: Option<ContactLaw>) -> Network {
     let law = match contact {
         Some(c) => ElementLaw::Contact(c),
-        None => ElementLaw::Spring(SpringLaw { preload: 0.0, stiffness: K, damping: C }),
+        None => ElementLaw::Spring(SpringLaw {
+            preload: 0.0,
+            stiffness: K,
+            damping: C,
+        }),
     };
     // With a contact drive, a preloaded spring holds the mass on the driver (like a valve
     // spring): it separates where the drive decelerates faster than preload/m allows.
     let holding = contact.map(|_| Element {
         name: "holding_spring".into(),
-        terms: vec![Term { coordinate: 0, coefficient: 1.0, projection: Projection::One }],
+        terms: vec![Term {
+            coordinate: 0,
+            coefficient: 1.0,
+            projection: Projection::One,
+        }],
         lift_coefficient: 0.0,
         lift_projection: Projection::One,
         gap: 0.0,
-        law: ElementLaw::Spring(SpringLaw { preload: 20.0, stiffness: 1.0e4, damping: 0.0 }),
+        law: ElementLaw::Spring(SpringLaw {
+            preload: 20.0,
+            stiffness: 1.0e4,
+            damping: 0.0,
+        }),
         role: Role::Structure,
         hertz: None,
     });
@@ -46,7 +58,11 @@ fn network(contact: Option<ContactLaw>) -> Network {
         }],
         elements: vec![Element {
             name: "drive".into(),
-            terms: vec![Term { coordinate: 0, coefficient: -1.0, projection: Projection::One }],
+            terms: vec![Term {
+                coordinate: 0,
+                coefficient: -1.0,
+                projection: Projection::One,
+            }],
             lift_coefficient: 1.0,
             lift_projection: Projection::One,
             gap: 0.0,
@@ -96,13 +112,21 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
             }
         })
         .collect();
-    Excitation { plan, points, profile_order: 1.0 }
+    Excitation {
+        plan,
+        points,
+        profile_order: 1.0,
+    }
 }
 
 fn integrate(net: &Network, exc: &Excitation, u0: f64) -> Recording {
     let layout = MetricLayout::new(net, 2);
-    let mut rec = Recording { every: 1, ..Default::default() };
-    let (status, _) = cpu::integrate_recorded(net, &CamErrors::default(), &[u0], exc, &layout, &mut rec);
+    let mut rec = Recording {
+        every: 1,
+        ..Default::default()
+    };
+    let (status, _) =
+        cpu::integrate_recorded(net, &CamErrors::default(), &[u0], exc, &layout, &mut rec);
     assert_eq!(status, Status::Ok);
     rec
 }
@@ -165,8 +189,14 @@ fn forced_response_matches_the_closed_form() {
         worst = worst.max((p[0] - forced_exact(*t, 1e-4, w)).abs());
         peak = peak.max(p[0].abs());
     }
-    assert!(peak > 2e-4, "the response should be amplified near resonance, peak {peak:e}");
-    assert!(worst < 1e-8, "largest error {worst:e} m against the closed form");
+    assert!(
+        peak > 2e-4,
+        "the response should be amplified near resonance, peak {peak:e}"
+    );
+    assert!(
+        worst < 1e-8,
+        "largest error {worst:e} m against the closed form"
+    );
 }
 
 /// Largest error over the run: against the closed form for the linear drive, against the
@@ -177,11 +207,19 @@ fn error_at_end(net: &Network, steps: usize) -> f64 {
     let rec = integrate(net, &exc, 0.0);
     if matches!(net.elements[0].law, ElementLaw::Spring(_)) {
         let w = 2.0 * PI / period;
-        rec.time.iter().zip(&rec.position).map(|(t, p)| (p[0] - forced_exact(*t, 1e-4, w)).abs()).fold(0.0, f64::max)
+        rec.time
+            .iter()
+            .zip(&rec.position)
+            .map(|(t, p)| (p[0] - forced_exact(*t, 1e-4, w)).abs())
+            .fold(0.0, f64::max)
     } else {
         let fine = table(period, steps * 32, 1e-4, 1.0, 2);
         let r = integrate(net, &fine, 0.0);
-        rec.position.iter().enumerate().map(|(i, p)| (p[0] - r.position[32 * i][0]).abs()).fold(0.0, f64::max)
+        rec.position
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (p[0] - r.position[32 * i][0]).abs())
+            .fold(0.0, f64::max)
     }
 }
 
@@ -190,10 +228,16 @@ fn rk4_converges_at_fourth_order() {
     // Slope of log(error) against log(step) over two halvings must be 4 within 0.3: the
     // asymptotic range is reached when ω_n Δt ≤ 0.1 (here 0.08 → 0.02).
     let net = network(None);
-    let e: Vec<f64> = [100, 200, 400].iter().map(|&n| error_at_end(&net, n)).collect();
+    let e: Vec<f64> = [100, 200, 400]
+        .iter()
+        .map(|&n| error_at_end(&net, n))
+        .collect();
     let slope1 = (e[0] / e[1]).log2();
     let slope2 = (e[1] / e[2]).log2();
-    assert!((slope1 - 4.0).abs() < 0.3 && (slope2 - 4.0).abs() < 0.3, "errors {e:?}, slopes {slope1:.2} {slope2:.2}");
+    assert!(
+        (slope1 - 4.0).abs() < 0.3 && (slope2 - 4.0).abs() < 0.3,
+        "errors {e:?}, slopes {slope1:.2} {slope2:.2}"
+    );
 }
 
 fn contact_orders(damping: f64) -> (Vec<f64>, Vec<f64>) {
@@ -207,7 +251,10 @@ fn contact_orders(damping: f64) -> (Vec<f64>, Vec<f64>) {
         damping_depth: 2e-6,
     };
     let net = network(Some(contact));
-    let e: Vec<f64> = [400, 800, 1600, 3200].iter().map(|&n| error_at_end(&net, n)).collect();
+    let e: Vec<f64> = [400, 800, 1600, 3200]
+        .iter()
+        .map(|&n| error_at_end(&net, n))
+        .collect();
     let orders: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     eprintln!("contact drive, damping {damping}: errors {e:?}, observed orders {orders:?}");
     (e, orders)
@@ -221,7 +268,10 @@ fn hertzian_impacts_converge_above_second_order_without_damping() {
     // a local error of order Δt^2.5, so the global order is about 2.5 (not 4). We
     // require > 2 on every halving: a law with a force jump at touch gives ≈ 1.
     let (e, orders) = contact_orders(0.0);
-    assert!(orders.iter().all(|o| *o > 2.0), "errors {e:?}, observed orders {orders:?}");
+    assert!(
+        orders.iter().all(|o| *o > 2.0),
+        "errors {e:?}, observed orders {orders:?}"
+    );
 }
 
 #[test]

@@ -13,6 +13,10 @@
 //! AVX2 as well as the baseline and the best one is chosen at run time; no fused
 //! multiply-add is introduced, so every choice gives the same bits.
 
+// Lane loops index several same-length arrays by the lane number on purpose: that is the
+// form the vectoriser turns into one instruction per operation across the lanes.
+#![allow(clippy::needless_range_loop)]
+
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
 use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES, MAX_TERMS};
@@ -47,6 +51,7 @@ struct BlockTerm {
 }
 
 #[derive(Clone)]
+#[allow(clippy::large_enum_variant)] // a block holds a handful of these, by value on purpose
 enum BlockLaw {
     Spring {
         preload: Lane,
@@ -267,20 +272,44 @@ fn rhs(
                 sep,
                 inv_depth,
             } => {
+                // Plain compare-and-select instead of f64::max/min (which also handle
+                // NaN and so cost several instructions per lane), and the Hertz power
+                // chosen once per element, outside the lane loop, so the loop vectorises.
+                let mut x = ZERO;
                 for l in 0..LANES {
-                    let x = d[l].max(0.0);
-                    let xp = match power {
-                        Power::One => x,
-                        Power::ThreeHalves => x * x.sqrt(),
-                        Power::Two => x * x,
-                        Power::General(p) => x.powf(*p),
-                    };
-                    let elastic = linear[l] * x + quadratic[l] * x * x + hertz[l] * xp;
-                    let s = (x * inv_depth[l]).min(1.0);
+                    x[l] = if d[l] > 0.0 { d[l] } else { 0.0 };
+                }
+                let mut xp = ZERO;
+                match power {
+                    Power::One => xp = x,
+                    Power::ThreeHalves => {
+                        for l in 0..LANES {
+                            xp[l] = x[l] * x[l].sqrt();
+                        }
+                    }
+                    Power::Two => {
+                        for l in 0..LANES {
+                            xp[l] = x[l] * x[l];
+                        }
+                    }
+                    Power::General(p) => {
+                        for l in 0..LANES {
+                            xp[l] = x[l].powf(*p);
+                        }
+                    }
+                }
+                for l in 0..LANES {
+                    let elastic = linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l];
+                    let s0 = x[l] * inv_depth[l];
+                    let s = if s0 < 1.0 { s0 } else { 1.0 };
                     let step = s * s * (3.0 - 2.0 * s);
                     let c = if dd[l] > 0.0 { pen[l] } else { sep[l] };
-                    let total = (elastic + c * step * dd[l]).max(0.0);
-                    f[l] = if d[l] > 0.0 { total } else { 0.0 };
+                    let total = elastic + c * step * dd[l];
+                    f[l] = if d[l] > 0.0 && total > 0.0 {
+                        total
+                    } else {
+                        0.0
+                    };
                 }
             }
         }
@@ -590,7 +619,14 @@ pub fn integrate_recorded(
     layout: &MetricLayout,
     recording: &mut Recording,
 ) -> (Status, Vec<f64>) {
-    let mut r = run_dispatch(&[net], &[*errors], &[initial_u], exc, layout, Some(recording));
+    let mut r = run_dispatch(
+        &[net],
+        &[*errors],
+        &[initial_u],
+        exc,
+        layout,
+        Some(recording),
+    );
     r.remove(0)
 }
 
@@ -771,9 +807,21 @@ fn run_body(
                     r.time.push(m * h);
                     r.cam_angle_deg.push(m * step_angle_deg);
                     r.cam_lift.push(c0.lift[0]);
-                    r.position.push((0..nc).map(|j| u[j][0] + block.kappa[j][0] * c0.lift[0]).collect());
-                    r.velocity.push((0..nc).map(|j| v[j][0] + block.kappa[j][0] * c0.rate[0]).collect());
-                    r.acceleration.push((0..nc).map(|j| a1[j][0] + block.kappa[j][0] * c0.accel[0]).collect());
+                    r.position.push(
+                        (0..nc)
+                            .map(|j| u[j][0] + block.kappa[j][0] * c0.lift[0])
+                            .collect(),
+                    );
+                    r.velocity.push(
+                        (0..nc)
+                            .map(|j| v[j][0] + block.kappa[j][0] * c0.rate[0])
+                            .collect(),
+                    );
+                    r.acceleration.push(
+                        (0..nc)
+                            .map(|j| a1[j][0] + block.kappa[j][0] * c0.accel[0])
+                            .collect(),
+                    );
                     r.force.push(force.iter().map(|f| f[0]).collect());
                 }
             }
@@ -829,7 +877,8 @@ fn run_body(
             for l in 0..LANES {
                 u[j][l] += sixth * (v[j][l] + 2.0 * v2[j][l] + 2.0 * v3[j][l] + v4[j][l]);
                 v[j][l] += sixth * (a1[j][l] + 2.0 * a2[j][l] + 2.0 * a3[j][l] + a4[j][l]);
-                bad[l] |= !(u[j][l].abs() < DIVERGED_DEVIATION && v[j][l].abs() < DIVERGED_RATE);
+                // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
+                bad[l] |= !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE));
             }
         }
         if bad.iter().any(|b| *b) {

@@ -7,6 +7,7 @@
 //! [`VariantResult`] per variant in index order — identical whatever the thread count.
 
 pub mod cpu;
+pub mod gpu;
 pub mod plan;
 pub mod trace;
 

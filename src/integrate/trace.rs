@@ -4,6 +4,7 @@
 //! integrator, same metrics) and records the measured revolutions; [`trace_csv`] writes it
 //! as CSV (time, cam angle, every coordinate's position, velocity and acceleration, every
 //! element force, and the valve's kinematic and dynamic lift).
+#![allow(clippy::needless_range_loop)] // rows index several per-sample vectors together
 
 use crate::integrate::cpu::{self, Recording};
 use crate::integrate::plan::{self, CamErrors, Excitation, StepRule};
@@ -33,23 +34,39 @@ pub struct Trace {
 impl Trace {
     /// Valve lift (absolute), m, per sample.
     pub fn valve_lift(&self) -> Vec<f64> {
-        self.recording.position.iter().map(|p| p[self.network.valve]).collect()
+        self.recording
+            .position
+            .iter()
+            .map(|p| p[self.network.valve])
+            .collect()
     }
 
     /// Kinematic valve lift of the rigid train, `max(0, κ_v·h − lash)`, m, per sample.
     pub fn kinematic_valve_lift(&self) -> Vec<f64> {
         let kv = self.network.coordinates[self.network.valve].kinematic_ratio;
-        self.recording.cam_lift.iter().map(|h| (kv * h - self.network.valve_lash).max(0.0)).collect()
+        self.recording
+            .cam_lift
+            .iter()
+            .map(|h| (kv * h - self.network.valve_lash).max(0.0))
+            .collect()
     }
 
     /// Valve velocity, m/s, per sample.
     pub fn valve_velocity(&self) -> Vec<f64> {
-        self.recording.velocity.iter().map(|p| p[self.network.valve]).collect()
+        self.recording
+            .velocity
+            .iter()
+            .map(|p| p[self.network.valve])
+            .collect()
     }
 
     /// Valve acceleration, m/s², per sample.
     pub fn valve_acceleration(&self) -> Vec<f64> {
-        self.recording.acceleration.iter().map(|p| p[self.network.valve]).collect()
+        self.recording
+            .acceleration
+            .iter()
+            .map(|p| p[self.network.valve])
+            .collect()
     }
 
     /// Force of element `name`, N, per sample.
@@ -81,9 +98,18 @@ pub fn trace(
         study.settling_revolutions,
         model.theta_start,
     )?;
-    let exc = Excitation::new(&plan, &model.cam, &model.geometry, study.profile_error_order);
+    let exc = Excitation::new(
+        &plan,
+        &model.cam,
+        &model.geometry,
+        study.profile_error_order,
+    );
     let (network, errors, initial_u) = match variant {
-        None => (model.nominal.clone(), CamErrors::default(), model.equilibrium.u.clone()),
+        None => (
+            model.nominal.clone(),
+            CamErrors::default(),
+            model.equilibrium.u.clone(),
+        ),
         Some(i) => {
             let tolerances = study.tolerances();
             let mut v = integ::prepare(study, model, &tolerances, i..i + 1);
@@ -94,13 +120,29 @@ pub fn trace(
             (v.network, v.errors, v.initial_u)
         }
     };
-    let mut recording = Recording { every: every.max(1), ..Default::default() };
-    let (status, mut metrics) =
-        cpu::integrate_recorded(&network, &errors, &initial_u, &exc, &model.layout, &mut recording);
+    let mut recording = Recording {
+        every: every.max(1),
+        ..Default::default()
+    };
+    let (status, mut metrics) = cpu::integrate_recorded(
+        &network,
+        &errors,
+        &initial_u,
+        &exc,
+        &model.layout,
+        &mut recording,
+    );
     if status == Status::Ok {
         metrics[model.layout.safety_factor] = integ::spring_safety_factor(&network, &exc);
     }
-    Ok(Trace { variant, camshaft_rpm, network, recording, status, metrics })
+    Ok(Trace {
+        variant,
+        camshaft_rpm,
+        network,
+        recording,
+        status,
+        metrics,
+    })
 }
 
 /// The trace as CSV: `time_s, cam_angle_deg, cam_lift_mm, kinematic_valve_lift_mm`, then per
@@ -146,5 +188,5 @@ pub fn trace_csv(t: &Trace) -> anyhow::Result<Vec<u8>> {
         }
         w.write_record(&row)?;
     }
-    Ok(w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?)
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }

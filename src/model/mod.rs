@@ -214,7 +214,9 @@ impl Model {
             .map(|i| {
                 let p = cam.evaluate(i as f64 * 2.0 * PI / 3600.0);
                 match nominal.follower {
-                    network::FollowerGeometry::Flat => cam::flat_follower_curvature_radius(base_radius, &p),
+                    network::FollowerGeometry::Flat => {
+                        cam::flat_follower_curvature_radius(base_radius, &p)
+                    }
                     network::FollowerGeometry::Roller { radius } => {
                         let r = cam::roller_curvature_radius(base_radius, radius, &p);
                         // A concave flank is fine while its hollow is wider than the roller.

@@ -143,7 +143,8 @@ pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, String>
         }
     }
     let residual = norm(&r);
-    if !(residual <= 1e-6 * scale) {
+    // Written so that a NaN residual also fails.
+    if residual.is_nan() || residual > 1e-6 * scale {
         return Err(format!("no static equilibrium found (force imbalance {residual:.3e} N after {iterations} iterations)"));
     }
     let deflections: Vec<f64> = (0..net.elements.len())

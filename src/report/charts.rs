@@ -10,6 +10,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Colours shared by the charts and the HTML legend text.
 pub mod colour {
@@ -113,7 +114,8 @@ fn range_of(it: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
 
 /// Tick label: few significant digits, no float noise.
 pub fn tick(v: f64) -> String {
-    if v == 0.0 {
+    // Axis ticks computed as lo + i·step carry rounding noise around zero (2e-16).
+    if v.abs() < 1e-12 {
         return "0".into();
     }
     let a = v.abs();
@@ -161,7 +163,10 @@ pub fn decimate(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
     out
 }
 
-fn svg_of(size: (u32, u32), draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> anyhow::Result<()>) -> anyhow::Result<String> {
+fn svg_of(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> anyhow::Result<()>,
+) -> anyhow::Result<String> {
     let mut s = String::new();
     {
         let root = SVGBackend::with_string(&mut s, size).into_drawing_area();
@@ -187,13 +192,18 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             0.0,
         )
     });
-    let (y0, y1) = range_of(
+    let (y0, mut y1) = range_of(
         p.lines
             .iter()
             .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
             .chain(p.hmarks.iter().map(|m| m.at)),
         0.06,
     );
+    // Headroom for the legend box (upper right), so it does not hide the curves.
+    let legend_rows = p.lines.iter().filter(|l| !l.label.is_empty()).count();
+    if legend_rows > 0 {
+        y1 += (y1 - y0) * (0.08 + 0.075 * legend_rows as f64);
+    }
     svg_of(p.size, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(&p.title, (FONT, 16))
@@ -209,7 +219,8 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             .y_desc(&p.y_desc)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
-            .light_line_style(RGBColor(235, 235, 235))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(215, 215, 215))
             .label_style((FONT, 12))
             .axis_desc_style((FONT, 13))
             .draw()
@@ -228,7 +239,10 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
                     (x0 + 0.01 * (x1 - x0), m.at),
-                    (FONT, 11).into_font().color(&m.colour).pos(Pos::new(HPos::Left, VPos::Bottom)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&m.colour)
+                        .pos(Pos::new(HPos::Left, VPos::Bottom)),
                 )))
                 .map_err(err)?;
         }
@@ -238,7 +252,12 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             }
             let style = m.colour.stroke_width(1);
             chart
-                .draw_series(DashedLineSeries::new(vec![(m.at, y0), (m.at, y1)], 5, 4, style))
+                .draw_series(DashedLineSeries::new(
+                    vec![(m.at, y0), (m.at, y1)],
+                    5,
+                    4,
+                    style,
+                ))
                 .map_err(err)?;
             // Stagger labels so neighbouring marks do not overprint.
             let y = y1 - (y1 - y0) * (0.02 + 0.07 * (i % 4) as f64);
@@ -246,7 +265,10 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
                     (m.at, y),
-                    (FONT, 11).into_font().color(&m.colour).pos(Pos::new(HPos::Left, VPos::Top)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&m.colour)
+                        .pos(Pos::new(HPos::Left, VPos::Top)),
                 )))
                 .map_err(err)?;
         }
@@ -317,7 +339,7 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
         .filter(|a| a.is_finite() && *a >= dlo - 5.0 * span && *a <= dhi + 5.0 * span)
         .collect();
     let (x0, x1) = range_of(vals.iter().copied().chain(near.iter().copied()), 0.05);
-    let bins = ((vals.len() as f64).sqrt().ceil() as usize).clamp(6, 40);
+    let bins = ((vals.len() as f64).sqrt() * 1.5).ceil().clamp(10.0, 50.0) as usize;
     let width = (dhi - dlo) / bins as f64;
     let mut counts = vec![0usize; bins];
     if width > 0.0 {
@@ -345,7 +367,8 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
             .x_labels(6)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
-            .light_line_style(RGBColor(238, 238, 238))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(215, 215, 215))
             .label_style((FONT, 11))
             .axis_desc_style((FONT, 12))
             .draw()
@@ -357,16 +380,31 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
             (w, dlo - w / 2.0)
         };
         chart
-            .draw_series(counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(i, c)| {
-                let a = bx0 + i as f64 * bw;
-                Rectangle::new([(a, 0.0), (a + bw, *c as f64)], colour::BARS.filled())
-            }))
+            .draw_series(
+                counts
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0)
+                    .map(|(i, c)| {
+                        let a = bx0 + i as f64 * bw;
+                        Rectangle::new([(a, 0.0), (a + bw, *c as f64)], colour::BARS.filled())
+                    }),
+            )
             .map_err(err)?;
         chart
-            .draw_series(counts.iter().enumerate().filter(|(_, c)| **c > 0).map(|(i, c)| {
-                let a = bx0 + i as f64 * bw;
-                Rectangle::new([(a, 0.0), (a + bw, *c as f64)], RGBColor(70, 100, 140).stroke_width(1))
-            }))
+            .draw_series(
+                counts
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0)
+                    .map(|(i, c)| {
+                        let a = bx0 + i as f64 * bw;
+                        Rectangle::new(
+                            [(a, 0.0), (a + bw, *c as f64)],
+                            RGBColor(70, 100, 140).stroke_width(1),
+                        )
+                    }),
+            )
             .map_err(err)?;
         for (i, m) in h.marks.iter().enumerate() {
             if !m.at.is_finite() {
@@ -377,9 +415,13 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
             let style = m.colour.stroke_width(if m.dashed { 1 } else { 2 });
             let pts = vec![(at, 0.0), (at, ymax)];
             if m.dashed {
-                chart.draw_series(DashedLineSeries::new(pts, 5, 3, style)).map_err(err)?;
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 5, 3, style))
+                    .map_err(err)?;
             } else {
-                chart.draw_series(LineSeries::new(pts, style)).map_err(err)?;
+                chart
+                    .draw_series(LineSeries::new(pts, style))
+                    .map_err(err)?;
             }
             let label = if off {
                 format!("{} (off scale)", m.label)
@@ -387,14 +429,18 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
                 m.label.clone()
             };
             // Labels right of the line in the left half, left of it in the right half.
-            let hpos = if at > (x0 + x1) / 2.0 { HPos::Right } else { HPos::Left };
-            let dx = if hpos == HPos::Right { -0.008 } else { 0.008 } * (x1 - x0);
+            let right_half = at > (x0 + x1) / 2.0;
+            let hpos = if right_half { HPos::Right } else { HPos::Left };
+            let dx = if right_half { -0.008 } else { 0.008 } * (x1 - x0);
             let y = ymax * (0.97 - 0.075 * (i % 4) as f64);
             chart
                 .draw_series(std::iter::once(Text::new(
                     label,
                     (at + dx, y),
-                    (FONT, 11).into_font().color(&m.colour).pos(Pos::new(hpos, VPos::Top)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&m.colour)
+                        .pos(Pos::new(hpos, VPos::Top)),
                 )))
                 .map_err(err)?;
         }
@@ -456,7 +502,8 @@ pub fn probability_plot(
             .x_labels(6)
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
-            .light_line_style(RGBColor(238, 238, 238))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(215, 215, 215))
             .label_style((FONT, 11))
             .axis_desc_style((FONT, 12))
             .draw()
@@ -465,10 +512,18 @@ pub fn probability_plot(
             let mut poly: Vec<(f64, f64)> = points.iter().map(|p| (p.rpm, p.high)).collect();
             poly.extend(points.iter().rev().map(|p| (p.rpm, p.low)));
             chart
-                .draw_series(std::iter::once(Polygon::new(poly, colour::BARS.mix(0.35).filled())))
+                .draw_series(std::iter::once(Polygon::new(
+                    poly,
+                    colour::BARS.mix(0.35).filled(),
+                )))
                 .map_err(err)?
                 .label(band_label)
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], colour::BARS.mix(0.5).filled()));
+                .legend(|(x, y)| {
+                    Rectangle::new(
+                        [(x, y - 5), (x + 18, y + 5)],
+                        colour::BARS.mix(0.5).filled(),
+                    )
+                });
         }
         for p in points {
             let dx = (x1 - x0) * 0.012;
@@ -488,7 +543,11 @@ pub fn probability_plot(
             }
         }
         let anno = chart
-            .draw_series(points.iter().map(|p| Circle::new((p.rpm, p.estimate), 4, colour::NOMINAL.filled())))
+            .draw_series(
+                points
+                    .iter()
+                    .map(|p| Circle::new((p.rpm, p.estimate), 4, colour::NOMINAL.filled())),
+            )
             .map_err(err)?;
         anno.label(if points.len() > 1 {
             "estimate".to_string()
@@ -498,18 +557,29 @@ pub fn probability_plot(
         .legend(|(x, y)| Circle::new((x + 9, y), 4, colour::NOMINAL.filled()));
         if points.len() > 1 {
             chart
-                .draw_series(LineSeries::new(points.iter().map(|p| (p.rpm, p.estimate)), colour::NOMINAL.stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    points.iter().map(|p| (p.rpm, p.estimate)),
+                    colour::NOMINAL.stroke_width(1),
+                ))
                 .map_err(err)?;
         }
         for m in limits {
             chart
-                .draw_series(DashedLineSeries::new(vec![(x0, m.at), (x1, m.at)], 6, 4, m.colour.stroke_width(2)))
+                .draw_series(DashedLineSeries::new(
+                    vec![(x0, m.at), (x1, m.at)],
+                    6,
+                    4,
+                    m.colour.stroke_width(2),
+                ))
                 .map_err(err)?;
             chart
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
                     (x0 + 0.01 * (x1 - x0), m.at),
-                    (FONT, 11).into_font().color(&m.colour).pos(Pos::new(HPos::Left, VPos::Bottom)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&m.colour)
+                        .pos(Pos::new(HPos::Left, VPos::Bottom)),
                 )))
                 .map_err(err)?;
         }
@@ -587,7 +657,8 @@ pub fn tornado(title: &str, bars: &[TornadoBar], width: u32) -> anyhow::Result<S
             .y_label_formatter(&namer)
             .x_label_formatter(&|v| tick(*v))
             .disable_y_mesh()
-            .light_line_style(RGBColor(238, 238, 238))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(215, 215, 215))
             .label_style((FONT, 11))
             .axis_desc_style((FONT, 12))
             .draw()
@@ -600,7 +671,11 @@ pub fn tornado(title: &str, bars: &[TornadoBar], width: u32) -> anyhow::Result<S
             .map_err(err)?;
         for (k, b) in bars.iter().enumerate() {
             let y = (n - 1 - k) as f64;
-            let c = if b.src >= 0.0 { colour::MIN_MARGIN } else { colour::NOMINAL };
+            let c = if b.src >= 0.0 {
+                colour::MIN_MARGIN
+            } else {
+                colour::NOMINAL
+            };
             let v = if b.src.is_finite() { b.src } else { 0.0 };
             chart
                 .draw_series(std::iter::once(Rectangle::new(
@@ -622,7 +697,10 @@ pub fn tornado(title: &str, bars: &[TornadoBar], width: u32) -> anyhow::Result<S
                 .draw_series(std::iter::once(Text::new(
                     format!("{:.1} %", b.contribution_pct),
                     (x, y),
-                    (FONT, 11).into_font().pos(Pos::new(hpos, VPos::Center)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&BLACK)
+                        .pos(Pos::new(hpos, VPos::Center)),
                 )))
                 .map_err(err)?;
         }
@@ -680,7 +758,8 @@ pub fn order_spectrum(
             .y_desc("valve acceleration amplitude (m/s²)")
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
-            .light_line_style(RGBColor(238, 238, 238))
+            .light_line_style(RGBColor(246, 246, 246))
+            .bold_line_style(RGBColor(215, 215, 215))
             .label_style((FONT, 12))
             .axis_desc_style((FONT, 13))
             .draw()
@@ -689,22 +768,45 @@ pub fn order_spectrum(
             chart
                 .draw_series(median.iter().enumerate().map(|(i, m)| {
                     let k = (i + 1) as f64;
-                    Rectangle::new([(k - 0.3, 0.0), (k + 0.3, *m)], colour::BARS.mix(0.8).filled())
+                    Rectangle::new(
+                        [(k - 0.3, 0.0), (k + 0.3, *m)],
+                        colour::BARS.mix(0.8).filled(),
+                    )
                 }))
                 .map_err(err)?
                 .label("variants: median (bar), P99.865 (whisker)")
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 18, y + 5)], colour::BARS.filled()));
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 18, y + 5)], colour::BARS.filled())
+                });
             chart
-                .draw_series(p_tail.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, t)| {
-                    let k = (i + 1) as f64;
-                    PathElement::new(vec![(k, median.get(i).copied().unwrap_or(0.0)), (k, *t)], BLACK.stroke_width(1))
-                }))
+                .draw_series(
+                    p_tail
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(i, t)| {
+                            let k = (i + 1) as f64;
+                            PathElement::new(
+                                vec![(k, median.get(i).copied().unwrap_or(0.0)), (k, *t)],
+                                BLACK.stroke_width(1),
+                            )
+                        }),
+                )
                 .map_err(err)?;
             chart
-                .draw_series(p_tail.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(i, t)| {
-                    let k = (i + 1) as f64;
-                    PathElement::new(vec![(k - 0.15, *t), (k + 0.15, *t)], BLACK.stroke_width(1))
-                }))
+                .draw_series(
+                    p_tail
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(i, t)| {
+                            let k = (i + 1) as f64;
+                            PathElement::new(
+                                vec![(k - 0.15, *t), (k + 0.15, *t)],
+                                BLACK.stroke_width(1),
+                            )
+                        }),
+                )
                 .map_err(err)?;
         }
         for t in trains {
@@ -730,14 +832,26 @@ pub fn order_spectrum(
                 continue;
             }
             chart
-                .draw_series(DashedLineSeries::new(vec![(m.at, 0.0), (m.at, ymax)], 5, 4, m.colour.stroke_width(1)))
+                .draw_series(DashedLineSeries::new(
+                    vec![(m.at, 0.0), (m.at, ymax)],
+                    5,
+                    4,
+                    m.colour.stroke_width(1),
+                ))
                 .map_err(err)?;
-            let hpos = if m.at > x_max * 0.8 { HPos::Right } else { HPos::Left };
+            let hpos = if m.at > x_max * 0.8 {
+                HPos::Right
+            } else {
+                HPos::Left
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
                     (m.at, ymax * (0.6 - 0.07 * (i % 4) as f64)),
-                    (FONT, 11).into_font().color(&m.colour).pos(Pos::new(hpos, VPos::Top)),
+                    (FONT, 11)
+                        .into_font()
+                        .color(&m.colour)
+                        .pos(Pos::new(hpos, VPos::Top)),
                 )))
                 .map_err(err)?;
         }

@@ -1,8 +1,12 @@
-//! Output files of a run: `variants.csv` and `summary.json` — render, never compute.
+//! Output files of a run — render, never compute.
 //!
-//! Contract: [`write_run`] writes each file to a temporary name in the output folder and
-//! renames it into place, `summary.json` last, so a folder holding `summary.json` holds a
-//! finished run, and an interrupted write never leaves a file that looks complete.
+//! Contract: [`write_run`] writes `variants.csv` and `summary.json`, each to a temporary
+//! name in the output folder then renamed into place, `summary.json` last, so a folder
+//! holding `summary.json` holds a finished run, and an interrupted write never leaves a
+//! file that looks complete. [`finish_run`] then records the histories the report shows
+//! (`traces/`, see [`traces`]) and calls [`write_reports`], which renders `report.html`,
+//! `summary.md` and `criteria.xml` from the folder's files alone — the same path
+//! `valvetol report DIR` takes, so a re-render is identical to the first render.
 
 use std::io::Write;
 use std::path::Path;
@@ -11,6 +15,13 @@ use serde_json::json;
 
 use crate::analysis::Summary;
 use crate::runner::RunOutput;
+
+pub mod charts;
+pub mod data;
+pub mod html;
+pub mod junit;
+pub mod markdown;
+pub mod traces;
 
 /// Format of `summary.json` (bumped when a field changes meaning).
 pub const SUMMARY_FORMAT: u32 = 1;
@@ -101,7 +112,7 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
             w.write_record(&row)?;
         }
     }
-    Ok(w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?)
+    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }
 
 /// `summary.json` as a value.
@@ -184,7 +195,68 @@ pub fn write_run(
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     write_atomic(&dir.join("variants.csv"), &variants_csv(out)?)?;
-    let json = serde_json::to_vec_pretty(&summary_json(out, summary, command))?;
+    let mut value = summary_json(out, summary, command);
+    value["finished_at_utc"] = serde_json::Value::String(utc_string(std::time::SystemTime::now()));
+    let json = serde_json::to_vec_pretty(&value)?;
     write_atomic(&dir.join("summary.json"), &json)?;
     Ok(())
+}
+
+/// A time as ISO 8601 UTC, to the second (`2025-01-31T12:00:00Z`).
+pub fn utc_string(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant, "chrono-compatible low-level
+    // date algorithms", days_from_civil inverse).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+/// Renders `report.html`, `summary.md` and `criteria.xml` into `dir` from its
+/// `summary.json`, `variants.csv` and `traces/` (no re-run); returns the paths written.
+///
+/// # Errors
+/// A missing or malformed input file (named), or an I/O error.
+pub fn write_reports(dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    let folder = data::RunFolder::load(dir)?;
+    let now = utc_string(std::time::SystemTime::now());
+    let page = html::render(&folder, &now)?;
+    let md = markdown::render(&folder);
+    let xml = junit::render(&folder);
+    let mut written = Vec::new();
+    for (name, bytes) in [
+        ("summary.md", md.as_bytes()),
+        ("criteria.xml", xml.as_bytes()),
+        ("report.html", page.as_bytes()),
+    ] {
+        let p = dir.join(name);
+        write_atomic(&p, bytes)?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// After [`write_run`]: records the report's time histories into `dir/traces/` and
+/// renders the reports; returns the report paths.
+///
+/// # Errors
+/// A trace that cannot be recorded, or what [`write_reports`] reports.
+pub fn finish_run(out: &RunOutput, dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    traces::write_traces(out, dir)?;
+    write_reports(dir)
 }

@@ -542,7 +542,7 @@ fn read_speeds(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<f64>, StudyE
                     "a speed range needs { from = …, to = …, step = … } in rpm",
                 ));
             };
-            if !(step > 0.0) || to < from || ((to - from) / step) > 10_000.0 {
+            if step.is_nan() || step <= 0.0 || to < from || ((to - from) / step) > 10_000.0 {
                 return Err(ctx.err(
                     "study",
                     key,

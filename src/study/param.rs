@@ -309,74 +309,73 @@ impl RawTolerance {
             finite(n, v)?;
         }
         let (mut lower, mut upper) = (self.lower, self.upper);
-        let distribution = match (
-            self.mean,
-            self.sd,
-            self.min,
-            self.mode,
-            self.max,
-            self.nominal,
-            self.tol,
-        ) {
-            (Some(mean), Some(sd), None, None, None, None, None) => {
-                if sd < 0.0 {
-                    return Err(format!("`sd` must be ≥ 0, got {sd}"));
+        let distribution =
+            match (
+                self.mean,
+                self.sd,
+                self.min,
+                self.mode,
+                self.max,
+                self.nominal,
+                self.tol,
+            ) {
+                (Some(mean), Some(sd), None, None, None, None, None) => {
+                    if sd < 0.0 {
+                        return Err(format!("`sd` must be ≥ 0, got {sd}"));
+                    }
+                    if sd == 0.0 {
+                        Distribution::Fixed { value: mean }
+                    } else {
+                        Distribution::Normal { mean, sd }
+                    }
                 }
-                if sd == 0.0 {
-                    Distribution::Fixed { value: mean }
-                } else {
-                    Distribution::Normal { mean, sd }
+                (None, None, Some(min), None, Some(max), None, None) => {
+                    if min > max {
+                        return Err(format!(
+                            "uniform needs `min` ≤ `max`, got min {min} > max {max}"
+                        ));
+                    }
+                    if min == max {
+                        Distribution::Fixed { value: min }
+                    } else {
+                        Distribution::Uniform { min, max }
+                    }
                 }
-            }
-            (None, None, Some(min), None, Some(max), None, None) => {
-                if min > max {
-                    return Err(format!(
-                        "uniform needs `min` ≤ `max`, got min {min} > max {max}"
-                    ));
-                }
-                if min == max {
-                    Distribution::Fixed { value: min }
-                } else {
-                    Distribution::Uniform { min, max }
-                }
-            }
-            (None, None, Some(min), Some(mode), Some(max), None, None) => {
-                if !(min <= mode && mode <= max) || min == max {
-                    return Err(format!(
+                (None, None, Some(min), Some(mode), Some(max), None, None) => {
+                    if !(min <= mode && mode <= max) || min == max {
+                        return Err(format!(
                         "triangular needs min ≤ mode ≤ max and min < max, got {min}, {mode}, {max}"
                     ));
-                }
-                Distribution::Triangular { min, mode, max }
-            }
-            (None, None, None, None, None, Some(nominal), Some(tol)) => {
-                if tol < 0.0 {
-                    return Err(format!("`tol` must be ≥ 0 (the ± half-width), got {tol}"));
-                }
-                let cp = self.cp.unwrap_or(1.0);
-                if cp <= 0.0 {
-                    return Err(format!("`cp` (process capability) must be > 0, got {cp}"));
-                }
-                if tol == 0.0 {
-                    Distribution::Fixed { value: nominal }
-                } else {
-                    if self.truncate.unwrap_or(true) {
-                        lower = Some(lower.map_or(nominal - tol, |l| l.max(nominal - tol)));
-                        upper = Some(upper.map_or(nominal + tol, |u| u.min(nominal + tol)));
                     }
-                    Distribution::Normal {
-                        mean: nominal,
-                        sd: tol / (3.0 * cp),
+                    Distribution::Triangular { min, mode, max }
+                }
+                (None, None, None, None, None, Some(nominal), Some(tol)) => {
+                    if tol < 0.0 {
+                        return Err(format!("`tol` must be ≥ 0 (the ± half-width), got {tol}"));
+                    }
+                    let cp = self.cp.unwrap_or(1.0);
+                    if cp <= 0.0 {
+                        return Err(format!("`cp` (process capability) must be > 0, got {cp}"));
+                    }
+                    if tol == 0.0 {
+                        Distribution::Fixed { value: nominal }
+                    } else {
+                        if self.truncate.unwrap_or(true) {
+                            lower = Some(lower.map_or(nominal - tol, |l| l.max(nominal - tol)));
+                            upper = Some(upper.map_or(nominal + tol, |u| u.min(nominal + tol)));
+                        }
+                        Distribution::Normal {
+                            mean: nominal,
+                            sd: tol / (3.0 * cp),
+                        }
                     }
                 }
-            }
-            _ => {
-                return Err(
+                _ => return Err(
                     "expected a number or one of { mean, sd }, { min, max }, { min, mode, max }, \
                      { nominal, tol [, cp] [, truncate] } (with optional lower / upper)"
                         .to_string(),
-                )
-            }
-        };
+                ),
+            };
         if (self.cp.is_some() || self.truncate.is_some()) && self.tol.is_none() {
             return Err("`cp` and `truncate` belong to the { nominal, tol } form".to_string());
         }

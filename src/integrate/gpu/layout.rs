@@ -33,6 +33,8 @@ pub const FLAG_SEAT: u32 = 2;
 pub const FLAG_SPRING: u32 = 4;
 /// Size of the shader's per-invocation coordinate arrays.
 pub const SHADER_MAX_COORDINATES: usize = 16;
+// The shader must hold every network the model allows.
+const _: () = assert!(SHADER_MAX_COORDINATES >= crate::model::network::MAX_COORDINATES);
 /// Workgroup size of `main` (`@workgroup_size(64)`).
 pub const WORKGROUP_SIZE: u32 = 64;
 
@@ -341,34 +343,116 @@ macro_rules! layout_of {
 pub fn struct_layouts() -> Vec<StructLayout> {
     vec![
         layout_of!(Params {
-            lanes, coords, elements, contacts, orders, steps_per_rev, settle_steps,
-            total_steps, chunk_steps, valve, compensated, pad0, h, omega, profile_order,
+            lanes,
+            coords,
+            elements,
+            contacts,
+            orders,
+            steps_per_rev,
+            settle_steps,
+            total_steps,
+            chunk_steps,
+            valve,
+            compensated,
+            pad0,
+            h,
+            omega,
+            profile_order,
             step_angle_deg
         }),
         layout_of!(ElementShape {
-            coord0, coord1, coord2, coord3, proj0, proj1, proj2, proj3, law, power,
-            exponent, contact_slot, flags, pad0, pad1, pad2
+            coord0,
+            coord1,
+            coord2,
+            coord3,
+            proj0,
+            proj1,
+            proj2,
+            proj3,
+            law,
+            power,
+            exponent,
+            contact_slot,
+            flags,
+            pad0,
+            pad1,
+            pad2
         }),
         layout_of!(ElementParams {
-            c0, c1, c2, c3, e_one, e_cos, e_sin, gap, k0, k1, k2, k3, k4, k5, pad0, pad1
+            c0,
+            c1,
+            c2,
+            c3,
+            e_one,
+            e_cos,
+            e_sin,
+            gap,
+            k0,
+            k1,
+            k2,
+            k3,
+            k4,
+            k5,
+            pad0,
+            pad1
         }),
         layout_of!(CoordParams { inv_mass, kappa }),
         layout_of!(LaneParams {
-            ecc_sin, ecc_cos, prof_sin, prof_cos, valve_lash, hertz_k, inv_roller, pad0
+            ecc_sin,
+            ecc_cos,
+            prof_sin,
+            prof_cos,
+            valve_lash,
+            hertz_k,
+            inv_roller,
+            pad0
         }),
         layout_of!(ExcitationPoint {
-            lift, lift_rate, lift_accel, cos_pressure, sin_pressure, inv_pitch_radius,
-            cam_radius, sin_theta, cos_theta, sin_n_theta, cos_n_theta, on_event
+            lift,
+            lift_rate,
+            lift_accel,
+            cos_pressure,
+            sin_pressure,
+            inv_pitch_radius,
+            cam_radius,
+            sin_theta,
+            cos_theta,
+            sin_n_theta,
+            cos_n_theta,
+            on_event
         }),
         layout_of!(CoordState { u, v, u_lo, v_lo }),
         layout_of!(LaneAcc {
-            stress_max, seat_opened, seat_seated, seat_closed_prev, seating_velocity,
-            bounce_rev, bounce_max, bounce_height, seat_f_max, spring_f_max, a_peak, a_sq,
-            dev_max, v_max, diverged, step
+            stress_max,
+            seat_opened,
+            seat_seated,
+            seat_closed_prev,
+            seating_velocity,
+            bounce_rev,
+            bounce_max,
+            bounce_height,
+            seat_f_max,
+            spring_f_max,
+            a_peak,
+            a_sq,
+            dev_max,
+            v_max,
+            diverged,
+            step
         }),
         layout_of!(ContactAcc {
-            loss, dur_rev, dur_max, cnt_rev, cnt_max, in_loss, gap_max, f_max, f_min, pad0,
-            pad1, pad2
+            loss,
+            dur_rev,
+            dur_max,
+            cnt_rev,
+            cnt_max,
+            in_loss,
+            gap_max,
+            f_max,
+            f_min,
+            pad0,
+            pad1,
+            pad2
         }),
         layout_of!(OrderAcc { c, s }),
     ]

@@ -1,0 +1,551 @@
+// valvetol — the GPU integrator: fixed-step RK4 of one variant at one speed per
+// invocation, over the network element table, with the metrics accumulated on the fly.
+//
+// It is the WGSL twin of src/integrate/cpu.rs (the f64 reference): same deviation
+// coordinates u = q − κ·h, same element laws, same metric definitions. It knows nothing
+// of topologies: the element table (ElementShape, shared by every lane; ElementParams,
+// one per element and lane) describes any network.
+//
+// Every struct below is mirrored by a #[repr(C)] struct in src/integrate/gpu/layout.rs
+// (scalar members only, so the two layouts are the obvious ones); tests check sizes and
+// offsets against naga's reflection of this file.
+//
+// Per-lane arrays are stored element-major / coordinate-major with the lane index
+// innermost ([i * lanes + lane]) so neighbouring invocations read neighbouring words.
+//
+// One dispatch advances every lane by at most `chunk_steps` steps; the state lives in
+// storage buffers between dispatches. Lavapipe silently ends any invocation's loops after
+// 65 535 iterations in total (WGPU.md; measured here: the count is every execution of a
+// loop header, i.e. trips + 1 per loop entered), so the host sizes `chunk_steps` from what
+// one step costs (gpu::loop_iterations_per_step — keep it in step with the loops below)
+// and checks the per-lane step counter afterwards.
+
+const MAX_COORDINATES: u32 = 16u;
+const NONE: u32 = 0xffffffffu;
+
+const LAW_SPRING: u32 = 0u;
+
+const POWER_ONE: u32 = 0u;
+const POWER_THREE_HALVES: u32 = 1u;
+const POWER_TWO: u32 = 2u;
+
+const FLAG_HERTZ: u32 = 1u;
+const FLAG_SEAT: u32 = 2u;
+const FLAG_SPRING: u32 = 4u;
+
+// Same divergence bounds as the CPU reference.
+const DIVERGED_DEVIATION: f32 = 1.0;
+const DIVERGED_RATE: f32 = 1.0e4;
+// cpu::BOUNCE_LIFT, m.
+const BOUNCE_LIFT: f32 = 10e-6;
+
+struct Params {
+    lanes: u32,
+    coords: u32,
+    elements: u32,
+    contacts: u32,
+    orders: u32,
+    steps_per_rev: u32,
+    settle_steps: u32,
+    total_steps: u32,
+    chunk_steps: u32,
+    valve: u32,
+    compensated: u32,
+    pad0: u32,
+    h: f32,
+    omega: f32,
+    profile_order: f32,
+    step_angle_deg: f32,
+}
+
+struct ElementShape {
+    coord0: u32,
+    coord1: u32,
+    coord2: u32,
+    coord3: u32,
+    proj0: u32,
+    proj1: u32,
+    proj2: u32,
+    proj3: u32,
+    law: u32,
+    power: u32,
+    exponent: f32,
+    contact_slot: u32,
+    flags: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
+}
+
+// Spring: k0 preload, k1 stiffness, k2 damping.
+// Contact: k0 linear, k1 quadratic, k2 hertz, k3 penetration damping,
+//          k4 separation damping, k5 1/damping depth.
+struct ElementParams {
+    c0: f32,
+    c1: f32,
+    c2: f32,
+    c3: f32,
+    e_one: f32,
+    e_cos: f32,
+    e_sin: f32,
+    gap: f32,
+    k0: f32,
+    k1: f32,
+    k2: f32,
+    k3: f32,
+    k4: f32,
+    k5: f32,
+    pad0: f32,
+    pad1: f32,
+}
+
+struct CoordParams {
+    inv_mass: f32,
+    kappa: f32,
+}
+
+struct LaneParams {
+    ecc_sin: f32,
+    ecc_cos: f32,
+    prof_sin: f32,
+    prof_cos: f32,
+    valve_lash: f32,
+    hertz_k: f32,
+    inv_roller: f32,
+    pad0: f32,
+}
+
+struct ExcitationPoint {
+    lift: f32,
+    lift_rate: f32,
+    lift_accel: f32,
+    cos_pressure: f32,
+    sin_pressure: f32,
+    inv_pitch_radius: f32,
+    cam_radius: f32,
+    sin_theta: f32,
+    cos_theta: f32,
+    sin_n_theta: f32,
+    cos_n_theta: f32,
+    on_event: f32,
+}
+
+struct CoordState {
+    u: f32,
+    v: f32,
+    u_lo: f32,
+    v_lo: f32,
+}
+
+struct LaneAcc {
+    stress_max: f32,
+    seat_opened: f32,
+    seat_seated: f32,
+    seat_closed_prev: f32,
+    seating_velocity: f32,
+    bounce_rev: f32,
+    bounce_max: f32,
+    bounce_height: f32,
+    seat_f_max: f32,
+    spring_f_max: f32,
+    a_peak: f32,
+    a_sq: f32,
+    dev_max: f32,
+    v_max: f32,
+    diverged: f32,
+    step: u32,
+}
+
+struct ContactAcc {
+    loss: f32,
+    dur_rev: f32,
+    dur_max: f32,
+    cnt_rev: f32,
+    cnt_max: f32,
+    in_loss: f32,
+    gap_max: f32,
+    f_max: f32,
+    f_min: f32,
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
+}
+
+struct OrderAcc {
+    c: f32,
+    s: f32,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+@group(0) @binding(1) var<storage, read> shapes: array<ElementShape>;
+@group(0) @binding(2) var<storage, read> excitation: array<ExcitationPoint>;
+@group(0) @binding(3) var<storage, read> lane_params: array<LaneParams>;
+@group(0) @binding(4) var<storage, read> coord_params: array<CoordParams>;
+@group(0) @binding(5) var<storage, read> element_params: array<ElementParams>;
+@group(0) @binding(6) var<storage, read_write> coord_state: array<CoordState>;
+@group(0) @binding(7) var<storage, read_write> lane_acc: array<LaneAcc>;
+@group(0) @binding(8) var<storage, read_write> contact_acc: array<ContactAcc>;
+@group(0) @binding(9) var<storage, read_write> order_acc: array<OrderAcc>;
+
+// Per-invocation working state.
+var<private> u: array<f32, MAX_COORDINATES>;   // deviation at the step start
+var<private> v: array<f32, MAX_COORDINATES>;
+var<private> u_lo: array<f32, MAX_COORDINATES>; // compensation (Kahan) of u, v
+var<private> v_lo: array<f32, MAX_COORDINATES>;
+var<private> ut: array<f32, MAX_COORDINATES>;  // stage input
+var<private> vt: array<f32, MAX_COORDINATES>;
+var<private> a: array<f32, MAX_COORDINATES>;   // stage output: deviation acceleration
+var<private> su: array<f32, MAX_COORDINATES>;  // RK4 weighted sums
+var<private> sv: array<f32, MAX_COORDINATES>;
+var<private> inv_mass: array<f32, MAX_COORDINATES>;
+var<private> kappa: array<f32, MAX_COORDINATES>;
+var<private> acc: LaneAcc;
+var<private> lp: LaneParams;
+var<private> lane_id: u32;
+
+struct Cam {
+    lift: f32,
+    rate: f32,
+    accel: f32,
+    cos_p: f32,
+    sin_p: f32,
+    radius: f32,
+}
+
+// LaneCam::at (plan.rs): nominal table point plus the lane's cam-error sinusoids.
+fn lane_cam(p: ExcitationPoint) -> Cam {
+    let n = params.profile_order;
+    let w = params.omega;
+    let ecc = lp.ecc_sin * p.sin_theta + lp.ecc_cos * p.cos_theta;
+    let ecc_d = lp.ecc_sin * p.cos_theta - lp.ecc_cos * p.sin_theta;
+    let prof = lp.prof_sin * p.sin_n_theta + lp.prof_cos * p.cos_n_theta;
+    let prof_d = n * (lp.prof_sin * p.cos_n_theta - lp.prof_cos * p.sin_n_theta);
+    let d_alpha = (prof_d - ecc_d) * p.inv_pitch_radius;
+    var c: Cam;
+    c.lift = p.lift + ecc + prof;
+    c.rate = p.lift_rate + w * (ecc_d + prof_d);
+    c.accel = p.lift_accel - w * w * (ecc + n * n * prof);
+    c.cos_p = p.cos_pressure - p.sin_pressure * d_alpha;
+    c.sin_p = p.sin_pressure + p.cos_pressure * d_alpha;
+    c.radius = p.cam_radius + (1.0 - n * n) * prof;
+    return c;
+}
+
+fn projection(which: u32, cam: Cam) -> f32 {
+    if which == 1u {
+        return cam.cos_p;
+    }
+    if which == 2u {
+        return cam.sin_p;
+    }
+    return 1.0;
+}
+
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// Per-contact metrics (cpu.rs `accumulate`, first loop).
+fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
+    let i = slot * params.lanes + lane_id;
+    var c = contact_acc[i];
+    c.f_max = max(c.f_max, f);
+    if on_event {
+        let open = f <= 0.0;
+        c.f_min = min(c.f_min, f);
+        if open {
+            c.loss = 1.0;
+            c.dur_rev += params.step_angle_deg;
+            if c.in_loss == 0.0 {
+                c.cnt_rev += 1.0;
+            }
+            c.gap_max = max(c.gap_max, -d);
+        }
+        c.in_loss = select(0.0, 1.0, open);
+    } else {
+        c.in_loss = 0.0;
+    }
+    contact_acc[i] = c;
+}
+
+// Seat metrics (cpu.rs `accumulate`, seat block). A bounce is a re-opening by more than
+// BOUNCE_LIFT after first seating; the count re-arms once the valve is back on its seat.
+fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
+    acc.seat_f_max = max(acc.seat_f_max, f);
+    let closed = d > 0.0;
+    let lift_above_seat = -d;
+    if on_event && !closed {
+        acc.seat_opened = 1.0;
+    }
+    if acc.seat_opened == 1.0 && !on_event {
+        if acc.seat_seated == 0.0 {
+            if closed {
+                // First impact after the event: the seating velocity.
+                let valve = params.valve;
+                let vel = vt[valve] + kappa[valve] * cam.rate;
+                acc.seating_velocity = max(acc.seating_velocity, abs(vel));
+                acc.seat_seated = 1.0;
+                acc.seat_closed_prev = 1.0;
+            }
+        } else {
+            if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev == 1.0 {
+                acc.bounce_rev += 1.0;
+                acc.seat_closed_prev = 0.0;
+            }
+            if closed {
+                acc.seat_closed_prev = 1.0;
+            }
+            acc.bounce_height = max(acc.bounce_height, lift_above_seat);
+        }
+    }
+}
+
+// Deviation accelerations `a` for the stage input (ut, vt) and cam state `cam`
+// (cpu.rs `rhs`); with `measure`, the element metrics of this state as well.
+fn rhs(cam: Cam, measure: bool, on_event: bool) {
+    let nc = params.coords;
+    for (var j = 0u; j < nc; j++) {
+        a[j] = 0.0;
+    }
+    let ne = params.elements;
+    for (var e = 0u; e < ne; e++) {
+        let s = shapes[e];
+        let p = element_params[e * params.lanes + lane_id];
+        let ex = p.e_one + p.e_cos * cam.cos_p + p.e_sin * cam.sin_p;
+        var d = ex * cam.lift - p.gap;
+        var dd = ex * cam.rate;
+        // Unused terms have a zero coefficient on coordinate 0.
+        let pc0 = p.c0 * projection(s.proj0, cam);
+        let pc1 = p.c1 * projection(s.proj1, cam);
+        let pc2 = p.c2 * projection(s.proj2, cam);
+        let pc3 = p.c3 * projection(s.proj3, cam);
+        d += pc0 * ut[s.coord0];
+        dd += pc0 * vt[s.coord0];
+        d += pc1 * ut[s.coord1];
+        dd += pc1 * vt[s.coord1];
+        d += pc2 * ut[s.coord2];
+        dd += pc2 * vt[s.coord2];
+        d += pc3 * ut[s.coord3];
+        dd += pc3 * vt[s.coord3];
+        var f: f32;
+        if s.law == LAW_SPRING {
+            f = p.k0 + p.k1 * d + p.k2 * dd;
+        } else {
+            let x = max(d, 0.0);
+            var xp: f32;
+            if s.power == POWER_ONE {
+                xp = x;
+            } else if s.power == POWER_THREE_HALVES {
+                xp = x * sqrt(x);
+            } else if s.power == POWER_TWO {
+                xp = x * x;
+            } else {
+                xp = select(0.0, pow(x, s.exponent), x > 0.0);
+            }
+            let elastic = p.k0 * x + p.k1 * x * x + p.k2 * xp;
+            let st = min(x * p.k5, 1.0);
+            let fade = st * st * (3.0 - 2.0 * st);
+            let c = select(p.k4, p.k3, dd > 0.0);
+            f = select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
+        }
+        a[s.coord0] -= pc0 * f;
+        a[s.coord1] -= pc1 * f;
+        a[s.coord2] -= pc2 * f;
+        a[s.coord3] -= pc3 * f;
+        if measure {
+            if s.contact_slot != NONE {
+                contact_metrics(s.contact_slot, f, d, on_event);
+            }
+            if (s.flags & FLAG_HERTZ) != 0u {
+                // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
+                let curvature = max(1.0 / cam.radius + lp.inv_roller, 0.0);
+                let stress = sqrt(max(lp.hertz_k * f * curvature, 0.0));
+                acc.stress_max = max(acc.stress_max, stress);
+            }
+            if (s.flags & FLAG_SEAT) != 0u {
+                seat_metrics(f, d, on_event, cam);
+            }
+            if (s.flags & FLAG_SPRING) != 0u {
+                acc.spring_f_max = max(acc.spring_f_max, f);
+            }
+        }
+    }
+    for (var j = 0u; j < nc; j++) {
+        a[j] = a[j] * inv_mass[j] - kappa[j] * cam.accel;
+    }
+}
+
+// Closes a measured revolution (cpu.rs `Accumulators::end_revolution`).
+fn end_revolution() {
+    for (var ci = 0u; ci < params.contacts; ci++) {
+        let i = ci * params.lanes + lane_id;
+        var c = contact_acc[i];
+        c.dur_max = max(c.dur_max, c.dur_rev);
+        c.cnt_max = max(c.cnt_max, c.cnt_rev);
+        c.dur_rev = 0.0;
+        c.cnt_rev = 0.0;
+        contact_acc[i] = c;
+    }
+    acc.bounce_max = max(acc.bounce_max, acc.bounce_rev);
+    acc.bounce_rev = 0.0;
+    acc.seat_opened = 0.0;
+    acc.seat_seated = 0.0;
+}
+
+// Valve metrics of the step-start state (cpu.rs `accumulate`, valve block); returns the
+// valve acceleration's square for the chunk's RMS partial sum.
+fn valve_metrics(cam: Cam, p0: ExcitationPoint) -> f32 {
+    let valve = params.valve;
+    let kv = kappa[valve];
+    let av = a[valve] + kv * cam.accel;
+    acc.a_peak = max(acc.a_peak, abs(av));
+    // |q − kinematic| = |u + κh − max(0, κh − lash)| = |u + min(κh, lash)|, written
+    // without the cancellation of two 10 mm numbers in f32.
+    let dev = ut[valve] + min(kv * cam.lift, lp.valve_lash);
+    acc.dev_max = max(acc.dev_max, abs(dev));
+    let vel = vt[valve] + kv * cam.rate;
+    acc.v_max = max(acc.v_max, abs(vel));
+    // Orders k = 1..K of the cam angle by recurrence from cos θ, sin θ.
+    let c = p0.cos_theta;
+    let s = p0.sin_theta;
+    var ck = 1.0;
+    var sk = 0.0;
+    for (var k = 0u; k < params.orders; k++) {
+        let nck = ck * c - sk * s;
+        let nsk = sk * c + ck * s;
+        ck = nck;
+        sk = nsk;
+        let i = k * params.lanes + lane_id;
+        var o = order_acc[i];
+        o.c += av * ck;
+        o.s += av * sk;
+        order_acc[i] = o;
+    }
+    return av * av;
+}
+
+// Stage input: ut = u + f·h·(stage velocity), vt = v + f·h·(stage acceleration).
+fn stage(f: f32) {
+    let h = params.h * f;
+    for (var j = 0u; j < params.coords; j++) {
+        let vj = vt[j];
+        ut[j] = u[j] + h * vj;
+        vt[j] = v[j] + h * a[j];
+    }
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let lane = gid.x;
+    if lane >= params.lanes {
+        return;
+    }
+    lane_id = lane;
+    acc = lane_acc[lane];
+    let total = params.total_steps;
+    if acc.step >= total {
+        return;
+    }
+    lp = lane_params[lane];
+    let nc = params.coords;
+    let lanes = params.lanes;
+    for (var j = 0u; j < nc; j++) {
+        let st = coord_state[j * lanes + lane];
+        u[j] = st.u;
+        v[j] = st.v;
+        u_lo[j] = st.u_lo;
+        v_lo[j] = st.v_lo;
+        let cp = coord_params[j * lanes + lane];
+        inv_mass[j] = cp.inv_mass;
+        kappa[j] = cp.kappa;
+    }
+    let spr = params.steps_per_rev;
+    let settle = params.settle_steps;
+    let h6 = params.h / 6.0;
+    let end = min(acc.step + params.chunk_steps, total);
+    var a_sq_chunk = 0.0;
+    var step = acc.step;
+    var c0 = lane_cam(excitation[2u * (step % spr)]);
+    for (; step < end; step++) {
+        let k = 2u * (step % spr);
+        let p0 = excitation[k];
+        let c1 = lane_cam(excitation[k + 1u]);
+        let c2 = lane_cam(excitation[k + 2u]);
+        let measure = step >= settle;
+        let on_event = p0.on_event > 0.5;
+        if measure && step > settle && step % spr == 0u {
+            end_revolution();
+        }
+
+        // Stage 1 at (u, v), measured.
+        for (var j = 0u; j < nc; j++) {
+            ut[j] = u[j];
+            vt[j] = v[j];
+        }
+        rhs(c0, measure, on_event);
+        if measure {
+            a_sq_chunk += valve_metrics(c0, p0);
+        }
+        for (var j = 0u; j < nc; j++) {
+            su[j] = vt[j];
+            sv[j] = a[j];
+        }
+        stage(0.5);
+        rhs(c1, false, false);
+        for (var j = 0u; j < nc; j++) {
+            su[j] += 2.0 * vt[j];
+            sv[j] += 2.0 * a[j];
+        }
+        stage(0.5);
+        rhs(c1, false, false);
+        for (var j = 0u; j < nc; j++) {
+            su[j] += 2.0 * vt[j];
+            sv[j] += 2.0 * a[j];
+        }
+        stage(1.0);
+        rhs(c2, false, false);
+
+        // u += h/6 (v1 + 2 v2 + 2 v3 + v4), v likewise, with compensated sums: u is a
+        // deviation of micrometres changed by nanometres per step.
+        var bad = false;
+        for (var j = 0u; j < nc; j++) {
+            let du = h6 * (su[j] + vt[j]);
+            let dv = h6 * (sv[j] + a[j]);
+            if params.compensated != 0u {
+                let yu = du - u_lo[j];
+                let tu = u[j] + yu;
+                u_lo[j] = (tu - u[j]) - yu;
+                u[j] = tu;
+                let yv = dv - v_lo[j];
+                let tv = v[j] + yv;
+                v_lo[j] = (tv - v[j]) - yv;
+                v[j] = tv;
+            } else {
+                u[j] += du;
+                v[j] += dv;
+            }
+            let ok = is_finite(u[j]) && is_finite(v[j]) && abs(u[j]) < DIVERGED_DEVIATION
+                && abs(v[j]) < DIVERGED_RATE;
+            bad = bad || !ok;
+        }
+        if bad {
+            // Diverged: the lane's metrics are discarded, so it stops here (the CPU parks
+            // its lane at rest instead; the outcome is the same).
+            acc.diverged = 1.0;
+            step = total;
+            break;
+        }
+        c0 = c2;
+    }
+    acc.a_sq += a_sq_chunk;
+    acc.step = step;
+    lane_acc[lane] = acc;
+    for (var j = 0u; j < nc; j++) {
+        var st: CoordState;
+        st.u = u[j];
+        st.v = v[j];
+        st.u_lo = u_lo[j];
+        st.v_lo = v_lo[j];
+        coord_state[j * lanes + lane] = st;
+    }
+}

@@ -1,0 +1,896 @@
+//! The GPU backend: the CPU reference's integration in a WGSL compute shader, on any wgpu
+//! adapter.
+//!
+//! Contract: [`GpuContext`] picks an adapter, opens its device and builds the pipeline
+//! once. [`run_speed_gpu`] integrates prepared variants at one speed and returns one
+//! [`VariantResult`] per variant in index order, with the metrics of
+//! [`crate::integrate::cpu`] (same element laws, same metric definitions, same status
+//! semantics), in f32 on the device. The spring safety factor is left NaN for the caller,
+//! as on the CPU path.
+//!
+//! How (see `shaders/integrate.wgsl`):
+//! - one invocation integrates one variant; the element table is data, so a new topology
+//!   needs no shader change;
+//! - f32 done right: the state is the deviation from the kinematic motion (u = q − κh, as
+//!   on the CPU), updated with compensated (Kahan) sums, and the excitation table is
+//!   uploaded as f32 (lift precision 4e-10 m at 6 mm, far below contact deflections of
+//!   micrometres): `tests/gpu_agreement.rs` shows the agreement with the f64 reference;
+//! - batches are sized to the adapter's storage-binding and workgroup limits; each batch
+//!   is integrated by many short dispatches, the state kept in storage buffers between
+//!   them, because lavapipe silently ends an invocation's loops after 65 535 iterations in
+//!   total (WGPU.md) and desktop drivers reset a GPU that does not answer for ~2 s. Each
+//!   dispatch is sized from the loop iterations one step costs, and the per-lane step
+//!   counter is checked after the batch: a truncated integration is an error, never a
+//!   plausible-looking result;
+//! - results are read back and reduced on the host batch by batch; `progress` is called
+//!   per batch.
+//!
+//! Which backend is faster here: on the 2-core development machine (x86-64, AVX-512, no
+//! GPU, shared and loaded) the software adapter lavapipe (`llvmpipe (LLVM 15.0.6, 256
+//! bits)`, Vulkan, Mesa 22.3.6) ran about 10× slower than the f64 CPU backend, measured
+//! back to back with `VALVETOL_BENCH_ONCE=1 cargo bench --bench throughput` at 1 024
+//! variants: seed 000 9.9e4 against 1.06e6 variant-steps/s (ratio 0.09), seed 003
+//! direct-acting 1.4e5 against 1.9e6 (0.07). So `--backend auto` uses a hardware GPU when
+//! there is one and the CPU backend otherwise; `--backend gpu` still runs on lavapipe
+//! (that is how CI tests the shader).
+
+pub mod layout;
+
+use std::sync::mpsc;
+
+use wgpu::util::DeviceExt;
+
+use crate::integrate::plan::Excitation;
+use crate::integrate::{PreparedVariant, VariantResult};
+use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
+use crate::model::network::{ElementLaw, Network, Projection, Role, MAX_TERMS};
+use layout::{
+    ContactAcc, CoordParams, CoordState, ElementParams, ElementShape, LaneAcc, LaneParams,
+    OrderAcc, Params,
+};
+
+/// The integrator shader, WGSL.
+pub const SHADER: &str = include_str!("../../../shaders/integrate.wgsl");
+
+/// Loop iterations one invocation may spend per dispatch. Lavapipe ends every loop of an
+/// invocation once 65 535 iterations have run in total; this leaves room for the per-chunk
+/// prologue and epilogue and the once-per-revolution bookkeeping.
+pub const LOOP_BUDGET: u32 = 60_000;
+/// Most steps per dispatch on any adapter (bounded time per dispatch).
+pub const MAX_CHUNK_STEPS: u32 = 2_000;
+/// Dispatches encoded per queue submission.
+const DISPATCHES_PER_SUBMIT: usize = 8;
+/// Storage buffers the shader binds.
+const STORAGE_BUFFERS: u32 = 9;
+
+/// Why the GPU backend cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter could be opened.
+    #[error("no usable GPU adapter: {0}")]
+    NoAdapter(String),
+    /// The shader or pipeline was rejected.
+    #[error("the integrator shader was rejected on {adapter}: {message}")]
+    Pipeline {
+        /// Adapter in words.
+        adapter: String,
+        /// wgpu's message.
+        message: String,
+    },
+    /// The network does not fit the shader.
+    #[error("network does not fit the GPU integrator: {0}")]
+    Unsupported(String),
+    /// A lane did not reach the last step.
+    #[error("GPU integration came back truncated: {0}")]
+    Truncated(String),
+    /// Reading results back failed.
+    #[error("GPU readback failed: {0}")]
+    Readback(String),
+}
+
+/// Tuning of the GPU path (defaults are what the backend uses).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GpuOptions {
+    /// Force this many steps per dispatch (tests); `None`: from [`LOOP_BUDGET`] and
+    /// [`MAX_CHUNK_STEPS`].
+    pub chunk_steps: Option<u32>,
+    /// Most variants per batch (also bounded by the adapter's limits).
+    pub max_batch_lanes: usize,
+    /// Compensated (Kahan) update of the state.
+    pub compensated: bool,
+}
+
+/// An adapter as `valvetol devices` lists it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdapterSummary {
+    /// Name the driver reports.
+    pub name: String,
+    /// Vulkan, Metal, Dx12, Gl.
+    pub backend: String,
+    /// DiscreteGpu, IntegratedGpu, VirtualGpu, Cpu, Other.
+    pub device_type: String,
+    /// Driver and its version.
+    pub driver: String,
+    /// True for a hardware GPU (not a software rasteriser).
+    pub hardware: bool,
+}
+
+impl std::fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {}{}{})",
+            self.name,
+            self.backend,
+            self.device_type,
+            if self.driver.is_empty() { "" } else { ", " },
+            self.driver
+        )
+    }
+}
+
+fn summary(info: &wgpu::AdapterInfo) -> AdapterSummary {
+    let driver = format!("{} {}", info.driver, info.driver_info)
+        .trim()
+        .to_string();
+    AdapterSummary {
+        name: info.name.clone(),
+        backend: format!("{:?}", info.backend),
+        device_type: format!("{:?}", info.device_type),
+        driver,
+        hardware: is_hardware(info.device_type),
+    }
+}
+
+fn is_hardware(t: wgpu::DeviceType) -> bool {
+    matches!(
+        t,
+        wgpu::DeviceType::DiscreteGpu
+            | wgpu::DeviceType::IntegratedGpu
+            | wgpu::DeviceType::VirtualGpu
+    )
+}
+
+fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle().with_env())
+}
+
+/// Rank for choosing: hardware first, then Vulkan over the others.
+fn rank(info: &wgpu::AdapterInfo) -> (u32, u32) {
+    let t = match info.device_type {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Other => 3,
+        wgpu::DeviceType::Cpu => 4,
+    };
+    let b = match info.backend {
+        wgpu::Backend::Vulkan => 0,
+        wgpu::Backend::Metal => 1,
+        wgpu::Backend::Dx12 => 2,
+        _ => 3,
+    };
+    (t, b)
+}
+
+/// Every adapter wgpu sees (all backends), best first.
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    let mut a: Vec<wgpu::AdapterInfo> =
+        pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
+            .iter()
+            .map(|a| a.get_info())
+            .collect();
+    a.sort_by_key(rank);
+    a.iter().map(summary).collect()
+}
+
+/// An opened adapter with the integrator pipeline built.
+pub struct GpuContext {
+    info: wgpu::AdapterInfo,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    limits: wgpu::Limits,
+    /// Tuning; public so tests can force a chunk size.
+    pub options: GpuOptions,
+}
+
+impl std::fmt::Debug for GpuContext {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GpuContext")
+            .field("adapter", &self.describe())
+            .field("options", &self.options)
+            .finish()
+    }
+}
+
+impl GpuContext {
+    /// Opens the best adapter of any kind (hardware first, then software such as
+    /// lavapipe). `VALVETOL_ADAPTER=<text>` keeps only adapters whose name contains the
+    /// text (case-insensitive); `WGPU_BACKEND` limits the backends wgpu tries.
+    ///
+    /// # Errors
+    /// [`GpuError::NoAdapter`] listing every adapter found and why none could be used.
+    pub fn new() -> Result<GpuContext, GpuError> {
+        Self::open(false)?.ok_or_else(no_adapter)
+    }
+
+    /// Opens the best hardware GPU, or `Ok(None)` when there is none (the `auto` choice).
+    ///
+    /// # Errors
+    /// [`GpuError`] when a hardware adapter exists but could not be opened.
+    pub fn hardware() -> Result<Option<GpuContext>, GpuError> {
+        Self::open(true)
+    }
+
+    fn open(hardware_only: bool) -> Result<Option<GpuContext>, GpuError> {
+        let inst = instance();
+        let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
+        adapters.sort_by_key(|a| rank(&a.get_info()));
+        let filter = std::env::var("VALVETOL_ADAPTER")
+            .ok()
+            .map(|s| s.to_lowercase());
+        let found: Vec<String> = adapters
+            .iter()
+            .map(|a| summary(&a.get_info()).to_string())
+            .collect();
+        let mut tried = Vec::new();
+        for adapter in adapters {
+            let info = adapter.get_info();
+            if hardware_only && !is_hardware(info.device_type) {
+                continue;
+            }
+            if let Some(f) = &filter {
+                if !info.name.to_lowercase().contains(f) {
+                    continue;
+                }
+            }
+            match Self::from_adapter(adapter) {
+                Ok(ctx) => return Ok(Some(ctx)),
+                Err(e) => tried.push(format!("{}: {e}", summary(&info))),
+            }
+        }
+        if hardware_only && tried.is_empty() {
+            return Ok(None);
+        }
+        let seen = if found.is_empty() {
+            "wgpu found no adapter at all (no Vulkan/Metal/DX12/GL driver; for a software \
+             device install Mesa's lavapipe, Debian package mesa-vulkan-drivers)"
+                .to_string()
+        } else {
+            format!("found {}", found.join("; "))
+        };
+        let why = if tried.is_empty() {
+            match &filter {
+                Some(f) => format!(" — none matches VALVETOL_ADAPTER={f}"),
+                None => String::new(),
+            }
+        } else {
+            format!(" — could not open: {}", tried.join("; "))
+        };
+        Err(GpuError::NoAdapter(format!("{seen}{why}")))
+    }
+
+    /// Opens `adapter` and builds the pipeline.
+    ///
+    /// # Errors
+    /// [`GpuError`] when the device cannot be opened, lacks a limit the shader needs, or
+    /// rejects the shader.
+    pub fn from_adapter(adapter: wgpu::Adapter) -> Result<GpuContext, GpuError> {
+        let info = adapter.get_info();
+        let name = summary(&info).to_string();
+        let limits = adapter.limits();
+        if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS {
+            return Err(GpuError::NoAdapter(format!(
+                "{name} allows {} storage buffers per shader stage; the integrator binds {STORAGE_BUFFERS}",
+                limits.max_storage_buffers_per_shader_stage
+            )));
+        }
+        if limits.max_compute_invocations_per_workgroup < layout::WORKGROUP_SIZE
+            || limits.max_compute_workgroup_size_x < layout::WORKGROUP_SIZE
+        {
+            return Err(GpuError::NoAdapter(format!(
+                "{name} cannot run workgroups of {} invocations",
+                layout::WORKGROUP_SIZE
+            )));
+        }
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("valvetol"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::NoAdapter(format!("{name}: device request failed: {e}")))?;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("integrate.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("integrate"),
+            layout: None,
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(GpuError::Pipeline {
+                adapter: name,
+                message: e.to_string(),
+            });
+        }
+        let bind_layout = pipeline.get_bind_group_layout(0);
+        let software = !is_hardware(info.device_type);
+        Ok(GpuContext {
+            info,
+            device,
+            queue,
+            pipeline,
+            bind_layout,
+            limits,
+            options: GpuOptions {
+                chunk_steps: None,
+                // Software adapters: smaller batches so the progress bar moves; they gain
+                // nothing from more lanes than the CPU has SIMD lanes × threads.
+                max_batch_lanes: if software { 4096 } else { 1 << 18 },
+                compensated: true,
+            },
+        })
+    }
+
+    /// The adapter in words, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu, …)`.
+    pub fn describe(&self) -> String {
+        summary(&self.info).to_string()
+    }
+
+    /// The adapter's own description.
+    pub fn info(&self) -> &wgpu::AdapterInfo {
+        &self.info
+    }
+
+    /// True for a hardware GPU.
+    pub fn is_hardware(&self) -> bool {
+        is_hardware(self.info.device_type)
+    }
+
+    /// Steps per dispatch for a network of `nc` coordinates and `ne` elements with
+    /// `orders` DFT orders: bounded by the loop iterations one step costs in the shader
+    /// (count every loop trip of `main` per step) and by [`MAX_CHUNK_STEPS`].
+    pub fn chunk_steps(&self, nc: usize, ne: usize, orders: usize) -> u32 {
+        if let Some(c) = self.options.chunk_steps {
+            return c.max(1);
+        }
+        chunk_steps_for(nc, ne, orders)
+    }
+
+    /// Variants per batch for the given bytes per variant of each buffer.
+    fn batch_lanes(&self, per_lane: &[u64]) -> usize {
+        let binding = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        let by_memory = per_lane
+            .iter()
+            .map(|&b| (binding / b.max(1)) as usize)
+            .min()
+            .unwrap_or(usize::MAX);
+        let by_grid = self.limits.max_compute_workgroups_per_dimension as usize
+            * layout::WORKGROUP_SIZE as usize;
+        self.options
+            .max_batch_lanes
+            .min(by_memory)
+            .min(by_grid)
+            .max(1)
+    }
+}
+
+/// `open(false)` reports every failure itself; this only satisfies the types.
+fn no_adapter() -> GpuError {
+    GpuError::NoAdapter("no adapter".into())
+}
+
+/// Loop-header executions of one step in `main` (shaders/integrate.wgsl), which is what
+/// lavapipe's 65 535 cap counts (measured: trips + 1 for every loop entered): four `rhs`
+/// calls of (2·nc + ne) trips in 3 loops each, 8·nc trips in the 8 stage copy/sum loops,
+/// the orders loop, and the step loop itself — 21 loops entered per step.
+pub fn loop_iterations_per_step(nc: usize, ne: usize, orders: usize) -> u32 {
+    let trips = 4 * (2 * nc + ne) + 8 * nc + orders + 1;
+    let entries = 4 * 3 + 8 + 1;
+    (trips + entries) as u32
+}
+
+/// Steps per dispatch that keep one invocation under [`LOOP_BUDGET`] loop-header
+/// executions.
+pub fn chunk_steps_for(nc: usize, ne: usize, orders: usize) -> u32 {
+    let per = loop_iterations_per_step(nc, ne, orders);
+    // Prologue and epilogue loops (2·(nc + 1)) and one end of revolution (contacts ≤ ne,
+    // + 1) per chunk.
+    let fixed = (2 * (nc + 1) + ne + 1) as u32;
+    ((LOOP_BUDGET - fixed.min(LOOP_BUDGET / 2)) / per).clamp(1, MAX_CHUNK_STEPS)
+}
+
+/// What the shader and the host reduction need to know about the network's structure.
+struct Structure {
+    shapes: Vec<ElementShape>,
+    nc: usize,
+    ne: usize,
+}
+
+fn projection_code(p: Projection) -> u32 {
+    match p {
+        Projection::One => 0,
+        Projection::CosPressureAngle => 1,
+        Projection::SinPressureAngle => 2,
+    }
+}
+
+fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError> {
+    let nc = net.coordinates.len();
+    if nc > layout::SHADER_MAX_COORDINATES {
+        return Err(GpuError::Unsupported(format!(
+            "{nc} coordinates; the shader holds at most {}",
+            layout::SHADER_MAX_COORDINATES
+        )));
+    }
+    let shapes = net
+        .elements
+        .iter()
+        .enumerate()
+        .map(|(ei, e)| {
+            let mut s = ElementShape {
+                contact_slot: layout::NONE,
+                ..Default::default()
+            };
+            let coords = [&mut s.coord0, &mut s.coord1, &mut s.coord2, &mut s.coord3];
+            for (slot, t) in coords.into_iter().zip(&e.terms) {
+                *slot = t.coordinate as u32;
+            }
+            let projs = [&mut s.proj0, &mut s.proj1, &mut s.proj2, &mut s.proj3];
+            for (slot, t) in projs.into_iter().zip(&e.terms) {
+                *slot = projection_code(t.projection);
+            }
+            match e.law {
+                ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
+                ElementLaw::Contact(c) => {
+                    s.law = layout::LAW_CONTACT;
+                    let p = c.hertz_exponent;
+                    s.exponent = p as f32;
+                    s.power = if p == 1.0 {
+                        layout::POWER_ONE
+                    } else if p == 1.5 {
+                        layout::POWER_THREE_HALVES
+                    } else if p == 2.0 {
+                        layout::POWER_TWO
+                    } else {
+                        layout::POWER_GENERAL
+                    };
+                }
+            }
+            if let Some(ci) = layout.contacts.iter().position(|c| c.element == ei) {
+                s.contact_slot = ci as u32;
+            }
+            if layout.hertz.is_some_and(|(h, _)| h == ei) {
+                s.flags |= layout::FLAG_HERTZ;
+            }
+            if layout.seat.is_some_and(|(h, _)| h == ei) && e.role == Role::Seat {
+                s.flags |= layout::FLAG_SEAT;
+            }
+            if layout.spring.is_some_and(|(h, _)| h == ei) {
+                s.flags |= layout::FLAG_SPRING;
+            }
+            s
+        })
+        .collect();
+    let _ = MAX_TERMS;
+    Ok(Structure {
+        shapes,
+        nc,
+        ne: net.elements.len(),
+    })
+}
+
+fn element_params(net: &Network, ei: usize) -> ElementParams {
+    let e = &net.elements[ei];
+    let mut c = [0.0f32; 4];
+    for (slot, t) in c.iter_mut().zip(&e.terms) {
+        *slot = t.coefficient as f32;
+    }
+    let ex = e.kinematic_excitation(&net.coordinates);
+    let mut p = ElementParams {
+        c0: c[0],
+        c1: c[1],
+        c2: c[2],
+        c3: c[3],
+        e_one: ex[0] as f32,
+        e_cos: ex[1] as f32,
+        e_sin: ex[2] as f32,
+        gap: e.gap as f32,
+        ..Default::default()
+    };
+    match e.law {
+        ElementLaw::Spring(s) => {
+            p.k0 = s.preload as f32;
+            p.k1 = s.stiffness as f32;
+            p.k2 = s.damping as f32;
+        }
+        ElementLaw::Contact(c) => {
+            p.k0 = c.linear as f32;
+            p.k1 = c.quadratic as f32;
+            p.k2 = c.hertz as f32;
+            p.k3 = c.penetration_damping as f32;
+            p.k4 = c.separation_damping as f32;
+            // No fade-in: any penetration reaches the full damping at once.
+            p.k5 = if c.damping_depth > 0.0 {
+                (1.0 / c.damping_depth) as f32
+            } else {
+                1e30
+            };
+        }
+    }
+    p
+}
+
+fn lane_params(v: &PreparedVariant, layout: &MetricLayout) -> LaneParams {
+    let net = &v.network;
+    let (hertz_k, inv_roller) = match layout.hertz.and_then(|(e, _)| net.elements[e].hertz) {
+        Some(g) => (
+            g.contact_modulus / (std::f64::consts::PI * g.width),
+            if g.roller_radius > 0.0 {
+                1.0 / g.roller_radius
+            } else {
+                0.0
+            },
+        ),
+        None => (0.0, 0.0),
+    };
+    LaneParams {
+        ecc_sin: v.errors.ecc_sin as f32,
+        ecc_cos: v.errors.ecc_cos as f32,
+        prof_sin: v.errors.prof_sin as f32,
+        prof_cos: v.errors.prof_cos as f32,
+        valve_lash: net.valve_lash as f32,
+        hertz_k: hertz_k as f32,
+        inv_roller: inv_roller as f32,
+        pad0: 0.0,
+    }
+}
+
+/// Integrates `variants` at one speed on the GPU; `progress` is called with the number
+/// of variants finished by each batch (and, at the end, with the variants that could not
+/// be set up). Mirrors [`crate::integrate::run_speed_cpu`].
+///
+/// # Errors
+/// [`GpuError`] when the network does not fit the shader, the device fails, or a lane
+/// comes back truncated.
+pub fn run_speed_gpu(
+    ctx: &GpuContext,
+    variants: &[PreparedVariant],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<VariantResult>, GpuError> {
+    let mut out: Vec<VariantResult> = variants
+        .iter()
+        .map(|_| VariantResult {
+            status: Status::Failed,
+            metrics: vec![f64::NAN; layout.len()],
+        })
+        .collect();
+    let ok: Vec<usize> = (0..variants.len())
+        .filter(|&i| variants[i].setup_error.is_none())
+        .collect();
+    if let Some(&first) = ok.first() {
+        let st = structure(&variants[first].network, layout)?;
+        let table: Vec<layout::ExcitationPoint> = exc.points.iter().map(Into::into).collect();
+        let shared = Shared {
+            shapes: ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("shapes"),
+                    contents: bytemuck::cast_slice(&st.shapes),
+                    usage: wgpu::BufferUsages::STORAGE,
+                }),
+            excitation: ctx
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("excitation"),
+                    contents: bytemuck::cast_slice(&table),
+                    usage: wgpu::BufferUsages::STORAGE,
+                }),
+        };
+        let sz = |s: usize| s as u64;
+        let per_lane = [
+            sz(st.ne * std::mem::size_of::<ElementParams>()),
+            sz(st.nc * std::mem::size_of::<CoordState>()),
+            sz(layout.contacts.len().max(1) * std::mem::size_of::<ContactAcc>()),
+            sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
+            sz(std::mem::size_of::<LaneAcc>()),
+        ];
+        let lanes = ctx.batch_lanes(&per_lane);
+        for batch in ok.chunks(lanes) {
+            let r = run_batch(ctx, &shared, &st, variants, batch, exc, layout)?;
+            for (&i, res) in batch.iter().zip(r) {
+                out[i] = res;
+            }
+            progress(batch.len() as u64);
+        }
+    }
+    let failed = variants.len() - ok.len();
+    if failed > 0 {
+        progress(failed as u64);
+    }
+    Ok(out)
+}
+
+struct Shared {
+    shapes: wgpu::Buffer,
+    excitation: wgpu::Buffer,
+}
+
+fn run_batch(
+    ctx: &GpuContext,
+    shared: &Shared,
+    st: &Structure,
+    variants: &[PreparedVariant],
+    batch: &[usize],
+    exc: &Excitation,
+    layout: &MetricLayout,
+) -> Result<Vec<VariantResult>, GpuError> {
+    let dev = &ctx.device;
+    let n = batch.len();
+    let (nc, ne) = (st.nc, st.ne);
+    let nk = layout.contacts.len();
+    let orders = layout.orders;
+    let plan = &exc.plan;
+    let total = plan.total_steps();
+    if total >= u32::MAX as usize {
+        return Err(GpuError::Unsupported(format!("{total} steps")));
+    }
+    let chunk = ctx.chunk_steps(nc, ne, orders);
+    let net0 = &variants[batch[0]].network;
+    let params = Params {
+        lanes: n as u32,
+        coords: nc as u32,
+        elements: ne as u32,
+        contacts: nk as u32,
+        orders: orders as u32,
+        steps_per_rev: plan.steps_per_revolution as u32,
+        settle_steps: plan.settling_steps() as u32,
+        total_steps: total as u32,
+        chunk_steps: chunk,
+        valve: net0.valve as u32,
+        compensated: u32::from(ctx.options.compensated),
+        pad0: 0,
+        h: plan.step as f32,
+        omega: plan.omega as f32,
+        profile_order: exc.profile_order as f32,
+        step_angle_deg: plan.step_angle().to_degrees() as f32,
+    };
+
+    let mut eparams = vec![ElementParams::default(); ne * n];
+    let mut cparams = vec![CoordParams::default(); nc * n];
+    let mut cstate = vec![CoordState::default(); nc * n];
+    let mut lparams = Vec::with_capacity(n);
+    for (lane, &vi) in batch.iter().enumerate() {
+        let v = &variants[vi];
+        for ei in 0..ne {
+            eparams[ei * n + lane] = element_params(&v.network, ei);
+        }
+        for (j, c) in v.network.coordinates.iter().enumerate() {
+            cparams[j * n + lane] = CoordParams {
+                inv_mass: (1.0 / c.mass) as f32,
+                kappa: c.kinematic_ratio as f32,
+            };
+            cstate[j * n + lane].u = v.initial_u.get(j).copied().unwrap_or(0.0) as f32;
+        }
+        lparams.push(lane_params(v, layout));
+    }
+    let lacc = vec![
+        LaneAcc {
+            seat_closed_prev: 1.0,
+            ..Default::default()
+        };
+        n
+    ];
+    let cacc = vec![
+        ContactAcc {
+            f_min: f32::MAX,
+            ..Default::default()
+        };
+        nk.max(1) * n
+    ];
+    let oacc = vec![OrderAcc::default(); orders.max(1) * n];
+
+    let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
+        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage,
+        })
+    };
+    use wgpu::BufferUsages as U;
+    let b_params = init("params", bytemuck::bytes_of(&params), U::UNIFORM);
+    let b_lparams = init("lane_params", bytemuck::cast_slice(&lparams), U::STORAGE);
+    let b_cparams = init("coord_params", bytemuck::cast_slice(&cparams), U::STORAGE);
+    let b_eparams = init("element_params", bytemuck::cast_slice(&eparams), U::STORAGE);
+    let rw = U::STORAGE | U::COPY_SRC;
+    let b_cstate = init("coord_state", bytemuck::cast_slice(&cstate), rw);
+    let b_lacc = init("lane_acc", bytemuck::cast_slice(&lacc), rw);
+    let b_cacc = init("contact_acc", bytemuck::cast_slice(&cacc), rw);
+    let b_oacc = init("order_acc", bytemuck::cast_slice(&oacc), rw);
+    fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+        wgpu::BindGroupEntry {
+            binding,
+            resource: b.as_entire_binding(),
+        }
+    }
+    let group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("integrate"),
+        layout: &ctx.bind_layout,
+        entries: &[
+            entry(0, &b_params),
+            entry(1, &shared.shapes),
+            entry(2, &shared.excitation),
+            entry(3, &b_lparams),
+            entry(4, &b_cparams),
+            entry(5, &b_eparams),
+            entry(6, &b_cstate),
+            entry(7, &b_lacc),
+            entry(8, &b_cacc),
+            entry(9, &b_oacc),
+        ],
+    });
+
+    let workgroups = (n as u32).div_ceil(layout::WORKGROUP_SIZE);
+    let dispatches = total.div_ceil(chunk as usize);
+    let sizes = [
+        (std::mem::size_of_val(lacc.as_slice())) as u64,
+        (std::mem::size_of_val(cacc.as_slice())) as u64,
+        (std::mem::size_of_val(oacc.as_slice())) as u64,
+    ];
+    let staging = dev.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: sizes.iter().sum(),
+        usage: U::MAP_READ | U::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut done = 0;
+    while done < dispatches {
+        let k = DISPATCHES_PER_SUBMIT.min(dispatches - done);
+        let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("integrate"),
+        });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("integrate"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(&ctx.pipeline);
+            pass.set_bind_group(0, &group, &[]);
+            for _ in 0..k {
+                pass.dispatch_workgroups(workgroups, 1, 1);
+            }
+        }
+        done += k;
+        if done == dispatches {
+            let mut off = 0;
+            for (b, s) in [&b_lacc, &b_cacc, &b_oacc].into_iter().zip(sizes) {
+                enc.copy_buffer_to_buffer(b, 0, &staging, off, s);
+                off += s;
+            }
+        }
+        ctx.queue.submit([enc.finish()]);
+    }
+    let slice = staging.slice(..);
+    let (tx, rx) = mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    dev.poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| GpuError::Readback(e.to_string()))?
+        .map_err(|e| GpuError::Readback(e.to_string()))?;
+    let (lacc, cacc, oacc) = {
+        let view = staging
+            .get_mapped_range(..)
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let bytes: &[u8] = &view;
+        let (a, rest) = bytes.split_at(sizes[0] as usize);
+        let (b, c) = rest.split_at(sizes[1] as usize);
+        (
+            bytemuck::pod_collect_to_vec::<u8, LaneAcc>(a),
+            bytemuck::pod_collect_to_vec::<u8, ContactAcc>(b),
+            bytemuck::pod_collect_to_vec::<u8, OrderAcc>(c),
+        )
+    };
+    staging.unmap();
+    if let Some((lane, a)) = lacc
+        .iter()
+        .enumerate()
+        .find(|(_, a)| a.step as usize != total)
+    {
+        return Err(GpuError::Truncated(format!(
+            "variant {} stopped at step {} of {} on {} ({} steps per dispatch): the driver \
+             ended the shader's loops early (lavapipe caps an invocation at 65 535 loop \
+             iterations in total)",
+            variants[batch[lane]].draw.index,
+            a.step,
+            total,
+            ctx.describe(),
+            chunk
+        )));
+    }
+    let samples = (total - plan.settling_steps()).max(1) as f64;
+    Ok((0..n)
+        .map(|lane| {
+            if lacc[lane].diverged != 0.0 {
+                VariantResult {
+                    status: Status::Diverged,
+                    metrics: vec![f64::NAN; layout.len()],
+                }
+            } else {
+                VariantResult {
+                    status: Status::Ok,
+                    metrics: finish(layout, &lacc[lane], &cacc, &oacc, lane, n, samples),
+                }
+            }
+        })
+        .collect())
+}
+
+/// The final end of revolution and the metric vector of one lane (cpu.rs `finish`).
+fn finish(
+    layout: &MetricLayout,
+    a: &LaneAcc,
+    cacc: &[ContactAcc],
+    oacc: &[OrderAcc],
+    lane: usize,
+    lanes: usize,
+    samples: f64,
+) -> Vec<f64> {
+    let mut out = vec![f64::NAN; layout.len()];
+    for (ci, slots) in layout.contacts.iter().enumerate() {
+        let c = &cacc[ci * lanes + lane];
+        let i = slots.first;
+        out[i] = f64::from(c.loss);
+        out[i + 1] = f64::from(c.dur_max.max(c.dur_rev));
+        out[i + 2] = f64::from(c.cnt_max.max(c.cnt_rev));
+        out[i + 3] = f64::from(c.gap_max) * 1e6;
+        out[i + 4] = f64::from(c.f_max);
+        out[i + 5] = if c.f_min < f32::MAX {
+            f64::from(c.f_min)
+        } else {
+            f64::NAN
+        };
+        debug_assert_eq!(CONTACT_METRICS, 6);
+    }
+    if let Some((_, i)) = layout.hertz {
+        out[i] = f64::from(a.stress_max) * 1e-6;
+    }
+    if let Some((_, i)) = layout.seat {
+        let bounces = a.bounce_max.max(a.bounce_rev);
+        out[i] = f64::from(a.seating_velocity);
+        out[i + 1] = f64::from(bounces);
+        out[i + 2] = f64::from(a.bounce_height) * 1e6;
+        out[i + 3] = if bounces > 0.0 { 1.0 } else { 0.0 };
+        out[i + 4] = f64::from(a.seat_f_max);
+    }
+    if let Some((_, i)) = layout.spring {
+        out[i] = f64::from(a.spring_f_max);
+    }
+    let i = layout.valve_first;
+    let rms = (f64::from(a.a_sq) / samples).sqrt();
+    out[i] = f64::from(a.a_peak);
+    out[i + 1] = rms;
+    out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
+    out[i + 3] = f64::from(a.dev_max) * 1e3;
+    out[i + 4] = f64::from(a.v_max);
+    for k in 0..layout.orders {
+        let o = &oacc[k * lanes + lane];
+        out[i + 5 + k] = 2.0 / samples * f64::from(o.c).hypot(f64::from(o.s));
+    }
+    out
+}

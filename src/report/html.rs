@@ -1,0 +1,1406 @@
+//! `report.html`: the sign-off page, one self-contained file — render, never compute.
+//!
+//! Contract: [`render`] turns a loaded output folder ([`RunFolder`]) into HTML with inline
+//! CSS and inline SVG only: no script, no web font, no URL. Statistics come from
+//! `summary.json`, per-variant values (histograms) from `variants.csv`, histories from the
+//! trace CSVs. The page prints to A4 with one major section per page. Sections carry ids
+//! (`header`, `verdicts`, `tolerances`, `distributions`, `quantiles`, `probabilities`,
+//! `sensitivity`, `time-histories`, `spectrum`, `method`) and a `data-charts` count of the
+//! charts they hold, so tests can check that every promised figure is there. Every number
+//! that restates `summary.json` carries the exact value in a `data-v` attribute.
+
+use std::fmt::Write as _;
+
+use super::charts::{self, colour, Histogram, Mark, OrderSeries, ProbabilityPoint, TornadoBar};
+use super::data::{CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile, TraceEntry};
+use super::traces::{history_charts, rpm_label, Train};
+
+/// Escapes text for HTML element content and attribute values.
+pub fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            _ => o.push(c),
+        }
+    }
+    o
+}
+
+/// A number with `sig` significant digits; scientific notation outside 1e-3…1e6; "—" for
+/// a missing value.
+pub fn num_sig(x: Option<f64>, sig: usize) -> String {
+    let Some(x) = x else {
+        return "—".into();
+    };
+    if x.is_nan() {
+        return "—".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 {
+            "∞".into()
+        } else {
+            "−∞".into()
+        };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let a = x.abs();
+    if !(1e-3..1e6).contains(&a) {
+        return format!("{:.*e}", sig.saturating_sub(1), x);
+    }
+    let digits = a.log10().floor() as i32;
+    let decimals = (sig as i32 - 1 - digits).max(0) as usize;
+    format!("{x:.decimals$}")
+}
+
+/// [`num_sig`] with 4 significant digits.
+pub fn num(x: Option<f64>) -> String {
+    num_sig(x, 4)
+}
+
+/// A table cell holding a number, with the exact value in `data-v`.
+fn td(x: Option<f64>) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("<td class=\"n\" data-v=\"{v}\">{}</td>", num(x)),
+        _ => format!("<td class=\"n\">{}</td>", num(x)),
+    }
+}
+
+/// An inline number with the exact value in `data-v`.
+fn span(x: Option<f64>) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("<span class=\"n\" data-v=\"{v}\">{}</span>", num(x)),
+        _ => num(x),
+    }
+}
+
+/// CSS class of a verdict.
+pub fn verdict_class(v: &str) -> &'static str {
+    match v {
+        "PASS" => "pass",
+        "FAIL" => "fail",
+        _ => "inconclusive",
+    }
+}
+
+fn badge(v: &str) -> String {
+    format!(
+        "<span class=\"verdict {}\">{}</span>",
+        verdict_class(v),
+        esc(v)
+    )
+}
+
+fn same_rpm(a: f64, b: f64) -> bool {
+    (a - b).abs() < 1e-9
+}
+
+/// The metrics the report charts (histograms and tornado charts): every metric a
+/// quantile criterion judges, then the cam contact's smallest and peak force, Hertz
+/// stress, seating velocity, bounce height, peak valve acceleration, lift deviation and
+/// spring safety factor — those the network has — at most 8 unless criteria need more.
+pub fn key_metrics(s: &SummaryFile) -> Vec<String> {
+    let mut v: Vec<String> = Vec::new();
+    for c in &s.criteria {
+        if c.target.kind == "quantile" {
+            let m = c.target.metric_name().to_string();
+            if s.metric(&m).is_some() && !v.contains(&m) {
+                v.push(m);
+            }
+        }
+    }
+    let cam = s.cam_contact().unwrap_or_default();
+    let preferred = [
+        format!("{cam}_force_min_n"),
+        format!("{cam}_force_max_n"),
+        "cam_hertz_stress_max_mpa".into(),
+        "seating_velocity_m_s".into(),
+        "bounce_height_um".into(),
+        "valve_accel_peak_m_s2".into(),
+        "lift_deviation_max_mm".into(),
+        "spring_safety_factor".into(),
+    ];
+    for m in preferred {
+        if v.len() >= 8 {
+            break;
+        }
+        if s.metric(&m).is_some_and(|d| d.kind != "event") && !v.contains(&m) {
+            v.push(m);
+        }
+    }
+    v
+}
+
+/// Event metrics (contact losses, valve bounce), in column order.
+pub fn event_metrics(s: &SummaryFile) -> Vec<String> {
+    s.metrics
+        .iter()
+        .filter(|m| m.kind == "event")
+        .map(|m| m.name.clone())
+        .collect()
+}
+
+/// True where a small value is the bad tail (forces' minimum, safety factors, or a
+/// criterion asking to stay above a limit).
+fn low_is_bad(s: &SummaryFile, metric: &str) -> bool {
+    metric.ends_with("_min_n")
+        || metric.ends_with("safety_factor")
+        || s.criteria
+            .iter()
+            .any(|c| c.target.metric_name() == metric && !c.below)
+}
+
+fn judged_quantity(c: &CriterionInfo) -> String {
+    match c.target.kind.as_str() {
+        "probability" => format!("P({})", c.target.metric_name()),
+        _ => format!(
+            "{} of {}",
+            plevel(c.target.quantile.unwrap_or(f64::NAN)),
+            c.target.metric_name()
+        ),
+    }
+}
+
+/// A quantile level as engineers write it: 0.99 → `P99`, 0.99865 → `P99.865`.
+pub fn plevel(q: f64) -> String {
+    format!("P{}", charts::tick(q * 100.0))
+}
+
+/// Breaks a long identifier after underscores and dots when a column is narrow.
+fn wbr(s: &str) -> String {
+    esc(s).replace('_', "_<wbr>").replace('.', ".<wbr>")
+}
+
+fn unit_of(s: &SummaryFile, c: &CriterionInfo) -> String {
+    if c.target.kind == "probability" {
+        return String::new();
+    }
+    s.metric(c.target.metric_name())
+        .map(|m| m.unit.clone())
+        .filter(|u| u != "-")
+        .unwrap_or_default()
+}
+
+const CSS: &str = r#"
+:root { --pass:#1b7f3b; --pass-bg:#e3f4e8; --fail:#b00020; --fail-bg:#fde7ea; --inc:#8a5a00; --inc-bg:#fff3d6; --line:#d0d4da; --muted:#5b6470; }
+* { box-sizing: border-box; }
+body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, "DejaVu Sans", Arial, sans-serif; color:#1d232b; margin:0; background:#f6f7f9; font-size:14px; line-height:1.4; }
+main { max-width:1120px; margin:0 auto; padding:18px 22px 40px; background:#fff; }
+h1 { font-size:22px; margin:4px 0 10px; }
+h2 { font-size:18px; margin:26px 0 8px; padding-bottom:4px; border-bottom:2px solid #1d232b; }
+h3 { font-size:15px; margin:18px 0 6px; }
+p, li { max-width:80em; }
+.muted { color:var(--muted); }
+code, .mono { font-family: "DejaVu Sans Mono", Menlo, Consolas, monospace; font-size:12.5px; }
+pre.cmd { background:#f1f3f6; border:1px solid var(--line); padding:6px 8px; white-space:pre-wrap; word-break:break-all; margin:2px 0; font-size:12.5px; }
+table { border-collapse:collapse; margin:6px 0 12px; font-size:13px; }
+th, td { border:1px solid var(--line); padding:3px 7px; vertical-align:top; text-align:left; }
+th { background:#eef1f5; font-weight:600; }
+td.n { text-align:right; font-variant-numeric: tabular-nums; white-space:nowrap; }
+table.wide { width:100%; }
+table.dense { font-size:11.5px; }
+table.dense th, table.dense td { padding:2px 5px; }
+tr.key td:first-child { font-weight:700; }
+dl.meta { display:grid; grid-template-columns: max-content 1fr; gap:2px 14px; margin:8px 0; }
+dl.meta dt { font-weight:600; color:var(--muted); }
+dl.meta dd { margin:0; }
+.verdict { display:inline-block; font-weight:700; padding:1px 8px; border-radius:3px; border:1px solid; letter-spacing:.02em; }
+.verdict.pass { color:var(--pass); background:var(--pass-bg); border-color:var(--pass); }
+.verdict.fail { color:var(--fail); background:var(--fail-bg); border-color:var(--fail); }
+.verdict.inconclusive { color:var(--inc); background:var(--inc-bg); border-color:var(--inc); border-style:dashed; }
+.overall { display:flex; align-items:center; gap:14px; padding:10px 14px; margin:10px 0; border:2px solid; border-radius:4px; }
+.overall.pass { border-color:var(--pass); background:var(--pass-bg); }
+.overall.fail { border-color:var(--fail); background:var(--fail-bg); }
+.overall.inconclusive { border-color:var(--inc); background:var(--inc-bg); border-style:dashed; }
+.overall .word { font-size:24px; font-weight:800; }
+.overall.pass .word { color:var(--pass); } .overall.fail .word { color:var(--fail); } .overall.inconclusive .word { color:var(--inc); }
+.warn { border-left:4px solid var(--inc); background:var(--inc-bg); padding:6px 10px; margin:8px 0; }
+figure { margin:8px 0 14px; break-inside:avoid; page-break-inside:avoid; }
+figcaption { font-size:12px; color:var(--muted); margin-top:2px; }
+svg.chart { width:100%; height:auto; display:block; border:1px solid #e4e7eb; background:#fff; }
+.grid2 { display:grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap:10px 14px; }
+.grid3 { display:grid; grid-template-columns: repeat(3, minmax(0, 1fr)); gap:8px 12px; }
+.grid1 { display:grid; grid-template-columns: minmax(0, 1fr); }
+.swatch { display:inline-block; width:12px; height:12px; border-radius:2px; vertical-align:-1px; margin-right:4px; }
+.scroll { overflow-x:auto; max-width:100%; }
+td.decides { font-weight:700; }
+th.crit, td.crit { min-width:16em; }
+nav.toc { font-size:13px; margin:6px 0 0; }
+nav.toc a { color:#1d4f91; margin-right:12px; text-decoration:none; }
+@page { size: A4; margin: 12mm 11mm; }
+@media print {
+  body { background:#fff; font-size:10pt; }
+  main { max-width:none; padding:0; }
+  nav.toc { display:none; }
+  section { break-before:page; page-break-before:always; }
+  section#header, section#verdicts { break-before:auto; page-break-before:auto; }
+  h2, h3 { break-after:avoid; page-break-after:avoid; }
+  tr, figure, .overall { break-inside:avoid; page-break-inside:avoid; }
+  thead { display:table-header-group; }
+  table { font-size:9pt; }
+  table.dense { font-size:7.5pt; }
+  .grid2 { gap:6px 10px; }
+  .scroll { overflow:visible; }
+  * { -webkit-print-color-adjust:exact; print-color-adjust:exact; }
+}
+"#;
+
+struct Page<'a> {
+    f: &'a RunFolder,
+    s: &'a SummaryFile,
+    key: Vec<String>,
+    html: String,
+}
+
+/// Renders `report.html`.
+///
+/// # Errors
+/// A chart that cannot be drawn.
+pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
+    let mut p = Page {
+        f,
+        s: &f.summary,
+        key: key_metrics(&f.summary),
+        html: String::with_capacity(1 << 20),
+    };
+    let s = p.s;
+    let _ = write!(
+        p.html,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
+         <title>{} — {} — valvetol sign-off report</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
+        esc(&s.overall_verdict),
+        esc(&s.study_name)
+    );
+    p.header(rendered_utc);
+    p.verdicts();
+    p.tolerances();
+    p.distributions()?;
+    p.quantiles();
+    p.probabilities()?;
+    p.sensitivity()?;
+    p.histories()?;
+    p.spectrum()?;
+    p.method();
+    p.html.push_str("</main>\n</body>\n</html>\n");
+    Ok(p.html)
+}
+
+fn figure(id: &str, svg: &str, label: &str, caption: &str) -> String {
+    format!(
+        "<figure id=\"{}\">{}<figcaption>{}</figcaption></figure>\n",
+        esc(id),
+        charts::inline(svg, label),
+        caption
+    )
+}
+
+fn slug(s: &str) -> String {
+    s.chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+        .collect()
+}
+
+impl Page<'_> {
+    fn section(&mut self, id: &str, title: &str, charts: usize, body: &str) {
+        let h2 = if title.is_empty() {
+            String::new()
+        } else {
+            format!("<h2>{}</h2>\n", esc(title))
+        };
+        let _ = write!(
+            self.html,
+            "<section id=\"{id}\" data-charts=\"{charts}\">\n{h2}{body}</section>\n"
+        );
+    }
+
+    fn speed(&self, rpm: f64) -> Option<&SpeedStats> {
+        self.s.speeds.iter().find(|x| same_rpm(x.camshaft_rpm, rpm))
+    }
+
+    fn header(&mut self, rendered_utc: &str) {
+        let s = self.s;
+        let f = self.f;
+        let mut b = String::new();
+        let _ = writeln!(
+            b,
+            "<h1>Valve-train tolerance sign-off: {}</h1>",
+            esc(&s.study_name)
+        );
+        let v = &s.overall_verdict;
+        let n_crit = s.criteria.len();
+        let count = |w: &str| s.criteria.iter().filter(|c| c.verdict == w).count();
+        let _ = writeln!(
+            b,
+            "<div class=\"overall {}\" id=\"overall\" data-verdict=\"{}\"><span>Overall verdict</span><span class=\"word\">{}</span>\
+             <span>{} criteria: {} PASS, {} FAIL, {} INCONCLUSIVE{}</span></div>",
+            verdict_class(v),
+            esc(v),
+            esc(v),
+            n_crit,
+            count("PASS"),
+            count("FAIL"),
+            count("INCONCLUSIVE"),
+            if n_crit == 0 {
+                " — the study has no criteria, so nothing was judged"
+            } else {
+                ""
+            }
+        );
+        let speeds: Vec<String> = s
+            .speeds
+            .iter()
+            .map(|x| {
+                format!(
+                    "{} ({} engine)",
+                    rpm_label(x.camshaft_rpm),
+                    rpm_label(x.engine_rpm)
+                )
+            })
+            .collect();
+        let finished = s
+            .finished_at_utc
+            .clone()
+            .or_else(|| {
+                f.summary_mtime_utc
+                    .clone()
+                    .map(|m| format!("{m} (file time)"))
+            })
+            .unwrap_or_else(|| "unknown".into());
+        let canonical = format!(
+            "valvetol run {} --samples {} --seed {} --backend {} --out {}",
+            shell_quote(&s.study_file),
+            s.samples,
+            s.seed,
+            s.backend,
+            shell_quote(&f.dir.display().to_string())
+        );
+        b.push_str("<dl class=\"meta\">\n");
+        let mut row = |k: &str, v: String| {
+            let _ = writeln!(b, "<dt>{}</dt><dd>{v}</dd>", esc(k));
+        };
+        row("Study file", format!("<code>{}</code>", esc(&s.study_file)));
+        row(
+            "Topology",
+            format!(
+                "<code>{}</code>, {} coordinates",
+                esc(&s.model.topology),
+                s.model.coordinates.len()
+            ),
+        );
+        row(
+            "valvetol",
+            format!("{} (summary format {})", esc(&s.valvetol_version), s.format),
+        );
+        row("Run finished (UTC)", esc(&finished));
+        row("Report rendered (UTC)", esc(rendered_utc));
+        row(
+            "Backend and device",
+            format!(
+                "<code>{}</code> — {} ({})",
+                esc(&s.backend),
+                esc(&s.device),
+                esc(&s.integration.precision)
+            ),
+        );
+        row(
+            "Samples",
+            format!(
+                "<span data-v=\"{}\">{}</span> variants",
+                s.samples, s.samples
+            ),
+        );
+        row(
+            "Seed",
+            format!("<span data-v=\"{}\">{}</span>", s.seed, s.seed),
+        );
+        row("Camshaft speeds (rpm)", esc(&speeds.join(", ")));
+        row(
+            "Revolutions",
+            format!(
+                "{} per variant and speed, the first {} discarded as settling",
+                s.integration.revolutions, s.integration.settling_revolutions
+            ),
+        );
+        row(
+            "Run time",
+            format!("{} s (integration wall time)", span(s.run_time_s)),
+        );
+        row(
+            "Command as run",
+            format!("<pre class=\"cmd\">{}</pre>", esc(&s.command)),
+        );
+        row(
+            "To reproduce",
+            format!(
+                "<pre class=\"cmd\">{}</pre><span class=\"muted\">Variant draws depend only on the seed and the variant index; \
+                 <code>valvetol report DIR</code> re-renders this page from the folder's files.</span>",
+                esc(&canonical)
+            ),
+        );
+        b.push_str("</dl>\n");
+        b.push_str(
+            "<nav class=\"toc\"><a href=\"#verdicts\">Verdicts</a><a href=\"#tolerances\">Tolerances</a>\
+             <a href=\"#distributions\">Distributions</a><a href=\"#quantiles\">Quantile tables</a>\
+             <a href=\"#probabilities\">Event probabilities</a><a href=\"#sensitivity\">Sensitivity</a>\
+             <a href=\"#time-histories\">Time histories</a><a href=\"#spectrum\">Order spectrum</a>\
+             <a href=\"#method\">Method</a></nav>\n",
+        );
+        let excluded: Vec<String> = s
+            .speeds
+            .iter()
+            .filter(|x| x.n_diverged + x.n_failed > 0)
+            .map(|x| {
+                format!(
+                    "{} rpm: {} diverged, {} could not be set up",
+                    rpm_label(x.camshaft_rpm),
+                    x.n_diverged,
+                    x.n_failed
+                )
+            })
+            .collect();
+        if !excluded.is_empty() {
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\"><b>Excluded variants.</b> {}. They are left out of every statistic; \
+                 a criterion whose verdict would change if all of them had failed is reported INCONCLUSIVE.</div>",
+                esc(&excluded.join("; "))
+            );
+        }
+        self.section("header", "", 0, &b);
+    }
+
+    fn verdicts(&mut self) {
+        let s = self.s;
+        let mut b = String::new();
+        if s.criteria.is_empty() {
+            b.push_str("<p>The study defines no criteria (<code>[[criteria]]</code>): nothing was judged, so the overall verdict is INCONCLUSIVE.</p>\n");
+        } else {
+            b.push_str(
+                "<div class=\"scroll\"><table class=\"wide\" id=\"verdict-table\"><thead><tr><th>#</th><th class=\"crit\">Criterion</th><th>Judged</th>\
+                 <th>Deciding speed (rpm)</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Limit</th>\
+                 <th>Verdict</th><th>Samples to decide</th></tr></thead><tbody>\n",
+            );
+            for (i, c) in s.criteria.iter().enumerate() {
+                let d = c.deciding();
+                let unit = unit_of(s, c);
+                // The bound that decides: for "below", PASS needs the upper bound under the
+                // limit, FAIL the lower bound over it (mirrored for "above").
+                let upper_decides = match c.verdict.as_str() {
+                    "PASS" => Some(c.below),
+                    "FAIL" => Some(!c.below),
+                    _ => None,
+                };
+                let bound = |x: Option<f64>, decides: bool| {
+                    let cell = td(x);
+                    if decides {
+                        cell.replacen("<td class=\"n\"", "<td class=\"n decides\"", 1)
+                    } else {
+                        cell
+                    }
+                };
+                let needed = match (c.verdict.as_str(), c.samples_needed) {
+                    ("INCONCLUSIVE", Some(n)) => format!(
+                        "<span data-v=\"{n}\">≈ {n}</span> <span class=\"muted\">(run has {})</span>",
+                        s.samples
+                    ),
+                    ("INCONCLUSIVE", None) => "cannot be decided by sampling alone".into(),
+                    _ => "—".into(),
+                };
+                let _ = writeln!(
+                    b,
+                    "<tr class=\"criterion\" data-verdict=\"{}\"><td>{}</td><td class=\"crit\">{}</td><td><code>{}</code><br>\
+                     <span class=\"muted\">{} bounds, {} %</span></td><td class=\"n\">{}</td>{}{}{}\
+                     <td class=\"n\">{} <span data-v=\"{}\">{}</span> {}</td><td>{}</td><td>{}</td></tr>",
+                    esc(&c.verdict),
+                    i + 1,
+                    esc(&c.name),
+                    wbr(&judged_quantity(c)),
+                    if c.target.kind == "probability" {
+                        "Clopper–Pearson"
+                    } else {
+                        "order-statistic"
+                    },
+                    charts::tick(c.confidence * 100.0),
+                    c.worst_camshaft_rpm
+                        .filter(|x| x.is_finite())
+                        .map_or("—".into(), rpm_label),
+                    td(d.and_then(|x| x.estimate)),
+                    bound(d.and_then(|x| x.bound_low), upper_decides == Some(false)),
+                    bound(d.and_then(|x| x.bound_high), upper_decides == Some(true)),
+                    if c.below { "&lt;" } else { "&gt;" },
+                    c.limit,
+                    charts::tick(c.limit),
+                    esc(&unit),
+                    badge(&c.verdict),
+                    needed
+                );
+            }
+            b.push_str("</tbody></table></div>\n<p class=\"muted\">Bounds are one-sided at the criterion's confidence; the one \
+                        that decides a PASS or FAIL is in bold. “—”: the sample is too small for that bound to exist.</p>\n");
+            // Per-speed detail where a criterion covers more than one speed.
+            if s.criteria.iter().any(|c| c.speeds.len() > 1) {
+                b.push_str("<h3>Per speed</h3><table class=\"dense\"><thead><tr><th>Criterion</th><th>rpm</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Excluded</th><th>Verdict</th></tr></thead><tbody>\n");
+                for c in s.criteria.iter().filter(|c| c.speeds.len() > 1) {
+                    for x in &c.speeds {
+                        let _ = writeln!(
+                            b,
+                            "<tr><td>{}</td><td class=\"n\">{}</td>{}{}{}<td class=\"n\">{}</td><td>{}</td></tr>",
+                            esc(&c.name),
+                            rpm_label(x.camshaft_rpm),
+                            td(x.estimate),
+                            td(x.bound_low),
+                            td(x.bound_high),
+                            x.excluded,
+                            badge(&x.verdict)
+                        );
+                    }
+                }
+                b.push_str("</tbody></table>\n");
+            }
+            let n = s.samples.max(1) as f64;
+            let _ = writeln!(
+                b,
+                "<p class=\"muted\">PASS: the one-sided confidence bound lies on the safe side of the limit; FAIL: it lies beyond \
+                 the limit on the other side; INCONCLUSIVE: the bounds straddle the limit, and more samples would decide it \
+                 (the column gives the total estimated to suffice if the observed rate or quantile held). \
+                 With zero events in N samples the 95 % upper bound on a probability is about 3/N — here 3/{} ≈ {} — \
+                 so a probability limit can only be shown with N well above 3/limit.</p>",
+                s.samples,
+                num_sig(Some(3.0 / n), 3)
+            );
+        }
+        self.section("verdicts", "Verdicts", 0, &b);
+    }
+
+    fn tolerances(&mut self) {
+        let s = self.s;
+        let mut b = String::new();
+        if s.tolerances.is_empty() {
+            b.push_str("<p>No parameter is toleranced: every variant is the nominal train.</p>\n");
+        } else {
+            b.push_str(
+                "<div class=\"scroll\"><table class=\"wide\" id=\"tolerance-table\"><thead><tr><th>Parameter</th><th>Unit</th><th>Distribution</th>\
+                 <th>Nominal</th><th>Spread</th><th>Truncated to</th><th>Sampled mean</th><th>Sampled sd</th></tr></thead><tbody>\n",
+            );
+            for t in &s.tolerances {
+                let d = &t.distribution;
+                let g = |k: &str| d.get(k).and_then(serde_json::Value::as_f64);
+                let kind = d
+                    .get("distribution")
+                    .and_then(|x| x.as_str())
+                    .unwrap_or("?");
+                let spread = match kind {
+                    "normal" => format!("sd {}", num(g("sd"))),
+                    "uniform" => format!("{} … {}", num(g("min")), num(g("max"))),
+                    "triangular" => format!(
+                        "{} … {} … {} (min, mode, max)",
+                        num(g("min")),
+                        num(g("mode")),
+                        num(g("max"))
+                    ),
+                    _ => "—".into(),
+                };
+                let trunc = match (g("lower"), g("upper")) {
+                    (None, None) => "—".into(),
+                    (l, u) => format!("[{}, {}]", num(l), num(u)),
+                };
+                let _ = writeln!(
+                    b,
+                    "<tr><td><code>{}</code></td><td>{}</td><td title=\"{}\">{}</td>{}<td class=\"n\">{}</td><td class=\"n\">{}</td>{}{}</tr>",
+                    esc(&t.parameter),
+                    esc(&t.unit),
+                    esc(&t.description),
+                    esc(kind),
+                    td(t.nominal),
+                    spread,
+                    trunc,
+                    td(t.sampled_mean),
+                    td(t.sampled_sd)
+                );
+            }
+            b.push_str("</tbody></table></div>\n<p class=\"muted\">Sampled mean and sd are over all drawn variants; compare them with the \
+                        distribution to check that the sample represents the tolerance (a truncated normal has a slightly smaller sd than its parameter).</p>\n");
+        }
+        self.section("tolerances", "Tolerances as sampled", 0, &b);
+    }
+
+    fn trace_metric(&self, rpm: f64, metric: &str) -> Option<f64> {
+        self.f
+            .traces
+            .traces
+            .iter()
+            .find(|t| t.variant.is_none() && same_rpm(t.camshaft_rpm, rpm))
+            .and_then(|t| t.metrics.get(metric).copied().flatten())
+    }
+
+    fn distributions(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let mut b = String::new();
+        let mut n = 0;
+        let _ = write!(
+            b,
+            "<p>Histograms of the key metrics over the ok variants, one per speed. Marked: spec limits from the criteria \
+             (<span style=\"color:#be0000\">red</span>), the median and P99.865 (<span style=\"color:#783caa\">purple</span>; \
+             P1 as well where a low value is the bad tail), and the nominal train (<span style=\"color:#1f77b4\">blue</span>; no tolerances and no cam errors, at the speeds with time histories). \
+             All metrics are tabulated under <a href=\"#quantiles\">Quantile tables</a>.</p>\n\
+             <p class=\"muted\" id=\"key-metrics\" data-key-metrics=\"{}\">Key metrics: {}</p>\n",
+            esc(&self.key.join(",")),
+            self.key
+                .iter()
+                .map(|k| format!("<code>{}</code>", esc(k)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        // One speed: every key metric in one two-column grid. Several speeds: one row of
+        // small multiples per metric, speeds across, so the page stays scannable.
+        let many = s.speeds.len() > 2;
+        let size = if many { (420, 270) } else { (540, 300) };
+        if !many {
+            b.push_str("<div class=\"grid2\">\n");
+        }
+        for m in self.key.clone() {
+            let Some(def) = s.metric(&m) else { continue };
+            let unit = def.unit.clone();
+            let doc = def.doc.clone();
+            if many {
+                let _ = writeln!(
+                    b,
+                    "<h3><code>{}</code> ({})</h3><p class=\"muted\">{}</p><div class=\"grid3\">",
+                    esc(&m),
+                    esc(&unit),
+                    esc(&doc)
+                );
+            }
+            for sp in &s.speeds {
+                let Some(st) = sp.metrics.get(&m) else {
+                    continue;
+                };
+                let values = self.f.variants.ok_values(&m, sp.camshaft_rpm);
+                let mut marks = Vec::new();
+                for c in s.criteria.iter().filter(|c| {
+                    c.target.kind == "quantile"
+                        && c.target.metric_name() == m
+                        && (c.speeds_camshaft_rpm.is_empty()
+                            || c.speeds_camshaft_rpm
+                                .iter()
+                                .any(|r| same_rpm(*r, sp.camshaft_rpm)))
+                }) {
+                    marks.push(Mark {
+                        at: c.limit,
+                        label: format!(
+                            "limit {} {}",
+                            charts::tick(c.limit),
+                            if unit == "-" { "" } else { &unit }
+                        ),
+                        colour: colour::LIMIT,
+                        dashed: false,
+                    });
+                }
+                let q = |p: f64| st.quantile(p).and_then(|q| q.value);
+                if let Some(v) = q(0.5) {
+                    marks.push(Mark {
+                        at: v,
+                        label: "P50".into(),
+                        colour: colour::MEDIAN,
+                        dashed: true,
+                    });
+                }
+                if let Some(v) = q(0.99865) {
+                    marks.push(Mark {
+                        at: v,
+                        label: "P99.865".into(),
+                        colour: colour::TAIL,
+                        dashed: false,
+                    });
+                }
+                if low_is_bad(s, &m) {
+                    if let Some(v) = q(0.01) {
+                        marks.push(Mark {
+                            at: v,
+                            label: "P1".into(),
+                            colour: colour::TAIL,
+                            dashed: false,
+                        });
+                    }
+                }
+                if let Some(v) = self.trace_metric(sp.camshaft_rpm, &m) {
+                    marks.push(Mark {
+                        at: v,
+                        label: "nominal".into(),
+                        colour: colour::NOMINAL,
+                        dashed: true,
+                    });
+                }
+                let unit_txt = if unit == "-" {
+                    "-".to_string()
+                } else {
+                    unit.clone()
+                };
+                let svg = charts::histogram(&Histogram {
+                    title: format!("{m} at {} rpm", rpm_label(sp.camshaft_rpm)),
+                    x_desc: format!("{m} ({unit_txt})"),
+                    values,
+                    marks,
+                    size,
+                })?;
+                let p99865 = st.quantile(0.99865);
+                let what = if many {
+                    String::new()
+                } else {
+                    format!("<code>{}</code> — {}. ", wbr(&m), esc(&doc))
+                };
+                let cap = format!(
+                    "{what}{} rpm camshaft: n = {}, mean {}, sd {}, P1 {}, P50 {}, P99.865 {} {}",
+                    rpm_label(sp.camshaft_rpm),
+                    st.n.unwrap_or(0),
+                    span(st.mean),
+                    span(st.sd),
+                    span(q(0.01)),
+                    span(q(0.5)),
+                    span(p99865.and_then(|x| x.value)),
+                    esc(&unit)
+                );
+                b.push_str(&figure(
+                    &format!("hist-{}-{}", slug(&m), slug(&rpm_label(sp.camshaft_rpm))),
+                    &svg,
+                    &format!("histogram of {m} at {} rpm", rpm_label(sp.camshaft_rpm)),
+                    &cap,
+                ));
+                n += 1;
+            }
+            if many {
+                b.push_str("</div>\n");
+            }
+        }
+        if !many {
+            b.push_str("</div>\n");
+        }
+        self.section("distributions", "Distributions of the key metrics", n, &b);
+        Ok(())
+    }
+
+    fn quantiles(&mut self) {
+        let s = self.s;
+        let mut b = String::new();
+        b.push_str("<p class=\"muted\">Quantiles are sample quantiles; brackets give the distribution-free confidence interval \
+                    (order statistics) where the sample size allows one. Cpk assumes a normal distribution — read it as indicative; \
+                    the quantiles need no such assumption. Key metrics in bold.</p>\n");
+        let levels = [0.01, 0.05, 0.5, 0.95, 0.99, 0.99865];
+        for sp in &s.speeds {
+            let _ = writeln!(
+                b,
+                "<h3 id=\"quantiles-{}\">Camshaft {} rpm (engine {} rpm) — {} ok, {} diverged, {} failed; step {} µs, {} steps per revolution</h3>",
+                slug(&rpm_label(sp.camshaft_rpm)),
+                rpm_label(sp.camshaft_rpm),
+                rpm_label(sp.engine_rpm),
+                sp.n_ok,
+                sp.n_diverged,
+                sp.n_failed,
+                num(Some(sp.step_s * 1e6)),
+                sp.steps_per_revolution
+            );
+            b.push_str("<div class=\"scroll\"><table class=\"dense wide\"><thead><tr><th>Metric</th><th>Unit</th><th>n</th><th>Mean</th><th>sd</th><th>Min</th>");
+            for l in levels {
+                let _ = write!(b, "<th>{}</th>", plevel(l));
+            }
+            b.push_str("<th>P99.865 CI</th><th>Max</th><th>Cpk</th></tr></thead><tbody>\n");
+            for def in s.metrics.iter().filter(|d| d.kind != "event") {
+                let Some(st) = sp.metrics.get(&def.name) else {
+                    continue;
+                };
+                let _ = write!(
+                    b,
+                    "<tr class=\"{}\" data-metric=\"{}\"><td><code>{}</code></td><td>{}</td><td class=\"n\">{}</td>{}{}{}",
+                    if self.key.contains(&def.name) { "key" } else { "" },
+                    esc(&def.name),
+                    esc(&def.name),
+                    esc(&def.unit),
+                    st.n.unwrap_or(0),
+                    td(st.mean),
+                    td(st.sd),
+                    td(st.min)
+                );
+                for l in levels {
+                    b.push_str(&td(st.quantile(l).and_then(|q| q.value)));
+                }
+                let ci = st
+                    .quantile(0.99865)
+                    .map(|q| format!("[{}, {}]", num(q.ci_low), num(q.ci_high)))
+                    .unwrap_or_else(|| "—".into());
+                let _ = writeln!(
+                    b,
+                    "<td class=\"n\">{}</td>{}{}</tr>",
+                    ci,
+                    td(st.max),
+                    td(st.capability.as_ref().and_then(|c| c.cpk))
+                );
+            }
+            b.push_str("</tbody></table></div>\n");
+            b.push_str("<table class=\"dense\"><thead><tr><th>Event</th><th>Events / n</th><th>Probability</th><th>95 % interval (Clopper–Pearson, two-sided)</th></tr></thead><tbody>\n");
+            for def in s.metrics.iter().filter(|d| d.kind == "event") {
+                let Some(pr) = sp
+                    .metrics
+                    .get(&def.name)
+                    .and_then(|m| m.probability.as_ref())
+                else {
+                    continue;
+                };
+                let _ = writeln!(
+                    b,
+                    "<tr data-metric=\"{}\"><td><code>{}</code></td><td class=\"n\">{} / {}</td>{}<td class=\"n\">[{}, {}]</td></tr>",
+                    esc(&def.name),
+                    esc(&def.name),
+                    pr.events,
+                    pr.n,
+                    td(pr.estimate),
+                    span(pr.ci_low),
+                    span(pr.ci_high)
+                );
+            }
+            b.push_str("</tbody></table>\n");
+        }
+        self.section("quantiles", "Quantile tables (all metrics)", 0, &b);
+    }
+
+    fn probabilities(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let mut b = String::new();
+        let mut n = 0;
+        b.push_str("<p>Probability of each event against camshaft speed: point estimate with its two-sided 95 % Clopper–Pearson \
+                    interval (exact for a binomial count). Criteria on the event are drawn as dashed limits; their verdicts use the \
+                    one-sided bound at the criterion's confidence, shown in the verdict table.</p>\n<div class=\"grid2\">\n");
+        for e in event_metrics(s) {
+            let points: Vec<ProbabilityPoint> = s
+                .speeds
+                .iter()
+                .filter_map(|sp| {
+                    let pr = sp.metrics.get(&e)?.probability.as_ref()?;
+                    Some(ProbabilityPoint {
+                        rpm: sp.camshaft_rpm,
+                        estimate: pr.estimate.unwrap_or(f64::NAN),
+                        low: pr.ci_low.unwrap_or(0.0),
+                        high: pr.ci_high.unwrap_or(1.0),
+                    })
+                })
+                .collect();
+            if points.is_empty() {
+                continue;
+            }
+            let limits: Vec<Mark> = s
+                .criteria
+                .iter()
+                .filter(|c| c.target.kind == "probability" && c.target.metric_name() == e)
+                .map(|c| Mark {
+                    at: c.limit,
+                    label: format!("limit {}", charts::tick(c.limit)),
+                    colour: colour::LIMIT,
+                    dashed: true,
+                })
+                .collect();
+            let svg = charts::probability_plot(
+                &format!("P({e}) against speed"),
+                &points,
+                &limits,
+                "95 % Clopper–Pearson interval",
+                (540, 300),
+            )?;
+            let cap: Vec<String> = s
+                .speeds
+                .iter()
+                .filter_map(|sp| {
+                    let pr = sp.metrics.get(&e)?.probability.as_ref()?;
+                    Some(format!(
+                        "{} rpm: {} of {} → {} [{}, {}]",
+                        rpm_label(sp.camshaft_rpm),
+                        pr.events,
+                        pr.n,
+                        span(pr.estimate),
+                        span(pr.ci_low),
+                        span(pr.ci_high)
+                    ))
+                })
+                .collect();
+            b.push_str(&figure(
+                &format!("prob-{}", slug(&e)),
+                &svg,
+                &format!("probability of {e} against speed"),
+                &cap.join("; "),
+            ));
+            n += 1;
+        }
+        b.push_str("</div>\n");
+        self.section(
+            "probabilities",
+            "Probability of contact loss and valve bounce",
+            n,
+            &b,
+        );
+        Ok(())
+    }
+
+    /// The speed a key metric's sensitivity is shown at: the deciding speed of a criterion
+    /// on it, else the highest speed.
+    fn sensitivity_speed(&self, metric: &str) -> Option<&SpeedStats> {
+        let s = self.s;
+        s.criteria
+            .iter()
+            .filter(|c| c.target.metric_name() == metric)
+            .filter_map(|c| c.worst_camshaft_rpm)
+            .find_map(|r| self.speed(r))
+            .or_else(|| {
+                s.speeds
+                    .iter()
+                    .max_by(|a, b| a.camshaft_rpm.total_cmp(&b.camshaft_rpm))
+            })
+    }
+
+    fn sensitivity(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let mut b = String::new();
+        let mut n = 0;
+        b.push_str("<p>Which tolerances drive each key metric. Bars: standardised regression coefficient (SRC: change of the metric, \
+                    in its standard deviations, per standard deviation of the tolerance; red raises it, blue lowers it). Dots: \
+                    Spearman rank correlation. Text: the tolerance's share of the variance the linear model explains. A low R² means \
+                    the metric depends on the tolerances non-linearly or through interactions: trust the ranks more than the shares.</p>\n");
+        let mut table_rows: Vec<(String, f64)> = Vec::new();
+        b.push_str("<div class=\"grid2\">\n");
+        for m in self.key.clone() {
+            let Some(sp) = self.sensitivity_speed(&m) else {
+                continue;
+            };
+            let Some(sens) = sp.sensitivity.get(&m) else {
+                continue;
+            };
+            let mut bars: Vec<TornadoBar> = sens
+                .inputs
+                .iter()
+                .filter_map(|i| {
+                    Some(TornadoBar {
+                        label: i.parameter.clone(),
+                        src: i.src?,
+                        spearman: i.spearman,
+                        contribution_pct: i.contribution_pct.unwrap_or(0.0),
+                    })
+                })
+                .collect();
+            if bars.is_empty() {
+                let _ = writeln!(
+                    b,
+                    "<p><code>{}</code>: no sensitivity (the regression is undefined: too few ok variants or a constant metric).</p>",
+                    esc(&m)
+                );
+                continue;
+            }
+            bars.sort_by(|a, c| c.src.abs().total_cmp(&a.src.abs()));
+            bars.truncate(10);
+            let svg = charts::tornado(
+                &format!(
+                    "{m} at {} rpm — R² = {}",
+                    rpm_label(sp.camshaft_rpm),
+                    num_sig(sens.r_squared, 3)
+                ),
+                &bars,
+                540,
+            )?;
+            let top: Vec<String> = bars
+                .iter()
+                .take(3)
+                .map(|x| {
+                    format!(
+                        "<code>{}</code> {} %",
+                        esc(&x.label),
+                        num_sig(Some(x.contribution_pct), 3)
+                    )
+                })
+                .collect();
+            b.push_str(&figure(
+                &format!("tornado-{}", slug(&m)),
+                &svg,
+                &format!("sensitivity of {m}"),
+                &format!(
+                    "{} at {} rpm: R² = {}; largest shares {}",
+                    esc(&m),
+                    rpm_label(sp.camshaft_rpm),
+                    span(sens.r_squared),
+                    top.join(", ")
+                ),
+            ));
+            table_rows.push((m.clone(), sp.camshaft_rpm));
+            n += 1;
+        }
+        b.push_str("</div>\n");
+        if !table_rows.is_empty() {
+            b.push_str("<h3>Contribution to explained variance (%)</h3><div class=\"scroll\"><table class=\"dense\"><thead><tr><th>Tolerance</th>");
+            for (m, r) in &table_rows {
+                let _ = write!(
+                    b,
+                    "<th><code>{}</code><br>{} rpm</th>",
+                    wbr(m),
+                    rpm_label(*r)
+                );
+            }
+            b.push_str("</tr></thead><tbody>\n");
+            for t in &s.tolerances {
+                let _ = write!(b, "<tr><td><code>{}</code></td>", esc(&t.parameter));
+                for (m, r) in &table_rows {
+                    let v = self
+                        .speed(*r)
+                        .and_then(|sp| sp.sensitivity.get(m))
+                        .and_then(|x| x.inputs.iter().find(|i| i.parameter == t.parameter))
+                        .and_then(|i| i.contribution_pct);
+                    b.push_str(&td(v));
+                }
+                b.push_str("</tr>\n");
+            }
+            b.push_str("<tr><td><b>R²</b></td>");
+            for (m, r) in &table_rows {
+                let v = self
+                    .speed(*r)
+                    .and_then(|sp| sp.sensitivity.get(m))
+                    .and_then(|x| x.r_squared);
+                b.push_str(&td(v));
+            }
+            b.push_str("</tr></tbody></table></div>\n");
+        }
+        self.section(
+            "sensitivity",
+            "Sensitivity: which tolerances drive the key metrics",
+            n,
+            &b,
+        );
+        Ok(())
+    }
+
+    fn trace_speeds(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = Vec::new();
+        for t in &self.f.traces.traces {
+            if !v.iter().any(|r| same_rpm(*r, t.camshaft_rpm)) {
+                v.push(t.camshaft_rpm);
+            }
+        }
+        v
+    }
+
+    fn train_label(&self, t: &TraceEntry) -> String {
+        let cam = &self.f.traces.cam_contact;
+        let why: Vec<String> = t
+            .roles
+            .iter()
+            .filter(|r| *r != "nominal")
+            .map(|r| match r.as_str() {
+                "min_margin" => format!("smallest {cam} force"),
+                "peak_force" => format!("peak {cam} force"),
+                o => o.to_string(),
+            })
+            .collect();
+        match t.variant {
+            None => "nominal".into(),
+            Some(i) => format!("variant {i} ({})", why.join(", ")),
+        }
+    }
+
+    fn train_colour(t: &TraceEntry) -> plotters::style::RGBColor {
+        if t.variant.is_none() {
+            colour::NOMINAL
+        } else if t.roles.iter().any(|r| r == "min_margin") {
+            colour::MIN_MARGIN
+        } else {
+            colour::PEAK_FORCE
+        }
+    }
+
+    fn histories(&mut self) -> anyhow::Result<()> {
+        let f = self.f;
+        let idx = &f.traces;
+        let mut b = String::new();
+        let mut n = 0;
+        if idx.traces.is_empty() {
+            b.push_str("<p class=\"warn\">No time histories were recorded in this folder (<code>traces/index.json</code> is missing). \
+                        Re-run the study, or record one train with <code>valvetol trace STUDY --variant I --speed RPM --out DIR</code>.</p>\n");
+            self.section("time-histories", "Time histories", 0, &b);
+            return Ok(());
+        }
+        let cam = idx.cam_contact.clone();
+        let _ = writeln!(
+            b,
+            "<p>Histories over cam angle of the nominal train and of the worst variants at each speed shown: the variant with the \
+             smallest <code>{cam}</code> force on the event (the least margin against contact loss) and the one with the highest \
+             peak <code>{cam}</code> force. Measured revolutions are folded onto 0–360°; each is drawn. The CSV files are in \
+             <code>traces/</code>; <code>valvetol trace</code> records any other variant.</p>",
+            cam = esc(&cam)
+        );
+        for rpm in self.trace_speeds() {
+            let entries: Vec<(usize, &TraceEntry)> = idx
+                .traces
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| same_rpm(t.camshaft_rpm, rpm))
+                .collect();
+            let _ = write!(
+                b,
+                "<h3 id=\"histories-{}\">Camshaft {} rpm</h3>\n<table class=\"dense\"><thead><tr><th>Train</th><th>Status</th>\
+                 <th>min {cam} force (N)</th><th>peak {cam} force (N)</th><th>peak Hertz stress (MPa)</th>\
+                 <th>peak valve accel. (m/s²)</th><th>seating velocity (m/s)</th><th>File</th></tr></thead><tbody>\n",
+                slug(&rpm_label(rpm)),
+                rpm_label(rpm),
+                cam = esc(&cam)
+            );
+            for (_, t) in &entries {
+                let c = Self::train_colour(t);
+                let g = |k: &str| t.metrics.get(k).copied().flatten();
+                let _ = writeln!(
+                    b,
+                    "<tr><td><span class=\"swatch\" style=\"background:rgb({},{},{})\"></span>{}</td><td>{}</td>{}{}{}{}{}<td><code>traces/{}</code></td></tr>",
+                    c.0,
+                    c.1,
+                    c.2,
+                    esc(&self.train_label(t)),
+                    esc(&t.status),
+                    td(g(&format!("{cam}_force_min_n"))),
+                    td(g(&format!("{cam}_force_max_n"))),
+                    td(g("cam_hertz_stress_max_mpa")),
+                    td(g("valve_accel_peak_m_s2")),
+                    td(g("seating_velocity_m_s")),
+                    esc(&t.file)
+                );
+            }
+            b.push_str("</tbody></table>\n");
+            let trains: Vec<Train> = entries
+                .iter()
+                .filter_map(|(i, t)| {
+                    f.trace_tables[*i].as_ref().map(|table| Train {
+                        label: self.train_label(t),
+                        colour: Self::train_colour(t),
+                        table,
+                    })
+                })
+                .collect();
+            if trains.len() < entries.len() {
+                b.push_str("<p class=\"warn\">Some trace files listed in <code>traces/index.json</code> are missing.</p>\n");
+            }
+            if trains.is_empty() {
+                continue;
+            }
+            let detail = if trains.len() > 1 { 1 } else { 0 };
+            let heading = format!("{} rpm", rpm_label(rpm));
+            let charts = history_charts(
+                &trains,
+                &idx.valve_coordinate,
+                &cam,
+                &idx.contacts,
+                detail,
+                &heading,
+            )?;
+            b.push_str("<div class=\"grid1\">\n");
+            for c in charts {
+                b.push_str(&figure(
+                    &format!("trace-{}-{}", c.id, slug(&rpm_label(rpm))),
+                    &c.svg,
+                    &c.title,
+                    &esc(&c.title),
+                ));
+                n += 1;
+            }
+            b.push_str("</div>\n");
+        }
+        self.section("time-histories", "Time histories over cam angle", n, &b);
+        Ok(())
+    }
+
+    fn spectrum(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let f = self.f;
+        let idx = &f.traces;
+        let mut b = String::new();
+        let mut n = 0;
+        let orders: Vec<usize> = (1..)
+            .take_while(|k| s.metric(&format!("order_{k}_accel_m_s2")).is_some())
+            .collect();
+        let k_max = orders.len();
+        let nat: Vec<f64> = s
+            .model
+            .natural_frequencies_hz
+            .iter()
+            .flatten()
+            .copied()
+            .collect();
+        b.push_str("<p>Amplitude of each camshaft order of valve acceleration (a running Fourier transform over cam angle, \
+                    accumulated during the integration). Bars: median over the ok variants, whisker to their P99.865; markers: \
+                    the traced trains. Dashed lines: natural frequencies of the seated train as orders, f / (camshaft rpm / 60); a \
+                    mode near an excited order resonates.</p>\n");
+        let mut speeds = self.trace_speeds();
+        if speeds.is_empty() {
+            speeds = s.speeds.iter().map(|x| x.camshaft_rpm).collect();
+        }
+        if k_max == 0 {
+            b.push_str("<p>The study records no order amplitudes (<code>orders = 0</code>).</p>\n");
+        }
+        for rpm in speeds.iter().copied().filter(|_| k_max > 0) {
+            let Some(sp) = self.speed(rpm) else { continue };
+            let q = |k: usize, p: f64| -> f64 {
+                sp.metrics
+                    .get(&format!("order_{k}_accel_m_s2"))
+                    .and_then(|m: &MetricStats| m.quantile(p))
+                    .and_then(|x| x.value)
+                    .unwrap_or(f64::NAN)
+            };
+            let median: Vec<f64> = orders.iter().map(|k| q(*k, 0.5)).collect();
+            let tail: Vec<f64> = orders.iter().map(|k| q(*k, 0.99865)).collect();
+            let trains: Vec<OrderSeries> = idx
+                .traces
+                .iter()
+                .filter(|t| same_rpm(t.camshaft_rpm, rpm))
+                .map(|t| OrderSeries {
+                    label: self.train_label(t),
+                    amplitudes: orders
+                        .iter()
+                        .map(|k| {
+                            t.metrics
+                                .get(&format!("order_{k}_accel_m_s2"))
+                                .copied()
+                                .flatten()
+                                .unwrap_or(f64::NAN)
+                        })
+                        .collect(),
+                    colour: Self::train_colour(t),
+                })
+                .collect();
+            let cam_hz = rpm / 60.0;
+            let nat_orders: Vec<f64> = nat.iter().map(|f| f / cam_hz).collect();
+            // Show the computed orders, stretched to the first natural frequency when it
+            // lies within four times the highest computed order.
+            let first = nat_orders.first().copied().unwrap_or(f64::INFINITY);
+            let x_max = if first <= 4.0 * k_max as f64 {
+                (first * 1.08).max(k_max as f64 + 0.7)
+            } else {
+                k_max as f64 + 0.7
+            };
+            let marks: Vec<Mark> = nat_orders
+                .iter()
+                .enumerate()
+                .map(|(i, o)| Mark {
+                    at: *o,
+                    label: format!(
+                        "f{} {} Hz = order {}",
+                        i + 1,
+                        num_sig(Some(nat[i]), 4),
+                        num_sig(Some(*o), 3)
+                    ),
+                    colour: colour::LIMIT,
+                    dashed: true,
+                })
+                .collect();
+            let svg = charts::order_spectrum(
+                &format!(
+                    "Order spectrum of valve acceleration — {} rpm camshaft",
+                    rpm_label(rpm)
+                ),
+                &median,
+                &tail,
+                &trains,
+                &marks,
+                x_max,
+                (900, 340),
+            )?;
+            let beyond: Vec<String> = nat_orders
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| **o > x_max)
+                .map(|(i, o)| format!("f{} = order {}", i + 1, num_sig(Some(*o), 3)))
+                .collect();
+            let cap = format!(
+                "{} rpm camshaft = {} Hz per order; orders 1–{} computed{}",
+                rpm_label(rpm),
+                num(Some(cam_hz)),
+                k_max,
+                if beyond.is_empty() {
+                    String::new()
+                } else {
+                    format!(
+                        "; beyond the axis (no computed order reaches them): {}",
+                        beyond.join(", ")
+                    )
+                }
+            );
+            b.push_str(&figure(
+                &format!("spectrum-{}", slug(&rpm_label(rpm))),
+                &svg,
+                &format!("order spectrum at {} rpm", rpm_label(rpm)),
+                &esc(&cap),
+            ));
+            n += 1;
+        }
+        // Natural frequencies as orders at every speed.
+        b.push_str("<h3>Natural frequencies of the seated train</h3><table class=\"dense\"><thead><tr><th>Mode</th><th>f (Hz)</th>");
+        for sp in &s.speeds {
+            let _ = write!(b, "<th>order at {} rpm</th>", rpm_label(sp.camshaft_rpm));
+        }
+        b.push_str("</tr></thead><tbody>\n");
+        for (i, fr) in nat.iter().enumerate() {
+            let _ = write!(b, "<tr><td>{}</td>{}", i + 1, td(Some(*fr)));
+            for sp in &s.speeds {
+                let _ = write!(
+                    b,
+                    "<td class=\"n\">{}</td>",
+                    num_sig(Some(fr / (sp.camshaft_rpm / 60.0)), 4)
+                );
+            }
+            b.push_str("</tr>\n");
+        }
+        b.push_str("</tbody></table>\n");
+        self.section("spectrum", "Order spectrum of valve acceleration", n, &b);
+        Ok(())
+    }
+
+    fn method(&mut self) {
+        let s = self.s;
+        let i = &s.integration;
+        let mut b = String::new();
+        let _ = write!(
+            b,
+            "<ul>\n<li>Integration: {} in {}; {} revolutions per variant and speed, the first {} discarded so start-up transients \
+             never count; highest natural frequency {} Hz. Every variant starts at its static equilibrium.</li>\n\
+             <li>Contact loss counts only while the cam is on its event (lift above {} mm).</li>\n\
+             <li>Only variants with status <code>ok</code> enter the statistics; diverged variants and variants without a static \
+             equilibrium are counted and reported, never averaged in.</li>\n\
+             <li>Quantile intervals are distribution-free (order statistics); event probabilities carry exact Clopper–Pearson \
+             intervals; capability indices assume normality.</li>\n\
+             <li>Criteria are judged with one-sided bounds at their stated confidence: PASS only when the bound is on the safe side of the limit.</li>\n\
+             <li>Sensitivities: Spearman rank correlation and standardised regression coefficients on the standardised tolerances, \
+             with R² of the linear model; contributions are shares of the explained variance.</li>\n\
+             <li>This page is rendered from <code>summary.json</code>, <code>variants.csv</code> and <code>traces/</code> in the run \
+             folder; it computes no statistic itself.</li>\n</ul>\n",
+            esc(&i.method),
+            esc(&i.precision),
+            i.revolutions,
+            i.settling_revolutions,
+            num(i.highest_natural_frequency_hz),
+            num(i.event_threshold_mm)
+        );
+        b.push_str("<h3>Static forces at the seated equilibrium</h3><table class=\"dense\"><thead><tr><th>Element</th><th>Force (N)</th></tr></thead><tbody>\n");
+        for (k, v) in &s.model.equilibrium_forces_n {
+            let _ = writeln!(b, "<tr><td><code>{}</code></td>{}</tr>", esc(k), td(*v));
+        }
+        b.push_str("</tbody></table>\n");
+        self.section("method", "Method and caveats", 0, &b);
+    }
+}
+
+/// Quotes a path for a POSIX shell when it needs it.
+pub fn shell_quote(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "/._-+:=,@".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}

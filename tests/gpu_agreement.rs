@@ -1,0 +1,335 @@
+//! The GPU backend (f32, WGSL) against the CPU reference (f64) on the same variants of
+//! every shipped study, and a long integration that must not come back truncated.
+//!
+//! Needs a wgpu adapter (in CI: Mesa's lavapipe). With `CI=true` a missing adapter fails
+//! the test; otherwise the test prints why it skips and passes.
+
+use std::path::PathBuf;
+
+use valvetol::integrate::gpu::{self, GpuContext};
+use valvetol::integrate::plan::Excitation;
+use valvetol::integrate::{self, PreparedVariant, VariantResult};
+use valvetol::metrics::{MetricLayout, Status};
+use valvetol::model::Model;
+use valvetol::runner;
+use valvetol::study::Study;
+
+fn context() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(c) => {
+            eprintln!("GPU adapter: {}", c.describe());
+            Some(c)
+        }
+        Err(e) => {
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("CI=true and no GPU adapter: {e}");
+            }
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
+}
+
+fn studies() -> Vec<PathBuf> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+struct Case {
+    name: String,
+    model: Model,
+    variants: Vec<PreparedVariant>,
+    excitations: Vec<Excitation>,
+}
+
+fn case(path: &std::path::Path, samples: u64, revolutions: u32, settling: u32) -> Case {
+    let mut study = Study::load(path).unwrap();
+    study.samples = samples;
+    study.revolutions = revolutions;
+    study.settling_revolutions = settling;
+    let model = Model::new(&study).unwrap();
+    let plans = runner::plans(&study, &model).unwrap();
+    let tol = study.tolerances();
+    let variants = integrate::prepare(&study, &model, &tol, 0..samples);
+    let excitations = plans
+        .iter()
+        .map(|p| Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order))
+        .collect();
+    Case {
+        name: path.file_name().unwrap().to_string_lossy().into_owned(),
+        model,
+        variants,
+        excitations,
+    }
+}
+
+fn run_both(
+    ctx: &GpuContext,
+    c: &Case,
+    exc: &Excitation,
+) -> (Vec<VariantResult>, Vec<VariantResult>) {
+    let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.model.layout, &|_| {});
+    let t = std::time::Instant::now();
+    let gpu = gpu::run_speed_gpu(ctx, &c.variants, exc, &c.model.layout, &|_| {}).unwrap();
+    eprintln!(
+        "  {} at {} rpm: {} variants × {} steps on the GPU in {:.2} s",
+        c.name,
+        exc.plan.camshaft_rpm,
+        c.variants.len(),
+        exc.plan.total_steps(),
+        t.elapsed().as_secs_f64()
+    );
+    (cpu, gpu)
+}
+
+fn rel(g: f64, c: f64, floor: f64) -> f64 {
+    (g - c).abs() / c.abs().max(floor)
+}
+
+/// Print every metric's worst relative difference (information for the report).
+fn report_all(layout: &MetricLayout, cpu: &[VariantResult], gpu: &[VariantResult]) {
+    for (mi, m) in layout.metrics.iter().enumerate() {
+        let mut worst = 0.0f64;
+        for (c, g) in cpu.iter().zip(gpu) {
+            if c.status != Status::Ok || g.status != Status::Ok {
+                continue;
+            }
+            let (a, b) = (c.metrics[mi], g.metrics[mi]);
+            if a.is_nan() && b.is_nan() {
+                continue;
+            }
+            worst = worst.max(rel(b, a, 1e-12));
+        }
+        eprintln!("    {:<34} max rel diff {:.2e}", m.name, worst);
+    }
+}
+
+// Tolerances, GPU f32 against CPU f64 (both fixed-step RK4 on the same grid, so the only
+// difference is rounding: f32 carries ~7 digits, and the state is a deviation from the
+// kinematic motion updated with compensated sums, so it keeps them over 10^5 steps;
+// measured differences on lavapipe are 1e-5–1e-4, see the test output):
+/// Peak contact, seat and spring forces: the peak of a smooth force history at the same
+/// step; 0.2 % leaves 20× the worst measured difference.
+const TOL_FORCE_MAX: f64 = 2e-3;
+/// Smallest contact force on the event, relative to that contact's peak force: the
+/// minimum is a near-cancellation of spring and inertia forces, so its rounding error
+/// scales with the forces that cancel, not with the (possibly tiny) minimum.
+const TOL_FORCE_MIN_OF_PEAK: f64 = 2e-3;
+/// Seating velocity: 1 %, or the velocity change of one step at the peak acceleration
+/// (first impact detected one step apart), whichever is larger.
+const TOL_SEATING_VELOCITY: f64 = 1e-2;
+/// RMS valve acceleration: a sum over every measured step; 0.1 %.
+const TOL_ACCEL_RMS: f64 = 1e-3;
+/// Peak valve acceleration: taken at an impact, where the stiff contact amplifies the
+/// deflection's rounding; 0.5 %.
+const TOL_ACCEL_PEAK: f64 = 5e-3;
+/// Flag margins: a contact-loss disagreement is excused when the side that kept contact
+/// had a minimum force under 1 % of the contact's peak, or the side that lost it had a
+/// largest gap under 0.1 µm; a bounce disagreement when the largest lift after seating
+/// is within 0.1 µm of the bounce threshold (`cpu::BOUNCE_LIFT`).
+const LOSS_FORCE_MARGIN: f64 = 1e-2;
+const LOSS_GAP_MARGIN_UM: f64 = 0.1;
+const BOUNCE_MARGIN_UM: f64 = 0.1;
+
+#[derive(Default)]
+struct Tally {
+    worst: std::collections::BTreeMap<&'static str, f64>,
+    borderline: usize,
+    flags: usize,
+}
+
+impl Tally {
+    fn see(&mut self, what: &'static str, r: f64) {
+        let w = self.worst.entry(what).or_insert(0.0);
+        *w = w.max(r);
+    }
+}
+
+fn check(
+    case: &str,
+    exc: &Excitation,
+    layout: &MetricLayout,
+    cpu: &[VariantResult],
+    gpu: &[VariantResult],
+    t: &mut Tally,
+) {
+    let rpm = exc.plan.camshaft_rpm;
+    let m = |r: &VariantResult, i: usize| r.metrics[i];
+    for (vi, (c, g)) in cpu.iter().zip(gpu).enumerate() {
+        assert_eq!(c.status, g.status, "{case} {rpm} rpm variant {vi}: status");
+        if c.status != Status::Ok {
+            continue;
+        }
+        let here = format!("{case} at {rpm} rpm, variant {vi}");
+        for slots in &layout.contacts {
+            let i = slots.first;
+            let name = &layout.metrics[i].name;
+            let (fc, fg) = (m(c, i + 4), m(g, i + 4));
+            let r = rel(fg, fc, 1e-9);
+            t.see("contact force max", r);
+            assert!(
+                r <= TOL_FORCE_MAX,
+                "{here}: {name} peak force cpu {fc} gpu {fg}"
+            );
+            let (nc, ng) = (m(c, i + 5), m(g, i + 5));
+            if !(nc.is_nan() && ng.is_nan()) {
+                let r = (ng - nc).abs() / fc.max(1e-9);
+                t.see("contact force min (of peak)", r);
+                assert!(
+                    r <= TOL_FORCE_MIN_OF_PEAK,
+                    "{here}: {name} min force cpu {nc} gpu {ng} (peak {fc})"
+                );
+            }
+            let (lc, lg) = (m(c, i), m(g, i));
+            t.flags += 1;
+            if lc != lg {
+                let kept = if lc == 0.0 { nc } else { ng };
+                let gap = if lc == 1.0 { m(c, i + 3) } else { m(g, i + 3) };
+                let near = kept < LOSS_FORCE_MARGIN * fc || gap < LOSS_GAP_MARGIN_UM;
+                eprintln!(
+                    "    borderline: {here}: {name} cpu {lc} gpu {lg} (min force of the \
+                     side in contact {kept:.3} N, gap of the other {gap:.4} µm)"
+                );
+                assert!(near, "{here}: {name} differs away from the threshold");
+                t.borderline += 1;
+            }
+        }
+        if let Some((_, i)) = layout.seat {
+            let (vc, vg) = (m(c, i), m(g, i));
+            let one_step = m(c, layout.valve_first) * exc.plan.step;
+            let tol = (TOL_SEATING_VELOCITY * vc.abs()).max(one_step);
+            t.see("seating velocity", rel(vg, vc, 1e-9));
+            assert!(
+                (vg - vc).abs() <= tol,
+                "{here}: seating velocity cpu {vc} gpu {vg}"
+            );
+            let (fc, fg) = (m(c, i + 4), m(g, i + 4));
+            t.see("seat force max", rel(fg, fc, 1e-9));
+            assert!(
+                rel(fg, fc, 1e-9) <= TOL_FORCE_MAX,
+                "{here}: seat force cpu {fc} gpu {fg}"
+            );
+            let (bc, bg) = (m(c, i + 3), m(g, i + 3));
+            t.flags += 1;
+            if bc != bg {
+                let h = if bc == 1.0 { m(c, i + 2) } else { m(g, i + 2) };
+                eprintln!(
+                    "    borderline: {here}: valve_bounce cpu {bc} gpu {bg} (bounce height {h:.4} µm)"
+                );
+                assert!(
+                    h < BOUNCE_MARGIN_UM,
+                    "{here}: valve bounce differs, {h} µm high"
+                );
+                t.borderline += 1;
+            }
+        }
+        if let Some((_, i)) = layout.spring {
+            let r = rel(m(g, i), m(c, i), 1e-9);
+            t.see("spring force max", r);
+            assert!(r <= TOL_FORCE_MAX, "{here}: spring force");
+        }
+        let i = layout.valve_first;
+        let r = rel(m(g, i), m(c, i), 1e-9);
+        t.see("valve accel peak", r);
+        assert!(
+            r <= TOL_ACCEL_PEAK,
+            "{here}: accel peak cpu {} gpu {}",
+            m(c, i),
+            m(g, i)
+        );
+        let r = rel(m(g, i + 1), m(c, i + 1), 1e-9);
+        t.see("valve accel rms", r);
+        assert!(
+            r <= TOL_ACCEL_RMS,
+            "{here}: accel rms cpu {} gpu {}",
+            m(c, i + 1),
+            m(g, i + 1)
+        );
+    }
+}
+
+#[test]
+fn gpu_matches_cpu_on_every_study() {
+    let Some(ctx) = context() else { return };
+    let mut tally = Tally::default();
+    for path in studies() {
+        // Small samples; two revolutions, one of them settling, keep CI time low.
+        let c = case(&path, 24, 2, 1);
+        for exc in &c.excitations {
+            let (cpu, gpu) = run_both(&ctx, &c, exc);
+            if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {
+                report_all(&c.model.layout, &cpu, &gpu);
+            }
+            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+        }
+    }
+    eprintln!(
+        "GPU ({}) against CPU f64, max relative difference:",
+        ctx.describe()
+    );
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
+    eprintln!(
+        "  flags compared: {}, differing within the threshold margins: {}",
+        tally.flags, tally.borderline
+    );
+}
+
+/// Lavapipe ends an invocation's loops after 65 535 iterations in total and returns
+/// plausible numbers. An integration far longer than that must come back whole: the
+/// dispatches are short and every lane's step counter is checked.
+#[test]
+fn long_integration_is_not_truncated() {
+    let Some(ctx) = context() else { return };
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
+    let c = case(&path, 8, 2, 1);
+    let exc = &c.excitations[0];
+    assert!(
+        exc.plan.total_steps() > 65_535,
+        "{} steps",
+        exc.plan.total_steps()
+    );
+    let (cpu, gpu) = run_both(&ctx, &c, exc);
+    let i = c.model.layout.valve_first + 1;
+    for (a, b) in cpu.iter().zip(&gpu) {
+        // A truncated run would miss its last steps: the RMS over the measured revolution
+        // and the peak forces of its second half would be off.
+        assert!(rel(b.metrics[i], a.metrics[i], 1e-9) <= TOL_ACCEL_RMS);
+    }
+}
+
+/// The step-counter check itself: one dispatch for the whole long integration must be
+/// reported as truncated on lavapipe (never returned as results), and must match the CPU
+/// where the driver has no loop cap.
+#[test]
+fn truncation_is_detected() {
+    let Some(mut ctx) = context() else { return };
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
+    let c = case(&path, 8, 2, 1);
+    let exc = &c.excitations[0];
+    ctx.options.chunk_steps = Some(exc.plan.total_steps() as u32);
+    let r = gpu::run_speed_gpu(&ctx, &c.variants, exc, &c.model.layout, &|_| {});
+    let name = ctx.info().name.to_lowercase();
+    if name.contains("llvmpipe") {
+        match r {
+            Err(gpu::GpuError::Truncated(m)) => eprintln!("detected: {m}"),
+            other => panic!(
+                "lavapipe ran {} steps in one dispatch: {other:?}",
+                exc.plan.total_steps()
+            ),
+        }
+    } else if let Ok(gpu) = r {
+        let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.model.layout, &|_| {});
+        let i = c.model.layout.valve_first + 1;
+        for (a, b) in cpu.iter().zip(&gpu) {
+            assert!(rel(b.metrics[i], a.metrics[i], 1e-9) <= TOL_ACCEL_RMS);
+        }
+    }
+}

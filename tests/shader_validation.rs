@@ -1,0 +1,130 @@
+//! Every WGSL shader parses and validates with naga (no GPU needed), and the host structs
+//! of `src/integrate/gpu/layout.rs` match the shader's structs member by member.
+
+use std::collections::HashMap;
+
+use valvetol::integrate::gpu::{self, layout};
+
+fn parse(path: &std::path::Path) -> naga::Module {
+    let src = std::fs::read_to_string(path).unwrap();
+    naga::front::wgsl::parse_str(&src)
+        .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)))
+}
+
+#[test]
+fn every_shader_parses_and_validates() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("wgsl") {
+            continue;
+        }
+        let module = parse(&path);
+        // The capabilities a plain WebGPU device has: no f64, no extensions.
+        let mut v = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        );
+        if let Err(e) = v.validate(&module) {
+            let src = std::fs::read_to_string(&path).unwrap();
+            panic!("{}: {}", path.display(), e.emit_to_string(&src));
+        }
+        n += 1;
+    }
+    assert!(n >= 1, "no shaders found in {}", dir.display());
+}
+
+#[test]
+fn embedded_shader_is_the_file() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/integrate.wgsl");
+    assert_eq!(std::fs::read_to_string(path).unwrap(), gpu::SHADER);
+}
+
+/// Sizes and offsets of the WGSL structs, as naga lays them out.
+fn wgsl_layouts(module: &naga::Module) -> HashMap<String, (u32, Vec<(String, u32)>)> {
+    let mut out = HashMap::new();
+    for (_, ty) in module.types.iter() {
+        if let naga::TypeInner::Struct { members, span } = &ty.inner {
+            let Some(name) = &ty.name else { continue };
+            out.insert(
+                name.clone(),
+                (
+                    *span,
+                    members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                        .collect(),
+                ),
+            );
+        }
+    }
+    out
+}
+
+#[test]
+fn host_structs_mirror_the_shader() {
+    let module = naga::front::wgsl::parse_str(gpu::SHADER).unwrap();
+    let wgsl = wgsl_layouts(&module);
+    for (name, size, members) in layout::struct_layouts() {
+        let (span, wmembers) = wgsl
+            .get(name)
+            .unwrap_or_else(|| panic!("struct {name} is not in integrate.wgsl"));
+        assert_eq!(
+            *span as usize, size,
+            "size of {name}: WGSL {span}, Rust {size}"
+        );
+        let rust: Vec<(String, u32)> = members
+            .iter()
+            .map(|(m, o)| (m.to_string(), *o as u32))
+            .collect();
+        assert_eq!(
+            &rust, wmembers,
+            "members of {name} (name, offset): Rust vs WGSL"
+        );
+    }
+}
+
+#[test]
+fn shader_constants_match_the_host() {
+    let src = gpu::SHADER;
+    let expect = [
+        format!(
+            "const MAX_COORDINATES: u32 = {}u;",
+            layout::SHADER_MAX_COORDINATES
+        ),
+        format!("const NONE: u32 = 0x{:x}u;", layout::NONE),
+        format!("const LAW_SPRING: u32 = {}u;", layout::LAW_SPRING),
+        format!("const POWER_ONE: u32 = {}u;", layout::POWER_ONE),
+        format!(
+            "const POWER_THREE_HALVES: u32 = {}u;",
+            layout::POWER_THREE_HALVES
+        ),
+        format!("const POWER_TWO: u32 = {}u;", layout::POWER_TWO),
+        format!("const FLAG_HERTZ: u32 = {}u;", layout::FLAG_HERTZ),
+        format!("const FLAG_SEAT: u32 = {}u;", layout::FLAG_SEAT),
+        format!("const FLAG_SPRING: u32 = {}u;", layout::FLAG_SPRING),
+        format!("@workgroup_size({})", layout::WORKGROUP_SIZE),
+        format!(
+            "const BOUNCE_LIFT: f32 = {}e-6;",
+            valvetol::integrate::cpu::BOUNCE_LIFT * 1e6
+        ),
+    ];
+    for e in &expect {
+        assert!(src.contains(e.as_str()), "integrate.wgsl lacks `{e}`");
+    }
+}
+
+#[test]
+fn dispatches_stay_under_the_lavapipe_loop_cap() {
+    // Largest networks the model allows, with the most orders a study may ask for.
+    for (nc, ne, k) in [(2, 5, 12), (8, 9, 12), (16, 40, 200)] {
+        let c = gpu::chunk_steps_for(nc, ne, k);
+        let total =
+            c * gpu::loop_iterations_per_step(nc, ne, k) + 2 * (nc as u32 + 1) + ne as u32 + 1;
+        assert!(
+            c >= 1 && total < 65_535,
+            "{nc} coords, {ne} elements: {c} steps, {total} trips"
+        );
+    }
+}

@@ -131,3 +131,30 @@ fn errors_give_the_line_of_the_key() {
     let msg = error_of(&text);
     assert!(msg.starts_with(&format!("bad.toml:{line}: ")), "{msg}");
 }
+
+#[test]
+fn studies_readme_holds_the_current_key_reference() {
+    // The key reference in studies/README.md is the schema's own text: a key added to the
+    // parser without documentation fails here.
+    let readme = std::fs::read_to_string("studies/README.md").expect("studies/README.md");
+    let begin =
+        readme.find("<!-- keys:begin -->\n").expect("begin marker") + "<!-- keys:begin -->\n".len();
+    let end = readme.find("<!-- keys:end -->").expect("end marker");
+    assert_eq!(
+        &readme[begin..end],
+        valvetol::study::schema::key_reference(),
+        "run `valvetol keys` and paste its output between the markers"
+    );
+}
+
+#[test]
+fn every_shipped_study_is_valid() {
+    for entry in std::fs::read_dir("studies").expect("studies/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            let m = Model::new(&s).unwrap_or_else(|e| panic!("{e}"));
+            runner::plans(&s, &m).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+}

@@ -390,19 +390,40 @@ pub fn describe(study: &Study, model: &Model) -> String {
             gap
         );
     }
+    let table = |modes: &[Mode]| {
+        let mut t = String::new();
+        for (i, m) in modes.iter().enumerate() {
+            let part: Vec<String> = m
+                .participation
+                .iter()
+                .map(|(n, p)| format!("{n} {:.0}%", p * 100.0))
+                .collect();
+            t += &format!(
+                "  f{:<2} = {:>10.1} Hz   {}\n",
+                i + 1,
+                m.frequency_hz,
+                part.join(", ")
+            );
+        }
+        t
+    };
     s += "\nNatural frequencies (linearised on the base circle, all contacts closed)\n";
-    for (i, m) in model.modes.iter().enumerate() {
-        let part: Vec<String> = m
-            .participation
-            .iter()
-            .map(|(n, p)| format!("{n} {:.0}%", p * 100.0))
-            .collect();
-        s += &format!(
-            "  f{:<2} = {:>10.1} Hz   {}\n",
-            i + 1,
-            m.frequency_hz,
-            part.join(", ")
-        );
-    }
+    s += &table(&model.modes);
+    s += "\nNatural frequencies with the cam contact left out (the cam a separate body: how seed 000 table 3 reads)\n";
+    s += &table(&modes_without_cam_contact(model));
     s
+}
+
+/// Modes of the nominal network with its cam contact removed: the follower chain then
+/// rests on the valve spring alone and the camshaft on its bearings. Seed 000 table 3
+/// (39 Hz whole-train mode, a double 2701 Hz camshaft mode) is of this kind.
+pub fn modes_without_cam_contact(model: &Model) -> Vec<Mode> {
+    let mut net = model.nominal.clone();
+    let mut state = model.equilibrium.clone();
+    if let Some(i) = net.find_role(network::Role::CamContact) {
+        net.elements.remove(i);
+        state.deflections.remove(i);
+        state.forces.remove(i);
+    }
+    statics::modes(&net, &state, &CamState::BASE_CIRCLE)
 }

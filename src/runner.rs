@@ -109,7 +109,7 @@ impl Backend {
     /// Resolves a study's backend choice: `cpu`; `gpu` — the best adapter wgpu can open
     /// (hardware first, then a software one such as lavapipe), or an error listing what
     /// was found; `auto` — a hardware GPU when there is one, otherwise the CPU backend
-    /// (on the 2-core development machine lavapipe measured ~10× slower than the CPU
+    /// (on the 2-core development machine lavapipe measured 10–30× slower than the CPU
     /// backend: see `integrate::gpu`).
     ///
     /// # Errors

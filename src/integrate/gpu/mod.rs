@@ -26,11 +26,12 @@
 //!   per batch.
 //!
 //! Which backend is faster here: on the 2-core development machine (x86-64, AVX-512, no
-//! GPU, shared and loaded) the software adapter lavapipe (`llvmpipe (LLVM 15.0.6, 256
-//! bits)`, Vulkan, Mesa 22.3.6) ran about 10× slower than the f64 CPU backend, measured
-//! back to back with `VALVETOL_BENCH_ONCE=1 cargo bench --bench throughput` at 1 024
-//! variants: seed 000 9.9e4 against 1.06e6 variant-steps/s (ratio 0.09), seed 003
-//! direct-acting 1.4e5 against 1.9e6 (0.07). So `--backend auto` uses a hardware GPU when
+//! GPU) the software adapter lavapipe (`llvmpipe (LLVM 15.0.6, 256 bits)`, Vulkan, Mesa
+//! 22.3.6) ran 10–30× slower than the f64 CPU backend, measured back to back with
+//! `VALVETOL_BENCH_ONCE=1 cargo bench --bench throughput` at 1 024 variants: on the idle
+//! machine seed 000 4.2e5 against 1.4e7 variant-steps/s (ratio 0.03), seed 003
+//! direct-acting 7.1e5 against 2.1e7 (0.03); under load the ratios were 0.09 and 0.07.
+//! So `--backend auto` uses a hardware GPU when
 //! there is one and the CPU backend otherwise; `--backend gpu` still runs on lavapipe
 //! (that is how CI tests the shader).
 

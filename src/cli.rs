@@ -55,9 +55,18 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
-        /// Overwrite an output folder that holds a finished run.
+        /// Overwrite an output folder that holds a finished run (or start an interrupted
+        /// one over).
         #[arg(long)]
         force: bool,
+        /// Continue an interrupted run in the output folder from its finished chunks
+        /// (`DIR/partial/`); the results equal an uninterrupted run's.
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
+        /// Variants per checkpoint chunk written to `DIR/partial/` (default 256 on the CPU,
+        /// 16384 on a GPU; a resumed run keeps the chunking it started with).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        chunk_variants: Option<u64>,
     },
     /// Validate a study without running it.
     Check {
@@ -126,6 +135,8 @@ pub fn main() -> i32 {
             strict,
             quiet,
             force,
+            resume,
+            chunk_variants,
         } => {
             let backend = backend.map(|b| match b {
                 BackendArg::Cpu => BackendChoice::Cpu,
@@ -140,9 +151,13 @@ pub fn main() -> i32 {
                     seed,
                     backend,
                 },
-                strict,
-                quiet,
-                force,
+                RunFlags {
+                    strict,
+                    quiet,
+                    force,
+                    resume,
+                    chunk_variants,
+                },
             )
         }
         Command::Check { study } => cmd_check(study),
@@ -229,9 +244,15 @@ fn cmd_devices() -> i32 {
 }
 
 fn cmd_check(path: PathBuf) -> i32 {
-    match Study::load(&path)
-        .and_then(|s| Model::new(&s).and_then(|m| runner::plans(&s, &m).map(|p| (s, m, p))))
-    {
+    let checked = Study::load(&path)
+        .map_err(runner::RunError::from)
+        .and_then(|s| {
+            let m = Model::new(&s)?;
+            let p = runner::plans(&s, &m)?;
+            runner::check_memory(&s, &m, &p)?;
+            Ok((s, m, p))
+        });
+    match checked {
         Ok((s, m, p)) => {
             println!(
                 "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
@@ -277,14 +298,23 @@ fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
     0
 }
 
-fn cmd_run(
-    path: PathBuf,
-    out: PathBuf,
-    opts: RunOptions,
+/// Flags of `valvetol run`.
+struct RunFlags {
     strict: bool,
     quiet: bool,
     force: bool,
-) -> i32 {
+    resume: bool,
+    chunk_variants: Option<u64>,
+}
+
+fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i32 {
+    let RunFlags {
+        strict,
+        quiet,
+        force,
+        resume,
+        chunk_variants,
+    } = flags;
     let study = match Study::load(&path) {
         Ok(s) => runner::apply_options(s, &opts),
         Err(e) => {
@@ -298,6 +328,46 @@ fn cmd_run(
             out.display()
         );
         return 1;
+    }
+    // Everything that can be checked before a variant runs is checked before the folder
+    // is touched (the run checks it again: the model is cheap).
+    if let Err(e) = Model::new(&study)
+        .map_err(runner::RunError::from)
+        .and_then(|m| {
+            let p = runner::plans(&study, &m)?;
+            runner::check_memory(&study, &m, &p)
+        })
+    {
+        eprintln!("error: {e}");
+        return 1;
+    }
+    let partial = out.join("partial");
+    if partial.exists() && !resume && !force {
+        eprintln!(
+            "error: {} holds an interrupted run ({}); use --resume to continue it or --force to start over",
+            out.display(),
+            partial.display()
+        );
+        return 1;
+    }
+    if resume && !partial.join("manifest.json").exists() {
+        eprintln!(
+            "note: {} holds no interrupted run; starting from the first variant",
+            out.display()
+        );
+    }
+    if force {
+        // The old finished run is replaced: while the new one runs, the folder must not
+        // look finished (and an interrupted forced run can then be resumed).
+        if let Err(e) = std::fs::remove_file(out.join("summary.json")) {
+            if e.kind() != std::io::ErrorKind::NotFound {
+                eprintln!(
+                    "error: cannot remove {}: {e}",
+                    out.join("summary.json").display()
+                );
+                return 1;
+            }
+        }
     }
     let show = !quiet && std::io::stderr().is_terminal();
     let bar = if show {
@@ -325,7 +395,12 @@ fn cmd_run(
         bar.set_position(done);
     };
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let output = match runner::run_on(study, &backend, &progress) {
+    let checkpoint = runner::Checkpoint {
+        dir: partial.clone(),
+        resume,
+        chunk_variants,
+    };
+    let output = match runner::run_checkpointed(study, &backend, &progress, Some(&checkpoint)) {
         Ok(o) => o,
         Err(e) => {
             bar.abandon();
@@ -338,6 +413,16 @@ fn cmd_run(
     if let Err(e) = report::write_run(&output, &summary, &out, &command) {
         eprintln!("error: {e}");
         return 1;
+    }
+    // summary.json is in place: the chunks are no longer needed.
+    if let Err(e) = runner::discard_checkpoint(&partial) {
+        eprintln!("warning: {e}");
+    }
+    if output.resumed_variants > 0 {
+        eprintln!(
+            "resumed: {} of {} variants read back from the interrupted run",
+            output.resumed_variants, output.study.samples
+        );
     }
     if let Err(e) = report::finish_run(&output, &out) {
         eprintln!("error: report (summary.json and variants.csv are complete): {e}");

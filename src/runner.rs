@@ -2,12 +2,15 @@
 //!
 //! Contract: [`run`] returns a [`RunOutput`] holding every variant's draws and its result
 //! at every speed, plus what is needed to describe the run (backend, device, time); it
-//! writes nothing. Results are the same for any thread count and any order of work.
+//! writes nothing — except, with a [`Checkpoint`], the finished chunks of variants in
+//! `DIR/partial/` (see [`run_checkpointed`]), so that an interrupted run can resume.
+//! Results are the same for any thread count, any order of work and any chunking.
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::integrate::gpu::GpuContext;
-use crate::integrate::plan::{self, Excitation, SpeedPlan, StepRule};
+use crate::integrate::plan::{self, Excitation, SpeedPlan};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::Status;
 use crate::model::Model;
@@ -33,6 +36,12 @@ pub enum RunError {
     /// The backend asked for cannot run.
     #[error("{0}")]
     Backend(String),
+    /// The run would not fit in this machine's memory (names `[study] samples`).
+    #[error("{0}")]
+    Memory(StudyError),
+    /// The finished chunks of an interrupted run cannot be used or written.
+    #[error("{0}")]
+    Checkpoint(String),
 }
 
 /// Everything a run produced.
@@ -56,6 +65,8 @@ pub struct RunOutput {
     pub device: String,
     /// Wall time of the integration, s.
     pub run_time_s: f64,
+    /// Variants whose results were read back from an interrupted run's chunks (`--resume`).
+    pub resumed_variants: u64,
 }
 
 /// The grid of every speed of a study.
@@ -67,17 +78,7 @@ pub fn plans(study: &Study, model: &Model) -> Result<Vec<SpeedPlan>, StudyError>
         .speeds_camshaft_rpm
         .iter()
         .map(|&rpm| {
-            plan::plan_speed(
-                rpm,
-                model.highest_frequency_hz(),
-                study.step,
-                &StepRule::default(),
-                study.profile_error_order,
-                study.revolutions,
-                study.settling_revolutions,
-                model.theta_start,
-            )
-            .map_err(|m| study.error("study", "step_us", m))
+            plan::plan_for_study(study, model, rpm).map_err(|m| study.error("study", "step_us", m))
         })
         .collect()
 }
@@ -163,35 +164,109 @@ pub fn run_on(
     engine: &Backend,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<RunOutput, RunError> {
+    run_checkpointed(study, engine, progress, None)
+}
+
+/// Where a run keeps its finished work, and whether it continues an interrupted one.
+#[derive(Debug, Clone)]
+pub struct Checkpoint {
+    /// The folder of chunk files (`--out DIR` → `DIR/partial`).
+    pub dir: PathBuf,
+    /// Continue from the chunks in `dir` (`--resume`); otherwise `dir` is cleared first.
+    pub resume: bool,
+    /// Variants per chunk (default [`default_chunk_variants`]); a resumed run keeps the
+    /// chunking it was started with.
+    pub chunk_variants: Option<u64>,
+}
+
+/// Variants per chunk: 256 on the CPU backend (a chunk of the 2-DOF test train takes
+/// about a second on two cores), 16 384 on a GPU (a dispatch needs many variants).
+pub fn default_chunk_variants(engine: &Backend) -> u64 {
+    match engine {
+        Backend::Cpu => 256,
+        Backend::Gpu(_) => 16_384,
+    }
+}
+
+/// Name of the manifest in a checkpoint folder.
+const MANIFEST: &str = "manifest.json";
+/// First bytes of a chunk file.
+const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK1";
+
+/// Runs a validated study; with a checkpoint, the variant range is split into chunks of
+/// `chunk_variants`, each integrated at every speed and written to
+/// `partial/chunk_NNNNNN.bin` (temporary name, then rename) as soon as it is finished:
+/// per variant and speed its status and metric vector, bit for bit, under the hash of
+/// what determines the results (study text, lift table, samples, seed, backend). A run
+/// stopped by Ctrl-C, SIGTERM or a crash keeps every chunk it finished; with
+/// `resume` those are read back and only the missing chunks are integrated. Each
+/// variant's result depends only on the seed and its index, so the assembled output is
+/// identical to an uninterrupted run's.
+///
+/// # Errors
+/// [`RunError`] for a study the model rejects, a run too large for memory, a backend
+/// that fails, or a checkpoint written for a different study or backend.
+pub fn run_checkpointed(
+    study: Study,
+    engine: &Backend,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    checkpoint: Option<&Checkpoint>,
+) -> Result<RunOutput, RunError> {
     let model = Model::new(&study)?;
     let plans = plans(&study, &model)?;
+    check_memory(&study, &model, &plans)?;
     let (backend, device) = (engine.name().to_string(), engine.device());
     let tolerances = study.tolerances();
+    let n = study.samples;
+    let store = match checkpoint {
+        Some(c) => Some(ChunkStore::open(c, &study, engine, &model, plans.len())?),
+        None => None,
+    };
+    let chunk = store.as_ref().map_or(n.max(1), |s| s.chunk_variants);
     let t0 = Instant::now();
-    let variants = integrate::prepare(&study, &model, &tolerances, 0..study.samples);
-    let total = study.samples * plans.len() as u64;
+    let variants = integrate::prepare(&study, &model, &tolerances, 0..n);
+    let excitations: Vec<Excitation> = plans
+        .iter()
+        .map(|p| Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order))
+        .collect();
+    let total = n * plans.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
-    let mut results = Vec::with_capacity(plans.len());
-    for p in &plans {
-        let exc = Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order);
-        let tick = |n: u64| {
-            let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
-            progress(d, total);
-        };
-        let mut r = match engine {
-            Backend::Cpu => integrate::run_speed_cpu(&variants, &exc, &model.layout, &tick),
-            Backend::Gpu(ctx) => {
-                integrate::gpu::run_speed_gpu(ctx, &variants, &exc, &model.layout, &tick)
-                    .map_err(|e| RunError::Backend(e.to_string()))?
+    let tick = |k: u64| {
+        let d = done.fetch_add(k, std::sync::atomic::Ordering::Relaxed) + k;
+        progress(d, total);
+    };
+    let mut results: Vec<Vec<VariantResult>> = plans
+        .iter()
+        .map(|_| Vec::with_capacity(n as usize))
+        .collect();
+    let mut resumed_variants = 0;
+    let mut start = 0u64;
+    while start < n {
+        let end = (start + chunk).min(n);
+        let index = start / chunk;
+        let part = &variants[start as usize..end as usize];
+        let loaded = store
+            .as_ref()
+            .filter(|s| s.resume)
+            .and_then(|s| s.load(index, start, end - start, model.layout.len()));
+        let chunk_results = match loaded {
+            Some(r) => {
+                resumed_variants += end - start;
+                tick((end - start) * plans.len() as u64);
+                r
+            }
+            None => {
+                let r = integrate_chunk(part, &excitations, &model, engine, &tick)?;
+                if let Some(s) = &store {
+                    s.save(index, start, &r)?;
+                }
+                r
             }
         };
-        for (v, res) in variants.iter().zip(r.iter_mut()) {
-            if res.status == Status::Ok {
-                res.metrics[model.layout.safety_factor] =
-                    integrate::spring_safety_factor(&v.network, &exc);
-            }
+        for (all, r) in results.iter_mut().zip(chunk_results) {
+            all.extend(r);
         }
-        results.push(r);
+        start = end;
     }
     let run_time_s = t0.elapsed().as_secs_f64();
     Ok(RunOutput {
@@ -204,7 +279,355 @@ pub fn run_on(
         backend,
         device,
         run_time_s,
+        resumed_variants,
     })
+}
+
+/// Integrates `variants` at every speed: `[speed][variant]`.
+fn integrate_chunk(
+    variants: &[PreparedVariant],
+    excitations: &[Excitation],
+    model: &Model,
+    engine: &Backend,
+    tick: &(dyn Fn(u64) + Sync),
+) -> Result<Vec<Vec<VariantResult>>, RunError> {
+    let mut out = Vec::with_capacity(excitations.len());
+    for exc in excitations {
+        let mut r = match engine {
+            Backend::Cpu => integrate::run_speed_cpu(variants, exc, &model.layout, tick),
+            Backend::Gpu(ctx) => {
+                integrate::gpu::run_speed_gpu(ctx, variants, exc, &model.layout, tick)
+                    .map_err(|e| RunError::Backend(e.to_string()))?
+            }
+        };
+        for (v, res) in variants.iter().zip(r.iter_mut()) {
+            if res.status == Status::Ok {
+                res.metrics[model.layout.safety_factor] =
+                    integrate::spring_safety_factor(&v.network, exc);
+            }
+        }
+        out.push(r);
+    }
+    Ok(out)
+}
+
+/// Removes a checkpoint folder once its run's outputs are written.
+///
+/// # Errors
+/// An I/O error, naming the folder.
+pub fn discard_checkpoint(dir: &Path) -> Result<(), RunError> {
+    match std::fs::remove_dir_all(dir) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(RunError::Checkpoint(format!(
+            "cannot remove {}: {e}",
+            dir.display()
+        ))),
+    }
+}
+
+/// FNV-1a, 64 bit: a hash that is the same in every build and on every machine.
+fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Hash of everything a variant's results depend on.
+fn results_hash(study: &Study, engine: &Backend, metrics: usize) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325;
+    let device = match engine {
+        Backend::Cpu => String::new(),
+        Backend::Gpu(_) => engine.device(),
+    };
+    for part in [
+        env!("CARGO_PKG_VERSION").to_string(),
+        study.source.clone(),
+        format!("{:?}", study.cam_law),
+        study.samples.to_string(),
+        study.seed.to_string(),
+        engine.name().to_string(),
+        device,
+        metrics.to_string(),
+    ] {
+        h = fnv1a(part.as_bytes(), h);
+        h = fnv1a(&[0xff], h);
+    }
+    h
+}
+
+/// The chunk files of one run.
+struct ChunkStore {
+    dir: PathBuf,
+    resume: bool,
+    hash: u64,
+    chunk_variants: u64,
+    speeds: usize,
+}
+
+impl ChunkStore {
+    /// Opens (resume) or starts (otherwise) the checkpoint folder.
+    fn open(
+        c: &Checkpoint,
+        study: &Study,
+        engine: &Backend,
+        model: &Model,
+        speeds: usize,
+    ) -> Result<ChunkStore, RunError> {
+        let hash = results_hash(study, engine, model.layout.len());
+        let io = |what: &str, p: &Path, e: std::io::Error| {
+            RunError::Checkpoint(format!("cannot {what} {}: {e}", p.display()))
+        };
+        let manifest_path = c.dir.join(MANIFEST);
+        if c.resume && manifest_path.exists() {
+            let text = std::fs::read_to_string(&manifest_path)
+                .map_err(|e| io("read", &manifest_path, e))?;
+            let m: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                RunError::Checkpoint(format!("{}: not valid JSON: {e}", manifest_path.display()))
+            })?;
+            let found = m["results_hash"].as_str().unwrap_or("");
+            if found != format!("{hash:016x}") {
+                return Err(RunError::Checkpoint(format!(
+                    "cannot resume: {} holds chunks of a different run (study text, lift table, samples, seed or backend changed: hash {found}, this run {hash:016x}, was {} samples, seed {}, backend {}); run without --resume and with --force to start over",
+                    c.dir.display(),
+                    m["samples"],
+                    m["seed"],
+                    m["backend"],
+                )));
+            }
+            let chunk_variants =
+                m["chunk_variants"]
+                    .as_u64()
+                    .filter(|&k| k > 0)
+                    .ok_or_else(|| {
+                        RunError::Checkpoint(format!(
+                            "{}: no chunk_variants",
+                            manifest_path.display()
+                        ))
+                    })?;
+            return Ok(ChunkStore {
+                dir: c.dir.clone(),
+                resume: true,
+                hash,
+                chunk_variants,
+                speeds,
+            });
+        }
+        // A fresh start: clear what an earlier run left, then record what this run is.
+        discard_checkpoint(&c.dir)?;
+        std::fs::create_dir_all(&c.dir).map_err(|e| io("create", &c.dir, e))?;
+        let chunk_variants = c
+            .chunk_variants
+            .unwrap_or_else(|| default_chunk_variants(engine))
+            .max(1);
+        let manifest = serde_json::json!({
+            "format": 1,
+            "results_hash": format!("{hash:016x}"),
+            "study_name": study.name,
+            "samples": study.samples,
+            "seed": study.seed,
+            "backend": engine.name(),
+            "chunk_variants": chunk_variants,
+            "speeds": speeds,
+            "metrics": model.layout.len(),
+        });
+        let bytes = serde_json::to_vec_pretty(&manifest)
+            .map_err(|e| RunError::Checkpoint(format!("manifest: {e}")))?;
+        crate::report::write_atomic(&manifest_path, &bytes)
+            .map_err(|e| RunError::Checkpoint(e.to_string()))?;
+        Ok(ChunkStore {
+            dir: c.dir.clone(),
+            resume: c.resume,
+            hash,
+            chunk_variants,
+            speeds,
+        })
+    }
+
+    fn path(&self, index: u64) -> PathBuf {
+        self.dir.join(format!("chunk_{index:06}.bin"))
+    }
+
+    /// Writes a finished chunk atomically.
+    fn save(&self, index: u64, first: u64, r: &[Vec<VariantResult>]) -> Result<(), RunError> {
+        let count = r.first().map_or(0, Vec::len);
+        let metrics = r
+            .first()
+            .and_then(|s| s.first())
+            .map_or(0, |v| v.metrics.len());
+        let mut b = Vec::with_capacity(56 + count * self.speeds * (1 + 8 * metrics));
+        b.extend_from_slice(CHUNK_MAGIC);
+        for x in [
+            self.hash,
+            index,
+            first,
+            count as u64,
+            self.speeds as u64,
+            metrics as u64,
+        ] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        for vi in 0..count {
+            for speed in r {
+                let v = &speed[vi];
+                b.push(match v.status {
+                    Status::Ok => 0,
+                    Status::Diverged => 1,
+                    Status::Failed => 2,
+                });
+                for x in &v.metrics {
+                    b.extend_from_slice(&x.to_bits().to_le_bytes());
+                }
+            }
+        }
+        crate::report::write_atomic(&self.path(index), &b)
+            .map_err(|e| RunError::Checkpoint(e.to_string()))
+    }
+
+    /// Reads a finished chunk back (`None` when it is missing or not this run's).
+    fn load(
+        &self,
+        index: u64,
+        first: u64,
+        count: u64,
+        metrics: usize,
+    ) -> Option<Vec<Vec<VariantResult>>> {
+        let b = std::fs::read(self.path(index)).ok()?;
+        let head = 8 + 6 * 8;
+        let body = (count as usize) * self.speeds * (1 + 8 * metrics);
+        if b.len() != head + body || &b[..8] != CHUNK_MAGIC {
+            return None;
+        }
+        let word = |k: usize| {
+            let mut w = [0u8; 8];
+            w.copy_from_slice(&b[8 + 8 * k..16 + 8 * k]);
+            u64::from_le_bytes(w)
+        };
+        let expected = [
+            self.hash,
+            index,
+            first,
+            count,
+            self.speeds as u64,
+            metrics as u64,
+        ];
+        if (0..6).any(|k| word(k) != expected[k]) {
+            return None;
+        }
+        let mut out: Vec<Vec<VariantResult>> = (0..self.speeds)
+            .map(|_| Vec::with_capacity(count as usize))
+            .collect();
+        let mut at = head;
+        for _ in 0..count {
+            for speed in out.iter_mut() {
+                let status = match b[at] {
+                    0 => Status::Ok,
+                    1 => Status::Diverged,
+                    2 => Status::Failed,
+                    _ => return None,
+                };
+                at += 1;
+                let values = (0..metrics)
+                    .map(|k| {
+                        let mut w = [0u8; 8];
+                        w.copy_from_slice(&b[at + 8 * k..at + 8 * k + 8]);
+                        f64::from_bits(u64::from_le_bytes(w))
+                    })
+                    .collect();
+                at += 8 * metrics;
+                speed.push(VariantResult {
+                    status,
+                    metrics: values,
+                });
+            }
+        }
+        Some(out)
+    }
+}
+
+/// Bytes a run holds in memory at once, estimated: every variant's result at every speed
+/// (status and metric vector), every prepared variant (draws, network, start state) and
+/// the `variants.csv` text built before it is written.
+pub fn memory_estimate(study: &Study, model: &Model, plans: &[SpeedPlan]) -> MemoryEstimate {
+    let n = study.samples as f64;
+    let speeds = plans.len() as f64;
+    let metrics = model.layout.len() as f64;
+    let tolerances = study.tolerances().len() as f64;
+    let net = &model.nominal;
+    let network = (std::mem::size_of::<crate::model::network::Network>()
+        + net.coordinates.len()
+            * (std::mem::size_of::<crate::model::network::Coordinate>() + 32 + 8)
+        + net.elements.len() * (std::mem::size_of::<crate::model::network::Element>() + 32))
+        as f64;
+    let results = n * speeds * (metrics * 8.0 + std::mem::size_of::<VariantResult>() as f64);
+    let variants = n * (std::mem::size_of::<PreparedVariant>() as f64 + network + tolerances * 8.0);
+    // A row: index, speeds, draws, metrics and status; about 16 characters a field.
+    let csv = n * speeds * (tolerances + metrics + 6.0) * 16.0;
+    MemoryEstimate {
+        results,
+        variants,
+        csv,
+    }
+}
+
+/// What [`memory_estimate`] found, bytes.
+#[derive(Debug, Clone, Copy)]
+pub struct MemoryEstimate {
+    /// Status and metric vectors of every variant and speed.
+    pub results: f64,
+    /// Prepared variants (draws, networks, start states).
+    pub variants: f64,
+    /// The text of `variants.csv`.
+    pub csv: f64,
+}
+
+impl MemoryEstimate {
+    /// All of it, bytes.
+    pub fn total(&self) -> f64 {
+        self.results + self.variants + self.csv
+    }
+}
+
+/// Memory available to a new run, bytes (`MemAvailable` of `/proc/meminfo`; `None`
+/// where that cannot be read, e.g. off Linux).
+pub fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+/// Refuses a run whose [`memory_estimate`] exceeds the memory available, before any
+/// variant is prepared, with the estimate and what is available.
+///
+/// # Errors
+/// [`RunError::Memory`] naming `[study] samples`.
+pub fn check_memory(study: &Study, model: &Model, plans: &[SpeedPlan]) -> Result<(), RunError> {
+    let Some(available) = available_memory() else {
+        return Ok(());
+    };
+    let est = memory_estimate(study, model, plans);
+    if est.total() <= available {
+        return Ok(());
+    }
+    let gib = |b: f64| b / (1u64 << 30) as f64;
+    let fits = (study.samples as f64 * available / est.total()).floor();
+    Err(RunError::Memory(study.error(
+        "study",
+        "samples",
+        format!(
+            "{} samples × {} speed(s) need about {:.1} GiB of memory ({:.1} GiB of results, {:.1} GiB of variants, {:.1} GiB of variants.csv), but this machine has {:.1} GiB available (MemAvailable in /proc/meminfo): use at most about {fits:.0} samples, or split the speeds into several studies",
+            study.samples,
+            plans.len(),
+            gib(est.total()),
+            gib(est.results),
+            gib(est.variants),
+            gib(est.csv),
+            gib(available),
+        ),
+    )))
 }
 
 /// The CPU device in words.

@@ -1,135 +1,255 @@
-//! Bad studies: every error names the file, the key (and its line where it is written),
-//! and what was expected; nothing panics.
+//! Bad studies: a corpus of files under `tests/bad_studies/`, each rejected with an error
+//! that names the file, the key (and the line where the key is written) and what was
+//! expected; nothing panics.
+//!
+//! Each `NN_name.toml` starts with comment lines:
+//!
+//! ```toml
+//! # what is wrong, in words
+//! # expect: [valve] mass_g | mass > 0 | -60
+//! ```
+//!
+//! `expect:` lists, separated by ` | `, texts the error must contain; an optional
+//! `# line: N` says the error must give line N (for errors that name no key, such as TOML
+//! syntax errors). A lift table a study
+//! names (`table_file = "NN_name.csv"`) lies beside it: table files are resolved relative
+//! to the study file. Besides the expected texts, the test checks that the error starts
+//! with the file's path, and — where the key it names is written in the file as
+//! `key = …` inside its `[section]` — that it gives that key's line.
 
 mod common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use valvetol::model::Model;
 use valvetol::runner;
 use valvetol::study::Study;
 
-/// Parses, builds and plans `text`; returns the error text (or panics if it was accepted).
-fn error_of(text: &str) -> String {
-    let r = Study::parse(text, Path::new("bad.toml"))
-        .and_then(|s| Model::new(&s).and_then(|m| runner::plans(&s, &m).map(|_| ())));
-    match r {
-        Ok(()) => panic!("study accepted but should have been rejected:\n{text}"),
-        Err(e) => e.to_string(),
+const CORPUS: &str = "tests/bad_studies";
+
+/// Parses, builds, plans and sizes the study at `path` (as `valvetol check` and `run` do
+/// before any variant is integrated); the error, or `None` if the study was accepted.
+fn error_of_file(path: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    error_of_text(&text, path)
+}
+
+fn error_of_text(text: &str, path: &Path) -> Option<String> {
+    let r = Study::parse(text, path)
+        .map_err(runner::RunError::from)
+        .and_then(|s| {
+            let m = Model::new(&s)?;
+            let p = runner::plans(&s, &m)?;
+            runner::check_memory(&s, &m, &p)
+        });
+    r.err().map(|e| e.to_string())
+}
+
+/// The corpus files, sorted.
+fn corpus() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(CORPUS)
+        .expect("tests/bad_studies/")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The `# expect:` texts of a corpus file.
+fn expectations(text: &str) -> Vec<String> {
+    text.lines()
+        .take_while(|l| l.starts_with('#'))
+        .filter_map(|l| l.strip_prefix("# expect:"))
+        .flat_map(|l| l.split(" | ").map(|s| s.trim().to_string()))
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
+/// Line (1-based) where `key = …` is written directly in `[section]` (a plain scan,
+/// independent of the parser's own key finder).
+fn written_line(text: &str, section: &str, key: &str) -> Option<usize> {
+    let mut current = String::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.starts_with('[') {
+            current = line
+                .trim_matches(|c| c == '[' || c == ']')
+                .trim()
+                .to_string();
+        } else if current == section {
+            if let Some((k, _)) = line.split_once('=') {
+                if k.trim() == key {
+                    return Some(i + 1);
+                }
+            }
+        }
     }
+    None
 }
 
-fn base() -> String {
-    common::stiff_direct_acting("1000", "200", "")
+/// `[section] key` named by an error message after `file:line: `, if any.
+fn named_key(msg: &str, file: &str) -> Option<(String, String)> {
+    let rest = msg
+        .strip_prefix(file)?
+        .trim_start_matches(|c: char| c == ':' || c.is_ascii_digit());
+    let rest = rest.trim_start();
+    let sec_end = rest.strip_prefix('[')?.find(']')? + 1;
+    let section = rest[1..sec_end].to_string();
+    let key = rest[sec_end + 1..].split(':').next()?.trim().to_string();
+    (!key.is_empty() && !section.starts_with('[')).then_some((section, key))
 }
-
-/// (what is changed, replace this, with this, the error must contain all of these)
-const CASES: &[(&str, &str, &str, &[&str])] = &[
-    ("unknown key", "mass_g = 60", "mass_g = 60\ncolour = 3", &["[valve] colour", "unknown key", "mass_g"]),
-    ("negative mass", "mass_g = 60", "mass_g = -60", &["[valve] mass_g", "mass > 0", "-60"]),
-    ("zero mass", "mass_g = 40", "mass_g = 0", &["[tappet] mass_g", "mass > 0"]),
-    ("negative sd", "mass_g = 60", "mass_g = { mean = 60, sd = -1 }", &["[valve] mass_g", "`sd` must be ≥ 0"]),
-    ("uniform min > max", "mass_g = 60", "mass_g = { min = 61, max = 59 }", &["[valve] mass_g", "min"]),
-    ("normal crossing zero", "rate_n_per_mm = 30", "rate_n_per_mm = { mean = 30, sd = 10 }", &["[valve_spring] rate_n_per_mm", "truncate"]),
-    ("unknown tolerance key", "mass_g = 60", "mass_g = { mean = 60, sigma = 1 }", &["[valve] mass_g", "sigma"]),
-    ("text for a number", "mass_g = 60", "mass_g = \"heavy\"", &["[valve] mass_g", "got a string"]),
-    ("NaN", "mass_g = 60", "mass_g = nan", &["[valve] mass_g", "finite"]),
-    ("infinite", "mass_g = 60", "mass_g = inf", &["[valve] mass_g", "finite"]),
-    ("tolerance on a drawing dimension", "base_radius_mm = 30", "base_radius_mm = { mean = 30, sd = 0.1 }", &["[cam] base_radius_mm", "fixed by the drawing"]),
-    ("no speeds", "camshaft_rpm = 1000\n", "", &["[study]", "missing speeds"]),
-    ("zero speed", "camshaft_rpm = 1000", "camshaft_rpm = [1000, 0]", &["[study] camshaft_rpm", "(0, 100000]"]),
-    ("both speed keys", "camshaft_rpm = 1000", "camshaft_rpm = 1000\nengine_rpm = 2000", &["engine_rpm", "either"]),
-    ("bad speed range", "camshaft_rpm = 1000", "camshaft_rpm = { from = 3000, to = 1000, step = 100 }", &["[study] camshaft_rpm", "to ≥ from"]),
-    ("unknown topology", "topology = \"direct_acting\"", "topology = \"overhead_magic\"", &["[study] topology", "direct_acting, rocker_roller"]),
-    ("missing section", "[seat]\nstiffness_n_per_mm = 1e5\ndamping_n_s_per_m = 520\n", "", &["[seat]", "missing section"]),
-    ("unknown section", "[valve]", "[valves]\nmass_g = 1\n\n[valve]", &["[valves]", "unknown section"]),
-    ("missing required key", "mass_g = 40\n", "", &["[tappet]", "missing required key `mass_g`"]),
-    ("settling not less than revolutions", "settling_revolutions = 1", "settling_revolutions = 2", &["settling_revolutions", "less than revolutions"]),
-    ("zero samples", "samples = 16", "samples = 0", &["[study] samples", "integer in [1"]),
-    ("clearance larger than half the lift", "[valve]", "[lash]\nclearance_mm = 5\n\n[valve]", &["[lash] clearance_mm", "half the lift"]),
-    ("lift beyond the base circle", "lift_mm = 8", "lift_mm = 70", &["[cam]", "lift"]),
-    ("event longer than a revolution", "return_deg = 70", "return_deg = 300", &["[cam]", "360"]),
-    ("undercut cam", "base_radius_mm = 30", "base_radius_mm = 5", &["[cam] base_radius_mm", "undercut"]),
-    ("unknown cam law", "law = \"cycloidal\"", "law = \"harmonic\"", &["[cam] law", "cycloidal"]),
-    ("table law without a file", "law = \"cycloidal\"", "law = \"table\"", &["[cam] law", "table_file"]),
-    ("missing table file", "law = \"cycloidal\"", "law = \"table\"\ntable_file = \"nowhere.csv\"", &["[cam] table_file", "cannot read"]),
-    ("unstable step", "settling_revolutions = 1", "settling_revolutions = 1\nstep_us = 50", &["[study] step_us", "unstable"]),
-    ("syntax error", "mass_g = 60", "mass_g = = 60", &["bad.toml:", "(syntax)", "not valid TOML"]),
-    ("bad backend", "seed = 7", "seed = 7\nbackend = \"fpga\"", &["[study] backend", "\"cpu\""]),
-    ("criterion on an unknown metric", "[valve]", "[[criteria]]\nname = \"x\"\nmetric = \"valve_colour\"\nbelow = 1\n\n[valve]", &["criteria", "valve_colour", "cam_contact_force_max_n"]),
-    ("probability limit outside (0, 1)", "[valve]", "[[criteria]]\nname = \"x\"\nevent = \"cam_contact_loss\"\nbelow = 2\n\n[valve]", &["[[criteria]] #1", "(0, 1)"]),
-    ("criterion without a limit", "[valve]", "[[criteria]]\nname = \"x\"\nevent = \"cam_contact_loss\"\n\n[valve]", &["[[criteria]] #1", "below"]),
-    ("criterion speed not in the study", "[valve]", "[[criteria]]\nname = \"x\"\nevent = \"cam_contact_loss\"\nbelow = 0.01\ncamshaft_rpm = 1234\n\n[valve]", &["camshaft_rpm", "1234"]),
-    ("triangular out of order", "mass_g = 60", "mass_g = { min = 58, mode = 63, max = 62 }", &["[valve] mass_g", "triangular"]),
-    ("cp without tol", "mass_g = 60", "mass_g = { mean = 60, sd = 1, cp = 1.33 }", &["[valve] mass_g", "`cp`"]),
-    ("ramp height without duration", "return_deg = 70", "return_deg = 70\nopening_ramp_mm = 0.2", &["[cam] opening_ramp_mm", "opening_ramp_deg"]),
-    ("poisson ratio out of range", "width_mm = 15", "width_mm = 15\npoisson_ratio = 0.7", &["[cam] poisson_ratio", "[0, 0.5]"]),
-    ("confidence out of range", "seed = 7", "seed = 7\nconfidence = 1.5", &["[study] confidence", "(0.5, 1)"]),
-];
 
 #[test]
-fn every_bad_study_is_rejected_with_its_key_and_what_was_expected() {
-    assert!(CASES.len() >= 40, "the corpus keeps at least 40 cases");
+fn every_bad_study_file_is_rejected_with_its_key_line_and_what_was_expected() {
+    let files = corpus();
+    assert!(
+        files.len() >= 40,
+        "the corpus keeps at least 40 files, has {}",
+        files.len()
+    );
     let mut failures = Vec::new();
-    for (what, from, to, needles) in CASES {
-        let text = base();
-        assert!(
-            text.contains(from),
-            "case `{what}`: base text lacks `{from}`"
-        );
-        let bad = text.replacen(from, to, 1);
-        let err = std::panic::catch_unwind(|| error_of(&bad));
-        let key_line = to
+    for path in &files {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).expect("corpus file");
+        let expect = expectations(&text);
+        if expect.is_empty() {
+            failures.push(format!("{name}: no `# expect:` line"));
+            continue;
+        }
+        let msg = match std::panic::catch_unwind(|| error_of_file(path)) {
+            Err(_) => {
+                failures.push(format!("{name}: panicked"));
+                continue;
+            }
+            Ok(None) => {
+                failures.push(format!("{name}: accepted, but should have been rejected"));
+                continue;
+            }
+            Ok(Some(m)) => m,
+        };
+        if !msg.starts_with(&format!("{name}:")) {
+            failures.push(format!("{name}: `{msg}` does not start with the file"));
+        }
+        for e in &expect {
+            if !msg.contains(e.as_str()) {
+                failures.push(format!("{name}: `{msg}` lacks `{e}`"));
+            }
+        }
+        let explicit_line = text
             .lines()
-            .next()
-            .and_then(|first| bad.lines().position(|l| l.trim() == first.trim()));
-        match err {
-            Err(_) => failures.push(format!("{what}: accepted or panicked")),
-            Ok(msg) => {
-                for n in *needles {
-                    if !msg.contains(n) {
-                        failures.push(format!("{what}: `{msg}` lacks `{n}`"));
-                    }
-                }
-                if !msg.starts_with("bad.toml") {
-                    failures.push(format!("{what}: `{msg}` does not name the file"));
-                }
-                // Where the changed line is a key of the study, the error gives its line.
-                if let (Some(i), true) = (key_line, !to.is_empty() && to.contains(" = ")) {
-                    let line = format!("bad.toml:{}:", i + 1);
-                    let named_key = to
-                        .lines()
-                        .next()
-                        .unwrap_or("")
-                        .split('=')
-                        .next()
-                        .unwrap_or("")
-                        .trim();
-                    if msg.contains(&format!("] {named_key}")) && !msg.starts_with(&line) {
-                        failures.push(format!("{what}: `{msg}` lacks the line `{line}`"));
-                    }
+            .take_while(|l| l.starts_with('#'))
+            .find_map(|l| l.strip_prefix("# line:"))
+            .map(|l| l.trim().to_string());
+        if let Some(line) = explicit_line {
+            if !msg.starts_with(&format!("{name}:{line}: ")) {
+                failures.push(format!("{name}: `{msg}` lacks the line {line}"));
+            }
+        }
+        if let Some((section, key)) = named_key(&msg, &name) {
+            if let Some(line) = written_line(&text, &section, &key) {
+                if !msg.starts_with(&format!("{name}:{line}: ")) {
+                    failures.push(format!("{name}: `{msg}` lacks the line {line} of `{key}`"));
                 }
             }
         }
     }
     assert!(
         failures.is_empty(),
-        "{} case(s) wrong:\n{}",
+        "{} of {} file(s) wrong:\n{}",
         failures.len(),
+        files.len(),
         failures.join("\n")
     );
 }
 
 #[test]
+fn every_lift_table_fixture_belongs_to_a_study() {
+    // A CSV beside the corpus is read by a study of the same number: none is orphaned.
+    for entry in std::fs::read_dir(CORPUS).expect("tests/bad_studies/") {
+        let p = entry.expect("entry").path();
+        if p.extension().is_some_and(|e| e == "csv") {
+            let csv = p.file_name().unwrap().to_string_lossy().to_string();
+            let named = corpus().iter().any(|s| {
+                std::fs::read_to_string(s).is_ok_and(|t| t.contains(&format!("\"{csv}\"")))
+            });
+            assert!(named, "{csv} is named by no study in {CORPUS}");
+        }
+    }
+}
+
+#[test]
+fn valvetol_check_and_run_exit_1_and_leave_no_finished_run() {
+    // What the command line does with a bad study: exit 1, the error on stderr naming the
+    // file, and no summary.json (nothing that looks like a finished run).
+    let exe = env!("CARGO_BIN_EXE_valvetol");
+    let tmp = std::env::temp_dir().join(format!("valvetol_bad_{}", std::process::id()));
+    for path in corpus() {
+        let name = path.display().to_string();
+        let out = tmp.join(path.file_stem().unwrap());
+        for args in [
+            vec!["check".to_string(), name.clone()],
+            vec![
+                "run".into(),
+                name.clone(),
+                "--out".into(),
+                out.display().to_string(),
+                "--quiet".into(),
+                "--backend".into(),
+                "cpu".into(),
+            ],
+        ] {
+            let o = std::process::Command::new(exe)
+                .args(&args)
+                .output()
+                .expect("valvetol");
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+            assert!(
+                stderr.contains(&name),
+                "{args:?}: stderr does not name the file: {stderr}"
+            );
+        }
+        assert!(
+            !out.join("summary.json").exists(),
+            "{name}: a summary.json was written"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
 fn errors_give_the_line_of_the_key() {
-    let text = base().replacen("mass_g = 60", "mass_g = -60", 1);
+    let text =
+        common::stiff_direct_acting("1000", "200", "").replacen("mass_g = 60", "mass_g = -60", 1);
     let line = text
         .lines()
         .position(|l| l.trim() == "mass_g = -60")
         .unwrap()
         + 1;
-    let msg = error_of(&text);
+    let msg = error_of_text(&text, Path::new("bad.toml")).expect("rejected");
     assert!(msg.starts_with(&format!("bad.toml:{line}: ")), "{msg}");
+}
+
+#[test]
+fn a_sample_count_beyond_memory_states_the_estimate_and_what_is_available() {
+    if !Path::new("/proc/meminfo").exists() {
+        eprintln!("skipped: no /proc/meminfo (the memory check reads it on Linux)");
+        return;
+    }
+    let text = common::stiff_direct_acting("[1000, 2000, 3000]", "200", "").replacen(
+        "samples = 16",
+        "samples = 1000000000",
+        1,
+    );
+    let msg = error_of_text(&text, Path::new("big.toml")).expect("rejected");
+    assert!(msg.starts_with("big.toml:"), "{msg}");
+    for needle in ["[study] samples", "GiB", "available", "/proc/meminfo"] {
+        assert!(msg.contains(needle), "`{msg}` lacks `{needle}`");
+    }
+    // The estimate scales with the work: a small study passes.
+    let small = common::stiff_direct_acting("1000", "200", "");
+    assert_eq!(error_of_text(&small, Path::new("small.toml")), None);
 }
 
 #[test]

@@ -127,6 +127,28 @@ pub fn plan_speed(
     })
 }
 
+/// The grid a study integrates `camshaft_rpm` on: the study's step override,
+/// revolutions and profile order, the model's highest natural frequency and start angle.
+///
+/// # Errors
+/// A `step_us` that RK4 cannot integrate stably for the network (a sentence).
+pub fn plan_for_study(
+    study: &crate::study::Study,
+    model: &crate::model::Model,
+    camshaft_rpm: f64,
+) -> Result<SpeedPlan, String> {
+    plan_speed(
+        camshaft_rpm,
+        model.highest_frequency_hz(),
+        study.step,
+        &StepRule::default(),
+        study.profile_error_order,
+        study.revolutions,
+        study.settling_revolutions,
+        model.theta_start,
+    )
+}
+
 /// Nominal cam state at one half step (time derivatives at the plan's speed).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, bytemuck::Pod, bytemuck::Zeroable)]

@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)] // rows index several per-sample vectors together
 
 use crate::integrate::cpu::{self, Recording};
-use crate::integrate::plan::{self, CamErrors, Excitation, StepRule};
+use crate::integrate::plan::{self, CamErrors, Excitation};
 use crate::integrate::{self as integ};
 use crate::metrics::Status;
 use crate::model::network::{CoordinateKind, Network};
@@ -88,16 +88,7 @@ pub fn trace(
     camshaft_rpm: f64,
     every: usize,
 ) -> Result<Trace, String> {
-    let plan = plan::plan_speed(
-        camshaft_rpm,
-        model.highest_frequency_hz(),
-        study.step,
-        &StepRule::default(),
-        study.profile_error_order,
-        study.revolutions,
-        study.settling_revolutions,
-        model.theta_start,
-    )?;
+    let plan = plan::plan_for_study(study, model, camshaft_rpm)?;
     let exc = Excitation::new(
         &plan,
         &model.cam,

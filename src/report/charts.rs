@@ -104,11 +104,15 @@ fn range_of(it: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
         return (0.0, 1.0);
     }
     let span = hi - lo;
-    let pad = if span > 0.0 {
-        span * pad_frac
-    } else {
-        (lo.abs() * 0.05).max(1e-9)
-    };
+    let scale = lo.abs().max(hi.abs());
+    // A spread that is zero, or only rounding noise next to the values' size, gets a
+    // range of ±5 % of their size (±1 around zero): plotters' tick search overflows its
+    // integer exponent on ranges that are nearly empty.
+    if span.is_nan() || span <= 1e-9 * scale {
+        let pad = if scale > 1e-30 { 0.05 * scale } else { 1.0 };
+        return (lo - pad, hi + pad);
+    }
+    let pad = span * pad_frac;
     (lo - pad, hi + pad)
 }
 

@@ -188,11 +188,13 @@ impl Ctx<'_> {
 }
 
 /// Line (1-based) of `key` in `[section]` (or of the section header when `key` is None),
-/// by scanning the text: headers `[a]`, `[[a]]`, dotted keys `a.key`, inline tables.
+/// by scanning the text: headers `[a]`, `[[a]]`, dotted keys `a.key`, inline tables. A
+/// section written as a top-level value (`valve = 5`) is found at that line.
 pub fn find_line(text: &str, section: &str, key: Option<&str>) -> Option<usize> {
     let section = section.split('#').next().unwrap_or(section); // "criteria#2" → "criteria"
     let mut current = String::new();
     let mut header_line = None;
+    let mut root_value_line = None;
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
         if line.starts_with('[') {
@@ -228,8 +230,19 @@ pub fn find_line(text: &str, section: &str, key: Option<&str>) -> Option<usize> 
                 }
             }
         }
+        if current.is_empty() && root_value_line.is_none() && line.contains('=') {
+            let lhs = line
+                .split('=')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .trim_matches('"');
+            if lhs == section {
+                root_value_line = Some(i + 1);
+            }
+        }
     }
-    header_line
+    header_line.or(root_value_line)
 }
 
 fn value_as_f64(v: &toml::Value) -> Option<f64> {

@@ -39,12 +39,39 @@ pub struct Model {
     pub layout: MetricLayout,
     /// Cam angle where each integration starts: the middle of the base circle, rad.
     pub theta_start: f64,
+    /// Highest natural frequency of the stiffest variant the tolerances allow, Hz (see
+    /// [`stiffest_corner`]); the integration step is chosen from it.
+    pub corner_frequency_hz: f64,
 }
 
 fn si(study: &Study, section: &str, key: &str) -> f64 {
     study
         .entry(section, key)
         .map_or(f64::NAN, |e| e.param.nominal() * e.spec.to_si)
+}
+
+/// The parameter values that make the train stiffest: every stiffness at the top of its
+/// tolerance and every mass and inertia at the bottom (a normal tail counted to 4 sd),
+/// the rest nominal. Its highest natural frequency bounds every variant's.
+pub fn stiffest_corner(study: &Study) -> Values {
+    let mut v = nominal_values(study);
+    for t in study.tolerances() {
+        let (lo, hi) = t.param.support();
+        let sd4 = 4.0 * t.param.spread_sd();
+        let nominal = t.param.nominal();
+        let unit = t.spec.unit;
+        let stiffness = unit.starts_with("N/mm");
+        let mass = unit == "g" || unit.starts_with("kg");
+        let x = if stiffness {
+            hi.min(nominal + sd4)
+        } else if mass {
+            lo.max(nominal - sd4)
+        } else {
+            continue;
+        };
+        v.map.insert(t.path.clone(), x * t.spec.to_si);
+    }
+    v
 }
 
 /// Nominal parameter values in SI.
@@ -253,6 +280,16 @@ impl Model {
         let equilibrium = statics::equilibrium(&nominal, &CamState::BASE_CIRCLE)
             .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))?;
         let modes = statics::modes(&nominal, &equilibrium, &CamState::BASE_CIRCLE);
+        let corner_frequency_hz = topology::build(&study.topology, &stiffest_corner(study))
+            .ok()
+            .and_then(|net| {
+                let eq = statics::equilibrium(&net, &CamState::BASE_CIRCLE).ok()?;
+                statics::modes(&net, &eq, &CamState::BASE_CIRCLE)
+                    .iter()
+                    .map(|m| m.frequency_hz)
+                    .reduce(f64::max)
+            })
+            .unwrap_or(0.0);
         let layout = MetricLayout::new(&nominal, study.orders);
         for c in &study.criteria {
             let (key, name, must_be_event) = match &c.target {
@@ -294,15 +331,19 @@ impl Model {
             modes,
             layout,
             theta_start,
+            corner_frequency_hz,
         })
     }
 
-    /// Highest natural frequency of the nominal network, Hz.
+    /// Highest natural frequency any variant can have, Hz: the larger of the nominal
+    /// network's and the stiffest corner's. The step is chosen from it, so a variant
+    /// drawn at the stiff end of its tolerances is integrated as accurately as the
+    /// nominal one (and the grid still depends on the study alone, not on the samples).
     pub fn highest_frequency_hz(&self) -> f64 {
         self.modes
             .iter()
             .map(|m| m.frequency_hz)
-            .fold(0.0, f64::max)
+            .fold(self.corner_frequency_hz, f64::max)
     }
 }
 

@@ -19,7 +19,7 @@
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
 use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
-use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES, MAX_TERMS};
+use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
 /// Variants integrated together.
 pub const LANES: usize = 8;
@@ -422,7 +422,7 @@ struct MetricPlan<'a> {
     layout: &'a MetricLayout,
     valve: usize,
     valve_lash: Lane,
-    hertz: Option<(usize, Lane, Lane, Lane)>, // element, E*/(π W), 1/r_roller, flat? (1 = roller)
+    hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
 }
 
 #[inline(always)]
@@ -463,7 +463,7 @@ fn accumulate(
             }
         }
     }
-    if let Some((e, k, inv_roller, _)) = &m.hertz {
+    if let Some((e, k, inv_roller)) = &m.hertz {
         let f = &force[*e];
         for l in 0..LANES {
             // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
@@ -721,7 +721,6 @@ fn run_body(
                     0.0
                 }
             }),
-            ZERO,
         )
     });
     let mplan = MetricPlan {
@@ -760,7 +759,6 @@ fn run_body(
     let mut diverged = [false; LANES];
     let mut acc = Accumulators::new(layout.contacts.len(), layout.orders);
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
-    let _ = MAX_TERMS;
 
     let total = plan.total_steps();
     let settle = plan.settling_steps();

@@ -144,9 +144,7 @@ pub fn run_speed_cpu(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Vec<VariantResult> {
     // Variants that could not be set up are not integrated; the rest go in blocks.
-    let ok: Vec<usize> = (0..variants.len())
-        .filter(|&i| variants[i].setup_error.is_none())
-        .collect();
+    let ok = set_up(variants);
     let blocks: Vec<&[usize]> = ok.chunks(cpu::LANES).collect();
     let done: Vec<Vec<(usize, VariantResult)>> = blocks
         .par_iter()
@@ -165,21 +163,36 @@ pub fn run_speed_cpu(
                 .collect()
         })
         .collect();
-    let mut out: Vec<VariantResult> = variants
-        .iter()
+    let mut out = not_run(variants.len(), layout);
+    for (i, r) in done.into_iter().flatten() {
+        out[i] = r;
+    }
+    report_not_set_up(variants.len() - ok.len(), progress);
+    out
+}
+
+/// Indices of the variants that were set up (the ones a backend integrates).
+pub(crate) fn set_up(variants: &[PreparedVariant]) -> Vec<usize> {
+    (0..variants.len())
+        .filter(|&i| variants[i].setup_error.is_none())
+        .collect()
+}
+
+/// One `failed` result per variant, for a backend to overwrite with what it integrates.
+pub(crate) fn not_run(n: usize, layout: &MetricLayout) -> Vec<VariantResult> {
+    (0..n)
         .map(|_| VariantResult {
             status: Status::Failed,
             metrics: vec![f64::NAN; layout.len()],
         })
-        .collect();
-    for (i, r) in done.into_iter().flatten() {
-        out[i] = r;
+        .collect()
+}
+
+/// Counts the variants that could not be set up as done, for the progress bar.
+pub(crate) fn report_not_set_up(count: usize, progress: &(dyn Fn(u64) + Sync)) {
+    if count > 0 {
+        progress(count as u64);
     }
-    let failed = variants.len() - ok.len();
-    if failed > 0 {
-        progress(failed as u64);
-    }
-    out
 }
 
 /// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the

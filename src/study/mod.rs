@@ -214,32 +214,25 @@ pub fn find_line(text: &str, section: &str, key: Option<&str>) -> Option<usize> 
             }
             continue;
         }
+        if !line.contains('=') {
+            continue;
+        }
+        let lhs = line
+            .split('=')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .trim_matches('"');
         if let Some(key) = key {
-            let lhs = line
-                .split('=')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .trim_matches('"');
-            if line.contains('=') {
-                if current == section && lhs == key {
-                    return Some(i + 1);
-                }
-                if current.is_empty() && lhs == format!("{section}.{key}") {
-                    return Some(i + 1);
-                }
+            if current == section && lhs == key {
+                return Some(i + 1);
+            }
+            if current.is_empty() && lhs == format!("{section}.{key}") {
+                return Some(i + 1);
             }
         }
-        if current.is_empty() && root_value_line.is_none() && line.contains('=') {
-            let lhs = line
-                .split('=')
-                .next()
-                .unwrap_or("")
-                .trim()
-                .trim_matches('"');
-            if lhs == section {
-                root_value_line = Some(i + 1);
-            }
+        if current.is_empty() && root_value_line.is_none() && lhs == section {
+            root_value_line = Some(i + 1);
         }
     }
     header_line.or(root_value_line)

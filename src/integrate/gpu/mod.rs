@@ -572,16 +572,8 @@ pub fn run_speed_gpu(
     layout: &MetricLayout,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Vec<VariantResult>, GpuError> {
-    let mut out: Vec<VariantResult> = variants
-        .iter()
-        .map(|_| VariantResult {
-            status: Status::Failed,
-            metrics: vec![f64::NAN; layout.len()],
-        })
-        .collect();
-    let ok: Vec<usize> = (0..variants.len())
-        .filter(|&i| variants[i].setup_error.is_none())
-        .collect();
+    let mut out = crate::integrate::not_run(variants.len(), layout);
+    let ok = crate::integrate::set_up(variants);
     if let Some(&first) = ok.first() {
         let st = structure(&variants[first].network, layout)?;
         let table: Vec<layout::ExcitationPoint> = exc.points.iter().map(Into::into).collect();
@@ -618,10 +610,7 @@ pub fn run_speed_gpu(
             progress(batch.len() as u64);
         }
     }
-    let failed = variants.len() - ok.len();
-    if failed > 0 {
-        progress(failed as u64);
-    }
+    crate::integrate::report_not_set_up(variants.len() - ok.len(), progress);
     Ok(out)
 }
 

@@ -418,6 +418,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     if let Err(e) = runner::discard_checkpoint(&partial) {
         eprintln!("warning: {e}");
     }
+    for w in &output.warnings {
+        eprintln!("warning: {w}");
+    }
     if output.resumed_variants > 0 {
         eprintln!(
             "resumed: {} of {} variants read back from the interrupted run",

@@ -67,6 +67,9 @@ pub struct RunOutput {
     pub run_time_s: f64,
     /// Variants whose results were read back from an interrupted run's chunks (`--resume`).
     pub resumed_variants: u64,
+    /// What went wrong on the way and was recovered from (GPU batches retried smaller, a
+    /// fall-back to the CPU backend): summary.json's `warnings`, shown in every report.
+    pub warnings: Vec<String>,
 }
 
 /// The grid of every speed of a study.
@@ -240,6 +243,7 @@ pub fn run_checkpointed(
         .map(|_| Vec::with_capacity(n as usize))
         .collect();
     let mut resumed_variants = 0;
+    let mut fallback = Fallback::default();
     let mut start = 0u64;
     while start < n {
         let end = (start + chunk).min(n);
@@ -256,7 +260,7 @@ pub fn run_checkpointed(
                 r
             }
             None => {
-                let r = integrate_chunk(part, &excitations, &model, engine, &tick)?;
+                let r = integrate_chunk(part, &excitations, &model, engine, &tick, &mut fallback);
                 if let Some(s) = &store {
                     s.save(index, start, &r)?;
                 }
@@ -269,6 +273,13 @@ pub fn run_checkpointed(
         start = end;
     }
     let run_time_s = t0.elapsed().as_secs_f64();
+    let (backend, device) = match &fallback.reason {
+        None => (backend, device),
+        Some(_) => (
+            format!("{backend}+cpu"),
+            format!("{device}; then {} after the GPU failed", cpu_device()),
+        ),
+    };
     Ok(RunOutput {
         study,
         model,
@@ -280,25 +291,78 @@ pub fn run_checkpointed(
         device,
         run_time_s,
         resumed_variants,
+        warnings: fallback.warnings,
     })
 }
 
-/// Integrates `variants` at every speed: `[speed][variant]`.
+/// A GPU run's recovery: once the GPU has failed for good, the rest of the run is
+/// integrated on the CPU (`reason` set), and every retry or fall-back is a warning.
+#[derive(Debug, Default)]
+struct Fallback {
+    /// Why the GPU was given up, once it was.
+    reason: Option<String>,
+    /// For summary.json.
+    warnings: Vec<String>,
+}
+
+/// Integrates `variants` at every speed: `[speed][variant]`. On the GPU, a batch that
+/// fails is retried smaller (see [`crate::integrate::gpu::faults`]); when the GPU cannot
+/// go on (device lost, out of memory or failed dispatch at the smallest batch, a
+/// truncated or unreadable result) this speed and all later work are integrated on the
+/// CPU reference, which the GPU agrees with to the tolerances of `tests/gpu_agreement.rs`.
 fn integrate_chunk(
     variants: &[PreparedVariant],
     excitations: &[Excitation],
     model: &Model,
     engine: &Backend,
     tick: &(dyn Fn(u64) + Sync),
-) -> Result<Vec<Vec<VariantResult>>, RunError> {
+    fallback: &mut Fallback,
+) -> Vec<Vec<VariantResult>> {
     let mut out = Vec::with_capacity(excitations.len());
     for exc in excitations {
+        let cpu = |tick: &(dyn Fn(u64) + Sync)| {
+            integrate::run_speed_cpu(variants, exc, &model.layout, tick)
+        };
         let mut r = match engine {
-            Backend::Cpu => integrate::run_speed_cpu(variants, exc, &model.layout, tick),
-            Backend::Gpu(ctx) => {
-                integrate::gpu::run_speed_gpu(ctx, variants, exc, &model.layout, tick)
-                    .map_err(|e| RunError::Backend(e.to_string()))?
+            Backend::Gpu(ctx) if fallback.reason.is_none() => {
+                let ticked = std::sync::atomic::AtomicU64::new(0);
+                let gpu_tick = |k: u64| {
+                    ticked.fetch_add(k, std::sync::atomic::Ordering::Relaxed);
+                    tick(k);
+                };
+                let r = integrate::gpu::run_speed_gpu(ctx, variants, exc, &model.layout, &gpu_tick);
+                fallback.warnings.extend(ctx.take_notes());
+                match r {
+                    Ok(r) => r,
+                    Err(e) => {
+                        let (first, last) = (
+                            variants.first().map_or(0, |v| v.draw.index),
+                            variants.last().map_or(0, |v| v.draw.index),
+                        );
+                        fallback.warnings.push(format!(
+                            "the GPU failed at camshaft {:.0} rpm on variants {first}–{last} ({e}); \
+                             these and all later variants were integrated on the CPU backend (f64)",
+                            exc.plan.camshaft_rpm
+                        ));
+                        fallback.reason = Some(e.to_string());
+                        // The progress already counted for this speed is not counted twice.
+                        let skip = std::sync::atomic::AtomicU64::new(
+                            ticked.load(std::sync::atomic::Ordering::Relaxed),
+                        );
+                        cpu(&|k: u64| {
+                            let before = skip
+                                .fetch_update(
+                                    std::sync::atomic::Ordering::Relaxed,
+                                    std::sync::atomic::Ordering::Relaxed,
+                                    |s| Some(s.saturating_sub(k)),
+                                )
+                                .unwrap_or(0);
+                            tick(k - before.min(k));
+                        })
+                    }
+                }
             }
+            _ => cpu(tick),
         };
         for (v, res) in variants.iter().zip(r.iter_mut()) {
             if res.status == Status::Ok {
@@ -308,7 +372,7 @@ fn integrate_chunk(
         }
         out.push(r);
     }
-    Ok(out)
+    out
 }
 
 /// Removes a checkpoint folder once its run's outputs are written.

@@ -313,6 +313,10 @@ pub struct SummaryFile {
     pub seed: u64,
     /// Integration wall time, s.
     pub run_time_s: Option<f64>,
+    /// What went wrong during the run and was recovered from (GPU retries, CPU
+    /// fall-back); absent in folders written before it existed.
+    #[serde(default)]
+    pub warnings: Vec<String>,
     /// Integration settings.
     pub integration: IntegrationInfo,
     /// Model.

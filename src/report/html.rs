@@ -465,6 +465,18 @@ impl Page<'_> {
                 )
             })
             .collect();
+        if !s.warnings.is_empty() {
+            let items: String = s
+                .warnings
+                .iter()
+                .map(|w| format!("<li>{}</li>", esc(w)))
+                .collect();
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\" id=\"run-warnings\"><b>Run warnings.</b> The run recovered from these failures; \
+                 results computed after a fall-back come from the f64 CPU reference.<ul>{items}</ul></div>"
+            );
+        }
         if !excluded.is_empty() {
             let _ = writeln!(
                 b,

@@ -46,6 +46,9 @@ pub fn render(f: &RunFolder) -> String {
             .or_else(|| f.summary_mtime_utc.clone())
             .unwrap_or_else(|| "date unknown".into())
     );
+    for w in &s.warnings {
+        let _ = writeln!(m, "> **Run warning:** {}\n", cell(w));
+    }
     if s.criteria.is_empty() {
         m.push_str("The study defines no criteria: nothing was judged.\n\n");
     } else {

@@ -130,9 +130,14 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
         "samples": out.study.samples,
         "seed": out.study.seed,
         "run_time_s": out.run_time_s,
+        "warnings": out.warnings,
         "integration": {
             "method": "classical RK4, fixed step, deviations from the kinematic motion",
-            "precision": if out.backend == "cpu" { "f64" } else { "f32" },
+            "precision": match out.backend.as_str() {
+                "cpu" => "f64",
+                "gpu" => "f32",
+                _ => "f32 on the GPU, f64 on the CPU after the fall-back",
+            },
             "revolutions": out.study.revolutions,
             "settling_revolutions": out.study.settling_revolutions,
             "highest_natural_frequency_hz": model.highest_frequency_hz(),

@@ -35,11 +35,10 @@
 //! there is one and the CPU backend otherwise; `--backend gpu` still runs on lavapipe
 //! (that is how CI tests the shader).
 
+pub mod faults;
 pub mod layout;
 
 use std::sync::mpsc;
-
-use wgpu::util::DeviceExt;
 
 use crate::integrate::plan::Excitation;
 use crate::integrate::{PreparedVariant, VariantResult};
@@ -87,6 +86,15 @@ pub enum GpuError {
     /// Reading results back failed.
     #[error("GPU readback failed: {0}")]
     Readback(String),
+    /// The device was lost (driver reset, removed, destroyed): nothing more runs on it.
+    #[error("the GPU device was lost: {0}")]
+    DeviceLost(String),
+    /// The device ran out of memory for a batch.
+    #[error("the GPU ran out of memory: {0}")]
+    OutOfMemory(String),
+    /// A batch's commands were rejected or failed on the device.
+    #[error("a GPU dispatch failed: {0}")]
+    Dispatch(String),
 }
 
 /// Tuning of the GPU path (defaults are what the backend uses).
@@ -99,6 +107,8 @@ pub struct GpuOptions {
     pub max_batch_lanes: usize,
     /// Compensated (Kahan) update of the state.
     pub compensated: bool,
+    /// A failure to inject (tests; `VALVETOL_GPU_FAULT` for a whole command).
+    pub fault: Option<faults::Fault>,
 }
 
 /// An adapter as `valvetol devices` lists it.
@@ -193,6 +203,7 @@ pub struct GpuContext {
     pipeline: wgpu::ComputePipeline,
     bind_layout: wgpu::BindGroupLayout,
     limits: wgpu::Limits,
+    health: faults::Health,
     /// Tuning; public so tests can force a chunk size.
     pub options: GpuOptions,
 }
@@ -324,6 +335,11 @@ impl GpuContext {
         }
         let bind_layout = pipeline.get_bind_group_layout(0);
         let software = !is_hardware(info.device_type);
+        let fault = match std::env::var("VALVETOL_GPU_FAULT") {
+            Ok(text) => Some(faults::Fault::parse(&text).map_err(GpuError::NoAdapter)?),
+            Err(_) => None,
+        };
+        let health = faults::Health::watch(&device);
         Ok(GpuContext {
             info,
             device,
@@ -331,12 +347,14 @@ impl GpuContext {
             pipeline,
             bind_layout,
             limits,
+            health,
             options: GpuOptions {
                 chunk_steps: None,
                 // Software adapters: smaller batches so the progress bar moves; they gain
                 // nothing from more lanes than the CPU has SIMD lanes × threads.
                 max_batch_lanes: if software { 4096 } else { 1 << 18 },
                 compensated: true,
+                fault,
             },
         })
     }
@@ -349,6 +367,17 @@ impl GpuContext {
     /// The adapter's own description.
     pub fn info(&self) -> &wgpu::AdapterInfo {
         &self.info
+    }
+
+    /// What went wrong and was recovered from since the last call (batches retried
+    /// smaller), for the run's warnings.
+    pub fn take_notes(&self) -> Vec<String> {
+        self.health.take_notes()
+    }
+
+    /// Why the device was lost, if it was.
+    pub fn lost(&self) -> Option<String> {
+        self.health.lost()
     }
 
     /// True for a hardware GPU.
@@ -381,6 +410,7 @@ impl GpuContext {
             * layout::WORKGROUP_SIZE as usize;
         self.options
             .max_batch_lanes
+            .min(self.health.lane_cap())
             .min(by_memory)
             .min(by_grid)
             .max(1)
@@ -578,20 +608,18 @@ pub fn run_speed_gpu(
         let st = structure(&variants[first].network, layout)?;
         let table: Vec<layout::ExcitationPoint> = exc.points.iter().map(Into::into).collect();
         let shared = Shared {
-            shapes: ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("shapes"),
-                    contents: bytemuck::cast_slice(&st.shapes),
-                    usage: wgpu::BufferUsages::STORAGE,
-                }),
-            excitation: ctx
-                .device
-                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("excitation"),
-                    contents: bytemuck::cast_slice(&table),
-                    usage: wgpu::BufferUsages::STORAGE,
-                }),
+            shapes: faults::upload(
+                ctx,
+                "shapes",
+                bytemuck::cast_slice(&st.shapes),
+                wgpu::BufferUsages::STORAGE,
+            ),
+            excitation: faults::upload(
+                ctx,
+                "excitation",
+                bytemuck::cast_slice(&table),
+                wgpu::BufferUsages::STORAGE,
+            ),
         };
         let sz = |s: usize| s as u64;
         let per_lane = [
@@ -601,13 +629,29 @@ pub fn run_speed_gpu(
             sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
             sz(std::mem::size_of::<LaneAcc>()),
         ];
-        let lanes = ctx.batch_lanes(&per_lane);
-        for batch in ok.chunks(lanes) {
-            let r = run_batch(ctx, &shared, &st, variants, batch, exc, layout)?;
-            for (&i, res) in batch.iter().zip(r) {
-                out[i] = res;
+        let mut at = 0;
+        while at < ok.len() {
+            // Re-read every batch: a failure shrinks the size for the rest of the run.
+            let lanes = ctx.batch_lanes(&per_lane);
+            let batch = &ok[at..(at + lanes).min(ok.len())];
+            let r = faults::guarded(
+                &ctx.device,
+                &ctx.health,
+                ctx.options.fault,
+                batch.len(),
+                || run_batch(ctx, &shared, &st, variants, batch, exc, layout),
+            );
+            match r {
+                Ok(r) => {
+                    for (&i, res) in batch.iter().zip(r) {
+                        out[i] = res;
+                    }
+                    progress(batch.len() as u64);
+                    at += batch.len();
+                }
+                Err(e) if e.retry_smaller() && ctx.health.shrink(batch.len(), &e) => {}
+                Err(e) => return Err(e),
             }
-            progress(batch.len() as u64);
         }
     }
     crate::integrate::report_not_set_up(variants.len() - ok.len(), progress);
@@ -694,11 +738,7 @@ fn run_batch(
     let oacc = vec![OrderAcc::default(); orders.max(1) * n];
 
     let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
-        dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents,
-            usage,
-        })
+        faults::upload(ctx, label, contents, usage)
     };
     use wgpu::BufferUsages as U;
     let b_params = init("params", bytemuck::bytes_of(&params), U::UNIFORM);

@@ -115,6 +115,8 @@ pub struct Summary {
     /// FAIL if any criterion fails, else INCONCLUSIVE if any is, else PASS (PASS with no
     /// criteria is reported as INCONCLUSIVE: nothing was judged).
     pub overall_verdict: Verdict,
+    /// Each variant's jump speed across the study's speeds (see [`crate::jump`]).
+    pub jump_speed: Option<crate::jump::JumpSummary>,
 }
 
 fn ok_values(out: &RunOutput, speed: usize, metric: usize) -> Vec<f64> {
@@ -250,6 +252,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
         speeds,
         criteria,
         overall_verdict,
+        jump_speed: crate::jump::summarise(out),
     }
 }
 

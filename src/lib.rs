@@ -8,6 +8,7 @@
 pub mod analysis;
 pub mod cli;
 pub mod integrate;
+pub mod jump;
 pub mod metrics;
 pub mod model;
 pub mod report;

@@ -310,6 +310,17 @@ fn check_report(study: &Path, dir: &Path) {
             );
         }
     }
+    if s.speeds.len() >= 2 {
+        let (_, n) = count("against-speed");
+        assert_eq!(n, key.len(), "{ctx}: one against-speed chart per key metric");
+        let (jump, n) = count("jump-speed");
+        assert_eq!(n, 1, "{ctx}: the jump speed distribution is drawn");
+        let j = s.jump_speed.as_ref().expect("summary.json has jump_speed");
+        assert!(
+            jump.contains(&format!("Of {} variants", j["n_usable"])),
+            "{ctx}: the jump speed counts are those of summary.json"
+        );
+    }
     let (dist, n) = count("distributions");
     assert_eq!(
         n,

@@ -331,6 +331,10 @@ pub struct SummaryFile {
     pub criteria: Vec<CriterionInfo>,
     /// `PASS`, `FAIL`, `INCONCLUSIVE`.
     pub overall_verdict: String,
+    /// The jump speed across the speeds (`crate::jump::JumpSummary` as JSON); absent in
+    /// folders written before it existed.
+    #[serde(default)]
+    pub jump_speed: Option<serde_json::Value>,
 }
 
 impl SummaryFile {

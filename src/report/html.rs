@@ -11,7 +11,9 @@
 
 use std::fmt::Write as _;
 
-use super::charts::{self, colour, Histogram, Mark, OrderSeries, ProbabilityPoint, TornadoBar};
+use super::charts::{
+    self, colour, Histogram, Line, LinePlot, Mark, OrderSeries, ProbabilityPoint, TornadoBar,
+};
 use super::data::{CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile, TraceEntry};
 use super::traces::{history_charts, rpm_label, Train};
 
@@ -283,7 +285,9 @@ pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
     p.tolerances();
     p.distributions()?;
     p.quantiles();
+    p.against_speed()?;
     p.probabilities()?;
+    p.jump_speed()?;
     p.sensitivity()?;
     p.histories()?;
     p.spectrum()?;
@@ -448,7 +452,7 @@ impl Page<'_> {
         b.push_str(
             "<nav class=\"toc\"><a href=\"#verdicts\">Verdicts</a><a href=\"#tolerances\">Tolerances</a>\
              <a href=\"#distributions\">Distributions</a><a href=\"#quantiles\">Quantile tables</a>\
-             <a href=\"#probabilities\">Event probabilities</a><a href=\"#sensitivity\">Sensitivity</a>\
+             <a href=\"#against-speed\">Against speed</a><a href=\"#probabilities\">Event probabilities</a><a href=\"#jump-speed\">Jump speed</a><a href=\"#sensitivity\">Sensitivity</a>\
              <a href=\"#time-histories\">Time histories</a><a href=\"#spectrum\">Order spectrum</a>\
              <a href=\"#method\">Method</a></nav>\n",
         );
@@ -879,6 +883,178 @@ impl Page<'_> {
             b.push_str("</tbody></table>\n");
         }
         self.section("quantiles", "Quantile tables (all metrics)", 0, &b);
+    }
+
+    /// Each key metric's median and tails against speed (only with several speeds).
+    fn against_speed(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        if s.speeds.len() < 2 {
+            return Ok(());
+        }
+        let mut b = String::new();
+        let mut n = 0;
+        b.push_str("<p>Each key metric against camshaft speed: the median and the P1 and P99.865 sample quantiles over the \
+                    ok variants at each speed, with the criteria's limits. A resonance shows as a peak between speeds only if \
+                    the speeds are close enough to resolve it: sweep a range (<code>engine_rpm = { from, to, step }</code>).</p>\n\
+                    <div class=\"grid2\">\n");
+        for m in self.key.clone() {
+            let Some(def) = s.metric(&m) else { continue };
+            let series = |p: f64| -> Vec<(f64, f64)> {
+                s.speeds
+                    .iter()
+                    .filter_map(|sp| {
+                        let v = sp.metrics.get(&m)?.quantile(p)?.value?;
+                        v.is_finite().then_some((sp.camshaft_rpm, v))
+                    })
+                    .collect()
+            };
+            let lines: Vec<Line> = [
+                (0.01, "P1", colour::TAIL, true),
+                (0.50, "median", colour::MEDIAN, false),
+                (0.99865, "P99.865", colour::TAIL, false),
+            ]
+            .into_iter()
+            .map(|(p, label, c, dashed)| Line {
+                label: label.into(),
+                segments: vec![series(p)],
+                colour: c,
+                dashed,
+            })
+            .filter(|l| l.segments[0].len() >= 2)
+            .collect();
+            if lines.is_empty() {
+                continue;
+            }
+            let hmarks: Vec<Mark> = s
+                .criteria
+                .iter()
+                .filter(|c| c.target.kind == "quantile" && c.target.metric_name() == m)
+                .map(|c| Mark {
+                    at: c.limit,
+                    label: format!("limit {}", charts::tick(c.limit)),
+                    colour: colour::LIMIT,
+                    dashed: true,
+                })
+                .collect();
+            let svg = charts::line_plot(&LinePlot {
+                title: format!("{m} against speed"),
+                x_desc: "camshaft speed (rpm)".into(),
+                y_desc: format!("{m} ({})", def.unit),
+                lines,
+                hmarks,
+                size: (540, 300),
+                ..Default::default()
+            })?;
+            b.push_str(&figure(
+                &format!("speed-{}", slug(&m)),
+                &svg,
+                &format!("{m} against speed"),
+                &esc(&def.doc),
+            ));
+            n += 1;
+        }
+        b.push_str("</div>\n");
+        self.section("against-speed", "Key metrics against speed", n, &b);
+        Ok(())
+    }
+
+    /// Each variant's jump speed (see `crate::jump`): its distribution function over the
+    /// study's speeds and the probability at the overspeed.
+    fn jump_speed(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let Some(j) = s.jump_speed.as_ref() else {
+            return Ok(());
+        };
+        let num_of = |v: &serde_json::Value| v.as_f64();
+        let count = |k: &str| j[k].as_u64().unwrap_or(0);
+        let mut b = String::new();
+        let contact = j["contact"].as_str().unwrap_or("cam contact");
+        let speeds: Vec<f64> = j["speeds_engine_rpm"]
+            .as_array()
+            .map(|a| a.iter().filter_map(num_of).collect())
+            .unwrap_or_default();
+        let top = speeds.last().copied().unwrap_or(f64::NAN);
+        let bottom = speeds.first().copied().unwrap_or(f64::NAN);
+        let _ = write!(
+            b,
+            "<p>A variant's jump speed is the lowest study speed at which its <code>{}</code> is lost; it lies between \
+             that speed and the one below (the resolution is the spacing of the speeds). Of {} variants with a usable \
+             bracket, {} kept contact at every speed up to {} rpm engine, {} lost it already at {} rpm, and {} were \
+             excluded (diverged or not set up before their first loss).",
+            esc(contact),
+            count("n_usable"),
+            count("n_above_range"),
+            rpm_label(top),
+            count("n_below_range"),
+            rpm_label(bottom),
+            count("n_excluded"),
+        );
+        if let Some(q) = j["estimate"]["quantiles"].as_array() {
+            let at = |p: f64| {
+                q.iter()
+                    .find(|x| x["p"].as_f64().is_some_and(|v| (v - p).abs() < 1e-9))
+                    .and_then(|x| x["value"].as_f64())
+            };
+            let _ = write!(
+                b,
+                " Estimated jump speed of the bracketed variants (quasi-static margin law inside the bracket): \
+                 P1 {}, median {}, P99 {} rpm engine.",
+                span(at(0.01)),
+                span(at(0.5)),
+                span(at(0.99))
+            );
+        }
+        b.push_str("</p>\n");
+        if let Some(o) = j.get("overspeed").filter(|o| !o.is_null()) {
+            let _ = writeln!(
+                b,
+                "<p id=\"jump-overspeed\"><b>P(jump speed ≤ overspeed {} rpm engine)</b> = {} ({} of {} variants; {} \
+                 undetermined, counted as events for the upper bound): {} % interval [{}, {}].</p>",
+                rpm_label(o["engine_rpm"].as_f64().unwrap_or(f64::NAN)),
+                span(o["estimate"].as_f64()),
+                o["events"],
+                o["n"],
+                o["undetermined"],
+                charts::tick(100.0 * j["cdf"][0]["probability"]["confidence"].as_f64().unwrap_or(f64::NAN)),
+                span(o["ci_low"].as_f64()),
+                span(o["ci_high"].as_f64()),
+            );
+        }
+        let points: Vec<ProbabilityPoint> = j["cdf"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|c| {
+                        let p = &c["probability"];
+                        Some(ProbabilityPoint {
+                            rpm: c["engine_rpm"].as_f64()? / 2.0,
+                            estimate: p["estimate"].as_f64()?,
+                            low: p["ci_low"].as_f64().unwrap_or(0.0),
+                            high: p["ci_high"].as_f64().unwrap_or(1.0),
+                        })
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        let mut n = 0;
+        if !points.is_empty() {
+            let svg = charts::probability_plot(
+                "P(jump speed ≤ speed)",
+                &points,
+                &[],
+                "two-sided Clopper–Pearson interval",
+                (540, 300),
+            )?;
+            b.push_str(&figure(
+                "jump-cdf",
+                &svg,
+                "jump speed distribution",
+                "Share of variants whose cam contact is lost at or below each camshaft speed (engine = 2 × camshaft).",
+            ));
+            n = 1;
+        }
+        self.section("jump-speed", "Jump speed", n, &b);
+        Ok(())
     }
 
     fn probabilities(&mut self) -> anyhow::Result<()> {

@@ -46,6 +46,24 @@ pub fn render(f: &RunFolder) -> String {
             .or_else(|| f.summary_mtime_utc.clone())
             .unwrap_or_else(|| "date unknown".into())
     );
+    if let Some(o) = s
+        .jump_speed
+        .as_ref()
+        .and_then(|j| j.get("overspeed"))
+        .filter(|o| !o.is_null())
+    {
+        let _ = writeln!(
+            m,
+            "P(jump speed ≤ overspeed {} rpm engine) = {} [{}, {}] ({} of {} variants, {} undetermined)\n",
+            o["engine_rpm"],
+            o["estimate"].as_f64().map_or("–".into(), |v| format!("{v:.4}")),
+            o["ci_low"].as_f64().map_or("–".into(), |v| format!("{v:.4}")),
+            o["ci_high"].as_f64().map_or("–".into(), |v| format!("{v:.4}")),
+            o["events"],
+            o["n"],
+            o["undetermined"],
+        );
+    }
     for w in &s.warnings {
         let _ = writeln!(m, "> **Run warning:** {}\n", cell(w));
     }

@@ -163,6 +163,7 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
         "speeds": summary.speeds,
         "criteria": summary.criteria,
         "overall_verdict": summary.overall_verdict,
+        "jump_speed": summary.jump_speed,
     })
 }
 

@@ -136,6 +136,9 @@ pub struct Study {
     pub orders: usize,
     /// Confidence of the reported intervals.
     pub confidence: f64,
+    /// Engine speed the jump speed must stay above (`[study] overspeed_engine_rpm`): the
+    /// summary gives the probability that a variant's jump speed is at or below it.
+    pub overspeed_engine_rpm: Option<f64>,
     /// Cam law.
     pub cam_law: CamLawChoice,
     /// Profile error harmonic number n (seed 000, eq 11).
@@ -668,7 +671,7 @@ impl Study {
 
         let study_t = get_table(&ctx, &root, "study")?
             .ok_or_else(|| ctx.err("study", "", "missing [study] section"))?;
-        const STUDY_KEYS: [&str; 13] = [
+        const STUDY_KEYS: [&str; 14] = [
             "name",
             "samples",
             "seed",
@@ -682,6 +685,7 @@ impl Study {
             "orders",
             "confidence",
             "description",
+            "overspeed_engine_rpm",
         ];
         for k in study_t.keys() {
             if !STUDY_KEYS.contains(&k.as_str()) {
@@ -766,6 +770,25 @@ impl Study {
             }
         };
         let orders = get_integer(&ctx, study_t, "study", "orders", 1, 200)?.unwrap_or(12) as usize;
+        let overspeed_engine_rpm = match get_number(&ctx, study_t, "study", "overspeed_engine_rpm")?
+        {
+            None => None,
+            Some(r) => {
+                let lo = speeds.iter().copied().fold(f64::INFINITY, f64::min) * 2.0;
+                let hi = speeds.iter().copied().fold(0.0, f64::max) * 2.0;
+                if !(r.is_finite() && r >= lo && r <= hi) {
+                    return Err(ctx.err(
+                        "study",
+                        "overspeed_engine_rpm",
+                        format!(
+                            "expected an engine speed within the study's speeds ({lo} to {hi} rpm engine), \
+                             so that each variant's jump speed is bracketed there; found {r}"
+                        ),
+                    ));
+                }
+                Some(r)
+            }
+        };
         let confidence = match get_number(&ctx, study_t, "study", "confidence")? {
             None => 0.95,
             Some(c) if c > 0.5 && c < 1.0 => c,
@@ -910,6 +933,7 @@ impl Study {
             step,
             orders,
             confidence,
+            overspeed_engine_rpm,
             cam_law,
             profile_error_order,
             cam,

@@ -6,6 +6,12 @@
 //! each metric to each tolerance, and every criterion's verdict. Only variants with
 //! status `ok` enter the statistics; the others are counted, and a criterion whose verdict
 //! could change if every excluded variant had failed is INCONCLUSIVE.
+//!
+//! With a `[rare_event]` proposal the variants are weighted (f/g): the estimated event's
+//! probability is the importance-sampling estimate (`importance`, its `probability` left
+//! out) and its criterion is judged from it; every other statistic is of the proposal's
+//! sample, not of the tolerances, which `summary.json`'s `sampling.weighted` says (the
+//! study admits no other criterion, see [`crate::study::design`]).
 
 use serde::Serialize;
 
@@ -30,6 +36,10 @@ pub struct MetricSummary {
     /// Capability against the limits of the criteria on this metric.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub capability: Option<Capability>,
+    /// Importance-sampling estimate of the event's probability (the `[rare_event]`
+    /// event only; it replaces `probability`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub importance: Option<stats::WeightedProportion>,
 }
 
 /// Sensitivity of one metric to one tolerance.
@@ -179,6 +189,8 @@ pub fn analyse(out: &RunOutput) -> Summary {
                     let events = values.iter().filter(|x| **x > 0.5).count() as u64;
                     stats::clopper_pearson(events, values.len() as u64, conf)
                 });
+                let importance = rare_event_estimate(out, si, &def.name, conf, false);
+                let probability = probability.filter(|_| importance.is_none());
                 let (lo, hi) = limits_for(&out.study.criteria, &def.name);
                 let capability = describe
                     .as_ref()
@@ -191,6 +203,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
                         describe,
                         probability: probability.flatten(),
                         capability,
+                        importance,
                     },
                 );
                 if def.kind != MetricKind::Event && !out.tolerances.is_empty() {
@@ -253,6 +266,34 @@ pub fn analyse(out: &RunOutput) -> Summary {
     }
 }
 
+/// The importance-sampling estimate of `event` at speed `si` when it is the
+/// `[rare_event]` event; with `excluded_as_events`, the variants that are not ok count
+/// as events with their weights (the pessimistic case), otherwise they are left out.
+fn rare_event_estimate(
+    out: &RunOutput,
+    si: usize,
+    event: &str,
+    confidence: f64,
+    excluded_as_events: bool,
+) -> Option<stats::WeightedProportion> {
+    let re = out.study.design.rare_event.as_ref()?;
+    let mi = out
+        .model
+        .layout
+        .index(event)
+        .filter(|_| re.event == event)?;
+    let terms: Vec<(f64, bool)> = out.results[si]
+        .iter()
+        .zip(&out.variants)
+        .filter_map(|(r, v)| match r.status {
+            Status::Ok => Some((v.draw.weight, r.metrics[mi] > 0.5)),
+            _ if excluded_as_events => Some((v.draw.weight, true)),
+            _ => None,
+        })
+        .collect();
+    stats::importance_estimate(&terms, confidence)
+}
+
 fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
     let layout = &out.model.layout;
     let mut speeds = Vec::new();
@@ -277,7 +318,20 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
             continue;
         };
         let values = ok_values(out, si, mi);
-        let j = if is_prob {
+        let weighted = rare_event_estimate(out, si, name, c.confidence, false)
+            .zip(rare_event_estimate(out, si, name, c.confidence, true));
+        let j = if let (true, Some((est, worst))) = (is_prob, weighted) {
+            let j = stats::judge_importance(&est, c.limit, c.confidence);
+            let w = stats::judge_importance(&worst, c.limit, c.confidence);
+            if excluded > 0 && w.verdict != j.verdict {
+                Judgement {
+                    verdict: Verdict::Inconclusive,
+                    ..j
+                }
+            } else {
+                j
+            }
+        } else if is_prob {
             let events = values.iter().filter(|x| **x > 0.5).count() as u64;
             let j =
                 stats::judge_probability_below(events, values.len() as u64, c.limit, c.confidence);

@@ -1,17 +1,41 @@
-//! Variants: what each one draws, from a counter-based stream.
+//! Variants: what each one draws, from a counter-based stream, placed by the study's
+//! sampling plan, correlated by its copulas and, for a rare event, drawn from a proposal.
 //!
-//! Contract: variant `i` of a study with seed `s` draws every toleranced parameter from
-//! its own substream of ChaCha8 — stream `i`, word position fixed by the parameter's name
-//! — so a variant's values depend only on (seed, index, parameter name): never on the
-//! backend, the batch size, how a run was split, the number of samples, or which other
-//! tolerances the study has. Each parameter takes one uniform `u ∈ (0, 1)` and maps it
-//! through its (truncated) inverse CDF.
+//! Contract: variant `i` of a study with seed `s` takes, for each dimension — the
+//! toleranced parameters in [`Study::tolerances`] order, then the eccentricity phase and
+//! the profile-error phase — one uniform `u ∈ (0, 1)`, a function of (seed, index, plan)
+//! alone, never of the backend, the batch size or how a run was split:
+//! - `random` (default): `u` is the variant's own draw from its substream of ChaCha8 —
+//!   stream `i`, word position fixed by the parameter's name — so it also does not depend
+//!   on the number of samples or on which other tolerances the study has;
+//! - `lhs`: `u = (π(i) + r)/N`, `π` a permutation of `0..N` keyed by the seed and the
+//!   parameter's name ([`plan::lhs_stratum`]), `r` the variant's own draw: each of the
+//!   N strata of each dimension holds exactly one variant. It depends on N = `samples`:
+//!   the same index in a study of another size draws other values. Indices ≥ N (never
+//!   drawn by a run) start a fresh hypercube per block of N;
+//! - `sobol`: `u` = dimension `d` (the position above) of point `i` of an Owen-scrambled
+//!   Sobol sequence ([`plan::sobol_point`]), its 2⁻²³ cell filled by the variant's own
+//!   draw. At most [`crate::study::design::SOBOL_MAX_DIMENSIONS`] dimensions.
+//!
+//! Then, on the tolerances' uniforms and their independent normal scores `ζ = Φ⁻¹(u)`:
+//! a `[rare_event]` proposal replaces each chosen score by `ζ' = η + s·ζ` and gives the
+//! variant its likelihood-ratio weight `f/g = Π s·φ(ζ')/φ(ζ)` ([`VariantDraw::weight`];
+//! exactly 1 without a proposal); a `[[correlation]]` group maps its scores to `L·ζ'`
+//! (see [`copula`]); the uniforms `Φ(·)` go through each parameter's (truncated) inverse
+//! CDF. Truncation is thus kept: every draw of the proposal lies in the parameter's
+//! support. Ungrouped, `η` is the study's shift of that parameter; a group is taken
+//! whole (every member scaled by `s`, the named shifts `δ_S` carried to the others as
+//! conditional means `μ = R_{·S}R_SS⁻¹δ_S`, `η = L⁻¹μ`), so each parameter's score is
+//! moved by its own shift and the weight depends on the shifted scores only.
+
+pub mod copula;
+pub mod plan;
 
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::model::topology::Values;
-use crate::study::{Study, Tolerance};
+use crate::study::{SamplingPlan, Study, Tolerance};
 
 /// One variant's draws.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,6 +48,9 @@ pub struct VariantDraw {
     pub eccentricity_phase: f64,
     /// Phase of the profile error, rad.
     pub profile_phase: f64,
+    /// Likelihood ratio f/g of the tolerances' density to the `[rare_event]` proposal's
+    /// at this variant's draw; exactly 1 without a proposal.
+    pub weight: f64,
 }
 
 /// Name of the eccentricity phase draw.
@@ -51,19 +78,181 @@ pub fn uniform(seed: u64, index: u64, name: &str) -> f64 {
     (bits as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
 }
 
-/// Draws variant `index`.
-pub fn draw(study: &Study, tolerances: &[Tolerance], index: u64) -> VariantDraw {
-    let values = tolerances
-        .iter()
-        .map(|t| t.param.quantile(uniform(study.seed, index, &t.path)))
-        .collect();
-    let tau = 2.0 * std::f64::consts::PI;
-    VariantDraw {
-        index,
-        values,
-        eccentricity_phase: tau * uniform(study.seed, index, ECCENTRICITY_PHASE),
-        profile_phase: tau * uniform(study.seed, index, PROFILE_PHASE),
+/// The plan's uniform for dimension `dimension` (named `name`) of variant `index`.
+pub fn plan_uniform(
+    plan: SamplingPlan,
+    seed: u64,
+    samples: u64,
+    index: u64,
+    dimension: usize,
+    name: &str,
+) -> f64 {
+    let own = uniform(seed, index, name);
+    match plan {
+        SamplingPlan::Random => own,
+        SamplingPlan::Lhs => {
+            let n = samples.max(1);
+            let key = plan::mix(seed ^ plan::mix(name_hash(name) ^ plan::mix(index / n)));
+            (plan::lhs_stratum(index % n, n, key) as f64 + own) / n as f64
+        }
+        SamplingPlan::Sobol => {
+            plan::sobol_point(index, dimension as u32, seed) + own * plan::SOBOL_CELL
+        }
     }
+}
+
+/// How each toleranced parameter's normal score is changed by the proposal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Proposal {
+    scale: f64,
+    shift: f64,
+}
+
+/// A study's sampling design made ready to draw variants one index at a time.
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    plan: SamplingPlan,
+    seed: u64,
+    samples: u64,
+    tolerances: Vec<Tolerance>,
+    /// Per tolerance: its proposal, if it is drawn from one.
+    proposal: Vec<Option<Proposal>>,
+    /// Per group: positions in `tolerances` and the Cholesky factor.
+    groups: Vec<(Vec<usize>, Vec<Vec<f64>>)>,
+}
+
+impl Sampler {
+    /// The sampler of `study` for its `tolerances` (normally [`Study::tolerances`]).
+    /// The design was validated with the study, so every name resolves and every
+    /// matrix has its factor; a name that does not (a hand-edited `Study`) is ignored.
+    pub fn new(study: &Study, tolerances: &[Tolerance]) -> Sampler {
+        let pos = |p: &str| tolerances.iter().position(|t| t.path == p);
+        let re = study.design.rare_event.as_ref();
+        let chosen = |path: &str| {
+            re.is_some_and(|r| r.params.is_empty() || r.params.iter().any(|p| p == path))
+        };
+        let target_shift = |path: &str| re.and_then(|r| r.shift.get(path).copied()).unwrap_or(0.0);
+        let mut proposal: Vec<Option<Proposal>> = tolerances
+            .iter()
+            .map(|t| {
+                chosen(&t.path).then(|| Proposal {
+                    scale: re.map_or(1.0, |r| r.scale),
+                    shift: target_shift(&t.path),
+                })
+            })
+            .collect();
+        let mut groups = Vec::new();
+        for g in &study.design.correlations {
+            let Some(idx) = g
+                .params
+                .iter()
+                .map(|p| pos(p))
+                .collect::<Option<Vec<usize>>>()
+            else {
+                continue;
+            };
+            let Some(l) = copula::cholesky(&g.matrix) else {
+                continue;
+            };
+            // The proposal takes a group whole: every member widened by `scale`, and
+            // the chosen members' score shifts δ_S carried to the others as their
+            // conditional means μ = R_{·S} R_SS⁻¹ δ_S; on the independent scores that is
+            // the shift η = L⁻¹μ. The weight then depends on the chosen scores alone.
+            let in_s: Vec<usize> = (0..idx.len()).filter(|&k| chosen(&g.params[k])).collect();
+            if let (Some(r), false) = (re, in_s.is_empty()) {
+                let delta: Vec<f64> = in_s.iter().map(|&k| target_shift(&g.params[k])).collect();
+                let mu = copula::conditional_shift(&g.matrix, &in_s, &delta);
+                let eta = copula::solve_lower(&l, &mu);
+                for (k, &i) in idx.iter().enumerate() {
+                    proposal[i] = Some(Proposal {
+                        scale: r.scale,
+                        shift: eta[k],
+                    });
+                }
+            }
+            groups.push((idx, l));
+        }
+        Sampler {
+            plan: study.design.plan,
+            seed: study.seed,
+            samples: study.samples,
+            tolerances: tolerances.to_vec(),
+            proposal,
+            groups,
+        }
+    }
+
+    /// Draws variant `index`.
+    pub fn draw(&self, index: u64) -> VariantDraw {
+        let t = self.tolerances.len();
+        let u =
+            |d: usize, name: &str| plan_uniform(self.plan, self.seed, self.samples, index, d, name);
+        let mut uniforms: Vec<f64> = self
+            .tolerances
+            .iter()
+            .enumerate()
+            .map(|(d, tol)| u(d, &tol.path))
+            .collect();
+        let mut weight = 1.0;
+        let transformed = self.proposal.iter().any(Option::is_some) || !self.groups.is_empty();
+        if transformed {
+            // Independent normal scores of the plan's uniforms, through the proposal.
+            let mut z: Vec<f64> = uniforms.iter().map(|u| copula::normal_score(*u)).collect();
+            let mut ln_w = 0.0;
+            for (zi, p) in z.iter_mut().zip(&self.proposal) {
+                if let Some(p) = p {
+                    let zeta = *zi;
+                    *zi = p.shift + p.scale * zeta;
+                    // f/g with f = φ(z), g = φ((z − η)/s)/s = φ(ζ)/s.
+                    ln_w += p.scale.ln() + copula::ln_pdf(*zi) - copula::ln_pdf(zeta);
+                }
+            }
+            weight = ln_w.exp();
+            for (idx, l) in &self.groups {
+                let zg: Vec<f64> = idx.iter().map(|&i| z[i]).collect();
+                for (&i, zc) in idx.iter().zip(copula::correlate(l, &zg)) {
+                    z[i] = zc;
+                }
+            }
+            uniforms = z.iter().map(|z| copula::uniform_of_score(*z)).collect();
+        }
+        let values = self
+            .tolerances
+            .iter()
+            .zip(&uniforms)
+            .map(|(tol, u)| tol.param.quantile(*u))
+            .collect();
+        let tau = 2.0 * std::f64::consts::PI;
+        VariantDraw {
+            index,
+            values,
+            eccentricity_phase: tau * u(t, ECCENTRICITY_PHASE),
+            profile_phase: tau * u(t + 1, PROFILE_PHASE),
+            weight,
+        }
+    }
+
+    /// The plan as recorded in `summary.json` (so runs and shards can be checked to be
+    /// parts of the same plan).
+    pub fn describe(&self, study: &Study) -> serde_json::Value {
+        let mut dims: Vec<&str> = self.tolerances.iter().map(|t| t.path.as_str()).collect();
+        dims.push(ECCENTRICITY_PHASE);
+        dims.push(PROFILE_PHASE);
+        serde_json::json!({
+            "plan": self.plan.as_str(),
+            "seed": self.seed,
+            "plan_samples": self.samples,
+            "dimensions": dims,
+            "correlations": study.design.correlations,
+            "rare_event": study.design.rare_event,
+            "weighted": study.design.rare_event.is_some(),
+        })
+    }
+}
+
+/// Draws variant `index` (builds a [`Sampler`]; draw many through one instead).
+pub fn draw(study: &Study, tolerances: &[Tolerance], index: u64) -> VariantDraw {
+    Sampler::new(study, tolerances).draw(index)
 }
 
 /// The nominal values with the variant's draws put in, in SI.

@@ -55,11 +55,12 @@ pub fn prepare(
     let nominal_values = crate::model::nominal_values(study);
     let signature = model.nominal.structure_signature();
     let point = start_point_excitation(model, study.profile_error_order);
+    let sampler = sampling::Sampler::new(study, tolerances);
     indices
         .collect::<Vec<u64>>()
         .par_iter()
         .map(|&index| {
-            let draw = sampling::draw(study, tolerances, index);
+            let draw = sampler.draw(index);
             let values = sampling::variant_values(&nominal_values, tolerances, &draw);
             let errors = CamErrors::new(
                 values.get("cam", "eccentricity_um"),

@@ -323,6 +323,33 @@ impl Model {
                 });
             }
         }
+        if let Some(re) = &study.design.rare_event {
+            let is_event =
+                |m: &&crate::metrics::MetricDef| m.kind == crate::metrics::MetricKind::Event;
+            if !layout
+                .metrics
+                .iter()
+                .filter(is_event)
+                .any(|m| m.name == re.event)
+            {
+                let choices: Vec<&str> = layout
+                    .metrics
+                    .iter()
+                    .filter(is_event)
+                    .map(|m| m.name.as_str())
+                    .collect();
+                return Err(study.error(
+                    "rare_event",
+                    "event",
+                    format!(
+                        "`{}` is not an event of the {} train; expected one of: {}",
+                        re.event,
+                        study.topology,
+                        choices.join(", ")
+                    ),
+                ));
+            }
+        }
         Ok(Model {
             cam,
             geometry,

@@ -76,6 +76,9 @@ pub fn csv_header(out: &RunOutput) -> Vec<String> {
     h.extend(out.model.layout.metrics.iter().map(|m| m.name.clone()));
     h.push("status".into());
     h.push("status_detail".into());
+    if out.study.design.rare_event.is_some() {
+        h.push("weight".into());
+    }
     h
 }
 
@@ -109,6 +112,10 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
             row.extend(r.metrics.iter().map(|x| fmt(*x)));
             row.push(r.status.as_str().into());
             row.push(v.setup_error.clone().unwrap_or_default());
+            if out.study.design.rare_event.is_some() {
+                // Likelihood ratio f/g: what the row counts for under the tolerances.
+                row.push(fmt(v.draw.weight));
+            }
             w.write_record(&row)?;
         }
     }
@@ -129,6 +136,7 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
         "device": out.device,
         "samples": out.study.samples,
         "seed": out.study.seed,
+        "sampling": crate::sampling::Sampler::new(&out.study, &out.tolerances).describe(&out.study),
         "run_time_s": out.run_time_s,
         "integration": {
             "method": "classical RK4, fixed step, deviations from the kinematic motion",

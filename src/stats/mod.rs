@@ -13,11 +13,14 @@
 //!   to the data: quantiles use order-statistic intervals (Hahn & Meeker 1991),
 //!   probabilities Clopper–Pearson (1934) intervals. The binomial tail behind both
 //!   is summed exactly (Loader 2000 probabilities); only when n·p·(1−p) > 10⁶ is it
-//!   approximated (Peizer & Pratt 1968, absolute error < 1e-10);
+//!   approximated (Peizer & Pratt 1968, absolute error < 1e-10); the one exception is
+//!   the importance-sampling estimate of weighted variants ([`importance_estimate`]),
+//!   whose interval is normal (see there why);
 //! * confidence levels are fractions strictly between 0 and 1 (0.95, not 95).
 
 mod binomial;
 mod descriptive;
+mod importance;
 mod interval;
 mod sensitivity;
 mod verdict;
@@ -25,6 +28,9 @@ mod verdict;
 pub use descriptive::{
     capability, describe, quantile_interval, quantile_lower_bound, quantile_sorted,
     quantile_upper_bound, Capability, Describe, QuantileEstimate, REPORTED_QUANTILES,
+};
+pub use importance::{
+    importance_estimate, judge_importance, WeightedProportion, MIN_EFFECTIVE_EVENTS,
 };
 pub use interval::{clopper_pearson, clopper_pearson_lower, clopper_pearson_upper, Proportion};
 pub use sensitivity::{contributions, spearman, standardised_regression, Regression};

@@ -6,12 +6,14 @@
 //! written), the key and what was expected. It never panics on any input. Unknown
 //! sections and keys are rejected. The key reference is [`schema`].
 
+pub mod design;
 pub mod param;
 pub mod schema;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+pub use design::{Correlation, Design, RareEvent, SamplingPlan};
 pub use param::{Distribution, Param, RawTolerance};
 use schema::{ParamSpec, Rule, SectionSpec};
 
@@ -146,6 +148,8 @@ pub struct Study {
     pub components: BTreeMap<String, Section>,
     /// Sign-off criteria.
     pub criteria: Vec<Criterion>,
+    /// Sampling plan, correlations and rare-event proposal (see [`design`]).
+    pub design: Design,
     /// The study file as JSON (echoed into `summary.json`).
     pub echo: serde_json::Value,
     /// The study text (for locating keys in later errors).
@@ -668,7 +672,7 @@ impl Study {
 
         let study_t = get_table(&ctx, &root, "study")?
             .ok_or_else(|| ctx.err("study", "", "missing [study] section"))?;
-        const STUDY_KEYS: [&str; 13] = [
+        const STUDY_KEYS: [&str; 14] = [
             "name",
             "samples",
             "seed",
@@ -682,6 +686,7 @@ impl Study {
             "orders",
             "confidence",
             "description",
+            "sampling",
         ];
         for k in study_t.keys() {
             if !STUDY_KEYS.contains(&k.as_str()) {
@@ -880,10 +885,10 @@ impl Study {
 
         // Unknown sections last, so a typo in a section name is reported as such.
         for k in root.keys() {
-            let known = ["study", "cam", "criteria"].contains(&k.as_str())
-                || sections.iter().any(|s| s.name == k);
+            const TOP: [&str; 5] = ["study", "cam", "criteria", "correlation", "rare_event"];
+            let known = TOP.contains(&k.as_str()) || sections.iter().any(|s| s.name == k);
             if !known {
-                let mut names: Vec<&str> = vec!["study", "cam", "criteria"];
+                let mut names: Vec<&str> = TOP.to_vec();
                 names.extend(sections.iter().map(|s| s.name));
                 return Err(ctx.err(
                     k,
@@ -897,7 +902,7 @@ impl Study {
         }
 
         let echo = serde_json::to_value(&root).unwrap_or(serde_json::Value::Null);
-        let study = Study {
+        let mut study = Study {
             file: path.to_path_buf(),
             name,
             samples,
@@ -915,9 +920,18 @@ impl Study {
             cam,
             components,
             criteria,
+            design: Design::default(),
             echo,
             source: text.to_string(),
         };
+        // The design names toleranced parameters: read it once the sections are known.
+        let tolerances = study.tolerances();
+        let is_key = |p: &str| {
+            p.split_once('.')
+                .is_some_and(|(sec, key)| study.entry(sec, key).is_some())
+        };
+        study.design =
+            design::read_design(&ctx, &root, study_t, &tolerances, &is_key, &study.criteria)?;
         Ok(study)
     }
 

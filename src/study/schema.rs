@@ -419,7 +419,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 28] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
@@ -433,6 +433,7 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
     ("study", "step_us", "number", "from the highest natural frequency", "integration step override, µs"),
     ("study", "orders", "integer", "12", "camshaft orders of valve acceleration reported"),
     ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
+    ("study", "sampling", "string", "random", "`random` (independent draws), `lhs` (Latin hypercube) or `sobol` (Owen-scrambled Sobol): how the variants' uniforms are placed"),
     ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),
     ("cam", "table_file", "string", "—", "with law = \"table\": CSV `angle_deg, lift_mm` beside the study"),
     ("cam", "profile_error_order", "integer", "30", "harmonic number n of the profile error (seed 000, eq 11)"),
@@ -440,13 +441,20 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
     ("criteria", "event / metric", "string", "one required", "an event (`…_loss`, `valve_bounce`) whose probability is judged, or a metric whose quantile is judged"),
     ("criteria", "quantile", "number", "0.99865", "probability level of the judged quantile (metric criteria)"),
     ("criteria", "below / above, confidence, camshaft_rpm", "number", "one of below/above required; confidence from [study]; all speeds", "the limit, the confidence of the verdict, the speeds it applies to"),
+    ("correlation", "params", "array of \"section.key\"", "required", "two or more toleranced parameters correlated through their normal scores"),
+    ("correlation", "matrix / coefficient", "array of arrays / number", "one required", "the normal-score correlation matrix (symmetric, unit diagonal, positive definite), or for two parameters the coefficient ρ"),
+    ("rare_event", "method", "string", "required", "`importance`: variants drawn from a proposal, each weighted f/g"),
+    ("rare_event", "event", "string", "cam_contact_loss", "the event whose probability is estimated"),
+    ("rare_event", "scale", "number in [1, 10]", "1", "factor on the normal-score sd of each proposal parameter"),
+    ("rare_event", "shift", "{ \"section.key\" = sd, … }", "none", "shift of a parameter's normal score in the proposal, in sd"),
+    ("rare_event", "params", "array of \"section.key\"", "all toleranced", "parameters drawn from the proposal"),
 ];
 
 /// The key reference in Markdown: every key of every section, its unit, default, whether
 /// it may carry a tolerance, and its meaning. `studies/README.md` embeds this text.
 pub fn key_reference() -> String {
     let mut s = String::new();
-    s += "### [study], [cam] text keys, [[criteria]]\n\n| section | key | type | default | meaning |\n|---|---|---|---|---|\n";
+    s += "### [study], [cam] text keys, [[criteria]], [[correlation]], [rare_event]\n\n| section | key | type | default | meaning |\n|---|---|---|---|---|\n";
     for (sec, key, ty, def, doc) in OTHER_KEYS {
         s += &format!("| {sec} | `{key}` | {ty} | {def} | {doc} |\n");
     }

@@ -167,8 +167,13 @@ pub fn jump_speeds(out: &RunOutput) -> Option<Vec<JumpSpeed>> {
     )
 }
 
-/// The jump speed's statistics (`None` without a cam contact or without variants).
+/// The jump speed's statistics (`None` without a cam contact, without variants, or for
+/// an importance-sampled run: its variants come from the proposal, not the tolerances,
+/// and an unweighted count of them would misstate every probability here).
 pub fn summarise(out: &RunOutput) -> Option<JumpSummary> {
+    if out.study.design.rare_event.is_some() {
+        return None;
+    }
     let (contact, ..) = cam_contact(out)?;
     let all = jump_speeds(out)?;
     if all.is_empty() {

@@ -24,6 +24,7 @@ const MAX_COORDINATES: u32 = 16u;
 const NONE: u32 = 0xffffffffu;
 
 const LAW_SPRING: u32 = 0u;
+const LAW_GAS: u32 = 2u;
 
 const POWER_ONE: u32 = 0u;
 const POWER_THREE_HALVES: u32 = 1u;
@@ -80,6 +81,7 @@ struct ElementShape {
 // Spring: k0 preload, k1 stiffness, k2 damping.
 // Contact: k0 linear, k1 quadratic, k2 hertz, k3 penetration damping,
 //          k4 separation damping, k5 1/damping depth.
+// Gas: k0 area (the force is k0 × the table's gas_pressure, whatever the deflection).
 struct ElementParams {
     c0: f32,
     c1: f32,
@@ -128,6 +130,7 @@ struct ExcitationPoint {
     sin_n_theta: f32,
     cos_n_theta: f32,
     on_event: f32,
+    gas_pressure: f32,
 }
 
 struct CoordState {
@@ -210,6 +213,7 @@ struct Cam {
     cos_p: f32,
     sin_p: f32,
     radius: f32,
+    gas: f32,
 }
 
 // LaneCam::at (plan.rs): nominal table point plus the lane's cam-error sinusoids.
@@ -228,6 +232,7 @@ fn lane_cam(p: ExcitationPoint) -> Cam {
     c.cos_p = p.cos_pressure - p.sin_pressure * d_alpha;
     c.sin_p = p.sin_pressure + p.cos_pressure * d_alpha;
     c.radius = p.cam_radius + (1.0 - n * n) * prof;
+    c.gas = p.gas_pressure;
     return c;
 }
 
@@ -330,6 +335,8 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         var f: f32;
         if s.law == LAW_SPRING {
             f = p.k0 + p.k1 * d + p.k2 * dd;
+        } else if s.law == LAW_GAS {
+            f = p.k0 * cam.gas;
         } else {
             let x = max(d, 0.0);
             var xp: f32;

@@ -259,7 +259,7 @@ impl MetricLayout {
             n += 1;
         }
         let safety_factor = n;
-        def("spring_safety_factor".into(), "-", MetricKind::Continuous, "kinematic (spring force) / (inertia force) at the valve, smallest over the deceleration (seed 003, eq 10)".into());
+        def("spring_safety_factor".into(), "-", MetricKind::Continuous, "kinematic (spring force + gas force) / (inertia force) at the valve, smallest over the deceleration (seed 003, eq 10)".into());
         MetricLayout {
             metrics: m,
             contacts,

@@ -227,7 +227,7 @@ pub fn run_checkpointed(
     let variants = integrate::prepare(&study, &model, &tolerances, 0..n);
     let excitations: Vec<Excitation> = plans
         .iter()
-        .map(|p| Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order))
+        .map(|p| model.excitation(p, study.profile_error_order))
         .collect();
     let total = n * plans.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);

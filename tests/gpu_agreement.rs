@@ -59,7 +59,7 @@ fn case(path: &std::path::Path, samples: u64, revolutions: u32, settling: u32) -
     let variants = integrate::prepare(&study, &model, &tol, 0..samples);
     let excitations = plans
         .iter()
-        .map(|p| Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order))
+        .map(|p| model.excitation(p, study.profile_error_order))
         .collect();
     Case {
         name: path.file_name().unwrap().to_string_lossy().into_owned(),

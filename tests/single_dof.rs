@@ -109,6 +109,7 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
                 sin_n_theta: 0.0,
                 cos_n_theta: 0.0,
                 on_event: 0.0,
+                gas_pressure: 0.0,
             }
         })
         .collect();

@@ -67,6 +67,8 @@ enum BlockLaw {
         sep: Lane,
         inv_depth: Lane,
     },
+    /// External gas force `area·Δp(θ)`.
+    Gas { area: Lane },
 }
 
 #[derive(Clone)]
@@ -117,12 +119,16 @@ impl Block {
                     .map(|l| nets[l].elements[ei].kinematic_excitation(&nets[l].coordinates))
                     .collect();
                 let law = match e.law {
+                    ElementLaw::Gas(_) => BlockLaw::Gas {
+                        area: lanes(|l| match nets[l].elements[ei].law {
+                            ElementLaw::Gas(g) => g.area,
+                            _ => unreachable!("structure checked by signature"),
+                        }),
+                    },
                     ElementLaw::Spring(_) => {
                         let s = |l: usize| match nets[l].elements[ei].law {
                             ElementLaw::Spring(s) => s,
-                            ElementLaw::Contact(_) => {
-                                unreachable!("structure checked by signature")
-                            }
+                            _ => unreachable!("structure checked by signature"),
                         };
                         BlockLaw::Spring {
                             preload: lanes(|l| s(l).preload),
@@ -133,7 +139,7 @@ impl Block {
                     ElementLaw::Contact(c0) => {
                         let c = |l: usize| match nets[l].elements[ei].law {
                             ElementLaw::Contact(c) => c,
-                            ElementLaw::Spring(_) => unreachable!("structure checked by signature"),
+                            _ => unreachable!("structure checked by signature"),
                         };
                         let p = c0.hertz_exponent;
                         BlockLaw::Contact {
@@ -196,6 +202,8 @@ struct CamLanes {
     accel: Lane,
     proj: [Lane; 3],
     radius: Lane,
+    /// Pressure difference across the valve head, Pa (the same for every lane).
+    gas: f64,
 }
 
 #[inline(always)]
@@ -206,6 +214,7 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
         accel: ZERO,
         proj: [[1.0; LANES], ZERO, ZERO],
         radius: ZERO,
+        gas: p.gas_pressure,
     };
     for l in 0..LANES {
         let s = LaneCam::at(p, &errors[l], omega, n);
@@ -261,6 +270,11 @@ fn rhs(
             } => {
                 for l in 0..LANES {
                     f[l] = preload[l] + stiffness[l] * d[l] + damping[l] * dd[l];
+                }
+            }
+            BlockLaw::Gas { area } => {
+                for l in 0..LANES {
+                    f[l] = area[l] * cam.gas;
                 }
             }
             BlockLaw::Contact {

@@ -89,6 +89,7 @@ pub fn prepare(
                 lift: c.lift,
                 cos_pressure: c.cos_pressure,
                 sin_pressure: c.sin_pressure,
+                gas_pressure: point.gas_pressure,
             };
             match statics::equilibrium(&network, &cam) {
                 Ok(s) => PreparedVariant {
@@ -122,7 +123,7 @@ fn start_point_excitation(model: &Model, profile_order: u32) -> plan::Excitation
         settling_revolutions: 0,
         theta_start: model.theta_start,
     };
-    Excitation::new(&p, &model.cam, &model.geometry, profile_order).points[0]
+    model.excitation(&p, profile_order).points[0]
 }
 
 fn failed(draw: VariantDraw, model: &Model, errors: CamErrors, m: String) -> PreparedVariant {
@@ -196,7 +197,8 @@ pub(crate) fn report_not_set_up(count: usize, progress: &(dyn Fn(u64) + Sync)) {
 }
 
 /// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the
-/// smallest ratio of valve-spring force to the train's inertia force, reduced to the
+/// smallest ratio of valve-spring force (plus the gas force on the head, where the study
+/// has a `[gas]` section) to the train's inertia force, reduced to the
 /// valve, over the part of the event where the valve decelerates (where the spring must
 /// hold the train on the cam). Infinite when nothing decelerates.
 pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
@@ -205,8 +207,24 @@ pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
     };
     let (f0, k) = match net.elements[spring].law {
         crate::model::network::ElementLaw::Spring(s) => (s.preload, s.stiffness),
-        crate::model::network::ElementLaw::Contact(_) => return f64::NAN,
+        _ => return f64::NAN,
     };
+    // Gas force closing the valve, per Pa of the table's pressure difference (seed 003,
+    // eq 10 adds it to the spring force): Σ c_valve·A over the gas elements.
+    let gas_area: f64 = net
+        .elements
+        .iter()
+        .filter_map(|e| match e.law {
+            crate::model::network::ElementLaw::Gas(g) => Some(
+                e.terms
+                    .iter()
+                    .filter(|t| t.coordinate == net.valve)
+                    .map(|t| t.coefficient * g.area)
+                    .sum::<f64>(),
+            ),
+            _ => None,
+        })
+        .sum();
     let kv = net.coordinates[net.valve].kinematic_ratio;
     // Effective mass at the valve: Σ m_j (κ_j/κ_v)².
     let m_eff: f64 = net
@@ -219,7 +237,7 @@ pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
         let lift = (kv * p.lift - net.valve_lash).max(0.0);
         let decel = -kv * p.lift_accel;
         if lift > 0.0 && decel > 0.0 {
-            sf = sf.min((f0 + k * lift) / (m_eff * decel));
+            sf = sf.min((f0 + k * lift + gas_area * p.gas_pressure) / (m_eff * decel));
         }
     }
     sf

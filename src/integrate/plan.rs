@@ -178,6 +178,9 @@ pub struct ExcitationPoint {
     pub cos_n_theta: f64,
     /// 1 while the follower is on the cam event (lift above the ramps and the clearance), else 0.
     pub on_event: f64,
+    /// Pressure difference across the valve head `p_cyl − p_port`, Pa (0 without a
+    /// `[gas]` section): a function of crank angle alone, so shared by every variant.
+    pub gas_pressure: f64,
 }
 
 /// The excitation table of one speed.
@@ -253,6 +256,7 @@ impl Excitation {
                     } else {
                         0.0
                     },
+                    gas_pressure: 0.0,
                 }
             })
             .collect();
@@ -261,6 +265,16 @@ impl Excitation {
             points,
             profile_order: n,
         }
+    }
+
+    /// Fills the gas-pressure column from `gas` (the cylinder pressure at each point's
+    /// crank angle, less the port pressure).
+    pub fn with_gas(mut self, gas: &crate::model::gas::GasLoad) -> Excitation {
+        let dtheta = self.plan.step_angle() / 2.0;
+        for (k, p) in self.points.iter_mut().enumerate() {
+            p.gas_pressure = gas.pressure_difference(self.plan.theta_start + k as f64 * dtheta);
+        }
+        self
     }
 }
 

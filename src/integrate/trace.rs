@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)] // rows index several per-sample vectors together
 
 use crate::integrate::cpu::{self, Recording};
-use crate::integrate::plan::{self, CamErrors, Excitation};
+use crate::integrate::plan::{self, CamErrors};
 use crate::integrate::{self as integ};
 use crate::metrics::Status;
 use crate::model::network::{CoordinateKind, Network};
@@ -89,12 +89,7 @@ pub fn trace(
     every: usize,
 ) -> Result<Trace, String> {
     let plan = plan::plan_for_study(study, model, camshaft_rpm)?;
-    let exc = Excitation::new(
-        &plan,
-        &model.cam,
-        &model.geometry,
-        study.profile_error_order,
-    );
+    let exc = model.excitation(&plan, study.profile_error_order);
     let (network, errors, initial_u) = match variant {
         None => (
             model.nominal.clone(),

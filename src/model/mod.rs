@@ -8,6 +8,7 @@
 //! reported as [`StudyError`]s naming the key.
 
 pub mod cam;
+pub mod gas;
 pub mod network;
 pub mod statics;
 pub mod topology;
@@ -42,6 +43,8 @@ pub struct Model {
     /// Highest natural frequency of the stiffest variant the tolerances allow, Hz (see
     /// [`stiffest_corner`]); the integration step is chosen from it.
     pub corner_frequency_hz: f64,
+    /// Cylinder pressure placed on the cam (`[gas]`), if the study has one.
+    pub gas: Option<gas::GasLoad>,
 }
 
 fn si(study: &Study, section: &str, key: &str) -> f64 {
@@ -277,7 +280,23 @@ impl Model {
                 "the cam has no base circle to start from (lift everywhere)",
             ));
         }
-        let equilibrium = statics::equilibrium(&nominal, &CamState::BASE_CIRCLE)
+        let gas = study.gas_pressure.as_ref().map(|p| {
+            gas::GasLoad::new(
+                p.clone(),
+                si(study, "gas", "port_pressure_bar"),
+                si(study, "gas", "peak_lift_crank_deg"),
+                &cam,
+            )
+        });
+        // Equilibrium where the integration starts: the base circle, under the gas
+        // pressure at the start angle.
+        let start_state = CamState {
+            gas_pressure: gas
+                .as_ref()
+                .map_or(0.0, |g| g.pressure_difference(theta_start)),
+            ..CamState::BASE_CIRCLE
+        };
+        let equilibrium = statics::equilibrium(&nominal, &start_state)
             .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))?;
         let modes = statics::modes(&nominal, &equilibrium, &CamState::BASE_CIRCLE);
         let corner_frequency_hz = topology::build(&study.topology, &stiffest_corner(study))
@@ -332,7 +351,23 @@ impl Model {
             layout,
             theta_start,
             corner_frequency_hz,
+            gas,
         })
+    }
+
+    /// The excitation table of `plan`: the nominal cam and, with a `[gas]` section, the
+    /// pressure difference across the valve head at every point.
+    pub fn excitation(
+        &self,
+        plan: &crate::integrate::plan::SpeedPlan,
+        profile_order: u32,
+    ) -> crate::integrate::plan::Excitation {
+        let e =
+            crate::integrate::plan::Excitation::new(plan, &self.cam, &self.geometry, profile_order);
+        match &self.gas {
+            Some(g) => e.with_gas(g),
+            None => e,
+        }
     }
 
     /// Highest natural frequency any variant can have, Hz: the larger of the nominal
@@ -378,6 +413,7 @@ pub fn describe(study: &Study, model: &Model) -> String {
     for (i, e) in net.elements.iter().enumerate() {
         let (law, k, f0) = match e.law {
             ElementLaw::Spring(sp) => ("spring", sp.stiffness * 1e-3, sp.preload),
+            ElementLaw::Gas(_) => ("gas", 0.0, 0.0),
             // A contact shows its tangent stiffness at equilibrium (k1 when it is open).
             ElementLaw::Contact(c) => {
                 let d = model.equilibrium.deflections[i];

@@ -111,6 +111,19 @@ pub struct ContactLaw {
     pub damping_depth: f64,
 }
 
+/// Gas force on the valve head: `F = A·Δp(θ)`, with `Δp = p_cyl(φ(θ)) − p_port` the
+/// pressure difference across the head tabulated over cam angle next to the lift
+/// ([`crate::integrate::plan::ExcitationPoint::gas_pressure`]). It depends on the cam
+/// angle alone, never on the deflection: an external force (DESIGN §1; seed 003, eq 10;
+/// seed 004, fig. 8). With the term `+1·valve` a positive `Δp` pushes the valve onto its
+/// seat, as cylinder pressure does on both intake and exhaust valves (they open into the
+/// cylinder).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GasLaw {
+    /// Area the pressure difference acts on, m² (`π d²/4` of the valve head).
+    pub area: f64,
+}
+
 /// The force law of an element.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "law", rename_all = "snake_case")]
@@ -119,6 +132,8 @@ pub enum ElementLaw {
     Spring(SpringLaw),
     /// One-sided contact.
     Contact(ContactLaw),
+    /// Gas pressure on the valve head (an external force in cam angle).
+    Gas(GasLaw),
 }
 
 /// What an element is to the metrics (which figures are reported for it).
@@ -366,6 +381,7 @@ impl Network {
                 ElementLaw::Spring(_) => "S;".to_string(),
                 // The exponent picks the integrator's fast path: part of the structure.
                 ElementLaw::Contact(c) => format!("C{};", c.hertz_exponent),
+                ElementLaw::Gas(_) => "G;".to_string(),
             };
         }
         s

@@ -20,14 +20,17 @@ pub struct CamState {
     pub cos_pressure: f64,
     /// sin of the pressure angle.
     pub sin_pressure: f64,
+    /// Pressure difference across the valve head, Pa (loads the gas-force elements).
+    pub gas_pressure: f64,
 }
 
 impl CamState {
-    /// On the base circle: no lift, no pressure angle.
+    /// On the base circle: no lift, no pressure angle, no gas pressure.
     pub const BASE_CIRCLE: CamState = CamState {
         lift: 0.0,
         cos_pressure: 1.0,
         sin_pressure: 0.0,
+        gas_pressure: 0.0,
     };
 
     fn projection(&self, p: Projection) -> f64 {
@@ -50,10 +53,12 @@ pub fn deflection(net: &Network, element: usize, u: &[f64], cam: &CamState) -> f
     d + (e1 + ec * cam.cos_pressure + es * cam.sin_pressure) * cam.lift
 }
 
-fn static_force(net: &Network, element: usize, delta: f64) -> (f64, f64) {
+fn static_force(net: &Network, element: usize, delta: f64, cam: &CamState) -> (f64, f64) {
     match net.elements[element].law {
         ElementLaw::Spring(s) => (s.preload + s.stiffness * delta, s.stiffness),
         ElementLaw::Contact(c) => (c.elastic_force(delta), c.tangent_stiffness(delta)),
+        // An external load: force from the cam state, no stiffness.
+        ElementLaw::Gas(g) => (g.area * cam.gas_pressure, 0.0),
     }
 }
 
@@ -83,7 +88,7 @@ fn residual_and_stiffness(
     let mut scale: f64 = 1.0;
     for (i, e) in net.elements.iter().enumerate() {
         let d = deflection(net, i, u, cam);
-        let (f, kt) = static_force(net, i, d);
+        let (f, kt) = static_force(net, i, d, cam);
         scale = scale.max(f.abs());
         for a in &e.terms {
             let ca = a.coefficient * cam.projection(a.projection);
@@ -153,7 +158,7 @@ pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, String>
     let forces = deflections
         .iter()
         .enumerate()
-        .map(|(i, d)| static_force(net, i, *d).0)
+        .map(|(i, d)| static_force(net, i, *d, cam).0)
         .collect();
     Ok(StaticState {
         u,
@@ -185,6 +190,7 @@ pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
     for (i, e) in net.elements.iter().enumerate() {
         let kt = match e.law {
             ElementLaw::Spring(s) => s.stiffness,
+            ElementLaw::Gas(_) => 0.0,
             ElementLaw::Contact(c) => {
                 let t = c.tangent_stiffness(state.deflections[i]);
                 if t > 0.0 && state.forces[i] > 0.0 {

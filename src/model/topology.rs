@@ -9,8 +9,8 @@
 use std::collections::BTreeMap;
 
 use super::network::{
-    ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, HertzGeometry,
-    Network, Projection, Role, SpringLaw, Term,
+    ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, GasLaw,
+    HertzGeometry, Network, Projection, Role, SpringLaw, Term,
 };
 
 /// One variant's parameter values in SI, keyed `section.key` (the study's key names).
@@ -115,11 +115,31 @@ fn spring(preload: f64, stiffness: f64, damping: f64) -> ElementLaw {
 /// # Errors
 /// An unknown topology name (the study validator already rejects those).
 pub fn build(topology: &str, v: &Values) -> Result<Network, String> {
-    match topology {
-        "direct_acting" => Ok(direct_acting(v)),
-        "rocker_roller" => Ok(rocker_roller(v)),
-        other => Err(format!("unknown topology `{other}`")),
+    let mut net = match topology {
+        "direct_acting" => direct_acting(v),
+        "rocker_roller" => rocker_roller(v),
+        other => return Err(format!("unknown topology `{other}`")),
+    };
+    if v.has("gas") {
+        add_gas_force(&mut net, v);
     }
+    Ok(net)
+}
+
+/// The `[gas]` section's force on the valve head, for any topology: one element on the
+/// valve coordinate, `F = (π d²/4)·Δp(θ)`, closing the valve for `Δp > 0` (see
+/// [`super::network::GasLaw`]).
+pub fn add_gas_force(net: &mut Network, v: &Values) {
+    let d = v.get("gas", "valve_head_diameter_mm");
+    let valve = net.valve;
+    net.elements.push(element(
+        "gas_force",
+        vec![term(valve, 1.0)],
+        ElementLaw::Gas(GasLaw {
+            area: std::f64::consts::PI * d * d / 4.0,
+        }),
+        Role::Structure,
+    ));
 }
 
 /// Cam → flat-faced bucket tappet (valve clearance between cam and tappet) → valve stem →

@@ -146,6 +146,9 @@ pub struct Study {
     pub components: BTreeMap<String, Section>,
     /// Sign-off criteria.
     pub criteria: Vec<Criterion>,
+    /// Cylinder pressure of the `[gas]` section, validated (its numeric keys are in
+    /// `components["gas"]`); `None` without gas force.
+    pub gas_pressure: Option<crate::model::gas::CylinderPressure>,
     /// The study file as JSON (echoed into `summary.json`).
     pub echo: serde_json::Value,
     /// The study text (for locating keys in later errors).
@@ -630,6 +633,142 @@ fn read_lift_table(
     Ok((angles, lifts))
 }
 
+/// The `[gas]` keys that give the pressure table rather than a number.
+const GAS_TABLE_KEYS: [&str; 3] = ["pressure_table", "crank_deg", "pressure_bar"];
+
+fn number_array(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<f64>, StudyError> {
+    let toml::Value::Array(items) = v else {
+        return Err(ctx.err(
+            "gas",
+            key,
+            format!("expected an array of numbers, got {}", type_name(v)),
+        ));
+    };
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, x)| {
+            value_as_f64(x).ok_or_else(|| {
+                ctx.err(
+                    "gas",
+                    key,
+                    format!("entry {}: expected a number, got {}", i + 1, type_name(x)),
+                )
+            })
+        })
+        .collect()
+}
+
+/// The `[gas]` cylinder-pressure table: a CSV file (`pressure_table`) or two inline
+/// arrays (`crank_deg`, `pressure_bar`), validated; errors name the CSV line or the
+/// array entry.
+fn read_gas_table(
+    ctx: &Ctx,
+    study_file: &Path,
+    t: &toml::Table,
+) -> Result<crate::model::gas::CylinderPressure, StudyError> {
+    use crate::model::gas::CylinderPressure;
+    let (file, crank, bar) = (
+        t.get("pressure_table"),
+        t.get("crank_deg"),
+        t.get("pressure_bar"),
+    );
+    match (file, crank, bar) {
+        (Some(_), None, None) => {
+            let name = get_string(ctx, t, "gas", "pressure_table")?.unwrap_or_default();
+            let path = study_file.parent().unwrap_or(Path::new(".")).join(&name);
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                ctx.err(
+                    "gas",
+                    "pressure_table",
+                    format!("cannot read cylinder-pressure table {}: {e}", path.display()),
+                )
+            })?;
+            let (mut angles, mut pressures, mut lines) = (Vec::new(), Vec::new(), Vec::new());
+            let mut header_seen = false;
+            for (i, line) in text.lines().enumerate() {
+                let line = line.trim();
+                if line.is_empty() || line.starts_with('#') {
+                    continue;
+                }
+                let cols: Vec<&str> = line
+                    .split([',', ';', '\t', ' '])
+                    .filter(|s| !s.is_empty())
+                    .collect();
+                let parsed: Option<Vec<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
+                match parsed {
+                    Some(v) if v.len() == 2 => {
+                        angles.push(v[0]);
+                        pressures.push(v[1]);
+                        lines.push(i + 1);
+                    }
+                    // One header line, the first that is not a comment.
+                    _ if angles.is_empty() && !header_seen => header_seen = true,
+                    _ => {
+                        return Err(ctx.err(
+                            "gas",
+                            "pressure_table",
+                            format!(
+                                "{}:{}: expected two numbers `crank_deg, pressure_bar`, got `{line}`",
+                                path.display(),
+                                i + 1
+                            ),
+                        ))
+                    }
+                }
+            }
+            CylinderPressure::new(&angles, &pressures).map_err(|e| {
+                let at = match e.row.and_then(|r| lines.get(r)) {
+                    Some(l) => format!("{}:{l}", path.display()),
+                    None => path.display().to_string(),
+                };
+                ctx.err(
+                    "gas",
+                    "pressure_table",
+                    format!("cylinder-pressure table rejected: {at}: {}", e.message),
+                )
+            })
+        }
+        (None, Some(c), Some(b)) => {
+            let angles = number_array(ctx, "crank_deg", c)?;
+            let pressures = number_array(ctx, "pressure_bar", b)?;
+            CylinderPressure::new(&angles, &pressures).map_err(|e| {
+                let key = if e.in_pressure {
+                    "pressure_bar"
+                } else {
+                    "crank_deg"
+                };
+                let at = e.row.map(|r| format!("entry {}: ", r + 1)).unwrap_or_default();
+                ctx.err(
+                    "gas",
+                    key,
+                    format!("cylinder-pressure table rejected: {at}{}", e.message),
+                )
+            })
+        }
+        (Some(_), _, _) => Err(ctx.err(
+            "gas",
+            "pressure_table",
+            "give either pressure_table or the arrays crank_deg and pressure_bar, not both",
+        )),
+        (None, Some(_), None) => Err(ctx.err(
+            "gas",
+            "crank_deg",
+            "crank_deg needs pressure_bar: one absolute pressure (bar) per crank angle",
+        )),
+        (None, None, Some(_)) => Err(ctx.err(
+            "gas",
+            "pressure_bar",
+            "pressure_bar needs crank_deg: the crank angle (deg after firing TDC) of each pressure",
+        )),
+        (None, None, None) => Err(ctx.err(
+            "gas",
+            "",
+            "missing the cylinder pressure: give pressure_table = \"p.csv\" (crank_deg, pressure_bar) or the arrays crank_deg and pressure_bar",
+        )),
+    }
+}
+
 impl Study {
     /// Reads and validates a study file.
     ///
@@ -860,6 +999,18 @@ impl Study {
             }
         }
 
+        // [gas] (optional, any topology).
+        let gas_pressure = match get_table(&ctx, &root, "gas")? {
+            Some(t) => {
+                let spec = schema::gas_section();
+                let section = read_section(&ctx, &spec, t, &GAS_TABLE_KEYS)?;
+                let pressure = read_gas_table(&ctx, path, t)?;
+                components.insert("gas".to_string(), section);
+                Some(pressure)
+            }
+            None => None,
+        };
+
         // Criteria.
         let mut criteria = Vec::new();
         if let Some(v) = root.get("criteria") {
@@ -880,10 +1031,10 @@ impl Study {
 
         // Unknown sections last, so a typo in a section name is reported as such.
         for k in root.keys() {
-            let known = ["study", "cam", "criteria"].contains(&k.as_str())
+            let known = ["study", "cam", "gas", "criteria"].contains(&k.as_str())
                 || sections.iter().any(|s| s.name == k);
             if !known {
-                let mut names: Vec<&str> = vec!["study", "cam", "criteria"];
+                let mut names: Vec<&str> = vec!["study", "cam", "gas", "criteria"];
                 names.extend(sections.iter().map(|s| s.name));
                 return Err(ctx.err(
                     k,
@@ -915,6 +1066,7 @@ impl Study {
             cam,
             components,
             criteria,
+            gas_pressure,
             echo,
             source: text.to_string(),
         };
@@ -952,6 +1104,9 @@ impl Study {
             if let Some(s) = self.components.get(spec.name) {
                 push(spec.name, s, &spec.params);
             }
+        }
+        if let Some(s) = self.components.get("gas") {
+            push("gas", s, &schema::gas_section().params);
         }
         out
     }

@@ -277,6 +277,43 @@ pub fn cam_section() -> SectionSpec {
     }
 }
 
+/// The optional `[gas]` section's numeric keys (any topology): gas force on the valve
+/// head from a cylinder-pressure table (`pressure_table`, or `crank_deg` and
+/// `pressure_bar`, are read apart). Conventions in [`crate::model::gas`].
+pub fn gas_section() -> SectionSpec {
+    SectionSpec {
+        name: "gas",
+        doc: "gas force (p_cyl − p_port)·π d²/4 on the valve head, closing it; cylinder pressure from a table over crank angle",
+        optional: true,
+        params: vec![
+            p(
+                "valve_head_diameter_mm",
+                "mm",
+                1e-3,
+                Rule::Positive,
+                None,
+                "diameter d the pressure difference acts on (the valve head)",
+            ),
+            fixed(
+                "port_pressure_bar",
+                "bar",
+                1e5,
+                Rule::NonNegative,
+                Some(1.0),
+                "absolute pressure behind the head (intake or exhaust port)",
+            ),
+            fixed(
+                "peak_lift_crank_deg",
+                "deg",
+                1.0,
+                Rule::Range(0.0, 720.0),
+                None,
+                "crank angle (after firing TDC, 0–720) at which the cam is at its peak lift (middle of a top dwell); the camshaft turns at half crank speed",
+            ),
+        ],
+    }
+}
+
 /// Topologies valvetol can build.
 pub const TOPOLOGIES: [&str; 2] = ["direct_acting", "rocker_roller"];
 
@@ -419,7 +456,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 22] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
@@ -436,6 +473,8 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
     ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),
     ("cam", "table_file", "string", "—", "with law = \"table\": CSV `angle_deg, lift_mm` beside the study"),
     ("cam", "profile_error_order", "integer", "30", "harmonic number n of the profile error (seed 000, eq 11)"),
+    ("gas", "pressure_table", "string", "—", "CSV `crank_deg, pressure_bar` beside the study: absolute cylinder pressure over one 720° cycle, 0° = firing TDC (give this or the two arrays)"),
+    ("gas", "crank_deg, pressure_bar", "arrays of numbers", "—", "the same table inline: crank angles (strictly increasing, covering 720°) and absolute pressures, bar"),
     ("criteria", "name", "string", "required", "title of the criterion"),
     ("criteria", "event / metric", "string", "one required", "an event (`…_loss`, `valve_bounce`) whose probability is judged, or a metric whose quantile is judged"),
     ("criteria", "quantile", "number", "0.99865", "probability level of the judged quantile (metric criteria)"),
@@ -475,6 +514,7 @@ pub fn key_reference() -> String {
         t
     };
     s += &table(&cam_section());
+    s += &table(&gas_section());
     for topo in TOPOLOGIES {
         s += &format!("\n## Topology `{topo}`\n");
         for spec in topology_sections(topo).unwrap_or_default() {

@@ -17,6 +17,8 @@ pub const NONE: u32 = u32::MAX;
 pub const LAW_SPRING: u32 = 0;
 /// One-sided contact.
 pub const LAW_CONTACT: u32 = 1;
+/// Gas force on the valve head: `k0` (area) × the table's `gas_pressure`.
+pub const LAW_GAS: u32 = 2;
 /// Hertz exponent codes (`ElementShape::power`): exact fast paths, then `pow`.
 pub const POWER_ONE: u32 = 0;
 /// δ^1.5 as δ·sqrt(δ).
@@ -134,7 +136,7 @@ pub struct ElementParams {
     pub e_sin: f32,
     /// Gap, m.
     pub gap: f32,
-    /// Spring: preload. Contact: linear stiffness.
+    /// Spring: preload. Contact: linear stiffness. Gas: area, m².
     pub k0: f32,
     /// Spring: stiffness. Contact: quadratic stiffness.
     pub k1: f32,
@@ -212,6 +214,8 @@ pub struct ExcitationPoint {
     pub cos_n_theta: f32,
     /// 1 on the event.
     pub on_event: f32,
+    /// p_cyl − p_port, Pa.
+    pub gas_pressure: f32,
 }
 
 impl From<&crate::integrate::plan::ExcitationPoint> for ExcitationPoint {
@@ -229,6 +233,7 @@ impl From<&crate::integrate::plan::ExcitationPoint> for ExcitationPoint {
             sin_n_theta: p.sin_n_theta as f32,
             cos_n_theta: p.cos_n_theta as f32,
             on_event: p.on_event as f32,
+            gas_pressure: p.gas_pressure as f32,
         }
     }
 }
@@ -419,7 +424,8 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             cos_theta,
             sin_n_theta,
             cos_n_theta,
-            on_event
+            on_event,
+            gas_pressure
         }),
         layout_of!(CoordState { u, v, u_lo, v_lo }),
         layout_of!(LaneAcc {

@@ -454,6 +454,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             }
             match e.law {
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
+                ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
                 ElementLaw::Contact(c) => {
                     s.law = layout::LAW_CONTACT;
                     let p = c.hertz_exponent;
@@ -511,6 +512,9 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
         ..Default::default()
     };
     match e.law {
+        ElementLaw::Gas(g) => {
+            p.k0 = g.area as f32;
+        }
         ElementLaw::Spring(s) => {
             p.k0 = s.preload as f32;
             p.k1 = s.stiffness as f32;

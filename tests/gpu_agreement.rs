@@ -4,6 +4,8 @@
 //! Needs a wgpu adapter (in CI: Mesa's lavapipe). With `CI=true` a missing adapter fails
 //! the test; otherwise the test prints why it skips and passes.
 
+mod common;
+
 use std::path::PathBuf;
 
 use valvetol::integrate::gpu::{self, GpuContext};
@@ -49,7 +51,12 @@ struct Case {
 }
 
 fn case(path: &std::path::Path, samples: u64, revolutions: u32, settling: u32) -> Case {
-    let mut study = Study::load(path).unwrap();
+    let study = Study::load(path).unwrap();
+    let name = path.file_name().unwrap().to_string_lossy().into_owned();
+    case_of(study, name, samples, revolutions, settling)
+}
+
+fn case_of(mut study: Study, name: String, samples: u64, revolutions: u32, settling: u32) -> Case {
     study.samples = samples;
     study.revolutions = revolutions;
     study.settling_revolutions = settling;
@@ -62,7 +69,7 @@ fn case(path: &std::path::Path, samples: u64, revolutions: u32, settling: u32) -
         .map(|p| model.excitation(p, study.profile_error_order))
         .collect();
     Case {
-        name: path.file_name().unwrap().to_string_lossy().into_owned(),
+        name,
         model,
         variants,
         excitations,
@@ -280,6 +287,39 @@ fn gpu_matches_cpu_on_every_study() {
         "  flags compared: {}, differing within the threshold margins: {}",
         tally.flags, tally.borderline
     );
+}
+
+/// A tiny train whose valve is loaded by a large gas force while it is open (up to
+/// 1.4 kN, 20 bar on a scattered 30 mm head, against a 150 N preload): the gas column of
+/// the excitation table and the gas law must agree on both backends, within the same
+/// tolerances as every study (the shipped turbocharged study loads mostly the seat).
+#[test]
+fn gpu_matches_cpu_with_gas_force() {
+    let Some(ctx) = context() else { return };
+    let gas = r#"
+[lash]
+clearance_mm = 0.1
+
+[gas]
+valve_head_diameter_mm = { nominal = 30, tol = 0.3 }
+port_pressure_bar = 1
+peak_lift_crank_deg = 360
+crank_deg = [0, 360, 720]
+pressure_bar = [1, 21, 1]
+"#;
+    let text = common::stiff_direct_acting("1500", "150", gas);
+    let c = case_of(common::parse(&text), "gas force train".into(), 8, 2, 1);
+    let mut tally = Tally::default();
+    for exc in &c.excitations {
+        let (cpu, gpu) = run_both(&ctx, &c, exc);
+        report_all(&c.model.layout, &cpu, &gpu);
+        check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+    }
+    // The gas force must have reached the metrics: the cam force peak exceeds what the
+    // spring and inertia alone give by far (1.4 kN of gas at full lift).
+    let i = c.model.layout.index("cam_contact_force_max_n").unwrap();
+    let cpu = integrate::run_speed_cpu(&c.variants, &c.excitations[0], &c.model.layout, &|_| {});
+    assert!(cpu[0].metrics[i] > 1400.0, "{}", cpu[0].metrics[i]);
 }
 
 /// Lavapipe ends an invocation's loops after 65 535 iterations in total and returns

@@ -197,7 +197,8 @@ const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK1";
 /// `chunk_variants`, each integrated at every speed and written to
 /// `partial/chunk_NNNNNN.bin` (temporary name, then rename) as soon as it is finished:
 /// per variant and speed its status and metric vector, bit for bit, under the hash of
-/// what determines the results (study text, lift table, samples, seed, backend). A run
+/// what determines the results (study text, lift table, cylinder-pressure table, samples,
+/// seed, backend). A run
 /// stopped by Ctrl-C, SIGTERM or a crash keeps every chunk it finished; with
 /// `resume` those are read back and only the missing chunks are integrated. Each
 /// variant's result depends only on the seed and its index, so the assembled output is
@@ -355,6 +356,11 @@ fn results_hash(study: &Study, engine: &Backend, metrics: usize) -> u64 {
         h = fnv1a(part.as_bytes(), h);
         h = fnv1a(&[0xff], h);
     }
+    // The cylinder-pressure table (a file the study text only names), where there is one;
+    // studies without gas force keep the hash they had.
+    if let Some(p) = &study.gas_pressure {
+        h = fnv1a(format!("{p:?}").as_bytes(), h);
+    }
     h
 }
 
@@ -390,7 +396,7 @@ impl ChunkStore {
             let found = m["results_hash"].as_str().unwrap_or("");
             if found != format!("{hash:016x}") {
                 return Err(RunError::Checkpoint(format!(
-                    "cannot resume: {} holds chunks of a different run (study text, lift table, samples, seed or backend changed: hash {found}, this run {hash:016x}, was {} samples, seed {}, backend {}); run without --resume and with --force to start over",
+                    "cannot resume: {} holds chunks of a different run (study text, lift or pressure table, samples, seed or backend changed: hash {found}, this run {hash:016x}, was {} samples, seed {}, backend {}); run without --resume and with --force to start over",
                     c.dir.display(),
                     m["samples"],
                     m["seed"],

@@ -238,7 +238,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
         })
         .collect();
 
-    let criteria: Vec<CriterionResult> = out.study.criteria.iter().map(|c| judge(out, c)).collect();
+    let criteria = judge_criteria(out, &out.study.criteria);
     let overall_verdict = if criteria.iter().any(|c| c.verdict == Verdict::Fail) {
         Verdict::Fail
     } else if criteria.is_empty() || criteria.iter().any(|c| c.verdict == Verdict::Inconclusive) {
@@ -251,6 +251,14 @@ pub fn analyse(out: &RunOutput) -> Summary {
         criteria,
         overall_verdict,
     }
+}
+
+/// The verdict of each of `criteria` on the run (what [`analyse`] reports as `criteria`
+/// when given the study's own), without the rest of the statistics: the rounds of
+/// `samples = "auto"` judge them after every round, at their own confidence and at the
+/// stopping confidence.
+pub fn judge_criteria(out: &RunOutput, criteria: &[Criterion]) -> Vec<CriterionResult> {
+    criteria.iter().map(|c| judge(out, c)).collect()
 }
 
 fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {

@@ -1,8 +1,10 @@
-//! Command-line interface: `run`, `check`, `model`, `keys`, `report`, `trace`.
+//! Command-line interface: `run` (whole, or one `--shard I/N`), `merge`, `check`, `model`,
+//! `keys`, `report`, `trace`.
 //!
 //! Contract: parses arguments, calls the library, prints. Exit codes: 0 ran (or valid),
-//! 1 invalid study or failed run, 2 with `--strict` when any verdict is FAIL or
-//! INCONCLUSIVE. Errors go to stderr as one line naming file, line and key.
+//! 1 invalid study, failed run or refused merge, 2 with `--strict` when any verdict is
+//! FAIL or INCONCLUSIVE (a shard has no verdicts: `--strict` belongs on the merge).
+//! Errors go to stderr as one line naming file, line and key (or folder and mismatch).
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -67,6 +69,26 @@ enum Command {
         /// 16384 on a GPU; a resumed run keeps the chunking it started with).
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         chunk_variants: Option<u64>,
+        /// Run only the I-th of N contiguous slices of the variants (1 ≤ I ≤ N) and write
+        /// a shard (shard.json, results.bin) for `valvetol merge` instead of a report.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<crate::merge::ShardSpec>,
+    },
+    /// Merge the shard folders of one run (`run --shard I/N`, all N of them) into a
+    /// finished run: variants.csv, summary.json and the reports, as a single run writes.
+    Merge {
+        /// Shard folders, in any order.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Exit 2 when any verdict is FAIL or INCONCLUSIVE.
+        #[arg(long)]
+        strict: bool,
+        /// Overwrite an output folder that holds a finished run.
+        #[arg(long)]
+        force: bool,
     },
     /// Validate a study without running it.
     Check {
@@ -137,6 +159,7 @@ pub fn main() -> i32 {
             force,
             resume,
             chunk_variants,
+            shard,
         } => {
             let backend = backend.map(|b| match b {
                 BackendArg::Cpu => BackendChoice::Cpu,
@@ -157,9 +180,16 @@ pub fn main() -> i32 {
                     force,
                     resume,
                     chunk_variants,
+                    shard,
                 },
             )
         }
+        Command::Merge {
+            shards,
+            out,
+            strict,
+            force,
+        } => cmd_merge(&shards, &out, strict, force),
         Command::Check { study } => cmd_check(study),
         Command::Model { study, json } => cmd_model(study, json),
         Command::Keys => {
@@ -305,6 +335,7 @@ struct RunFlags {
     force: bool,
     resume: bool,
     chunk_variants: Option<u64>,
+    shard: Option<crate::merge::ShardSpec>,
 }
 
 fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i32 {
@@ -314,6 +345,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         force,
         resume,
         chunk_variants,
+        shard,
     } = flags;
     let study = match Study::load(&path) {
         Ok(s) => runner::apply_options(s, &opts),
@@ -322,6 +354,29 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
             return 1;
         }
     };
+    if shard.is_some() && study.auto_samples.is_some() {
+        eprintln!(
+            "error: {}: [study] samples = \"auto\" decides its sample count as it runs, so it cannot be split into shards: give a sample count (--samples N) to run shards",
+            path.display()
+        );
+        return 1;
+    }
+    let shard_manifest = out.join(crate::merge::SHARD_MANIFEST);
+    if shard_manifest.exists() {
+        if !force {
+            eprintln!(
+                "error: {} already holds a finished shard ({}); use --force to run it again",
+                out.display(),
+                shard_manifest.display()
+            );
+            return 1;
+        }
+        // While the shard reruns, the folder must not look finished.
+        if let Err(e) = std::fs::remove_file(&shard_manifest) {
+            eprintln!("error: cannot remove {}: {e}", shard_manifest.display());
+            return 1;
+        }
+    }
     if out.join("summary.json").exists() && !force {
         eprintln!(
             "error: {} already holds a finished run (summary.json); use --force to overwrite it",
@@ -400,7 +455,14 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         resume,
         chunk_variants,
     };
-    let output = match runner::run_checkpointed(study, &backend, &progress, Some(&checkpoint)) {
+    let ran = match shard {
+        Some(spec) => {
+            let range = spec.range(study.samples);
+            runner::run_range(study, &backend, &progress, Some(&checkpoint), range)
+        }
+        None => runner::run_checkpointed(study, &backend, &progress, Some(&checkpoint)),
+    };
+    let output = match ran {
         Ok(o) => o,
         Err(e) => {
             bar.abandon();
@@ -409,6 +471,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         }
     };
     bar.finish_and_clear();
+    if let Some(spec) = shard {
+        return finish_shard(&output, spec, &out, &partial, &command);
+    }
     let summary = analysis::analyse(&output);
     if let Err(e) = report::write_run(&output, &summary, &out, &command) {
         eprintln!("error: {e}");
@@ -435,6 +500,94 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         output.plans.len(),
         output.device,
         output.run_time_s,
+        out.display()
+    );
+    for c in &summary.criteria {
+        eprintln!(
+            "  {:<13} {}",
+            format!("{:?}", c.verdict).to_uppercase(),
+            c.criterion.name
+        );
+    }
+    eprintln!("  overall: {:?}", summary.overall_verdict);
+    if strict && summary.overall_verdict != Verdict::Pass {
+        return 2;
+    }
+    0
+}
+
+/// After a shard's variants ran: writes the shard (no statistics, no report).
+fn finish_shard(
+    output: &runner::RunOutput,
+    spec: crate::merge::ShardSpec,
+    out: &std::path::Path,
+    partial: &std::path::Path,
+    command: &str,
+) -> i32 {
+    if let Err(e) = crate::merge::write_shard(output, spec, out, command) {
+        eprintln!("error: {e}");
+        return 1;
+    }
+    if let Err(e) = runner::discard_checkpoint(partial) {
+        eprintln!("warning: {e}");
+    }
+    let range = spec.range(output.study.samples);
+    if output.resumed_variants > 0 {
+        eprintln!(
+            "resumed: {} of {} variants read back from the interrupted run",
+            output.resumed_variants,
+            range.end - range.start
+        );
+    }
+    eprintln!(
+        "{}: shard {spec}, variants {}..{} of {} × {} speed(s) on {} in {:.1} s → {} (a shard: merge all {} with `valvetol merge`)",
+        output.study.name,
+        range.start,
+        range.end,
+        output.study.samples,
+        output.plans.len(),
+        output.device,
+        output.run_time_s,
+        out.display(),
+        spec.count
+    );
+    0
+}
+
+fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: bool) -> i32 {
+    if out.join("summary.json").exists() && !force {
+        eprintln!(
+            "error: {} already holds a finished run (summary.json); use --force to overwrite it",
+            out.display()
+        );
+        return 1;
+    }
+    let merged = match crate::merge::merge(shards) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let output = &merged.output;
+    let summary = analysis::analyse(output);
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let mut extra = serde_json::Map::new();
+    extra.insert("shards".into(), merged.shards.clone());
+    if let Err(e) = report::write_run_with(output, &summary, out, &command, extra) {
+        eprintln!("error: {e}");
+        return 1;
+    }
+    if let Err(e) = report::finish_run(output, out) {
+        eprintln!("error: report (summary.json and variants.csv are complete): {e}");
+        return 1;
+    }
+    eprintln!(
+        "{}: merged {} shard(s), {} variants × {} speed(s) → {}",
+        output.study.name,
+        shards.len(),
+        output.study.samples,
+        output.plans.len(),
         out.display()
     );
     for c in &summary.criteria {

@@ -8,9 +8,11 @@
 pub mod analysis;
 pub mod cli;
 pub mod integrate;
+pub mod merge;
 pub mod metrics;
 pub mod model;
 pub mod report;
+pub mod rounds;
 pub mod runner;
 pub mod sampling;
 pub mod stats;

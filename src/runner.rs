@@ -67,6 +67,8 @@ pub struct RunOutput {
     pub run_time_s: f64,
     /// Variants whose results were read back from an interrupted run's chunks (`--resume`).
     pub resumed_variants: u64,
+    /// With `samples = "auto"`: the rounds run and each criterion's verdict after each.
+    pub rounds: Option<crate::rounds::Rounds>,
 }
 
 /// The grid of every speed of a study.
@@ -195,7 +197,7 @@ const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK1";
 
 /// Runs a validated study; with a checkpoint, the variant range is split into chunks of
 /// `chunk_variants`, each integrated at every speed and written to
-/// `partial/chunk_NNNNNN.bin` (temporary name, then rename) as soon as it is finished:
+/// `partial/chunk_NNNNNNNNNN.bin` (named by its first variant; temporary name, then rename) as soon as it is finished:
 /// per variant and speed its status and metric vector, bit for bit, under the hash of
 /// what determines the results (study text, lift table, samples, seed, backend). A run
 /// stopped by Ctrl-C, SIGTERM or a crash keeps every chunk it finished; with
@@ -212,24 +214,47 @@ pub fn run_checkpointed(
     progress: &(dyn Fn(u64, u64) + Sync),
     checkpoint: Option<&Checkpoint>,
 ) -> Result<RunOutput, RunError> {
+    if study.auto_samples.is_some() {
+        return crate::rounds::run_rounds(study, engine, progress, checkpoint);
+    }
+    let n = study.samples;
+    run_range(study, engine, progress, checkpoint, 0..n)
+}
+
+/// Runs the variants `range` of a validated study (a shard: `--shard I/N`, or a round of
+/// `samples = "auto"`), as [`run_checkpointed`] runs them all: `variants` and `results`
+/// of the output hold that range only, in index order. The study's `samples` stays the
+/// size of the whole run (it is part of what the draws of a variant may depend on).
+///
+/// # Errors
+/// As [`run_checkpointed`].
+pub fn run_range(
+    study: Study,
+    engine: &Backend,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    checkpoint: Option<&Checkpoint>,
+    range: std::ops::Range<u64>,
+) -> Result<RunOutput, RunError> {
     let model = Model::new(&study)?;
     let plans = plans(&study, &model)?;
     check_memory(&study, &model, &plans)?;
     let (backend, device) = (engine.name().to_string(), engine.device());
     let tolerances = study.tolerances();
-    let n = study.samples;
+    let (first, n) = (range.start, range.end);
     let store = match checkpoint {
         Some(c) => Some(ChunkStore::open(c, &study, engine, &model, plans.len())?),
         None => None,
     };
-    let chunk = store.as_ref().map_or(n.max(1), |s| s.chunk_variants);
+    let chunk = store
+        .as_ref()
+        .map_or((n - first).max(1), |s| s.chunk_variants);
     let t0 = Instant::now();
-    let variants = integrate::prepare(&study, &model, &tolerances, 0..n);
+    let variants = integrate::prepare(&study, &model, &tolerances, first..n);
     let excitations: Vec<Excitation> = plans
         .iter()
         .map(|p| Excitation::new(p, &model.cam, &model.geometry, study.profile_error_order))
         .collect();
-    let total = n * plans.len() as u64;
+    let total = (n - first) * plans.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
     let tick = |k: u64| {
         let d = done.fetch_add(k, std::sync::atomic::Ordering::Relaxed) + k;
@@ -240,11 +265,13 @@ pub fn run_checkpointed(
         .map(|_| Vec::with_capacity(n as usize))
         .collect();
     let mut resumed_variants = 0;
-    let mut start = 0u64;
+    let mut start = first;
     while start < n {
         let end = (start + chunk).min(n);
-        let index = start / chunk;
-        let part = &variants[start as usize..end as usize];
+        // Chunk files are named by their first variant: the chunks of successive ranges
+        // (rounds of `samples = "auto"`) live side by side in one folder.
+        let index = start;
+        let part = &variants[(start - first) as usize..(end - first) as usize];
         let loaded = store
             .as_ref()
             .filter(|s| s.resume)
@@ -280,6 +307,7 @@ pub fn run_checkpointed(
         device,
         run_time_s,
         resumed_variants,
+        rounds: None,
     })
 }
 
@@ -337,19 +365,31 @@ fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
 
 /// Hash of everything a variant's results depend on.
 fn results_hash(study: &Study, engine: &Backend, metrics: usize) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325;
     let device = match engine {
         Backend::Cpu => String::new(),
         Backend::Gpu(_) => engine.device(),
     };
+    hash_parts(study, engine.name(), &device, metrics)
+}
+
+/// Hash of what makes two runs' results the same run: valvetol's version, the study
+/// text, the lift table, samples, seed, backend (`cpu` or `gpu`) and metric count — the
+/// identity of a shard's study (`crate::shard`); the device is left out, so that shards
+/// run on different machines of one kind merge.
+pub fn study_hash(study: &Study, backend: &str, metrics: usize) -> u64 {
+    hash_parts(study, backend, "", metrics)
+}
+
+fn hash_parts(study: &Study, backend: &str, device: &str, metrics: usize) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325;
     for part in [
         env!("CARGO_PKG_VERSION").to_string(),
         study.source.clone(),
         format!("{:?}", study.cam_law),
         study.samples.to_string(),
         study.seed.to_string(),
-        engine.name().to_string(),
-        device,
+        backend.to_string(),
+        device.to_string(),
         metrics.to_string(),
     ] {
         h = fnv1a(part.as_bytes(), h);
@@ -447,41 +487,18 @@ impl ChunkStore {
     }
 
     fn path(&self, index: u64) -> PathBuf {
-        self.dir.join(format!("chunk_{index:06}.bin"))
+        self.dir.join(format!("chunk_{index:010}.bin"))
     }
 
     /// Writes a finished chunk atomically.
     fn save(&self, index: u64, first: u64, r: &[Vec<VariantResult>]) -> Result<(), RunError> {
-        let count = r.first().map_or(0, Vec::len);
+        let count = r.first().map_or(0, Vec::len) as u64;
         let metrics = r
             .first()
             .and_then(|s| s.first())
-            .map_or(0, |v| v.metrics.len());
-        let mut b = Vec::with_capacity(56 + count * self.speeds * (1 + 8 * metrics));
-        b.extend_from_slice(CHUNK_MAGIC);
-        for x in [
-            self.hash,
-            index,
-            first,
-            count as u64,
-            self.speeds as u64,
-            metrics as u64,
-        ] {
-            b.extend_from_slice(&x.to_le_bytes());
-        }
-        for vi in 0..count {
-            for speed in r {
-                let v = &speed[vi];
-                b.push(match v.status {
-                    Status::Ok => 0,
-                    Status::Diverged => 1,
-                    Status::Failed => 2,
-                });
-                for x in &v.metrics {
-                    b.extend_from_slice(&x.to_bits().to_le_bytes());
-                }
-            }
-        }
+            .map_or(0, |v| v.metrics.len()) as u64;
+        let head = [self.hash, index, first, count, self.speeds as u64, metrics];
+        let b = encode_results(CHUNK_MAGIC, &head, r);
         crate::report::write_atomic(&self.path(index), &b)
             .map_err(|e| RunError::Checkpoint(e.to_string()))
     }
@@ -495,17 +512,7 @@ impl ChunkStore {
         metrics: usize,
     ) -> Option<Vec<Vec<VariantResult>>> {
         let b = std::fs::read(self.path(index)).ok()?;
-        let head = 8 + 6 * 8;
-        let body = (count as usize) * self.speeds * (1 + 8 * metrics);
-        if b.len() != head + body || &b[..8] != CHUNK_MAGIC {
-            return None;
-        }
-        let word = |k: usize| {
-            let mut w = [0u8; 8];
-            w.copy_from_slice(&b[8 + 8 * k..16 + 8 * k]);
-            u64::from_le_bytes(w)
-        };
-        let expected = [
+        let head = [
             self.hash,
             index,
             first,
@@ -513,38 +520,90 @@ impl ChunkStore {
             self.speeds as u64,
             metrics as u64,
         ];
-        if (0..6).any(|k| word(k) != expected[k]) {
-            return None;
-        }
-        let mut out: Vec<Vec<VariantResult>> = (0..self.speeds)
-            .map(|_| Vec::with_capacity(count as usize))
-            .collect();
-        let mut at = head;
-        for _ in 0..count {
-            for speed in out.iter_mut() {
-                let status = match b[at] {
-                    0 => Status::Ok,
-                    1 => Status::Diverged,
-                    2 => Status::Failed,
-                    _ => return None,
-                };
-                at += 1;
-                let values = (0..metrics)
-                    .map(|k| {
-                        let mut w = [0u8; 8];
-                        w.copy_from_slice(&b[at + 8 * k..at + 8 * k + 8]);
-                        f64::from_bits(u64::from_le_bytes(w))
-                    })
-                    .collect();
-                at += 8 * metrics;
-                speed.push(VariantResult {
-                    status,
-                    metrics: values,
-                });
+        decode_results(&b, CHUNK_MAGIC, &head, count, self.speeds, metrics)
+    }
+}
+
+/// Results `[speed][variant]` as bytes, bit for bit: `magic`, the header words
+/// (little-endian u64), then per variant and speed a status byte and the metric vector.
+pub(crate) fn encode_results(magic: &[u8; 8], head: &[u64], r: &[Vec<VariantResult>]) -> Vec<u8> {
+    let count = r.first().map_or(0, Vec::len);
+    let metrics = r
+        .first()
+        .and_then(|s| s.first())
+        .map_or(0, |v| v.metrics.len());
+    let mut b = Vec::with_capacity(8 + 8 * head.len() + count * r.len() * (1 + 8 * metrics));
+    b.extend_from_slice(magic);
+    for x in head {
+        b.extend_from_slice(&x.to_le_bytes());
+    }
+    for vi in 0..count {
+        for speed in r {
+            let v = &speed[vi];
+            b.push(match v.status {
+                Status::Ok => 0,
+                Status::Diverged => 1,
+                Status::Failed => 2,
+            });
+            for x in &v.metrics {
+                b.extend_from_slice(&x.to_bits().to_le_bytes());
             }
         }
-        Some(out)
     }
+    b
+}
+
+/// Reads what [`encode_results`] wrote; `None` unless the magic, the header words and the
+/// length are exactly those expected.
+pub(crate) fn decode_results(
+    b: &[u8],
+    magic: &[u8; 8],
+    expected: &[u64],
+    count: u64,
+    speeds: usize,
+    metrics: usize,
+) -> Option<Vec<Vec<VariantResult>>> {
+    let head = 8 + 8 * expected.len();
+    let body = (count as usize) * speeds * (1 + 8 * metrics);
+    if b.len() != head + body || &b[..8] != magic {
+        return None;
+    }
+    let word = |k: usize| {
+        let mut w = [0u8; 8];
+        w.copy_from_slice(&b[8 + 8 * k..16 + 8 * k]);
+        u64::from_le_bytes(w)
+    };
+    if (0..expected.len()).any(|k| word(k) != expected[k]) {
+        return None;
+    }
+    let mut out: Vec<Vec<VariantResult>> = (0..speeds)
+        .map(|_| Vec::with_capacity(count as usize))
+        .collect();
+    let mut at = head;
+    for _ in 0..count {
+        for speed in out.iter_mut() {
+            let status = match b[at] {
+                0 => Status::Ok,
+                1 => Status::Diverged,
+                2 => Status::Failed,
+                _ => return None,
+            };
+            at += 1;
+            let values = (0..metrics)
+                .map(|k| {
+                    let mut w = [0u8; 8];
+                    w.copy_from_slice(&b[at + 8 * k..at + 8 * k + 8]);
+                    f64::from_bits(u64::from_le_bytes(w))
+                })
+                .collect();
+            at += 8 * metrics;
+            speed.push(VariantResult {
+                status,
+                metrics: values,
+            });
+        }
+    }
+    Some(out)
 }
 
 /// Bytes a run holds in memory at once, estimated: every variant's result at every speed

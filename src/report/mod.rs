@@ -118,7 +118,7 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
 /// `summary.json` as a value.
 pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_json::Value {
     let model = &out.model;
-    json!({
+    let mut v = json!({
         "format": SUMMARY_FORMAT,
         "valvetol_version": env!("CARGO_PKG_VERSION"),
         "study_name": out.study.name,
@@ -158,7 +158,11 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
         "speeds": summary.speeds,
         "criteria": summary.criteria,
         "overall_verdict": summary.overall_verdict,
-    })
+    });
+    if let Some(r) = &out.rounds {
+        v["sampling_rounds"] = serde_json::to_value(r).unwrap_or_default();
+    }
+    v
 }
 
 fn idx(out: &RunOutput, path: &str) -> usize {
@@ -192,10 +196,27 @@ pub fn write_run(
     dir: &Path,
     command: &str,
 ) -> anyhow::Result<()> {
+    write_run_with(out, summary, dir, command, serde_json::Map::new())
+}
+
+/// [`write_run`] with `extra` top-level fields in `summary.json` (a merge's `shards`).
+///
+/// # Errors
+/// I/O errors, naming the path.
+pub fn write_run_with(
+    out: &RunOutput,
+    summary: &Summary,
+    dir: &Path,
+    command: &str,
+    extra: serde_json::Map<String, serde_json::Value>,
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     write_atomic(&dir.join("variants.csv"), &variants_csv(out)?)?;
     let mut value = summary_json(out, summary, command);
+    for (k, v) in extra {
+        value[k] = v;
+    }
     value["finished_at_utc"] = serde_json::Value::String(utc_string(std::time::SystemTime::now()));
     let json = serde_json::to_vec_pretty(&value)?;
     write_atomic(&dir.join("summary.json"), &json)?;

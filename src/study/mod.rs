@@ -109,6 +109,16 @@ pub struct Criterion {
     pub line: Option<usize>,
 }
 
+/// `[study] samples = "auto"`: rounds of variants, doubling from `initial_samples`, until
+/// every criterion is decided or `max_samples` is reached (see `crate::rounds`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AutoSamples {
+    /// Variants of the first round.
+    pub initial: u64,
+    /// Most variants the run may take (also [`Study::samples`]).
+    pub max: u64,
+}
+
 /// A validated study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Study {
@@ -116,8 +126,10 @@ pub struct Study {
     pub file: PathBuf,
     /// Study name.
     pub name: String,
-    /// Number of variants.
+    /// Number of variants (with `samples = "auto"`: the most it may take, `max_samples`).
     pub samples: u64,
+    /// `samples = "auto"`: sample in rounds until every criterion is decided.
+    pub auto_samples: Option<AutoSamples>,
     /// Seed of every variant's random stream.
     pub seed: u64,
     /// Camshaft speeds, rpm, in the order given.
@@ -668,9 +680,11 @@ impl Study {
 
         let study_t = get_table(&ctx, &root, "study")?
             .ok_or_else(|| ctx.err("study", "", "missing [study] section"))?;
-        const STUDY_KEYS: [&str; 13] = [
+        const STUDY_KEYS: [&str; 15] = [
             "name",
             "samples",
+            "max_samples",
+            "initial_samples",
             "seed",
             "camshaft_rpm",
             "engine_rpm",
@@ -694,8 +708,39 @@ impl Study {
         }
         let name = get_string(&ctx, study_t, "study", "name")?
             .ok_or_else(|| ctx.err("study", "", "missing required key `name`"))?;
-        let samples = get_integer(&ctx, study_t, "study", "samples", 1, 1_000_000_000)?
-            .unwrap_or(1000) as u64;
+        let auto = matches!(study_t.get("samples"), Some(toml::Value::String(a)) if a == "auto");
+        let samples_limit = |key: &str| get_integer(&ctx, study_t, "study", key, 1, 1_000_000_000);
+        let (samples, auto_samples) = if auto {
+            let max = samples_limit("max_samples")?.unwrap_or(100_000) as u64;
+            let initial = samples_limit("initial_samples")?.unwrap_or(256) as u64;
+            if initial > max {
+                return Err(ctx.err(
+                    "study",
+                    "initial_samples",
+                    format!("expected at most max_samples ({max}), got {initial}"),
+                ));
+            }
+            (max, Some(AutoSamples { initial, max }))
+        } else {
+            if let Some(toml::Value::String(other)) = study_t.get("samples") {
+                return Err(ctx.err(
+                    "study",
+                    "samples",
+                    format!("expected an integer or \"auto\", got \"{other}\""),
+                ));
+            }
+            for key in ["max_samples", "initial_samples"] {
+                if study_t.contains_key(key) {
+                    return Err(ctx.err(
+                        "study",
+                        key,
+                        "only with samples = \"auto\" (a fixed sample count has no rounds)",
+                    ));
+                }
+            }
+            let n = samples_limit("samples")?.unwrap_or(1000) as u64;
+            (n, None)
+        };
         let seed = get_integer(&ctx, study_t, "study", "seed", 0, i64::MAX)?.unwrap_or(1) as u64;
         let speeds = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
             (Some(v), None) => read_speeds(&ctx, "camshaft_rpm", v)?,
@@ -896,11 +941,19 @@ impl Study {
             }
         }
 
+        if auto_samples.is_some() && criteria.is_empty() {
+            return Err(ctx.err(
+                "study",
+                "samples",
+                "samples = \"auto\" samples until every criterion is decided, but the study has no [[criteria]]: give a sample count or add criteria",
+            ));
+        }
         let echo = serde_json::to_value(&root).unwrap_or(serde_json::Value::Null);
         let study = Study {
             file: path.to_path_buf(),
             name,
             samples,
+            auto_samples,
             seed,
             speeds_camshaft_rpm: speeds,
             revolutions,

@@ -419,11 +419,13 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 22] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
-    ("study", "samples", "integer", "1000", "number of variants"),
+    ("study", "samples", "integer or \"auto\"", "1000", "number of variants; `\"auto\"`: rounds doubling from initial_samples until every criterion is decided or max_samples is reached"),
+    ("study", "max_samples", "integer", "100000", "with samples = \"auto\": the most variants the run may take"),
+    ("study", "initial_samples", "integer", "256", "with samples = \"auto\": variants of the first round"),
     ("study", "seed", "integer", "1", "seed of every variant's random stream"),
     ("study", "camshaft_rpm", "number, array or { from, to, step }", "—", "camshaft speeds (give this or engine_rpm)"),
     ("study", "engine_rpm", "number, array or { from, to, step }", "—", "engine speeds; camshaft = engine / 2"),

@@ -88,7 +88,9 @@ pub fn plans(study: &Study, model: &Model) -> Result<Vec<SpeedPlan>, StudyError>
 /// Applies command-line overrides to a study.
 pub fn apply_options(mut study: Study, opts: &RunOptions) -> Study {
     if let Some(n) = opts.samples {
+        // A sample count given on the command line is fixed: no rounds.
         study.samples = n;
+        study.auto_samples = None;
     }
     if let Some(s) = opts.seed {
         study.seed = s;

@@ -166,6 +166,8 @@ fn four_shards_merge_to_the_single_run_and_a_rerun_shard_merges_the_same() {
     ] {
         assert!(merged.join(f).exists(), "merge wrote no {f}");
     }
+    let md = std::fs::read_to_string(merged.join("summary.md")).expect("summary.md");
+    assert!(md.contains("merged from 4 shards"), "{md}");
 
     // A shard that failed (its shard.json gone) is refused, then rerun and merged again.
     std::fs::remove_file(dirs[1].join("shard.json")).unwrap();

@@ -327,6 +327,40 @@ pub struct SummaryFile {
     pub criteria: Vec<CriterionInfo>,
     /// `PASS`, `FAIL`, `INCONCLUSIVE`.
     pub overall_verdict: String,
+    /// With `samples = "auto"`: the rounds run (`crate::rounds::Rounds`).
+    #[serde(default)]
+    pub sampling_rounds: Option<serde_json::Value>,
+    /// A merged run's shards (`crate::merge`).
+    #[serde(default)]
+    pub shards: Option<Vec<serde_json::Value>>,
+}
+
+impl SummaryFile {
+    /// How the sample was reached, in words, when it was not one fixed run: the rounds of
+    /// `samples = "auto"` and why they stopped, the shards merged.
+    pub fn sampling_note(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if let Some(r) = &self.sampling_rounds {
+            let sizes: Vec<String> = r["rounds"]
+                .as_array()
+                .map(|a| a.iter().map(|x| x["samples"].to_string()).collect())
+                .unwrap_or_default();
+            let why = if r["stopped"] == "decided" {
+                "every criterion decided at the stopping confidence 1 − (1 − c)/K".to_string()
+            } else {
+                format!("max_samples {} reached", r["max_samples"])
+            };
+            parts.push(format!(
+                "sampled until decided (samples = \"auto\"): rounds {} of at most {} planned, stopped: {why}",
+                sizes.join(" → "),
+                r["planned_rounds"]
+            ));
+        }
+        if let Some(s) = &self.shards {
+            parts.push(format!("merged from {} shards", s.len()));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
 }
 
 impl SummaryFile {

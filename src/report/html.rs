@@ -412,8 +412,11 @@ impl Page<'_> {
         row(
             "Samples",
             format!(
-                "<span data-v=\"{}\">{}</span> variants",
-                s.samples, s.samples
+                "<span data-v=\"{}\">{}</span> variants{}",
+                s.samples,
+                s.samples,
+                s.sampling_note()
+                    .map_or(String::new(), |n| format!(" — {}", esc(&n)))
             ),
         );
         row(

@@ -46,6 +46,9 @@ pub fn render(f: &RunFolder) -> String {
             .or_else(|| f.summary_mtime_utc.clone())
             .unwrap_or_else(|| "date unknown".into())
     );
+    if let Some(note) = s.sampling_note() {
+        let _ = writeln!(m, "Samples: {}.\n", cell(&note));
+    }
     if s.criteria.is_empty() {
         m.push_str("The study defines no criteria: nothing was judged.\n\n");
     } else {

@@ -11,7 +11,8 @@
 //!   result is then meaningless);
 //! * every interval is distribution-free or exact, never a normal approximation
 //!   to the data: quantiles use order-statistic intervals (Hahn & Meeker 1991),
-//!   probabilities Clopper–Pearson (1934) intervals. The binomial tail behind both
+//!   probabilities Clopper–Pearson (1934) intervals, Sobol indices percentile-bootstrap
+//!   intervals. The binomial tail behind the first two
 //!   is summed exactly (Loader 2000 probabilities); only when n·p·(1−p) > 10⁶ is it
 //!   approximated (Peizer & Pratt 1968, absolute error < 1e-10);
 //! * confidence levels are fractions strictly between 0 and 1 (0.95, not 95).
@@ -20,6 +21,7 @@ mod binomial;
 mod descriptive;
 mod interval;
 mod sensitivity;
+mod sobol;
 mod verdict;
 
 pub use descriptive::{
@@ -28,6 +30,7 @@ pub use descriptive::{
 };
 pub use interval::{clopper_pearson, clopper_pearson_lower, clopper_pearson_upper, Proportion};
 pub use sensitivity::{contributions, spearman, standardised_regression, Regression};
+pub use sobol::{sobol_indices, SobolIndex, SobolIndices, BOOTSTRAP_RESAMPLES};
 pub use verdict::{
     judge_probability_below, judge_quantile, min_samples_for_quantile_bound,
     min_samples_for_quantile_lower_bound, Judgement, Verdict, MAX_SAMPLES_NEEDED,

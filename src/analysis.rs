@@ -75,6 +75,67 @@ pub struct SpeedSummary {
     pub metrics: std::collections::BTreeMap<String, MetricSummary>,
     /// Per metric (continuous and count metrics only).
     pub sensitivity: std::collections::BTreeMap<String, MetricSensitivity>,
+    /// With `[sensitivity] method = "sobol"`: per metric (continuous and count metrics),
+    /// the Sobol indices of each tolerance from the pick-freeze design.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub sobol: std::collections::BTreeMap<String, MetricSobol>,
+}
+
+/// Sobol indices of one metric at one speed (`stats::sobol_indices` on the design).
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricSobol {
+    /// Tolerance paths, in the order of `inputs`.
+    pub parameters: Vec<String>,
+    /// The indices.
+    #[serde(flatten)]
+    pub indices: stats::SobolIndices,
+}
+
+/// The Sobol indices of every continuous or count metric at speed `si` (empty without a
+/// design). A design variant that is not ok gives NaN and so leaves its row out.
+fn sobol_at(out: &RunOutput, si: usize) -> std::collections::BTreeMap<String, MetricSobol> {
+    let mut map = std::collections::BTreeMap::new();
+    let Some(design) = &out.sobol else {
+        return map;
+    };
+    let n = design.base as usize;
+    let d = out.tolerances.len();
+    let res = &design.results[si];
+    if res.len() != (d + 2) * n {
+        return map;
+    }
+    for (mi, def) in out.model.layout.metrics.iter().enumerate() {
+        if def.kind == MetricKind::Event {
+            continue;
+        }
+        let column = |k: usize| -> Vec<f64> {
+            res[k * n..(k + 1) * n]
+                .iter()
+                .map(|r| {
+                    if r.status == Status::Ok {
+                        r.metrics[mi]
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect()
+        };
+        let f_ab: Vec<Vec<f64>> = (0..d).map(|i| column(2 + i)).collect();
+        // Seeded by the study's seed and the metric: reproducible intervals.
+        let seed = out.study.seed ^ (mi as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        if let Some(indices) =
+            stats::sobol_indices(&column(0), &column(1), &f_ab, out.study.confidence, seed)
+        {
+            map.insert(
+                def.name.clone(),
+                MetricSobol {
+                    parameters: out.tolerances.iter().map(|t| t.path.clone()).collect(),
+                    indices,
+                },
+            );
+        }
+    }
+    map
 }
 
 /// One criterion at one speed.
@@ -234,6 +295,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
                 n_failed,
                 metrics,
                 sensitivity,
+                sobol: sobol_at(out, si),
             }
         })
         .collect();

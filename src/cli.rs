@@ -361,6 +361,13 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         );
         return 1;
     }
+    if shard.is_some() && study.sobol_base_samples.is_some() {
+        eprintln!(
+            "error: {}: [sensitivity] method = \"sobol\" runs its design beside the whole run and is not split into shards: leave [sensitivity] out of a sharded study",
+            path.display()
+        );
+        return 1;
+    }
     let shard_manifest = out.join(crate::merge::SHARD_MANIFEST);
     if shard_manifest.exists() {
         if !force {

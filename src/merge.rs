@@ -416,6 +416,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             run_time_s,
             resumed_variants: 0,
             rounds: None,
+            sobol: None,
         },
         shards: serde_json::Value::Array(provenance),
     })

@@ -69,6 +69,18 @@ pub struct RunOutput {
     pub resumed_variants: u64,
     /// With `samples = "auto"`: the rounds run and each criterion's verdict after each.
     pub rounds: Option<crate::rounds::Rounds>,
+    /// With `[sensitivity] method = "sobol"`: the pick-freeze design's results, apart
+    /// from the Monte-Carlo variants (never in their statistics or `variants.csv`).
+    pub sobol: Option<SobolDesign>,
+}
+
+/// The results of a Sobol pick-freeze design (`sampling::sobol_design`).
+#[derive(Debug, Clone)]
+pub struct SobolDesign {
+    /// Base rows N.
+    pub base: u64,
+    /// `results[speed][k]`, k over the rows of A, B, then each `A_B^(i)`.
+    pub results: Vec<Vec<VariantResult>>,
 }
 
 /// The grid of every speed of a study.
@@ -216,11 +228,48 @@ pub fn run_checkpointed(
     progress: &(dyn Fn(u64, u64) + Sync),
     checkpoint: Option<&Checkpoint>,
 ) -> Result<RunOutput, RunError> {
-    if study.auto_samples.is_some() {
-        return crate::rounds::run_rounds(study, engine, progress, checkpoint);
+    let mut out = if study.auto_samples.is_some() {
+        crate::rounds::run_rounds(study, engine, progress, checkpoint)?
+    } else {
+        let n = study.samples;
+        run_range(study, engine, progress, checkpoint, 0..n)?
+    };
+    out.sobol = run_sobol_design(&out, engine)?;
+    Ok(out)
+}
+
+/// Integrates the Sobol design of a study with `[sensitivity] method = "sobol"` at every
+/// speed (`None` without one). The design is not checkpointed: a resumed run integrates
+/// it again (it is the same every time).
+///
+/// # Errors
+/// A backend that fails.
+pub fn run_sobol_design(
+    out: &RunOutput,
+    engine: &Backend,
+) -> Result<Option<SobolDesign>, RunError> {
+    let Some(base) = out.study.sobol_base_samples else {
+        return Ok(None);
+    };
+    if out.tolerances.is_empty() {
+        return Ok(None);
     }
-    let n = study.samples;
-    run_range(study, engine, progress, checkpoint, 0..n)
+    let draws = crate::sampling::sobol_design(&out.study, &out.tolerances, base);
+    let variants = integrate::prepare_draws(&out.study, &out.model, &out.tolerances, draws);
+    let excitations: Vec<Excitation> = out
+        .plans
+        .iter()
+        .map(|p| {
+            Excitation::new(
+                p,
+                &out.model.cam,
+                &out.model.geometry,
+                out.study.profile_error_order,
+            )
+        })
+        .collect();
+    let results = integrate_chunk(&variants, &excitations, &out.model, engine, &|_| {})?;
+    Ok(Some(SobolDesign { base, results }))
 }
 
 /// Runs the variants `range` of a validated study (a shard: `--shard I/N`, or a round of
@@ -310,6 +359,7 @@ pub fn run_range(
         run_time_s,
         resumed_variants,
         rounds: None,
+        sobol: None,
     })
 }
 

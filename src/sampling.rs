@@ -74,3 +74,42 @@ pub fn variant_values(nominal: &Values, tolerances: &[Tolerance], draw: &Variant
     }
     v
 }
+
+/// The pick-freeze design of a Sobol analysis with `base` rows (Saltelli 2010): the rows
+/// of A, then of B, then of each `A_B^(i)` (A with tolerance i taken from B), `base`
+/// draws each, `(d + 2)·base` in all. A and B draw from their own names
+/// (`sobol.A.<path>`, `sobol.B.<path>`), so the design's variants are independent of
+/// the Monte-Carlo variants of the same index and never among them; the phases of the
+/// cam errors are drawn per row like the tolerances (A's in `A_B^(i)`). `index` is the
+/// row.
+pub fn sobol_design(study: &Study, tolerances: &[Tolerance], base: u64) -> Vec<VariantDraw> {
+    let tau = 2.0 * std::f64::consts::PI;
+    let matrix = |m: &str, row: u64| -> (Vec<f64>, f64, f64) {
+        let u = |name: &str| uniform(study.seed, row, &format!("sobol.{m}.{name}"));
+        (
+            tolerances
+                .iter()
+                .map(|t| t.param.quantile(u(&t.path)))
+                .collect(),
+            tau * u(ECCENTRICITY_PHASE),
+            tau * u(PROFILE_PHASE),
+        )
+    };
+    let make = |index: u64, (values, e, p): (Vec<f64>, f64, f64)| VariantDraw {
+        index,
+        values,
+        eccentricity_phase: e,
+        profile_phase: p,
+    };
+    let mut out = Vec::with_capacity((tolerances.len() + 2) * base as usize);
+    out.extend((0..base).map(|j| make(j, matrix("A", j))));
+    out.extend((0..base).map(|j| make(j, matrix("B", j))));
+    for i in 0..tolerances.len() {
+        out.extend((0..base).map(|j| {
+            let (mut a, e, p) = matrix("A", j);
+            a[i] = matrix("B", j).0[i];
+            make(j, (a, e, p))
+        }));
+    }
+    out
+}

@@ -72,6 +72,7 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
         run_time_s: 0.0,
         resumed_variants: 0,
         rounds: None,
+        sobol: None,
     };
     let res = &out.results[0];
     let diverged = res.iter().filter(|r| r.status == Status::Diverged).count();

@@ -52,14 +52,28 @@ pub fn prepare(
     tolerances: &[Tolerance],
     indices: std::ops::Range<u64>,
 ) -> Vec<PreparedVariant> {
+    let draws = indices
+        .collect::<Vec<u64>>()
+        .par_iter()
+        .map(|&index| sampling::draw(study, tolerances, index))
+        .collect();
+    prepare_draws(study, model, tolerances, draws)
+}
+
+/// Sets up variants from draws made elsewhere (the pick-freeze design of
+/// `sampling::sobol_design`).
+pub fn prepare_draws(
+    study: &Study,
+    model: &Model,
+    tolerances: &[Tolerance],
+    draws: Vec<VariantDraw>,
+) -> Vec<PreparedVariant> {
     let nominal_values = crate::model::nominal_values(study);
     let signature = model.nominal.structure_signature();
     let point = start_point_excitation(model, study.profile_error_order);
-    indices
-        .collect::<Vec<u64>>()
-        .par_iter()
-        .map(|&index| {
-            let draw = sampling::draw(study, tolerances, index);
+    draws
+        .into_par_iter()
+        .map(|draw| {
             let values = sampling::variant_values(&nominal_values, tolerances, &draw);
             let errors = CamErrors::new(
                 values.get("cam", "eccentricity_um"),

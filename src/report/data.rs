@@ -199,6 +199,53 @@ pub struct SpeedStats {
     /// Per metric.
     #[serde(default)]
     pub sensitivity: BTreeMap<String, Sensitivity>,
+    /// Per metric, with `[sensitivity] method = "sobol"`.
+    #[serde(default)]
+    pub sobol: BTreeMap<String, SobolStats>,
+}
+
+/// Sobol indices of one metric (`analysis::MetricSobol`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct SobolStats {
+    /// Tolerance paths, in the order of `inputs`.
+    pub parameters: Vec<String>,
+    /// Design rows used.
+    pub rows: usize,
+    /// Confidence of the intervals.
+    pub confidence: f64,
+    /// Per tolerance.
+    pub inputs: Vec<SobolInput>,
+}
+
+/// One tolerance's Sobol indices.
+#[derive(Debug, Clone, Deserialize)]
+pub struct SobolInput {
+    /// First-order index.
+    pub first_order: Option<f64>,
+    /// Its bootstrap interval.
+    pub first_order_interval: (Option<f64>, Option<f64>),
+    /// Total index.
+    pub total: Option<f64>,
+    /// Its bootstrap interval.
+    pub total_interval: (Option<f64>, Option<f64>),
+}
+
+impl SobolStats {
+    /// Rows `(parameter, S1, S1 interval, ST, ST interval)`, largest total first.
+    pub fn rows_by_total(&self) -> Vec<(&str, &SobolInput)> {
+        let mut v: Vec<(&str, &SobolInput)> = self
+            .parameters
+            .iter()
+            .map(String::as_str)
+            .zip(&self.inputs)
+            .collect();
+        v.sort_by(|a, b| {
+            b.1.total
+                .unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&a.1.total.unwrap_or(f64::NEG_INFINITY))
+        });
+        v
+    }
 }
 
 /// What a criterion judges.

@@ -1039,6 +1039,44 @@ impl Page<'_> {
             n += 1;
         }
         b.push_str("</div>\n");
+        let sobol: Vec<(String, &SpeedStats)> = table_rows
+            .iter()
+            .filter_map(|(m, r)| self.speed(*r).map(|sp| (m.clone(), sp)))
+            .filter(|(m, sp)| sp.sobol.contains_key(m))
+            .collect();
+        if !sobol.is_empty() {
+            b.push_str("<h3>Sobol indices</h3><p>Variance-based, from a separate pick-freeze design \
+                        (first order: Saltelli 2010; total: Jansen), bootstrap intervals. First order: the share of the \
+                        metric's variance the tolerance causes alone; total: with all its interactions. Unlike the shares above \
+                        they need no linear model.</p>\n");
+            for (m, sp) in sobol {
+                let x = &sp.sobol[&m];
+                let _ = writeln!(
+                    b,
+                    "<div class=\"scroll\"><table class=\"dense sobol\" data-metric=\"{}\"><caption><code>{}</code> at {} rpm ({} design rows, {} % intervals)</caption>\
+                     <thead><tr><th>Tolerance</th><th>First order</th><th>interval</th><th>Total</th><th>interval</th></tr></thead><tbody>",
+                    esc(&m),
+                    esc(&m),
+                    rpm_label(sp.camshaft_rpm),
+                    x.rows,
+                    num_sig(Some(100.0 * x.confidence), 3)
+                );
+                for (p, i) in x.rows_by_total() {
+                    let _ = writeln!(
+                        b,
+                        "<tr><td><code>{}</code></td>{}<td>[{}, {}]</td>{}<td>[{}, {}]</td></tr>",
+                        esc(p),
+                        td(i.first_order),
+                        num_sig(i.first_order_interval.0, 3),
+                        num_sig(i.first_order_interval.1, 3),
+                        td(i.total),
+                        num_sig(i.total_interval.0, 3),
+                        num_sig(i.total_interval.1, 3)
+                    );
+                }
+                b.push_str("</tbody></table></div>\n");
+            }
+        }
         if !table_rows.is_empty() {
             b.push_str("<h3>Contribution to explained variance (%)</h3><div class=\"scroll\"><table class=\"dense\"><thead><tr><th>Tolerance</th>");
             for (m, r) in &table_rows {

@@ -130,6 +130,31 @@ pub fn render(f: &RunFolder) -> String {
             );
         }
     }
+    let mut sobol_header = false;
+    for k in key_metrics(s) {
+        for sp in &s.speeds {
+            let Some(x) = sp.sobol.get(&k) else {
+                continue;
+            };
+            if !sobol_header {
+                m.push_str("\n| Sobol indices of | Speed (rpm) | Tolerance | First order | Total |\n|---|---:|---|---:|---:|\n");
+                sobol_header = true;
+            }
+            for (p, i) in x.rows_by_total() {
+                let _ = writeln!(
+                    m,
+                    "| `{k}` | {} | `{p}` | {} [{}, {}] | {} [{}, {}] |",
+                    rpm_label(sp.camshaft_rpm),
+                    num(i.first_order),
+                    num(i.first_order_interval.0),
+                    num(i.first_order_interval.1),
+                    num(i.total),
+                    num(i.total_interval.0),
+                    num(i.total_interval.1)
+                );
+            }
+        }
+    }
     let excluded: usize = s.speeds.iter().map(|x| x.n_diverged + x.n_failed).sum();
     if excluded > 0 {
         let _ = writeln!(m, "\n> ⚠️ {excluded} variant-speeds diverged or could not be set up; they are excluded from the statistics.");

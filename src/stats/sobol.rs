@@ -6,7 +6,10 @@
 //! `A_B^(i)` (A with column i taken from B), and returns per input
 //! - the first-order index `S_i = V_i / V`, with Saltelli et al. (2010, "Variance based
 //!   sensitivity analysis of model output", Comput. Phys. Commun. 181, table 2 (b))
-//!   `V_i = (1/N) Σ_j f(B)_j (f(A_B^(i))_j − f(A)_j)`;
+//!   `V_i = (1/N) Σ_j (f(B)_j − f̄) (f(A_B^(i))_j − f(A)_j)`, the outputs centred by the
+//!   mean f̄ of A and B: the centring leaves the expectation unchanged but not the
+//!   variance — a metric whose mean is large against its spread (a spring force of
+//!   440 ± 5 N) would otherwise bury `V_i` in noise of order f̄·sd/√N;
 //! - the total index `S_Ti = V_Ti / V`, with Jansen's (1999) estimator, Saltelli 2010
 //!   table 2 (f): `V_Ti = (1/2N) Σ_j (f(A)_j − f(A_B^(i))_j)²`;
 //! - `V` the variance of all 2N outputs of A and B;
@@ -69,13 +72,17 @@ fn estimate(
         .map(|&j| (f_a[j] - mean).powi(2) + (f_b[j] - mean).powi(2))
         .sum::<f64>()
         / (2.0 * n - 1.0);
-    if !(var > 0.0) || !var.is_finite() {
+    if !var.is_finite() || var <= 0.0 {
         return None;
     }
     let mut first = Vec::with_capacity(f_ab.len());
     let mut total = Vec::with_capacity(f_ab.len());
     for ab in f_ab {
-        let vi = rows.iter().map(|&j| f_b[j] * (ab[j] - f_a[j])).sum::<f64>() / n;
+        let vi = rows
+            .iter()
+            .map(|&j| (f_b[j] - mean) * (ab[j] - f_a[j]))
+            .sum::<f64>()
+            / n;
         let vti = rows.iter().map(|&j| (f_a[j] - ab[j]).powi(2)).sum::<f64>() / (2.0 * n);
         first.push(vi / var);
         total.push(vti / var);
@@ -122,7 +129,7 @@ pub fn sobol_indices(
     for _ in 0..BOOTSTRAP_RESAMPLES {
         for r in resample.iter_mut() {
             // Multiply-shift: an unbiased-enough index in 0..len for len ≪ 2^32.
-            *r = rows[((rng.next_u64() >> 32) * rows.len() as u64 >> 32) as usize];
+            *r = rows[(((rng.next_u64() >> 32) * rows.len() as u64) >> 32) as usize];
         }
         // A resample whose output happens not to vary gives no estimate: skipped.
         if let Some((f, t)) = estimate(f_a, f_b, f_ab, &resample) {

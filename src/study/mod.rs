@@ -130,6 +130,8 @@ pub struct Study {
     pub samples: u64,
     /// `samples = "auto"`: sample in rounds until every criterion is decided.
     pub auto_samples: Option<AutoSamples>,
+    /// `[sensitivity] method = "sobol"`: base rows N of the pick-freeze design.
+    pub sobol_base_samples: Option<u64>,
     /// Seed of every variant's random stream.
     pub seed: u64,
     /// Camshaft speeds, rpm, in the order given.
@@ -923,12 +925,48 @@ impl Study {
             }
         }
 
+        let sobol_base_samples = match get_table(&ctx, &root, "sensitivity")? {
+            None => None,
+            Some(t) => {
+                for k in t.keys() {
+                    if !["method", "base_samples"].contains(&k.as_str()) {
+                        return Err(ctx.err(
+                            "sensitivity",
+                            k,
+                            "unknown key; [sensitivity] accepts: method, base_samples",
+                        ));
+                    }
+                }
+                match get_string(&ctx, t, "sensitivity", "method")?.as_deref() {
+                    Some("sobol") => {}
+                    Some(other) => {
+                        return Err(ctx.err(
+                            "sensitivity",
+                            "method",
+                            format!("expected \"sobol\", got \"{other}\""),
+                        ))
+                    }
+                    None => {
+                        return Err(ctx.err(
+                            "sensitivity",
+                            "",
+                            "missing required key `method` (\"sobol\")",
+                        ))
+                    }
+                }
+                Some(
+                    get_integer(&ctx, t, "sensitivity", "base_samples", 2, 10_000_000)?
+                        .unwrap_or(256) as u64,
+                )
+            }
+        };
+
         // Unknown sections last, so a typo in a section name is reported as such.
         for k in root.keys() {
-            let known = ["study", "cam", "criteria"].contains(&k.as_str())
+            let known = ["study", "cam", "criteria", "sensitivity"].contains(&k.as_str())
                 || sections.iter().any(|s| s.name == k);
             if !known {
-                let mut names: Vec<&str> = vec!["study", "cam", "criteria"];
+                let mut names: Vec<&str> = vec!["study", "cam", "criteria", "sensitivity"];
                 names.extend(sections.iter().map(|s| s.name));
                 return Err(ctx.err(
                     k,
@@ -954,6 +992,7 @@ impl Study {
             name,
             samples,
             auto_samples,
+            sobol_base_samples,
             seed,
             speeds_camshaft_rpm: speeds,
             revolutions,

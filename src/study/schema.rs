@@ -419,7 +419,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 22] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 24] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
@@ -435,6 +435,8 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 22] = [
     ("study", "step_us", "number", "from the highest natural frequency", "integration step override, µs"),
     ("study", "orders", "integer", "12", "camshaft orders of valve acceleration reported"),
     ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
+    ("sensitivity", "method", "string", "none", "`sobol`: first-order and total Sobol indices from a pick-freeze design run beside the Monte-Carlo variants"),
+    ("sensitivity", "base_samples", "integer", "256", "rows N of the design: (tolerances + 2) × N extra variants per speed"),
     ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),
     ("cam", "table_file", "string", "—", "with law = \"table\": CSV `angle_deg, lift_mm` beside the study"),
     ("cam", "profile_error_order", "integer", "30", "harmonic number n of the profile error (seed 000, eq 11)"),

@@ -2,7 +2,8 @@
 //! `valvetol merge`, gives the `variants.csv` of a single run byte for byte and its
 //! `summary.json` except the run-specific fields (`merge::RUN_SPECIFIC_FIELDS`); a rerun
 //! shard merges the same; shards of different runs, a missing shard, a duplicated one and
-//! an unfinished one are refused with an error naming the folder and the mismatch.
+//! an unfinished one are refused with an error naming the folder and the mismatch; a
+//! shard resumes from its own chunks.
 
 mod common;
 
@@ -253,4 +254,54 @@ fn shards_of_different_runs_and_incomplete_sets_are_refused() {
     // And the good pair merges.
     ok(&merge_args(&[&a2, &a1], &out));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_shard_resumes_from_its_own_chunks() {
+    // The library path of `run --shard 2/3 --resume`: a shard's range checkpointed in
+    // chunks of 2, then resumed, reads every chunk back and equals the same variants of
+    // the whole run bit for bit (a variant's result depends only on seed and index).
+    use valvetol::merge::ShardSpec;
+    use valvetol::runner::{self, Backend, Checkpoint};
+    let text = common::stiff_direct_acting("1000", PRELOAD, "").replacen(
+        "samples = 16",
+        "samples = 10",
+        1,
+    );
+    let s = common::parse(&text);
+    let whole = runner::run_on(s.clone(), &Backend::Cpu, &|_, _| {}).expect("run");
+    let range = ShardSpec { index: 2, count: 3 }.range(10);
+    assert_eq!(range, 3..6);
+    let dir = scratch("resume").join("partial");
+    let mut ck = Checkpoint {
+        dir: dir.clone(),
+        resume: false,
+        chunk_variants: Some(2),
+    };
+    let first = runner::run_range(
+        s.clone(),
+        &Backend::Cpu,
+        &|_, _| {},
+        Some(&ck),
+        range.clone(),
+    )
+    .expect("shard");
+    assert_eq!(first.resumed_variants, 0);
+    ck.resume = true;
+    let again = runner::run_range(s, &Backend::Cpu, &|_, _| {}, Some(&ck), range.clone())
+        .expect("resumed shard");
+    assert_eq!(
+        again.resumed_variants, 3,
+        "all 3 variants read back from 2 chunks"
+    );
+    let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+    for out in [&first, &again] {
+        assert_eq!(out.variants[0].draw.index, 3);
+        for (k, r) in out.results[0].iter().enumerate() {
+            let w = &whole.results[0][range.start as usize + k];
+            assert_eq!(r.status, w.status);
+            assert_eq!(bits(&r.metrics), bits(&w.metrics));
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }

@@ -199,6 +199,53 @@ pub struct SpeedStats {
     /// Per metric.
     #[serde(default)]
     pub sensitivity: BTreeMap<String, Sensitivity>,
+    /// Per metric, with `[sensitivity] method = "sobol"`.
+    #[serde(default)]
+    pub sobol: BTreeMap<String, SobolStats>,
+}
+
+/// Sobol indices of one metric (`analysis::MetricSobol`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct SobolStats {
+    /// Tolerance paths, in the order of `inputs`.
+    pub parameters: Vec<String>,
+    /// Design rows used.
+    pub rows: usize,
+    /// Confidence of the intervals.
+    pub confidence: f64,
+    /// Per tolerance.
+    pub inputs: Vec<SobolInput>,
+}
+
+/// One tolerance's Sobol indices.
+#[derive(Debug, Clone, Deserialize)]
+pub struct SobolInput {
+    /// First-order index.
+    pub first_order: Option<f64>,
+    /// Its bootstrap interval.
+    pub first_order_interval: (Option<f64>, Option<f64>),
+    /// Total index.
+    pub total: Option<f64>,
+    /// Its bootstrap interval.
+    pub total_interval: (Option<f64>, Option<f64>),
+}
+
+impl SobolStats {
+    /// Rows `(parameter, S1, S1 interval, ST, ST interval)`, largest total first.
+    pub fn rows_by_total(&self) -> Vec<(&str, &SobolInput)> {
+        let mut v: Vec<(&str, &SobolInput)> = self
+            .parameters
+            .iter()
+            .map(String::as_str)
+            .zip(&self.inputs)
+            .collect();
+        v.sort_by(|a, b| {
+            b.1.total
+                .unwrap_or(f64::NEG_INFINITY)
+                .total_cmp(&a.1.total.unwrap_or(f64::NEG_INFINITY))
+        });
+        v
+    }
 }
 
 /// What a criterion judges.
@@ -331,10 +378,44 @@ pub struct SummaryFile {
     pub criteria: Vec<CriterionInfo>,
     /// `PASS`, `FAIL`, `INCONCLUSIVE`.
     pub overall_verdict: String,
+    /// With `samples = "auto"`: the rounds run (`crate::rounds::Rounds`).
+    #[serde(default)]
+    pub sampling_rounds: Option<serde_json::Value>,
+    /// A merged run's shards (`crate::merge`).
+    #[serde(default)]
+    pub shards: Option<Vec<serde_json::Value>>,
     /// The jump speed across the speeds (`crate::jump::JumpSummary` as JSON); absent in
     /// folders written before it existed.
     #[serde(default)]
     pub jump_speed: Option<serde_json::Value>,
+}
+
+impl SummaryFile {
+    /// How the sample was reached, in words, when it was not one fixed run: the rounds of
+    /// `samples = "auto"` and why they stopped, the shards merged.
+    pub fn sampling_note(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if let Some(r) = &self.sampling_rounds {
+            let sizes: Vec<String> = r["rounds"]
+                .as_array()
+                .map(|a| a.iter().map(|x| x["samples"].to_string()).collect())
+                .unwrap_or_default();
+            let why = if r["stopped"] == "decided" {
+                "every criterion decided at the stopping confidence 1 − (1 − c)/K".to_string()
+            } else {
+                format!("max_samples {} reached", r["max_samples"])
+            };
+            parts.push(format!(
+                "sampled until decided (samples = \"auto\"): rounds {} of at most {} planned, stopped: {why}",
+                sizes.join(" → "),
+                r["planned_rounds"]
+            ));
+        }
+        if let Some(s) = &self.shards {
+            parts.push(format!("merged from {} shards", s.len()));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
 }
 
 impl SummaryFile {

@@ -67,6 +67,9 @@ pub fn render(f: &RunFolder) -> String {
     for w in &s.warnings {
         let _ = writeln!(m, "> **Run warning:** {}\n", cell(w));
     }
+    if let Some(note) = s.sampling_note() {
+        let _ = writeln!(m, "Samples: {}.\n", cell(&note));
+    }
     if s.criteria.is_empty() {
         m.push_str("The study defines no criteria: nothing was judged.\n\n");
     } else {
@@ -146,6 +149,31 @@ pub fn render(f: &RunFolder) -> String {
                 num(p.ci_low),
                 num(p.ci_high)
             );
+        }
+    }
+    let mut sobol_header = false;
+    for k in key_metrics(s) {
+        for sp in &s.speeds {
+            let Some(x) = sp.sobol.get(&k) else {
+                continue;
+            };
+            if !sobol_header {
+                m.push_str("\n| Sobol indices of | Speed (rpm) | Tolerance | First order | Total |\n|---|---:|---|---:|---:|\n");
+                sobol_header = true;
+            }
+            for (p, i) in x.rows_by_total() {
+                let _ = writeln!(
+                    m,
+                    "| `{k}` | {} | `{p}` | {} [{}, {}] | {} [{}, {}] |",
+                    rpm_label(sp.camshaft_rpm),
+                    num(i.first_order),
+                    num(i.first_order_interval.0),
+                    num(i.first_order_interval.1),
+                    num(i.total),
+                    num(i.total_interval.0),
+                    num(i.total_interval.1)
+                );
+            }
         }
     }
     let excluded: usize = s.speeds.iter().map(|x| x.n_diverged + x.n_failed).sum();

@@ -456,11 +456,13 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 30] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 34] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
-    ("study", "samples", "integer", "1000", "number of variants"),
+    ("study", "samples", "integer or \"auto\"", "1000", "number of variants; `\"auto\"`: rounds doubling from initial_samples until every criterion is decided or max_samples is reached"),
+    ("study", "max_samples", "integer", "100000", "with samples = \"auto\": the most variants the run may take"),
+    ("study", "initial_samples", "integer", "256", "with samples = \"auto\": variants of the first round"),
     ("study", "seed", "integer", "1", "seed of every variant's random stream"),
     ("study", "camshaft_rpm", "number, array or { from, to, step }", "—", "camshaft speeds (give this or engine_rpm)"),
     ("study", "engine_rpm", "number, array or { from, to, step }", "—", "engine speeds; camshaft = engine / 2"),
@@ -471,6 +473,8 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 30] = [
     ("study", "orders", "integer", "12", "camshaft orders of valve acceleration reported"),
     ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
     ("study", "sampling", "string", "random", "`random` (independent draws), `lhs` (Latin hypercube) or `sobol` (Owen-scrambled Sobol): how the variants' uniforms are placed"),
+    ("sensitivity", "method", "string", "none", "`sobol`: first-order and total Sobol indices from a pick-freeze design run beside the Monte-Carlo variants"),
+    ("sensitivity", "base_samples", "integer", "256", "rows N of the design: (tolerances + 2) × N extra variants per speed"),
     ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),
     ("cam", "table_file", "string", "—", "with law = \"table\": CSV `angle_deg, lift_mm` beside the study"),
     ("cam", "profile_error_order", "integer", "30", "harmonic number n of the profile error (seed 000, eq 11)"),

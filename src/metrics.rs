@@ -87,6 +87,12 @@ pub struct MetricLayout {
     pub orders: usize,
     /// Index of the spring safety factor (kinematic, computed on the CPU).
     pub safety_factor: usize,
+    /// Index of the `coil_clash` event, followed by `coil_clash_force_max_n`: derived on
+    /// the host from the coil-clash contacts' peak forces ([`MetricLayout::finish_derived`]).
+    pub coil_clash: Option<usize>,
+    /// Index of `valve_spring_shear_stress_max_mpa` and the Wahl-corrected shear stress
+    /// per newton of spring force, Pa/N: derived on the host from the peak spring force.
+    pub spring_shear_stress: Option<(usize, f64)>,
 }
 
 /// Metrics per monitored contact.
@@ -114,7 +120,18 @@ impl MetricLayout {
         let mut spring = None;
         let mut n = 0usize;
         for (i, e) in network.elements.iter().enumerate() {
-            if matches!(e.role, Role::Contact | Role::CamContact) {
+            if matches!(e.role, Role::CoilClash | Role::DriveContact) {
+                // Same six accumulators as a monitored contact, named for what they mean
+                // here: these contacts open in normal running, so their opening is no loss.
+                contacts.push(ContactSlots {
+                    element: i,
+                    first: n,
+                });
+                for (name, unit, kind, doc) in open_by_design_metrics(&e.name, e.role) {
+                    def(name, unit, kind, doc);
+                }
+                n += CONTACT_METRICS;
+            } else if matches!(e.role, Role::Contact | Role::CamContact) {
                 let c = &e.name;
                 contacts.push(ContactSlots {
                     element: i,
@@ -162,7 +179,10 @@ impl MetricLayout {
             }
         }
         for (i, e) in network.elements.iter().enumerate() {
-            if e.role == Role::CamContact && e.hertz.is_some() && hertz.is_none() {
+            if matches!(e.role, Role::CamContact | Role::DriveContact)
+                && e.hertz.is_some()
+                && hertz.is_none()
+            {
                 hertz = Some((i, n));
                 def(
                     "cam_hertz_stress_max_mpa".into(),
@@ -260,6 +280,26 @@ impl MetricLayout {
         }
         let safety_factor = n;
         def("spring_safety_factor".into(), "-", MetricKind::Continuous, "kinematic (spring force) / (inertia force) at the valve, smallest over the deceleration (seed 003, eq 10)".into());
+        n += 1;
+        let coil_clash = network
+            .elements
+            .iter()
+            .any(|e| e.role == Role::CoilClash)
+            .then(|| {
+                def(
+                    "coil_clash".into(),
+                    "-",
+                    MetricKind::Event,
+                    "1 if any coil gap of the valve spring closed (coil clash)".into(),
+                );
+                def(
+                    "coil_clash_force_max_n".into(),
+                    "N",
+                    MetricKind::Continuous,
+                    "largest force between clashing coils (0: no clash)".into(),
+                );
+                n
+            });
         MetricLayout {
             metrics: m,
             contacts,
@@ -269,6 +309,43 @@ impl MetricLayout {
             valve_first,
             orders,
             safety_factor,
+            coil_clash,
+            spring_shear_stress: None,
+        }
+    }
+
+    /// Adds the `valve_spring_shear_stress_max_mpa` column: the peak spring force times
+    /// `pa_per_newton`, the Wahl-corrected shear stress per newton (seed 003, eqs 11–12).
+    /// No-op without a valve spring.
+    pub fn with_spring_shear_stress(mut self, pa_per_newton: f64) -> MetricLayout {
+        if self.spring.is_some() && self.spring_shear_stress.is_none() {
+            self.spring_shear_stress = Some((self.metrics.len(), pa_per_newton));
+            self.metrics.push(MetricDef {
+                name: "valve_spring_shear_stress_max_mpa".into(),
+                unit: "MPa",
+                kind: MetricKind::Continuous,
+                doc: "peak shear stress in the spring wire, Wahl-corrected, from the peak spring force (seed 003, eqs 11–12)".into(),
+            });
+        }
+        self
+    }
+
+    /// Fills the metrics derived on the host from the integrated ones (coil clash from the
+    /// clash contacts' peak forces, spring shear stress from the peak spring force), so
+    /// both backends serve them without a shader change. Call on an ok variant's metrics.
+    pub fn finish_derived(&self, metrics: &mut [f64]) {
+        if let Some(i) = self.coil_clash {
+            let peak = self
+                .contacts
+                .iter()
+                .filter(|c| self.metrics[c.first].name.ends_with("_open_on_event"))
+                .map(|c| metrics[c.first + 4])
+                .fold(0.0f64, f64::max);
+            metrics[i] = if peak > 0.0 { 1.0 } else { 0.0 };
+            metrics[i + 1] = peak;
+        }
+        if let (Some((i, pa_per_n)), Some((_, f))) = (self.spring_shear_stress, self.spring) {
+            metrics[i] = metrics[f] * pa_per_n * 1e-6;
         }
     }
 
@@ -286,4 +363,60 @@ impl MetricLayout {
     pub fn index(&self, name: &str) -> Option<usize> {
         self.metrics.iter().position(|m| m.name == name)
     }
+}
+
+/// The six columns of a contact that opens by design (a coil-clash gap, a desmodromic
+/// drive contact), in the integrator's slot order: opened, duration open, openings,
+/// largest gap, peak force, smallest force.
+fn open_by_design_metrics(c: &str, role: Role) -> Vec<(String, &'static str, MetricKind, String)> {
+    let (open, why) = if role == Role::CoilClash {
+        ("open_on_event", "normal: the coils are clear of each other")
+    } else {
+        (
+            "separated",
+            "expected: the drive hands over between the opening and the closing cam",
+        )
+    };
+    vec![
+        (
+            format!("{c}_{open}"),
+            "-",
+            MetricKind::Count,
+            format!("1 if the {c} was open at some time on the event ({why})"),
+        ),
+        (
+            format!("{c}_{open}_duration_deg"),
+            "deg",
+            MetricKind::Continuous,
+            format!("cam angle the {c} spent open on the event (per revolution, worst)"),
+        ),
+        (
+            format!("{c}_{open}_count"),
+            "-",
+            MetricKind::Count,
+            format!("openings of the {c} on the event (per revolution, worst)"),
+        ),
+        (
+            format!("{c}_max_gap_um"),
+            "µm",
+            MetricKind::Continuous,
+            format!("largest gap at the {c} on the event"),
+        ),
+        (
+            format!("{c}_force_max_n"),
+            "N",
+            MetricKind::Continuous,
+            if role == Role::CoilClash {
+                format!("peak force across the {c} (> 0: the coils clashed)")
+            } else {
+                format!("peak {c} force")
+            },
+        ),
+        (
+            format!("{c}_force_min_n"),
+            "N",
+            MetricKind::Continuous,
+            format!("smallest {c} force on the event"),
+        ),
+    ]
 }

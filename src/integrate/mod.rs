@@ -214,12 +214,17 @@ pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
         .iter()
         .map(|c| c.mass * (c.kinematic_ratio / kv).powi(2))
         .sum();
+    // The spring element's deflection per metre of valve lift: 1 for one lumped spring,
+    // 1/(N+1) for the valve-end segment of a chain of N coil masses (whose rate is
+    // (N+1)·k), so that the force at a lift is F0 + k·lift either way.
+    let [e_one, _, _] = net.elements[spring].kinematic_excitation(&net.coordinates);
+    let per_lift = e_one / kv;
     let mut sf = f64::INFINITY;
     for p in exc.points.iter().step_by(16) {
         let lift = (kv * p.lift - net.valve_lash).max(0.0);
         let decel = -kv * p.lift_accel;
         if lift > 0.0 && decel > 0.0 {
-            sf = sf.min((f0 + k * lift) / (m_eff * decel));
+            sf = sf.min((f0 + k * per_lift * lift) / (m_eff * decel));
         }
     }
     sf

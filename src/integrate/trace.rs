@@ -125,6 +125,7 @@ pub fn trace(
     );
     if status == Status::Ok {
         metrics[model.layout.safety_factor] = integ::spring_safety_factor(&network, &exc);
+        model.layout.finish_derived(&mut metrics);
     }
     Ok(Trace {
         variant,

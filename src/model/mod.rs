@@ -9,6 +9,7 @@
 
 pub mod cam;
 pub mod network;
+pub mod spring;
 pub mod statics;
 pub mod topology;
 
@@ -183,6 +184,10 @@ impl Model {
     pub fn new(study: &Study) -> Result<Model, StudyError> {
         let cam = cam_profile(study)?;
         let values = nominal_values(study);
+        spring::check(
+            study,
+            topology::coordinates_without_coils(&study.topology, &values),
+        )?;
         let nominal = topology::build(&study.topology, &values)
             .map_err(|m| study.error("study", "topology", m))?;
         nominal
@@ -290,7 +295,10 @@ impl Model {
                     .reduce(f64::max)
             })
             .unwrap_or(0.0);
-        let layout = MetricLayout::new(&nominal, study.orders);
+        let mut layout = MetricLayout::new(&nominal, study.orders);
+        if let Some(pa_per_n) = spring::shear_stress_per_newton(study) {
+            layout = layout.with_spring_shear_stress(pa_per_n);
+        }
         for c in &study.criteria {
             let (key, name, must_be_event) = match &c.target {
                 crate::study::CriterionTarget::Probability { event } => ("event", event, true),

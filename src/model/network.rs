@@ -135,6 +135,14 @@ pub enum Role {
     Seat,
     /// The valve spring: force reported.
     ValveSpring,
+    /// A coil-clash contact between adjacent coil masses of a valve spring chain: open in
+    /// normal running; its force is reported, and any force at all is a coil clash.
+    CoilClash,
+    /// A contact of a positive drive (desmodromic: opening and closing cam, their
+    /// rockers and the valve adjuster) that opens by design whenever the drive hands over
+    /// from one cam to the other: its forces and separations are reported, but its
+    /// opening is not a contact loss (seed 002).
+    DriveContact,
 }
 
 /// Geometry for the Hertz line-contact stress at the cam (seed 003, eqs 15–16):

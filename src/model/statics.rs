@@ -9,7 +9,7 @@
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 
-use super::network::{ElementLaw, Network, Projection};
+use super::network::{ElementLaw, Network, Projection, Role};
 
 /// The cam state an element deflection is evaluated at.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -177,12 +177,17 @@ pub struct Mode {
 /// Linearised modes about `state`, every contact closed. A contact that is open or at
 /// zero penetration there (a clearance, a Hertzian contact without load) is linearised
 /// at the deflection that carries the largest static force in the network, the load it
-/// meets once the train is driven.
+/// meets once the train is driven. Coil-clash contacts are the exception: they are open
+/// in normal running (a spring that clashes is a failed design), so they are left out and
+/// the modes are those of the free spring's surge.
 pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
     let n = net.coordinates.len();
     let f_ref = state.forces.iter().fold(1.0f64, |m, f| m.max(f.abs()));
     let mut k: DMatrix<f64> = DMatrix::zeros(n, n);
     for (i, e) in net.elements.iter().enumerate() {
+        if e.role == Role::CoilClash {
+            continue;
+        }
         let kt = match e.law {
             ElementLaw::Spring(s) => s.stiffness,
             ElementLaw::Contact(c) => {

@@ -118,6 +118,8 @@ pub fn build(topology: &str, v: &Values) -> Result<Network, String> {
     match topology {
         "direct_acting" => Ok(direct_acting(v)),
         "rocker_roller" => Ok(rocker_roller(v)),
+        "pushrod" => Ok(pushrod(v)),
+        "desmodromic" => Ok(desmodromic(v)),
         other => Err(format!("unknown topology `{other}`")),
     }
 }
@@ -132,19 +134,17 @@ pub fn direct_acting(v: &Values) -> Network {
     } else {
         0.0
     };
-    let spring_mass = v.get("valve_spring", "mass_g");
-    let coordinates = vec![
+    let mut coordinates = vec![
         coord(
             "tappet",
             CoordinateKind::Translation,
             v.get("tappet", "mass_g"),
             1.0,
         ),
-        // One third of the spring's mass moves with the valve (Rayleigh).
         coord(
             "valve",
             CoordinateKind::Translation,
-            v.get("valve", "mass_g") + spring_mass / 3.0,
+            v.get("valve", "mass_g") + valve_spring_mass_on_valve(v),
             1.0,
         ),
     ];
@@ -162,7 +162,11 @@ pub fn direct_acting(v: &Values) -> Network {
         contact_modulus: contact_modulus(v),
         roller_radius: 0.0,
     });
-    let elements = vec![
+    let bearing = camshaft_bearing(v, &mut coordinates);
+    if let Some((cy, _)) = &bearing {
+        cam.terms.push(term(*cy, 1.0));
+    }
+    let mut elements = vec![
         cam,
         element(
             "stem_contact",
@@ -170,16 +174,9 @@ pub fn direct_acting(v: &Values) -> Network {
             ElementLaw::Contact(contact_law(v, "stem_contact")),
             Role::Contact,
         ),
-        element(
-            "valve_spring",
-            vec![term(valve, 1.0)],
-            spring(
-                v.get("valve_spring", "preload_n"),
-                v.get("valve_spring", "rate_n_per_mm"),
-                v.get("valve_spring", "damping_n_s_per_m"),
-            ),
-            Role::ValveSpring,
-        ),
+    ];
+    elements.extend(valve_spring(v, valve, &mut coordinates));
+    elements.extend([
         element(
             "seat",
             vec![term(valve, -1.0)],
@@ -192,7 +189,8 @@ pub fn direct_acting(v: &Values) -> Network {
             spring(v.get("tappet", "hold_force_n"), 0.0, 0.0),
             Role::Structure,
         ),
-    ];
+    ]);
+    elements.extend(bearing.map(|(_, e)| e));
     Network {
         topology: "direct_acting".into(),
         coordinates,
@@ -227,8 +225,7 @@ pub fn rocker_roller(v: &Values) -> Network {
     let ratio = l2 / l1;
     let m_cam = v.get("camshaft", "mass_g");
     let m_roller = v.get("roller", "mass_g");
-    let spring_mass = v.get("valve_spring", "mass_g");
-    let coordinates = vec![
+    let mut coordinates = vec![
         coord("camshaft_x", CoordinateKind::Translation, m_cam, 0.0),
         coord("camshaft_y", CoordinateKind::Translation, m_cam, 0.0),
         coord("roller_x", CoordinateKind::Translation, m_roller, 0.0),
@@ -254,7 +251,7 @@ pub fn rocker_roller(v: &Values) -> Network {
         coord(
             "valve",
             CoordinateKind::Translation,
-            v.get("valve", "mass_g") + spring_mass / 3.0,
+            v.get("valve", "mass_g") + valve_spring_mass_on_valve(v),
             ratio,
         ),
     ];
@@ -344,17 +341,8 @@ pub fn rocker_roller(v: &Values) -> Network {
             Role::Contact,
         ),
         rocker_valve,
-        element(
-            "valve_spring",
-            vec![term(valve, 1.0)],
-            spring(
-                v.get("valve_spring", "preload_n"),
-                v.get("valve_spring", "rate_n_per_mm"),
-                v.get("valve_spring", "damping_n_s_per_m"),
-            ),
-            Role::ValveSpring,
-        ),
     ];
+    elements.extend(valve_spring(v, valve, &mut coordinates));
     if v.has("seat") {
         elements.push(element(
             "seat",
@@ -373,4 +361,441 @@ pub fn rocker_roller(v: &Values) -> Network {
             radius: roller_radius,
         },
     }
+}
+
+/// Valve spring rate, N/m: `rate_n_per_mm` when given, else from the wire geometry
+/// (seed 003, eq 14, in its usual form `k = G d⁴/(8 D³ n)`).
+fn valve_spring_rate(v: &Values) -> f64 {
+    let rate = v.get("valve_spring", "rate_n_per_mm");
+    if rate > 0.0 {
+        return rate;
+    }
+    super::spring::WireGeometry::from_values(v).map_or(f64::NAN, |g| g.rate())
+}
+
+fn coil_masses(v: &Values) -> usize {
+    let n = v.get("valve_spring", "coil_masses");
+    if n.is_finite() && n > 0.0 {
+        n.round() as usize
+    } else {
+        0
+    }
+}
+
+/// The share of the spring's mass that moves with the valve coordinate: one third for a
+/// lumped spring (Rayleigh), half a segment's mass, `m_s/(2(N+1))`, for a chain of N coil
+/// masses (the rest sits on the coil masses and on the head).
+fn valve_spring_mass_on_valve(v: &Values) -> f64 {
+    let m = v.get("valve_spring", "mass_g");
+    match coil_masses(v) {
+        0 => m / 3.0,
+        n => m / (2.0 * (n as f64 + 1.0)),
+    }
+}
+
+/// The valve spring between the cylinder head and `valve`, appending its coil masses to
+/// `coordinates`.
+///
+/// - `coil_masses = 0`: one spring `F = F0 + k·δ + c·δ̇`, δ the valve lift (role
+///   `ValveSpring`).
+/// - `coil_masses = N > 0` (seed 004, eq 13: the spring split into discrete coil
+///   elements in series): the spring is cut into N+1 equal segments, each of rate
+///   (N+1)·k, damping (N+1)·c and the full preload F0 (in series they give back k, c and
+///   F0); each segment's mass `m_s/(N+1)` is split between its two end nodes, so the N
+///   coil masses carry `m_s/(N+1)` each and the valve half a segment. Coil `j` moves
+///   rigidly by `j/(N+1)` of the valve lift. This lumping converges on the fixed–fixed
+///   surge frequency `½·sqrt(k/m_s)` as `sinc(π/(2(N+1)))`, from below. The valve-end
+///   segment has the `ValveSpring` role (the force on the retainer).
+/// - with `coil_gap_mm = g > 0` as well: each segment gets a one-sided coil-clash
+///   contact in parallel that closes once the segment is compressed by `g/(N+1)` beyond
+///   its installed length (uniform pitch), with a stiffness of 10× the segment rate —
+///   coil on coil is far stiffer than the spring, but a stiffer law would set the
+///   integration step for an event the design must avoid anyway.
+fn valve_spring(v: &Values, valve: usize, coordinates: &mut Vec<Coordinate>) -> Vec<Element> {
+    let preload = v.get("valve_spring", "preload_n");
+    let rate = valve_spring_rate(v);
+    let damping = v.get("valve_spring", "damping_n_s_per_m");
+    let n = coil_masses(v);
+    if n == 0 {
+        return vec![element(
+            "valve_spring",
+            vec![term(valve, 1.0)],
+            spring(preload, rate, damping),
+            Role::ValveSpring,
+        )];
+    }
+    let segments = n as f64 + 1.0;
+    let coil_mass = v.get("valve_spring", "mass_g") / segments;
+    let kappa_valve = coordinates[valve].kinematic_ratio;
+    let first = coordinates.len();
+    for j in 1..=n {
+        coordinates.push(coord(
+            &format!("coil_{j}"),
+            CoordinateKind::Translation,
+            coil_mass,
+            kappa_valve * j as f64 / segments,
+        ));
+    }
+    // Node i of the chain: 0 the head (fixed), 1..=n the coils, n+1 the valve.
+    let node = |i: usize| -> Option<usize> {
+        if i == 0 {
+            None
+        } else if i <= n {
+            Some(first + i - 1)
+        } else {
+            Some(valve)
+        }
+    };
+    let segment_terms = |i: usize| -> Vec<Term> {
+        let mut t = vec![term(node(i).unwrap_or(valve), 1.0)];
+        if let Some(lower) = node(i - 1) {
+            t.push(term(lower, -1.0));
+        }
+        t
+    };
+    let gap = v.get("valve_spring", "coil_gap_mm");
+    let mut out = Vec::new();
+    for i in 1..=n + 1 {
+        let role = if i == n + 1 {
+            Role::ValveSpring
+        } else {
+            Role::Structure
+        };
+        let name = if i == n + 1 {
+            "valve_spring".to_string()
+        } else {
+            format!("spring_segment_{i}")
+        };
+        out.push(element(
+            &name,
+            segment_terms(i),
+            spring(preload, rate * segments, damping * segments),
+            role,
+        ));
+    }
+    if gap > 0.0 {
+        for i in 1..=n + 1 {
+            let mut clash = element(
+                &format!("coil_gap_{i}"),
+                segment_terms(i),
+                ElementLaw::Contact(ContactLaw {
+                    linear: 10.0 * rate * segments,
+                    quadratic: 0.0,
+                    hertz: 0.0,
+                    hertz_exponent: 1.5,
+                    penetration_damping: 0.0,
+                    separation_damping: 0.0,
+                    damping_depth: 1e-6,
+                }),
+                Role::CoilClash,
+            );
+            clash.gap = gap / segments;
+            out.push(clash);
+        }
+    }
+    out
+}
+
+/// The optional camshaft bearing along the line of lift (`[camshaft]`): appends the
+/// camshaft coordinate (no rigid motion) and returns its index with the bearing element.
+/// A cam contact adds the term `+1·y_c` (the lobe displaced towards its follower
+/// compresses the contact); its reaction pushes the shaft back onto the bearing.
+fn camshaft_bearing(v: &Values, coordinates: &mut Vec<Coordinate>) -> Option<(usize, Element)> {
+    if !v.has("camshaft") {
+        return None;
+    }
+    let cy = coordinates.len();
+    coordinates.push(coord(
+        "camshaft",
+        CoordinateKind::Translation,
+        v.get("camshaft", "mass_g"),
+        0.0,
+    ));
+    Some((
+        cy,
+        element(
+            "camshaft_bearing",
+            vec![term(cy, 1.0)],
+            spring(
+                0.0,
+                v.get("camshaft", "vertical_bearing_n_per_mm"),
+                v.get("camshaft", "bearing_damping_n_s_per_m"),
+            ),
+            Role::Structure,
+        ),
+    ))
+}
+
+/// Pushrod (OHV) train: cam → lifter (flat, or roller when `roller_radius_mm > 0`) →
+/// pushrod (two end masses, half its mass each, joined by its axial stiffness) → rocker
+/// (rotation θ, pushrod arm L1, valve arm L2) → valve, with the valve clearance at the
+/// rocker–valve tip, the valve spring (lumped or coil chain), the seat and optionally the
+/// camshaft bearing. Deflections (compression positive):
+///
+/// - cam–lifter `δ = h (+ y_c) − y_l`; lifter–pushrod `δ = y_l − y_pl`; pushrod
+///   `δ = y_pl − y_pu`; pushrod–rocker `δ = y_pu − L1 θ`; rocker–valve
+///   `δ = L2 θ − y_v − lash` (seed 000 eq 12 for the lever terms);
+/// - a light hold force at the pushrod end of the rocker (`[rocker] hold_force_n`) keeps
+///   rocker, pushrod and lifter on the cam while the clearance is open (DESIGN §1,
+///   lessons: without it they drift across the clearance between events).
+///
+/// The cam contact acts along the lifter axis: for a roller lifter the pressure angle
+/// enters the cam geometry (curvature, Hertz stress) but the side load it puts on the
+/// lifter bore is not modelled.
+pub fn pushrod(v: &Values) -> Network {
+    let lash = if v.has("lash") {
+        v.get("lash", "clearance_mm")
+    } else {
+        0.0
+    };
+    let l1 = v.get("rocker", "follower_arm_mm");
+    let l2 = v.get("rocker", "valve_arm_mm");
+    let half_rod = 0.5 * v.get("pushrod", "mass_g");
+    let t = CoordinateKind::Translation;
+    let mut coordinates = vec![
+        coord("lifter", t, v.get("lifter", "mass_g"), 1.0),
+        coord("pushrod_lower", t, half_rod, 1.0),
+        coord("pushrod_upper", t, half_rod, 1.0),
+        coord(
+            "rocker",
+            CoordinateKind::Rotation,
+            v.get("rocker", "inertia_kg_mm2"),
+            1.0 / l1,
+        ),
+        coord(
+            "valve",
+            t,
+            v.get("valve", "mass_g") + valve_spring_mass_on_valve(v),
+            l2 / l1,
+        ),
+    ];
+    let (lifter, lower, upper, rocker, valve) = (0, 1, 2, 3, 4);
+    let roller_radius = v.get("lifter", "roller_radius_mm");
+    let mut cam = element(
+        "cam_contact",
+        vec![term(lifter, -1.0)],
+        ElementLaw::Contact(contact_law(v, "cam_contact")),
+        Role::CamContact,
+    );
+    cam.lift_coefficient = 1.0;
+    cam.hertz = Some(HertzGeometry {
+        width: v.get("cam", "width_mm"),
+        contact_modulus: contact_modulus(v),
+        roller_radius: roller_radius.max(0.0),
+    });
+    let bearing = camshaft_bearing(v, &mut coordinates);
+    if let Some((cy, _)) = &bearing {
+        cam.terms.push(term(*cy, 1.0));
+    }
+    let mut rocker_valve = element(
+        "rocker_valve",
+        vec![term(rocker, l2), term(valve, -1.0)],
+        ElementLaw::Contact(contact_law(v, "rocker_valve")),
+        Role::Contact,
+    );
+    rocker_valve.gap = lash;
+    let mut elements = vec![
+        cam,
+        element(
+            "lifter_pushrod",
+            vec![term(lifter, 1.0), term(lower, -1.0)],
+            ElementLaw::Contact(contact_law(v, "lifter_pushrod")),
+            Role::Contact,
+        ),
+        element(
+            "pushrod",
+            vec![term(lower, 1.0), term(upper, -1.0)],
+            spring(
+                0.0,
+                v.get("pushrod", "stiffness_n_per_mm"),
+                v.get("pushrod", "damping_n_s_per_m"),
+            ),
+            Role::Structure,
+        ),
+        element(
+            "pushrod_rocker",
+            vec![term(upper, 1.0), term(rocker, -l1)],
+            ElementLaw::Contact(contact_law(v, "pushrod_rocker")),
+            Role::Contact,
+        ),
+        rocker_valve,
+    ];
+    elements.extend(valve_spring(v, valve, &mut coordinates));
+    elements.push(element(
+        "seat",
+        vec![term(valve, -1.0)],
+        ElementLaw::Contact(contact_law(v, "seat")),
+        Role::Seat,
+    ));
+    // Generalised force −L1·F on θ: a torque turning the rocker's pushrod end onto the rod.
+    elements.push(element(
+        "rocker_hold",
+        vec![term(rocker, l1)],
+        spring(v.get("rocker", "hold_force_n"), 0.0, 0.0),
+        Role::Structure,
+    ));
+    elements.extend(bearing.map(|(_, e)| e));
+    Network {
+        topology: "pushrod".into(),
+        coordinates,
+        elements,
+        valve,
+        valve_lash: lash,
+        follower: if roller_radius > 0.0 {
+            FollowerGeometry::Roller {
+                radius: roller_radius,
+            }
+        } else {
+            FollowerGeometry::Flat
+        },
+    }
+}
+
+/// Desmodromic train (seed 002, fig. 1b, tables 1–5): the opening cam drives the opening
+/// rocker, which pushes the valve open through its adjuster; the conjugate closing cam
+/// drives the closing rocker, whose fork pulls the valve shut under its collar. There is
+/// no closing spring. The cam law is the lift at the opening rocker's pad; the valve
+/// moves `L2o/L1o` times it.
+///
+/// Coordinates: opening rocker rotation θo and its hub translation po, closing rocker
+/// θc and pc, the valve y_v (and the camshaft y_c with `[camshaft]`). Each rocker sits on
+/// a compliant hub (seed 002, table 5): the hub yields by p along the line of its loads,
+/// which relieves both its contacts. Deflections (compression positive):
+///
+/// - opening cam: `δ = h (+ y_c) − L1o θo − po`;
+/// - opening adjuster: `δ = L2o θo − po − y_v`;
+/// - closing adjuster: `δ = y_v − L2c θc − pc` (the valve running ahead of the closing
+///   rocker presses its collar on the fork);
+/// - closing cam: `δ = L1c θc − pc (− y_c) − s·h − b`, with `s = L1c·L2o/(L2c·L1o)`: the
+///   conjugate profile holds the closing rocker to the same kinematic lift, acting in the
+///   opposite sense, with the backlash b as its gap. The two cams' reactions are taken
+///   to load the camshaft bearing in opposite senses (the closing rocker's pad is on the
+///   far side of the shaft, as seed 002 fig. 1b draws it).
+/// - a light hold force on the valve towards closing (`[valve] hold_force_n`): seed 002
+///   has no spring; without any force the valve floats in the backlash between events.
+///   It keeps the opening side closed at rest, so the backlash sits at the closing cam.
+///
+/// All four drive contacts have the role `DriveContact`: each opens whenever the other
+/// cam takes over (the opening side on the deceleration, the closing side on the
+/// acceleration), which is the normal working of a positive drive, not a contact loss.
+/// What fails in a desmodromic train is the valve leaving its prescribed lift by more
+/// than the backlash: `lift_deviation_max_mm` judges that.
+pub fn desmodromic(v: &Values) -> Network {
+    let l1o = v.get("opening_rocker", "cam_arm_mm");
+    let l2o = v.get("opening_rocker", "valve_arm_mm");
+    let l1c = v.get("closing_rocker", "cam_arm_mm");
+    let l2c = v.get("closing_rocker", "valve_arm_mm");
+    let ratio = l2o / l1o;
+    let backlash = if v.has("backlash") {
+        v.get("backlash", "clearance_mm")
+    } else {
+        0.0
+    };
+    let t = CoordinateKind::Translation;
+    let r = CoordinateKind::Rotation;
+    let mut coordinates = vec![
+        coord(
+            "opening_rocker",
+            r,
+            v.get("opening_rocker", "inertia_kg_mm2"),
+            1.0 / l1o,
+        ),
+        coord("opening_hub", t, v.get("opening_rocker", "mass_g"), 0.0),
+        coord(
+            "closing_rocker",
+            r,
+            v.get("closing_rocker", "inertia_kg_mm2"),
+            ratio / l2c,
+        ),
+        coord("closing_hub", t, v.get("closing_rocker", "mass_g"), 0.0),
+        coord("valve", t, v.get("valve", "mass_g"), ratio),
+    ];
+    let (theta_o, hub_o, theta_c, hub_c, valve) = (0, 1, 2, 3, 4);
+    let contact = |name: &str, terms: Vec<Term>| {
+        element(
+            name,
+            terms,
+            ElementLaw::Contact(contact_law(v, name)),
+            Role::DriveContact,
+        )
+    };
+    let mut opening_cam = contact(
+        "opening_cam_contact",
+        vec![term(theta_o, -l1o), term(hub_o, -1.0)],
+    );
+    opening_cam.lift_coefficient = 1.0;
+    let pad = v.get("opening_rocker", "follower_radius_mm");
+    opening_cam.hertz = Some(HertzGeometry {
+        width: v.get("cam", "width_mm"),
+        contact_modulus: contact_modulus(v),
+        roller_radius: pad,
+    });
+    let mut closing_cam = contact(
+        "closing_cam_contact",
+        vec![term(theta_c, l1c), term(hub_c, -1.0)],
+    );
+    closing_cam.lift_coefficient = -l1c * ratio / l2c;
+    closing_cam.gap = backlash;
+    let bearing = camshaft_bearing(v, &mut coordinates);
+    if let Some((cy, _)) = &bearing {
+        opening_cam.terms.push(term(*cy, 1.0));
+        closing_cam.terms.push(term(*cy, -1.0));
+    }
+    let hub = |name: &str, section: &str, c: usize| {
+        element(
+            name,
+            vec![term(c, 1.0)],
+            spring(
+                0.0,
+                v.get(section, "hub_n_per_mm"),
+                v.get(section, "hub_damping_n_s_per_m"),
+            ),
+            Role::Structure,
+        )
+    };
+    let mut elements = vec![
+        opening_cam,
+        contact(
+            "opening_adjuster",
+            vec![term(theta_o, l2o), term(hub_o, -1.0), term(valve, -1.0)],
+        ),
+        contact(
+            "closing_adjuster",
+            vec![term(valve, 1.0), term(theta_c, -l2c), term(hub_c, -1.0)],
+        ),
+        closing_cam,
+        hub("opening_hub", "opening_rocker", hub_o),
+        hub("closing_hub", "closing_rocker", hub_c),
+        element(
+            "valve_hold",
+            vec![term(valve, 1.0)],
+            spring(v.get("valve", "hold_force_n"), 0.0, 0.0),
+            Role::Structure,
+        ),
+    ];
+    if v.has("seat") {
+        elements.push(element(
+            "seat",
+            vec![term(valve, -1.0)],
+            ElementLaw::Contact(contact_law(v, "seat")),
+            Role::Seat,
+        ));
+    }
+    elements.extend(bearing.map(|(_, e)| e));
+    Network {
+        topology: "desmodromic".into(),
+        coordinates,
+        elements,
+        valve,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Roller { radius: pad },
+    }
+}
+
+/// How many coordinates `topology` has besides the valve spring's coil masses (for the
+/// coordinate-limit check of `coil_masses`); 0 for an unknown topology.
+pub fn coordinates_without_coils(topology: &str, v: &Values) -> usize {
+    let mut v = v.clone();
+    v.map.insert("valve_spring.coil_masses".into(), 0.0);
+    build(topology, &v).map_or(0, |n| n.coordinates.len())
 }

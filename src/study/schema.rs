@@ -177,16 +177,17 @@ pub fn contact_params(default_stiffness: Option<f64>, default_damping: f64) -> V
 }
 
 fn spring_params(rate: Option<f64>, preload: Option<f64>) -> Vec<ParamSpec> {
-    vec![
+    let mut v = vec![
         ParamSpec {
-            default: rate,
+            // 0 = not given: derived from the wire geometry (checked by the model).
+            default: rate.or(Some(0.0)),
             ..p(
                 "rate_n_per_mm",
                 "N/mm",
                 1e3,
                 Rule::Positive,
                 None,
-                "spring rate",
+                "spring rate; leave out to derive it from the wire geometry, k = G d⁴/(8 D³ n) (seed 003, eq 14)",
             )
         },
         ParamSpec {
@@ -216,7 +217,99 @@ fn spring_params(rate: Option<f64>, preload: Option<f64>) -> Vec<ParamSpec> {
             Some(0.0),
             "spring mass; one third of it moves with the valve",
         ),
+    ];
+    v.extend(spring_chain_params());
+    v
+}
+
+/// Valve-spring keys for coil surge and clash and for the wire geometry (every topology
+/// with a `[valve_spring]`); all default to today's single lumped spring.
+fn spring_chain_params() -> Vec<ParamSpec> {
+    vec![
+        fixed(
+            "coil_masses",
+            "-",
+            1.0,
+            Rule::Range(0.0, 14.0),
+            Some(0.0),
+            "coil masses N of a spring that can surge (seed 004, eq 13): N masses joined by N+1 segments of rate (N+1)·k; 0 = one lumped spring",
+        ),
+        p(
+            "coil_gap_mm",
+            "mm",
+            1e-3,
+            Rule::NonNegative,
+            Some(0.0),
+            "travel from the installed length (valve closed) to solid, shared evenly by the N+1 segments; with coil_masses > 0 adjacent coils clash when it is used up; 0 = no clash contacts",
+        ),
+        fixed(
+            "wire_diameter_mm",
+            "mm",
+            1e-3,
+            Rule::NonNegative,
+            Some(0.0),
+            "wire diameter d (0 = not given)",
+        ),
+        fixed(
+            "mean_diameter_mm",
+            "mm",
+            1e-3,
+            Rule::NonNegative,
+            Some(0.0),
+            "mean coil diameter D (0 = not given)",
+        ),
+        fixed(
+            "active_coils",
+            "-",
+            1.0,
+            Rule::NonNegative,
+            Some(0.0),
+            "active coils n (0 = not given)",
+        ),
+        fixed(
+            "shear_modulus_gpa",
+            "GPa",
+            1e9,
+            Rule::Positive,
+            Some(79.3),
+            "shear modulus G of the wire (79.3 GPa: spring steel)",
+        ),
     ]
+}
+
+/// The optional 1-D camshaft bearing of `direct_acting`, `pushrod` and `desmodromic`: the
+/// cam lobe as a mass on a bearing spring-damper along the line of lift (seed 002, table
+/// 1; seed 000: M_c, K_vs). Absent = a rigid camshaft.
+fn camshaft_line_of_lift() -> SectionSpec {
+    SectionSpec {
+        name: "camshaft",
+        doc: "camshaft at the lobe on its bearing, along the line of lift (seed 002 table 1: 2e8 N/m, 400 N·s/m); leave out for a rigid camshaft",
+        optional: true,
+        params: vec![
+            p("mass_g", "g", 1e-3, Rule::Positive, None, "camshaft mass at the lobe"),
+            p("vertical_bearing_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "bearing stiffness along the line of lift"),
+            p("bearing_damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "bearing damping"),
+        ],
+    }
+}
+
+/// Keys of a rocker of a desmodromic train, which sits on a compliant hub (seed 002,
+/// table 5: the hub as a bushing).
+fn desmodromic_rocker(name: &'static str, doc: &'static str) -> SectionSpec {
+    SectionSpec {
+        name,
+        doc,
+        optional: false,
+        params: vec![
+            p("inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, None, "polar moment of inertia about the hub"),
+            p("mass_g", "g", 1e-3, Rule::Positive, None, "rocker mass moving with its hub's compliance"),
+            p("cam_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm from the hub to the cam contact"),
+            p("valve_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm from the hub to the valve adjuster"),
+            fixed("follower_radius_mm", "mm", 1e-3, Rule::Positive, None, "radius of the rocker's pad on the cam (seed 002 table 3: 20 mm opening, 27.5 mm closing)"),
+            p("hub_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "hub bushing stiffness along the line of the loads"),
+            p("hub_damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "hub bushing damping"),
+        ],
+    }
 }
 
 fn mass_section(name: &'static str, doc: &'static str) -> SectionSpec {
@@ -278,7 +371,7 @@ pub fn cam_section() -> SectionSpec {
 }
 
 /// Topologies valvetol can build.
-pub const TOPOLOGIES: [&str; 2] = ["direct_acting", "rocker_roller"];
+pub const TOPOLOGIES: [&str; 4] = ["direct_acting", "rocker_roller", "pushrod", "desmodromic"];
 
 /// The component sections of a topology, or `None` for an unknown topology.
 pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
@@ -331,6 +424,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
                 optional: false,
                 params: contact_params(Some(1.0e5), 520.0),
             },
+            camshaft_line_of_lift(),
         ]),
         "rocker_roller" => Some(vec![
             SectionSpec {
@@ -414,15 +508,166 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
                 params: contact_params(Some(1.0e5), 520.0),
             },
         ]),
+        "pushrod" => Some(pushrod_sections()),
+        "desmodromic" => Some(desmodromic_sections()),
         _ => None,
     }
+}
+
+/// Sections of the `pushrod` (OHV) topology: cam → lifter → pushrod → rocker → valve.
+fn pushrod_sections() -> Vec<SectionSpec> {
+    vec![
+        SectionSpec {
+            name: "lifter",
+            doc: "flat or roller lifter (tappet) in its bore in the block",
+            optional: false,
+            params: vec![
+                p("mass_g", "g", 1e-3, Rule::Positive, None, "lifter mass"),
+                fixed("roller_radius_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "roller radius; 0 = flat-faced lifter"),
+            ],
+        },
+        SectionSpec {
+            name: "cam_contact",
+            doc: "cam–lifter contact",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "lifter_pushrod",
+            doc: "lifter–pushrod ball-end contact",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "pushrod",
+            doc: "pushrod as two end masses joined by its axial stiffness",
+            optional: false,
+            params: vec![
+                p("mass_g", "g", 1e-3, Rule::Positive, None, "pushrod mass, half at each end"),
+                p("stiffness_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "axial stiffness E·A/L"),
+                p("damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "axial damping"),
+            ],
+        },
+        SectionSpec {
+            name: "pushrod_rocker",
+            doc: "pushrod–rocker contact at arm L1",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "rocker",
+            doc: "rigid rocker arm on its shaft or stud",
+            optional: false,
+            params: vec![
+                p("inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, None, "polar moment of inertia about the pivot"),
+                p("follower_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm L1 from pivot to pushrod"),
+                p("valve_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm L2 from pivot to valve"),
+                p(
+                    "hold_force_n",
+                    "N",
+                    1.0,
+                    Rule::NonNegative,
+                    Some(5.0),
+                    "light force at the pushrod end holding rocker, pushrod and lifter on the cam between events (oil film, gravity)",
+                ),
+            ],
+        },
+        SectionSpec {
+            name: "rocker_valve",
+            doc: "rocker–valve tip contact at arm L2",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "lash",
+            doc: "valve clearance at the rocker–valve contact",
+            optional: true,
+            params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "valve clearance (lash)")],
+        },
+        mass_section("valve", "the valve (retainer and cotters included)"),
+        SectionSpec {
+            name: "valve_spring",
+            doc: "valve spring, lumped or as a chain of coil masses",
+            optional: false,
+            params: spring_params(None, None),
+        },
+        SectionSpec {
+            name: "seat",
+            doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
+            optional: false,
+            params: contact_params(Some(1.0e5), 520.0),
+        },
+        camshaft_line_of_lift(),
+    ]
+}
+
+/// Sections of the `desmodromic` topology (seed 002): an opening cam and its rocker open
+/// the valve, a conjugate closing cam and its rocker close it; no closing spring.
+fn desmodromic_sections() -> Vec<SectionSpec> {
+    vec![
+        desmodromic_rocker("opening_rocker", "opening (positive) rocker on its hub (seed 002, table 5: 4.1e8 N/m, 1226 N·s/m)"),
+        SectionSpec {
+            name: "opening_cam_contact",
+            doc: "opening cam–rocker contact (seed 002, table 3: 2e7 N/m, 200 N·s/m)",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "opening_adjuster",
+            doc: "opening rocker–valve adjuster contact (seed 002, table 4: 1e7 N/m, 200 N·s/m)",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        desmodromic_rocker("closing_rocker", "closing (negative) rocker on its hub (seed 002, table 5: 2.8e8 N/m, 138 N·s/m)"),
+        SectionSpec {
+            name: "closing_cam_contact",
+            doc: "closing (conjugate) cam–rocker contact (seed 002, table 3: 2.5e7 N/m, 200 N·s/m); the backlash is its gap",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "closing_adjuster",
+            doc: "closing rocker fork–valve collar contact (seed 002, table 4: 1e7 N/m, 200 N·s/m)",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "backlash",
+            doc: "backlash of the positive drive, taken up at the closing cam",
+            optional: true,
+            params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "backlash between the opening and the closing side, at the closing cam")],
+        },
+        SectionSpec {
+            name: "valve",
+            doc: "the valve with its adjuster and collets",
+            optional: false,
+            params: vec![
+                p("mass_g", "g", 1e-3, Rule::Positive, None, "moving mass"),
+                p(
+                    "hold_force_n",
+                    "N",
+                    1.0,
+                    Rule::NonNegative,
+                    Some(5.0),
+                    "light force toward closing (gas on the head, oil film; no spring in seed 002) keeping the opening side closed between events",
+                ),
+            ],
+        },
+        SectionSpec {
+            name: "seat",
+            doc: "valve seat; seed 002 (table 2) runs with it deactivated: leave it out",
+            optional: true,
+            params: contact_params(Some(1.0e5), 520.0),
+        },
+        camshaft_line_of_lift(),
+    ]
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
 pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 20] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
-    ("study", "topology", "string", "required", "`direct_acting` or `rocker_roller`"),
+    ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod` or `desmodromic`"),
     ("study", "samples", "integer", "1000", "number of variants"),
     ("study", "seed", "integer", "1", "seed of every variant's random stream"),
     ("study", "camshaft_rpm", "number, array or { from, to, step }", "—", "camshaft speeds (give this or engine_rpm)"),

@@ -232,3 +232,33 @@ fn drive_contacts_separate_only_through_the_backlash() {
         );
     }
 }
+
+#[test]
+fn hand_over_between_the_cams_is_never_reported_as_contact_loss() {
+    // Every drive contact opens on every event (measured: `…_separated` = 1 at 1000 rpm),
+    // so none of them may carry a `…_loss` event that criteria or the report's event
+    // table would read as a failure; their separations are counts.
+    use valvetol::metrics::MetricKind;
+    let out = common::run(&desmodromic(1000.0, 0.05));
+    let layout = &out.model.layout;
+    assert!(
+        layout.metrics.iter().all(|m| !m.name.ends_with("_loss")),
+        "a desmodromic train must not report contact loss"
+    );
+    for c in [
+        "opening_cam_contact",
+        "opening_adjuster",
+        "closing_adjuster",
+        "closing_cam_contact",
+    ] {
+        let i = layout.index(&format!("{c}_separated")).expect("separated");
+        assert_eq!(layout.metrics[i].kind, MetricKind::Count);
+        assert_eq!(
+            metric(&out, &format!("{c}_separated")),
+            1.0,
+            "{c} never opened"
+        );
+    }
+    // The only event left is none at all without a seat: nothing to misread.
+    assert!(layout.metrics.iter().all(|m| m.kind != MetricKind::Event));
+}

@@ -105,6 +105,13 @@ pub fn check(study: &Study, base_coordinates: usize) -> Result<(), StudyError> {
             ),
         ));
     }
+    if n > 0.0 && !(nominal("mass_g") > 0.0) {
+        return Err(study.error(
+            "valve_spring",
+            "mass_g",
+            format!("{n} coil masses share the spring's mass: expected mass_g > 0"),
+        ));
+    }
     let (d, dm, coils) = (
         nominal("wire_diameter_mm"),
         nominal("mean_diameter_mm"),

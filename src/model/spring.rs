@@ -105,7 +105,7 @@ pub fn check(study: &Study, base_coordinates: usize) -> Result<(), StudyError> {
             ),
         ));
     }
-    if n > 0.0 && !(nominal("mass_g") > 0.0) {
+    if n > 0.0 && nominal("mass_g") <= 0.0 {
         return Err(study.error(
             "valve_spring",
             "mass_g",

@@ -328,7 +328,13 @@ fn check_report(study: &Path, dir: &Path) {
     }
     let (prob, n) = count("probabilities");
     let events = event_metrics(s);
-    assert!(!events.is_empty(), "{ctx}: a valve train has contacts");
+    // A train whose contacts must stay closed has their loss events; a desmodromic train
+    // without a seat (its drive contacts open by design) may have none.
+    let must_stay_closed = s.metrics.iter().any(|m| m.name.ends_with("_loss"));
+    assert!(
+        !events.is_empty() || !must_stay_closed,
+        "{ctx}: a train with contacts that must stay closed has events"
+    );
     assert_eq!(n, events.len(), "{ctx}: one probability chart per event");
     for e in &events {
         assert!(

@@ -875,7 +875,14 @@ impl Page<'_> {
         let mut n = 0;
         b.push_str("<p>Probability of each event against camshaft speed: point estimate with its two-sided 95 % Clopper–Pearson \
                     interval (exact for a binomial count). Criteria on the event are drawn as dashed limits; their verdicts use the \
-                    one-sided bound at the criterion's confidence, shown in the verdict table.</p>\n<div class=\"grid2\">\n");
+                    one-sided bound at the criterion's confidence, shown in the verdict table.</p>\n");
+        if event_metrics(s).is_empty() {
+            // A positive (desmodromic) drive opens its contacts by design and has no seat or
+            // spring: there is no event to estimate, and the report says so.
+            b.push_str("<p>This train has no contact-loss or bounce events: its drive contacts open by design \
+                        at every hand-over between the cams (see their <code>_separated</code> counts and gaps).</p>\n");
+        }
+        b.push_str("<div class=\"grid2\">\n");
         for e in event_metrics(s) {
             let points: Vec<ProbabilityPoint> = s
                 .speeds

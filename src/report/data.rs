@@ -381,6 +381,10 @@ pub struct SummaryFile {
     /// With `samples = "auto"`: the rounds run (`crate::rounds::Rounds`).
     #[serde(default)]
     pub sampling_rounds: Option<serde_json::Value>,
+    /// The sampling plan (`crate::sampling::Sampler::describe`); absent in folders
+    /// written before it existed.
+    #[serde(default)]
+    pub sampling: Option<serde_json::Value>,
     /// A merged run's shards (`crate::merge`).
     #[serde(default)]
     pub shards: Option<Vec<serde_json::Value>>,
@@ -395,6 +399,26 @@ impl SummaryFile {
     /// `samples = "auto"` and why they stopped, the shards merged.
     pub fn sampling_note(&self) -> Option<String> {
         let mut parts = Vec::new();
+        if let Some(p) = &self.sampling {
+            match p["plan"].as_str() {
+                Some("lhs") => parts.push("Latin hypercube (sampling = \"lhs\")".to_string()),
+                Some("sobol") => {
+                    parts.push("scrambled Sobol points (sampling = \"sobol\")".to_string())
+                }
+                _ => {}
+            }
+            if let Some(c) = p["correlations"].as_array().filter(|c| !c.is_empty()) {
+                parts.push(format!("{} correlated group(s) of tolerances", c.len()));
+            }
+            if p["weighted"].as_bool() == Some(true) {
+                parts.push(
+                    "importance sampling ([rare_event]): variants come from the proposal, each weighted; \
+                     the judged event's probability is the weighted estimate, every other statistic is \
+                     of the proposal's sample"
+                        .to_string(),
+                );
+            }
+        }
         if let Some(r) = &self.sampling_rounds {
             let sizes: Vec<String> = r["rounds"]
                 .as_array()

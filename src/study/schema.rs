@@ -701,7 +701,7 @@ fn desmodromic_sections() -> Vec<SectionSpec> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 34] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 35] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod` or `desmodromic`"),
@@ -717,6 +717,7 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 34] = [
     ("study", "step_us", "number", "from the highest natural frequency", "integration step override, µs"),
     ("study", "orders", "integer", "12", "camshaft orders of valve acceleration reported"),
     ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
+    ("study", "overspeed_engine_rpm", "number", "none", "engine speed within the study's speeds: the summary gives P(jump speed ≤ it) from each variant's jump speed across the speeds"),
     ("study", "sampling", "string", "random", "`random` (independent draws), `lhs` (Latin hypercube) or `sobol` (Owen-scrambled Sobol): how the variants' uniforms are placed"),
     ("sensitivity", "method", "string", "none", "`sobol`: first-order and total Sobol indices from a pick-freeze design run beside the Monte-Carlo variants"),
     ("sensitivity", "base_samples", "integer", "256", "rows N of the design: (tolerances + 2) × N extra variants per speed"),

@@ -39,6 +39,8 @@ const DIVERGED_DEVIATION: f32 = 1.0;
 const DIVERGED_RATE: f32 = 1.0e4;
 // cpu::BOUNCE_LIFT, m.
 const BOUNCE_LIFT: f32 = 10e-6;
+// cpu::SEATING_WINDOW_DEG, deg.
+const SEATING_WINDOW_DEG: f32 = 10.0;
 
 struct Params {
     lanes: u32,
@@ -157,6 +159,10 @@ struct LaneAcc {
     v_max: f32,
     diverged: f32,
     step: u32,
+    seat_impact_max: f32,
+    since_seated_deg: f32,
+    pad0: f32,
+    pad1: f32,
 }
 
 struct ContactAcc {
@@ -291,6 +297,7 @@ fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
                 acc.seating_velocity = max(acc.seating_velocity, abs(vel));
                 acc.seat_seated = 1.0;
                 acc.seat_closed_prev = 1.0;
+                acc.since_seated_deg = 0.0;
             }
         } else {
             if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev == 1.0 {
@@ -301,6 +308,11 @@ fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
                 acc.seat_closed_prev = 1.0;
             }
             acc.bounce_height = max(acc.bounce_height, lift_above_seat);
+        }
+        if acc.seat_seated == 1.0 && acc.since_seated_deg <= SEATING_WINDOW_DEG {
+            // The seating force: the seat force in the window after first impact.
+            acc.seat_impact_max = max(acc.seat_impact_max, f);
+            acc.since_seated_deg += params.step_angle_deg;
         }
     }
 }

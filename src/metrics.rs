@@ -76,7 +76,7 @@ pub struct MetricLayout {
     /// Cam contact element and the index of its Hertz stress metric.
     pub hertz: Option<(usize, usize)>,
     /// Seat element and the index of its first metric: seating velocity, bounce count,
-    /// bounce height, valve bounce (event), seat force max.
+    /// bounce height, valve bounce (event), seat force max, seating force peak.
     pub seat: Option<(usize, usize)>,
     /// Valve spring element and the index of its peak force metric.
     pub spring: Option<(usize, usize)>,
@@ -98,7 +98,7 @@ pub struct MetricLayout {
 /// Metrics per monitored contact.
 pub const CONTACT_METRICS: usize = 6;
 /// Metrics of the seat.
-pub const SEAT_METRICS: usize = 5;
+pub const SEAT_METRICS: usize = 6;
 /// Valve metrics before the orders.
 pub const VALVE_METRICS: usize = 5;
 
@@ -223,7 +223,13 @@ impl MetricLayout {
                 "seat_force_max_n".into(),
                 "N",
                 MetricKind::Continuous,
-                "peak seat force (seating impact)".into(),
+                "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact)".into(),
+            );
+            def(
+                "seating_force_peak_n".into(),
+                "N",
+                MetricKind::Continuous,
+                "peak seat force within 10° cam after the first seating impact: the closing impact and its bounces (seed 004, fig. 22)".into(),
             );
             n += SEAT_METRICS;
         }

@@ -222,6 +222,12 @@ fn check(
                 rel(fg, fc, 1e-9) <= TOL_FORCE_MAX,
                 "{here}: seat force cpu {fc} gpu {fg}"
             );
+            let (fc, fg) = (m(c, i + 5), m(g, i + 5));
+            t.see("seating force peak", rel(fg, fc, 1e-9));
+            assert!(
+                rel(fg, fc, 1e-9) <= TOL_FORCE_MAX,
+                "{here}: seating force peak cpu {fc} gpu {fg}"
+            );
             let (bc, bg) = (m(c, i + 3), m(g, i + 3));
             t.flags += 1;
             if bc != bg {

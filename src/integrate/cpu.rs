@@ -35,6 +35,12 @@ const DIVERGED_RATE: f64 = 1.0e4;
 /// off the seat (m): below it is seat-contact chatter of nanometres, not a bounce.
 pub const BOUNCE_LIFT: f64 = 10e-6;
 
+/// Cam angle after the first seating impact over which the seat force counts as the
+/// seating force (deg): the closing impact and any bounces of a few degrees, but none of
+/// the later static load (valve spring, and cylinder pressure rising tens of degrees
+/// after an intake valve closes, hundreds after an exhaust valve).
+pub const SEATING_WINDOW_DEG: f64 = 10.0;
+
 #[derive(Clone, Copy)]
 enum Power {
     One,
@@ -367,6 +373,8 @@ struct Accumulators {
     bounce_max: Lane,
     bounce_height: Lane,
     seat_f_max: Lane,
+    seat_impact_max: Lane,
+    since_seated_deg: Lane,
     // spring
     spring_f_max: Lane,
     // valve
@@ -401,6 +409,8 @@ impl Accumulators {
             bounce_max: ZERO,
             bounce_height: ZERO,
             seat_f_max: ZERO,
+            seat_impact_max: ZERO,
+            since_seated_deg: ZERO,
             spring_f_max: ZERO,
             a_peak: ZERO,
             a_sq: ZERO,
@@ -505,6 +515,7 @@ fn accumulate(
                         acc.seating_velocity[l] = acc.seating_velocity[l].max(vel.abs());
                         acc.seat_seated[l] = 1.0;
                         acc.seat_closed_prev[l] = 1.0;
+                        acc.since_seated_deg[l] = 0.0;
                     }
                 } else {
                     // A bounce is a re-opening by more than BOUNCE_LIFT after first seating;
@@ -517,6 +528,11 @@ fn accumulate(
                         acc.seat_closed_prev[l] = 1.0;
                     }
                     acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
+                }
+                if acc.seat_seated[l] == 1.0 && acc.since_seated_deg[l] <= SEATING_WINDOW_DEG {
+                    // The seating force: the seat force in the window after first impact.
+                    acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f[l]);
+                    acc.since_seated_deg[l] += step_angle_deg;
                 }
             }
         }
@@ -570,6 +586,7 @@ fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
         out[i + 2] = acc.bounce_height[lane] * 1e6;
         out[i + 3] = if acc.bounce_max[lane] > 0.0 { 1.0 } else { 0.0 };
         out[i + 4] = acc.seat_f_max[lane];
+        out[i + 5] = acc.seat_impact_max[lane];
     }
     if let Some((_, i)) = layout.spring {
         out[i] = acc.spring_f_max[lane];

@@ -120,6 +120,7 @@ pub fn build(topology: &str, v: &Values) -> Result<Network, String> {
         "rocker_roller" => rocker_roller(v),
         "pushrod" => pushrod(v),
         "desmodromic" => desmodromic(v),
+        "finger_follower" => finger_follower(v),
         other => return Err(format!("unknown topology `{other}`")),
     };
     if v.has("gas") {
@@ -809,6 +810,120 @@ pub fn desmodromic(v: &Values) -> Network {
         valve,
         valve_lash: 0.0,
         follower: FollowerGeometry::Roller { radius: pad },
+    }
+}
+
+/// End-pivot roller finger follower (seed 004, §3.4, figs 12–15: "the overhead cam
+/// pushes the roller in the middle of the rocker, with the HLA as the pivot point"): the
+/// finger turns about its pivot at one end, the cam acts on its roller at arm `a` from the
+/// pivot, the valve tip sits under its pad at arm `b`. The cam law is the lift at the
+/// roller; the valve moves `b/a` times it.
+///
+/// Coordinates: the finger rotation θ (inertia about the pivot, roller included), the
+/// pivot translation p (the lash-adjuster plunger, positive down into its body, moving the
+/// whole finger with it), the valve y_v (and the camshaft y_c with `[camshaft]`). A point of
+/// the finger at arm x moves `p + x·θ`. Deflections (compression positive):
+///
+/// - cam–roller, along the line of action at pressure angle α (as in [`rocker_roller`],
+///   seed 000 eq 10): `δ = (h (+ y_c) − p − a θ)·cos α`; the side component `sin α` would
+///   load the finger along its length, which the pivot takes without a coordinate;
+/// - finger–valve tip: `δ = p + b θ − y_v` (no clearance: a lash adjuster takes it up);
+/// - pivot support: a stiff one-sided contact from the head on the plunger,
+///   `δ = p + F0/k`, i.e. `F = F0 + k p` while positive: the plunger spring's preload F0
+///   keeps the finger on cam and valve tip at zero lash, and the support never pulls.
+///   This stands in for the hydraulic lash adjuster (seed 004, eqs 14–16), whose element
+///   can replace it on the same coordinate.
+///
+/// Statics at a fixed lift: moments about the pivot give the valve-tip force
+/// `F_v = F_c·a/b` for a cam force F_c (cos α = 1), and the pivot carries `F_c − F_v`.
+pub fn finger_follower(v: &Values) -> Network {
+    let a = v.get("finger", "cam_arm_mm");
+    let b = v.get("finger", "valve_arm_mm");
+    let t = CoordinateKind::Translation;
+    let mut coordinates = vec![
+        coord(
+            "finger",
+            CoordinateKind::Rotation,
+            v.get("finger", "inertia_kg_mm2"),
+            1.0 / a,
+        ),
+        coord("pivot", t, v.get("pivot", "mass_g"), 0.0),
+        coord(
+            "valve",
+            t,
+            v.get("valve", "mass_g") + valve_spring_mass_on_valve(v),
+            b / a,
+        ),
+    ];
+    let (finger, pivot, valve) = (0, 1, 2);
+    let cos = |c: usize, k: f64| Term {
+        coordinate: c,
+        coefficient: k,
+        projection: Projection::CosPressureAngle,
+    };
+    let mut cam = element(
+        "cam_contact",
+        vec![cos(finger, -a), cos(pivot, -1.0)],
+        ElementLaw::Contact(contact_law(v, "cam_contact")),
+        Role::CamContact,
+    );
+    cam.lift_coefficient = 1.0;
+    cam.lift_projection = Projection::CosPressureAngle;
+    let roller_radius = v.get("finger", "roller_radius_mm");
+    cam.hertz = Some(HertzGeometry {
+        width: v.get("cam", "width_mm"),
+        contact_modulus: contact_modulus(v),
+        roller_radius,
+    });
+    let bearing = camshaft_bearing(v, &mut coordinates);
+    if let Some((cy, _)) = &bearing {
+        cam.terms.push(cos(*cy, 1.0));
+    }
+    let k_pivot = v.get("pivot", "stiffness_n_per_mm");
+    let damping = v.get("pivot", "damping_n_s_per_m");
+    let mut support = element(
+        "pivot",
+        vec![term(pivot, 1.0)],
+        ElementLaw::Contact(ContactLaw {
+            linear: k_pivot,
+            quadratic: 0.0,
+            hertz: 0.0,
+            hertz_exponent: 1.5,
+            penetration_damping: damping,
+            separation_damping: damping,
+            damping_depth: v.get("pivot", "damping_depth_um"),
+        }),
+        Role::Contact,
+    );
+    // A negative gap: the support is already compressed by F0/k with the plunger at p = 0.
+    support.gap = -v.get("pivot", "preload_n") / k_pivot;
+    let mut elements = vec![
+        cam,
+        element(
+            "finger_valve",
+            vec![term(finger, b), term(pivot, 1.0), term(valve, -1.0)],
+            ElementLaw::Contact(contact_law(v, "finger_valve")),
+            Role::Contact,
+        ),
+        support,
+    ];
+    elements.extend(valve_spring(v, valve, &mut coordinates));
+    elements.push(element(
+        "seat",
+        vec![term(valve, -1.0)],
+        ElementLaw::Contact(contact_law(v, "seat")),
+        Role::Seat,
+    ));
+    elements.extend(bearing.map(|(_, e)| e));
+    Network {
+        topology: "finger_follower".into(),
+        coordinates,
+        elements,
+        valve,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Roller {
+            radius: roller_radius,
+        },
     }
 }
 

@@ -277,7 +277,8 @@ fn spring_chain_params() -> Vec<ParamSpec> {
     ]
 }
 
-/// The optional 1-D camshaft bearing of `direct_acting`, `pushrod` and `desmodromic`: the
+/// The optional 1-D camshaft bearing of `direct_acting`, `pushrod`, `desmodromic` and
+/// `finger_follower`: the
 /// cam lobe as a mass on a bearing spring-damper along the line of lift (seed 002, table
 /// 1; seed 000: M_c, K_vs). Absent = a rigid camshaft.
 fn camshaft_line_of_lift() -> SectionSpec {
@@ -408,7 +409,13 @@ pub fn gas_section() -> SectionSpec {
 }
 
 /// Topologies valvetol can build.
-pub const TOPOLOGIES: [&str; 4] = ["direct_acting", "rocker_roller", "pushrod", "desmodromic"];
+pub const TOPOLOGIES: [&str; 5] = [
+    "direct_acting",
+    "rocker_roller",
+    "pushrod",
+    "desmodromic",
+    "finger_follower",
+];
 
 /// The component sections of a topology, or `None` for an unknown topology.
 pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
@@ -547,6 +554,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
         ]),
         "pushrod" => Some(pushrod_sections()),
         "desmodromic" => Some(desmodromic_sections()),
+        "finger_follower" => Some(finger_follower_sections()),
         _ => None,
     }
 }
@@ -638,6 +646,62 @@ fn pushrod_sections() -> Vec<SectionSpec> {
     ]
 }
 
+/// Sections of the `finger_follower` topology (seed 004): an end-pivot roller finger on a
+/// lash-adjuster pivot, cam on the roller between pivot and valve.
+fn finger_follower_sections() -> Vec<SectionSpec> {
+    vec![
+        SectionSpec {
+            name: "finger",
+            doc: "roller finger follower turning about its end pivot (seed 004, fig. 12)",
+            optional: false,
+            params: vec![
+                p("inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, None, "moment of inertia about the pivot, roller included"),
+                fixed("cam_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm a from the pivot to the roller axis"),
+                fixed("valve_arm_mm", "mm", 1e-3, Rule::Positive, None, "arm b from the pivot to the valve-tip pad (ratio b/a)"),
+                fixed("roller_radius_mm", "mm", 1e-3, Rule::Positive, None, "roller radius"),
+            ],
+        },
+        SectionSpec {
+            name: "pivot",
+            doc: "finger pivot on the lash-adjuster plunger: a stiff one-sided support with the plunger spring's preload (stands in for a hydraulic lash adjuster)",
+            optional: false,
+            params: vec![
+                p("mass_g", "g", 1e-3, Rule::Positive, None, "plunger mass moving with the pivot"),
+                p("stiffness_n_per_mm", "N/mm", 1e3, Rule::Positive, None, "support stiffness (oil column and body)"),
+                p("damping_n_s_per_m", "N·s/m", 1.0, Rule::NonNegative, Some(0.0), "support damping"),
+                p("preload_n", "N", 1.0, Rule::NonNegative, Some(20.0), "plunger spring force pressing the finger onto cam and valve (zero lash)"),
+                fixed("damping_depth_um", "µm", 1e-6, Rule::NonNegative, Some(1.0), "penetration over which the damping fades in"),
+            ],
+        },
+        SectionSpec {
+            name: "cam_contact",
+            doc: "cam–roller contact along the line of action",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        SectionSpec {
+            name: "finger_valve",
+            doc: "finger pad–valve tip contact at arm b",
+            optional: false,
+            params: contact_params(None, 0.0),
+        },
+        mass_section("valve", "the valve (retainer and cotters included)"),
+        SectionSpec {
+            name: "valve_spring",
+            doc: "valve spring, lumped or as a chain of coil masses",
+            optional: false,
+            params: spring_params(None, None),
+        },
+        SectionSpec {
+            name: "seat",
+            doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
+            optional: false,
+            params: contact_params(Some(1.0e5), 520.0),
+        },
+        camshaft_line_of_lift(),
+    ]
+}
+
 /// Sections of the `desmodromic` topology (seed 002): an opening cam and its rocker open
 /// the valve, a conjugate closing cam and its rocker close it; no closing spring.
 fn desmodromic_sections() -> Vec<SectionSpec> {
@@ -704,7 +768,7 @@ fn desmodromic_sections() -> Vec<SectionSpec> {
 pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 34] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
-    ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod` or `desmodromic`"),
+    ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod`, `desmodromic` or `finger_follower`"),
     ("study", "samples", "integer or \"auto\"", "1000", "number of variants; `\"auto\"`: rounds doubling from initial_samples until every criterion is decided or max_samples is reached"),
     ("study", "max_samples", "integer", "100000", "with samples = \"auto\": the most variants the run may take"),
     ("study", "initial_samples", "integer", "256", "with samples = \"auto\": variants of the first round"),

@@ -288,6 +288,14 @@ pub struct LaneAcc {
     pub diverged: f32,
     /// Steps done.
     pub step: u32,
+    /// Peak seat force in the window after first seating, N.
+    pub seat_impact_max: f32,
+    /// Cam angle since first seating this revolution, deg.
+    pub since_seated_deg: f32,
+    /// Padding to 16 bytes.
+    pub pad0: f32,
+    /// Padding to 16 bytes.
+    pub pad1: f32,
 }
 
 /// One monitored contact's accumulators in one lane.
@@ -444,7 +452,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             dev_max,
             v_max,
             diverged,
-            step
+            step,
+            seat_impact_max,
+            since_seated_deg,
+            pad0,
+            pad1
         }),
         layout_of!(ContactAcc {
             loss,

@@ -911,6 +911,7 @@ fn finish(
         out[i + 2] = f64::from(a.bounce_height) * 1e6;
         out[i + 3] = if bounces > 0.0 { 1.0 } else { 0.0 };
         out[i + 4] = f64::from(a.seat_f_max);
+        out[i + 5] = f64::from(a.seat_impact_max);
     }
     if let Some((_, i)) = layout.spring {
         out[i] = f64::from(a.spring_f_max);

@@ -278,9 +278,8 @@ fn spring_chain_params() -> Vec<ParamSpec> {
 }
 
 /// The optional 1-D camshaft bearing of `direct_acting`, `pushrod`, `desmodromic` and
-/// `finger_follower`: the
-/// cam lobe as a mass on a bearing spring-damper along the line of lift (seed 002, table
-/// 1; seed 000: M_c, K_vs). Absent = a rigid camshaft.
+/// `finger_follower`: the cam lobe as a mass on a bearing spring-damper along the line of
+/// lift (seed 002, table 1; seed 000: M_c, K_vs). Absent = a rigid camshaft.
 fn camshaft_line_of_lift() -> SectionSpec {
     SectionSpec {
         name: "camshaft",

@@ -109,6 +109,10 @@ fn shader_constants_match_the_host() {
             "const BOUNCE_LIFT: f32 = {}e-6;",
             valvetol::integrate::cpu::BOUNCE_LIFT * 1e6
         ),
+        format!(
+            "const SEATING_WINDOW_DEG: f32 = {:.1};",
+            valvetol::integrate::cpu::SEATING_WINDOW_DEG
+        ),
     ];
     for e in &expect {
         assert!(src.contains(e.as_str()), "integrate.wgsl lacks `{e}`");

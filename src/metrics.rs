@@ -95,6 +95,12 @@ pub struct MetricLayout {
     pub spring_shear_stress: Option<(usize, f64)>,
 }
 
+/// Cam angle after the first seating impact over which the seat force counts as the
+/// seating force, `seating_force_peak_n` (deg): the closing impact and any bounces of a
+/// few degrees, but none of the later static load (cylinder pressure rises tens of
+/// degrees of cam after an intake valve closes, over a hundred after an exhaust valve).
+pub const SEATING_WINDOW_DEG: f64 = 10.0;
+
 /// Metrics per monitored contact.
 pub const CONTACT_METRICS: usize = 6;
 /// Metrics of the seat.
@@ -229,7 +235,7 @@ impl MetricLayout {
                 "seating_force_peak_n".into(),
                 "N",
                 MetricKind::Continuous,
-                "peak seat force within 10° cam after the first seating impact: the closing impact and its bounces (seed 004, fig. 22)".into(),
+                format!("peak seat force within {SEATING_WINDOW_DEG}° of cam after the first seating impact: the closing impact and its bounces (seed 004, fig. 22)"),
             );
             n += SEAT_METRICS;
         }

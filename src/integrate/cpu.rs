@@ -35,11 +35,7 @@ const DIVERGED_RATE: f64 = 1.0e4;
 /// off the seat (m): below it is seat-contact chatter of nanometres, not a bounce.
 pub const BOUNCE_LIFT: f64 = 10e-6;
 
-/// Cam angle after the first seating impact over which the seat force counts as the
-/// seating force (deg): the closing impact and any bounces of a few degrees, but none of
-/// the later static load (valve spring, and cylinder pressure rising tens of degrees
-/// after an intake valve closes, hundreds after an exhaust valve).
-pub const SEATING_WINDOW_DEG: f64 = 10.0;
+pub use crate::metrics::SEATING_WINDOW_DEG;
 
 #[derive(Clone, Copy)]
 enum Power {

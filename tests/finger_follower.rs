@@ -126,11 +126,11 @@ fn on_the_base_circle_the_plunger_spring_holds_the_finger_at_zero_lash() {
     let model = Model::new(&common::parse(FINGER)).expect("model");
     let eq = &model.equilibrium;
     let f = |name: &str| eq.forces[index(&model, name)];
-    // The 20 N plunger spring at the pivot, the cam above the roller (a = 20) and the tip
-    // below the pad (b = 32): moments about the roller give F_v = F0·a/(b − a) = 33.33 N
-    // and F_c = F0 + F_v = 53.33 N... less the pivot's own give: the support carries
-    // F_c − F_v exactly, which is F0 plus k_p times the plunger's travel. The lever ratio
-    // holds to Newton's 1e-8 whatever that travel is.
+    // The 20 N plunger spring pushes the finger up at the pivot against the cam above the
+    // roller (a = 20 mm) and the valve tip below the pad (b = 32 mm). Moments about the
+    // pivot give F_v/F_c = a/b whatever the support force is (to Newton's 1e-8); the
+    // support carries F_c − F_v, which is the 20 N preload plus k_p times the plunger's
+    // travel, so with a rigid finger F_v = F0·a/(b − a) = 33.3 N and F_c = 53.3 N.
     assert!(
         (f("finger_valve") / f("cam_contact") - 0.625).abs() < 1e-8,
         "tip {} N, cam {} N",
@@ -138,7 +138,8 @@ fn on_the_base_circle_the_plunger_spring_holds_the_finger_at_zero_lash() {
         f("cam_contact")
     );
     assert!((f("pivot") - (f("cam_contact") - f("finger_valve"))).abs() < 1e-6);
-    // Within 1 % of the rigid split (the contacts' give moves the plunger by ~0.01 µm).
+    // Within 1 % of the preload: the cam and tip contacts give ~1 µm under ~50 N, which
+    // moves the plunger by a few nanometres, k_p·p ≈ 0.1 N (measured 20.10 N).
     assert!(
         (f("pivot") / 20.0 - 1.0).abs() < 0.01,
         "pivot {} N",

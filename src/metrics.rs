@@ -76,7 +76,7 @@ pub struct MetricLayout {
     /// Cam contact element and the index of its Hertz stress metric.
     pub hertz: Option<(usize, usize)>,
     /// Seat element and the index of its first metric: seating velocity, bounce count,
-    /// bounce height, valve bounce (event), seat force max.
+    /// bounce height, valve bounce (event), seat force max, seating force peak.
     pub seat: Option<(usize, usize)>,
     /// Valve spring element and the index of its peak force metric.
     pub spring: Option<(usize, usize)>,
@@ -95,10 +95,16 @@ pub struct MetricLayout {
     pub spring_shear_stress: Option<(usize, f64)>,
 }
 
+/// Cam angle after the first seating impact over which the seat force counts as the
+/// seating force, `seating_force_peak_n` (deg): the closing impact and any bounces of a
+/// few degrees, but none of the later static load (cylinder pressure rises tens of
+/// degrees of cam after an intake valve closes, over a hundred after an exhaust valve).
+pub const SEATING_WINDOW_DEG: f64 = 10.0;
+
 /// Metrics per monitored contact.
 pub const CONTACT_METRICS: usize = 6;
 /// Metrics of the seat.
-pub const SEAT_METRICS: usize = 5;
+pub const SEAT_METRICS: usize = 6;
 /// Valve metrics before the orders.
 pub const VALVE_METRICS: usize = 5;
 
@@ -223,7 +229,13 @@ impl MetricLayout {
                 "seat_force_max_n".into(),
                 "N",
                 MetricKind::Continuous,
-                "peak seat force (seating impact)".into(),
+                "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact)".into(),
+            );
+            def(
+                "seating_force_peak_n".into(),
+                "N",
+                MetricKind::Continuous,
+                format!("peak seat force within {SEATING_WINDOW_DEG}° of cam after the first seating impact: the closing impact and its bounces (seed 004, fig. 22)"),
             );
             n += SEAT_METRICS;
         }

@@ -30,6 +30,9 @@ const ZERO: Lane = [0.0; LANES];
 /// integration, not a valve train: no valve deviates a metre from its cam.
 const DIVERGED_DEVIATION: f64 = 1.0;
 const DIVERGED_RATE: f64 = 1.0e4;
+/// A chamber pressure beyond this (Pa, either sign) is a diverged integration: 10 kbar is
+/// ten times what any lash adjuster's housing holds, and oil cannot sit below −1 bar.
+const DIVERGED_PRESSURE: f64 = 1.0e9;
 
 /// A valve re-opening after first seating counts as a bounce when it lifts more than this
 /// off the seat (m): below it is seat-contact chatter of nanometres, not a bounce.
@@ -69,6 +72,22 @@ enum BlockLaw {
     },
     /// External gas force `area·Δp(θ)`.
     Gas { area: Lane },
+    /// Hydraulic lash adjuster; its chamber pressure is a state of its own.
+    Hydraulic {
+        area: Lane,
+        volume: Lane,
+        min_volume: Lane,
+        bulk_modulus: Lane,
+        supply: Lane,
+        preload: Lane,
+        /// Check-valve orifice coefficient `C_d·S·sqrt(2/ρ)`.
+        orifice: Lane,
+        laminar_pressure: Lane,
+        inv_laminar_pressure: Lane,
+        /// Check-valve flow at the laminar transition, `orifice·sqrt(Δp_t)`.
+        transition_flow: Lane,
+        leakage: Lane,
+    },
 }
 
 #[derive(Clone)]
@@ -119,6 +138,27 @@ impl Block {
                     .map(|l| nets[l].elements[ei].kinematic_excitation(&nets[l].coordinates))
                     .collect();
                 let law = match e.law {
+                    ElementLaw::Hydraulic(_) => {
+                        let hl = |l: usize| match nets[l].elements[ei].law {
+                            ElementLaw::Hydraulic(h) => h,
+                            _ => unreachable!("structure checked by signature"),
+                        };
+                        BlockLaw::Hydraulic {
+                            area: lanes(|l| hl(l).area),
+                            volume: lanes(|l| hl(l).volume),
+                            min_volume: lanes(|l| 0.01 * hl(l).volume),
+                            bulk_modulus: lanes(|l| hl(l).bulk_modulus),
+                            supply: lanes(|l| hl(l).supply_pressure),
+                            preload: lanes(|l| hl(l).spring_preload),
+                            orifice: lanes(|l| hl(l).check_valve_coefficient),
+                            laminar_pressure: lanes(|l| hl(l).laminar_pressure),
+                            inv_laminar_pressure: lanes(|l| 1.0 / hl(l).laminar_pressure),
+                            transition_flow: lanes(|l| {
+                                hl(l).check_valve_coefficient * hl(l).laminar_pressure.sqrt()
+                            }),
+                            leakage: lanes(|l| hl(l).leakage_conductance),
+                        }
+                    }
                     ElementLaw::Gas(_) => BlockLaw::Gas {
                         area: lanes(|l| match nets[l].elements[ei].law {
                             ElementLaw::Gas(g) => g.area,
@@ -228,16 +268,21 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
     c
 }
 
-/// Accelerations of the deviations, element forces and deflections, for all lanes.
+/// Accelerations of the deviations, element forces and deflections, for all lanes; for
+/// a hydraulic element also the rate of its chamber pressure (`pres`, `pres_rate`: one
+/// entry per element, read and written only at hydraulic elements).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn rhs(
     b: &Block,
     cam: &CamLanes,
     u: &[Lane],
     v: &[Lane],
+    pres: &[Lane],
     acc: &mut [Lane],
     force: &mut [Lane],
     defl: &mut [Lane],
+    pres_rate: &mut [Lane],
 ) {
     for a in acc.iter_mut().take(b.coordinates) {
         *a = ZERO;
@@ -276,6 +321,45 @@ fn rhs(
                 for l in 0..LANES {
                     f[l] = area[l] * cam.gas;
                 }
+            }
+            BlockLaw::Hydraulic {
+                area,
+                volume,
+                min_volume,
+                bulk_modulus,
+                supply,
+                preload,
+                orifice,
+                laminar_pressure,
+                inv_laminar_pressure,
+                transition_flow,
+                leakage,
+            } => {
+                // The same law as `HydraulicLaw` (seed 004, eqs 14–16), lane by lane.
+                let p = &pres[ei];
+                let mut rate = ZERO;
+                for l in 0..LANES {
+                    let gauge = if p[l] > 0.0 { p[l] } else { 0.0 };
+                    f[l] = preload[l] + area[l] * gauge;
+                    let dp = supply[l] - p[l];
+                    let q_cv = if dp <= 0.0 {
+                        0.0
+                    } else if dp >= laminar_pressure[l] {
+                        orifice[l] * dp.sqrt()
+                    } else {
+                        let s = dp * inv_laminar_pressure[l];
+                        transition_flow[l] * s * s * (5.0 - 3.0 * s) / 2.0
+                    };
+                    let q = area[l] * dd[l] + q_cv + leakage[l] * dp;
+                    let v0 = volume[l] - area[l] * d[l];
+                    let vol = if v0 > min_volume[l] {
+                        v0
+                    } else {
+                        min_volume[l]
+                    };
+                    rate[l] = bulk_modulus[l] / vol * q;
+                }
+                pres_rate[ei] = rate;
             }
             BlockLaw::Contact {
                 linear,
@@ -598,7 +682,7 @@ pub fn integrate_block(
     exc: &Excitation,
     layout: &MetricLayout,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_dispatch(nets, errors, initial_u, exc, layout, None)
+    run_dispatch(nets, errors, initial_u, None, exc, layout, None)
 }
 
 /// A recorded time history of one variant (lane 0 of a block), every `every` steps of the
@@ -622,6 +706,9 @@ pub struct Recording {
     pub acceleration: Vec<Vec<f64>>,
     /// Element forces per sample, N.
     pub force: Vec<Vec<f64>>,
+    /// Chamber pressure (gauge, Pa) per sample, one entry per hydraulic element in element
+    /// order (empty rows for a network without one).
+    pub pressure: Vec<Vec<f64>>,
 }
 
 /// Integrates one variant exactly as [`integrate_block`] does and records its history.
@@ -637,6 +724,7 @@ pub fn integrate_recorded(
         &[net],
         &[*errors],
         &[initial_u],
+        None,
         exc,
         layout,
         Some(recording),
@@ -644,10 +732,36 @@ pub fn integrate_recorded(
     r.remove(0)
 }
 
+/// As [`integrate_recorded`], but each hydraulic element's chamber starts at the given
+/// gauge pressure (Pa, one per hydraulic element in element order) instead of its static
+/// value, the supply pressure: a chamber that has leaked down, say.
+pub fn integrate_recorded_from_pressure(
+    net: &Network,
+    errors: &CamErrors,
+    initial_u: &[f64],
+    initial_pressure: &[f64],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    recording: &mut Recording,
+) -> (Status, Vec<f64>) {
+    let mut r = run_dispatch(
+        &[net],
+        &[*errors],
+        &[initial_u],
+        Some(&[initial_pressure]),
+        exc,
+        layout,
+        Some(recording),
+    );
+    r.remove(0)
+}
+
+#[allow(clippy::too_many_arguments)]
 fn run_dispatch(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
+    initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
@@ -656,47 +770,57 @@ fn run_dispatch(
     {
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU reports AVX-512F, the only feature the function enables.
-            return unsafe { run_avx512(nets, errors, initial_u, exc, layout, rec) };
+            return unsafe {
+                run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+            };
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU reports AVX2, the only feature the function enables.
-            return unsafe { run_avx2(nets, errors, initial_u, exc, layout, rec) };
+            return unsafe {
+                run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+            };
         }
     }
-    run_body(nets, errors, initial_u, exc, layout, rec)
+    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
 unsafe fn run_avx512(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
+    initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, exc, layout, rec)
+    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
 unsafe fn run_avx2(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
+    initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, exc, layout, rec)
+    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn run_body(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
+    initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
     mut rec: Option<&mut Recording>,
@@ -771,6 +895,27 @@ fn run_body(
     let mut scratch_f = vec![ZERO; ne];
     let mut scratch_d = vec![ZERO; ne];
     let mut diverged = [false; LANES];
+    // Hydraulic chamber pressures (Pa), one slot per element, used only at the hydraulic
+    // elements; they start at their static value, the supply pressure, unless given.
+    let hydraulic: Vec<usize> = (0..ne)
+        .filter(|&e| matches!(block.elements[e].law, BlockLaw::Hydraulic { .. }))
+        .collect();
+    let mut pr = vec![ZERO; ne];
+    for (k, &e) in hydraulic.iter().enumerate() {
+        if let BlockLaw::Hydraulic { supply, .. } = &block.elements[e].law {
+            for l in 0..LANES {
+                pr[e][l] = match initial_pressure {
+                    Some(p) => p[pick(l)].get(k).copied().unwrap_or(supply[l]),
+                    None => supply[l],
+                };
+            }
+        }
+    }
+    let mut pt = vec![ZERO; ne];
+    let mut r1 = vec![ZERO; ne];
+    let mut r2 = vec![ZERO; ne];
+    let mut r3 = vec![ZERO; ne];
+    let mut r4 = vec![ZERO; ne];
     let mut acc = Accumulators::new(layout.contacts.len(), layout.orders);
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
 
@@ -783,7 +928,9 @@ fn run_body(
         let c1 = cam_lanes(p1, &block.errors, omega, n);
         let c2 = cam_lanes(p2, &block.errors, omega, n);
 
-        rhs(&block, &c0, &u, &v, &mut a1, &mut force, &mut defl);
+        rhs(
+            &block, &c0, &u, &v, &pr, &mut a1, &mut force, &mut defl, &mut r1,
+        );
         if step >= settle {
             if step > settle && step % spr == 0 {
                 acc.end_revolution();
@@ -835,6 +982,8 @@ fn run_body(
                             .collect(),
                     );
                     r.force.push(force.iter().map(|f| f[0]).collect());
+                    r.pressure
+                        .push(hydraulic.iter().map(|&e| pr[e][0]).collect());
                 }
             }
         }
@@ -844,14 +993,21 @@ fn run_body(
                 v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
             }
         }
+        for &e in &hydraulic {
+            for l in 0..LANES {
+                pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
+            }
+        }
         rhs(
             &block,
             &c1,
             &ut,
             &v2,
+            &pt,
             &mut a2,
             &mut scratch_f,
             &mut scratch_d,
+            &mut r2,
         );
         for j in 0..nc {
             for l in 0..LANES {
@@ -859,14 +1015,21 @@ fn run_body(
                 v3[j][l] = v[j][l] + 0.5 * h * a2[j][l];
             }
         }
+        for &e in &hydraulic {
+            for l in 0..LANES {
+                pt[e][l] = pr[e][l] + 0.5 * h * r2[e][l];
+            }
+        }
         rhs(
             &block,
             &c1,
             &ut,
             &v3,
+            &pt,
             &mut a3,
             &mut scratch_f,
             &mut scratch_d,
+            &mut r3,
         );
         for j in 0..nc {
             for l in 0..LANES {
@@ -874,14 +1037,21 @@ fn run_body(
                 v4[j][l] = v[j][l] + h * a3[j][l];
             }
         }
+        for &e in &hydraulic {
+            for l in 0..LANES {
+                pt[e][l] = pr[e][l] + h * r3[e][l];
+            }
+        }
         rhs(
             &block,
             &c2,
             &ut,
             &v4,
+            &pt,
             &mut a4,
             &mut scratch_f,
             &mut scratch_d,
+            &mut r4,
         );
         let sixth = h / 6.0;
         let mut bad = [false; LANES];
@@ -893,6 +1063,12 @@ fn run_body(
                 bad[l] |= !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE));
             }
         }
+        for &e in &hydraulic {
+            for l in 0..LANES {
+                pr[e][l] += sixth * (r1[e][l] + 2.0 * r2[e][l] + 2.0 * r3[e][l] + r4[e][l]);
+                bad[l] |= pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE);
+            }
+        }
         if bad.iter().any(|b| *b) {
             for l in 0..LANES {
                 if bad[l] {
@@ -901,6 +1077,9 @@ fn run_body(
                     for j in 0..nc {
                         u[j][l] = 0.0;
                         v[j][l] = 0.0;
+                    }
+                    for &e in &hydraulic {
+                        pr[e][l] = 0.0;
                     }
                 }
             }

@@ -409,11 +409,18 @@ impl Model {
     /// network's and the stiffest corner's. The step is chosen from it, so a variant
     /// drawn at the stiff end of its tolerances is integrated as accurately as the
     /// nominal one (and the grid still depends on the study alone, not on the samples).
+    ///
+    /// A hydraulic lash adjuster's pressure equation adds a first-order mode `−λ`
+    /// ([`network::HydraulicLaw::relaxation_rate`]): RK4's stability bound for it
+    /// (`λ·Δt < 2.79`) is the oscillator's (`ω·Δt < 2.83`) to 1.5 %, so it enters as the
+    /// frequency `λ/2π` (its stiffness `β·A²/V` is already in the modes).
     pub fn highest_frequency_hz(&self) -> f64 {
+        let relaxation_hz = self.nominal.fastest_relaxation_rate() / (2.0 * std::f64::consts::PI);
         self.modes
             .iter()
             .map(|m| m.frequency_hz)
             .fold(self.corner_frequency_hz, f64::max)
+            .max(relaxation_hz)
     }
 }
 
@@ -449,6 +456,8 @@ pub fn describe(study: &Study, model: &Model) -> String {
         let (law, k, f0) = match e.law {
             ElementLaw::Spring(sp) => ("spring", sp.stiffness * 1e-3, sp.preload),
             ElementLaw::Gas(_) => ("gas", 0.0, 0.0),
+            // Its hydraulic stiffness β·A²/V0 and its force at the supply pressure.
+            ElementLaw::Hydraulic(h) => ("hla", h.stiffness() * 1e-3, h.force(h.static_pressure())),
             // A contact shows its tangent stiffness at equilibrium (k1 when it is open).
             ElementLaw::Contact(c) => {
                 let d = model.equilibrium.deflections[i];

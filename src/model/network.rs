@@ -124,6 +124,115 @@ pub struct GasLaw {
     pub area: f64,
 }
 
+/// A hydraulic lash adjuster (HLA): a high-pressure oil chamber under a plunger, refilled
+/// from the oil gallery through a check valve and drained by leakage past the plunger
+/// (seed 004, eqs 14–16). Its chamber pressure `P` (gauge, Pa) is a state of its own:
+///
+/// - `dP/dt = β/V · (A·ẋ + Q_cv + Q_l)` (seed 004, eq 14, with `−dV/dt = A·ẋ`),
+///   `V = V0 − A·x`, the plunger compression `x` being the element's deflection `δ`;
+/// - check valve, into the chamber only: `Q_cv = C_d·S·sqrt(2Δp/ρ)`, `Δp = p_s − P > 0`
+///   (seed 004, eq 15), with a C¹ laminar branch below `Δp_t` (see
+///   [`HydraulicLaw::check_valve_flow`]);
+/// - leakage past the plunger: `Q_l = π·d·c³·(p_s − P)/(12·μ·L)` (seed 004, eq 16;
+///   out of the chamber while `P > p_s`);
+/// - force `F = F_s + A·max(P, 0)`: the plunger spring's preload plus the oil's push; it
+///   never pulls and never falls below what the spring gives (oil cannot pull the plunger
+///   down, a chamber under vacuum only stops pushing).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HydraulicLaw {
+    /// Plunger area `A = π d²/4`, m².
+    pub area: f64,
+    /// Chamber volume `V0` at zero deflection, m³.
+    pub volume: f64,
+    /// Effective bulk modulus β of the oil (entrained air included), Pa.
+    pub bulk_modulus: f64,
+    /// Gallery (supply) pressure `p_s`, gauge, Pa.
+    pub supply_pressure: f64,
+    /// Plunger spring preload `F_s`, N.
+    pub spring_preload: f64,
+    /// Check-valve orifice coefficient `C_d·S·sqrt(2/ρ)`, m³/(s·√Pa).
+    pub check_valve_coefficient: f64,
+    /// Pressure drop below which the check-valve flow follows the laminar branch, Pa.
+    pub laminar_pressure: f64,
+    /// Leakage conductance `π·d·c³/(12·μ·L)`, m³/(s·Pa).
+    pub leakage_conductance: f64,
+}
+
+impl HydraulicLaw {
+    /// Check-valve flow into the chamber for a pressure drop `dp = p_s − P` (m³/s); 0 for
+    /// `dp ≤ 0` (the valve closes against a higher chamber pressure).
+    ///
+    /// Above `Δp_t` the orifice law `Q_t·sqrt(dp/Δp_t)`; below it the cubic
+    /// `Q_t·s²·(5 − 3s)/2`, `s = dp/Δp_t`, which matches the orifice law's value and slope
+    /// at `Δp_t` and starts from zero flow with zero slope at `dp = 0` (C¹ throughout; its
+    /// largest slope is `25/18·Q_t/Δp_t`, at `s = 5/9`). Why: the square root's infinite
+    /// slope at `dp = 0` makes the pressure equation infinitely stiff at the valve's
+    /// opening, which explicit RK4 cannot integrate; the orifice law is not valid there
+    /// anyway (at `Δp_t` of half a bar the Reynolds number in the valve's gap is ~100,
+    /// laminar flow); and a spring-loaded ball opens progressively, its flow area growing
+    /// with `dp` from zero, so the flow starts with zero slope rather than with a kink
+    /// (a kink would also cost RK4 its order at every opening).
+    pub fn check_valve_flow(&self, dp: f64) -> f64 {
+        if dp <= 0.0 {
+            return 0.0;
+        }
+        let qt = self.check_valve_coefficient * self.laminar_pressure.sqrt();
+        if dp >= self.laminar_pressure {
+            self.check_valve_coefficient * dp.sqrt()
+        } else {
+            let s = dp / self.laminar_pressure;
+            qt * s * s * (5.0 - 3.0 * s) / 2.0
+        }
+    }
+
+    /// Leakage flow into the chamber at chamber pressure `p` (m³/s; negative while
+    /// `p > p_s`).
+    pub fn leakage_flow(&self, p: f64) -> f64 {
+        self.leakage_conductance * (self.supply_pressure - p)
+    }
+
+    /// Chamber volume at compression `x`, m³ (floored at 1 % of `V0`: a chamber squeezed
+    /// empty is a diverged integration that the pressure bound then reports).
+    pub fn chamber_volume(&self, x: f64) -> f64 {
+        (self.volume - self.area * x).max(0.01 * self.volume)
+    }
+
+    /// `dP/dt` (Pa/s) at pressure `p`, compression `x` and compression rate `x_rate`.
+    pub fn pressure_rate(&self, p: f64, x: f64, x_rate: f64) -> f64 {
+        let q = self.area * x_rate
+            + self.check_valve_flow(self.supply_pressure - p)
+            + self.leakage_flow(p);
+        self.bulk_modulus / self.chamber_volume(x) * q
+    }
+
+    /// Element force at chamber pressure `p`, N.
+    pub fn force(&self, p: f64) -> f64 {
+        self.spring_preload + self.area * p.max(0.0)
+    }
+
+    /// The pressure at rest: no motion, so check-valve and leakage flows must balance,
+    /// which they do only at `P = p_s` (both vanish there, and both push `P` towards it).
+    pub fn static_pressure(&self) -> f64 {
+        self.supply_pressure
+    }
+
+    /// Hydraulic stiffness of the trapped oil `β·A²/V0`, N/m (what the plunger feels
+    /// while the check valve is shut).
+    pub fn stiffness(&self) -> f64 {
+        self.bulk_modulus * self.area * self.area / self.volume
+    }
+
+    /// Fastest relaxation rate of the pressure equation, 1/s: `β/V0 · (∂Q/∂(p_s−P))`
+    /// at its largest, the check valve's steepest laminar slope plus the leakage.
+    /// A first-order mode `−λ` is RK4-stable for `λ·Δt < 2.79` (the oscillator's bound is
+    /// 2.83), so the step rule treats `λ` like an angular frequency.
+    pub fn relaxation_rate(&self) -> f64 {
+        let qt = self.check_valve_coefficient * self.laminar_pressure.sqrt();
+        self.bulk_modulus / self.volume
+            * (25.0 / 18.0 * qt / self.laminar_pressure + self.leakage_conductance)
+    }
+}
+
 /// The force law of an element.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "law", rename_all = "snake_case")]
@@ -134,6 +243,8 @@ pub enum ElementLaw {
     Contact(ContactLaw),
     /// Gas pressure on the valve head (an external force in cam angle).
     Gas(GasLaw),
+    /// Hydraulic lash adjuster: force from a chamber pressure that is a state of its own.
+    Hydraulic(HydraulicLaw),
 }
 
 /// What an element is to the metrics (which figures are reported for it).
@@ -366,6 +477,17 @@ impl Network {
         Ok(())
     }
 
+    /// Fastest pressure relaxation rate of the hydraulic elements, 1/s (0 without any).
+    pub fn fastest_relaxation_rate(&self) -> f64 {
+        self.elements
+            .iter()
+            .filter_map(|e| match e.law {
+                ElementLaw::Hydraulic(h) => Some(h.relaxation_rate()),
+                _ => None,
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Index of the first element with the given role.
     pub fn find_role(&self, role: Role) -> Option<usize> {
         self.elements.iter().position(|e| e.role == role)
@@ -390,6 +512,7 @@ impl Network {
                 // The exponent picks the integrator's fast path: part of the structure.
                 ElementLaw::Contact(c) => format!("C{};", c.hertz_exponent),
                 ElementLaw::Gas(_) => "G;".to_string(),
+                ElementLaw::Hydraulic(_) => "H;".to_string(),
             };
         }
         s

@@ -59,6 +59,10 @@ fn static_force(net: &Network, element: usize, delta: f64, cam: &CamState) -> (f
         ElementLaw::Contact(c) => (c.elastic_force(delta), c.tangent_stiffness(delta)),
         // An external load: force from the cam state, no stiffness.
         ElementLaw::Gas(g) => (g.area * cam.gas_pressure, 0.0),
+        // At rest the chamber sits at its flow balance, the supply pressure
+        // (`HydraulicLaw::static_pressure`); its force does not depend on the position
+        // (the plunger takes up whatever length the train leaves it), so no stiffness.
+        ElementLaw::Hydraulic(h) => (h.force(h.static_pressure()), 0.0),
     }
 }
 
@@ -196,6 +200,8 @@ pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
         let kt = match e.law {
             ElementLaw::Spring(s) => s.stiffness,
             ElementLaw::Gas(_) => 0.0,
+            // The trapped oil under the plunger (check valve shut): β·A²/V0.
+            ElementLaw::Hydraulic(h) => h.stiffness(),
             ElementLaw::Contact(c) => {
                 let t = c.tangent_stiffness(state.deflections[i]);
                 if t > 0.0 && state.forces[i] > 0.0 {

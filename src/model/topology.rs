@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use super::network::{
     ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, GasLaw,
-    HertzGeometry, Network, Projection, Role, SpringLaw, Term,
+    HertzGeometry, HydraulicLaw, Network, Projection, Role, SpringLaw, Term,
 };
 
 /// One variant's parameter values in SI, keyed `section.key` (the study's key names).
@@ -144,8 +144,49 @@ pub fn add_gas_force(net: &mut Network, v: &Values) {
     ));
 }
 
+/// The hydraulic law of a lash adjuster section (`[lash_adjuster]` keys, SI values; see
+/// [`crate::study::schema::lash_adjuster_section`]): seed 004, eqs 14–16.
+pub fn hydraulic_lash_adjuster_law(v: &Values, section: &str) -> HydraulicLaw {
+    let d = v.get(section, "plunger_diameter_mm");
+    let c = v.get(section, "radial_clearance_um");
+    HydraulicLaw {
+        area: std::f64::consts::PI * d * d / 4.0,
+        volume: v.get(section, "chamber_volume_mm3"),
+        bulk_modulus: v.get(section, "bulk_modulus_mpa"),
+        supply_pressure: v.get(section, "supply_pressure_bar"),
+        spring_preload: v.get(section, "spring_preload_n"),
+        // seed 004, eq 15: Q = C_d·S·sqrt(2Δp/ρ) = [C_d·S·sqrt(2/ρ)]·sqrt(Δp).
+        check_valve_coefficient: v.get(section, "discharge_coefficient")
+            * v.get(section, "check_valve_area_mm2")
+            * (2.0 / v.get(section, "oil_density_kg_m3")).sqrt(),
+        laminar_pressure: v.get(section, "laminar_below_bar"),
+        // seed 004, eq 16: Q = π·d·c³·Δp/(12·μ·L).
+        leakage_conductance: std::f64::consts::PI * d * c * c * c
+            / (12.0 * v.get(section, "viscosity_mpa_s") * v.get(section, "leakage_length_mm")),
+    }
+}
+
+/// A hydraulic lash adjuster element named `lash_adjuster` from the keys of `section`
+/// (normally `lash_adjuster`), acting on the deflection `Σ terms` (plunger compression,
+/// positive when the chamber is squeezed: e.g. `+1·tappet − 1·plunger` for a plunger
+/// below its housing in the valve-opening direction). Role `Structure`: it always
+/// pushes (at least the plunger spring's preload), so it has no contact loss of its own.
+/// For any topology that carries an HLA (the caller adds the plunger coordinate, mass
+/// `plunger_mass_g`, and the contact the plunger pushes on).
+pub fn hydraulic_lash_adjuster(v: &Values, section: &str, terms: Vec<Term>) -> Element {
+    element(
+        "lash_adjuster",
+        terms,
+        ElementLaw::Hydraulic(hydraulic_lash_adjuster_law(v, section)),
+        Role::Structure,
+    )
+}
+
 /// Cam → flat-faced bucket tappet (valve clearance between cam and tappet) → valve stem →
-/// valve, held by the valve spring on the seat. A light hold force keeps the tappet on
+/// valve, held by the valve spring on the seat. With a `[lash_adjuster]` section the
+/// tappet is hydraulic (seed 001, fig. 1a): a plunger coordinate sits between the bucket
+/// and the stem, the HLA between bucket and plunger, `stem_contact` between plunger and
+/// stem. A light hold force keeps the tappet on
 /// the stem between events (without it the tappet drifts across the clearance after
 /// seating: DESIGN §1, lessons).
 pub fn direct_acting(v: &Values) -> Network {
@@ -169,6 +210,16 @@ pub fn direct_acting(v: &Values) -> Network {
         ),
     ];
     let (tappet, valve) = (0, 1);
+    // The hydraulic tappet's plunger, index 2 when present.
+    let plunger = v.has("lash_adjuster").then(|| {
+        coordinates.push(coord(
+            "plunger",
+            CoordinateKind::Translation,
+            v.get("lash_adjuster", "plunger_mass_g"),
+            1.0,
+        ));
+        coordinates.len() - 1
+    });
     let mut cam = element(
         "cam_contact",
         vec![term(tappet, -1.0)],
@@ -186,15 +237,23 @@ pub fn direct_acting(v: &Values) -> Network {
     if let Some((cy, _)) = &bearing {
         cam.terms.push(term(*cy, 1.0));
     }
+    let stem_side = plunger.unwrap_or(tappet);
     let mut elements = vec![
         cam,
         element(
             "stem_contact",
-            vec![term(tappet, 1.0), term(valve, -1.0)],
+            vec![term(stem_side, 1.0), term(valve, -1.0)],
             ElementLaw::Contact(contact_law(v, "stem_contact")),
             Role::Contact,
         ),
     ];
+    if let Some(p) = plunger {
+        elements.push(hydraulic_lash_adjuster(
+            v,
+            "lash_adjuster",
+            vec![term(tappet, 1.0), term(p, -1.0)],
+        ));
+    }
     elements.extend(valve_spring(v, valve, &mut coordinates));
     elements.extend([
         element(

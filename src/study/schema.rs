@@ -407,6 +407,36 @@ pub fn gas_section() -> SectionSpec {
     }
 }
 
+/// The optional `[lash_adjuster]` section's numeric keys: a hydraulic lash adjuster
+/// (HLA) with a chamber pressure of its own (seed 004, eqs 14–16; law in
+/// [`crate::model::network::HydraulicLaw`], built by
+/// [`crate::model::topology::hydraulic_lash_adjuster`]). Seed 004 prints the equations
+/// but no values; the defaults are a typical passenger-car HLA (assumed). The keys that
+/// set the pressure equation's fastest rate (volume, bulk modulus, check valve, laminar
+/// transition) are fixed, so the nominal network's rate sets every variant's step.
+pub fn lash_adjuster_section() -> SectionSpec {
+    SectionSpec {
+        name: "lash_adjuster",
+        doc: "hydraulic lash adjuster: plunger on an oil chamber refilled by a check valve, drained by leakage (seed 004, eqs 14–16); takes up the valve clearance",
+        optional: true,
+        params: vec![
+            p("plunger_mass_g", "g", 1e-3, Rule::Positive, Some(10.0), "plunger mass (a coordinate of its own between the tappet and the valve stem)"),
+            p("plunger_diameter_mm", "mm", 1e-3, Rule::Positive, Some(11.0), "plunger diameter d: area A = π d²/4, leakage perimeter π d"),
+            fixed("chamber_volume_mm3", "mm³", 1e-9, Rule::Positive, Some(400.0), "high-pressure chamber volume V0 at zero compression"),
+            fixed("bulk_modulus_mpa", "MPa", 1e6, Rule::Positive, Some(1000.0), "effective bulk modulus β of the oil, entrained air included (hydraulic stiffness β·A²/V0)"),
+            p("supply_pressure_bar", "bar", 1e5, Rule::NonNegative, Some(3.0), "gallery pressure p_s behind the check valve, gauge"),
+            p("spring_preload_n", "N", 1.0, Rule::NonNegative, Some(10.0), "plunger spring preload F_s (the force never falls below it)"),
+            fixed("check_valve_area_mm2", "mm²", 1e-6, Rule::Positive, Some(0.25), "check valve flow area S at its open lift"),
+            fixed("discharge_coefficient", "—", 1.0, Rule::Range(0.01, 1.0), Some(0.7), "check valve discharge coefficient C_d"),
+            fixed("oil_density_kg_m3", "kg/m³", 1.0, Rule::Positive, Some(850.0), "oil density ρ"),
+            fixed("laminar_below_bar", "bar", 1e5, Rule::Positive, Some(0.5), "check-valve pressure drop Δp_t below which the flow is laminar (C¹ cubic from zero flow and slope instead of the orifice square root, whose infinite slope at 0 RK4 cannot integrate)"),
+            p("radial_clearance_um", "µm", 1e-6, Rule::Positive, Some(4.0), "radial clearance c between plunger and housing (leakage ∝ c³)"),
+            p("leakage_length_mm", "mm", 1e-3, Rule::Positive, Some(6.0), "leakage length L along the plunger"),
+            p("viscosity_mpa_s", "mPa·s", 1e-3, Rule::Positive, Some(10.0), "dynamic viscosity μ of the oil at running temperature"),
+        ],
+    }
+}
+
 /// Topologies valvetol can build.
 pub const TOPOLOGIES: [&str; 4] = ["direct_acting", "rocker_roller", "pushrod", "desmodromic"];
 
@@ -436,6 +466,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
                 optional: true,
                 params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "valve clearance (lash)")],
             },
+            lash_adjuster_section(),
             SectionSpec {
                 name: "cam_contact",
                 doc: "cam–tappet contact",

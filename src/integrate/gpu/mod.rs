@@ -465,6 +465,19 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             layout::SHADER_MAX_COORDINATES
         )));
     }
+    // The shader carries no first-order element state yet: a hydraulic lash adjuster's
+    // chamber pressure would be missing from it, so such a network is refused and the
+    // runner integrates it on the CPU (with a warning) rather than return wrong numbers.
+    if let Some(e) = net
+        .elements
+        .iter()
+        .find(|e| matches!(e.law, ElementLaw::Hydraulic(_)))
+    {
+        return Err(GpuError::Unsupported(format!(
+            "hydraulic lash adjuster `{}`: the GPU backend has no chamber-pressure state",
+            e.name
+        )));
+    }
     let shapes = net
         .elements
         .iter()
@@ -483,6 +496,8 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 *slot = projection_code(t.projection);
             }
             match e.law {
+                // Refused above: the shader has no chamber-pressure state.
+                ElementLaw::Hydraulic(_) => {}
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
                 ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
                 ElementLaw::Contact(c) => {
@@ -542,6 +557,8 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
         ..Default::default()
     };
     match e.law {
+        // Refused by `structure` before any parameter is packed.
+        ElementLaw::Hydraulic(_) => {}
         ElementLaw::Gas(g) => {
             p.k0 = g.area as f32;
         }

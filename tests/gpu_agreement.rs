@@ -3,15 +3,20 @@
 //!
 //! Needs a wgpu adapter (in CI: Mesa's lavapipe). With `CI=true` a missing adapter fails
 //! the test; otherwise the test prints why it skips and passes.
+//!
+//! A study with a hydraulic lash adjuster is the exception: the shader has no
+//! chamber-pressure state yet, so the GPU backend must refuse it (`GpuError::Unsupported`,
+//! which sends the runner to the CPU) rather than integrate it without its oil.
 
 mod common;
 
 use std::path::PathBuf;
 
-use valvetol::integrate::gpu::{self, GpuContext};
+use valvetol::integrate::gpu::{self, GpuContext, GpuError};
 use valvetol::integrate::plan::Excitation;
 use valvetol::integrate::{self, PreparedVariant, VariantResult};
 use valvetol::metrics::{MetricLayout, Status};
+use valvetol::model::network::ElementLaw;
 use valvetol::model::Model;
 use valvetol::runner;
 use valvetol::study::Study;
@@ -268,6 +273,10 @@ fn gpu_matches_cpu_on_every_study() {
     for path in studies() {
         // Small samples; two revolutions, one of them settling, keep CI time low.
         let c = case(&path, 24, 2, 1);
+        if has_hydraulic_element(&c) {
+            assert_refused(&ctx, &c);
+            continue;
+        }
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
             if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {
@@ -287,6 +296,57 @@ fn gpu_matches_cpu_on_every_study() {
         "  flags compared: {}, differing within the threshold margins: {}",
         tally.flags, tally.borderline
     );
+}
+
+fn has_hydraulic_element(c: &Case) -> bool {
+    c.model
+        .nominal
+        .elements
+        .iter()
+        .any(|e| matches!(e.law, ElementLaw::Hydraulic(_)))
+}
+
+/// The GPU backend refuses a hydraulic lash adjuster: no numbers, an `Unsupported` error
+/// naming the element.
+fn assert_refused(ctx: &GpuContext, c: &Case) {
+    let r = gpu::run_speed_gpu(
+        ctx,
+        &c.variants,
+        &c.excitations[0],
+        &c.model.layout,
+        &|_| {},
+    );
+    match r {
+        Err(GpuError::Unsupported(m)) => {
+            assert!(m.contains("lash_adjuster"), "{}: {m}", c.name);
+            eprintln!("  {}: refused on the GPU ({m})", c.name);
+        }
+        Err(e) => panic!("{}: expected Unsupported, got {e}", c.name),
+        Ok(_) => panic!("{}: the GPU integrated a hydraulic lash adjuster", c.name),
+    }
+}
+
+/// A tiny train with a hydraulic tappet: the GPU refuses it, and a run asking for the GPU
+/// is integrated on the CPU with the reason among its warnings.
+#[test]
+fn hydraulic_lash_adjuster_falls_back_to_the_cpu() {
+    let Some(ctx) = context() else { return };
+    let text = common::stiff_direct_acting("1500", "150", "\n[lash_adjuster]\n")
+        .replace("seed = 7", "seed = 7\nbackend = \"gpu\"");
+    let c = case_of(
+        common::parse(&text),
+        "hydraulic tappet train".into(),
+        8,
+        2,
+        1,
+    );
+    assert_refused(&ctx, &c);
+    let out = common::run(&text);
+    let warned = out
+        .warnings
+        .iter()
+        .any(|w| w.contains("hydraulic lash adjuster"));
+    assert!(warned, "warnings: {:?}", out.warnings);
 }
 
 /// A tiny train whose valve is loaded by a large gas force while it is open (up to

@@ -155,6 +155,12 @@ pub fn trace_csv(t: &Trace) -> anyhow::Result<Vec<u8>> {
     for e in &t.network.elements {
         head.push(format!("{}_force_n", e.name));
     }
+    // A hydraulic lash adjuster's chamber pressure, gauge (its own state).
+    for e in &t.network.elements {
+        if matches!(e.law, crate::model::network::ElementLaw::Hydraulic(_)) {
+            head.push(format!("{}_pressure_bar", e.name));
+        }
+    }
     w.write_record(&head)?;
     let kin = t.kinematic_valve_lift();
     let r = &t.recording;
@@ -172,6 +178,9 @@ pub fn trace_csv(t: &Trace) -> anyhow::Result<Vec<u8>> {
         }
         for f in &r.force[i] {
             row.push(format!("{f}"));
+        }
+        for p in r.pressure.get(i).into_iter().flatten() {
+            row.push(format!("{}", p * 1e-5));
         }
         w.write_record(&row)?;
     }

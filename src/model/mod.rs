@@ -228,6 +228,15 @@ impl Model {
                 ),
             ));
         }
+        // A hydraulic lash adjuster keeps the train free of clearance: both at once would
+        // be a train that cannot exist.
+        if study.components.contains_key("lash_adjuster") && lash_max_at_cam > 0.0 {
+            return Err(study.error(
+                "lash",
+                "clearance_mm",
+                "a hydraulic lash adjuster ([lash_adjuster]) takes up the valve clearance: expected no [lash] section (or clearance_mm = 0)",
+            ));
+        }
         let ramp_height = match &cam {
             CamProfile::Event(c) => c
                 .opening_ramp

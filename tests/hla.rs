@@ -370,3 +370,91 @@ fn the_plunger_trajectory_converges_as_the_step_is_halved() {
         "h/2 vs h/4 differ by {d12} m"
     );
 }
+
+#[test]
+fn the_modes_see_the_oil_column_and_the_step_resolves_the_check_valve() {
+    use valvetol::model::statics::{self, CamState, StaticState};
+    let h = law();
+    // The bench: the plunger on the oil column alone (the load has no stiffness), so its
+    // one mode is sqrt(β·A²/V0 / m)/2π; written from the parameters, not from the law.
+    // (The bench has no static equilibrium of its own: the oil's static force does not
+    // depend on the position, so the state is given.)
+    let net = bench(100.0);
+    let state = StaticState {
+        u: vec![0.0],
+        deflections: vec![0.0, 0.0],
+        forces: vec![100.0, 100.0],
+        iterations: 0,
+        residual: 0.0,
+    };
+    let modes = statics::modes(&net, &state, &CamState::BASE_CIRCLE);
+    let k = 1e9 * h.area * h.area / 400e-9;
+    let expected = (k / M).sqrt() / (2.0 * PI);
+    // 1e-12: one eigenvalue of a 1×1 matrix, round-off only.
+    assert!(
+        (modes[0].frequency_hz / expected - 1.0).abs() < 1e-12,
+        "{} Hz, expected {expected} Hz",
+        modes[0].frequency_hz
+    );
+    // The seed 001 train: the check valve's fastest rate λ = β/V0·(25/18·Q_t/Δp_t + G)
+    // sets the step (0.25/λ), faster than any mechanical mode there.
+    let (study, model) = seed001(2000.0, 1, 1);
+    let qt = h.check_valve_coefficient * (0.5e5f64).sqrt();
+    let lambda = 1e9 / 400e-9 * (25.0 / 18.0 * qt / 0.5e5 + h.leakage_conductance);
+    let mechanical = model
+        .modes
+        .iter()
+        .map(|m| m.frequency_hz)
+        .fold(0.0, f64::max);
+    assert!(
+        lambda / (2.0 * PI) > mechanical,
+        "λ/2π {} Hz",
+        lambda / (2.0 * PI)
+    );
+    // At rest the chamber sits at the supply pressure: the static force of the train's
+    // lash adjuster is F_s + A·p_s (10 N + 28.5 N), round-off only.
+    let e = model
+        .nominal
+        .elements
+        .iter()
+        .position(|e| e.name == "lash_adjuster")
+        .unwrap();
+    let f = model.equilibrium.forces[e];
+    assert!(
+        (f - (10.0 + h.area * 3e5)).abs() < 1e-9,
+        "static force {f} N"
+    );
+    let plan = plan::plan_for_study(&study, &model, 2000.0).unwrap();
+    // The grid rounds the step down to a whole number of steps per revolution: within
+    // one step in 17 000.
+    let ratio = plan.step * lambda / 0.25;
+    assert!(ratio <= 1.0 && ratio > 0.9999, "λ·Δt / 0.25 = {ratio}");
+}
+
+#[test]
+fn a_step_too_long_for_the_check_valve_is_reported_as_diverged() {
+    // 200 µs: ω·Δt ≈ 4.2 for the plunger on the oil column (RK4 is stable below 2.83),
+    // so its oscillation grows without bound once the check valve has shut; a drained
+    // chamber squeezed by 500 N must end as Diverged, not as numbers. (A step too long for
+    // the check valve alone does not diverge: the valve is one-sided and shuts on any
+    // overshoot, so the step rule, not the divergence check, guards that accuracy.)
+    let load = 500.0;
+    let net = bench(load);
+    let layout = MetricLayout::new(&net, 1);
+    let mut rec = Recording {
+        every: 1,
+        ..Default::default()
+    };
+    let exc = still(0.02, 100);
+    let (status, metrics) = cpu::integrate_recorded_from_pressure(
+        &net,
+        &CamErrors::default(),
+        &[0.0],
+        &[0.0],
+        &exc,
+        &layout,
+        &mut rec,
+    );
+    assert_eq!(status, Status::Diverged);
+    assert!(metrics.iter().all(|m| m.is_nan()));
+}

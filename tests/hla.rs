@@ -126,7 +126,7 @@ fn run_bench(load: f64, p0: f64, duration: f64) -> Recording {
         every: 1,
         ..Default::default()
     };
-    // 1 µs: λ·Δt = 0.14 for the check valve's fastest relaxation, ω·Δt = 0.02 for the
+    // 1 µs: λ·Δt = 0.13 for the check valve's fastest relaxation, ω·Δt = 0.02 for the
     // plunger on the oil column.
     let exc = still(duration, (duration / 1e-6).round() as usize);
     let (status, _) = cpu::integrate_recorded_from_pressure(

@@ -541,6 +541,15 @@ pub fn describe(study: &Study, model: &Model) -> String {
     s += &table(&model.modes);
     s += "\nNatural frequencies with the cam contact left out (the cam a separate body: how seed 000 table 3 reads)\n";
     s += &table(&modes_without_cam_contact(model));
+    let lambda = model.nominal.fastest_relaxation_rate();
+    if lambda > 0.0 {
+        s += &format!(
+            "\nHydraulic lash adjuster: fastest pressure relaxation λ = {:.4e} 1/s (check valve \
+             open), taken as {:.1} Hz by the step rule\n",
+            lambda,
+            lambda / (2.0 * PI)
+        );
+    }
     s
 }
 

@@ -413,7 +413,8 @@ pub fn gas_section() -> SectionSpec {
 /// [`crate::model::topology::hydraulic_lash_adjuster`]). Seed 004 prints the equations
 /// but no values; the defaults are a typical passenger-car HLA (assumed). The keys that
 /// set the pressure equation's fastest rate (volume, bulk modulus, check valve, laminar
-/// transition) are fixed, so the nominal network's rate sets every variant's step.
+/// transition) are fixed, so the nominal network's rate sets every variant's step (the
+/// leakage, which may scatter, is 6e-5 of that rate).
 pub fn lash_adjuster_section() -> SectionSpec {
     SectionSpec {
         name: "lash_adjuster",

@@ -250,3 +250,63 @@ fn seating_force_is_the_closing_impact_not_the_gas_load_on_the_closed_valve() {
         rest + gas
     );
 }
+
+/// The same finger with its pivot on a hydraulic lash adjuster (all `[lash_adjuster]`
+/// defaults: plunger 11 mm, spring 10 N, supply 3 bar gauge) instead of `[pivot]`.
+fn finger_on_hla() -> String {
+    FINGER.replace(
+        "[pivot]\nmass_g = 15\nstiffness_n_per_mm = 2.5e4\npreload_n = 20\n",
+        "[lash_adjuster]\nplunger_mass_g = 15\n",
+    )
+}
+
+#[test]
+fn on_a_hydraulic_lash_adjuster_the_pivot_carries_spring_plus_supply_pressure() {
+    let text = finger_on_hla();
+    assert!(
+        text.contains("[lash_adjuster]"),
+        "the [pivot] section was replaced"
+    );
+    let model = Model::new(&common::parse(&text)).expect("model");
+    let eq = &model.equilibrium;
+    let f = |name: &str| eq.forces[index(&model, name)];
+    // At rest the chamber sits at the supply pressure (the one pressure where check-valve
+    // and leakage flows balance), so the HLA pushes with F_s + A·p_s =
+    // 10 + π·0.011²/4 · 3e5 = 38.51 N whatever the plunger's travel; the lever balance
+    // about the pivot holds to Newton's tolerance as with the mechanical pivot.
+    let expected = 10.0 + std::f64::consts::PI * 0.011f64.powi(2) / 4.0 * 3e5;
+    assert!(
+        (f("lash_adjuster") - expected).abs() < 1e-6 * expected,
+        "HLA {} N against {expected} N",
+        f("lash_adjuster")
+    );
+    assert!((f("finger_valve") / f("cam_contact") - 0.625).abs() < 1e-8);
+    assert!((f("lash_adjuster") - (f("cam_contact") - f("finger_valve"))).abs() < 1e-6);
+    // Both supports at once, or none, is refused naming the section.
+    let both = text.replace(
+        "[lash_adjuster]",
+        "[pivot]\nmass_g = 15\nstiffness_n_per_mm = 2.5e4\n\n[lash_adjuster]",
+    );
+    let e = Model::new(&common::parse(&both)).unwrap_err().to_string();
+    assert!(e.contains("exactly one support"), "{e}");
+}
+
+#[test]
+fn a_finger_on_a_lash_adjuster_runs_with_contact_kept_at_moderate_speed() {
+    // 4 variants, 1000 rpm camshaft: the HLA neither pumps the finger off the valve nor
+    // lets the cam contact go (the chamber stays near supply pressure between events).
+    let text = finger_on_hla().replace(
+        "samples = 1",
+        "samples = 4\nrevolutions = 2\nsettling_revolutions = 1",
+    );
+    let out = common::run(&text);
+    let loss = out
+        .model
+        .layout
+        .index("cam_contact_loss")
+        .expect("cam contact monitored");
+    for r in &out.results[0] {
+        assert_eq!(r.status, valvetol::metrics::Status::Ok);
+        assert_eq!(r.metrics[loss], 0.0, "cam contact lost");
+    }
+}

@@ -228,6 +228,27 @@ impl Model {
                 ),
             ));
         }
+        // The finger's pivot is held either by a mechanical support or by an HLA.
+        if study.topology == "finger_follower" {
+            let pivot = study.components.contains_key("pivot");
+            let hla = study.components.contains_key("lash_adjuster");
+            if pivot == hla {
+                return Err(study.error(
+                    if pivot { "lash_adjuster" } else { "pivot" },
+                    "",
+                    "the finger's pivot needs exactly one support: a [pivot] section (mechanical) or a [lash_adjuster] section (hydraulic)",
+                ));
+            }
+        }
+        // A hydraulic lash adjuster keeps the train free of clearance: both at once would
+        // be a train that cannot exist.
+        if study.components.contains_key("lash_adjuster") && lash_max_at_cam > 0.0 {
+            return Err(study.error(
+                "lash",
+                "clearance_mm",
+                "a hydraulic lash adjuster ([lash_adjuster]) takes up the valve clearance: expected no [lash] section (or clearance_mm = 0)",
+            ));
+        }
         let ramp_height = match &cam {
             CamProfile::Event(c) => c
                 .opening_ramp
@@ -409,11 +430,18 @@ impl Model {
     /// network's and the stiffest corner's. The step is chosen from it, so a variant
     /// drawn at the stiff end of its tolerances is integrated as accurately as the
     /// nominal one (and the grid still depends on the study alone, not on the samples).
+    ///
+    /// A hydraulic lash adjuster's pressure equation adds a first-order mode `−λ`
+    /// ([`network::HydraulicLaw::relaxation_rate`]): RK4's stability bound for it
+    /// (`λ·Δt < 2.79`) is the oscillator's (`ω·Δt < 2.83`) to 1.5 %, so it enters as the
+    /// frequency `λ/2π` (its stiffness `β·A²/V` is already in the modes).
     pub fn highest_frequency_hz(&self) -> f64 {
+        let relaxation_hz = self.nominal.fastest_relaxation_rate() / (2.0 * std::f64::consts::PI);
         self.modes
             .iter()
             .map(|m| m.frequency_hz)
             .fold(self.corner_frequency_hz, f64::max)
+            .max(relaxation_hz)
     }
 }
 
@@ -449,6 +477,8 @@ pub fn describe(study: &Study, model: &Model) -> String {
         let (law, k, f0) = match e.law {
             ElementLaw::Spring(sp) => ("spring", sp.stiffness * 1e-3, sp.preload),
             ElementLaw::Gas(_) => ("gas", 0.0, 0.0),
+            // Its hydraulic stiffness β·A²/V0 and its force at the supply pressure.
+            ElementLaw::Hydraulic(h) => ("hla", h.stiffness() * 1e-3, h.force(h.static_pressure())),
             // A contact shows its tangent stiffness at equilibrium (k1 when it is open).
             ElementLaw::Contact(c) => {
                 let d = model.equilibrium.deflections[i];
@@ -523,6 +553,15 @@ pub fn describe(study: &Study, model: &Model) -> String {
     s += &table(&model.modes);
     s += "\nNatural frequencies with the cam contact left out (the cam a separate body: how seed 000 table 3 reads)\n";
     s += &table(&modes_without_cam_contact(model));
+    let lambda = model.nominal.fastest_relaxation_rate();
+    if lambda > 0.0 {
+        s += &format!(
+            "\nHydraulic lash adjuster: fastest pressure relaxation λ = {:.4e} 1/s (check valve \
+             open), taken as {:.1} Hz by the step rule\n",
+            lambda,
+            lambda / (2.0 * PI)
+        );
+    }
     s
 }
 

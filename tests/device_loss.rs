@@ -42,56 +42,14 @@ fn context(fault: Fault, max_batch_lanes: usize) -> Option<GpuContext> {
     }
 }
 
-/// A direct-acting train with contacts of 1e8 N/m (softer than `common`'s, so a
-/// revolution takes ~7 000 steps and the software adapter gets through the test in
-/// seconds), the preload scattered so the variants differ, at two camshaft speeds,
-/// 1 settling + 1 measured revolution.
+/// `common::stiff_direct_acting` with its contacts softened to 1e8 N/m (so a revolution
+/// takes ~7 000 steps and the software adapter gets through the test in seconds), the
+/// preload scattered so the variants differ, at two camshaft speeds, 1 settling + 1
+/// measured revolution.
 fn study_text(samples: u64) -> String {
-    format!(
-        r#"
-[study]
-name = "device loss test train"
-topology = "direct_acting"
-samples = {samples}
-seed = 11
-camshaft_rpm = [2500, 3000]
-revolutions = 2
-settling_revolutions = 1
-
-[cam]
-law = "cycloidal"
-base_radius_mm = 30
-lift_mm = 8
-open_deg = 110
-rise_deg = 70
-return_deg = 70
-width_mm = 15
-
-[tappet]
-mass_g = 40
-hold_force_n = 2
-
-[cam_contact]
-stiffness_n_per_mm = 1e5
-damping_n_s_per_m = 1000
-
-[stem_contact]
-stiffness_n_per_mm = 1e5
-damping_n_s_per_m = 1000
-
-[valve]
-mass_g = 60
-
-[valve_spring]
-rate_n_per_mm = 30
-preload_n = {{ nominal = 250, tol = 20 }}
-damping_n_s_per_m = 2
-
-[seat]
-stiffness_n_per_mm = 1e5
-damping_n_s_per_m = 520
-"#
-    )
+    common::stiff_direct_acting("[2500, 3000]", "{ nominal = 250, tol = 20 }", "")
+        .replacen("samples = 16", &format!("samples = {samples}"), 1)
+        .replace("stiffness_n_per_mm = 1e6", "stiffness_n_per_mm = 1e5")
 }
 
 fn run_gpu(ctx: GpuContext, samples: u64) -> RunOutput {

@@ -7,48 +7,12 @@
 
 mod common;
 
-use std::f64::consts::PI;
-
 use statrs::distribution::{ContinuousCDF, Normal};
 use valvetol::sampling::Sampler;
 use valvetol::stats::{self, Verdict};
 
 fn phi(z: f64) -> f64 {
     Normal::new(0.0, 1.0).unwrap().cdf(z)
-}
-
-/// Quasi-static critical preload of the test train at `rpm` (tests/probability.rs):
-/// the follower jumps iff the preload is below max over the deceleration of
-/// m_eff ω² (−h'') + H − k h.
-fn critical_preload(rpm: f64) -> f64 {
-    let w = rpm * 2.0 * PI / 60.0;
-    let (lift, beta, k, hold, m_eff) = (8e-3, 70f64.to_radians(), 30e3, 2.0, 0.100);
-    let mut f_crit = f64::NEG_INFINITY;
-    for i in 1..20000 {
-        let u = i as f64 / 20000.0;
-        let h = lift * (u - (2.0 * PI * u).sin() / (2.0 * PI));
-        let h2 = 2.0 * PI * lift / (beta * beta) * (2.0 * PI * u).sin();
-        if h2 < 0.0 {
-            f_crit = f_crit.max(m_eff * w * w * -h2 + hold - k * h);
-        }
-    }
-    f_crit
-}
-
-/// The speed (rpm, rounded) at which a 150 N preload is critical, and the critical
-/// preload there.
-fn critical_speed() -> (f64, f64) {
-    let (mut lo, mut hi) = (500.0, 20000.0);
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if critical_preload(mid) < 150.0 {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    let rpm = (0.5 * (lo + hi)).round();
-    (rpm, critical_preload(rpm))
 }
 
 /// Exact probability that preload ~ N(mean, sd) truncated below at 1 N is below `x`.
@@ -167,7 +131,7 @@ fn importance_estimate_of_a_rare_contact_loss_covers_the_exact_probability() {
     // with probability ≈ 1e-3 (exact from the quasi-static threshold). The dynamic
     // threshold sits ~3 N from the quasi-static one (tests/probability.rs, measured):
     // 0.02 sd, moving p by ≈ 6 %, inside the weighted interval's ≈ ±20 % at N = 400.
-    let (rpm, f_crit) = critical_speed();
+    let (rpm, f_crit) = common::critical_speed();
     let (mean, sd) = (f_crit + 3.09 * 150.0, 150.0);
     let exact = exact_below(f_crit, mean, sd);
     let extra = r#"
@@ -224,7 +188,7 @@ fn importance_and_plain_estimates_agree_on_a_likely_contact_loss() {
     // sampling (score widened ×1.5) at N = 120 each: their 95 % intervals must overlap,
     // and each must cover the exact value (±0.07 wide at this N against a ≈ 0.005 shift
     // of the dynamic threshold).
-    let (rpm, f_crit) = critical_speed();
+    let (rpm, f_crit) = common::critical_speed();
     let (mean, sd) = (f_crit + 150.0, 150.0);
     let exact = exact_below(f_crit, mean, sd);
     let plain = common::run(&train(rpm, mean, sd, 120, ""));

@@ -296,6 +296,21 @@ pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
     Ok(p.html)
 }
 
+/// Dashed limit lines of the criteria of `kind` (`quantile`, `probability`) on `metric`,
+/// for a chart against speed (every speed the criterion applies to shares the line).
+fn limit_marks(s: &SummaryFile, kind: &str, metric: &str) -> Vec<Mark> {
+    s.criteria
+        .iter()
+        .filter(|c| c.target.kind == kind && c.target.metric_name() == metric)
+        .map(|c| Mark {
+            at: c.limit,
+            label: format!("limit {}", charts::tick(c.limit)),
+            colour: colour::LIMIT,
+            dashed: true,
+        })
+        .collect()
+}
+
 fn figure(id: &str, svg: &str, label: &str, caption: &str) -> String {
     format!(
         "<figure id=\"{}\">{}<figcaption>{}</figcaption></figure>\n",
@@ -928,17 +943,7 @@ impl Page<'_> {
             if lines.is_empty() {
                 continue;
             }
-            let hmarks: Vec<Mark> = s
-                .criteria
-                .iter()
-                .filter(|c| c.target.kind == "quantile" && c.target.metric_name() == m)
-                .map(|c| Mark {
-                    at: c.limit,
-                    label: format!("limit {}", charts::tick(c.limit)),
-                    colour: colour::LIMIT,
-                    dashed: true,
-                })
-                .collect();
+            let hmarks = limit_marks(s, "quantile", &m);
             let svg = charts::line_plot(&LinePlot {
                 title: format!("{m} against speed"),
                 x_desc: "camshaft speed (rpm)".into(),
@@ -1091,17 +1096,7 @@ impl Page<'_> {
             if points.is_empty() {
                 continue;
             }
-            let limits: Vec<Mark> = s
-                .criteria
-                .iter()
-                .filter(|c| c.target.kind == "probability" && c.target.metric_name() == e)
-                .map(|c| Mark {
-                    at: c.limit,
-                    label: format!("limit {}", charts::tick(c.limit)),
-                    colour: colour::LIMIT,
-                    dashed: true,
-                })
-                .collect();
+            let limits = limit_marks(s, "probability", &e);
             let svg = charts::probability_plot(
                 &format!("P({e}) against speed"),
                 &points,

@@ -75,3 +75,38 @@ pub fn run(text: &str) -> RunOutput {
     let _ = Model::new(&s).unwrap_or_else(|e| panic!("model: {e}"));
     runner::run(s, &|_, _| {}).unwrap_or_else(|e| panic!("run: {e}"))
 }
+
+/// Quasi-static critical preload (N) of the `stiff_direct_acting` train at camshaft
+/// `rpm`: the follower jumps iff the preload is below the largest, over the
+/// deceleration, of `m_eff ω² (−h'') + H − k h` (cycloidal closed form; tests/probability.rs).
+pub fn critical_preload(rpm: f64) -> f64 {
+    use std::f64::consts::PI;
+    let w = rpm * 2.0 * PI / 60.0;
+    let (lift, beta, k, hold, m_eff) = (8e-3, 70f64.to_radians(), 30e3, 2.0, 0.100);
+    let mut f_crit = f64::NEG_INFINITY;
+    for i in 1..20000 {
+        let u = i as f64 / 20000.0;
+        let h = lift * (u - (2.0 * PI * u).sin() / (2.0 * PI));
+        let h2 = 2.0 * PI * lift / (beta * beta) * (2.0 * PI * u).sin();
+        if h2 < 0.0 {
+            f_crit = f_crit.max(m_eff * w * w * -h2 + hold - k * h);
+        }
+    }
+    f_crit
+}
+
+/// The camshaft speed (rpm, rounded) at which a 150 N preload is critical, by bisection,
+/// and the critical preload at that rounded speed.
+pub fn critical_speed() -> (f64, f64) {
+    let (mut lo, mut hi) = (500.0, 20000.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if critical_preload(mid) < 150.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let rpm = (0.5 * (lo + hi)).round();
+    (rpm, critical_preload(rpm))
+}

@@ -59,6 +59,15 @@ fn contact_law(v: &Values, section: &str) -> ContactLaw {
     }
 }
 
+/// The `[lash]` section's valve clearance, m (0 without the section).
+fn valve_clearance(v: &Values) -> f64 {
+    if v.has("lash") {
+        v.get("lash", "clearance_mm")
+    } else {
+        0.0
+    }
+}
+
 fn contact_modulus(v: &Values) -> f64 {
     // seed 003, eq 15: 1/E_m = (1 − ν_f²)/E_f + (1 − ν_c²)/E_c
     let (ec, nc) = (
@@ -191,11 +200,7 @@ pub fn hydraulic_lash_adjuster(v: &Values, section: &str, terms: Vec<Term>) -> E
 /// the stem between events (without it the tappet drifts across the clearance after
 /// seating: DESIGN §1, lessons).
 pub fn direct_acting(v: &Values) -> Network {
-    let lash = if v.has("lash") {
-        v.get("lash", "clearance_mm")
-    } else {
-        0.0
-    };
+    let lash = valve_clearance(v);
     let mut coordinates = vec![
         coord(
             "tappet",
@@ -295,11 +300,7 @@ pub fn direct_acting(v: &Values) -> Network {
 /// - the valve spring K_rs with preload `K_rs·δ_rs` on the valve; the seat is optional
 ///   (seed 000 has none: the spring holds the chain on the cam).
 pub fn rocker_roller(v: &Values) -> Network {
-    let lash = if v.has("lash") {
-        v.get("lash", "clearance_mm")
-    } else {
-        0.0
-    };
+    let lash = valve_clearance(v);
     let l1 = v.get("rocker", "follower_arm_mm");
     let l2 = v.get("rocker", "valve_arm_mm");
     let ratio = l2 / l1;
@@ -623,11 +624,7 @@ fn camshaft_bearing(v: &Values, coordinates: &mut Vec<Coordinate>) -> Option<(us
 /// enters the cam geometry (curvature, Hertz stress) but the side load it puts on the
 /// lifter bore is not modelled.
 pub fn pushrod(v: &Values) -> Network {
-    let lash = if v.has("lash") {
-        v.get("lash", "clearance_mm")
-    } else {
-        0.0
-    };
+    let lash = valve_clearance(v);
     let l1 = v.get("rocker", "follower_arm_mm");
     let l2 = v.get("rocker", "valve_arm_mm");
     let half_rod = 0.5 * v.get("pushrod", "mass_g");

@@ -321,6 +321,26 @@ fn mass_section(name: &'static str, doc: &'static str) -> SectionSpec {
     }
 }
 
+/// The valve seat, a stiff one-sided contact with seed 001's defaults.
+fn seat_section() -> SectionSpec {
+    SectionSpec {
+        name: "seat",
+        doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
+        optional: false,
+        params: contact_params(Some(1.0e5), 520.0),
+    }
+}
+
+/// The valve spring of the newer topologies, lumped or as a chain of coil masses.
+fn valve_spring_section() -> SectionSpec {
+    SectionSpec {
+        name: "valve_spring",
+        doc: "valve spring, lumped or as a chain of coil masses",
+        optional: false,
+        params: spring_params(None, None),
+    }
+}
+
 /// The `[cam]` section's numeric keys (law, table_file and profile_error_order are read apart).
 pub fn cam_section() -> SectionSpec {
     SectionSpec {
@@ -493,12 +513,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
                 optional: false,
                 params: spring_params(None, None),
             },
-            SectionSpec {
-                name: "seat",
-                doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
-                optional: false,
-                params: contact_params(Some(1.0e5), 520.0),
-            },
+            seat_section(),
             camshaft_line_of_lift(),
         ]),
         "rocker_roller" => Some(vec![
@@ -661,18 +676,8 @@ fn pushrod_sections() -> Vec<SectionSpec> {
             params: vec![p("clearance_mm", "mm", 1e-3, Rule::NonNegative, Some(0.0), "valve clearance (lash)")],
         },
         mass_section("valve", "the valve (retainer and cotters included)"),
-        SectionSpec {
-            name: "valve_spring",
-            doc: "valve spring, lumped or as a chain of coil masses",
-            optional: false,
-            params: spring_params(None, None),
-        },
-        SectionSpec {
-            name: "seat",
-            doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
-            optional: false,
-            params: contact_params(Some(1.0e5), 520.0),
-        },
+        valve_spring_section(),
+        seat_section(),
         camshaft_line_of_lift(),
     ]
 }
@@ -721,18 +726,8 @@ fn finger_follower_sections() -> Vec<SectionSpec> {
             params: contact_params(None, 0.0),
         },
         mass_section("valve", "the valve (retainer and cotters included)"),
-        SectionSpec {
-            name: "valve_spring",
-            doc: "valve spring, lumped or as a chain of coil masses",
-            optional: false,
-            params: spring_params(None, None),
-        },
-        SectionSpec {
-            name: "seat",
-            doc: "valve seat: stiff one-sided contact (seed 001, table 2: 1e8 N/m, 520 N·s/m)",
-            optional: false,
-            params: contact_params(Some(1.0e5), 520.0),
-        },
+        valve_spring_section(),
+        seat_section(),
         camshaft_line_of_lift(),
     ]
 }

@@ -15,6 +15,11 @@
 //! results depend only on (seed, index), so the merged `variants.csv` is byte-identical
 //! to a single run's and `summary.json` equal to it except the run-specific fields
 //! [`RUN_SPECIFIC_FIELDS`].
+//!
+//! A GPU shard that fell back to the CPU part-way (backend `gpu+cpu`, see
+//! `runner::run`) is still a shard of the GPU run: its identity uses the backend it was
+//! asked for, so it merges with the pure-GPU shards, and the merged run says `gpu+cpu`
+//! and carries the shard's warnings.
 
 use std::path::{Path, PathBuf};
 
@@ -101,7 +106,7 @@ pub fn write_shard(
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     let range = spec.range(out.study.samples);
     let metrics = out.model.layout.len();
-    let hash = runner::study_hash(&out.study, &out.backend, metrics);
+    let hash = runner::study_hash(&out.study, requested_backend(&out.backend), metrics);
     let head = results_header(hash, spec, &range, out.plans.len(), metrics);
     let bytes = runner::encode_results(SHARD_MAGIC, &head, &out.results);
     crate::report::write_atomic(&dir.join(SHARD_RESULTS), &bytes)?;
@@ -215,6 +220,24 @@ fn read_shard(dir: &Path) -> Result<Shard, MergeError> {
     })
 }
 
+/// The backend a run was asked for, from the one it records: a GPU run that fell back
+/// to the CPU (`gpu+cpu`) is a GPU run.
+fn requested_backend(recorded: &str) -> &str {
+    recorded.strip_suffix("+cpu").unwrap_or(recorded)
+}
+
+/// The merged run's backend: the shards' own where they agree, `gpu+cpu` where some
+/// fell back to the CPU.
+fn merged_backend(shards: &[Shard]) -> String {
+    let recorded = |s: &Shard| s.manifest["backend"].as_str().unwrap_or("cpu").to_string();
+    let first = recorded(&shards[0]);
+    if shards.iter().all(|s| recorded(s) == first) {
+        first
+    } else {
+        format!("{}+cpu", requested_backend(&first))
+    }
+}
+
 /// What differs between two shards' runs, in words (for the refusal).
 fn differences(a: &serde_json::Value, b: &serde_json::Value) -> String {
     let mut d: Vec<String> = [
@@ -316,17 +339,18 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
     })?;
     study.samples = m["samples"].as_u64().unwrap_or(study.samples);
     study.seed = m["seed"].as_u64().unwrap_or(study.seed);
-    let backend = m["backend"].as_str().unwrap_or("cpu").to_string();
-    study.backend = if backend == "gpu" {
+    let requested = requested_backend(m["backend"].as_str().unwrap_or("cpu")).to_string();
+    study.backend = if requested == "gpu" {
         BackendChoice::Gpu
     } else {
         BackendChoice::Cpu
     };
+    let backend = merged_backend(&shards);
     let model = Model::new(&study).map_err(|e| MergeError(e.to_string()))?;
     let plans = runner::plans(&study, &model).map_err(|e| MergeError(e.to_string()))?;
     runner::check_memory(&study, &model, &plans).map_err(|e| MergeError(e.to_string()))?;
     let metrics = model.layout.len();
-    let hash = runner::study_hash(&study, &backend, metrics);
+    let hash = runner::study_hash(&study, &requested, metrics);
     if format!("{hash:016x}") != shards[0].hash {
         return Err(MergeError(format!(
             "{}: the study recorded in the shard no longer gives the run it ran (hash {} now {hash:016x}: the lift table file beside {} changed, or another valvetol version): rerun the shards",
@@ -405,6 +429,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             "shard": s.spec.to_string(),
             "folder": s.dir.display().to_string(),
             "variants": [range.start, range.end],
+            "backend": s.manifest["backend"],
             "device": device,
             "run_time_s": t,
             "finished_at_utc": s.manifest["finished_at_utc"],

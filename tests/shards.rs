@@ -305,3 +305,86 @@ fn a_shard_resumes_from_its_own_chunks() {
     }
     let _ = std::fs::remove_dir_all(dir.parent().unwrap());
 }
+
+/// A GPU shard that fell back to the CPU (its device lost before the first batch:
+/// `VALVETOL_GPU_FAULT=lose_device_at=0`) records backend `gpu+cpu`; it is still a shard
+/// of the GPU run and merges with a pure-GPU shard. The merged run says `gpu+cpu`, carries
+/// the shard's warning, and its fallen-back variants are the CPU backend's byte for byte.
+/// Needs a wgpu adapter (lavapipe in CI): with `CI=true` a missing one fails the test.
+#[test]
+fn a_gpu_shard_that_fell_back_merges_with_the_gpu_shards() {
+    if let Err(e) = valvetol::integrate::gpu::GpuContext::new() {
+        assert!(
+            std::env::var("CI").map_or(true, |v| v != "true"),
+            "CI=true and no GPU adapter: {e}"
+        );
+        eprintln!("skipping: {e}");
+        return;
+    }
+    let dir = scratch("fallback");
+    let study = study(&dir, "study", PRELOAD);
+    let gpu_args = |out: &Path, shard: &str| {
+        vec![
+            "run".to_string(),
+            study.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--quiet".into(),
+            "--backend".into(),
+            "gpu".into(),
+            "--shard".into(),
+            shard.into(),
+        ]
+    };
+    let (s1, s2) = (dir.join("s1"), dir.join("s2"));
+    let o = Command::new(EXE)
+        .args(gpu_args(&s1, "1/2"))
+        .env("VALVETOL_GPU_FAULT", "lose_device_at=0")
+        .output()
+        .expect("valvetol");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(&gpu_args(&s2, "2/2"));
+    let manifest = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("shard.json")).unwrap()).unwrap()
+    };
+    assert_eq!(manifest(&s1)["backend"], "gpu+cpu");
+    assert_eq!(manifest(&s2)["backend"], "gpu");
+
+    let merged = dir.join("merged");
+    ok(&merge_args(&[&s1, &s2], &merged));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["backend"], "gpu+cpu");
+    let warned = s["warnings"]
+        .as_array()
+        .expect("warnings")
+        .iter()
+        .any(|w| w.as_str().is_some_and(|w| w.starts_with("shard 1/2:")));
+    assert!(warned, "{}", s["warnings"]);
+    assert_eq!(s["shards"][0]["backend"], "gpu+cpu");
+
+    // Shard 1's variants (0..13) at both speeds came from the CPU backend: the same rows as
+    // a CPU run of the whole study; shard 2's rows are the GPU's (f32), not compared here.
+    let whole = dir.join("whole");
+    ok(&run_args(&study, &whole, &[]));
+    let rows = |d: &Path| -> Vec<String> {
+        std::fs::read_to_string(d.join("variants.csv"))
+            .unwrap()
+            .lines()
+            .map(str::to_string)
+            .collect()
+    };
+    let (m, w) = (rows(&merged), rows(&whole));
+    assert_eq!(m.len(), w.len());
+    let first = |r: &str| r.split(',').next().unwrap_or_default().parse::<usize>();
+    let mut compared = 0;
+    for (a, b) in m.iter().zip(&w).skip(1) {
+        if first(a).is_ok_and(|i| i < SAMPLES / 2) {
+            assert_eq!(a, b);
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, SAMPLES, "13 variants × 2 speeds compared");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -21,10 +21,12 @@
 // and checks the per-lane step counter afterwards.
 
 const MAX_COORDINATES: u32 = 16u;
+const MAX_CHAMBERS: u32 = 4u;
 const NONE: u32 = 0xffffffffu;
 
 const LAW_SPRING: u32 = 0u;
 const LAW_GAS: u32 = 2u;
+const LAW_HYDRAULIC: u32 = 3u;
 
 const POWER_ONE: u32 = 0u;
 const POWER_THREE_HALVES: u32 = 1u;
@@ -37,6 +39,7 @@ const FLAG_SPRING: u32 = 4u;
 // Same divergence bounds as the CPU reference.
 const DIVERGED_DEVIATION: f32 = 1.0;
 const DIVERGED_RATE: f32 = 1.0e4;
+const DIVERGED_PRESSURE: f32 = 1.0e9;
 // cpu::BOUNCE_LIFT, m.
 const BOUNCE_LIFT: f32 = 10e-6;
 // cpu::SEATING_WINDOW_DEG, deg.
@@ -54,7 +57,7 @@ struct Params {
     chunk_steps: u32,
     valve: u32,
     compensated: u32,
-    pad0: u32,
+    chambers: u32,
     h: f32,
     omega: f32,
     profile_order: f32,
@@ -75,7 +78,7 @@ struct ElementShape {
     exponent: f32,
     contact_slot: u32,
     flags: u32,
-    pad0: u32,
+    chamber: u32,
     pad1: u32,
     pad2: u32,
 }
@@ -84,6 +87,9 @@ struct ElementShape {
 // Contact: k0 linear, k1 quadratic, k2 hertz, k3 penetration damping,
 //          k4 separation damping, k5 1/damping depth.
 // Gas: k0 area (the force is k0 × the table's gas_pressure, whatever the deflection).
+// Hydraulic: k0 plunger spring preload, k1 plunger area, k2 chamber volume V0, k3 bulk
+//          modulus, k4 supply pressure, k5 check-valve coefficient C_d·S·sqrt(2/ρ),
+//          k6 laminar-transition pressure, k7 leakage conductance.
 struct ElementParams {
     c0: f32,
     c1: f32,
@@ -99,8 +105,8 @@ struct ElementParams {
     k3: f32,
     k4: f32,
     k5: f32,
-    pad0: f32,
-    pad1: f32,
+    k6: f32,
+    k7: f32,
 }
 
 struct CoordParams {
@@ -135,6 +141,8 @@ struct ExcitationPoint {
     gas_pressure: f32,
 }
 
+// One coordinate's state; a chamber's pressure uses u (Pa) and u_lo (its compensation),
+// in the slots after the coordinates' ([(coords + chamber) * lanes + lane]).
 struct CoordState {
     u: f32,
     v: f32,
@@ -208,6 +216,13 @@ var<private> su: array<f32, MAX_COORDINATES>;  // RK4 weighted sums
 var<private> sv: array<f32, MAX_COORDINATES>;
 var<private> inv_mass: array<f32, MAX_COORDINATES>;
 var<private> kappa: array<f32, MAX_COORDINATES>;
+// Chamber pressures of the hydraulic elements (Pa, gauge), a first-order state each:
+// at the step start, its compensation, stage input, stage rate, RK4 weighted sum.
+var<private> pr: array<f32, MAX_CHAMBERS>;
+var<private> pr_lo: array<f32, MAX_CHAMBERS>;
+var<private> prt: array<f32, MAX_CHAMBERS>;
+var<private> prate: array<f32, MAX_CHAMBERS>;
+var<private> pr_sum: array<f32, MAX_CHAMBERS>;
 var<private> acc: LaneAcc;
 var<private> lp: LaneParams;
 var<private> lane_id: u32;
@@ -349,6 +364,25 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
             f = p.k0 + p.k1 * d + p.k2 * dd;
         } else if s.law == LAW_GAS {
             f = p.k0 * cam.gas;
+        } else if s.law == LAW_HYDRAULIC {
+            // cpu.rs BlockLaw::Hydraulic (seed 004, eqs 14–16): the plunger pushes with
+            // its spring and the chamber's gauge pressure; the pressure rate is
+            // β/V · (A·dδ/dt + Q_cv + Q_leak), V = V0 − A·δ held above 1 % of V0.
+            let ch = s.chamber;
+            let pc = prt[ch];
+            f = p.k0 + p.k1 * max(pc, 0.0);
+            let dp = p.k4 - pc;
+            var q_cv = 0.0;
+            if dp >= p.k6 {
+                q_cv = p.k5 * sqrt(dp);
+            } else if dp > 0.0 {
+                // C¹ cubic below the laminar transition, as on the CPU.
+                let sl = dp / p.k6;
+                q_cv = p.k5 * sqrt(p.k6) * sl * sl * (5.0 - 3.0 * sl) * 0.5;
+            }
+            let q = p.k1 * dd + q_cv + p.k7 * dp;
+            let vol = max(p.k2 - p.k1 * d, 0.01 * p.k2);
+            prate[ch] = p.k3 / vol * q;
         } else {
             let x = max(d, 0.0);
             var xp: f32;
@@ -451,6 +485,9 @@ fn stage(f: f32) {
         ut[j] = u[j] + h * vj;
         vt[j] = v[j] + h * a[j];
     }
+    for (var i = 0u; i < params.chambers; i++) {
+        prt[i] = pr[i] + h * prate[i];
+    }
 }
 
 @compute @workgroup_size(64)
@@ -478,6 +515,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         inv_mass[j] = cp.inv_mass;
         kappa[j] = cp.kappa;
     }
+    let nch = params.chambers;
+    for (var i = 0u; i < nch; i++) {
+        let st = coord_state[(nc + i) * lanes + lane];
+        pr[i] = st.u;
+        pr_lo[i] = st.u_lo;
+    }
     let spr = params.steps_per_rev;
     let settle = params.settle_steps;
     let h6 = params.h / 6.0;
@@ -501,6 +544,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             ut[j] = u[j];
             vt[j] = v[j];
         }
+        for (var i = 0u; i < nch; i++) {
+            prt[i] = pr[i];
+        }
         rhs(c0, measure, on_event);
         if measure {
             a_sq_chunk += valve_metrics(c0, p0);
@@ -509,17 +555,26 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             su[j] = vt[j];
             sv[j] = a[j];
         }
-        stage(0.5);
-        rhs(c1, false, false);
-        for (var j = 0u; j < nc; j++) {
-            su[j] += 2.0 * vt[j];
-            sv[j] += 2.0 * a[j];
+        for (var i = 0u; i < nch; i++) {
+            pr_sum[i] = prate[i];
         }
         stage(0.5);
         rhs(c1, false, false);
         for (var j = 0u; j < nc; j++) {
             su[j] += 2.0 * vt[j];
             sv[j] += 2.0 * a[j];
+        }
+        for (var i = 0u; i < nch; i++) {
+            pr_sum[i] += 2.0 * prate[i];
+        }
+        stage(0.5);
+        rhs(c1, false, false);
+        for (var j = 0u; j < nc; j++) {
+            su[j] += 2.0 * vt[j];
+            sv[j] += 2.0 * a[j];
+        }
+        for (var i = 0u; i < nch; i++) {
+            pr_sum[i] += 2.0 * prate[i];
         }
         stage(1.0);
         rhs(c2, false, false);
@@ -547,6 +602,20 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 && abs(v[j]) < DIVERGED_RATE;
             bad = bad || !ok;
         }
+        // The chamber pressure of some MPa changes by a few Pa per step: compensated
+        // like u, v.
+        for (var i = 0u; i < nch; i++) {
+            let dpr = h6 * (pr_sum[i] + prate[i]);
+            if params.compensated != 0u {
+                let y = dpr - pr_lo[i];
+                let t = pr[i] + y;
+                pr_lo[i] = (t - pr[i]) - y;
+                pr[i] = t;
+            } else {
+                pr[i] += dpr;
+            }
+            bad = bad || !(is_finite(pr[i]) && abs(pr[i]) < DIVERGED_PRESSURE);
+        }
         if bad {
             // Diverged: the lane's metrics are discarded, so it stops here (the CPU parks
             // its lane at rest instead; the outcome is the same).
@@ -566,5 +635,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         st.u_lo = u_lo[j];
         st.v_lo = v_lo[j];
         coord_state[j * lanes + lane] = st;
+    }
+    for (var i = 0u; i < nch; i++) {
+        var st: CoordState;
+        st.u = pr[i];
+        st.u_lo = pr_lo[i];
+        coord_state[(nc + i) * lanes + lane] = st;
     }
 }

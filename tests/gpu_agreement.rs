@@ -3,20 +3,17 @@
 //!
 //! Needs a wgpu adapter (in CI: Mesa's lavapipe). With `CI=true` a missing adapter fails
 //! the test; otherwise the test prints why it skips and passes.
-//!
-//! A study with a hydraulic lash adjuster is the exception: the shader has no
-//! chamber-pressure state yet, so the GPU backend must refuse it (`GpuError::Unsupported`,
-//! which sends the runner to the CPU) rather than integrate it without its oil.
+//! Hydraulic lash adjusters included: their chamber pressure is a state of its own in
+//! both integrators.
 
 mod common;
 
 use std::path::PathBuf;
 
-use valvetol::integrate::gpu::{self, GpuContext, GpuError};
+use valvetol::integrate::gpu::{self, GpuContext};
 use valvetol::integrate::plan::Excitation;
 use valvetol::integrate::{self, PreparedVariant, VariantResult};
 use valvetol::metrics::{MetricLayout, Status};
-use valvetol::model::network::ElementLaw;
 use valvetol::model::Model;
 use valvetol::runner;
 use valvetol::study::Study;
@@ -279,10 +276,6 @@ fn gpu_matches_cpu_on_every_study() {
     for path in studies() {
         // Small samples; two revolutions, one of them settling, keep CI time low.
         let c = case(&path, 24, 2, 1);
-        if has_hydraulic_element(&c) {
-            assert_refused(&ctx, &c);
-            continue;
-        }
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
             if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {
@@ -304,41 +297,16 @@ fn gpu_matches_cpu_on_every_study() {
     );
 }
 
-fn has_hydraulic_element(c: &Case) -> bool {
-    c.model
-        .nominal
-        .elements
-        .iter()
-        .any(|e| matches!(e.law, ElementLaw::Hydraulic(_)))
-}
-
-/// The GPU backend refuses a hydraulic lash adjuster: no numbers, an `Unsupported` error
-/// naming the element.
-fn assert_refused(ctx: &GpuContext, c: &Case) {
-    let r = gpu::run_speed_gpu(
-        ctx,
-        &c.variants,
-        &c.excitations[0],
-        &c.model.layout,
-        &|_| {},
-    );
-    match r {
-        Err(GpuError::Unsupported(m)) => {
-            assert!(m.contains("lash_adjuster"), "{}: {m}", c.name);
-            eprintln!("  {}: refused on the GPU ({m})", c.name);
-        }
-        Err(e) => panic!("{}: expected Unsupported, got {e}", c.name),
-        Ok(_) => panic!("{}: the GPU integrated a hydraulic lash adjuster", c.name),
-    }
-}
-
-/// A tiny train with a hydraulic tappet: the GPU refuses it, and a run asking for the GPU
-/// is integrated on the CPU with the reason among its warnings.
+/// A tiny train on a hydraulic tappet (the `[lash_adjuster]` defaults: 22.6 N/µm oil
+/// column, 3 bar gallery): the chamber pressure carries the whole valve-train load (some
+/// MPa), so a pressure state that were lost, reset or badly rounded would show in every
+/// force. Integrated once with the default dispatches and once with 7 steps per dispatch,
+/// so the pressure must also survive hundreds of dispatch boundaries; both within the
+/// tolerances of every study.
 #[test]
-fn hydraulic_lash_adjuster_falls_back_to_the_cpu() {
-    let Some(ctx) = context() else { return };
-    let text = common::stiff_direct_acting("1500", "150", "\n[lash_adjuster]\n")
-        .replace("seed = 7", "seed = 7\nbackend = \"gpu\"");
+fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
+    let Some(mut ctx) = context() else { return };
+    let text = common::stiff_direct_acting("1500", "150", "\n[lash_adjuster]\n");
     let c = case_of(
         common::parse(&text),
         "hydraulic tappet train".into(),
@@ -346,13 +314,25 @@ fn hydraulic_lash_adjuster_falls_back_to_the_cpu() {
         2,
         1,
     );
-    assert_refused(&ctx, &c);
-    let out = common::run(&text);
-    let warned = out
-        .warnings
-        .iter()
-        .any(|w| w.contains("hydraulic lash adjuster"));
-    assert!(warned, "warnings: {:?}", out.warnings);
+    let mut tally = Tally::default();
+    for chunk in [None, Some(7)] {
+        ctx.options.chunk_steps = chunk;
+        for exc in &c.excitations {
+            let (cpu, gpu) = run_both(&ctx, &c, exc);
+            report_all(&c.model.layout, &cpu, &gpu);
+            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+        }
+    }
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
+    // The oil does carry the load: the plunger–stem force peak is far above what the
+    // plunger spring and the gallery pressure alone could push with (F_s + A·p_s =
+    // 10 N + 95 mm² × 3 bar ≈ 38 N), so the force came from the chamber pressure state.
+    let layout = &c.model.layout;
+    let i = layout.index("stem_contact_force_max_n").unwrap();
+    let cpu = integrate::run_speed_cpu(&c.variants, &c.excitations[0], layout, &|_| {});
+    assert!(cpu[0].metrics[i] > 200.0, "{}", cpu[0].metrics[i]);
 }
 
 /// A tiny train whose valve is loaded by a large gas force while it is open (up to

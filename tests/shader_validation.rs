@@ -93,7 +93,13 @@ fn shader_constants_match_the_host() {
             "const MAX_COORDINATES: u32 = {}u;",
             layout::SHADER_MAX_COORDINATES
         ),
+        format!(
+            "const MAX_CHAMBERS: u32 = {}u;",
+            layout::SHADER_MAX_CHAMBERS
+        ),
         format!("const NONE: u32 = 0x{:x}u;", layout::NONE),
+        format!("const LAW_GAS: u32 = {}u;", layout::LAW_GAS),
+        format!("const LAW_HYDRAULIC: u32 = {}u;", layout::LAW_HYDRAULIC),
         format!("const LAW_SPRING: u32 = {}u;", layout::LAW_SPRING),
         format!("const POWER_ONE: u32 = {}u;", layout::POWER_ONE),
         format!(
@@ -122,13 +128,23 @@ fn shader_constants_match_the_host() {
 #[test]
 fn dispatches_stay_under_the_lavapipe_loop_cap() {
     // Largest networks the model allows, with the most orders a study may ask for.
-    for (nc, ne, k) in [(2, 5, 12), (8, 9, 12), (16, 40, 200)] {
-        let c = gpu::chunk_steps_for(nc, ne, k);
-        let total =
-            c * gpu::loop_iterations_per_step(nc, ne, k) + 2 * (nc as u32 + 1) + ne as u32 + 1;
+    // With and without hydraulic chambers (up to the shader's four).
+    for (nc, ne, k, ch) in [
+        (2, 5, 12, 0),
+        (8, 9, 12, 0),
+        (4, 6, 12, 1),
+        (16, 40, 200, 0),
+        (16, 40, 200, layout::SHADER_MAX_CHAMBERS),
+    ] {
+        let c = gpu::chunk_steps_for(nc, ne, k, ch);
+        let total = c * gpu::loop_iterations_per_step(nc, ne, k, ch)
+            + 2 * (nc as u32 + 1)
+            + 2 * (ch as u32 + 1)
+            + ne as u32
+            + 1;
         assert!(
             c >= 1 && total < 65_535,
-            "{nc} coords, {ne} elements: {c} steps, {total} trips"
+            "{nc} coords, {ne} elements, {ch} chambers: {c} steps, {total} trips"
         );
     }
 }

@@ -710,7 +710,7 @@ fn finger_follower_sections() -> Vec<SectionSpec> {
             ],
         },
         SectionSpec {
-            doc: "finger pivot on a hydraulic lash adjuster (seed 004's layout), the plunger a coordinate of its own; give this or [pivot] (CPU backend only: the shader has no chamber-pressure state)",
+            doc: "finger pivot on a hydraulic lash adjuster (seed 004's layout), the plunger a coordinate of its own; give this or [pivot]",
             ..lash_adjuster_section()
         },
         SectionSpec {

@@ -19,6 +19,8 @@ pub const LAW_SPRING: u32 = 0;
 pub const LAW_CONTACT: u32 = 1;
 /// Gas force on the valve head: `k0` (area) × the table's `gas_pressure`.
 pub const LAW_GAS: u32 = 2;
+/// Hydraulic lash adjuster: force from its chamber pressure, a state of its own.
+pub const LAW_HYDRAULIC: u32 = 3;
 /// Hertz exponent codes (`ElementShape::power`): exact fast paths, then `pow`.
 pub const POWER_ONE: u32 = 0;
 /// δ^1.5 as δ·sqrt(δ).
@@ -37,6 +39,9 @@ pub const FLAG_SPRING: u32 = 4;
 pub const SHADER_MAX_COORDINATES: usize = 16;
 // The shader must hold every network the model allows.
 const _: () = assert!(SHADER_MAX_COORDINATES >= crate::model::network::MAX_COORDINATES);
+/// Size of the shader's per-invocation chamber-pressure arrays: hydraulic elements a
+/// network may have on the GPU (the shipped topologies have at most one).
+pub const SHADER_MAX_CHAMBERS: usize = 4;
 /// Workgroup size of `main` (`@workgroup_size(64)`).
 pub const WORKGROUP_SIZE: u32 = 64;
 
@@ -66,8 +71,9 @@ pub struct Params {
     pub valve: u32,
     /// 1: compensated (Kahan) update of u, v; 0: plain.
     pub compensated: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// Hydraulic chambers (pressure states) of the network, ≤ [`SHADER_MAX_CHAMBERS`];
+    /// their `CoordState` slots follow the coordinates'.
+    pub chambers: u32,
     /// Step, s.
     pub h: f32,
     /// Camshaft angular velocity, rad/s.
@@ -98,7 +104,7 @@ pub struct ElementShape {
     pub proj2: u32,
     /// Projection of term 3.
     pub proj3: u32,
-    /// [`LAW_SPRING`] or [`LAW_CONTACT`].
+    /// `LAW_*` code.
     pub law: u32,
     /// Hertz exponent code (`POWER_*`).
     pub power: u32,
@@ -108,8 +114,8 @@ pub struct ElementShape {
     pub contact_slot: u32,
     /// `FLAG_*` bits.
     pub flags: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// Index of its chamber-pressure state ([`LAW_HYDRAULIC`]), or [`NONE`].
+    pub chamber: u32,
     /// Padding.
     pub pad1: u32,
     /// Padding.
@@ -136,22 +142,24 @@ pub struct ElementParams {
     pub e_sin: f32,
     /// Gap, m.
     pub gap: f32,
-    /// Spring: preload. Contact: linear stiffness. Gas: area, m².
+    /// Spring: preload. Contact: linear stiffness. Gas: area, m². Hydraulic: plunger
+    /// spring preload, N.
     pub k0: f32,
-    /// Spring: stiffness. Contact: quadratic stiffness.
+    /// Spring: stiffness. Contact: quadratic stiffness. Hydraulic: plunger area, m².
     pub k1: f32,
-    /// Spring: damping. Contact: Hertz coefficient.
+    /// Spring: damping. Contact: Hertz coefficient. Hydraulic: chamber volume V0, m³.
     pub k2: f32,
-    /// Contact: penetration damping.
+    /// Contact: penetration damping. Hydraulic: bulk modulus, Pa.
     pub k3: f32,
-    /// Contact: separation damping.
+    /// Contact: separation damping. Hydraulic: supply pressure, Pa.
     pub k4: f32,
-    /// Contact: 1 / damping depth (1e30 for no fade-in).
+    /// Contact: 1 / damping depth (1e30 for no fade-in). Hydraulic: check-valve
+    /// coefficient C_d·S·sqrt(2/ρ).
     pub k5: f32,
-    /// Padding.
-    pub pad0: f32,
-    /// Padding.
-    pub pad1: f32,
+    /// Hydraulic: pressure difference of the check valve's laminar transition, Pa.
+    pub k6: f32,
+    /// Hydraulic: leakage conductance, m³/(s·Pa).
+    pub k7: f32,
 }
 
 /// One coordinate of one lane.
@@ -367,7 +375,7 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             chunk_steps,
             valve,
             compensated,
-            pad0,
+            chambers,
             h,
             omega,
             profile_order,
@@ -387,7 +395,7 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             exponent,
             contact_slot,
             flags,
-            pad0,
+            chamber,
             pad1,
             pad2
         }),
@@ -406,8 +414,8 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             k3,
             k4,
             k5,
-            pad0,
-            pad1
+            k6,
+            k7
         }),
         layout_of!(CoordParams { inv_mass, kappa }),
         layout_of!(LaneParams {

@@ -15,6 +15,9 @@
 //!   on the CPU), updated with compensated (Kahan) sums, and the excitation table is
 //!   uploaded as f32 (lift precision 4e-10 m at 6 mm, far below contact deflections of
 //!   micrometres): `tests/gpu_agreement.rs` shows the agreement with the f64 reference;
+//! - a hydraulic lash adjuster's chamber pressure is a first-order state of its own,
+//!   integrated in the same RK4 stages and compensated the same way; its state slots
+//!   follow the coordinates' in the `coord_state` buffer, so no binding is added;
 //! - batches are sized to the adapter's storage-binding and workgroup limits; each batch
 //!   is integrated by many short dispatches, the state kept in storage buffers between
 //!   them, because lavapipe silently ends an invocation's loops after 65 535 iterations in
@@ -385,14 +388,14 @@ impl GpuContext {
         is_hardware(self.info.device_type)
     }
 
-    /// Steps per dispatch for a network of `nc` coordinates and `ne` elements with
-    /// `orders` DFT orders: bounded by the loop iterations one step costs in the shader
+    /// Steps per dispatch for a network of `nc` coordinates, `ne` elements and
+    /// `chambers` hydraulic chambers with `orders` DFT orders: bounded by the loop iterations one step costs in the shader
     /// (count every loop trip of `main` per step) and by [`MAX_CHUNK_STEPS`].
-    pub fn chunk_steps(&self, nc: usize, ne: usize, orders: usize) -> u32 {
+    pub fn chunk_steps(&self, nc: usize, ne: usize, orders: usize, chambers: usize) -> u32 {
         if let Some(c) = self.options.chunk_steps {
             return c.max(1);
         }
-        chunk_steps_for(nc, ne, orders)
+        chunk_steps_for(nc, ne, orders, chambers)
     }
 
     /// Variants per batch for the given bytes per variant of each buffer.
@@ -425,20 +428,24 @@ fn no_adapter() -> GpuError {
 /// Loop-header executions of one step in `main` (shaders/integrate.wgsl), which is what
 /// lavapipe's 65 535 cap counts (measured: trips + 1 for every loop entered): four `rhs`
 /// calls of (2·nc + ne) trips in 3 loops each, 8·nc trips in the 8 stage copy/sum loops,
-/// the orders loop, and the step loop itself — 21 loops entered per step.
-pub fn loop_iterations_per_step(nc: usize, ne: usize, orders: usize) -> u32 {
-    let trips = 4 * (2 * nc + ne) + 8 * nc + orders + 1;
-    let entries = 4 * 3 + 8 + 1;
+/// the orders loop, the step loop itself, and 8 loops of `chambers` trips that copy, sum
+/// and update the chamber pressures — 29 loops entered per step. The chamber loops count
+/// even for a train without chambers: with the loops behind `if chambers > 0` and left
+/// out of this count, lavapipe truncated the dispatches of chamberless trains (so it
+/// charges a skipped loop's header all the same), and the shader has no such guards.
+pub fn loop_iterations_per_step(nc: usize, ne: usize, orders: usize, chambers: usize) -> u32 {
+    let trips = 4 * (2 * nc + ne) + 8 * nc + orders + 1 + 8 * chambers;
+    let entries = 4 * 3 + 8 + 1 + 8;
     (trips + entries) as u32
 }
 
 /// Steps per dispatch that keep one invocation under [`LOOP_BUDGET`] loop-header
 /// executions.
-pub fn chunk_steps_for(nc: usize, ne: usize, orders: usize) -> u32 {
-    let per = loop_iterations_per_step(nc, ne, orders);
-    // Prologue and epilogue loops (2·(nc + 1)) and one end of revolution (contacts ≤ ne,
-    // + 1) per chunk.
-    let fixed = (2 * (nc + 1) + ne + 1) as u32;
+pub fn chunk_steps_for(nc: usize, ne: usize, orders: usize, chambers: usize) -> u32 {
+    let per = loop_iterations_per_step(nc, ne, orders, chambers);
+    // Prologue and epilogue loops (2·(nc + 1), and 2·(chambers + 1)) and one end of
+    // revolution (contacts ≤ ne, + 1) per chunk.
+    let fixed = (2 * (nc + 1) + 2 * (chambers + 1) + ne + 1) as u32;
     ((LOOP_BUDGET - fixed.min(LOOP_BUDGET / 2)) / per).clamp(1, MAX_CHUNK_STEPS)
 }
 
@@ -447,6 +454,8 @@ struct Structure {
     shapes: Vec<ElementShape>,
     nc: usize,
     ne: usize,
+    /// Hydraulic elements, in element order: chamber `i` is `chambers[i]`.
+    chambers: Vec<usize>,
 }
 
 fn projection_code(p: Projection) -> u32 {
@@ -465,17 +474,16 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             layout::SHADER_MAX_COORDINATES
         )));
     }
-    // The shader carries no first-order element state yet: a hydraulic lash adjuster's
-    // chamber pressure would be missing from it, so such a network is refused and the
-    // runner integrates it on the CPU (with a warning) rather than return wrong numbers.
-    if let Some(e) = net
-        .elements
-        .iter()
-        .find(|e| matches!(e.law, ElementLaw::Hydraulic(_)))
-    {
+    // Each hydraulic element's chamber pressure is a state of its own, in a fixed-size
+    // per-invocation array of the shader.
+    let chambers: Vec<usize> = (0..net.elements.len())
+        .filter(|&e| matches!(net.elements[e].law, ElementLaw::Hydraulic(_)))
+        .collect();
+    if chambers.len() > layout::SHADER_MAX_CHAMBERS {
         return Err(GpuError::Unsupported(format!(
-            "hydraulic lash adjuster `{}`: the GPU backend has no chamber-pressure state",
-            e.name
+            "{} hydraulic lash adjusters; the shader holds at most {} chamber pressures",
+            chambers.len(),
+            layout::SHADER_MAX_CHAMBERS
         )));
     }
     let shapes = net
@@ -485,6 +493,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         .map(|(ei, e)| {
             let mut s = ElementShape {
                 contact_slot: layout::NONE,
+                chamber: layout::NONE,
                 ..Default::default()
             };
             let coords = [&mut s.coord0, &mut s.coord1, &mut s.coord2, &mut s.coord3];
@@ -496,8 +505,11 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 *slot = projection_code(t.projection);
             }
             match e.law {
-                // Refused above: the shader has no chamber-pressure state.
-                ElementLaw::Hydraulic(_) => {}
+                ElementLaw::Hydraulic(_) => {
+                    s.law = layout::LAW_HYDRAULIC;
+                    let slot = chambers.iter().position(|&c| c == ei);
+                    s.chamber = slot.expect("every hydraulic element has a chamber") as u32;
+                }
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
                 ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
                 ElementLaw::Contact(c) => {
@@ -535,6 +547,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         shapes,
         nc,
         ne: net.elements.len(),
+        chambers,
     })
 }
 
@@ -557,8 +570,16 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
         ..Default::default()
     };
     match e.law {
-        // Refused by `structure` before any parameter is packed.
-        ElementLaw::Hydraulic(_) => {}
+        ElementLaw::Hydraulic(h) => {
+            p.k0 = h.spring_preload as f32;
+            p.k1 = h.area as f32;
+            p.k2 = h.volume as f32;
+            p.k3 = h.bulk_modulus as f32;
+            p.k4 = h.supply_pressure as f32;
+            p.k5 = h.check_valve_coefficient as f32;
+            p.k6 = h.laminar_pressure as f32;
+            p.k7 = h.leakage_conductance as f32;
+        }
         ElementLaw::Gas(g) => {
             p.k0 = g.area as f32;
         }
@@ -645,7 +666,7 @@ pub fn run_speed_gpu(
         let sz = |s: usize| s as u64;
         let per_lane = [
             sz(st.ne * std::mem::size_of::<ElementParams>()),
-            sz(st.nc * std::mem::size_of::<CoordState>()),
+            sz((st.nc + st.chambers.len()) * std::mem::size_of::<CoordState>()),
             sz(layout.contacts.len().max(1) * std::mem::size_of::<ContactAcc>()),
             sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
             sz(std::mem::size_of::<LaneAcc>()),
@@ -703,7 +724,8 @@ fn run_batch(
     if total >= u32::MAX as usize {
         return Err(GpuError::Unsupported(format!("{total} steps")));
     }
-    let chunk = ctx.chunk_steps(nc, ne, orders);
+    let nch = st.chambers.len();
+    let chunk = ctx.chunk_steps(nc, ne, orders, nch);
     let net0 = &variants[batch[0]].network;
     let params = Params {
         lanes: n as u32,
@@ -717,7 +739,7 @@ fn run_batch(
         chunk_steps: chunk,
         valve: net0.valve as u32,
         compensated: u32::from(ctx.options.compensated),
-        pad0: 0,
+        chambers: nch as u32,
         h: plan.step as f32,
         omega: plan.omega as f32,
         profile_order: exc.profile_order as f32,
@@ -726,7 +748,8 @@ fn run_batch(
 
     let mut eparams = vec![ElementParams::default(); ne * n];
     let mut cparams = vec![CoordParams::default(); nc * n];
-    let mut cstate = vec![CoordState::default(); nc * n];
+    // Coordinates first, then the chamber pressures (`CoordState::u`).
+    let mut cstate = vec![CoordState::default(); (nc + nch) * n];
     let mut lparams = Vec::with_capacity(n);
     for (lane, &vi) in batch.iter().enumerate() {
         let v = &variants[vi];
@@ -739,6 +762,12 @@ fn run_batch(
                 kappa: c.kinematic_ratio as f32,
             };
             cstate[j * n + lane].u = v.initial_u.get(j).copied().unwrap_or(0.0) as f32;
+        }
+        // A chamber starts at its static pressure, the supply's, as on the CPU.
+        for (i, &e) in st.chambers.iter().enumerate() {
+            if let ElementLaw::Hydraulic(h) = v.network.elements[e].law {
+                cstate[(nc + i) * n + lane].u = h.supply_pressure as f32;
+            }
         }
         lparams.push(lane_params(v, layout));
     }

@@ -307,7 +307,7 @@ fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
         if acc.seat_seated == 0.0 {
             if closed {
                 // First impact after the event: the seating velocity.
-                let valve = params.valve;
+                let valve = valve_coordinate();
                 let vel = vt[valve] + kappa[valve] * cam.rate;
                 acc.seating_velocity = max(acc.seating_velocity, abs(vel));
                 acc.seat_seated = 1.0;
@@ -332,8 +332,93 @@ fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
     }
 }
 
+// ---- Element laws: one function each, called by the generic element loop below and by
+// the element code the host generates for one network (gpu/specialize.rs).
+
+fn force_spring(p: ElementParams, d: f32, dd: f32) -> f32 {
+    return p.k0 + p.k1 * d + p.k2 * dd;
+}
+
+fn force_gas(p: ElementParams, cam: Cam) -> f32 {
+    return p.k0 * cam.gas;
+}
+
+// cpu.rs BlockLaw::Hydraulic (seed 004, eqs 14–16): the plunger pushes with its spring
+// and the chamber's gauge pressure; the pressure rate, written to prate[ch], is
+// β/V · (A·dδ/dt + Q_cv + Q_leak), V = V0 − A·δ held above 1 % of V0.
+fn force_hydraulic(p: ElementParams, d: f32, dd: f32, ch: u32) -> f32 {
+    let pc = prt[ch];
+    let dp = p.k4 - pc;
+    var q_cv = 0.0;
+    if dp >= p.k6 {
+        q_cv = p.k5 * sqrt(dp);
+    } else if dp > 0.0 {
+        // C¹ cubic below the laminar transition, as on the CPU.
+        let sl = dp / p.k6;
+        q_cv = p.k5 * sqrt(p.k6) * sl * sl * (5.0 - 3.0 * sl) * 0.5;
+    }
+    let q = p.k1 * dd + q_cv + p.k7 * dp;
+    let vol = max(p.k2 - p.k1 * d, 0.01 * p.k2);
+    prate[ch] = p.k3 / vol * q;
+    return p.k0 + p.k1 * max(pc, 0.0);
+}
+
+// One-sided contact: elastic part plus damping faded in over the damping depth, never
+// pulling.
+fn force_contact(p: ElementParams, d: f32, dd: f32, power: u32, exponent: f32) -> f32 {
+    let x = max(d, 0.0);
+    var xp: f32;
+    if power == POWER_ONE {
+        xp = x;
+    } else if power == POWER_THREE_HALVES {
+        xp = x * sqrt(x);
+    } else if power == POWER_TWO {
+        xp = x * x;
+    } else {
+        xp = select(0.0, pow(x, exponent), x > 0.0);
+    }
+    let elastic = p.k0 * x + p.k1 * x * x + p.k2 * xp;
+    let st = min(x * p.k5, 1.0);
+    let fade = st * st * (3.0 - 2.0 * st);
+    let c = select(p.k4, p.k3, dd > 0.0);
+    return select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
+}
+
+// The metrics one element's force feeds (measured stage only).
+fn element_metrics(contact_slot: u32, flags: u32, f: f32, d: f32, on_event: bool, cam: Cam) {
+    if contact_slot != NONE {
+        contact_metrics(contact_slot, f, d, on_event);
+    }
+    if (flags & FLAG_HERTZ) != 0u {
+        // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
+        let curvature = max(1.0 / cam.radius + lp.inv_roller, 0.0);
+        let stress = sqrt(max(lp.hertz_k * f * curvature, 0.0));
+        acc.stress_max = max(acc.stress_max, stress);
+    }
+    if (flags & FLAG_SEAT) != 0u {
+        seat_metrics(f, d, on_event, cam);
+    }
+    if (flags & FLAG_SPRING) != 0u {
+        acc.spring_f_max = max(acc.spring_f_max, f);
+    }
+}
+
+// ---- The network-dependent part. Each block between `specialize:begin NAME` and
+// `specialize:end NAME` is the generic version, driven by the element table and loops
+// over the coordinates; for one network the host replaces each block by straight-line
+// code with the table's indices as constants (gpu/specialize.rs), which lets a compiler
+// keep the per-invocation arrays in registers. Both versions compute the same numbers in
+// the same order (tests/gpu_agreement.rs runs both).
+
+// specialize:begin valve_coordinate
+fn valve_coordinate() -> u32 {
+    return params.valve;
+}
+// specialize:end valve_coordinate
+
 // Deviation accelerations `a` for the stage input (ut, vt) and cam state `cam`
 // (cpu.rs `rhs`); with `measure`, the element metrics of this state as well.
+// specialize:begin rhs
 fn rhs(cam: Cam, measure: bool, on_event: bool) {
     let nc = params.coords;
     for (var j = 0u; j < nc; j++) {
@@ -361,84 +446,49 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         dd += pc3 * vt[s.coord3];
         var f: f32;
         if s.law == LAW_SPRING {
-            f = p.k0 + p.k1 * d + p.k2 * dd;
+            f = force_spring(p, d, dd);
         } else if s.law == LAW_GAS {
-            f = p.k0 * cam.gas;
+            f = force_gas(p, cam);
         } else if s.law == LAW_HYDRAULIC {
-            // cpu.rs BlockLaw::Hydraulic (seed 004, eqs 14–16): the plunger pushes with
-            // its spring and the chamber's gauge pressure; the pressure rate is
-            // β/V · (A·dδ/dt + Q_cv + Q_leak), V = V0 − A·δ held above 1 % of V0.
-            let ch = s.chamber;
-            let pc = prt[ch];
-            f = p.k0 + p.k1 * max(pc, 0.0);
-            let dp = p.k4 - pc;
-            var q_cv = 0.0;
-            if dp >= p.k6 {
-                q_cv = p.k5 * sqrt(dp);
-            } else if dp > 0.0 {
-                // C¹ cubic below the laminar transition, as on the CPU.
-                let sl = dp / p.k6;
-                q_cv = p.k5 * sqrt(p.k6) * sl * sl * (5.0 - 3.0 * sl) * 0.5;
-            }
-            let q = p.k1 * dd + q_cv + p.k7 * dp;
-            let vol = max(p.k2 - p.k1 * d, 0.01 * p.k2);
-            prate[ch] = p.k3 / vol * q;
+            f = force_hydraulic(p, d, dd, s.chamber);
         } else {
-            let x = max(d, 0.0);
-            var xp: f32;
-            if s.power == POWER_ONE {
-                xp = x;
-            } else if s.power == POWER_THREE_HALVES {
-                xp = x * sqrt(x);
-            } else if s.power == POWER_TWO {
-                xp = x * x;
-            } else {
-                xp = select(0.0, pow(x, s.exponent), x > 0.0);
-            }
-            let elastic = p.k0 * x + p.k1 * x * x + p.k2 * xp;
-            let st = min(x * p.k5, 1.0);
-            let fade = st * st * (3.0 - 2.0 * st);
-            let c = select(p.k4, p.k3, dd > 0.0);
-            f = select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
+            f = force_contact(p, d, dd, s.power, s.exponent);
         }
         a[s.coord0] -= pc0 * f;
         a[s.coord1] -= pc1 * f;
         a[s.coord2] -= pc2 * f;
         a[s.coord3] -= pc3 * f;
         if measure {
-            if s.contact_slot != NONE {
-                contact_metrics(s.contact_slot, f, d, on_event);
-            }
-            if (s.flags & FLAG_HERTZ) != 0u {
-                // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
-                let curvature = max(1.0 / cam.radius + lp.inv_roller, 0.0);
-                let stress = sqrt(max(lp.hertz_k * f * curvature, 0.0));
-                acc.stress_max = max(acc.stress_max, stress);
-            }
-            if (s.flags & FLAG_SEAT) != 0u {
-                seat_metrics(f, d, on_event, cam);
-            }
-            if (s.flags & FLAG_SPRING) != 0u {
-                acc.spring_f_max = max(acc.spring_f_max, f);
-            }
+            element_metrics(s.contact_slot, s.flags, f, d, on_event, cam);
         }
     }
     for (var j = 0u; j < nc; j++) {
         a[j] = a[j] * inv_mass[j] - kappa[j] * cam.accel;
     }
 }
+// specialize:end rhs
 
 // Closes a measured revolution (cpu.rs `Accumulators::end_revolution`).
-fn end_revolution() {
+// specialize:begin end_contact_revolutions
+fn end_contact_revolutions() {
     for (var ci = 0u; ci < params.contacts; ci++) {
-        let i = ci * params.lanes + lane_id;
-        var c = contact_acc[i];
-        c.dur_max = max(c.dur_max, c.dur_rev);
-        c.cnt_max = max(c.cnt_max, c.cnt_rev);
-        c.dur_rev = 0.0;
-        c.cnt_rev = 0.0;
-        contact_acc[i] = c;
+        end_contact_revolution(ci);
     }
+}
+// specialize:end end_contact_revolutions
+
+fn end_contact_revolution(ci: u32) {
+    let i = ci * params.lanes + lane_id;
+    var c = contact_acc[i];
+    c.dur_max = max(c.dur_max, c.dur_rev);
+    c.cnt_max = max(c.cnt_max, c.cnt_rev);
+    c.dur_rev = 0.0;
+    c.cnt_rev = 0.0;
+    contact_acc[i] = c;
+}
+
+fn end_revolution() {
+    end_contact_revolutions();
     acc.bounce_max = max(acc.bounce_max, acc.bounce_rev);
     acc.bounce_rev = 0.0;
     acc.seat_opened = 0.0;
@@ -448,7 +498,7 @@ fn end_revolution() {
 // Valve metrics of the step-start state (cpu.rs `accumulate`, valve block); returns the
 // valve acceleration's square for the chunk's RMS partial sum.
 fn valve_metrics(cam: Cam, p0: ExcitationPoint) -> f32 {
-    let valve = params.valve;
+    let valve = valve_coordinate();
     let kv = kappa[valve];
     let av = a[valve] + kv * cam.accel;
     acc.a_peak = max(acc.a_peak, abs(av));
@@ -477,17 +527,177 @@ fn valve_metrics(cam: Cam, p0: ExcitationPoint) -> f32 {
     return av * av;
 }
 
+// The lane's state and coordinate parameters from the buffers.
+// specialize:begin load_state
+fn load_state() {
+    let nc = params.coords;
+    let lanes = params.lanes;
+    for (var j = 0u; j < nc; j++) {
+        load_coordinate(j, j * lanes + lane_id);
+    }
+    for (var i = 0u; i < params.chambers; i++) {
+        load_chamber(i, (nc + i) * lanes + lane_id);
+    }
+}
+// specialize:end load_state
+
+fn load_coordinate(j: u32, at: u32) {
+    let st = coord_state[at];
+    u[j] = st.u;
+    v[j] = st.v;
+    u_lo[j] = st.u_lo;
+    v_lo[j] = st.v_lo;
+    let cp = coord_params[at];
+    inv_mass[j] = cp.inv_mass;
+    kappa[j] = cp.kappa;
+}
+
+fn load_chamber(i: u32, at: u32) {
+    let st = coord_state[at];
+    pr[i] = st.u;
+    pr_lo[i] = st.u_lo;
+}
+
+// The lane's state back to the buffers.
+// specialize:begin store_state
+fn store_state() {
+    let nc = params.coords;
+    let lanes = params.lanes;
+    for (var j = 0u; j < nc; j++) {
+        store_coordinate(j, j * lanes + lane_id);
+    }
+    for (var i = 0u; i < params.chambers; i++) {
+        store_chamber(i, (nc + i) * lanes + lane_id);
+    }
+}
+// specialize:end store_state
+
+fn store_coordinate(j: u32, at: u32) {
+    var st: CoordState;
+    st.u = u[j];
+    st.v = v[j];
+    st.u_lo = u_lo[j];
+    st.v_lo = v_lo[j];
+    coord_state[at] = st;
+}
+
+fn store_chamber(i: u32, at: u32) {
+    var st: CoordState;
+    st.u = pr[i];
+    st.u_lo = pr_lo[i];
+    coord_state[at] = st;
+}
+
+// RK4 stage 1 input: the step-start state.
+// specialize:begin stage_start
+fn stage_start() {
+    for (var j = 0u; j < params.coords; j++) {
+        ut[j] = u[j];
+        vt[j] = v[j];
+    }
+    for (var i = 0u; i < params.chambers; i++) {
+        prt[i] = pr[i];
+    }
+}
+// specialize:end stage_start
+
+// RK4 weighted sums: `w` = 1 starts them (stage 1), `w` = 2 adds stages 2 and 3.
+// specialize:begin stage_sum
+fn stage_sum(w: f32) {
+    for (var j = 0u; j < params.coords; j++) {
+        sum_coordinate(j, w);
+    }
+    for (var i = 0u; i < params.chambers; i++) {
+        sum_chamber(i, w);
+    }
+}
+// specialize:end stage_sum
+
+fn sum_coordinate(j: u32, w: f32) {
+    if w == 1.0 {
+        su[j] = vt[j];
+        sv[j] = a[j];
+    } else {
+        su[j] += w * vt[j];
+        sv[j] += w * a[j];
+    }
+}
+
+fn sum_chamber(i: u32, w: f32) {
+    if w == 1.0 {
+        pr_sum[i] = prate[i];
+    } else {
+        pr_sum[i] += w * prate[i];
+    }
+}
+
 // Stage input: ut = u + f·h·(stage velocity), vt = v + f·h·(stage acceleration).
+// specialize:begin stage
 fn stage(f: f32) {
     let h = params.h * f;
     for (var j = 0u; j < params.coords; j++) {
-        let vj = vt[j];
-        ut[j] = u[j] + h * vj;
-        vt[j] = v[j] + h * a[j];
+        stage_coordinate(j, h);
     }
     for (var i = 0u; i < params.chambers; i++) {
         prt[i] = pr[i] + h * prate[i];
     }
+}
+// specialize:end stage
+
+fn stage_coordinate(j: u32, h: f32) {
+    let vj = vt[j];
+    ut[j] = u[j] + h * vj;
+    vt[j] = v[j] + h * a[j];
+}
+
+// u += h/6 (v1 + 2 v2 + 2 v3 + v4), v likewise, with compensated sums: u is a deviation
+// of micrometres changed by nanometres per step, a chamber pressure of some MPa changes
+// by a few Pa. Returns false when the state diverged.
+// specialize:begin step_end
+fn step_end(h6: f32) -> bool {
+    var ok = true;
+    for (var j = 0u; j < params.coords; j++) {
+        ok = update_coordinate(j, h6) && ok;
+    }
+    for (var i = 0u; i < params.chambers; i++) {
+        ok = update_chamber(i, h6) && ok;
+    }
+    return ok;
+}
+// specialize:end step_end
+
+// Kahan: t = x + (dx − lo), lo = (t − x) − (dx − lo).
+fn update_coordinate(j: u32, h6: f32) -> bool {
+    let du = h6 * (su[j] + vt[j]);
+    let dv = h6 * (sv[j] + a[j]);
+    if params.compensated != 0u {
+        let yu = du - u_lo[j];
+        let tu = u[j] + yu;
+        u_lo[j] = (tu - u[j]) - yu;
+        u[j] = tu;
+        let yv = dv - v_lo[j];
+        let tv = v[j] + yv;
+        v_lo[j] = (tv - v[j]) - yv;
+        v[j] = tv;
+    } else {
+        u[j] += du;
+        v[j] += dv;
+    }
+    return is_finite(u[j]) && is_finite(v[j]) && abs(u[j]) < DIVERGED_DEVIATION
+        && abs(v[j]) < DIVERGED_RATE;
+}
+
+fn update_chamber(i: u32, h6: f32) -> bool {
+    let dpr = h6 * (pr_sum[i] + prate[i]);
+    if params.compensated != 0u {
+        let y = dpr - pr_lo[i];
+        let t = pr[i] + y;
+        pr_lo[i] = (t - pr[i]) - y;
+        pr[i] = t;
+    } else {
+        pr[i] += dpr;
+    }
+    return is_finite(pr[i]) && abs(pr[i]) < DIVERGED_PRESSURE;
 }
 
 @compute @workgroup_size(64)
@@ -503,24 +713,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     lp = lane_params[lane];
-    let nc = params.coords;
-    let lanes = params.lanes;
-    for (var j = 0u; j < nc; j++) {
-        let st = coord_state[j * lanes + lane];
-        u[j] = st.u;
-        v[j] = st.v;
-        u_lo[j] = st.u_lo;
-        v_lo[j] = st.v_lo;
-        let cp = coord_params[j * lanes + lane];
-        inv_mass[j] = cp.inv_mass;
-        kappa[j] = cp.kappa;
-    }
-    let nch = params.chambers;
-    for (var i = 0u; i < nch; i++) {
-        let st = coord_state[(nc + i) * lanes + lane];
-        pr[i] = st.u;
-        pr_lo[i] = st.u_lo;
-    }
+    load_state();
     let spr = params.steps_per_rev;
     let settle = params.settle_steps;
     let h6 = params.h / 6.0;
@@ -540,83 +733,21 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
 
         // Stage 1 at (u, v), measured.
-        for (var j = 0u; j < nc; j++) {
-            ut[j] = u[j];
-            vt[j] = v[j];
-        }
-        for (var i = 0u; i < nch; i++) {
-            prt[i] = pr[i];
-        }
+        stage_start();
         rhs(c0, measure, on_event);
         if measure {
             a_sq_chunk += valve_metrics(c0, p0);
         }
-        for (var j = 0u; j < nc; j++) {
-            su[j] = vt[j];
-            sv[j] = a[j];
-        }
-        for (var i = 0u; i < nch; i++) {
-            pr_sum[i] = prate[i];
-        }
+        stage_sum(1.0);
         stage(0.5);
         rhs(c1, false, false);
-        for (var j = 0u; j < nc; j++) {
-            su[j] += 2.0 * vt[j];
-            sv[j] += 2.0 * a[j];
-        }
-        for (var i = 0u; i < nch; i++) {
-            pr_sum[i] += 2.0 * prate[i];
-        }
+        stage_sum(2.0);
         stage(0.5);
         rhs(c1, false, false);
-        for (var j = 0u; j < nc; j++) {
-            su[j] += 2.0 * vt[j];
-            sv[j] += 2.0 * a[j];
-        }
-        for (var i = 0u; i < nch; i++) {
-            pr_sum[i] += 2.0 * prate[i];
-        }
+        stage_sum(2.0);
         stage(1.0);
         rhs(c2, false, false);
-
-        // u += h/6 (v1 + 2 v2 + 2 v3 + v4), v likewise, with compensated sums: u is a
-        // deviation of micrometres changed by nanometres per step.
-        var bad = false;
-        for (var j = 0u; j < nc; j++) {
-            let du = h6 * (su[j] + vt[j]);
-            let dv = h6 * (sv[j] + a[j]);
-            if params.compensated != 0u {
-                let yu = du - u_lo[j];
-                let tu = u[j] + yu;
-                u_lo[j] = (tu - u[j]) - yu;
-                u[j] = tu;
-                let yv = dv - v_lo[j];
-                let tv = v[j] + yv;
-                v_lo[j] = (tv - v[j]) - yv;
-                v[j] = tv;
-            } else {
-                u[j] += du;
-                v[j] += dv;
-            }
-            let ok = is_finite(u[j]) && is_finite(v[j]) && abs(u[j]) < DIVERGED_DEVIATION
-                && abs(v[j]) < DIVERGED_RATE;
-            bad = bad || !ok;
-        }
-        // The chamber pressure of some MPa changes by a few Pa per step: compensated
-        // like u, v.
-        for (var i = 0u; i < nch; i++) {
-            let dpr = h6 * (pr_sum[i] + prate[i]);
-            if params.compensated != 0u {
-                let y = dpr - pr_lo[i];
-                let t = pr[i] + y;
-                pr_lo[i] = (t - pr[i]) - y;
-                pr[i] = t;
-            } else {
-                pr[i] += dpr;
-            }
-            bad = bad || !(is_finite(pr[i]) && abs(pr[i]) < DIVERGED_PRESSURE);
-        }
-        if bad {
+        if !step_end(h6) {
             // Diverged: the lane's metrics are discarded, so it stops here (the CPU parks
             // its lane at rest instead; the outcome is the same).
             acc.diverged = 1.0;
@@ -628,18 +759,5 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     acc.a_sq += a_sq_chunk;
     acc.step = step;
     lane_acc[lane] = acc;
-    for (var j = 0u; j < nc; j++) {
-        var st: CoordState;
-        st.u = u[j];
-        st.v = v[j];
-        st.u_lo = u_lo[j];
-        st.v_lo = v_lo[j];
-        coord_state[j * lanes + lane] = st;
-    }
-    for (var i = 0u; i < nch; i++) {
-        var st: CoordState;
-        st.u = pr[i];
-        st.u_lo = pr_lo[i];
-        coord_state[(nc + i) * lanes + lane] = st;
-    }
+    store_state();
 }

@@ -300,9 +300,10 @@ fn gpu_matches_cpu_on_every_study() {
 /// A tiny train on a hydraulic tappet (the `[lash_adjuster]` defaults: 22.6 N/µm oil
 /// column, 3 bar gallery): the chamber pressure carries the whole valve-train load (some
 /// MPa), so a pressure state that were lost, reset or badly rounded would show in every
-/// force. Integrated once with the default dispatches and once with 7 steps per dispatch,
-/// so the pressure must also survive hundreds of dispatch boundaries; both within the
-/// tolerances of every study.
+/// force. Integrated with the specialised shader (the default) with the default
+/// dispatches and with 7 steps per dispatch, so the pressure must also survive hundreds of
+/// dispatch boundaries, and with the generic shader; all within the tolerances of every
+/// study.
 #[test]
 fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
     let Some(mut ctx) = context() else { return };
@@ -315,7 +316,8 @@ fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
         1,
     );
     let mut tally = Tally::default();
-    for chunk in [None, Some(7)] {
+    for (specialize, chunk) in [(true, None), (true, Some(7)), (false, None)] {
+        ctx.options.specialize = specialize;
         ctx.options.chunk_steps = chunk;
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
@@ -341,7 +343,7 @@ fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
 /// tolerances as every study (the shipped turbocharged study loads mostly the seat).
 #[test]
 fn gpu_matches_cpu_with_gas_force() {
-    let Some(ctx) = context() else { return };
+    let Some(mut ctx) = context() else { return };
     let gas = r#"
 [lash]
 clearance_mm = 0.1
@@ -356,10 +358,14 @@ pressure_bar = [1, 21, 1]
     let text = common::stiff_direct_acting("1500", "150", gas);
     let c = case_of(common::parse(&text), "gas force train".into(), 8, 2, 1);
     let mut tally = Tally::default();
-    for exc in &c.excitations {
-        let (cpu, gpu) = run_both(&ctx, &c, exc);
-        report_all(&c.model.layout, &cpu, &gpu);
-        check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+    // Specialised and generic shader.
+    for specialize in [true, false] {
+        ctx.options.specialize = specialize;
+        for exc in &c.excitations {
+            let (cpu, gpu) = run_both(&ctx, &c, exc);
+            report_all(&c.model.layout, &cpu, &gpu);
+            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+        }
     }
     // The gas force must have reached the metrics: the cam force peak exceeds what the
     // spring and inertia alone give by far (1.4 kN of gas at full lift).

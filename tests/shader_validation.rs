@@ -35,6 +35,40 @@ fn every_shader_parses_and_validates() {
     assert!(n >= 1, "no shaders found in {}", dir.display());
 }
 
+/// The shader specialised to each shipped study's network (what `--backend gpu` compiles
+/// by default) parses and validates too, with the generic blocks all replaced and no
+/// loop left but the step and camshaft-order loops (what the specialised dispatch sizing
+/// counts on).
+#[test]
+fn specialised_shaders_of_every_study_validate() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut n = 0;
+    let mut paths: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("toml"))
+        .collect();
+    paths.sort();
+    for path in paths {
+        let study = valvetol::study::Study::load(&path).unwrap();
+        let model = valvetol::model::Model::new(&study).unwrap();
+        let src = gpu::specialized_shader(&model.nominal, &model.layout).unwrap();
+        assert!(!src.contains("// specialize:begin"), "{}", path.display());
+        assert_eq!(src.matches("for (").count(), 2, "{}", path.display());
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
+        let mut v = naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        );
+        if let Err(e) = v.validate(&module) {
+            panic!("{}: {}", path.display(), e.emit_to_string(&src));
+        }
+        n += 1;
+    }
+    assert!(n >= 11, "{n} studies");
+}
+
 #[test]
 fn embedded_shader_is_the_file() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/integrate.wgsl");
@@ -146,5 +180,11 @@ fn dispatches_stay_under_the_lavapipe_loop_cap() {
             c >= 1 && total < 65_535,
             "{nc} coords, {ne} elements, {ch} chambers: {c} steps, {total} trips"
         );
+    }
+    // The specialised shader loops only over steps and camshaft orders.
+    for k in [0, 12, 200] {
+        let c = gpu::specialize::chunk_steps_for(k);
+        let total = c * gpu::specialize::loop_iterations_per_step(k);
+        assert!(c >= 1 && total < 65_535, "{k} orders: {c} steps, {total}");
     }
 }

@@ -11,6 +11,11 @@
 //! How (see `shaders/integrate.wgsl`):
 //! - one invocation integrates one variant; the element table is data, so a new topology
 //!   needs no shader change;
+//! - by default each network is integrated by the shader specialised to its structure
+//!   ([`specialize`]: the element table's indices become constants, and no loop is left
+//!   but the step and order loops), compiled on first use and kept per context; the
+//!   generic, table-driven shader is `GpuOptions::specialize = false`. Both are checked
+//!   against the CPU;
 //! - f32 done right: the state is the deviation from the kinematic motion (u = q − κh, as
 //!   on the CPU), updated with compensated (Kahan) sums, and the excitation table is
 //!   uploaded as f32 (lift precision 4e-10 m at 6 mm, far below contact deflections of
@@ -30,16 +35,15 @@
 //!
 //! Which backend is faster here: on the 2-core development machine (x86-64, AVX-512, no
 //! GPU) the software adapter lavapipe (`llvmpipe (LLVM 15.0.6, 256 bits)`, Vulkan, Mesa
-//! 22.3.6) ran 10–30× slower than the f64 CPU backend, measured back to back with
-//! `VALVETOL_BENCH_ONCE=1 cargo bench --bench throughput` at 1 024 variants: on the idle
-//! machine seed 000 4.2e5 against 1.4e7 variant-steps/s (ratio 0.03), seed 003
-//! direct-acting 7.1e5 against 2.1e7 (0.03); under load the ratios were 0.09 and 0.07.
-//! So `--backend auto` uses a hardware GPU when
+//! 22.3.6) runs about 5× slower than the f64 CPU backend with the specialised shader
+//! (30× with the generic one), measured back to back with `VALVETOL_BENCH_ONCE=1 cargo
+//! bench --bench throughput` at 1 024 variants (README, "Throughput"). So `--backend auto` uses a hardware GPU when
 //! there is one and the CPU backend otherwise; `--backend gpu` still runs on lavapipe
 //! (that is how CI tests the shader).
 
 pub mod faults;
 pub mod layout;
+pub mod specialize;
 
 use std::sync::mpsc;
 
@@ -112,6 +116,9 @@ pub struct GpuOptions {
     pub compensated: bool,
     /// A failure to inject (tests; `VALVETOL_GPU_FAULT` for a whole command).
     pub fault: Option<faults::Fault>,
+    /// Integrate with the shader specialised to the network ([`specialize`]); `false`:
+    /// the generic shader, driven by the element table alone.
+    pub specialize: bool,
 }
 
 /// An adapter as `valvetol devices` lists it.
@@ -198,13 +205,21 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
     a.iter().map(summary).collect()
 }
 
+/// A compute pipeline and its bind group layout.
+struct Pipeline {
+    pipeline: wgpu::ComputePipeline,
+    bind_layout: wgpu::BindGroupLayout,
+}
+
 /// An opened adapter with the integrator pipeline built.
 pub struct GpuContext {
     info: wgpu::AdapterInfo,
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::ComputePipeline,
-    bind_layout: wgpu::BindGroupLayout,
+    /// The generic shader's pipeline, built when the adapter is opened.
+    generic: std::sync::Arc<Pipeline>,
+    /// Specialised pipelines, built on first use, by generated source.
+    specialized: std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<Pipeline>>>,
     limits: wgpu::Limits,
     health: faults::Health,
     /// Tuning; public so tests can force a chunk size.
@@ -317,26 +332,8 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| GpuError::NoAdapter(format!("{name}: device request failed: {e}")))?;
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("integrate.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(SHADER.into()),
-        });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("integrate"),
-            layout: None,
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
-        if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(GpuError::Pipeline {
-                adapter: name,
-                message: e.to_string(),
-            });
-        }
-        let bind_layout = pipeline.get_bind_group_layout(0);
+        let generic =
+            std::sync::Arc::new(build_pipeline(&device, SHADER, "integrate.wgsl", &name)?);
         let software = !is_hardware(info.device_type);
         let fault = match std::env::var("VALVETOL_GPU_FAULT") {
             Ok(text) => Some(faults::Fault::parse(&text).map_err(GpuError::NoAdapter)?),
@@ -347,8 +344,8 @@ impl GpuContext {
             info,
             device,
             queue,
-            pipeline,
-            bind_layout,
+            generic,
+            specialized: Default::default(),
             limits,
             health,
             options: GpuOptions {
@@ -358,8 +355,33 @@ impl GpuContext {
                 max_batch_lanes: if software { 4096 } else { 1 << 18 },
                 compensated: true,
                 fault,
+                specialize: true,
             },
         })
+    }
+
+    /// The pipeline that integrates networks of structure `st`: the specialised one
+    /// (built on first use) or the generic one.
+    fn pipeline_for(&self, st: &Structure) -> Result<std::sync::Arc<Pipeline>, GpuError> {
+        if !self.options.specialize {
+            return Ok(self.generic.clone());
+        }
+        let source = specialize::shader_for(&st.code);
+        let mut cache = self
+            .specialized
+            .lock()
+            .map_err(|_| GpuError::Dispatch("pipeline cache poisoned".into()))?;
+        if let Some(p) = cache.get(&source) {
+            return Ok(p.clone());
+        }
+        let p = std::sync::Arc::new(build_pipeline(
+            &self.device,
+            &source,
+            "integrate.wgsl (specialised)",
+            &self.describe(),
+        )?);
+        cache.insert(source, p.clone());
+        Ok(p)
     }
 
     /// The adapter in words, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu, …)`.
@@ -395,7 +417,11 @@ impl GpuContext {
         if let Some(c) = self.options.chunk_steps {
             return c.max(1);
         }
-        chunk_steps_for(nc, ne, orders, chambers)
+        if self.options.specialize {
+            specialize::chunk_steps_for(orders)
+        } else {
+            chunk_steps_for(nc, ne, orders, chambers)
+        }
     }
 
     /// Variants per batch for the given bytes per variant of each buffer.
@@ -418,6 +444,69 @@ impl GpuContext {
             .min(by_grid)
             .max(1)
     }
+}
+
+/// The integrator's bindings (`@group(0)` of shaders/integrate.wgsl), written out rather
+/// than derived from a shader: a specialised shader reads no `shapes` (binding 1), and a
+/// derived layout would leave that binding out and differ from the host's bind group.
+fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    let entry = |binding: u32, ty: wgpu::BufferBindingType| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
+    let read = wgpu::BufferBindingType::Storage { read_only: true };
+    let write = wgpu::BufferBindingType::Storage { read_only: false };
+    let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
+    entries.extend((1..=5).map(|b| entry(b, read)));
+    entries.extend((6..=9).map(|b| entry(b, write)));
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("integrate"),
+        entries: &entries,
+    })
+}
+
+/// Compiles `source` into the integrator pipeline on [`bind_group_layout`].
+fn build_pipeline(
+    device: &wgpu::Device,
+    source: &str,
+    label: &str,
+    adapter: &str,
+) -> Result<Pipeline, GpuError> {
+    let bind_layout = bind_group_layout(device);
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("integrate"),
+        bind_group_layouts: &[Some(&bind_layout)],
+        immediate_size: 0,
+    });
+    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(label),
+        source: wgpu::ShaderSource::Wgsl(source.into()),
+    });
+    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        label: Some("integrate"),
+        layout: Some(&layout),
+        module: &module,
+        entry_point: Some("main"),
+        compilation_options: Default::default(),
+        cache: None,
+    });
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(GpuError::Pipeline {
+            adapter: adapter.to_string(),
+            message: e.to_string(),
+        });
+    }
+    Ok(Pipeline {
+        pipeline,
+        bind_layout,
+    })
 }
 
 /// `open(false)` reports every failure itself; this only satisfies the types.
@@ -449,6 +538,14 @@ pub fn chunk_steps_for(nc: usize, ne: usize, orders: usize, chambers: usize) -> 
     ((LOOP_BUDGET - fixed.min(LOOP_BUDGET / 2)) / per).clamp(1, MAX_CHUNK_STEPS)
 }
 
+/// The shader specialised to `net` (what the GPU backend compiles for it by default).
+///
+/// # Errors
+/// [`GpuError::Unsupported`] when the network does not fit the shader.
+pub fn specialized_shader(net: &Network, layout: &MetricLayout) -> Result<String, GpuError> {
+    Ok(specialize::shader_for(&structure(net, layout)?.code))
+}
+
 /// What the shader and the host reduction need to know about the network's structure.
 struct Structure {
     shapes: Vec<ElementShape>,
@@ -456,6 +553,8 @@ struct Structure {
     ne: usize,
     /// Hydraulic elements, in element order: chamber `i` is `chambers[i]`.
     chambers: Vec<usize>,
+    /// What the specialised shader fixes.
+    code: specialize::NetworkCode,
 }
 
 fn projection_code(p: Projection) -> u32 {
@@ -486,7 +585,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             layout::SHADER_MAX_CHAMBERS
         )));
     }
-    let shapes = net
+    let shapes: Vec<ElementShape> = net
         .elements
         .iter()
         .enumerate()
@@ -543,11 +642,21 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         })
         .collect();
     let _ = MAX_TERMS;
+    let terms: Vec<usize> = net.elements.iter().map(|e| e.terms.len()).collect();
+    let code = specialize::NetworkCode::new(
+        &shapes,
+        &terms,
+        nc,
+        chambers.len(),
+        layout.contacts.len(),
+        net.valve,
+    );
     Ok(Structure {
         shapes,
         nc,
         ne: net.elements.len(),
         chambers,
+        code,
     })
 }
 
@@ -726,6 +835,7 @@ fn run_batch(
     }
     let nch = st.chambers.len();
     let chunk = ctx.chunk_steps(nc, ne, orders, nch);
+    let pipeline = ctx.pipeline_for(st)?;
     let net0 = &variants[batch[0]].network;
     let params = Params {
         lanes: n as u32,
@@ -808,7 +918,7 @@ fn run_batch(
     }
     let group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("integrate"),
-        layout: &ctx.bind_layout,
+        layout: &pipeline.bind_layout,
         entries: &[
             entry(0, &b_params),
             entry(1, &shared.shapes),
@@ -847,7 +957,7 @@ fn run_batch(
                 label: Some("integrate"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&ctx.pipeline);
+            pass.set_pipeline(&pipeline.pipeline);
             pass.set_bind_group(0, &group, &[]);
             for _ in 0..k {
                 pass.dispatch_workgroups(workgroups, 1, 1);

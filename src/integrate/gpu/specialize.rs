@@ -1,0 +1,338 @@
+//! The integrator shader specialised to one network structure.
+//!
+//! Contract: [`shader_for`] returns the WGSL of `shaders/integrate.wgsl` with every block
+//! between `// specialize:begin NAME` and `// specialize:end NAME` replaced by
+//! straight-line code for one [`NetworkCode`]: the coordinate, chamber and contact counts,
+//! the valve coordinate, and each element's law, terms, projections, chamber, contact
+//! slot and metric flags become constants. The element laws, the metric code and every
+//! struct and binding stay the template's own (the generated code only calls them), so
+//! the specialised shader computes the generic one's numbers in the same order; no
+//! topology appears here, only the element table.
+//!
+//! Why: the generic shader indexes its per-invocation arrays (`u`, `v`, `ut`, `a`, …)
+//! with coordinates read from the element table, so a compiler must keep them in
+//! addressable memory (on a GPU: thread-local memory, not registers). With every index a
+//! constant, and no loop left but the step loop and the camshaft-order loop, they can
+//! live in registers. The speed-up is measured by `benches/throughput.rs` (`gpu` against
+//! `gpu-generic`).
+
+use std::fmt::Write as _;
+
+use super::layout::{self, ElementShape};
+
+/// One element as the generated code needs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElementCode {
+    /// `LAW_*` code.
+    pub law: u32,
+    /// `POWER_*` code (contacts).
+    pub power: u32,
+    /// Hertz exponent (contacts with `POWER_GENERAL`).
+    pub exponent: f32,
+    /// Chamber index (hydraulic elements) or `NONE`.
+    pub chamber: u32,
+    /// `ContactAcc` slot or `NONE`.
+    pub contact_slot: u32,
+    /// `FLAG_*` bits.
+    pub flags: u32,
+    /// (coordinate, projection code) of each term, in term order.
+    pub terms: Vec<(u32, u32)>,
+}
+
+/// The structure of one network, everything the generated code fixes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetworkCode {
+    /// Coordinates.
+    pub coordinates: u32,
+    /// Hydraulic chambers.
+    pub chambers: u32,
+    /// Monitored contacts (`ContactAcc` slots).
+    pub contacts: u32,
+    /// The valve coordinate.
+    pub valve: u32,
+    /// Elements, in element order.
+    pub elements: Vec<ElementCode>,
+}
+
+impl NetworkCode {
+    /// From the host's element shapes and each element's term count.
+    pub(crate) fn new(
+        shapes: &[ElementShape],
+        terms: &[usize],
+        coordinates: usize,
+        chambers: usize,
+        contacts: usize,
+        valve: usize,
+    ) -> NetworkCode {
+        let elements = shapes
+            .iter()
+            .zip(terms)
+            .map(|(s, &n)| {
+                let all = [
+                    (s.coord0, s.proj0),
+                    (s.coord1, s.proj1),
+                    (s.coord2, s.proj2),
+                    (s.coord3, s.proj3),
+                ];
+                ElementCode {
+                    law: s.law,
+                    power: s.power,
+                    exponent: s.exponent,
+                    chamber: s.chamber,
+                    contact_slot: s.contact_slot,
+                    flags: s.flags,
+                    terms: all[..n.min(all.len())].to_vec(),
+                }
+            })
+            .collect();
+        NetworkCode {
+            coordinates: coordinates as u32,
+            chambers: chambers as u32,
+            contacts: contacts as u32,
+            valve: valve as u32,
+            elements,
+        }
+    }
+}
+
+/// Loop-header executions of one step in a specialised shader: the step loop's trip and
+/// the camshaft-order loop (entered once, `orders` trips); nothing else loops.
+pub fn loop_iterations_per_step(orders: usize) -> u32 {
+    (1 + orders + 1) as u32
+}
+
+/// Steps per dispatch of a specialised shader under the loop budget: no loop runs
+/// outside the step loop (prologue, epilogue and end of revolution are straight-line).
+pub fn chunk_steps_for(orders: usize) -> u32 {
+    (super::LOOP_BUDGET / loop_iterations_per_step(orders)).clamp(1, super::MAX_CHUNK_STEPS)
+}
+
+/// The template's blocks, each replaced by the generated code for `net`.
+///
+/// # Panics
+/// Never for the shipped template: every block it names is generated here
+/// (`tests/shader_validation.rs` validates the result for every shipped study).
+pub fn shader_for(net: &NetworkCode) -> String {
+    let mut out = super::SHADER.to_string();
+    for (name, code) in blocks(net) {
+        out = replace_block(&out, name, &code)
+            .unwrap_or_else(|| panic!("integrate.wgsl lacks the block `{name}`"));
+    }
+    out
+}
+
+fn replace_block(src: &str, name: &str, code: &str) -> Option<String> {
+    let begin = format!("// specialize:begin {name}\n");
+    let end = format!("// specialize:end {name}\n");
+    let a = src.find(&begin)?;
+    let b = a + src[a..].find(&end)?;
+    Some(format!(
+        "{}// specialized: {name}\n{code}{}",
+        &src[..a],
+        &src[b + end.len()..]
+    ))
+}
+
+fn blocks(net: &NetworkCode) -> Vec<(&'static str, String)> {
+    let nc = net.coordinates;
+    let coords = 0..nc;
+    let chambers = 0..net.chambers;
+    let each = |r: std::ops::Range<u32>, f: &dyn Fn(u32) -> String| -> String {
+        r.map(f).collect::<String>()
+    };
+    vec![
+        (
+            "valve_coordinate",
+            format!(
+                "fn valve_coordinate() -> u32 {{\n    return {}u;\n}}\n",
+                net.valve
+            ),
+        ),
+        ("rhs", rhs(net)),
+        (
+            "end_contact_revolutions",
+            format!(
+                "fn end_contact_revolutions() {{\n{}}}\n",
+                each(0..net.contacts, &|c| format!(
+                    "    end_contact_revolution({c}u);\n"
+                ))
+            ),
+        ),
+        (
+            "load_state",
+            format!(
+                "fn load_state() {{\n    let lanes = params.lanes;\n{}{}}}\n",
+                each(coords.clone(), &|j| format!(
+                    "    load_coordinate({j}u, {j}u * lanes + lane_id);\n"
+                )),
+                each(chambers.clone(), &|i| format!(
+                    "    load_chamber({i}u, {}u * lanes + lane_id);\n",
+                    nc + i
+                ))
+            ),
+        ),
+        (
+            "store_state",
+            format!(
+                "fn store_state() {{\n    let lanes = params.lanes;\n{}{}}}\n",
+                each(coords.clone(), &|j| format!(
+                    "    store_coordinate({j}u, {j}u * lanes + lane_id);\n"
+                )),
+                each(chambers.clone(), &|i| format!(
+                    "    store_chamber({i}u, {}u * lanes + lane_id);\n",
+                    nc + i
+                ))
+            ),
+        ),
+        (
+            "stage_start",
+            format!(
+                "fn stage_start() {{\n{}{}}}\n",
+                each(coords.clone(), &|j| format!(
+                    "    ut[{j}] = u[{j}];\n    vt[{j}] = v[{j}];\n"
+                )),
+                each(chambers.clone(), &|i| format!("    prt[{i}] = pr[{i}];\n"))
+            ),
+        ),
+        (
+            "stage_sum",
+            format!(
+                "fn stage_sum(w: f32) {{\n{}{}}}\n",
+                each(coords.clone(), &|j| format!(
+                    "    sum_coordinate({j}u, w);\n"
+                )),
+                each(chambers.clone(), &|i| format!(
+                    "    sum_chamber({i}u, w);\n"
+                ))
+            ),
+        ),
+        (
+            "stage",
+            format!(
+                "fn stage(f: f32) {{\n    let h = params.h * f;\n{}{}}}\n",
+                each(coords.clone(), &|j| format!(
+                    "    stage_coordinate({j}u, h);\n"
+                )),
+                each(chambers.clone(), &|i| format!(
+                    "    prt[{i}] = pr[{i}] + h * prate[{i}];\n"
+                ))
+            ),
+        ),
+        (
+            "step_end",
+            format!(
+                "fn step_end(h6: f32) -> bool {{\n    var ok = true;\n{}{}    return ok;\n}}\n",
+                each(coords, &|j| format!(
+                    "    ok = update_coordinate({j}u, h6) && ok;\n"
+                )),
+                each(chambers, &|i| format!(
+                    "    ok = update_chamber({i}u, h6) && ok;\n"
+                ))
+            ),
+        ),
+    ]
+}
+
+/// The projection factor of a term, as the generic `projection()` gives it.
+fn projected(coefficient: &str, projection: u32) -> String {
+    match projection {
+        1 => format!("{coefficient} * cam.cos_p"),
+        2 => format!("{coefficient} * cam.sin_p"),
+        // × 1.0 is exact: the coefficient itself.
+        _ => coefficient.to_string(),
+    }
+}
+
+fn rhs(net: &NetworkCode) -> String {
+    let mut s = String::from("fn rhs(cam: Cam, measure: bool, on_event: bool) {\n");
+    for j in 0..net.coordinates {
+        let _ = writeln!(s, "    a[{j}] = 0.0;");
+    }
+    for (e, el) in net.elements.iter().enumerate() {
+        let _ = writeln!(s, "    {{");
+        let _ = writeln!(
+            s,
+            "        let p = element_params[{e}u * params.lanes + lane_id];"
+        );
+        s.push_str("        let ex = p.e_one + p.e_cos * cam.cos_p + p.e_sin * cam.sin_p;\n");
+        s.push_str("        var d = ex * cam.lift - p.gap;\n");
+        s.push_str("        var dd = ex * cam.rate;\n");
+        for (t, &(_, proj)) in el.terms.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "        let pc{t} = {};",
+                projected(&format!("p.c{t}"), proj)
+            );
+        }
+        for (t, &(c, _)) in el.terms.iter().enumerate() {
+            let _ = writeln!(s, "        d += pc{t} * ut[{c}];");
+            let _ = writeln!(s, "        dd += pc{t} * vt[{c}];");
+        }
+        let force = match el.law {
+            layout::LAW_SPRING => "force_spring(p, d, dd)".to_string(),
+            layout::LAW_GAS => "force_gas(p, cam)".to_string(),
+            layout::LAW_HYDRAULIC => format!("force_hydraulic(p, d, dd, {}u)", el.chamber),
+            _ => format!(
+                "force_contact(p, d, dd, {}u, bitcast<f32>({:#010x}u))",
+                el.power,
+                el.exponent.to_bits()
+            ),
+        };
+        let _ = writeln!(s, "        let f = {force};");
+        for (t, &(c, _)) in el.terms.iter().enumerate() {
+            let _ = writeln!(s, "        a[{c}] -= pc{t} * f;");
+        }
+        if el.contact_slot != layout::NONE || el.flags != 0 {
+            let _ = writeln!(
+                s,
+                "        if measure {{\n            element_metrics({:#x}u, {}u, f, d, on_event, cam);\n        }}",
+                el.contact_slot, el.flags
+            );
+        }
+        let _ = writeln!(s, "    }}");
+    }
+    for j in 0..net.coordinates {
+        let _ = writeln!(
+            s,
+            "    a[{j}] = a[{j}] * inv_mass[{j}] - kappa[{j}] * cam.accel;"
+        );
+    }
+    s.push_str("}\n");
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spring_on(coordinate: u32) -> ElementCode {
+        ElementCode {
+            law: layout::LAW_SPRING,
+            power: 0,
+            exponent: 1.0,
+            chamber: layout::NONE,
+            contact_slot: layout::NONE,
+            flags: layout::FLAG_SPRING,
+            terms: vec![(coordinate, 0)],
+        }
+    }
+
+    #[test]
+    fn every_block_is_replaced_and_no_generic_loop_is_left() {
+        let net = NetworkCode {
+            coordinates: 2,
+            chambers: 1,
+            contacts: 1,
+            valve: 1,
+            elements: vec![spring_on(1)],
+        };
+        let src = shader_for(&net);
+        assert!(!src.contains("// specialize:begin"), "a block was left");
+        assert_eq!(src.matches("// specialized: ").count(), blocks(&net).len());
+        // Only the step loop and the order loop remain.
+        assert_eq!(src.matches("for (").count(), 2, "{src}");
+        assert!(src.contains("ok = update_chamber(0u, h6) && ok;"));
+        assert!(src.contains("load_chamber(0u, 2u * lanes + lane_id);"));
+        assert!(src.contains("return 1u;"));
+    }
+}

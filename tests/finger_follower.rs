@@ -2,7 +2,9 @@
 //! pivot) statically, by hand, and the seating-force metric on a closing with a known
 //! answer. At a fixed cam lift the finger's three balances (moments about the pivot, the
 //! pivot's force, the valve's) are linear in the spring force, which the network's
-//! equilibrium must solve to Newton's tolerance.
+//! equilibrium must solve to Newton's tolerance. The shipped seed 004 study stands on its
+//! hydraulic lash adjuster: its rest force and lever balance by hand, and over its measured
+//! revolution the chamber refills once, at the closing ramp's end, without pumping up.
 
 mod common;
 
@@ -309,4 +311,124 @@ fn a_finger_on_a_lash_adjuster_runs_with_contact_kept_at_moderate_speed() {
         assert_eq!(r.status, valvetol::metrics::Status::Ok);
         assert_eq!(r.metrics[loss], 0.0, "cam contact lost");
     }
+}
+
+/// The shipped seed 004 study, as `valvetol run` reads it.
+fn shipped_seed004() -> (valvetol::study::Study, Model) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("studies/seed004_finger_follower.toml");
+    let study = valvetol::study::Study::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let model = Model::new(&study).unwrap_or_else(|e| panic!("{e}"));
+    (study, model)
+}
+
+#[test]
+fn the_shipped_seed004_finger_rests_on_its_lash_adjuster_with_spring_plus_supply_pressure() {
+    let (_, model) = shipped_seed004();
+    assert!(
+        model.nominal.elements.iter().all(|e| e.name != "pivot"),
+        "the shipped study still stands on the mechanical [pivot]"
+    );
+    let eq = &model.equilibrium;
+    let f = |name: &str| eq.forces[index(&model, name)];
+    // The study's header: F_s + A·p_s = 20 N + π·0.011²/4 m² × 3e5 Pa = 48.51 N, to
+    // Newton's tolerance (the chamber starts at the supply pressure whatever the
+    // plunger's travel).
+    let hla = 20.0 + std::f64::consts::PI * 0.011f64.powi(2) / 4.0 * 3e5;
+    assert!(
+        (f("lash_adjuster") - hla).abs() < 1e-6 * hla,
+        "HLA {} N against {hla} N",
+        f("lash_adjuster")
+    );
+    // Moments about the roller: the valve tip gets F·a/(b − a) = 48.51 × 20/12 = 80.85 N,
+    // and the seat what the 240 N spring has left (the header's 159.1 N), both to 1e-6
+    // relative (Newton's tolerance; the gas force is zero at the start angle).
+    let tip = hla * 20.0 / 12.0;
+    assert!(
+        (f("finger_valve") / tip - 1.0).abs() < 1e-6,
+        "valve tip {} N against {tip} N",
+        f("finger_valve")
+    );
+    let seat = f("valve_spring") - tip;
+    assert!(
+        (f("seat") / seat - 1.0).abs() < 1e-6,
+        "seat {} N against {seat} N",
+        f("seat")
+    );
+    assert!((f("seat") - 159.1).abs() < 0.1, "seat {} N", f("seat"));
+}
+
+#[test]
+fn the_shipped_seed004_lash_adjuster_refills_at_the_ramp_end_and_does_not_pump_up() {
+    // The nominal train over the study's measured revolution (after its 2 settling ones).
+    let (study, model) = shipped_seed004();
+    let t = valvetol::integrate::trace::trace(&study, &model, None, 1250.0, 1).expect("trace");
+    assert_eq!(t.status, valvetol::metrics::Status::Ok);
+    let rec = &t.recording;
+    let h = match model.nominal.elements[index(&model, "lash_adjuster")].law {
+        valvetol::model::network::ElementLaw::Hydraulic(h) => h,
+        _ => panic!("lash_adjuster is hydraulic"),
+    };
+    let pivot = model
+        .nominal
+        .coordinates
+        .iter()
+        .position(|c| c.name == "pivot")
+        .expect("pivot");
+    let n = rec.time.len();
+    let angle = |i: usize| rec.cam_angle_deg[i].rem_euclid(360.0);
+    let (mut leaked, mut p_max) = (0.0, 0.0f64);
+    for i in 1..n {
+        let dt = rec.time[i] - rec.time[i - 1];
+        let (p0, p1) = (rec.pressure[i - 1][0], rec.pressure[i][0]);
+        leaked -= 0.5 * dt * (h.leakage_flow(p0) + h.leakage_flow(p1));
+        p_max = p_max.max(p1);
+        // The check valve opens only below the supply pressure: once, as the closing
+        // ramp ends at 250° of cam and the finger hands the spring's load to the seat
+        // (measured 250.4°–251.4°). 249°–255° allows three periods of the finger's
+        // 4.2 kHz ringing on the oil column after it (1.8° each at 1250 rpm).
+        if p1 < h.supply_pressure {
+            let a = angle(i);
+            assert!(
+                (249.0..255.0).contains(&a),
+                "check valve open at {a:.2}° ({:.3} bar)",
+                p1 * 1e-5
+            );
+        }
+    }
+    assert!(
+        rec.pressure.iter().any(|p| p[0] < h.supply_pressure),
+        "the check valve never opened: nothing refills the leak-down"
+    );
+    // The chamber carries the lift (and the combustion load the zero-lash chain shares
+    // with the seat): 30 bar against the measured 42.7 bar.
+    assert!(p_max > 30e5, "peak chamber pressure {} bar", p_max * 1e-5);
+    // No pump-up: over the revolution the plunger sinks by the leakage, 0.159 mm³ or
+    // 1.67 µm at A = 95 mm², and the check valve gives it back; what is left of that
+    // (the chamber still settling, halving each revolution) was measured 0.108 µm,
+    // extending, 6.5 % of the leak-down. A pumping adjuster would gain of the order of
+    // the leak-down each revolution: 15 % of it fails.
+    let drift = rec.position[n - 1][pivot] - rec.position[0][pivot];
+    let leak_down = leaked / h.area;
+    println!(
+        "leakage {:.4e} m³ ({:.3} µm of plunger), drift {:.4} µm, peak {:.2} bar",
+        leaked,
+        leak_down * 1e6,
+        drift * 1e6,
+        p_max * 1e-5
+    );
+    assert!(
+        drift.abs() < 0.15 * leak_down,
+        "plunger drift {drift} m over a leak-down of {leak_down} m"
+    );
+    // On the quiet base circle at the end of the revolution the HLA pushes a little more
+    // than its static F_s + A·p_s = 48.51 N (the refill at the ramp end leaves the
+    // chamber above the supply pressure: measured 54.0 N, +11 %); the valve would only
+    // be lifted off its seat at 144 N (240 N × (b − a)/a). 20 % above the static force
+    // fails a pump-up long before that.
+    let hla = rec.force[n - 1][index(&model, "lash_adjuster")];
+    assert!(
+        (48.5..1.2 * 48.51).contains(&hla),
+        "HLA {hla} N on the base circle"
+    );
 }

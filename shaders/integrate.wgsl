@@ -183,8 +183,8 @@ struct ContactAcc {
     gap_max: f32,
     f_max: f32,
     f_min: f32,
-    pad0: f32,
-    pad1: f32,
+    p_max: f32,
+    p_min: f32,
     pad2: f32,
 }
 
@@ -384,6 +384,18 @@ fn force_contact(p: ElementParams, d: f32, dd: f32, power: u32, exponent: f32) -
     return select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
 }
 
+// Hydraulic chamber metrics: the force and the chamber pressure of the step-start state,
+// in the ContactAcc slot after the monitored contacts' (cpu.rs `accumulate`).
+fn chamber_metrics(ch: u32, f: f32) {
+    let i = (params.contacts + ch) * params.lanes + lane_id;
+    var c = contact_acc[i];
+    c.f_max = max(c.f_max, f);
+    c.f_min = min(c.f_min, f);
+    c.p_max = max(c.p_max, prt[ch]);
+    c.p_min = min(c.p_min, prt[ch]);
+    contact_acc[i] = c;
+}
+
 // The metrics one element's force feeds (measured stage only).
 fn element_metrics(contact_slot: u32, flags: u32, f: f32, d: f32, on_event: bool, cam: Cam) {
     if contact_slot != NONE {
@@ -460,6 +472,9 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         a[s.coord3] -= pc3 * f;
         if measure {
             element_metrics(s.contact_slot, s.flags, f, d, on_event, cam);
+            if s.law == LAW_HYDRAULIC {
+                chamber_metrics(s.chamber, f);
+            }
         }
     }
     for (var j = 0u; j < nc; j++) {

@@ -73,6 +73,9 @@ pub struct MetricLayout {
     pub metrics: Vec<MetricDef>,
     /// Monitored contacts (roles `Contact` and `CamContact`).
     pub contacts: Vec<ContactSlots>,
+    /// Hydraulic lash adjusters, in element order (the chambers' order); `first`: force
+    /// max, force min, chamber pressure max, chamber pressure min ([`HYDRAULIC_METRICS`]).
+    pub hydraulics: Vec<ContactSlots>,
     /// Cam contact element and the index of its Hertz stress metric.
     pub hertz: Option<(usize, usize)>,
     /// Seat element and the index of its first metric: seating velocity, bounce count,
@@ -103,6 +106,8 @@ pub const SEATING_WINDOW_DEG: f64 = 10.0;
 
 /// Metrics per monitored contact.
 pub const CONTACT_METRICS: usize = 6;
+/// Metrics per hydraulic lash adjuster.
+pub const HYDRAULIC_METRICS: usize = 4;
 /// Metrics of the seat.
 pub const SEAT_METRICS: usize = 6;
 /// Valve metrics before the orders.
@@ -183,6 +188,46 @@ impl MetricLayout {
                 );
                 n += CONTACT_METRICS;
             }
+        }
+        // Every hydraulic lash adjuster: its force (always at least the plunger spring's,
+        // so no loss to watch) and its chamber pressure, over the measured revolutions.
+        let mut hydraulics = Vec::new();
+        for (i, e) in network.elements.iter().enumerate() {
+            if !matches!(e.law, crate::model::network::ElementLaw::Hydraulic(_)) {
+                continue;
+            }
+            let c = &e.name;
+            hydraulics.push(ContactSlots {
+                element: i,
+                first: n,
+            });
+            def(
+                format!("{c}_force_max_n"),
+                "N",
+                MetricKind::Continuous,
+                format!("peak {c} force (plunger spring plus chamber pressure)"),
+            );
+            def(
+                format!("{c}_force_min_n"),
+                "N",
+                MetricKind::Continuous,
+                format!("smallest {c} force (never below the plunger spring preload)"),
+            );
+            def(
+                format!("{c}_pressure_max_bar"),
+                "bar",
+                MetricKind::Continuous,
+                format!("peak chamber pressure of the {c}, gauge"),
+            );
+            def(
+                format!("{c}_pressure_min_bar"),
+                "bar",
+                MetricKind::Continuous,
+                format!(
+                    "lowest chamber pressure of the {c}, gauge (below the gallery pressure:                      the check valve refills it; the model does not cavitate)"
+                ),
+            );
+            n += HYDRAULIC_METRICS;
         }
         for (i, e) in network.elements.iter().enumerate() {
             if matches!(e.role, Role::CamContact | Role::DriveContact)
@@ -315,6 +360,7 @@ impl MetricLayout {
         MetricLayout {
             metrics: m,
             contacts,
+            hydraulics,
             hertz,
             seat,
             spring,

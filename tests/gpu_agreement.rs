@@ -209,6 +209,36 @@ fn check(
                 t.borderline += 1;
             }
         }
+        for slots in &layout.hydraulics {
+            // Force extremes as every peak force; the chamber pressure extremes relative
+            // to the peak pressure (the lowest is a near-balance of the check valve's and
+            // the plunger's flows, its rounding set by the pressures around it).
+            let i = slots.first;
+            let name = &layout.metrics[i].name;
+            for k in [i, i + 1] {
+                let r = rel(m(g, k), m(c, k), 1e-9);
+                t.see("lash adjuster force", r);
+                assert!(
+                    r <= TOL_FORCE_MAX,
+                    "{here}: {} cpu {} gpu {}",
+                    layout.metrics[k].name,
+                    m(c, k),
+                    m(g, k)
+                );
+            }
+            let peak = m(c, i + 2).abs().max(1e-9);
+            for k in [i + 2, i + 3] {
+                let r = (m(g, k) - m(c, k)).abs() / peak;
+                t.see("chamber pressure (of peak)", r);
+                assert!(
+                    r <= TOL_FORCE_MAX,
+                    "{here}: {name}: {} cpu {} gpu {}",
+                    layout.metrics[k].name,
+                    m(c, k),
+                    m(g, k)
+                );
+            }
+        }
         if let Some((_, i)) = layout.seat {
             let (vc, vg) = (m(c, i), m(g, i));
             let one_step = m(c, layout.valve_first) * exc.plan.step;

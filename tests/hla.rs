@@ -458,3 +458,62 @@ fn a_step_too_long_for_the_check_valve_is_reported_as_diverged() {
     assert_eq!(status, Status::Diverged);
     assert!(metrics.iter().all(|m| m.is_nan()));
 }
+
+/// The lash adjuster's metrics are the extremes of its force and chamber pressure over
+/// the measured revolution: the same f64 numbers the recording holds at every step, so
+/// they must agree exactly; and they say what the chamber does (loaded to tens of bar on
+/// the lift, back near the gallery pressure on the base circle).
+#[test]
+fn the_lash_adjuster_metrics_are_the_extremes_of_its_force_and_pressure() {
+    let rpm = 2000.0;
+    let (study, model) = seed001(rpm, 1, 2);
+    let layout = &model.layout;
+    let e = model
+        .nominal
+        .elements
+        .iter()
+        .position(|e| e.name == "lash_adjuster")
+        .unwrap();
+    let plan = plan::plan_for_study(&study, &model, rpm).unwrap();
+    let exc = model.excitation(&plan, study.profile_error_order);
+    let mut rec = Recording {
+        every: 1,
+        ..Default::default()
+    };
+    let (status, metrics) = cpu::integrate_recorded(
+        &model.nominal,
+        &CamErrors::default(),
+        &model.equilibrium.u,
+        &exc,
+        layout,
+        &mut rec,
+    );
+    assert_eq!(status, Status::Ok);
+    let get = |name: &str| metrics[layout.index(name).unwrap()];
+    let f: Vec<f64> = rec.force.iter().map(|f| f[e]).collect();
+    let p: Vec<f64> = rec.pressure.iter().map(|p| p[0]).collect();
+    let max = |v: &[f64]| v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(get("lash_adjuster_force_max_n"), max(&f));
+    assert_eq!(get("lash_adjuster_force_min_n"), min(&f));
+    assert_eq!(get("lash_adjuster_pressure_max_bar"), max(&p) * 1e-5);
+    assert_eq!(get("lash_adjuster_pressure_min_bar"), min(&p) * 1e-5);
+    let (p_max, p_min) = (
+        get("lash_adjuster_pressure_max_bar"),
+        get("lash_adjuster_pressure_min_bar"),
+    );
+    println!(
+        "lash adjuster: force {:.1}–{:.1} N, chamber {p_min:.2}–{p_max:.1} bar",
+        get("lash_adjuster_force_min_n"),
+        get("lash_adjuster_force_max_n")
+    );
+    // The lift loads the chamber far above the 3 bar gallery (measured 61.6 bar), and on
+    // the base circle it falls below the gallery, where the check valve refills it
+    // (measured 1.88 bar): the refill needs P < p_s, and a chamber that never fell below
+    // p_s would not have refilled what leaked. It stays above 0 gauge (measured 1.9 bar),
+    // so the oil is never under tension.
+    assert!(p_max > 30.0, "{p_max} bar");
+    assert!(p_min > 0.0 && p_min < 3.0, "{p_min} bar");
+    // Never below the plunger spring's preload (10 N): the force has no pulling branch.
+    assert!(get("lash_adjuster_force_min_n") >= 10.0);
+}

@@ -442,6 +442,11 @@ struct Accumulators {
     gap_max: Vec<Lane>,
     f_max: Vec<Lane>,
     f_min: Vec<Lane>,
+    // per hydraulic lash adjuster: force and chamber pressure extremes
+    hyd_f_max: Vec<Lane>,
+    hyd_f_min: Vec<Lane>,
+    hyd_p_max: Vec<Lane>,
+    hyd_p_min: Vec<Lane>,
     // cam
     stress_max: Lane,
     // seat
@@ -468,9 +473,13 @@ struct Accumulators {
 }
 
 impl Accumulators {
-    fn new(contacts: usize, orders: usize) -> Self {
+    fn new(contacts: usize, hydraulics: usize, orders: usize) -> Self {
         let v = |n: usize, x: f64| vec![[x; LANES]; n];
         Accumulators {
+            hyd_f_max: v(hydraulics, f64::NEG_INFINITY),
+            hyd_f_min: v(hydraulics, f64::INFINITY),
+            hyd_p_max: v(hydraulics, f64::NEG_INFINITY),
+            hyd_p_min: v(hydraulics, f64::INFINITY),
             loss: v(contacts, 0.0),
             loss_dur_rev: v(contacts, 0.0),
             loss_dur_max: v(contacts, 0.0),
@@ -542,10 +551,20 @@ fn accumulate(
     a: &[Lane],
     force: &[Lane],
     defl: &[Lane],
+    pres: &[Lane],
     step_angle_deg: f64,
     orders_cs: &[(f64, f64)],
 ) {
     let on_event = point.on_event > 0.5;
+    for (hi, slots) in m.layout.hydraulics.iter().enumerate() {
+        let (f, p) = (&force[slots.element], &pres[slots.element]);
+        for l in 0..LANES {
+            acc.hyd_f_max[hi][l] = acc.hyd_f_max[hi][l].max(f[l]);
+            acc.hyd_f_min[hi][l] = acc.hyd_f_min[hi][l].min(f[l]);
+            acc.hyd_p_max[hi][l] = acc.hyd_p_max[hi][l].max(p[l]);
+            acc.hyd_p_min[hi][l] = acc.hyd_p_min[hi][l].min(p[l]);
+        }
+    }
     for (ci, slots) in m.layout.contacts.iter().enumerate() {
         let (f, d) = (&force[slots.element], &defl[slots.element]);
         for l in 0..LANES {
@@ -656,6 +675,13 @@ fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
         let fmin = acc.f_min[ci][lane];
         out[i + 5] = if fmin.is_finite() { fmin } else { f64::NAN };
         debug_assert_eq!(CONTACT_METRICS, 6);
+    }
+    for (hi, slots) in layout.hydraulics.iter().enumerate() {
+        let i = slots.first;
+        out[i] = acc.hyd_f_max[hi][lane];
+        out[i + 1] = acc.hyd_f_min[hi][lane];
+        out[i + 2] = acc.hyd_p_max[hi][lane] * 1e-5;
+        out[i + 3] = acc.hyd_p_min[hi][lane] * 1e-5;
     }
     if let Some((_, i)) = layout.hertz {
         out[i] = acc.stress_max[lane] * 1e-6;
@@ -929,7 +955,11 @@ fn run_body(
     let mut r2 = vec![ZERO; ne];
     let mut r3 = vec![ZERO; ne];
     let mut r4 = vec![ZERO; ne];
-    let mut acc = Accumulators::new(layout.contacts.len(), layout.orders);
+    let mut acc = Accumulators::new(
+        layout.contacts.len(),
+        layout.hydraulics.len(),
+        layout.orders,
+    );
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
 
     let total = plan.total_steps();
@@ -969,6 +999,7 @@ fn run_body(
                 &a1,
                 &force,
                 &defl,
+                &pr,
                 step_angle_deg,
                 &orders_cs,
             );

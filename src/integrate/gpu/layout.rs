@@ -306,7 +306,9 @@ pub struct LaneAcc {
     pub pad1: f32,
 }
 
-/// One monitored contact's accumulators in one lane.
+/// One monitored contact's accumulators in one lane; the slots after the contacts' hold
+/// one hydraulic chamber each, which uses `f_max`, `f_min` (over every measured step) and
+/// `p_max`, `p_min`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
 pub struct ContactAcc {
@@ -328,10 +330,10 @@ pub struct ContactAcc {
     pub f_max: f32,
     /// Smallest force on the event (f32::MAX until the event is seen).
     pub f_min: f32,
-    /// Padding.
-    pub pad0: f32,
-    /// Padding.
-    pub pad1: f32,
+    /// Chamber slots: peak chamber pressure, Pa (−f32::MAX until measured).
+    pub p_max: f32,
+    /// Chamber slots: lowest chamber pressure, Pa (f32::MAX until measured).
+    pub p_min: f32,
     /// Padding.
     pub pad2: f32,
 }
@@ -476,8 +478,8 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             gap_max,
             f_max,
             f_min,
-            pad0,
-            pad1,
+            p_max,
+            p_min,
             pad2
         }),
         layout_of!(OrderAcc { c, s }),

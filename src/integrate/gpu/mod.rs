@@ -776,7 +776,8 @@ pub fn run_speed_gpu(
         let per_lane = [
             sz(st.ne * std::mem::size_of::<ElementParams>()),
             sz((st.nc + st.chambers.len()) * std::mem::size_of::<CoordState>()),
-            sz(layout.contacts.len().max(1) * std::mem::size_of::<ContactAcc>()),
+            sz((layout.contacts.len() + st.chambers.len()).max(1)
+                * std::mem::size_of::<ContactAcc>()),
             sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
             sz(std::mem::size_of::<LaneAcc>()),
         ];
@@ -888,13 +889,19 @@ fn run_batch(
         };
         n
     ];
-    let cacc = vec![
+    // Monitored contacts, then one slot per hydraulic chamber.
+    let mut cacc = vec![
         ContactAcc {
             f_min: f32::MAX,
             ..Default::default()
         };
-        nk.max(1) * n
+        (nk + nch).max(1) * n
     ];
+    for slot in cacc.iter_mut().skip(nk * n).take(nch * n) {
+        slot.f_max = -f32::MAX;
+        slot.p_max = -f32::MAX;
+        slot.p_min = f32::MAX;
+    }
     let oacc = vec![OrderAcc::default(); orders.max(1) * n];
 
     let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
@@ -1056,6 +1063,15 @@ fn finish(
             f64::NAN
         };
         debug_assert_eq!(CONTACT_METRICS, 6);
+    }
+    let nk = layout.contacts.len();
+    for (hi, slots) in layout.hydraulics.iter().enumerate() {
+        let c = &cacc[(nk + hi) * lanes + lane];
+        let i = slots.first;
+        out[i] = f64::from(c.f_max);
+        out[i + 1] = f64::from(c.f_min);
+        out[i + 2] = f64::from(c.p_max) * 1e-5;
+        out[i + 3] = f64::from(c.p_min) * 1e-5;
     }
     if let Some((_, i)) = layout.hertz {
         out[i] = f64::from(a.stress_max) * 1e-6;

@@ -289,6 +289,13 @@ fn rhs(net: &NetworkCode) -> String {
                 el.contact_slot, el.flags
             );
         }
+        if el.law == layout::LAW_HYDRAULIC {
+            let _ = writeln!(
+                s,
+                "        if measure {{\n            chamber_metrics({}u, f);\n        }}",
+                el.chamber
+            );
+        }
         let _ = writeln!(s, "    }}");
     }
     for j in 0..net.coordinates {

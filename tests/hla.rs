@@ -240,6 +240,16 @@ fn seed001(rpm: f64, measured: u32, settling: u32) -> (Study, Model) {
 /// The nominal seed 001 train at `rpm` with `steps` steps per revolution, every step
 /// recorded.
 fn run_train(study: &Study, model: &Model, rpm: f64, steps: Option<usize>) -> Recording {
+    run_train_metrics(study, model, rpm, steps).0
+}
+
+/// As [`run_train`], with the run's metric vector.
+fn run_train_metrics(
+    study: &Study,
+    model: &Model,
+    rpm: f64,
+    steps: Option<usize>,
+) -> (Recording, Vec<f64>) {
     let mut plan = plan::plan_for_study(study, model, rpm).unwrap();
     if let Some(n) = steps {
         plan.steps_per_revolution = n;
@@ -250,7 +260,7 @@ fn run_train(study: &Study, model: &Model, rpm: f64, steps: Option<usize>) -> Re
         every: 1,
         ..Default::default()
     };
-    let (status, _) = cpu::integrate_recorded(
+    let (status, metrics) = cpu::integrate_recorded(
         &model.nominal,
         &CamErrors::default(),
         &model.equilibrium.u,
@@ -259,7 +269,17 @@ fn run_train(study: &Study, model: &Model, rpm: f64, steps: Option<usize>) -> Re
         &mut rec,
     );
     assert_eq!(status, Status::Ok);
-    rec
+    (rec, metrics)
+}
+
+/// Index of the train's `lash_adjuster` element.
+fn lash_adjuster_element(model: &Model) -> usize {
+    model
+        .nominal
+        .elements
+        .iter()
+        .position(|e| e.name == "lash_adjuster")
+        .unwrap()
 }
 
 fn compression(model: &Model, rec: &Recording, i: usize) -> f64 {
@@ -413,12 +433,7 @@ fn the_modes_see_the_oil_column_and_the_step_resolves_the_check_valve() {
     );
     // At rest the chamber sits at the supply pressure: the static force of the train's
     // lash adjuster is F_s + A·p_s (10 N + 28.5 N), round-off only.
-    let e = model
-        .nominal
-        .elements
-        .iter()
-        .position(|e| e.name == "lash_adjuster")
-        .unwrap();
+    let e = lash_adjuster_element(&model);
     let f = model.equilibrium.forces[e];
     assert!(
         (f - (10.0 + h.area * 3e5)).abs() < 1e-9,
@@ -468,27 +483,8 @@ fn the_lash_adjuster_metrics_are_the_extremes_of_its_force_and_pressure() {
     let rpm = 2000.0;
     let (study, model) = seed001(rpm, 1, 2);
     let layout = &model.layout;
-    let e = model
-        .nominal
-        .elements
-        .iter()
-        .position(|e| e.name == "lash_adjuster")
-        .unwrap();
-    let plan = plan::plan_for_study(&study, &model, rpm).unwrap();
-    let exc = model.excitation(&plan, study.profile_error_order);
-    let mut rec = Recording {
-        every: 1,
-        ..Default::default()
-    };
-    let (status, metrics) = cpu::integrate_recorded(
-        &model.nominal,
-        &CamErrors::default(),
-        &model.equilibrium.u,
-        &exc,
-        layout,
-        &mut rec,
-    );
-    assert_eq!(status, Status::Ok);
+    let e = lash_adjuster_element(&model);
+    let (rec, metrics) = run_train_metrics(&study, &model, rpm, None);
     let get = |name: &str| metrics[layout.index(name).unwrap()];
     let f: Vec<f64> = rec.force.iter().map(|f| f[e]).collect();
     let p: Vec<f64> = rec.pressure.iter().map(|p| p[0]).collect();

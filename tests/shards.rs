@@ -60,6 +60,10 @@ fn ok(args: &[String]) -> String {
 }
 
 fn run_args(study: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
+    run_args_on("cpu", study, out, extra)
+}
+
+fn run_args_on(backend: &str, study: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
     let mut a = vec![
         "run".to_string(),
         study.display().to_string(),
@@ -67,7 +71,7 @@ fn run_args(study: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
         out.display().to_string(),
         "--quiet".into(),
         "--backend".into(),
-        "cpu".into(),
+        backend.into(),
     ];
     a.extend(extra.iter().map(|s| s.to_string()));
     a
@@ -323,19 +327,7 @@ fn a_gpu_shard_that_fell_back_merges_with_the_gpu_shards() {
     }
     let dir = scratch("fallback");
     let study = study(&dir, "study", PRELOAD);
-    let gpu_args = |out: &Path, shard: &str| {
-        vec![
-            "run".to_string(),
-            study.display().to_string(),
-            "--out".into(),
-            out.display().to_string(),
-            "--quiet".into(),
-            "--backend".into(),
-            "gpu".into(),
-            "--shard".into(),
-            shard.into(),
-        ]
-    };
+    let gpu_args = |out: &Path, shard: &str| run_args_on("gpu", &study, out, &["--shard", shard]);
     let (s1, s2) = (dir.join("s1"), dir.join("s2"));
     let o = Command::new(EXE)
         .args(gpu_args(&s1, "1/2"))

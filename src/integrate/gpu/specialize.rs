@@ -133,13 +133,46 @@ fn replace_block(src: &str, name: &str, code: &str) -> Option<String> {
     ))
 }
 
+/// A function `signature` whose body is `prologue`, one line per coordinate, one per
+/// chamber, then `epilogue`: the straight-line form of a generic block's two loops.
+fn straight(
+    net: &NetworkCode,
+    signature: &str,
+    prologue: &str,
+    coordinate: &dyn Fn(u32) -> String,
+    chamber: &dyn Fn(u32) -> String,
+    epilogue: &str,
+) -> String {
+    let mut s = format!("fn {signature} {{\n{prologue}");
+    for j in 0..net.coordinates {
+        s.push_str(&coordinate(j));
+    }
+    for i in 0..net.chambers {
+        s.push_str(&chamber(i));
+    }
+    s.push_str(epilogue);
+    s.push_str("}\n");
+    s
+}
+
 fn blocks(net: &NetworkCode) -> Vec<(&'static str, String)> {
     let nc = net.coordinates;
-    let coords = 0..nc;
-    let chambers = 0..net.chambers;
-    let each = |r: std::ops::Range<u32>, f: &dyn Fn(u32) -> String| -> String {
-        r.map(f).collect::<String>()
+    // Load and store: each coordinate's and chamber's slot of the lane's buffers.
+    let transfer = |what: &str| {
+        straight(
+            net,
+            &format!("{what}_state()"),
+            "    let lanes = params.lanes;\n",
+            &|j| format!("    {what}_coordinate({j}u, {j}u * lanes + lane_id);\n"),
+            &|i| format!("    {what}_chamber({i}u, {}u * lanes + lane_id);\n", nc + i),
+            "",
+        )
     };
+    let mut end_revolution = String::from("fn end_contact_revolutions() {\n");
+    for c in 0..net.contacts {
+        end_revolution.push_str(&format!("    end_contact_revolution({c}u);\n"));
+    }
+    end_revolution.push_str("}\n");
     vec![
         (
             "valve_coordinate",
@@ -149,85 +182,51 @@ fn blocks(net: &NetworkCode) -> Vec<(&'static str, String)> {
             ),
         ),
         ("rhs", rhs(net)),
-        (
-            "end_contact_revolutions",
-            format!(
-                "fn end_contact_revolutions() {{\n{}}}\n",
-                each(0..net.contacts, &|c| format!(
-                    "    end_contact_revolution({c}u);\n"
-                ))
-            ),
-        ),
-        (
-            "load_state",
-            format!(
-                "fn load_state() {{\n    let lanes = params.lanes;\n{}{}}}\n",
-                each(coords.clone(), &|j| format!(
-                    "    load_coordinate({j}u, {j}u * lanes + lane_id);\n"
-                )),
-                each(chambers.clone(), &|i| format!(
-                    "    load_chamber({i}u, {}u * lanes + lane_id);\n",
-                    nc + i
-                ))
-            ),
-        ),
-        (
-            "store_state",
-            format!(
-                "fn store_state() {{\n    let lanes = params.lanes;\n{}{}}}\n",
-                each(coords.clone(), &|j| format!(
-                    "    store_coordinate({j}u, {j}u * lanes + lane_id);\n"
-                )),
-                each(chambers.clone(), &|i| format!(
-                    "    store_chamber({i}u, {}u * lanes + lane_id);\n",
-                    nc + i
-                ))
-            ),
-        ),
+        ("end_contact_revolutions", end_revolution),
+        ("load_state", transfer("load")),
+        ("store_state", transfer("store")),
         (
             "stage_start",
-            format!(
-                "fn stage_start() {{\n{}{}}}\n",
-                each(coords.clone(), &|j| format!(
-                    "    ut[{j}] = u[{j}];\n    vt[{j}] = v[{j}];\n"
-                )),
-                each(chambers.clone(), &|i| format!("    prt[{i}] = pr[{i}];\n"))
+            straight(
+                net,
+                "stage_start()",
+                "",
+                &|j| format!("    ut[{j}] = u[{j}];\n    vt[{j}] = v[{j}];\n"),
+                &|i| format!("    prt[{i}] = pr[{i}];\n"),
+                "",
             ),
         ),
         (
             "stage_sum",
-            format!(
-                "fn stage_sum(w: f32) {{\n{}{}}}\n",
-                each(coords.clone(), &|j| format!(
-                    "    sum_coordinate({j}u, w);\n"
-                )),
-                each(chambers.clone(), &|i| format!(
-                    "    sum_chamber({i}u, w);\n"
-                ))
+            straight(
+                net,
+                "stage_sum(w: f32)",
+                "",
+                &|j| format!("    sum_coordinate({j}u, w);\n"),
+                &|i| format!("    sum_chamber({i}u, w);\n"),
+                "",
             ),
         ),
         (
             "stage",
-            format!(
-                "fn stage(f: f32) {{\n    let h = params.h * f;\n{}{}}}\n",
-                each(coords.clone(), &|j| format!(
-                    "    stage_coordinate({j}u, h);\n"
-                )),
-                each(chambers.clone(), &|i| format!(
-                    "    prt[{i}] = pr[{i}] + h * prate[{i}];\n"
-                ))
+            straight(
+                net,
+                "stage(f: f32)",
+                "    let h = params.h * f;\n",
+                &|j| format!("    stage_coordinate({j}u, h);\n"),
+                &|i| format!("    prt[{i}] = pr[{i}] + h * prate[{i}];\n"),
+                "",
             ),
         ),
         (
             "step_end",
-            format!(
-                "fn step_end(h6: f32) -> bool {{\n    var ok = true;\n{}{}    return ok;\n}}\n",
-                each(coords, &|j| format!(
-                    "    ok = update_coordinate({j}u, h6) && ok;\n"
-                )),
-                each(chambers, &|i| format!(
-                    "    ok = update_chamber({i}u, h6) && ok;\n"
-                ))
+            straight(
+                net,
+                "step_end(h6: f32) -> bool",
+                "    var ok = true;\n",
+                &|j| format!("    ok = update_coordinate({j}u, h6) && ok;\n"),
+                &|i| format!("    ok = update_chamber({i}u, h6) && ok;\n"),
+                "    return ok;\n",
             ),
         ),
     ]

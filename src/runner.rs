@@ -160,7 +160,15 @@ impl Backend {
     pub fn device(&self) -> String {
         match self {
             Backend::Cpu => cpu_device(),
-            Backend::Gpu(c) => format!("GPU {}, f32", c.describe()),
+            Backend::Gpu(c) => format!(
+                "GPU {}, f32, {} shader",
+                c.describe(),
+                if c.options.specialize {
+                    "network-specialised"
+                } else {
+                    "generic"
+                }
+            ),
         }
     }
 }

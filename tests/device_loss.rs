@@ -25,10 +25,10 @@ const EXE: &str = env!("CARGO_BIN_EXE_valvetol");
 const TOL_FORCE_MAX: f64 = 2e-3;
 const TOL_ACCEL_PEAK: f64 = 5e-3;
 
-fn context(fault: Fault, max_batch_lanes: usize) -> Option<GpuContext> {
+fn context(fault: Option<Fault>, max_batch_lanes: usize) -> Option<GpuContext> {
     match GpuContext::new() {
         Ok(mut c) => {
-            c.options.fault = Some(fault);
+            c.options.fault = fault;
             c.options.max_batch_lanes = max_batch_lanes;
             Some(c)
         }
@@ -113,7 +113,7 @@ fn identical(gpu: &[VariantResult], cpu: &[VariantResult]) {
 #[test]
 fn out_of_memory_is_retried_in_smaller_batches_on_the_gpu() {
     // Batches of 128 fail as out of memory; 64 fit. The run stays on the GPU.
-    let Some(ctx) = context(Fault::OutOfMemoryAbove(64), 128) else {
+    let Some(ctx) = context(Some(Fault::OutOfMemoryAbove(64)), 128) else {
         return;
     };
     let gpu = run_gpu(ctx, 128);
@@ -132,10 +132,47 @@ fn out_of_memory_is_retried_in_smaller_batches_on_the_gpu() {
 }
 
 #[test]
+fn a_rejected_specialised_shader_falls_back_to_the_generic_shader() {
+    // The driver refuses the shader generated for the network: the run stays on the GPU
+    // with the generic shader, says so, and gives exactly what a run asked for the generic
+    // shader gives (same pipeline, same dispatch sizes), within the agreement bounds of
+    // the CPU.
+    let Some(ctx) = context(Some(Fault::RejectSpecialised), 4096) else {
+        return;
+    };
+    let rejected = run_gpu(ctx, 16);
+    assert_eq!(rejected.backend, "gpu", "no CPU fall-back was needed");
+    assert!(
+        rejected
+            .warnings
+            .iter()
+            .any(|w| w.contains("rejected") && w.contains("generic shader")),
+        "{:?}",
+        rejected.warnings
+    );
+    let Some(mut generic) = context(None, 4096) else {
+        return;
+    };
+    generic.options.specialize = false;
+    let generic = run_gpu(generic, 16);
+    assert!(generic.warnings.is_empty(), "{:?}", generic.warnings);
+    let cpu = run_cpu(16);
+    for ((r, g), c) in rejected
+        .results
+        .iter()
+        .zip(&generic.results)
+        .zip(&cpu.results)
+    {
+        identical(r, g);
+        agrees(&cpu.model.layout, r, c);
+    }
+}
+
+#[test]
 fn a_lost_device_hands_the_rest_of_the_run_to_the_cpu() {
     // Batch 0 integrates the first speed on the GPU; the device is destroyed before
     // batch 1, the second speed, which the CPU then integrates.
-    let Some(ctx) = context(Fault::LoseDeviceAt(1), 64) else {
+    let Some(ctx) = context(Some(Fault::LoseDeviceAt(1)), 64) else {
         return;
     };
     let gpu = run_gpu(ctx, 64);
@@ -160,7 +197,7 @@ fn a_lost_device_hands_the_rest_of_the_run_to_the_cpu() {
 #[test]
 fn a_dispatch_failing_at_every_size_falls_back_after_the_retries() {
     // Every batch fails: 128 → 64 (one workgroup, the smallest retried) → the CPU.
-    let Some(ctx) = context(Fault::FailDispatchFrom(0), 128) else {
+    let Some(ctx) = context(Some(Fault::FailDispatchFrom(0)), 128) else {
         return;
     };
     let gpu = run_gpu(ctx, 128);
@@ -184,7 +221,7 @@ fn a_dispatch_failing_at_every_size_falls_back_after_the_retries() {
 
 #[test]
 fn the_command_line_run_records_the_fall_back_and_matches_a_cpu_run() {
-    if context(Fault::LoseDeviceAt(0), 64).is_none() {
+    if context(Some(Fault::LoseDeviceAt(0)), 64).is_none() {
         return;
     }
     let dir = std::env::temp_dir().join(format!("valvetol_device_loss_{}", std::process::id()));

@@ -63,19 +63,21 @@ pub enum Fault {
     LoseDeviceAt(usize),
     /// The batch with this number and every later one fail as failed dispatches.
     FailDispatchFrom(usize),
+    /// The driver rejects every network-specialised shader (the generic one compiles).
+    RejectSpecialised,
 }
 
 impl Fault {
     /// Parses `VALVETOL_GPU_FAULT` (`oom_above=N`, `lose_device_at=K`,
-    /// `fail_dispatch_from=K`).
+    /// `fail_dispatch_from=K`, `reject_specialised=1`).
     ///
     /// # Errors
     /// A message naming the variable and the forms it accepts.
     pub fn parse(text: &str) -> Result<Fault, String> {
         let bad = || {
             format!(
-                "VALVETOL_GPU_FAULT=`{text}`: expected oom_above=N, lose_device_at=K or \
-                 fail_dispatch_from=K with N, K whole numbers"
+                "VALVETOL_GPU_FAULT=`{text}`: expected oom_above=N, lose_device_at=K, \
+                 fail_dispatch_from=K or reject_specialised=1 with N, K whole numbers"
             )
         };
         let (key, value) = text.split_once('=').ok_or_else(bad)?;
@@ -84,6 +86,7 @@ impl Fault {
             "oom_above" => Ok(Fault::OutOfMemoryAbove(n)),
             "lose_device_at" => Ok(Fault::LoseDeviceAt(n)),
             "fail_dispatch_from" => Ok(Fault::FailDispatchFrom(n)),
+            "reject_specialised" => Ok(Fault::RejectSpecialised),
             _ => Err(bad()),
         }
     }

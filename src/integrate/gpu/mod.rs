@@ -218,8 +218,10 @@ pub struct GpuContext {
     queue: wgpu::Queue,
     /// The generic shader's pipeline, built when the adapter is opened.
     generic: std::sync::Arc<Pipeline>,
-    /// Specialised pipelines, built on first use, by generated source.
-    specialized: std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<Pipeline>>>,
+    /// Specialised pipelines, built on first use, by generated source (`None`: the
+    /// driver rejected that source, the generic pipeline stands in).
+    specialized:
+        std::sync::Mutex<std::collections::HashMap<String, Option<std::sync::Arc<Pipeline>>>>,
     limits: wgpu::Limits,
     health: faults::Health,
     /// Tuning; public so tests can force a chunk size.
@@ -360,28 +362,53 @@ impl GpuContext {
         })
     }
 
-    /// The pipeline that integrates networks of structure `st`: the specialised one
-    /// (built on first use) or the generic one.
-    fn pipeline_for(&self, st: &Structure) -> Result<std::sync::Arc<Pipeline>, GpuError> {
+    /// The pipeline that integrates networks of structure `st`, and whether it is the
+    /// specialised one (built on first use). Where the driver rejects the specialised
+    /// shader, the generic one integrates the network instead, with a note for the run's
+    /// warnings: same numbers within the agreement tolerances, only slower.
+    fn pipeline_for(&self, st: &Structure) -> Result<(std::sync::Arc<Pipeline>, bool), GpuError> {
         if !self.options.specialize {
-            return Ok(self.generic.clone());
+            return Ok((self.generic.clone(), false));
         }
         let source = specialize::shader_for(&st.code);
         let mut cache = self
             .specialized
             .lock()
             .map_err(|_| GpuError::Dispatch("pipeline cache poisoned".into()))?;
-        if let Some(p) = cache.get(&source) {
-            return Ok(p.clone());
-        }
-        let p = std::sync::Arc::new(build_pipeline(
-            &self.device,
-            &source,
-            "integrate.wgsl (specialised)",
-            &self.describe(),
-        )?);
-        cache.insert(source, p.clone());
-        Ok(p)
+        let entry = match cache.get(&source) {
+            Some(e) => e.clone(),
+            None => {
+                let built = if self.options.fault == Some(faults::Fault::RejectSpecialised) {
+                    Err(GpuError::Pipeline {
+                        adapter: self.describe(),
+                        message: "injected fault: specialised shader rejected".into(),
+                    })
+                } else {
+                    build_pipeline(
+                        &self.device,
+                        &source,
+                        "integrate.wgsl (specialised)",
+                        &self.describe(),
+                    )
+                };
+                let e = match built {
+                    Ok(p) => Some(std::sync::Arc::new(p)),
+                    Err(e) => {
+                        self.health.note(format!(
+                            "the shader specialised to this network was rejected ({e}); \
+                             it was integrated with the generic shader instead"
+                        ));
+                        None
+                    }
+                };
+                cache.insert(source, e.clone());
+                e
+            }
+        };
+        Ok(match entry {
+            Some(p) => (p, true),
+            None => (self.generic.clone(), false),
+        })
     }
 
     /// The adapter in words, e.g. `llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu, …)`.
@@ -411,13 +438,21 @@ impl GpuContext {
     }
 
     /// Steps per dispatch for a network of `nc` coordinates, `ne` elements and
-    /// `chambers` hydraulic chambers with `orders` DFT orders: bounded by the loop iterations one step costs in the shader
+    /// `chambers` hydraulic chambers with `orders` DFT orders, on the specialised or the
+    /// generic shader: bounded by the loop iterations one step costs in the shader
     /// (count every loop trip of `main` per step) and by [`MAX_CHUNK_STEPS`].
-    pub fn chunk_steps(&self, nc: usize, ne: usize, orders: usize, chambers: usize) -> u32 {
+    pub fn chunk_steps(
+        &self,
+        nc: usize,
+        ne: usize,
+        orders: usize,
+        chambers: usize,
+        specialised: bool,
+    ) -> u32 {
         if let Some(c) = self.options.chunk_steps {
             return c.max(1);
         }
-        if self.options.specialize {
+        if specialised {
             specialize::chunk_steps_for(orders)
         } else {
             chunk_steps_for(nc, ne, orders, chambers)
@@ -484,6 +519,9 @@ fn build_pipeline(
         bind_group_layouts: &[Some(&bind_layout)],
         immediate_size: 0,
     });
+    // A rejected shader is a validation error; a driver that fails to compile it may
+    // report an internal one.
+    let internal = device.push_error_scope(wgpu::ErrorFilter::Internal);
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(label),
@@ -497,7 +535,9 @@ fn build_pipeline(
         compilation_options: Default::default(),
         cache: None,
     });
-    if let Some(e) = pollster::block_on(scope.pop()) {
+    let validation = pollster::block_on(scope.pop());
+    let internal = pollster::block_on(internal.pop());
+    if let Some(e) = validation.or(internal) {
         return Err(GpuError::Pipeline {
             adapter: adapter.to_string(),
             message: e.to_string(),
@@ -835,8 +875,8 @@ fn run_batch(
         return Err(GpuError::Unsupported(format!("{total} steps")));
     }
     let nch = st.chambers.len();
-    let chunk = ctx.chunk_steps(nc, ne, orders, nch);
-    let pipeline = ctx.pipeline_for(st)?;
+    let (pipeline, specialised) = ctx.pipeline_for(st)?;
+    let chunk = ctx.chunk_steps(nc, ne, orders, nch, specialised);
     let net0 = &variants[batch[0]].network;
     let params = Params {
         lanes: n as u32,

@@ -613,15 +613,46 @@ fn read_lift_table(
     study_file: &Path,
     name: &str,
 ) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
+    let (_, rows) = read_two_column_table(
+        ctx,
+        study_file,
+        name,
+        ("cam", "table_file"),
+        ("lift table", "angle_deg, lift_mm"),
+        |a, l| a.is_finite() && l.is_finite(),
+    )?;
+    Ok(rows
+        .iter()
+        .map(|&(_, a, l)| (a.to_radians(), l * 1e-3))
+        .unzip())
+}
+
+/// One row of a two-column table file: its line number (from 1) and its two numbers.
+type TableRow = (usize, f64, f64);
+
+/// Reads a table file of two numbers per row beside the study file: comma, semicolon,
+/// tab or space separated, `#` comments and blank lines skipped, the first other line
+/// allowed to be a header. Returns the path and each row's line number (from 1) and two
+/// numbers; a row that is not two numbers, or that `accept` refuses, is an error at
+/// `key` naming the file, the line and the `columns` expected (`what` names the table).
+fn read_two_column_table(
+    ctx: &Ctx,
+    study_file: &Path,
+    name: &str,
+    (section, key): (&str, &str),
+    (what, columns): (&str, &str),
+    accept: impl Fn(f64, f64) -> bool,
+) -> Result<(PathBuf, Vec<TableRow>), StudyError> {
     let path = study_file.parent().unwrap_or(Path::new(".")).join(name);
     let text = std::fs::read_to_string(&path).map_err(|e| {
         ctx.err(
-            "cam",
-            "table_file",
-            format!("cannot read lift table {}: {e}", path.display()),
+            section,
+            key,
+            format!("cannot read {what} {}: {e}", path.display()),
         )
     })?;
-    let (mut angles, mut lifts) = (Vec::new(), Vec::new());
+    let mut rows = Vec::new();
+    let mut header_seen = false;
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -633,17 +664,15 @@ fn read_lift_table(
             .collect();
         let parsed: Option<Vec<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
         match parsed {
-            Some(v) if v.len() == 2 && v.iter().all(|x| x.is_finite()) => {
-                angles.push(v[0].to_radians());
-                lifts.push(v[1] * 1e-3);
-            }
-            _ if angles.is_empty() && i == 0 => continue, // header line
+            Some(v) if v.len() == 2 && accept(v[0], v[1]) => rows.push((i + 1, v[0], v[1])),
+            // One header line, the first that is not a comment.
+            _ if rows.is_empty() && !header_seen => header_seen = true,
             _ => {
                 return Err(ctx.err(
-                    "cam",
-                    "table_file",
+                    section,
+                    key,
                     format!(
-                        "{}:{}: expected two numbers `angle_deg, lift_mm`, got `{line}`",
+                        "{}:{}: expected two numbers `{columns}`, got `{line}`",
                         path.display(),
                         i + 1
                     ),
@@ -651,7 +680,7 @@ fn read_lift_table(
             }
         }
     }
-    Ok((angles, lifts))
+    Ok((path, rows))
 }
 
 /// The `[gas]` keys that give the pressure table rather than a number.
@@ -697,47 +726,18 @@ fn read_gas_table(
     match (file, crank, bar) {
         (Some(_), None, None) => {
             let name = get_string(ctx, t, "gas", "pressure_table")?.unwrap_or_default();
-            let path = study_file.parent().unwrap_or(Path::new(".")).join(&name);
-            let text = std::fs::read_to_string(&path).map_err(|e| {
-                ctx.err(
-                    "gas",
-                    "pressure_table",
-                    format!("cannot read cylinder-pressure table {}: {e}", path.display()),
-                )
-            })?;
-            let (mut angles, mut pressures, mut lines) = (Vec::new(), Vec::new(), Vec::new());
-            let mut header_seen = false;
-            for (i, line) in text.lines().enumerate() {
-                let line = line.trim();
-                if line.is_empty() || line.starts_with('#') {
-                    continue;
-                }
-                let cols: Vec<&str> = line
-                    .split([',', ';', '\t', ' '])
-                    .filter(|s| !s.is_empty())
-                    .collect();
-                let parsed: Option<Vec<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
-                match parsed {
-                    Some(v) if v.len() == 2 => {
-                        angles.push(v[0]);
-                        pressures.push(v[1]);
-                        lines.push(i + 1);
-                    }
-                    // One header line, the first that is not a comment.
-                    _ if angles.is_empty() && !header_seen => header_seen = true,
-                    _ => {
-                        return Err(ctx.err(
-                            "gas",
-                            "pressure_table",
-                            format!(
-                                "{}:{}: expected two numbers `crank_deg, pressure_bar`, got `{line}`",
-                                path.display(),
-                                i + 1
-                            ),
-                        ))
-                    }
-                }
-            }
+            let (path, rows) = read_two_column_table(
+                ctx,
+                study_file,
+                &name,
+                ("gas", "pressure_table"),
+                ("cylinder-pressure table", "crank_deg, pressure_bar"),
+                // Non-finite values are CylinderPressure::new's to refuse, by row.
+                |_, _| true,
+            )?;
+            let angles: Vec<f64> = rows.iter().map(|r| r.1).collect();
+            let pressures: Vec<f64> = rows.iter().map(|r| r.2).collect();
+            let lines: Vec<usize> = rows.iter().map(|r| r.0).collect();
             CylinderPressure::new(&angles, &pressures).map_err(|e| {
                 let at = match e.row.and_then(|r| lines.get(r)) {
                     Some(l) => format!("{}:{l}", path.display()),

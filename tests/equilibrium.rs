@@ -30,14 +30,7 @@ fn seated_direct_acting_train_balances_by_hand() {
         s.u[0],
         y_tappet
     );
-    let force = |name: &str| {
-        s.forces[model
-            .nominal
-            .elements
-            .iter()
-            .position(|e| e.name == name)
-            .unwrap()]
-    };
+    let force = |name: &str| s.forces[model.nominal.find_element(name).unwrap()];
     assert!(
         (force("seat") - (f0 - h + k * y_valve)).abs() < 1e-6,
         "seat force {}",
@@ -62,9 +55,7 @@ fn rocker_roller_chain_carries_the_spring_preload_through_the_lever() {
         .expect("study");
     let model = Model::new(&study).expect("model");
     let net = &model.nominal;
-    let f = |name: &str| {
-        model.equilibrium.forces[net.elements.iter().position(|e| e.name == name).unwrap()]
-    };
+    let f = |name: &str| model.equilibrium.forces[net.find_element(name).unwrap()];
     let ratio = 50.0 / 20.0;
     // Force balance is exact to Newton's 1e-9 relative tolerance.
     assert!((f("cam_contact") - ratio * f("rocker_valve")).abs() < 1e-6 * f("cam_contact"));

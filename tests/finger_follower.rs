@@ -59,12 +59,7 @@ stiffness_n_per_mm = 1e5
 "#;
 
 fn index(model: &Model, name: &str) -> usize {
-    model
-        .nominal
-        .elements
-        .iter()
-        .position(|e| e.name == name)
-        .unwrap_or_else(|| panic!("{name}"))
+    model.nominal.find_element(name).expect(name)
 }
 
 #[test]

@@ -274,12 +274,7 @@ fn run_train_metrics(
 
 /// Index of the train's `lash_adjuster` element.
 fn lash_adjuster_element(model: &Model) -> usize {
-    model
-        .nominal
-        .elements
-        .iter()
-        .position(|e| e.name == "lash_adjuster")
-        .unwrap()
+    model.nominal.find_element("lash_adjuster").unwrap()
 }
 
 fn compression(model: &Model, rec: &Recording, i: usize) -> f64 {
@@ -293,14 +288,7 @@ fn compression(model: &Model, rec: &Recording, i: usize) -> f64 {
 fn over_a_revolution_the_check_valve_refills_what_leaks_out() {
     let rpm = 2000.0;
     let (study, model) = seed001(rpm, 1, 2);
-    let h = match model
-        .nominal
-        .elements
-        .iter()
-        .find(|e| e.name == "lash_adjuster")
-        .unwrap()
-        .law
-    {
+    let h = match model.nominal.elements[lash_adjuster_element(&model)].law {
         ElementLaw::Hydraulic(h) => h,
         _ => panic!("lash_adjuster is hydraulic"),
     };

@@ -94,14 +94,7 @@ fn pushrod_train_at_a_fixed_lift_balances_by_hand() {
     let spring_force = (f0 + k * (r * h - r * hold * compliance - lash))
         / (1.0 + k * (r * r * compliance + 1.0 / k_rv));
     let cam_force = r * spring_force + hold;
-    let force = |name: &str| {
-        let i = net
-            .elements
-            .iter()
-            .position(|e| e.name == name)
-            .unwrap_or_else(|| panic!("{name}"));
-        s.forces[i]
-    };
+    let force = |name: &str| s.forces[net.find_element(name).expect(name)];
     // Newton stops at a force balance of 1e-9 of the largest force: 1e-8 relative.
     let close = |a: f64, b: f64| (a / b - 1.0).abs() < 1e-8;
     assert!(
@@ -140,12 +133,7 @@ fn on_the_base_circle_the_hold_force_closes_the_cam_side_and_the_lash_stays_open
     let model = Model::new(&common::parse(PUSHROD)).expect("model");
     let net = &model.nominal;
     let eq = &model.equilibrium;
-    let i = |name: &str| {
-        net.elements
-            .iter()
-            .position(|e| e.name == name)
-            .expect(name)
-    };
+    let i = |name: &str| net.find_element(name).expect(name);
     // The 5 N hold at the pushrod end is all the cam side carries (to 1e-6 N).
     for c in ["cam_contact", "lifter_pushrod", "pushrod", "pushrod_rocker"] {
         assert!(
@@ -199,12 +187,7 @@ fn camshaft_bearing_in_direct_acting_carries_the_cam_force() {
     };
     let net = &with.nominal;
     let s = statics::equilibrium(net, &cam).expect("equilibrium");
-    let i = |name: &str| {
-        net.elements
-            .iter()
-            .position(|e| e.name == name)
-            .expect(name)
-    };
+    let i = |name: &str| net.find_element(name).expect(name);
     let cam_force = s.forces[i("cam_contact")];
     // The cam carries the spring force less the 2 N tappet hold (which pushes the same
     // way as the cam); the bearing pulls back with the cam force and gives by F/k_b.

@@ -71,7 +71,7 @@ impl Trace {
 
     /// Force of element `name`, N, per sample.
     pub fn element_force(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.network.elements.iter().position(|e| e.name == name)?;
+        let i = self.network.find_element(name)?;
         Some(self.recording.force.iter().map(|f| f[i]).collect())
     }
 }

@@ -493,6 +493,11 @@ impl Network {
         self.elements.iter().position(|e| e.role == role)
     }
 
+    /// Index of the element with the given name.
+    pub fn find_element(&self, name: &str) -> Option<usize> {
+        self.elements.iter().position(|e| e.name == name)
+    }
+
     /// A string that is equal for two networks exactly when they have the same
     /// structure (coordinates, element terms, laws and roles; not the numbers that
     /// tolerances scatter). Variants of one study must share it to be integrated in one

@@ -132,11 +132,7 @@ fn no_spring_driven_jump_far_beyond_the_hold_force_jump_speed() {
     // ω² = F / (m_eff · max(−h'')), m_eff = Σ m_j (κ_j/κ_v)² at the valve.
     let net = &slow.model.nominal;
     let kv = net.coordinates[net.valve].kinematic_ratio;
-    let m_eff: f64 = net
-        .coordinates
-        .iter()
-        .map(|c| c.mass * (c.kinematic_ratio / kv).powi(2))
-        .sum();
+    let m_eff = net.effective_mass_at_valve();
     let decel = (0..7200)
         .map(|i| -slow.model.cam.evaluate(i as f64 * PI / 3600.0).d2 * kv)
         .fold(0.0f64, f64::max);

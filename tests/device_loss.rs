@@ -26,20 +26,10 @@ const TOL_FORCE_MAX: f64 = 2e-3;
 const TOL_ACCEL_PEAK: f64 = 5e-3;
 
 fn context(fault: Option<Fault>, max_batch_lanes: usize) -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(mut c) => {
-            c.options.fault = fault;
-            c.options.max_batch_lanes = max_batch_lanes;
-            Some(c)
-        }
-        Err(e) => {
-            if std::env::var("CI").is_ok_and(|v| v == "true") {
-                panic!("CI=true and no GPU adapter: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
+    let mut c = common::gpu_context()?;
+    c.options.fault = fault;
+    c.options.max_batch_lanes = max_batch_lanes;
+    Some(c)
 }
 
 /// `common::stiff_direct_acting` with its contacts softened to 1e8 N/m (so a revolution

@@ -19,19 +19,7 @@ use valvetol::runner;
 use valvetol::study::Study;
 
 fn context() -> Option<GpuContext> {
-    match GpuContext::new() {
-        Ok(c) => {
-            eprintln!("GPU adapter: {}", c.describe());
-            Some(c)
-        }
-        Err(e) => {
-            if std::env::var("CI").is_ok_and(|v| v == "true") {
-                panic!("CI=true and no GPU adapter: {e}");
-            }
-            eprintln!("skipping: {e}");
-            None
-        }
-    }
+    common::gpu_context()
 }
 
 fn studies() -> Vec<PathBuf> {

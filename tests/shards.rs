@@ -317,12 +317,7 @@ fn a_shard_resumes_from_its_own_chunks() {
 /// Needs a wgpu adapter (lavapipe in CI): with `CI=true` a missing one fails the test.
 #[test]
 fn a_gpu_shard_that_fell_back_merges_with_the_gpu_shards() {
-    if let Err(e) = valvetol::integrate::gpu::GpuContext::new() {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true and no GPU adapter: {e}"
-        );
-        eprintln!("skipping: {e}");
+    if common::gpu_context().is_none() {
         return;
     }
     let dir = scratch("fallback");

@@ -241,12 +241,7 @@ pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
         })
         .sum();
     let kv = net.coordinates[net.valve].kinematic_ratio;
-    // Effective mass at the valve: Σ m_j (κ_j/κ_v)².
-    let m_eff: f64 = net
-        .coordinates
-        .iter()
-        .map(|c| c.mass * (c.kinematic_ratio / kv).powi(2))
-        .sum();
+    let m_eff = net.effective_mass_at_valve();
     // The spring element's deflection per metre of valve lift: 1 for one lumped spring,
     // 1/(N+1) for the valve-end segment of a chain of N coil masses (whose rate is
     // (N+1)·k), so that the force at a lift is F0 + k·lift either way.

@@ -493,6 +493,16 @@ impl Network {
         self.elements.iter().position(|e| e.role == role)
     }
 
+    /// The train's mass reduced to the valve, `Σ m_j (κ_j/κ_v)²`: the mass whose inertia
+    /// force at the valve's kinematic acceleration is the whole train's.
+    pub fn effective_mass_at_valve(&self) -> f64 {
+        let kv = self.coordinates[self.valve].kinematic_ratio;
+        self.coordinates
+            .iter()
+            .map(|c| c.mass * (c.kinematic_ratio / kv).powi(2))
+            .sum()
+    }
+
     /// Index of the element with the given name.
     pub fn find_element(&self, name: &str) -> Option<usize> {
         self.elements.iter().position(|e| e.name == name)

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use valvetol::integrate::gpu::GpuContext;
 use valvetol::model::Model;
 use valvetol::runner::{self, RunOutput};
 use valvetol::study::Study;
@@ -109,4 +110,23 @@ pub fn critical_speed() -> (f64, f64) {
     }
     let rpm = (0.5 * (lo + hi)).round();
     (rpm, critical_preload(rpm))
+}
+
+/// The wgpu adapter the GPU tests run on. With `CI=true` a missing adapter fails the test
+/// (CI installs lavapipe); otherwise it prints why the test skips and returns `None`.
+pub fn gpu_context() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(c) => {
+            eprintln!("GPU adapter: {}", c.describe());
+            Some(c)
+        }
+        Err(e) => {
+            assert!(
+                std::env::var("CI").map_or(true, |v| v != "true"),
+                "CI=true and no GPU adapter: {e}"
+            );
+            eprintln!("skipping: {e}");
+            None
+        }
+    }
 }

@@ -69,6 +69,8 @@ pub const MAX_CHUNK_STEPS: u32 = 2_000;
 const DISPATCHES_PER_SUBMIT: usize = 8;
 /// Storage buffers the shader binds.
 const STORAGE_BUFFERS: u32 = 9;
+// The element table has four term slots per element (coord0..3, proj0..3, c0..3).
+const _: () = assert!(MAX_TERMS == 4);
 
 /// Why the GPU backend cannot run.
 #[derive(Debug, thiserror::Error)]
@@ -681,7 +683,6 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             s
         })
         .collect();
-    let _ = MAX_TERMS;
     let terms: Vec<usize> = net.elements.iter().map(|e| e.terms.len()).collect();
     let code = specialize::NetworkCode::new(
         &shapes,

@@ -122,7 +122,11 @@ struct LaneParams {
     valve_lash: f32,
     hertz_k: f32,
     inv_roller: f32,
+    event_threshold: f32,
+    kinematic_lift_max: f32,
     pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 struct ExcitationPoint {
@@ -137,7 +141,7 @@ struct ExcitationPoint {
     cos_theta: f32,
     sin_n_theta: f32,
     cos_n_theta: f32,
-    on_event: f32,
+    after_peak: f32,
     gas_pressure: f32,
 }
 
@@ -152,7 +156,7 @@ struct CoordState {
 
 struct LaneAcc {
     stress_max: f32,
-    seat_opened: f32,
+    revs_seated: f32,
     seat_seated: f32,
     seat_closed_prev: f32,
     seating_velocity: f32,
@@ -169,8 +173,12 @@ struct LaneAcc {
     step: u32,
     seat_impact_max: f32,
     since_seated_deg: f32,
-    pad0: f32,
-    pad1: f32,
+    seat_d_prev: f32,
+    valve_v_prev: f32,
+    valve_a_prev: f32,
+    lift_max: f32,
+    accel_prev: f32,
+    accel_prev2: f32,
 }
 
 struct ContactAcc {
@@ -185,7 +193,7 @@ struct ContactAcc {
     f_min: f32,
     p_max: f32,
     p_min: f32,
-    pad2: f32,
+    d_prev: f32,
 }
 
 struct OrderAcc {
@@ -224,6 +232,11 @@ var<private> prt: array<f32, MAX_CHAMBERS>;
 var<private> prate: array<f32, MAX_CHAMBERS>;
 var<private> pr_sum: array<f32, MAX_CHAMBERS>;
 var<private> acc: LaneAcc;
+// The seat's force and deflection of the measured stage, kept by `element_metrics` for
+// `seat_metrics`, which needs the valve's acceleration and so runs after `rhs`.
+var<private> has_seat: bool;
+var<private> seat_f: f32;
+var<private> seat_d: f32;
 var<private> lp: LaneParams;
 var<private> lane_id: u32;
 
@@ -278,11 +291,12 @@ fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
     c.f_max = max(c.f_max, f);
     if on_event {
         let open = f <= 0.0;
+        let was_open = c.in_loss == 1.0;
         c.f_min = min(c.f_min, f);
+        c.dur_rev += open_share(was_open, open, c.d_prev, d) * params.step_angle_deg;
         if open {
             c.loss = 1.0;
-            c.dur_rev += params.step_angle_deg;
-            if c.in_loss == 0.0 {
+            if !was_open {
                 c.cnt_rev += 1.0;
             }
             c.gap_max = max(c.gap_max, -d);
@@ -291,45 +305,87 @@ fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
     } else {
         c.in_loss = 0.0;
     }
+    c.d_prev = d;
     contact_acc[i] = c;
 }
 
-// Seat metrics (cpu.rs `accumulate`, seat block). A bounce is a re-opening by more than
-// BOUNCE_LIFT after first seating; the count re-arms once the valve is back on its seat.
-fn seat_metrics(f: f32, d: f32, on_event: bool, cam: Cam) {
+// metrics.rs `crossing_fraction`: where a deflection going from d0 to d1 over a step
+// crosses zero, as a fraction of the step; 0.5 when the samples do not straddle zero.
+fn crossing_fraction(d0: f32, d1: f32) -> f32 {
+    if (d0 > 0.0) != (d1 > 0.0) && d0 != d1 {
+        return clamp(d0 / (d0 - d1), 0.0, 1.0);
+    }
+    return 0.5;
+}
+
+// metrics.rs `peak_between`: the largest |y| near y1 of the parabola through three
+// equally spaced samples where y1 is a local extremum, else |y1|.
+fn peak_between(y0: f32, y1: f32, y2: f32) -> f32 {
+    let curvature = y0 - 2.0 * y1 + y2;
+    let maximum = y1 >= y0 && y1 >= y2 && curvature < 0.0;
+    let minimum = y1 <= y0 && y1 <= y2 && curvature > 0.0;
+    if maximum || minimum {
+        let d = y2 - y0;
+        return abs(y1 - d * d / (8.0 * curvature));
+    }
+    return abs(y1);
+}
+
+// metrics.rs `open_share`: the share of the step a contact spent open.
+fn open_share(was_open: bool, open: bool, d0: f32, d1: f32) -> f32 {
+    if was_open && open {
+        return 1.0;
+    }
+    if !was_open && !open {
+        return 0.0;
+    }
+    if was_open {
+        return crossing_fraction(d0, d1);
+    }
+    return 1.0 - crossing_fraction(d0, d1);
+}
+
+// Seat metrics (cpu.rs `accumulate`, seat block) of the measured stage, after `rhs`:
+// the seating impact is the first seat contact after the lift peak, located inside the
+// step where the seat deflection crosses zero, its speed extrapolated from the pre-impact
+// sample. A bounce is a re-opening by more than BOUNCE_LIFT after the impact; the count
+// re-arms once the valve is back on its seat.
+fn seat_metrics(cam: Cam, after_peak: bool) {
+    let valve = valve_coordinate();
+    let vel = vt[valve] + kappa[valve] * cam.rate;
+    let av = a[valve] + kappa[valve] * cam.accel;
+    let f = seat_f;
+    let d = seat_d;
     acc.seat_f_max = max(acc.seat_f_max, f);
     let closed = d > 0.0;
     let lift_above_seat = -d;
-    if on_event && !closed {
-        acc.seat_opened = 1.0;
-    }
-    if acc.seat_opened == 1.0 && !on_event {
-        if acc.seat_seated == 0.0 {
-            if closed {
-                // First impact after the event: the seating velocity.
-                let valve = valve_coordinate();
-                let vel = vt[valve] + kappa[valve] * cam.rate;
-                acc.seating_velocity = max(acc.seating_velocity, abs(vel));
-                acc.seat_seated = 1.0;
-                acc.seat_closed_prev = 1.0;
-                acc.since_seated_deg = 0.0;
-            }
-        } else {
-            if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev == 1.0 {
-                acc.bounce_rev += 1.0;
-                acc.seat_closed_prev = 0.0;
-            }
-            if closed {
-                acc.seat_closed_prev = 1.0;
-            }
-            acc.bounce_height = max(acc.bounce_height, lift_above_seat);
+    if acc.seat_seated == 0.0 {
+        if after_peak && closed && acc.seat_d_prev <= 0.0 {
+            let s = crossing_fraction(acc.seat_d_prev, d);
+            let vel_impact = acc.valve_v_prev + acc.valve_a_prev * (s * params.h);
+            acc.seating_velocity = max(acc.seating_velocity, abs(vel_impact));
+            acc.seat_seated = 1.0;
+            acc.seat_closed_prev = 1.0;
+            acc.since_seated_deg = (1.0 - s) * params.step_angle_deg;
         }
-        if acc.seat_seated == 1.0 && acc.since_seated_deg <= SEATING_WINDOW_DEG {
-            // The seating force: the seat force in the window after first impact.
-            acc.seat_impact_max = max(acc.seat_impact_max, f);
-            acc.since_seated_deg += params.step_angle_deg;
+    } else {
+        if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev == 1.0 {
+            acc.bounce_rev += 1.0;
+            acc.seat_closed_prev = 0.0;
         }
+        if closed {
+            acc.seat_closed_prev = 1.0;
+        }
+        acc.bounce_height = max(acc.bounce_height, lift_above_seat);
     }
+    if acc.seat_seated == 1.0 && acc.since_seated_deg <= SEATING_WINDOW_DEG {
+        // The seating force: the seat force in the window after the impact.
+        acc.seat_impact_max = max(acc.seat_impact_max, f);
+        acc.since_seated_deg += params.step_angle_deg;
+    }
+    acc.seat_d_prev = d;
+    acc.valve_v_prev = vel;
+    acc.valve_a_prev = av;
 }
 
 // ---- Element laws: one function each, called by the generic element loop below and by
@@ -408,7 +464,9 @@ fn element_metrics(contact_slot: u32, flags: u32, f: f32, d: f32, on_event: bool
         acc.stress_max = max(acc.stress_max, stress);
     }
     if (flags & FLAG_SEAT) != 0u {
-        seat_metrics(f, d, on_event, cam);
+        has_seat = true;
+        seat_f = f;
+        seat_d = d;
     }
     if (flags & FLAG_SPRING) != 0u {
         acc.spring_f_max = max(acc.spring_f_max, f);
@@ -505,24 +563,30 @@ fn end_contact_revolution(ci: u32) {
 fn end_revolution() {
     end_contact_revolutions();
     acc.bounce_max = max(acc.bounce_max, acc.bounce_rev);
+    acc.revs_seated += acc.seat_seated;
     acc.bounce_rev = 0.0;
-    acc.seat_opened = 0.0;
     acc.seat_seated = 0.0;
 }
 
 // Valve metrics of the step-start state (cpu.rs `accumulate`, valve block); returns the
 // valve acceleration's square for the chunk's RMS partial sum.
-fn valve_metrics(cam: Cam, p0: ExcitationPoint) -> f32 {
+fn valve_metrics(cam: Cam, p0: ExcitationPoint, step: u32) -> f32 {
     let valve = valve_coordinate();
     let kv = kappa[valve];
     let av = a[valve] + kv * cam.accel;
     acc.a_peak = max(acc.a_peak, abs(av));
+    if step >= params.settle_steps + 2u {
+        acc.a_peak = max(acc.a_peak, peak_between(acc.accel_prev2, acc.accel_prev, av));
+    }
+    acc.accel_prev2 = acc.accel_prev;
+    acc.accel_prev = av;
     // |q − kinematic| = |u + κh − max(0, κh − lash)| = |u + min(κh, lash)|, written
     // without the cancellation of two 10 mm numbers in f32.
     let dev = ut[valve] + min(kv * cam.lift, lp.valve_lash);
     acc.dev_max = max(acc.dev_max, abs(dev));
     let vel = vt[valve] + kv * cam.rate;
     acc.v_max = max(acc.v_max, abs(vel));
+    acc.lift_max = max(acc.lift_max, ut[valve] + kv * cam.lift);
     // Orders k = 1..K of the cam angle by recurrence from cos θ, sin θ.
     let c = p0.cos_theta;
     let s = p0.sin_theta;
@@ -742,7 +806,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let c1 = lane_cam(excitation[k + 1u]);
         let c2 = lane_cam(excitation[k + 2u]);
         let measure = step >= settle;
-        let on_event = p0.on_event > 0.5;
+        // On the event where this lane's own lift is above its own clearance (and the
+        // ramps): cpu.rs `accumulate`.
+        let on_event = c0.lift > lp.event_threshold;
         if measure && step > settle && step % spr == 0u {
             end_revolution();
         }
@@ -751,7 +817,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         stage_start();
         rhs(c0, measure, on_event);
         if measure {
-            a_sq_chunk += valve_metrics(c0, p0);
+            if has_seat {
+                seat_metrics(c0, p0.after_peak > 0.5);
+            }
+            a_sq_chunk += valve_metrics(c0, p0, step);
         }
         stage_sum(1.0);
         stage(0.5);

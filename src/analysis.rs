@@ -30,6 +30,10 @@ pub struct MetricSummary {
     /// Distribution (None when no ok variant has a finite value).
     #[serde(flatten)]
     pub describe: Option<Describe>,
+    /// Ok variants in which the metric's event did not happen, so it has no value (a
+    /// valve that never seated has no seating velocity): left out of the distribution,
+    /// counted here, and judged as failing by every criterion on the metric.
+    pub not_observed: usize,
     /// Probability that the event happened (event metrics only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub probability: Option<Proportion>,
@@ -158,6 +162,9 @@ pub struct CriterionAtSpeed {
     pub judgement: Judgement,
     /// Variants excluded (diverged or failed) that could have changed the verdict.
     pub excluded: usize,
+    /// Ok variants in which the judged metric was not observed (its event did not
+    /// happen): judged as failing values, never as passing ones.
+    pub not_observed: usize,
 }
 
 /// A criterion's verdict over its speeds.
@@ -197,6 +204,14 @@ fn ok_values(out: &RunOutput, speed: usize, metric: usize) -> Vec<f64> {
         .map(|r| r.metrics[metric])
         .filter(|x| x.is_finite())
         .collect()
+}
+
+/// Ok variants at speed `speed` whose `metric` is not observed (NaN).
+fn not_observed(out: &RunOutput, speed: usize, metric: usize) -> usize {
+    out.results[speed]
+        .iter()
+        .filter(|r| r.status == Status::Ok && r.metrics[metric].is_nan())
+        .count()
 }
 
 fn limits_for(criteria: &[Criterion], metric: &str) -> (Option<f64>, Option<f64>) {
@@ -247,6 +262,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
                 .collect();
             for (mi, def) in layout.metrics.iter().enumerate() {
                 let values = ok_values(out, si, mi);
+                let not_observed = not_observed(out, si, mi);
                 let describe = stats::describe(&values, conf);
                 let probability = (def.kind == MetricKind::Event).then(|| {
                     let events = values.iter().filter(|x| **x > 0.5).count() as u64;
@@ -264,6 +280,7 @@ pub fn analyse(out: &RunOutput) -> Summary {
                         unit: def.unit,
                         kind: def.kind,
                         describe,
+                        not_observed,
                         probability: probability.flatten(),
                         capability,
                         importance,
@@ -391,6 +408,10 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
             continue;
         };
         let values = ok_values(out, si, mi);
+        // A variant whose metric was not observed cannot count as passing: it is judged
+        // as an event (probability criteria) or as a value on the failing side of every
+        // limit (quantile criteria).
+        let unobserved = not_observed(out, si, mi);
         let weighted = rare_event_estimate(out, si, name, c.confidence, false)
             .zip(rare_event_estimate(out, si, name, c.confidence, true));
         let j = if let (true, Some((est, worst))) = (is_prob, weighted) {
@@ -405,13 +426,13 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
                 j
             }
         } else if is_prob {
-            let events = values.iter().filter(|x| **x > 0.5).count() as u64;
-            let j =
-                stats::judge_probability_below(events, values.len() as u64, c.limit, c.confidence);
+            let events = values.iter().filter(|x| **x > 0.5).count() as u64 + unobserved as u64;
+            let n = (values.len() + unobserved) as u64;
+            let j = stats::judge_probability_below(events, n, c.limit, c.confidence);
             // Pessimistic: every excluded variant had the event.
             let worst = stats::judge_probability_below(
                 events + excluded as u64,
-                (values.len() + excluded) as u64,
+                n + excluded as u64,
                 c.limit,
                 c.confidence,
             );
@@ -427,15 +448,16 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
             let CriterionTarget::Quantile { quantile, .. } = c.target else {
                 unreachable!()
             };
-            let mut sorted = values.clone();
-            sorted.sort_by(f64::total_cmp);
-            let j = stats::judge_quantile(&sorted, quantile, c.limit, c.below, c.confidence);
-            let mut worst = sorted.clone();
             let bad = if c.below {
                 f64::INFINITY
             } else {
                 f64::NEG_INFINITY
             };
+            let mut sorted = values.clone();
+            sorted.extend(std::iter::repeat_n(bad, unobserved));
+            sorted.sort_by(f64::total_cmp);
+            let j = stats::judge_quantile(&sorted, quantile, c.limit, c.below, c.confidence);
+            let mut worst = sorted.clone();
             worst.extend(std::iter::repeat_n(bad, excluded));
             worst.sort_by(f64::total_cmp);
             let wj = stats::judge_quantile(&worst, quantile, c.limit, c.below, c.confidence);
@@ -452,6 +474,7 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
             camshaft_rpm: plan.camshaft_rpm,
             judgement: j,
             excluded,
+            not_observed: unobserved,
         });
     }
     let rank = |v: Verdict| match v {

@@ -284,6 +284,10 @@ fn cmd_check(path: PathBuf) -> i32 {
         });
     match checked {
         Ok((s, m, p)) => {
+            if let Err(why) = crate::integrate::trace::nominal_follows_cam(&s, &m) {
+                eprintln!("error: {}: {why}", path.display());
+                return 1;
+            }
             println!(
                 "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
                 path.display(),

@@ -111,7 +111,12 @@ pub const HYDRAULIC_METRICS: usize = 4;
 /// Metrics of the seat.
 pub const SEAT_METRICS: usize = 6;
 /// Valve metrics before the orders.
-pub const VALVE_METRICS: usize = 5;
+pub const VALVE_METRICS: usize = 7;
+
+/// A valve that lifts less than this share of its kinematic lift did not open: the train
+/// does not follow its cam (a valve mass of 1e300 kg, say, or a spring that holds the valve
+/// shut against the cam).
+pub const OPENED_SHARE: f64 = 0.5;
 
 impl MetricLayout {
     /// The columns for `network` with `orders` camshaft orders.
@@ -152,7 +157,7 @@ impl MetricLayout {
                     format!("{c}_loss"),
                     "-",
                     MetricKind::Event,
-                    format!("1 if the {c} separated while the cam was on its event"),
+                    format!("1 if the {c} separated where the rigid train would hold it closed: this variant's own cam lift (eccentricity and profile error included) above its own clearance plus 10 µm and above the ramps"),
                 );
                 def(
                     format!("{c}_loss_duration_deg"),
@@ -250,37 +255,37 @@ impl MetricLayout {
                 "seating_velocity_m_s".into(),
                 "m/s",
                 MetricKind::Continuous,
-                "valve velocity at its first impact on the seat after the event".into(),
+                "valve velocity at its first impact on the seat after the lift peak, located inside the step where the seat deflection crosses zero and taken from the pre-impact side (worst over the measured revolutions; empty when the valve never returned to its seat)".into(),
             );
             def(
                 "bounce_count".into(),
                 "-",
                 MetricKind::Count,
-                "re-openings of the valve after first seating (per revolution, worst)".into(),
+                "re-openings of the valve by more than 10 µm after its seating impact (per revolution, worst; empty when it never seated)".into(),
             );
             def(
                 "bounce_height_um".into(),
                 "µm",
                 MetricKind::Continuous,
-                "largest valve lift after first seating".into(),
+                "largest valve lift after its seating impact (empty when it never seated)".into(),
             );
             def(
                 "valve_bounce".into(),
                 "-",
                 MetricKind::Event,
-                "1 if the valve re-opened after seating".into(),
+                "1 if the valve re-opened after seating (empty when it never seated)".into(),
             );
             def(
                 "seat_force_max_n".into(),
                 "N",
                 MetricKind::Continuous,
-                "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact)".into(),
+                "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact; empty when the valve never touched its seat)".into(),
             );
             def(
                 "seating_force_peak_n".into(),
                 "N",
                 MetricKind::Continuous,
-                format!("peak seat force within {SEATING_WINDOW_DEG}° of cam after the first seating impact: the closing impact and its bounces (seed 004, fig. 22)"),
+                format!("peak seat force within {SEATING_WINDOW_DEG}° of cam after the seating impact: the closing impact and its bounces (seed 004, fig. 22; empty when it never seated)"),
             );
             n += SEAT_METRICS;
         }
@@ -299,7 +304,7 @@ impl MetricLayout {
             "valve_accel_peak_m_s2".into(),
             "m/s²",
             MetricKind::Continuous,
-            "peak |valve acceleration|".into(),
+            "peak |valve acceleration|, between the samples where it peaks (parabola through three steps)".into(),
         );
         def(
             "valve_accel_rms_m_s2".into(),
@@ -324,6 +329,21 @@ impl MetricLayout {
             "m/s",
             MetricKind::Continuous,
             "peak |valve velocity|".into(),
+        );
+        def(
+            "valve_lift_max_mm".into(),
+            "mm",
+            MetricKind::Continuous,
+            "largest valve lift".into(),
+        );
+        def(
+            "valve_not_following_cam".into(),
+            "-",
+            MetricKind::Event,
+            format!(
+                "1 if the valve did not follow its cam in some measured revolution: it lifted less than {:.0} % of its kinematic lift, or did not return to its seat after the lift peak",
+                OPENED_SHARE * 100.0
+            ),
         );
         n += VALVE_METRICS;
         for k in 1..=orders {
@@ -477,4 +497,133 @@ fn open_by_design_metrics(c: &str, role: Role) -> Vec<(String, &'static str, Met
             format!("smallest {c} force on the event"),
         ),
     ]
+}
+
+/// What a backend recorded at the seat of one variant, in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeatRecord {
+    /// Measured revolutions in which the seating impact was found.
+    pub revolutions_seated: f64,
+    /// Largest impact speed, m/s.
+    pub seating_velocity: f64,
+    /// Bounces (per revolution, worst).
+    pub bounces: f64,
+    /// Largest lift after the impact, m.
+    pub bounce_height: f64,
+    /// Peak seat force, N.
+    pub seat_force_max: f64,
+    /// Peak seat force in the seating window, N.
+    pub seating_force_peak: f64,
+}
+
+/// The [`SEAT_METRICS`] columns from a seat record, for both backends. A valve that never
+/// returned to its seat has no seating velocity, bounce or seating force: those are NaN
+/// (not observed), never 0; a seat never touched has no seat force either.
+pub fn seat_metrics(out: &mut [f64], r: &SeatRecord) {
+    let seated = r.revolutions_seated > 0.0;
+    let observed = |x: f64| if seated { x } else { f64::NAN };
+    out[0] = observed(r.seating_velocity);
+    out[1] = observed(r.bounces);
+    out[2] = observed(r.bounce_height * 1e6);
+    out[3] = observed(if r.bounces > 0.0 { 1.0 } else { 0.0 });
+    out[4] = if r.seat_force_max > 0.0 {
+        r.seat_force_max
+    } else {
+        f64::NAN
+    };
+    out[5] = observed(r.seating_force_peak);
+}
+
+/// `valve_not_following_cam`: 1 when the valve's largest lift `lift_max` (m) is below
+/// [`OPENED_SHARE`] of its kinematic lift (or not a number), or when (with a seat) it returned to its seat
+/// in fewer than all of the measured revolutions (`seated = (revolutions seated,
+/// measured revolutions)`); else 0.
+pub fn not_following_cam(
+    lift_max: f64,
+    kinematic_lift_max: f64,
+    seated: Option<(f64, f64)>,
+) -> f64 {
+    let opened = lift_max >= OPENED_SHARE * kinematic_lift_max;
+    let returned = seated.is_none_or(|(n, of)| n >= of);
+    if opened && returned {
+        0.0
+    } else {
+        1.0
+    }
+}
+
+/// Where a deflection that goes from `d0` to `d1` over one step crosses zero, as the
+/// fraction of the step from `d0` (linear between the samples); 0.5 when the samples do
+/// not straddle zero (a contact opened by its damping alone).
+#[inline(always)]
+pub fn crossing_fraction(d0: f64, d1: f64) -> f64 {
+    if (d0 > 0.0) != (d1 > 0.0) && d0 != d1 {
+        (d0 / (d0 - d1)).clamp(0.0, 1.0)
+    } else {
+        0.5
+    }
+}
+
+/// The fraction of the step between two samples during which a contact was open, from
+/// its state at both (`was_open`, `open`) and its deflection: the contact is taken to
+/// open or close where the deflection crosses zero, so a loss duration is interpolated
+/// rather than counted in whole steps.
+#[inline(always)]
+pub fn open_share(was_open: bool, open: bool, d0: f64, d1: f64) -> f64 {
+    match (was_open, open) {
+        (true, true) => 1.0,
+        (false, false) => 0.0,
+        (true, false) => crossing_fraction(d0, d1),
+        (false, true) => 1.0 - crossing_fraction(d0, d1),
+    }
+}
+
+/// The fraction of the step, from the previous sample, at which a seat deflection going
+/// from `d0 ≤ 0` (open) to `d1 > 0` (closed) crosses zero: the seating impact.
+#[inline(always)]
+pub fn impact_fraction(d0: f64, d1: f64) -> f64 {
+    crossing_fraction(d0, d1)
+}
+
+/// The largest |y| of a smooth signal sampled at `y0, y1, y2` (equal steps) near `y1`: where
+/// `y1` is a local extremum, the vertex of the parabola through the three samples, else
+/// `|y1|`. A peak read at the samples alone is low by up to `1 − cos(ω·Δt/2)` for a
+/// vibration at ω (0.8 % at the default ω_max·Δt = 0.25); the parabola leaves
+/// O((ω·Δt)³).
+#[inline(always)]
+pub fn peak_between(y0: f64, y1: f64, y2: f64) -> f64 {
+    let curvature = y0 - 2.0 * y1 + y2;
+    let maximum = y1 >= y0 && y1 >= y2 && curvature < 0.0;
+    let minimum = y1 <= y0 && y1 <= y2 && curvature > 0.0;
+    if maximum || minimum {
+        let d = y2 - y0;
+        (y1 - d * d / (8.0 * curvature)).abs()
+    } else {
+        y1.abs()
+    }
+}
+
+/// The `status_detail` of an ok variant whose valve did not follow its cam (from its
+/// metrics), or `None`.
+pub fn following_detail(layout: &MetricLayout, metrics: &[f64]) -> Option<String> {
+    let i = layout.valve_first;
+    if metrics.get(i + 6).copied() != Some(1.0) {
+        return None;
+    }
+    let never_seated = layout.seat.is_some_and(|(_, s)| metrics[s].is_nan());
+    Some(if never_seated {
+        "the valve did not follow its cam: it never returned to its seat after the lift peak".into()
+    } else if layout.seat.is_some() {
+        format!(
+            "the valve did not follow its cam: its largest lift {:.3} mm is under {:.0} % of its kinematic lift, or it did not seat in every measured revolution",
+            metrics[i + 5],
+            OPENED_SHARE * 100.0
+        )
+    } else {
+        format!(
+            "the valve did not follow its cam: its largest lift {:.3} mm is under {:.0} % of its kinematic lift",
+            metrics[i + 5],
+            OPENED_SHARE * 100.0
+        )
+    })
 }

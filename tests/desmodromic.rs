@@ -255,6 +255,14 @@ fn hand_over_between_the_cams_is_never_reported_as_contact_loss() {
             "{c} never opened"
         );
     }
-    // The only event left is none at all without a seat: nothing to misread.
-    assert!(layout.metrics.iter().all(|m| m.kind != MetricKind::Event));
+    // Without a seat the only event left is whether the valve followed its cams
+    // (opened to half its kinematic lift), and here it did: nothing to misread.
+    let events: Vec<&str> = layout
+        .metrics
+        .iter()
+        .filter(|m| m.kind == MetricKind::Event)
+        .map(|m| m.name.as_str())
+        .collect();
+    assert_eq!(events, ["valve_not_following_cam"]);
+    assert_eq!(metric(&out, "valve_not_following_cam"), 0.0);
 }

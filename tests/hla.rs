@@ -115,6 +115,7 @@ fn still(duration: f64, steps: usize) -> Excitation {
         plan,
         points,
         profile_order: 1.0,
+        ramp_height: 0.0,
     }
 }
 

@@ -108,7 +108,7 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
                 cos_theta: theta.cos(),
                 sin_n_theta: 0.0,
                 cos_n_theta: 0.0,
-                on_event: 0.0,
+                after_peak: 0.0,
                 gas_pressure: 0.0,
             }
         })
@@ -117,6 +117,7 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
         plan,
         points,
         profile_order: 1.0,
+        ramp_height: 0.0,
     }
 }
 

@@ -18,7 +18,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
-use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
+use crate::metrics::{
+    impact_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS, VALVE_METRICS,
+};
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
 /// Variants integrated together.
@@ -439,6 +441,8 @@ struct Accumulators {
     loss_cnt_rev: Vec<Lane>,
     loss_cnt_max: Vec<Lane>,
     in_loss: Vec<Lane>,
+    /// Deflection at the previous measured sample (locates an opening or closing).
+    d_prev: Vec<Lane>,
     gap_max: Vec<Lane>,
     f_max: Vec<Lane>,
     f_min: Vec<Lane>,
@@ -450,8 +454,15 @@ struct Accumulators {
     // cam
     stress_max: Lane,
     // seat
-    seat_opened: Lane,
+    /// Measured revolutions in which the valve returned to its seat after the lift peak.
+    revs_seated: Lane,
+    /// 1 once this revolution's first seating impact has been found.
     seat_seated: Lane,
+    /// Seat deflection, valve velocity and acceleration at the previous measured sample:
+    /// the pre-impact side of a seating impact.
+    seat_d_prev: Lane,
+    valve_v_prev: Lane,
+    valve_a_prev: Lane,
     seat_closed_prev: Lane,
     seating_velocity: Lane,
     bounce_rev: Lane,
@@ -464,9 +475,13 @@ struct Accumulators {
     spring_f_max: Lane,
     // valve
     a_peak: Lane,
+    /// Valve acceleration at the two previous measured samples (the peak between them).
+    a_prev: Lane,
+    a_prev2: Lane,
     a_sq: Lane,
     dev_max: Lane,
     v_max: Lane,
+    lift_max: Lane,
     dft_cos: Vec<Lane>,
     dft_sin: Vec<Lane>,
     samples: usize,
@@ -486,12 +501,17 @@ impl Accumulators {
             loss_cnt_rev: v(contacts, 0.0),
             loss_cnt_max: v(contacts, 0.0),
             in_loss: v(contacts, 0.0),
+            d_prev: v(contacts, 0.0),
             gap_max: v(contacts, 0.0),
             f_max: v(contacts, 0.0),
             f_min: v(contacts, f64::INFINITY),
             stress_max: ZERO,
-            seat_opened: ZERO,
+            revs_seated: ZERO,
             seat_seated: ZERO,
+            // Closed: the measured part starts on the base circle, with the valve seated.
+            seat_d_prev: [1.0; LANES],
+            valve_v_prev: ZERO,
+            valve_a_prev: ZERO,
             seat_closed_prev: [1.0; LANES],
             seating_velocity: ZERO,
             bounce_rev: ZERO,
@@ -502,9 +522,12 @@ impl Accumulators {
             since_seated_deg: ZERO,
             spring_f_max: ZERO,
             a_peak: ZERO,
+            a_prev: ZERO,
+            a_prev2: ZERO,
             a_sq: ZERO,
             dev_max: ZERO,
             v_max: ZERO,
+            lift_max: [f64::NEG_INFINITY; LANES],
             dft_cos: v(orders, 0.0),
             dft_sin: v(orders, 0.0),
             samples: 0,
@@ -523,9 +546,9 @@ impl Accumulators {
         }
         for l in 0..LANES {
             self.bounce_max[l] = self.bounce_max[l].max(self.bounce_rev[l]);
+            self.revs_seated[l] += self.seat_seated[l];
         }
         self.bounce_rev = ZERO;
-        self.seat_opened = ZERO;
         self.seat_seated = ZERO;
     }
 }
@@ -535,6 +558,15 @@ struct MetricPlan<'a> {
     layout: &'a MetricLayout,
     valve: usize,
     valve_lash: Lane,
+    /// Cam lift above which the lane's follower is on the event: its own clearance
+    /// referred to the cam plus the engagement margin, or the ramp height if higher.
+    event_threshold: Lane,
+    /// The lane's largest kinematic valve lift, m (half of it: the valve opened).
+    kinematic_lift_max: Lane,
+    /// Measured revolutions.
+    measured_revolutions: f64,
+    /// Step, s.
+    step: f64,
     hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
 }
 
@@ -555,7 +587,11 @@ fn accumulate(
     step_angle_deg: f64,
     orders_cs: &[(f64, f64)],
 ) {
-    let on_event = point.on_event > 0.5;
+    let after_peak = point.after_peak > 0.5;
+    let mut on_event = [false; LANES];
+    for l in 0..LANES {
+        on_event[l] = cam.lift[l] > m.event_threshold[l];
+    }
     for (hi, slots) in m.layout.hydraulics.iter().enumerate() {
         let (f, p) = (&force[slots.element], &pres[slots.element]);
         for l in 0..LANES {
@@ -569,13 +605,15 @@ fn accumulate(
         let (f, d) = (&force[slots.element], &defl[slots.element]);
         for l in 0..LANES {
             acc.f_max[ci][l] = acc.f_max[ci][l].max(f[l]);
-            if on_event {
+            if on_event[l] {
                 let open = f[l] <= 0.0;
+                let was_open = acc.in_loss[ci][l] == 1.0;
                 acc.f_min[ci][l] = acc.f_min[ci][l].min(f[l]);
+                acc.loss_dur_rev[ci][l] +=
+                    open_share(was_open, open, acc.d_prev[ci][l], d[l]) * step_angle_deg;
                 if open {
                     acc.loss[ci][l] = 1.0;
-                    acc.loss_dur_rev[ci][l] += step_angle_deg;
-                    if acc.in_loss[ci][l] == 0.0 {
+                    if !was_open {
                         acc.loss_cnt_rev[ci][l] += 1.0;
                     }
                     acc.gap_max[ci][l] = acc.gap_max[ci][l].max(-d[l]);
@@ -584,6 +622,7 @@ fn accumulate(
             } else {
                 acc.in_loss[ci][l] = 0.0;
             }
+            acc.d_prev[ci][l] = d[l];
         }
     }
     if let Some((e, k, inv_roller)) = &m.hertz {
@@ -600,40 +639,44 @@ fn accumulate(
     if let Some((e, _)) = m.layout.seat {
         let (f, d) = (&force[e], &defl[e]);
         for l in 0..LANES {
+            let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
+            let av = a[valve][l] + kappa_v[l] * cam.accel[l];
             acc.seat_f_max[l] = acc.seat_f_max[l].max(f[l]);
             let closed = d[l] > 0.0;
             let lift_above_seat = -d[l];
-            if on_event && !closed {
-                acc.seat_opened[l] = 1.0;
-            }
-            if acc.seat_opened[l] == 1.0 && !on_event {
-                if acc.seat_seated[l] == 0.0 {
-                    if closed {
-                        // First impact after the event: the seating velocity.
-                        let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
-                        acc.seating_velocity[l] = acc.seating_velocity[l].max(vel.abs());
-                        acc.seat_seated[l] = 1.0;
-                        acc.seat_closed_prev[l] = 1.0;
-                        acc.since_seated_deg[l] = 0.0;
-                    }
-                } else {
-                    // A bounce is a re-opening by more than BOUNCE_LIFT after first seating;
-                    // the count re-arms once the valve is back on its seat.
-                    if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev[l] == 1.0 {
-                        acc.bounce_rev[l] += 1.0;
-                        acc.seat_closed_prev[l] = 0.0;
-                    }
-                    if closed {
-                        acc.seat_closed_prev[l] = 1.0;
-                    }
-                    acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
+            if acc.seat_seated[l] == 0.0 {
+                if after_peak && closed && acc.seat_d_prev[l] <= 0.0 {
+                    // The first seat contact after the lift peak: the impact lies inside
+                    // the step just ended, where the seat deflection crosses zero. The
+                    // speed there is extrapolated from the pre-impact sample (no seat
+                    // force acts before the crossing), not read inside the contact.
+                    let s = impact_fraction(acc.seat_d_prev[l], d[l]);
+                    let vel_impact = acc.valve_v_prev[l] + acc.valve_a_prev[l] * (s * m.step);
+                    acc.seating_velocity[l] = acc.seating_velocity[l].max(vel_impact.abs());
+                    acc.seat_seated[l] = 1.0;
+                    acc.seat_closed_prev[l] = 1.0;
+                    acc.since_seated_deg[l] = (1.0 - s) * step_angle_deg;
                 }
-                if acc.seat_seated[l] == 1.0 && acc.since_seated_deg[l] <= SEATING_WINDOW_DEG {
-                    // The seating force: the seat force in the window after first impact.
-                    acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f[l]);
-                    acc.since_seated_deg[l] += step_angle_deg;
+            } else {
+                // A bounce is a re-opening by more than BOUNCE_LIFT after the impact; the
+                // count re-arms once the valve is back on its seat.
+                if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev[l] == 1.0 {
+                    acc.bounce_rev[l] += 1.0;
+                    acc.seat_closed_prev[l] = 0.0;
                 }
+                if closed {
+                    acc.seat_closed_prev[l] = 1.0;
+                }
+                acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
             }
+            if acc.seat_seated[l] == 1.0 && acc.since_seated_deg[l] <= SEATING_WINDOW_DEG {
+                // The seating force: the seat force in the window after the impact.
+                acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f[l]);
+                acc.since_seated_deg[l] += step_angle_deg;
+            }
+            acc.seat_d_prev[l] = d[l];
+            acc.valve_v_prev[l] = vel;
+            acc.valve_a_prev[l] = av;
         }
     }
     if let Some((e, _)) = m.layout.spring {
@@ -646,10 +689,16 @@ fn accumulate(
         let av = a[valve][l] + kappa_v[l] * cam.accel[l];
         accel[l] = av;
         acc.a_peak[l] = acc.a_peak[l].max(av.abs());
+        if acc.samples >= 2 {
+            acc.a_peak[l] = acc.a_peak[l].max(peak_between(acc.a_prev2[l], acc.a_prev[l], av));
+        }
+        acc.a_prev2[l] = acc.a_prev[l];
+        acc.a_prev[l] = av;
         acc.a_sq[l] += av * av;
         let q = u[valve][l] + kappa_v[l] * cam.lift[l];
         let kin = (kappa_v[l] * cam.lift[l] - m.valve_lash[l]).max(0.0);
         acc.dev_max[l] = acc.dev_max[l].max((q - kin).abs());
+        acc.lift_max[l] = acc.lift_max[l].max(q);
         let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
         acc.v_max[l] = acc.v_max[l].max(vel.abs());
     }
@@ -687,12 +736,17 @@ fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
         out[i] = acc.stress_max[lane] * 1e-6;
     }
     if let Some((_, i)) = layout.seat {
-        out[i] = acc.seating_velocity[lane];
-        out[i + 1] = acc.bounce_max[lane];
-        out[i + 2] = acc.bounce_height[lane] * 1e6;
-        out[i + 3] = if acc.bounce_max[lane] > 0.0 { 1.0 } else { 0.0 };
-        out[i + 4] = acc.seat_f_max[lane];
-        out[i + 5] = acc.seat_impact_max[lane];
+        crate::metrics::seat_metrics(
+            &mut out[i..i + crate::metrics::SEAT_METRICS],
+            &crate::metrics::SeatRecord {
+                revolutions_seated: acc.revs_seated[lane],
+                seating_velocity: acc.seating_velocity[lane],
+                bounces: acc.bounce_max[lane],
+                bounce_height: acc.bounce_height[lane],
+                seat_force_max: acc.seat_f_max[lane],
+                seating_force_peak: acc.seat_impact_max[lane],
+            },
+        );
     }
     if let Some((_, i)) = layout.spring {
         out[i] = acc.spring_f_max[lane];
@@ -705,9 +759,17 @@ fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
     out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
     out[i + 3] = acc.dev_max[lane] * 1e3;
     out[i + 4] = acc.v_max[lane];
+    out[i + 5] = acc.lift_max[lane] * 1e3;
+    out[i + 6] = crate::metrics::not_following_cam(
+        acc.lift_max[lane],
+        m.kinematic_lift_max[lane],
+        layout
+            .seat
+            .map(|_| (acc.revs_seated[lane], m.measured_revolutions)),
+    );
     for k in 0..layout.orders {
         // One-sided amplitude of order k over whole revolutions: (2/N)·|Σ a e^{-ikθ}|.
-        out[i + 5 + k] = 2.0 / n * acc.dft_cos[k][lane].hypot(acc.dft_sin[k][lane]);
+        out[i + VALVE_METRICS + k] = 2.0 / n * acc.dft_cos[k][lane].hypot(acc.dft_sin[k][lane]);
     }
     out
 }
@@ -900,14 +962,18 @@ fn run_body(
             }),
         )
     });
+    let plan = &exc.plan;
     let mplan = MetricPlan {
         layout,
         valve: net.valve,
         valve_lash: lanes(|l| lane_nets[l].valve_lash),
+        event_threshold: lanes(|l| crate::integrate::event_threshold(lane_nets[l], exc)),
+        kinematic_lift_max: lanes(|l| crate::integrate::kinematic_lift_max(lane_nets[l], exc)),
+        measured_revolutions: f64::from(plan.revolutions - plan.settling_revolutions),
+        step: plan.step,
         hertz,
     };
 
-    let plan = &exc.plan;
     let (omega, n) = (plan.omega, exc.profile_order);
     let h = plan.step;
     let spr = plan.steps_per_revolution;
@@ -916,9 +982,14 @@ fn run_body(
 
     let mut u = [ZERO; MAX_COORDINATES];
     let mut v = [ZERO; MAX_COORDINATES];
+    // Every variant starts at rest in its static equilibrium: absolute velocities
+    // q̇ = v + κ·ḣ are zero, so the deviation velocities are −κ·ḣ of the lane's own cam
+    // (its eccentricity and profile error move the lift on the base circle too).
+    let start = cam_lanes(&exc.points[0], &block.errors, omega, n);
     for l in 0..LANES {
         for j in 0..nc {
             u[j][l] = initial_u[pick(l)].get(j).copied().unwrap_or(0.0);
+            v[j][l] = -block.kappa[j][l] * start.rate[l];
         }
     }
     let mut a1 = [ZERO; MAX_COORDINATES];

@@ -211,6 +211,26 @@ pub(crate) fn report_not_set_up(count: usize, progress: &(dyn Fn(u64) + Sync)) {
     }
 }
 
+/// Cam lift above which `net`'s follower is on the event at `exc`'s speed (m): its own
+/// clearance referred to the cam plus [`plan::ENGAGEMENT_MARGIN`], or the ramp height
+/// if higher. Where the variant's own lift (eccentricity and profile error included) is
+/// above it, the rigid train would hold every contact between cam and valve closed.
+pub fn event_threshold(net: &Network, exc: &Excitation) -> f64 {
+    let kv = net.coordinates[net.valve].kinematic_ratio;
+    let lash_at_cam = if kv > 0.0 { net.valve_lash / kv } else { 0.0 };
+    exc.ramp_height.max(lash_at_cam + plan::ENGAGEMENT_MARGIN)
+}
+
+/// The largest kinematic valve lift `max(0, κ_valve·h − valve_lash)` of `net` over the
+/// nominal lift in `exc`, m.
+pub fn kinematic_lift_max(net: &Network, exc: &Excitation) -> f64 {
+    let kv = net.coordinates[net.valve].kinematic_ratio;
+    exc.points
+        .iter()
+        .map(|p| (kv * p.lift - net.valve_lash).max(0.0))
+        .fold(0.0, f64::max)
+}
+
 /// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the
 /// smallest ratio of valve-spring force (plus the gas force on the head, where the study
 /// has a `[gas]` section) to the train's inertia force, reduced to the

@@ -176,8 +176,11 @@ pub struct ExcitationPoint {
     pub sin_n_theta: f64,
     /// cos nθ.
     pub cos_n_theta: f64,
-    /// 1 while the follower is on the cam event (lift above the ramps and the clearance), else 0.
-    pub on_event: f64,
+    /// 1 from the nominal lift's peak to the end of the revolution (the closing half of
+    /// the event and the base circle after it), else 0: where a seat contact is the
+    /// valve's return, not its opening. Whether a contact should be closed is judged per
+    /// variant from its own lift and clearance ([`Excitation::ramp_height`]), not here.
+    pub after_peak: f64,
     /// Pressure difference across the valve head `p_cyl − p_port`, Pa (0 without a
     /// `[gas]` section): a function of crank angle alone, so shared by every variant.
     pub gas_pressure: f64,
@@ -193,7 +196,18 @@ pub struct Excitation {
     pub points: Vec<ExcitationPoint>,
     /// Profile-error harmonic number n.
     pub profile_order: f64,
+    /// Height of the taller constant-velocity ramp (lift table: its event threshold), m.
+    /// A variant's follower is on the event where its own lift (eccentricity and profile
+    /// error included) is above this and above its own clearance, referred to the cam,
+    /// plus [`ENGAGEMENT_MARGIN`].
+    pub ramp_height: f64,
 }
+
+/// Margin over a variant's own clearance (referred to the cam) above which the rigid
+/// train would hold every contact between cam and valve closed, m: a separation there is a
+/// contact loss. 10 µm covers the train's compression under the closing preload (a few
+/// µm at the seeds' stiffnesses) so that normal lash take-up is never counted as loss.
+pub const ENGAGEMENT_MARGIN: f64 = 10e-6;
 
 /// Geometry the table needs besides the cam law.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -202,8 +216,12 @@ pub struct CamGeometry {
     pub base_radius: f64,
     /// Follower at the cam.
     pub follower: FollowerGeometry,
-    /// Lift above which the follower is on the event, m.
+    /// Lift above which the follower of the nominal train, with the largest clearance
+    /// any variant can have, is on the event, m (reported; the integrators judge each
+    /// variant by its own lift and clearance).
     pub event_threshold: f64,
+    /// Height of the taller ramp, m ([`Excitation::ramp_height`]).
+    pub ramp_height: f64,
 }
 
 impl Excitation {
@@ -218,6 +236,18 @@ impl Excitation {
         let dtheta = plan.step_angle() / 2.0;
         let w = plan.omega;
         let n = profile_order as f64;
+        // The first table point of the largest nominal lift: the event's peak.
+        let peak = (0..=n_half)
+            .map(|k| profile.evaluate(plan.theta_start + k as f64 * dtheta).lift)
+            .enumerate()
+            .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
+                if h > best.1 {
+                    (k, h)
+                } else {
+                    best
+                }
+            })
+            .0;
         let points = (0..=n_half)
             .map(|k| {
                 let theta = plan.theta_start + k as f64 * dtheta;
@@ -251,11 +281,7 @@ impl Excitation {
                     cos_theta: theta.cos(),
                     sin_n_theta: (n * theta).sin(),
                     cos_n_theta: (n * theta).cos(),
-                    on_event: if p.lift > geometry.event_threshold {
-                        1.0
-                    } else {
-                        0.0
-                    },
+                    after_peak: if k >= peak { 1.0 } else { 0.0 },
                     gas_pressure: 0.0,
                 }
             })
@@ -264,6 +290,7 @@ impl Excitation {
             plan: plan.clone(),
             points,
             profile_order: n,
+            ramp_height: geometry.ramp_height,
         }
     }
 

@@ -132,6 +132,36 @@ pub fn trace(
     })
 }
 
+/// Checks that the nominal train follows its cam at every speed of the study: its valve
+/// opens to at least [`crate::metrics::OPENED_SHARE`] of its kinematic lift and returns
+/// to its seat after the lift peak in every measured revolution. A train that does not is
+/// no valve train, whatever its metrics say, so `check` refuses it.
+///
+/// # Errors
+/// The first speed at which it does not, with the reason (a sentence).
+pub fn nominal_follows_cam(study: &Study, model: &Model) -> Result<(), String> {
+    let layout = &model.layout;
+    let flag = layout.valve_first + 6;
+    for &rpm in &study.speeds_camshaft_rpm {
+        let t = trace(study, model, None, rpm, usize::MAX)?;
+        if t.status != Status::Ok {
+            return Err(format!(
+                "the nominal train diverged at {rpm} rpm camshaft ({} rpm engine)",
+                2.0 * rpm
+            ));
+        }
+        if t.metrics[flag] == 1.0 {
+            let why = crate::metrics::following_detail(layout, &t.metrics)
+                .unwrap_or_else(|| "the valve did not follow its cam".into());
+            return Err(format!(
+                "the nominal train does not work at {rpm} rpm camshaft ({} rpm engine): {why}",
+                2.0 * rpm
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The trace as CSV: `time_s, cam_angle_deg, cam_lift_mm, kinematic_valve_lift_mm`, then per
 /// coordinate position (mm or mrad), velocity (m/s or rad/s), acceleration (m/s² or
 /// rad/s²), then per element force (N).

@@ -263,6 +263,7 @@ impl Model {
             base_radius,
             follower: nominal.follower,
             event_threshold,
+            ramp_height,
         };
         // A cam whose surface curvature radius reaches zero under the follower is undercut:
         // no grinder can make it and the Hertz stress would be infinite.

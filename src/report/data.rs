@@ -293,6 +293,10 @@ pub struct CriterionSpeed {
     /// Variants excluded (diverged or failed).
     #[serde(default)]
     pub excluded: usize,
+    /// Ok variants without a value of the judged metric (its event did not happen),
+    /// judged as failing.
+    #[serde(default)]
+    pub not_observed: usize,
 }
 
 /// A criterion and its verdict.

@@ -507,6 +507,32 @@ impl Page<'_> {
                 esc(&excluded.join("; "))
             );
         }
+        let unobserved: Vec<String> = s
+            .criteria
+            .iter()
+            .flat_map(|c| {
+                c.speeds
+                    .iter()
+                    .filter(|x| x.not_observed > 0)
+                    .map(move |x| {
+                        format!(
+                            "{} at {} rpm: {} variant(s)",
+                            c.name,
+                            rpm_label(x.camshaft_rpm),
+                            x.not_observed
+                        )
+                    })
+            })
+            .collect();
+        if !unobserved.is_empty() {
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\" id=\"not-observed\"><b>Not observed.</b> {}. In these variants the judged \
+                 metric's event did not happen (a valve that never returned to its seat has no seating velocity): \
+                 they are judged as failing, never as passing. See <code>status_detail</code> in variants.csv.</div>",
+                esc(&unobserved.join("; "))
+            );
+        }
         self.section("header", "", 0, &b);
     }
 

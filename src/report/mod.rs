@@ -111,7 +111,14 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
             }
             row.extend(r.metrics.iter().map(|x| fmt(*x)));
             row.push(r.status.as_str().into());
-            row.push(v.setup_error.clone().unwrap_or_default());
+            row.push(v.setup_error.clone().unwrap_or_else(|| {
+                if r.status == crate::metrics::Status::Ok {
+                    crate::metrics::following_detail(&out.model.layout, &r.metrics)
+                        .unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            }));
             if out.study.design.rare_event.is_some() {
                 // Likelihood ratio f/g: what the row counts for under the tolerances.
                 row.push(fmt(v.draw.weight));

@@ -190,8 +190,17 @@ pub struct LaneParams {
     pub hertz_k: f32,
     /// 1 / roller radius (0 flat), 1/m.
     pub inv_roller: f32,
+    /// Cam lift above which this lane's follower is on the event, m
+    /// ([`crate::integrate::event_threshold`]).
+    pub event_threshold: f32,
+    /// Largest kinematic valve lift, m ([`crate::integrate::kinematic_lift_max`]).
+    pub kinematic_lift_max: f32,
     /// Padding.
     pub pad0: f32,
+    /// Padding.
+    pub pad1: f32,
+    /// Padding.
+    pub pad2: f32,
 }
 
 /// The nominal cam at one half step, f32 ([`crate::integrate::plan::ExcitationPoint`]).
@@ -220,8 +229,8 @@ pub struct ExcitationPoint {
     pub sin_n_theta: f32,
     /// cos nθ.
     pub cos_n_theta: f32,
-    /// 1 on the event.
-    pub on_event: f32,
+    /// 1 from the lift peak to the end of the revolution.
+    pub after_peak: f32,
     /// p_cyl − p_port, Pa.
     pub gas_pressure: f32,
 }
@@ -240,7 +249,7 @@ impl From<&crate::integrate::plan::ExcitationPoint> for ExcitationPoint {
             cos_theta: p.cos_theta as f32,
             sin_n_theta: p.sin_n_theta as f32,
             cos_n_theta: p.cos_n_theta as f32,
-            on_event: p.on_event as f32,
+            after_peak: p.after_peak as f32,
             gas_pressure: p.gas_pressure as f32,
         }
     }
@@ -266,9 +275,9 @@ pub struct CoordState {
 pub struct LaneAcc {
     /// Peak Hertz stress, Pa.
     pub stress_max: f32,
-    /// Seat opened on this revolution's event.
-    pub seat_opened: f32,
-    /// Seated after this revolution's event.
+    /// Measured revolutions in which the seating impact was found.
+    pub revs_seated: f32,
+    /// 1 once this revolution's seating impact was found.
     pub seat_seated: f32,
     /// Seat closed at the previous sample.
     pub seat_closed_prev: f32,
@@ -300,10 +309,18 @@ pub struct LaneAcc {
     pub seat_impact_max: f32,
     /// Cam angle since first seating this revolution, deg.
     pub since_seated_deg: f32,
-    /// Padding to 16 bytes.
-    pub pad0: f32,
-    /// Padding to 16 bytes.
-    pub pad1: f32,
+    /// Seat deflection at the previous measured sample, m.
+    pub seat_d_prev: f32,
+    /// Valve velocity at the previous measured sample, m/s.
+    pub valve_v_prev: f32,
+    /// Valve acceleration at the previous measured sample, m/s².
+    pub valve_a_prev: f32,
+    /// Largest valve lift, m.
+    pub lift_max: f32,
+    /// Valve acceleration at the previous measured sample, m/s².
+    pub accel_prev: f32,
+    /// Valve acceleration two measured samples back, m/s².
+    pub accel_prev2: f32,
 }
 
 /// One monitored contact's accumulators in one lane; the slots after the contacts' hold
@@ -335,7 +352,8 @@ pub struct ContactAcc {
     /// Chamber slots: lowest chamber pressure, Pa (f32::MAX until measured).
     pub p_min: f32,
     /// Padding.
-    pub pad2: f32,
+    /// Deflection at the previous measured sample, m.
+    pub d_prev: f32,
 }
 
 /// One camshaft order's running DFT sums in one lane.
@@ -428,7 +446,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             valve_lash,
             hertz_k,
             inv_roller,
-            pad0
+            event_threshold,
+            kinematic_lift_max,
+            pad0,
+            pad1,
+            pad2
         }),
         layout_of!(ExcitationPoint {
             lift,
@@ -442,13 +464,13 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             cos_theta,
             sin_n_theta,
             cos_n_theta,
-            on_event,
+            after_peak,
             gas_pressure
         }),
         layout_of!(CoordState { u, v, u_lo, v_lo }),
         layout_of!(LaneAcc {
             stress_max,
-            seat_opened,
+            revs_seated,
             seat_seated,
             seat_closed_prev,
             seating_velocity,
@@ -465,8 +487,12 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             step,
             seat_impact_max,
             since_seated_deg,
-            pad0,
-            pad1
+            seat_d_prev,
+            valve_v_prev,
+            valve_a_prev,
+            lift_max,
+            accel_prev,
+            accel_prev2
         }),
         layout_of!(ContactAcc {
             loss,
@@ -480,7 +506,7 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             f_min,
             p_max,
             p_min,
-            pad2
+            d_prev
         }),
         layout_of!(OrderAcc { c, s }),
     ]

@@ -755,7 +755,7 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
     p
 }
 
-fn lane_params(v: &PreparedVariant, layout: &MetricLayout) -> LaneParams {
+fn lane_params(v: &PreparedVariant, layout: &MetricLayout, exc: &Excitation) -> LaneParams {
     let net = &v.network;
     let (hertz_k, inv_roller) = match layout.hertz.and_then(|(e, _)| net.elements[e].hertz) {
         Some(g) => (
@@ -776,7 +776,11 @@ fn lane_params(v: &PreparedVariant, layout: &MetricLayout) -> LaneParams {
         valve_lash: net.valve_lash as f32,
         hertz_k: hertz_k as f32,
         inv_roller: inv_roller as f32,
+        event_threshold: crate::integrate::event_threshold(net, exc) as f32,
+        kinematic_lift_max: crate::integrate::kinematic_lift_max(net, exc) as f32,
         pad0: 0.0,
+        pad1: 0.0,
+        pad2: 0.0,
     }
 }
 
@@ -905,6 +909,14 @@ fn run_batch(
     let mut lparams = Vec::with_capacity(n);
     for (lane, &vi) in batch.iter().enumerate() {
         let v = &variants[vi];
+        // At rest in its static equilibrium, as on the CPU: v = −κ·ḣ of the lane's cam.
+        let start_rate = crate::integrate::plan::LaneCam::at(
+            &exc.points[0],
+            &v.errors,
+            plan.omega,
+            exc.profile_order,
+        )
+        .lift_rate;
         for ei in 0..ne {
             eparams[ei * n + lane] = element_params(&v.network, ei);
         }
@@ -914,6 +926,7 @@ fn run_batch(
                 kappa: c.kinematic_ratio as f32,
             };
             cstate[j * n + lane].u = v.initial_u.get(j).copied().unwrap_or(0.0) as f32;
+            cstate[j * n + lane].v = (-c.kinematic_ratio * start_rate) as f32;
         }
         // A chamber starts at its static pressure, the supply's, as on the CPU.
         for (i, &e) in st.chambers.iter().enumerate() {
@@ -921,11 +934,13 @@ fn run_batch(
                 cstate[(nc + i) * n + lane].u = h.supply_pressure as f32;
             }
         }
-        lparams.push(lane_params(v, layout));
+        lparams.push(lane_params(v, layout, exc));
     }
     let lacc = vec![
         LaneAcc {
             seat_closed_prev: 1.0,
+            seat_d_prev: 1.0,
+            lift_max: -f32::MAX,
             ..Default::default()
         };
         n
@@ -1062,6 +1077,7 @@ fn run_batch(
         )));
     }
     let samples = (total - plan.settling_steps()).max(1) as f64;
+    let measured_revolutions = f64::from(plan.revolutions - plan.settling_revolutions);
     Ok((0..n)
         .map(|lane| {
             if lacc[lane].diverged != 0.0 {
@@ -1072,7 +1088,15 @@ fn run_batch(
             } else {
                 VariantResult {
                     status: Status::Ok,
-                    metrics: finish(layout, &lacc[lane], &cacc, &oacc, lane, n, samples),
+                    metrics: finish(
+                        layout,
+                        &lacc[lane],
+                        &lparams[lane],
+                        &cacc,
+                        &oacc,
+                        (lane, n),
+                        (samples, measured_revolutions),
+                    ),
                 }
             }
         })
@@ -1083,11 +1107,11 @@ fn run_batch(
 fn finish(
     layout: &MetricLayout,
     a: &LaneAcc,
+    lp: &LaneParams,
     cacc: &[ContactAcc],
     oacc: &[OrderAcc],
-    lane: usize,
-    lanes: usize,
-    samples: f64,
+    (lane, lanes): (usize, usize),
+    (samples, measured_revolutions): (f64, f64),
 ) -> Vec<f64> {
     let mut out = vec![f64::NAN; layout.len()];
     for (ci, slots) in layout.contacts.iter().enumerate() {
@@ -1117,14 +1141,20 @@ fn finish(
     if let Some((_, i)) = layout.hertz {
         out[i] = f64::from(a.stress_max) * 1e-6;
     }
+    // The final end of revolution: this revolution's bounces and seating count too.
+    let revs_seated = f64::from(a.revs_seated + a.seat_seated);
     if let Some((_, i)) = layout.seat {
-        let bounces = a.bounce_max.max(a.bounce_rev);
-        out[i] = f64::from(a.seating_velocity);
-        out[i + 1] = f64::from(bounces);
-        out[i + 2] = f64::from(a.bounce_height) * 1e6;
-        out[i + 3] = if bounces > 0.0 { 1.0 } else { 0.0 };
-        out[i + 4] = f64::from(a.seat_f_max);
-        out[i + 5] = f64::from(a.seat_impact_max);
+        crate::metrics::seat_metrics(
+            &mut out[i..i + crate::metrics::SEAT_METRICS],
+            &crate::metrics::SeatRecord {
+                revolutions_seated: revs_seated,
+                seating_velocity: f64::from(a.seating_velocity),
+                bounces: f64::from(a.bounce_max.max(a.bounce_rev)),
+                bounce_height: f64::from(a.bounce_height),
+                seat_force_max: f64::from(a.seat_f_max),
+                seating_force_peak: f64::from(a.seat_impact_max),
+            },
+        );
     }
     if let Some((_, i)) = layout.spring {
         out[i] = f64::from(a.spring_f_max);
@@ -1136,9 +1166,16 @@ fn finish(
     out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
     out[i + 3] = f64::from(a.dev_max) * 1e3;
     out[i + 4] = f64::from(a.v_max);
+    out[i + 5] = f64::from(a.lift_max) * 1e3;
+    out[i + 6] = crate::metrics::not_following_cam(
+        f64::from(a.lift_max),
+        f64::from(lp.kinematic_lift_max),
+        layout.seat.map(|_| (revs_seated, measured_revolutions)),
+    );
     for k in 0..layout.orders {
         let o = &oacc[k * lanes + lane];
-        out[i + 5 + k] = 2.0 / samples * f64::from(o.c).hypot(f64::from(o.s));
+        out[i + crate::metrics::VALVE_METRICS + k] =
+            2.0 / samples * f64::from(o.c).hypot(f64::from(o.s));
     }
     out
 }

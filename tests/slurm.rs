@@ -382,9 +382,21 @@ below = 0.2
     p
 }
 
+/// A child process killed if the test fails before waiting for it.
+struct Reference(Option<Child>);
+
+impl Drop for Reference {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.0.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
 /// Starts `valvetol run` of the whole study on this machine (the reference).
-fn single_run(study: &Path, out: &Path, run: &RunSize) -> Child {
-    Command::new(EXE)
+fn single_run(study: &Path, out: &Path, run: &RunSize) -> Reference {
+    let child = Command::new(EXE)
         .arg("run")
         .arg(study)
         .arg("--out")
@@ -394,10 +406,12 @@ fn single_run(study: &Path, out: &Path, run: &RunSize) -> Child {
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("valvetol")
+        .expect("valvetol");
+    Reference(Some(child))
 }
 
-fn finish(child: Child) -> Output {
+fn finish(mut reference: Reference) -> Output {
+    let child = reference.0.take().expect("a running reference");
     child.wait_with_output().expect("valvetol")
 }
 
@@ -409,7 +423,11 @@ fn chunks(shard: &Path) -> usize {
     std::fs::read_dir(shard.join("partial"))
         .map(|d| {
             d.filter_map(|e| e.ok())
-                .filter(|e| e.file_name().to_string_lossy().starts_with("chunk_"))
+                .filter(|e| {
+                    // chunk_N.bin; chunk_N.bin.partial is one being written.
+                    let name = e.file_name().to_string_lossy().to_string();
+                    name.starts_with("chunk_") && name.ends_with(".bin")
+                })
                 .count()
         })
         .unwrap_or(0)

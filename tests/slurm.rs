@@ -76,12 +76,77 @@ fn tail(path: &Path, lines: usize) -> String {
     )
 }
 
+/// Whether the packaged Slurm has the auth/none plugin (22.05 has it).
+fn auth_none_packaged() -> bool {
+    let mut dirs: Vec<PathBuf> = ["/usr/lib/slurm", "/usr/lib64/slurm", "/usr/local/lib/slurm"]
+        .map(PathBuf::from)
+        .to_vec();
+    // Debian: /usr/lib/<multiarch triplet>/slurm-wlm.
+    if let Ok(entries) = std::fs::read_dir("/usr/lib") {
+        dirs.extend(
+            entries
+                .filter_map(|e| e.ok())
+                .map(|e| e.path().join("slurm-wlm")),
+        );
+    }
+    dirs.iter().any(|d| d.join("auth_none.so").is_file())
+}
+
+/// Starts munged in the foreground with a fresh random key, its socket at `socket`.
+fn start_munged(
+    dir: &Path,
+    socket: &Path,
+    spawn: impl Fn(&str, &[&str], &str) -> std::io::Result<Child>,
+) -> Result<Child, String> {
+    use std::os::unix::fs::PermissionsExt;
+    if which("munged").is_none() {
+        return Err("munged not found (apt-get install munge)".into());
+    }
+    let mdir = socket.parent().expect("munge folder");
+    std::fs::create_dir_all(mdir).map_err(|e| e.to_string())?;
+    let key = mdir.join("munge.key");
+    let mut bytes = vec![0u8; 1024];
+    std::io::Read::read_exact(
+        &mut File::open("/dev/urandom").map_err(|e| e.to_string())?,
+        &mut bytes,
+    )
+    .map_err(|e| e.to_string())?;
+    std::fs::write(&key, &bytes).map_err(|e| e.to_string())?;
+    // munged refuses a key others can read.
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o400))
+        .map_err(|e| e.to_string())?;
+    let arg = |flag: &str, p: &Path| format!("--{flag}={}", p.display());
+    let args = [
+        "-F".to_string(),
+        "-f".to_string(),
+        arg("socket", socket),
+        arg("key-file", &key),
+        arg("pid-file", &mdir.join("munged.pid")),
+        arg("log-file", &mdir.join("munged.log")),
+        arg("seed-file", &mdir.join("munged.seed")),
+    ];
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let child = spawn("munged", &args, "munged").map_err(|e| e.to_string())?;
+    let started = Instant::now();
+    while !socket.exists() {
+        if started.elapsed() > Duration::from_secs(10) {
+            return Err(format!(
+                "no socket after 10 s\n{}",
+                tail(&dir.join("munged.stderr"), 10)
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Ok(child)
+}
+
 /// The one-node cluster. Dropping it cancels every job and stops the daemons.
 struct Cluster {
     dir: PathBuf,
     conf: PathBuf,
     ctld: Option<Child>,
     slurmd: Option<Child>,
+    munged: Option<Child>,
 }
 
 impl Cluster {
@@ -106,19 +171,30 @@ impl Cluster {
             }
         };
         let d = dir.display();
-        // auth/none and cred/none: one host, loopback only, root only, so no munge key is
-        // needed. The node declares 4 CPUs whatever the machine has (config_overrides)
+        // auth/none and cred/none where the packaged Slurm has them (one host, loopback
+        // only, root only: no key is needed); otherwise munge with a private key and
+        // socket. VALVETOL_SLURM_AUTH=munge forces munge. The node declares 4 CPUs whatever the machine has (config_overrides)
         // so that all four shards run at once; memory is not a consumable here.
         // KillWait=2: a cancelled task is SIGKILLed 2 s after SIGTERM (default 30 s).
         // MinJobAge=600: finished jobs stay visible to `scontrol show job` (there is no
         // accounting database) for the whole test.
+        let munge = std::env::var("VALVETOL_SLURM_AUTH").is_ok_and(|v| v == "munge")
+            || !auth_none_packaged();
+        let socket = dir.join("munge/munge.socket");
+        let auth = if munge {
+            format!(
+                "AuthType=auth/munge\nCredType=cred/munge\nAuthInfo=socket={}",
+                socket.display()
+            )
+        } else {
+            "AuthType=auth/none\nCredType=cred/none".to_string()
+        };
         let conf_text = format!(
             "ClusterName=valvetoltest
 SlurmctldHost=localhost(127.0.0.1)
 SlurmctldPort={ctld_port}
 SlurmdPort={slurmd_port}
-AuthType=auth/none
-CredType=cred/none
+{auth}
 SlurmUser=root
 SlurmdUser=root
 StateSaveLocation={d}/state
@@ -151,6 +227,7 @@ PartitionName=vt Nodes=vtnode Default=YES MaxTime=INFINITE State=UP
             conf: conf.clone(),
             ctld: None,
             slurmd: None,
+            munged: None,
         };
         let spawn = |program: &str, args: &[&str], name: &str| {
             let log = File::create(dir.join(format!("{name}.stderr"))).expect("log");
@@ -163,6 +240,12 @@ PartitionName=vt Nodes=vtnode Default=YES MaxTime=INFINITE State=UP
                 .spawn()
         };
         let conf_arg = conf.display().to_string();
+        if munge {
+            match start_munged(&dir, &socket, spawn) {
+                Ok(c) => cluster.munged = Some(c),
+                Err(e) => return skip_or_fail(&format!("munged does not start: {e}")),
+            }
+        }
         // -D: in the foreground, as the test's child; -i/-c: no state from an earlier run.
         cluster.ctld = match spawn(
             "slurmctld",
@@ -199,9 +282,10 @@ PartitionName=vt Nodes=vtnode Default=YES MaxTime=INFINITE State=UP
             std::thread::sleep(Duration::from_millis(200));
         }
         eprintln!(
-            "Slurm up in {:.1} s ({}), ports {ctld_port}/{slurmd_port}, in {}",
+            "Slurm up in {:.1} s ({}, {}), ports {ctld_port}/{slurmd_port}, in {}",
             started.elapsed().as_secs_f64(),
             version(),
+            if munge { "munge" } else { "auth/none" },
             dir.display()
         );
         Some(cluster)
@@ -220,6 +304,7 @@ PartitionName=vt Nodes=vtnode Default=YES MaxTime=INFINITE State=UP
             "slurmd.log",
             "slurmctld.stderr",
             "slurmd.stderr",
+            "munged.stderr",
         ]
         .iter()
         .map(|f| tail(&self.dir.join(f), 15))
@@ -337,7 +422,10 @@ impl Drop for Cluster {
             }
         }
         let _ = self.cmd("scontrol").arg("shutdown").output();
-        for child in [self.slurmd.take(), self.ctld.take()].into_iter().flatten() {
+        for child in [self.slurmd.take(), self.ctld.take(), self.munged.take()]
+            .into_iter()
+            .flatten()
+        {
             let mut child = child;
             let started = Instant::now();
             while matches!(child.try_wait(), Ok(None)) && started.elapsed() < Duration::from_secs(5)
@@ -577,11 +665,13 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
         String::from_utf8_lossy(&o.stderr)
     );
     // A requeued job waits ~2 minutes (Slurm's BeginTime) before it may start again;
-    // release it now once it is pending.
+    // release it once it is pending, but not within the second of the requeue: slurmd
+    // refuses a credential issued no later (in whole seconds) than the revocation of the
+    // killed attempt's ("Job credential revoked"), and the task would then fail.
     let t = Instant::now();
     loop {
         let j = cluster.job(&task3);
-        if j.0 == "PENDING" {
+        if j.0 == "PENDING" && t.elapsed() > Duration::from_secs(2) {
             let o = cluster
                 .cmd("scontrol")
                 .args(["update", &format!("JobId={task3}"), "StartTime=now"])

@@ -12,6 +12,9 @@
 //!   chunks it had finished (its log says how many variants were read back);
 //! - the merge job is marked FAILED with exit code 2 (`--strict`) when a criterion fails.
 //!
+//! and, without Slurm, that `retry` refuses shard numbers outside 1..SHARDS before it
+//! submits anything.
+//!
 //! Everything the test starts it stops (a Drop guard cancels the jobs and shuts both
 //! daemons down, also when an assertion fails). Without the Slurm programs, or not as root
 //! (slurmd runs jobs as their user), the test prints why it skips; with `CI=true`
@@ -743,4 +746,40 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
         version(),
         started.elapsed().as_secs_f64()
     );
+}
+
+/// `retry` checks its shard numbers before it submits anything (no Slurm needed).
+#[test]
+fn retry_refuses_shard_numbers_outside_1_to_shards() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/slurm/valvetol-array.sbatch");
+    let out = std::env::temp_dir().join(format!("valvetol_slurm_retry_{}", std::process::id()));
+    for (args, expected) in [
+        (vec!["retry"], "usage:"),
+        (
+            vec!["retry", "5"],
+            "shard '5' is not a number from 1 to SHARDS=4",
+        ),
+        (
+            vec!["retry", "0"],
+            "shard '0' is not a number from 1 to SHARDS=4",
+        ),
+        (
+            vec!["retry", "2", "x"],
+            "shard 'x' is not a number from 1 to SHARDS=4",
+        ),
+        (vec!["bogus"], "usage:"),
+    ] {
+        let o = Command::new("bash")
+            .arg(&script)
+            .args(&args)
+            .env("STUDY", "study.toml")
+            .env("OUT", &out)
+            .env("SHARDS", "4")
+            .output()
+            .expect("bash");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} created {}", out.display());
+    }
 }

@@ -610,20 +610,19 @@ pub fn following_detail(layout: &MetricLayout, metrics: &[f64]) -> Option<String
     if metrics.get(i + 6).copied() != Some(1.0) {
         return None;
     }
+    let (lift, shortfall) = (metrics[i + 5], metrics[i + 3]);
+    // A valve that lifted less than half its kinematic lift falls short of it by more
+    // than it lifted: the largest lift deviation exceeds the largest lift.
+    let opened = lift >= shortfall;
     let never_seated = layout.seat.is_some_and(|(_, s)| metrics[s].is_nan());
-    Some(if never_seated {
+    Some(if !opened {
+        format!(
+            "the valve did not follow its cam: it did not open (largest lift {lift:.3} mm, {shortfall:.3} mm short of its kinematic lift)"
+        )
+    } else if never_seated {
         "the valve did not follow its cam: it never returned to its seat after the lift peak".into()
-    } else if layout.seat.is_some() {
-        format!(
-            "the valve did not follow its cam: its largest lift {:.3} mm is under {:.0} % of its kinematic lift, or it did not seat in every measured revolution",
-            metrics[i + 5],
-            OPENED_SHARE * 100.0
-        )
     } else {
-        format!(
-            "the valve did not follow its cam: its largest lift {:.3} mm is under {:.0} % of its kinematic lift",
-            metrics[i + 5],
-            OPENED_SHARE * 100.0
-        )
+        "the valve did not follow its cam: it did not return to its seat in every measured revolution"
+            .into()
     })
 }

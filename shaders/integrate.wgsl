@@ -179,6 +179,10 @@ struct LaneAcc {
     lift_max: f32,
     accel_prev: f32,
     accel_prev2: f32,
+    seat_f_prev: f32,
+    seat_f_prev2: f32,
+    pad0: f32,
+    pad1: f32,
 }
 
 struct ContactAcc {
@@ -194,6 +198,10 @@ struct ContactAcc {
     p_max: f32,
     p_min: f32,
     d_prev: f32,
+    f_prev: f32,
+    f_prev2: f32,
+    pad0: f32,
+    pad1: f32,
 }
 
 struct OrderAcc {
@@ -235,6 +243,8 @@ var<private> acc: LaneAcc;
 // The seat's force and deflection of the measured stage, kept by `element_metrics` for
 // `seat_metrics`, which needs the valve's acceleration and so runs after `rhs`.
 var<private> has_seat: bool;
+// Peaks are interpolated between samples from the third measured sample on.
+var<private> interpolate_peaks: bool;
 var<private> seat_f: f32;
 var<private> seat_d: f32;
 var<private> lp: LaneParams;
@@ -289,6 +299,11 @@ fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
     let i = slot * params.lanes + lane_id;
     var c = contact_acc[i];
     c.f_max = max(c.f_max, f);
+    if interpolate_peaks {
+        c.f_max = max(c.f_max, peak_between(c.f_prev2, c.f_prev, f));
+    }
+    c.f_prev2 = c.f_prev;
+    c.f_prev = f;
     if on_event {
         let open = f <= 0.0;
         let was_open = c.in_loss == 1.0;
@@ -356,7 +371,13 @@ fn seat_metrics(cam: Cam, after_peak: bool) {
     let av = a[valve] + kappa[valve] * cam.accel;
     let f = seat_f;
     let d = seat_d;
-    acc.seat_f_max = max(acc.seat_f_max, f);
+    var f_peak = f;
+    if interpolate_peaks {
+        f_peak = max(f, peak_between(acc.seat_f_prev2, acc.seat_f_prev, f));
+    }
+    acc.seat_f_prev2 = acc.seat_f_prev;
+    acc.seat_f_prev = f;
+    acc.seat_f_max = max(acc.seat_f_max, f_peak);
     let closed = d > 0.0;
     let lift_above_seat = -d;
     if acc.seat_seated == 0.0 {
@@ -380,7 +401,7 @@ fn seat_metrics(cam: Cam, after_peak: bool) {
     }
     if acc.seat_seated == 1.0 && acc.since_seated_deg <= SEATING_WINDOW_DEG {
         // The seating force: the seat force in the window after the impact.
-        acc.seat_impact_max = max(acc.seat_impact_max, f);
+        acc.seat_impact_max = max(acc.seat_impact_max, f_peak);
         acc.since_seated_deg += params.step_angle_deg;
     }
     acc.seat_d_prev = d;
@@ -809,6 +830,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // On the event where this lane's own lift is above its own clearance (and the
         // ramps): cpu.rs `accumulate`.
         let on_event = c0.lift > lp.event_threshold;
+        interpolate_peaks = step >= settle + 2u;
         if measure && step > settle && step % spr == 0u {
             end_revolution();
         }

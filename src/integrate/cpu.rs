@@ -445,6 +445,9 @@ struct Accumulators {
     d_prev: Vec<Lane>,
     gap_max: Vec<Lane>,
     f_max: Vec<Lane>,
+    /// Force at the two previous measured samples (the peak between them).
+    f_prev: Vec<Lane>,
+    f_prev2: Vec<Lane>,
     f_min: Vec<Lane>,
     // per hydraulic lash adjuster: force and chamber pressure extremes
     hyd_f_max: Vec<Lane>,
@@ -469,6 +472,9 @@ struct Accumulators {
     bounce_max: Lane,
     bounce_height: Lane,
     seat_f_max: Lane,
+    /// Seat force at the two previous measured samples.
+    seat_f_prev: Lane,
+    seat_f_prev2: Lane,
     seat_impact_max: Lane,
     since_seated_deg: Lane,
     // spring
@@ -504,6 +510,8 @@ impl Accumulators {
             d_prev: v(contacts, 0.0),
             gap_max: v(contacts, 0.0),
             f_max: v(contacts, 0.0),
+            f_prev: v(contacts, 0.0),
+            f_prev2: v(contacts, 0.0),
             f_min: v(contacts, f64::INFINITY),
             stress_max: ZERO,
             revs_seated: ZERO,
@@ -518,6 +526,8 @@ impl Accumulators {
             bounce_max: ZERO,
             bounce_height: ZERO,
             seat_f_max: ZERO,
+            seat_f_prev: ZERO,
+            seat_f_prev2: ZERO,
             seat_impact_max: ZERO,
             since_seated_deg: ZERO,
             spring_f_max: ZERO,
@@ -603,8 +613,15 @@ fn accumulate(
     }
     for (ci, slots) in m.layout.contacts.iter().enumerate() {
         let (f, d) = (&force[slots.element], &defl[slots.element]);
+        let interpolate = acc.samples >= 2;
         for l in 0..LANES {
             acc.f_max[ci][l] = acc.f_max[ci][l].max(f[l]);
+            if interpolate {
+                acc.f_max[ci][l] =
+                    acc.f_max[ci][l].max(peak_between(acc.f_prev2[ci][l], acc.f_prev[ci][l], f[l]));
+            }
+            acc.f_prev2[ci][l] = acc.f_prev[ci][l];
+            acc.f_prev[ci][l] = f[l];
             if on_event[l] {
                 let open = f[l] <= 0.0;
                 let was_open = acc.in_loss[ci][l] == 1.0;
@@ -641,7 +658,15 @@ fn accumulate(
         for l in 0..LANES {
             let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
             let av = a[valve][l] + kappa_v[l] * cam.accel[l];
-            acc.seat_f_max[l] = acc.seat_f_max[l].max(f[l]);
+            // The seat force peaks between samples in the impact's ringing: interpolated.
+            let f_peak = if acc.samples >= 2 {
+                f[l].max(peak_between(acc.seat_f_prev2[l], acc.seat_f_prev[l], f[l]))
+            } else {
+                f[l]
+            };
+            acc.seat_f_prev2[l] = acc.seat_f_prev[l];
+            acc.seat_f_prev[l] = f[l];
+            acc.seat_f_max[l] = acc.seat_f_max[l].max(f_peak);
             let closed = d[l] > 0.0;
             let lift_above_seat = -d[l];
             if acc.seat_seated[l] == 0.0 {
@@ -671,7 +696,7 @@ fn accumulate(
             }
             if acc.seat_seated[l] == 1.0 && acc.since_seated_deg[l] <= SEATING_WINDOW_DEG {
                 // The seating force: the seat force in the window after the impact.
-                acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f[l]);
+                acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f_peak);
                 acc.since_seated_deg[l] += step_angle_deg;
             }
             acc.seat_d_prev[l] = d[l];

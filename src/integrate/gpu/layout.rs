@@ -321,6 +321,14 @@ pub struct LaneAcc {
     pub accel_prev: f32,
     /// Valve acceleration two measured samples back, m/s².
     pub accel_prev2: f32,
+    /// Seat force at the previous measured sample, N.
+    pub seat_f_prev: f32,
+    /// Seat force two measured samples back, N.
+    pub seat_f_prev2: f32,
+    /// Padding to 16 bytes.
+    pub pad0: f32,
+    /// Padding to 16 bytes.
+    pub pad1: f32,
 }
 
 /// One monitored contact's accumulators in one lane; the slots after the contacts' hold
@@ -354,6 +362,14 @@ pub struct ContactAcc {
     /// Padding.
     /// Deflection at the previous measured sample, m.
     pub d_prev: f32,
+    /// Force at the previous measured sample, N.
+    pub f_prev: f32,
+    /// Force two measured samples back, N.
+    pub f_prev2: f32,
+    /// Padding to 16 bytes.
+    pub pad0: f32,
+    /// Padding to 16 bytes.
+    pub pad1: f32,
 }
 
 /// One camshaft order's running DFT sums in one lane.
@@ -492,7 +508,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             valve_a_prev,
             lift_max,
             accel_prev,
-            accel_prev2
+            accel_prev2,
+            seat_f_prev,
+            seat_f_prev2,
+            pad0,
+            pad1
         }),
         layout_of!(ContactAcc {
             loss,
@@ -506,7 +526,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             f_min,
             p_max,
             p_min,
-            d_prev
+            d_prev,
+            f_prev,
+            f_prev2,
+            pad0,
+            pad1
         }),
         layout_of!(OrderAcc { c, s }),
     ]

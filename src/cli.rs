@@ -3,7 +3,8 @@
 //!
 //! Contract: parses arguments, calls the library, prints. Exit codes: 0 ran (or valid),
 //! 1 invalid study, failed run or refused merge, 2 with `--strict` when any verdict is
-//! FAIL or INCONCLUSIVE (a shard has no verdicts: `--strict` belongs on the merge).
+//! FAIL or INCONCLUSIVE (a shard has no verdicts: `--strict` belongs on the merge),
+//! 128 + the signal (130, 143) for a run stopped by SIGINT or SIGTERM (`crate::interrupt`).
 //! Errors go to stderr as one line naming file, line and key (or folder and mismatch).
 
 use std::io::IsTerminal;
@@ -197,7 +198,10 @@ pub fn main() -> i32 {
             0
         }
         Command::Devices => cmd_devices(),
-        Command::Report { dir } => match report::write_reports(&dir) {
+        Command::Report { dir } => match crate::outdir::claim_existing(&dir)
+            .map_err(anyhow::Error::from)
+            .and_then(|_held| report::write_reports(&dir))
+        {
             Ok(files) => {
                 for f in files {
                     eprintln!("wrote {}", f.display());
@@ -368,6 +372,32 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         );
         return 1;
     }
+    // Everything that can be checked before a variant runs is checked before the folder
+    // is touched (the run checks it again: the model is cheap).
+    if let Err(e) = Model::new(&study)
+        .map_err(runner::RunError::from)
+        .and_then(|m| {
+            let p = runner::plans(&study, &m)?;
+            runner::check_memory(&study, &m, &p)
+        })
+    {
+        eprintln!("error: {e}");
+        return 1;
+    }
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    // The folder is checked (a folder of valvetol's, no links) and locked for the whole
+    // run before anything in it is looked at.
+    let _held = match crate::outdir::OutputFolder::claim(&out, &command) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
+    let partial = out.join("partial");
+    if let Some(code) = crate::outdir::finished_leftover(&out, resume) {
+        return code;
+    }
     let shard_manifest = out.join(crate::merge::SHARD_MANIFEST);
     if shard_manifest.exists() {
         if !force {
@@ -391,19 +421,6 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         );
         return 1;
     }
-    // Everything that can be checked before a variant runs is checked before the folder
-    // is touched (the run checks it again: the model is cheap).
-    if let Err(e) = Model::new(&study)
-        .map_err(runner::RunError::from)
-        .and_then(|m| {
-            let p = runner::plans(&study, &m)?;
-            runner::check_memory(&study, &m, &p)
-        })
-    {
-        eprintln!("error: {e}");
-        return 1;
-    }
-    let partial = out.join("partial");
     if partial.exists() && !resume && !force {
         eprintln!(
             "error: {} holds an interrupted run ({}); use --resume to continue it or --force to start over",
@@ -456,12 +473,13 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         bar.set_length(total);
         bar.set_position(done);
     };
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
     let checkpoint = runner::Checkpoint {
         dir: partial.clone(),
         resume,
         chunk_variants,
     };
+    // From here a signal stops the run at the next chunk or file (crate::interrupt).
+    let _graceful = crate::interrupt::Graceful::enter();
     let ran = match shard {
         Some(spec) => {
             let range = spec.range(study.samples);
@@ -471,10 +489,17 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     };
     let output = match ran {
         Ok(o) => o,
+        Err(runner::RunError::Interrupted {
+            signal,
+            finished,
+            total,
+        }) => {
+            bar.abandon();
+            return crate::outdir::report_interrupted(signal, finished, total, &partial);
+        }
         Err(e) => {
             bar.abandon();
-            eprintln!("error: {e}");
-            return 1;
+            return crate::outdir::report_run_failed(&e, &partial);
         }
     };
     bar.finish_and_clear();
@@ -483,10 +508,10 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     }
     let summary = analysis::analyse(&output);
     if let Err(e) = report::write_run(&output, &summary, &out, &command) {
-        eprintln!("error: {e}");
-        return 1;
+        let n = output.variants.len() as u64;
+        return crate::outdir::report_write_failed(&e, n, &partial);
     }
-    // summary.json is in place: the chunks are no longer needed.
+    // summary.json is in place, written last: the chunks are no longer needed.
     if let Err(e) = runner::discard_checkpoint(&partial) {
         eprintln!("warning: {e}");
     }
@@ -498,10 +523,6 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
             "resumed: {} of {} variants read back from the interrupted run",
             output.resumed_variants, output.study.samples
         );
-    }
-    if let Err(e) = report::finish_run(&output, &out) {
-        eprintln!("error: report (summary.json and variants.csv are complete): {e}");
-        return 1;
     }
     eprintln!(
         "{}: {} variants × {} speed(s) on {} in {:.1} s → {}",
@@ -565,6 +586,14 @@ fn finish_shard(
 }
 
 fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: bool) -> i32 {
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let _held = match crate::outdir::OutputFolder::claim(out, &command) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return 1;
+        }
+    };
     if out.join("summary.json").exists() && !force {
         eprintln!(
             "error: {} already holds a finished run (summary.json); use --force to overwrite it",
@@ -581,15 +610,18 @@ fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: boo
     };
     let output = &merged.output;
     let summary = analysis::analyse(output);
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
     let mut extra = serde_json::Map::new();
     extra.insert("shards".into(), merged.shards.clone());
+    let _graceful = crate::interrupt::Graceful::enter();
     if let Err(e) = report::write_run_with(output, &summary, out, &command, extra) {
+        if let Some(signal) = e.downcast_ref::<crate::interrupt::Interrupted>() {
+            eprintln!(
+                "{signal} while the merged run was written: {} holds no finished run; run the same merge again",
+                out.display()
+            );
+            return signal.exit_code();
+        }
         eprintln!("error: {e}");
-        return 1;
-    }
-    if let Err(e) = report::finish_run(output, out) {
-        eprintln!("error: report (summary.json and variants.csv are complete): {e}");
         return 1;
     }
     eprintln!(

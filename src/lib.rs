@@ -8,10 +8,12 @@
 pub mod analysis;
 pub mod cli;
 pub mod integrate;
+pub mod interrupt;
 pub mod jump;
 pub mod merge;
 pub mod metrics;
 pub mod model;
+pub mod outdir;
 pub mod report;
 pub mod rounds;
 pub mod runner;

@@ -2,6 +2,11 @@
 
 fn main() {
     quiet_vulkan_loader();
+    // SIGINT / SIGTERM: a run stops at its next chunk, keeps its work, says how to resume
+    // and exits 130 / 143 (valvetol::interrupt); without handlers the defaults stay.
+    if let Err(e) = valvetol::interrupt::install() {
+        eprintln!("warning: cannot handle SIGINT/SIGTERM ({e}): an interrupted run stops at once");
+    }
     std::process::exit(valvetol::cli::main());
 }
 

@@ -35,7 +35,7 @@ pub const SHARD_MANIFEST: &str = "shard.json";
 /// The results of a finished shard.
 pub const SHARD_RESULTS: &str = "results.bin";
 /// First bytes of `results.bin`.
-const SHARD_MAGIC: &[u8; 8] = b"VTSHARD1";
+const SHARD_MAGIC: &[u8; 8] = b"VTSHARD2";
 /// Format of `shard.json`.
 const SHARD_FORMAT: u64 = 1;
 
@@ -406,12 +406,19 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             plans.len(),
             metrics,
         )
-        .ok_or_else(|| {
-            MergeError(format!(
-                "{}: damaged or not the results of shard {} described in {SHARD_MANIFEST}: rerun the shard with --force",
-                path.display(),
-                s.spec
-            ))
+        .map_err(|e| {
+            MergeError(match e {
+                runner::ResultsFileError::Damaged(why) => format!(
+                    "{}: {SHARD_RESULTS} of shard {} is damaged ({why}): rerun that shard with --force (or copy it again)",
+                    s.dir.display(),
+                    s.spec
+                ),
+                runner::ResultsFileError::Foreign(why) => format!(
+                    "{}: {SHARD_RESULTS} is not the results of shard {} described in {SHARD_MANIFEST} ({why}): rerun that shard with --force",
+                    s.dir.display(),
+                    s.spec
+                ),
+            })
         })?;
         for (all, r) in results.iter_mut().zip(part) {
             all.extend(r);

@@ -42,6 +42,16 @@ pub enum RunError {
     /// The finished chunks of an interrupted run cannot be used or written.
     #[error("{0}")]
     Checkpoint(String),
+    /// A signal asked the run to stop (`crate::interrupt`); the chunks finished are kept.
+    #[error("{signal}: {finished} of {total} variants finished")]
+    Interrupted {
+        /// The signal.
+        signal: crate::interrupt::Interrupted,
+        /// Variants of this range finished (and kept in the checkpoint folder).
+        finished: u64,
+        /// Variants of this range.
+        total: u64,
+    },
 }
 
 /// Everything a run produced.
@@ -218,7 +228,7 @@ pub fn default_chunk_variants(engine: &Backend) -> u64 {
 /// Name of the manifest in a checkpoint folder.
 const MANIFEST: &str = "manifest.json";
 /// First bytes of a chunk file.
-const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK1";
+const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK2";
 
 /// Runs a validated study; with a checkpoint, the variant range is split into chunks of
 /// `chunk_variants`, each integrated at every speed and written to
@@ -246,6 +256,13 @@ pub fn run_checkpointed(
         let n = study.samples;
         run_range(study, engine, progress, checkpoint, 0..n)?
     };
+    if out.sobol.is_none() && out.study.sobol_base_samples.is_some() {
+        crate::interrupt::check().map_err(|signal| RunError::Interrupted {
+            signal,
+            finished: out.study.samples,
+            total: out.study.samples,
+        })?;
+    }
     let (sobol, warnings) = run_sobol_design(&out, engine)?;
     out.sobol = sobol;
     out.warnings.extend(warnings);
@@ -346,10 +363,21 @@ pub fn run_range(
         // (rounds of `samples = "auto"`) live side by side in one folder.
         let index = start;
         let part = &variants[(start - first) as usize..(end - first) as usize];
-        let loaded = store
-            .as_ref()
-            .filter(|s| s.resume)
-            .and_then(|s| s.load(index, start, end - start, model.layout.len()));
+        let loaded = match store.as_ref().filter(|s| s.resume) {
+            Some(s) => match s.load(index, start, end - start, model.layout.len()) {
+                Ok(r) => r,
+                Err(why) => {
+                    // The chunk's inputs are known: integrate it again rather than refuse
+                    // the resume (every intact chunk is still read back).
+                    fallback.warnings.push(format!(
+                        "{why}: its {} variants were integrated again",
+                        end - start
+                    ));
+                    None
+                }
+            },
+            None => None,
+        };
         let chunk_results = match loaded {
             Some(r) => {
                 resumed_variants += end - start;
@@ -357,6 +385,12 @@ pub fn run_range(
                 r
             }
             None => {
+                // A signal asked the run to stop: the chunks finished so far are kept.
+                crate::interrupt::check().map_err(|signal| RunError::Interrupted {
+                    signal,
+                    finished: start - first,
+                    total: n - first,
+                })?;
                 let r = integrate_chunk(part, &excitations, &model, engine, &tick, &mut fallback);
                 if let Some(s) = &store {
                     s.save(index, start, &r)?;
@@ -644,15 +678,21 @@ impl ChunkStore {
             .map_err(|e| RunError::Checkpoint(e.to_string()))
     }
 
-    /// Reads a finished chunk back (`None` when it is missing or not this run's).
+    /// Reads a finished chunk back: `Ok(None)` when it is missing; `Err` (in words) when
+    /// it is there but damaged or not this run's — its variants are then integrated again.
     fn load(
         &self,
         index: u64,
         first: u64,
         count: u64,
         metrics: usize,
-    ) -> Option<Vec<Vec<VariantResult>>> {
-        let b = std::fs::read(self.path(index)).ok()?;
+    ) -> Result<Option<Vec<Vec<VariantResult>>>, String> {
+        let path = self.path(index);
+        let b = match std::fs::read(&path) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(format!("cannot read {}: {e}", path.display())),
+        };
         let head = [
             self.hash,
             index,
@@ -662,19 +702,29 @@ impl ChunkStore {
             metrics as u64,
         ];
         decode_results(&b, CHUNK_MAGIC, &head, count, self.speeds, metrics)
+            .map(Some)
+            .map_err(|e| format!("{} is {e}", path.display()))
     }
 }
 
-/// Results `[speed][variant]` as bytes, bit for bit: `magic`, the header words
-/// (little-endian u64), then per variant and speed a status byte and the metric vector.
+/// Results `[speed][variant]` as bytes, bit for bit: `magic` (8 bytes), the CRC-32 of
+/// every other byte of the file (u32, little-endian), the header words (little-endian
+/// u64), then per variant and speed a status byte and the metric vector.
+///
+/// CRC-32 (IEEE, `crc32fast`) guards against damage — a flipped bit, a truncated or
+/// half-copied file: it detects every error burst up to 32 bits and any other damage
+/// but for one chance in 2³², and costs nothing beside the integration. It is no defence
+/// against a file forged on purpose (nor need it be: whoever can write the folder can
+/// rerun the study).
 pub(crate) fn encode_results(magic: &[u8; 8], head: &[u64], r: &[Vec<VariantResult>]) -> Vec<u8> {
     let count = r.first().map_or(0, Vec::len);
     let metrics = r
         .first()
         .and_then(|s| s.first())
         .map_or(0, |v| v.metrics.len());
-    let mut b = Vec::with_capacity(8 + 8 * head.len() + count * r.len() * (1 + 8 * metrics));
+    let mut b = Vec::with_capacity(12 + 8 * head.len() + count * r.len() * (1 + 8 * metrics));
     b.extend_from_slice(magic);
+    b.extend_from_slice(&[0; 4]);
     for x in head {
         b.extend_from_slice(&x.to_le_bytes());
     }
@@ -691,11 +741,39 @@ pub(crate) fn encode_results(magic: &[u8; 8], head: &[u64], r: &[Vec<VariantResu
             }
         }
     }
+    let crc = checksum(&b);
+    b[8..12].copy_from_slice(&crc.to_le_bytes());
     b
 }
 
-/// Reads what [`encode_results`] wrote; `None` unless the magic, the header words and the
-/// length are exactly those expected.
+/// CRC-32 of a results file, its own field (bytes 8..12) left out.
+fn checksum(b: &[u8]) -> u32 {
+    let mut h = crc32fast::Hasher::new();
+    h.update(&b[..8.min(b.len())]);
+    if b.len() > 12 {
+        h.update(&b[12..]);
+    }
+    h.finalize()
+}
+
+/// Why a results file ([`encode_results`]) cannot be read back.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ResultsFileError {
+    /// Its bytes are not those written: wrong length, unknown magic, checksum mismatch.
+    #[error("damaged: {0}")]
+    Damaged(String),
+    /// Intact, but written for other results than those expected (another run, shard or
+    /// chunk).
+    #[error("intact but not the expected results: {0}")]
+    Foreign(String),
+}
+
+/// Reads what [`encode_results`] wrote.
+///
+/// # Errors
+/// [`ResultsFileError::Damaged`] unless the magic, the length and the checksum are
+/// exactly those written; [`ResultsFileError::Foreign`] when the header words differ
+/// from `expected`.
 pub(crate) fn decode_results(
     b: &[u8],
     magic: &[u8; 8],
@@ -703,19 +781,45 @@ pub(crate) fn decode_results(
     count: u64,
     speeds: usize,
     metrics: usize,
-) -> Option<Vec<Vec<VariantResult>>> {
-    let head = 8 + 8 * expected.len();
-    let body = (count as usize) * speeds * (1 + 8 * metrics);
-    if b.len() != head + body || &b[..8] != magic {
-        return None;
+) -> Result<Vec<Vec<VariantResult>>, ResultsFileError> {
+    let damaged = |m: String| Err(ResultsFileError::Damaged(m));
+    let head = 12 + 8 * expected.len();
+    if b.len() < head {
+        return damaged(format!("{} bytes, shorter than its header", b.len()));
+    }
+    if &b[..8] != magic {
+        return damaged(format!(
+            "it does not start with {:?} (a valvetol results file of this version)",
+            String::from_utf8_lossy(magic)
+        ));
+    }
+    let mut stored = [0u8; 4];
+    stored.copy_from_slice(&b[8..12]);
+    let (stored, computed) = (u32::from_le_bytes(stored), checksum(b));
+    if stored != computed {
+        return damaged(format!(
+            "checksum mismatch (CRC-32 stored {stored:08x}, of its bytes {computed:08x})"
+        ));
     }
     let word = |k: usize| {
         let mut w = [0u8; 8];
-        w.copy_from_slice(&b[8 + 8 * k..16 + 8 * k]);
+        w.copy_from_slice(&b[12 + 8 * k..20 + 8 * k]);
         u64::from_le_bytes(w)
     };
-    if (0..expected.len()).any(|k| word(k) != expected[k]) {
-        return None;
+    if let Some(k) = (0..expected.len()).find(|&k| word(k) != expected[k]) {
+        return Err(ResultsFileError::Foreign(format!(
+            "header word {k} is {:#x}, expected {:#x}",
+            word(k),
+            expected[k]
+        )));
+    }
+    let body = (count as usize) * speeds * (1 + 8 * metrics);
+    if b.len() != head + body {
+        return damaged(format!(
+            "{} bytes, expected {} for {count} variants × {speeds} speed(s) × {metrics} metrics",
+            b.len(),
+            head + body
+        ));
     }
     let mut out: Vec<Vec<VariantResult>> = (0..speeds)
         .map(|_| Vec::with_capacity(count as usize))
@@ -727,7 +831,7 @@ pub(crate) fn decode_results(
                 0 => Status::Ok,
                 1 => Status::Diverged,
                 2 => Status::Failed,
-                _ => return None,
+                other => return damaged(format!("status byte {other} at offset {at}")),
             };
             at += 1;
             let values = (0..metrics)
@@ -744,7 +848,7 @@ pub(crate) fn decode_results(
             });
         }
     }
-    Some(out)
+    Ok(out)
 }
 
 /// Bytes a run holds in memory at once, estimated: every variant's result at every speed

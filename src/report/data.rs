@@ -600,7 +600,16 @@ impl RunFolder {
     /// # Errors
     /// A missing or malformed `summary.json` or `variants.csv`, naming the file.
     pub fn load(dir: &Path) -> anyhow::Result<RunFolder> {
-        let sp = dir.join("summary.json");
+        Self::load_with_summary(dir, &dir.join("summary.json"))
+    }
+
+    /// Loads an output folder with its summary read from `sp` (a run renders its reports
+    /// from the summary before it is renamed to `summary.json`: `super::write_run`).
+    ///
+    /// # Errors
+    /// As [`RunFolder::load`].
+    pub fn load_with_summary(dir: &Path, sp: &Path) -> anyhow::Result<RunFolder> {
+        let sp = sp.to_path_buf();
         let text = std::fs::read_to_string(&sp).map_err(|e| {
             anyhow::anyhow!("cannot read {}: {e} (is this a run folder?)", sp.display())
         })?;

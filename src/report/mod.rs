@@ -1,12 +1,21 @@
 //! Output files of a run — render, never compute.
 //!
-//! Contract: [`write_run`] writes `variants.csv` and `summary.json`, each to a temporary
-//! name in the output folder then renamed into place, `summary.json` last, so a folder
-//! holding `summary.json` holds a finished run, and an interrupted write never leaves a
-//! file that looks complete. [`finish_run`] then records the histories the report shows
-//! (`traces/`, see [`traces`]) and calls [`write_reports`], which renders `report.html`,
-//! `summary.md` and `criteria.xml` from the folder's files alone — the same path
-//! `valvetol report DIR` takes, so a re-render is identical to the first render.
+//! Contract: [`write_run`] writes a finished run into its output folder in an order that
+//! makes `summary.json` the proof that everything is there: `variants.csv`, the
+//! histories the report shows (`traces/`, see [`traces`]), `summary.json` under a
+//! staged name ([`STAGED_SUMMARY`]), the reports rendered from those files
+//! (`report.html`, `summary.md`, `criteria.xml`, by [`write_reports`]), and last the
+//! rename of the staged summary to `summary.json`. Each file goes to a temporary name and
+//! is renamed into place; a write that fails (a full disk) removes its temporary. A
+//! folder holding `summary.json` therefore holds a finished run, and a run killed at any
+//! point before that rename keeps its `partial/` chunks (the caller removes them only
+//! after [`write_run`] returns), so `--resume` writes the whole set again.
+//!
+//! `summary.json` records `variants_csv`: the row count and the SHA-256 of
+//! `variants.csv`. [`write_reports`] — also what `valvetol report DIR` runs — checks them,
+//! and that the overall verdict and each criterion's verdict follow from the per-speed
+//! verdicts recorded, and refuses a folder where they do not (a file cut, edited or taken
+//! from another run), naming the file. A re-render is identical to the first render.
 
 use std::io::Write;
 use std::path::Path;
@@ -26,7 +35,12 @@ pub mod traces;
 /// Format of `summary.json` (bumped when a field changes meaning).
 pub const SUMMARY_FORMAT: u32 = 1;
 
-/// Writes `path` atomically: temporary file in the same folder, then rename.
+/// The name `summary.json` is written under until the reports are rendered from it; its
+/// rename to `summary.json` finishes a run.
+pub const STAGED_SUMMARY: &str = "summary.staged.json";
+
+/// Writes `path` atomically: temporary file in the same folder, then rename. A write that
+/// fails removes the temporary file (a full disk leaves nothing behind).
 ///
 /// # Errors
 /// Any I/O error, with the path.
@@ -35,23 +49,37 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         "{}.partial",
         path.extension().and_then(|e| e.to_str()).unwrap_or("out")
     ));
-    {
+    let written = (|| -> anyhow::Result<()> {
         let mut f = std::fs::File::create(&tmp)
             .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
         f.write_all(bytes)
             .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        f.sync_all().ok();
+        // A full disk can show only here, when the data reaches it.
+        f.sync_all()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
+        })
+    })();
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
-    })?;
-    Ok(())
+    written
 }
 
-fn fmt(x: f64) -> String {
+/// A number of `variants.csv`: the shortest text that reads back to the same f64 —
+/// positional (`0.25`, `4000`) for magnitudes from 1e-5 to below 1e16, where that is
+/// also short, and scientific (`1e300`, `3.5e-9`) outside, where positional notation
+/// would take up to 300 digits; empty for NaN, `inf`/`-inf`. Deterministic, so a merge of
+/// shards writes the single run's bytes.
+pub fn fmt(x: f64) -> String {
     if x.is_finite() {
-        // Shortest representation that reads back to the same f64: deterministic.
-        format!("{x}")
+        let a = x.abs();
+        if a == 0.0 || (1e-5..1e16).contains(&a) {
+            format!("{x}")
+        } else {
+            format!("{x:e}")
+        }
     } else if x.is_nan() {
         String::new()
     } else if x > 0.0 {
@@ -200,10 +228,13 @@ fn sd(it: impl Iterator<Item = f64>) -> f64 {
     (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
 }
 
-/// Writes `variants.csv` and `summary.json` into `dir` (created if missing).
+/// Writes a finished run into `dir` (created if missing): `variants.csv`, `traces/`,
+/// the reports and, last, `summary.json` (see the module contract).
 ///
 /// # Errors
-/// I/O errors, naming the path.
+/// I/O errors, naming the path; a trace that cannot be recorded;
+/// [`crate::interrupt::Interrupted`] when a signal asked the run to stop (checked between
+/// the files).
 pub fn write_run(
     out: &RunOutput,
     summary: &Summary,
@@ -216,7 +247,7 @@ pub fn write_run(
 /// [`write_run`] with `extra` top-level fields in `summary.json` (a merge's `shards`).
 ///
 /// # Errors
-/// I/O errors, naming the path.
+/// As [`write_run`].
 pub fn write_run_with(
     out: &RunOutput,
     summary: &Summary,
@@ -226,15 +257,67 @@ pub fn write_run_with(
 ) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
-    write_atomic(&dir.join("variants.csv"), &variants_csv(out)?)?;
+    // While the files are rewritten the folder must not look finished (a `--force` run
+    // over an old one; the caller removes it too).
+    remove_if_present(&dir.join("summary.json"))?;
+    let csv = variants_csv(out)?;
+    write_atomic(&dir.join("variants.csv"), &csv)?;
+    crate::interrupt::check()?;
+    traces::write_traces(out, dir)?;
+    crate::interrupt::check()?;
     let mut value = summary_json(out, summary, command);
     for (k, v) in extra {
         value[k] = v;
     }
+    value["variants_csv"] = csv_record(&csv);
     value["finished_at_utc"] = serde_json::Value::String(utc_string(std::time::SystemTime::now()));
     let json = serde_json::to_vec_pretty(&value)?;
-    write_atomic(&dir.join("summary.json"), &json)?;
+    let staged = dir.join(STAGED_SUMMARY);
+    write_atomic(&staged, &json)?;
+    render_reports(dir, &staged)?;
+    crate::interrupt::check()?;
+    let done = dir.join("summary.json");
+    std::fs::rename(&staged, &done).map_err(|e| {
+        anyhow::anyhow!(
+            "cannot rename {} to {}: {e}",
+            staged.display(),
+            done.display()
+        )
+    })?;
     Ok(())
+}
+
+fn remove_if_present(p: &Path) -> anyhow::Result<()> {
+    match std::fs::remove_file(p) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(anyhow::anyhow!("cannot remove {}: {e}", p.display())),
+    }
+}
+
+/// `summary.json`'s `variants_csv`: what identifies the file the summary was made with.
+fn csv_record(csv: &[u8]) -> serde_json::Value {
+    json!({
+        "rows": csv_rows(csv),
+        "sha256": sha256_hex(csv),
+    })
+}
+
+/// Data rows of a `variants.csv` (records after the header; a field never holds a line
+/// break: numbers, a status word and a setup error on one line).
+fn csv_rows(csv: &[u8]) -> u64 {
+    let lines = csv.split(|&b| b == b'\n').filter(|l| !l.is_empty()).count() as u64;
+    lines.saturating_sub(1)
+}
+
+/// SHA-256 of `bytes` in hexadecimal, as `sha256sum` prints it: a user can check a
+/// `variants.csv` against its summary by hand. A cryptographic hash rather than a CRC
+/// because the file it guards may be swapped for another run's on purpose as well as by
+/// mistake.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(bytes);
+    d.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A time as ISO 8601 UTC, to the second (`2025-01-31T12:00:00Z`).
@@ -266,9 +349,22 @@ pub fn utc_string(t: std::time::SystemTime) -> String {
 /// `summary.json`, `variants.csv` and `traces/` (no re-run); returns the paths written.
 ///
 /// # Errors
-/// A missing or malformed input file (named), or an I/O error.
+/// A missing, malformed or inconsistent input file (named, see [`verify_folder`]), or an
+/// I/O error.
 pub fn write_reports(dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
-    let folder = data::RunFolder::load(dir)?;
+    let sp = dir.join("summary.json");
+    if !sp.exists() && dir.join(STAGED_SUMMARY).exists() {
+        anyhow::bail!(
+            "{}: no summary.json: the run was stopped while its files were written; finish it with `valvetol run … --resume`",
+            dir.display()
+        );
+    }
+    render_reports(dir, &sp)
+}
+
+fn render_reports(dir: &Path, summary: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    verify_folder(dir, summary)?;
+    let folder = data::RunFolder::load_with_summary(dir, summary)?;
     let now = utc_string(std::time::SystemTime::now());
     let page = html::render(&folder, &now)?;
     let md = markdown::render(&folder);
@@ -286,12 +382,83 @@ pub fn write_reports(dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
     Ok(written)
 }
 
-/// After [`write_run`]: records the report's time histories into `dir/traces/` and
-/// renders the reports; returns the report paths.
+/// Checks that a run folder's files belong together before anything is rendered from
+/// them: `variants.csv` has the rows and the SHA-256 that `summary` records, and the
+/// overall verdict and each criterion's verdict are those that follow from the per-speed
+/// verdicts (FAIL if any is FAIL, else INCONCLUSIVE if any is — or if there is no
+/// criterion at all, for the overall verdict — else PASS).
 ///
 /// # Errors
-/// A trace that cannot be recorded, or what [`write_reports`] reports.
-pub fn finish_run(out: &RunOutput, dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
-    traces::write_traces(out, dir)?;
-    write_reports(dir)
+/// Naming the file and what does not match.
+pub fn verify_folder(dir: &Path, summary: &Path) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(summary).map_err(|e| {
+        anyhow::anyhow!(
+            "cannot read {}: {e} (is this a run folder?)",
+            summary.display()
+        )
+    })?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", summary.display()))?;
+    let vp = dir.join("variants.csv");
+    let csv =
+        std::fs::read(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
+    let rec = &v["variants_csv"];
+    let (Some(rows), Some(sha)) = (rec["rows"].as_u64(), rec["sha256"].as_str()) else {
+        anyhow::bail!(
+            "{}: no variants_csv record (rows and sha256 of variants.csv), so {} cannot be checked against it: a summary.json written by an older valvetol, or edited; rerun the study",
+            summary.display(),
+            vp.display()
+        );
+    };
+    let (found_rows, found_sha) = (csv_rows(&csv), sha256_hex(&csv));
+    if found_rows != rows || found_sha != sha {
+        anyhow::bail!(
+            "{} does not belong to {}: it has {found_rows} rows and SHA-256 {found_sha}, the summary was made from {rows} rows with SHA-256 {sha} (the file was cut, edited or copied from another run): restore the run's variants.csv or rerun the study",
+            vp.display(),
+            summary.display()
+        );
+    }
+    let verdict = |x: &serde_json::Value| x.as_str().unwrap_or("").to_string();
+    let combine = |verdicts: &[String], none: &str| -> String {
+        if verdicts.iter().any(|x| x == "FAIL") {
+            "FAIL".into()
+        } else if verdicts.is_empty() || verdicts.iter().any(|x| x == "INCONCLUSIVE") {
+            none.into()
+        } else {
+            "PASS".into()
+        }
+    };
+    let criteria = v["criteria"].as_array().cloned().unwrap_or_default();
+    let mut overall = Vec::new();
+    for c in &criteria {
+        let speeds: Vec<String> = c["speeds"]
+            .as_array()
+            .map(|a| a.iter().map(|s| verdict(&s["verdict"])).collect())
+            .unwrap_or_default();
+        let recorded = verdict(&c["verdict"]);
+        let derived = combine(&speeds, "INCONCLUSIVE");
+        if recorded != derived {
+            anyhow::bail!(
+                "{}: criterion {:?} says {recorded}, but its per-speed verdicts ({}) make it {derived}: the file was edited; rerun the study or restore its summary.json",
+                summary.display(),
+                c["name"].as_str().unwrap_or("?"),
+                speeds.join(", ")
+            );
+        }
+        overall.push(recorded);
+    }
+    let recorded = verdict(&v["overall_verdict"]);
+    let derived = combine(&overall, "INCONCLUSIVE");
+    if recorded != derived {
+        anyhow::bail!(
+            "{}: overall_verdict says {recorded}, but its criteria ({}) make it {derived}: the file was edited; rerun the study or restore its summary.json",
+            summary.display(),
+            if overall.is_empty() {
+                "none".to_string()
+            } else {
+                overall.join(", ")
+            }
+        );
+    }
+    Ok(())
 }

@@ -181,6 +181,8 @@ pub fn write_traces(out: &RunOutput, dir: &Path) -> anyhow::Result<TraceIndex> {
             }
         }
         for (variant, roles) in merged {
+            // A signal asked the run to stop: it stops between histories.
+            crate::interrupt::check()?;
             let t = trace(
                 &out.study,
                 model,

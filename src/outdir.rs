@@ -312,7 +312,7 @@ pub fn report_interrupted(
 ) -> i32 {
     let args: Vec<String> = std::env::args().collect();
     eprintln!(
-        "{signal}: stopped; {finished} of {total} variants are finished and kept in {}",
+        "{signal}: {finished} of {total} variants are finished and kept in {}",
         partial.display()
     );
     eprintln!("resume with: {}", resume_command(&args));

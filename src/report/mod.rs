@@ -303,11 +303,10 @@ fn csv_record(csv: &[u8]) -> serde_json::Value {
     })
 }
 
-/// Data rows of a `variants.csv` (records after the header; a field never holds a line
-/// break: numbers, a status word and a setup error on one line).
+/// Data rows of a `variants.csv`: its CSV records after the header (a record that does
+/// not parse counts as one: the hash decides anyway).
 fn csv_rows(csv: &[u8]) -> u64 {
-    let lines = csv.split(|&b| b == b'\n').filter(|l| !l.is_empty()).count() as u64;
-    lines.saturating_sub(1)
+    csv::Reader::from_reader(csv).records().count() as u64
 }
 
 /// SHA-256 of `bytes` in hexadecimal, as `sha256sum` prints it: a user can check a
@@ -353,7 +352,9 @@ pub fn utc_string(t: std::time::SystemTime) -> String {
 /// I/O error.
 pub fn write_reports(dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
     let sp = dir.join("summary.json");
-    if !sp.exists() && dir.join(STAGED_SUMMARY).exists() {
+    if !sp.exists()
+        && (dir.join(STAGED_SUMMARY).exists() || dir.join("partial").join("manifest.json").exists())
+    {
         anyhow::bail!(
             "{}: no summary.json: the run was stopped while its files were written; finish it with `valvetol run … --resume`",
             dir.display()

@@ -182,25 +182,24 @@ fn lock(dir: &Path, command: &str) -> Result<File, FolderError> {
         .truncate(false)
         .open(&path)
         .map_err(|e| FolderError(format!("cannot open {}: {e}", path.display())))?;
-    match file.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => {
-            let mut holder = String::new();
-            file.read_to_string(&mut holder).ok();
-            let holder = holder.trim();
-            return Err(FolderError(format!(
-                "{} is in use by another valvetol process ({}): wait for it to finish or stop it, or give another folder for --out",
-                dir.display(),
-                if holder.is_empty() {
-                    format!("it holds the lock on {}", path.display())
-                } else {
-                    holder.to_string()
-                }
-            )));
-        }
-        Err(std::fs::TryLockError::Error(e)) => {
-            return Err(FolderError(format!("cannot lock {}: {e}", path.display())))
-        }
+    // fs4: `flock(LOCK_EX | LOCK_NB)` on Unix, `LockFileEx` on Windows; released by the
+    // system when the process ends, however it ends, so a killed run never leaves a
+    // folder locked.
+    let held = fs4::fs_std::FileExt::try_lock_exclusive(&file)
+        .map_err(|e| FolderError(format!("cannot lock {}: {e}", path.display())))?;
+    if !held {
+        let mut holder = String::new();
+        file.read_to_string(&mut holder).ok();
+        let holder = holder.trim();
+        return Err(FolderError(format!(
+            "{} is in use by another valvetol process ({}): wait for it to finish or stop it, or give another folder for --out",
+            dir.display(),
+            if holder.is_empty() {
+                format!("it holds the lock on {}", path.display())
+            } else {
+                holder.to_string()
+            }
+        )));
     }
     let note = format!(
         "process {}, `{command}`, since {}\n",

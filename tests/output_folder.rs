@@ -190,7 +190,7 @@ fn a_held_folder_is_refused_naming_the_holder() {
         .write(true)
         .open(out.join(".valvetol.lock"))
         .unwrap();
-    lock.try_lock().expect("lock");
+    assert!(fs4::fs_std::FileExt::try_lock_exclusive(&lock).expect("lock"));
     std::fs::write(
         out.join(".valvetol.lock"),
         "process 4242, `valvetol run x`\n",

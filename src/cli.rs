@@ -1,10 +1,13 @@
 //! Command-line interface: `run` (whole, or one `--shard I/N`), `merge`, `check`, `model`,
 //! `keys`, `report`, `trace`.
 //!
-//! Contract: parses arguments, calls the library, prints. Exit codes: 0 ran (or valid),
-//! 1 invalid study, failed run or refused merge, 2 with `--strict` when any verdict is
-//! FAIL or INCONCLUSIVE (a shard has no verdicts: `--strict` belongs on the merge).
-//! Errors go to stderr as one line naming file, line and key (or folder and mismatch).
+//! Contract: parses arguments, calls the library, prints. Exit codes ([`EXIT_CODES`]):
+//! 0 ran (or valid), 1 invalid study, failed run or refused merge, 2 with `--strict` when
+//! any verdict is FAIL or INCONCLUSIVE (a shard has no verdicts: `--strict` belongs on
+//! the merge), 64 a usage error (unknown option, missing or malformed argument: EX_USAGE
+//! of sysexits.h, so a pipeline tells a typo from a failed sign-off). Errors go to stderr,
+//! one line each, naming file, line and key (or folder and mismatch); a study with
+//! several errors gets one line per error.
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -18,9 +21,16 @@ use crate::runner::{self, RunOptions};
 use crate::stats::Verdict;
 use crate::study::{BackendChoice, Study};
 
+/// Exit code of a usage error (`EX_USAGE` of sysexits.h).
+pub const EXIT_USAGE: i32 = 64;
+
+/// The exit codes, as `--help` prints them.
+pub const EXIT_CODES: &str = "Exit codes: 0 done (or the study is valid); 1 invalid study, failed run or refused merge; \
+2 with --strict, a verdict is FAIL or INCONCLUSIVE; 64 usage error (unknown option, missing or malformed argument).";
+
 /// Monte-Carlo tolerance analysis of valve-train dynamics.
 #[derive(Parser, Debug)]
-#[command(name = "valvetol", version, about)]
+#[command(name = "valvetol", version, about, after_help = EXIT_CODES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -42,11 +52,11 @@ enum Command {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Override the study's sample count.
-        #[arg(long)]
+        /// Override the study's sample count (1 to 1e9, as in the study file).
+        #[arg(long, value_parser = parse_samples)]
         samples: Option<u64>,
-        /// Override the study's seed.
-        #[arg(long)]
+        /// Override the study's seed (0 to 2^63 − 1, as in the study file).
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         seed: Option<u64>,
         /// Backend.
         #[arg(long, value_enum)]
@@ -124,29 +134,82 @@ enum Command {
         /// Trace the nominal train (no tolerances, no cam errors) instead of a variant.
         #[arg(long)]
         nominal: bool,
-        /// Camshaft speed, rpm (default: the study's first speed).
-        #[arg(long)]
+        /// Camshaft speed, rpm, in (0, 100000] (default: the study's first speed).
+        #[arg(long, allow_hyphen_values = true)]
         speed: Option<f64>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
         /// Record every N-th integration step (default: about 3600 samples per revolution;
         /// 1 records every step).
-        #[arg(long)]
-        every: Option<usize>,
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        every: Option<u64>,
         /// The run's sample count, where it overrode the study's (variant draws of some
         /// sampling designs depend on it).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_samples)]
         samples: Option<u64>,
         /// The run's seed, where it overrode the study's.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_seed, allow_hyphen_values = true)]
         seed: Option<u64>,
     },
 }
 
+/// `--samples`: the study file's rule (1 to [`crate::study::MAX_SAMPLES`]).
+fn parse_samples(s: &str) -> Result<u64, String> {
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a whole number of variants, got `{s}`"))?;
+    crate::study::check_samples(n)
+}
+
+/// `--seed`: the study file's rule (0 to [`crate::study::MAX_SEED`]).
+fn parse_seed(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    if let Some(rest) = t.strip_prefix('-') {
+        if rest.parse::<u64>().is_ok() {
+            return Err(format!(
+                "expected an integer in [0, {}], got {t}",
+                crate::study::MAX_SEED
+            ));
+        }
+    }
+    match t.parse::<u64>() {
+        Ok(n) => crate::study::check_seed(n),
+        // Beyond u64: the same sentence as for any seed above the cap.
+        Err(_) if !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit()) => Err(format!(
+            "expected an integer in [0, {}], got {t}",
+            crate::study::MAX_SEED
+        )),
+        Err(_) => Err(format!("expected an integer seed, got `{s}`")),
+    }
+}
+
+/// Prints an error to stderr, one `error:` line per line of it (a study with several
+/// errors names each on its own line).
+fn print_error(e: &dyn std::fmt::Display) {
+    for line in e.to_string().lines() {
+        eprintln!("error: {line}");
+    }
+}
+
 /// Runs the command line; returns the exit code.
 pub fn main() -> i32 {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // Help and version are what was asked for; everything else (including bare
+            // `valvetol`, which prints the help because a subcommand is missing) is a
+            // usage error.
+            use clap::error::ErrorKind;
+            let code = match e.kind() {
+                ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => 0,
+                _ => EXIT_USAGE,
+            };
+            let _ = e.print();
+            return code;
+        }
+    };
     match cli.command {
         Command::Run {
             study,
@@ -218,38 +281,112 @@ pub fn main() -> i32 {
             every,
             samples,
             seed,
-        } => {
-            let s = match Study::load(&study) {
-                Ok(s) => runner::apply_options(
-                    s,
-                    &RunOptions {
-                        samples,
-                        seed,
-                        backend: None,
-                    },
-                ),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return 1;
-                }
-            };
-            let Some(rpm) = speed.or_else(|| s.speeds_camshaft_rpm.first().copied()) else {
-                eprintln!("error: no speed: give --speed RPM");
+        } => cmd_trace(
+            study,
+            TraceArgs {
+                variant: if nominal { None } else { variant },
+                speed,
+                out,
+                every,
+                samples,
+                seed,
+            },
+        ),
+    }
+}
+
+/// Arguments of `valvetol trace` (the variant is `None` for the nominal train).
+struct TraceArgs {
+    variant: Option<u64>,
+    speed: Option<f64>,
+    out: PathBuf,
+    every: Option<u64>,
+    samples: Option<u64>,
+    seed: Option<u64>,
+}
+
+/// Checks a `--speed` of `valvetol trace`: a finite speed in (0, [`crate::study::MAX_RPM`]].
+fn check_trace_speed(rpm: f64) -> Result<f64, String> {
+    if rpm.is_finite() && rpm > 0.0 && rpm <= crate::study::MAX_RPM {
+        Ok(rpm)
+    } else {
+        Err(format!(
+            "--speed {rpm}: expected a camshaft speed in (0, {}] rpm, as in a study's camshaft_rpm",
+            crate::study::MAX_RPM
+        ))
+    }
+}
+
+/// `valvetol trace`: validates the variant and the speed against the study, then writes
+/// the time history.
+fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
+    let s = match Study::load(&path) {
+        Ok(s) => runner::apply_options(
+            s,
+            &RunOptions {
+                samples: args.samples,
+                seed: args.seed,
+                backend: None,
+            },
+        ),
+        Err(e) => {
+            print_error(&e);
+            return 1;
+        }
+    };
+    if let Some(v) = args.variant {
+        if v >= s.samples {
+            eprintln!(
+                "error: --variant {v}: {} has variants 0 to {} ({} samples{}); give an index of variants.csv",
+                path.display(),
+                s.samples - 1,
+                s.samples,
+                if args.samples.is_some() { ", from --samples" } else { "" }
+            );
+            return 1;
+        }
+    }
+    let rpm = match args.speed {
+        Some(r) => match check_trace_speed(r) {
+            Ok(r) => r,
+            Err(m) => {
+                eprintln!("error: {m}");
                 return 1;
-            };
-            let variant = if nominal { None } else { variant };
-            match report::traces::write_single_trace(&s, variant, rpm, every, &out) {
-                Ok(files) => {
-                    for f in files {
-                        eprintln!("wrote {}", f.display());
-                    }
-                    0
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    1
-                }
             }
+        },
+        None => s.speeds_camshaft_rpm[0],
+    };
+    if !s.speeds_camshaft_rpm.iter().any(|x| (x - rpm).abs() < 1e-9) {
+        eprintln!(
+            "warning: --speed {rpm} rpm is not one of the study's speeds {:?} (camshaft rpm): the trace is made, but no run of this study has a row at this speed",
+            s.speeds_camshaft_rpm
+        );
+    }
+    // The time grid of this speed must be bounded like a run's before it is allocated.
+    let grid = Model::new(&s)
+        .map_err(|e| e.to_string())
+        .and_then(|m| crate::integrate::plan::plan_for_study(&s, &m, rpm))
+        .and_then(|p| {
+            crate::study::work::check_steps_per_revolution(&p, s.step.is_some())
+                .map_err(|m| format!("--speed {rpm}: {m}"))
+        });
+    if let Err(m) = grid {
+        for line in m.lines() {
+            eprintln!("error: {line}");
+        }
+        return 1;
+    }
+    let every = args.every.map(|e| e.min(usize::MAX as u64) as usize);
+    match report::traces::write_single_trace(&s, args.variant, rpm, every, &args.out) {
+        Ok(files) => {
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+            0
+        }
+        Err(e) => {
+            print_error(&e);
+            1
         }
     }
 }
@@ -273,17 +410,31 @@ fn cmd_devices() -> i32 {
     0
 }
 
+/// Everything `check` and `run` verify before a variant is integrated: the study, its
+/// model, the time grids, the memory and the work (bounded, with its estimated time).
+fn check_before_integrating(
+    study: &Study,
+) -> Result<
+    (
+        Model,
+        Vec<crate::integrate::plan::SpeedPlan>,
+        crate::study::work::WorkEstimate,
+    ),
+    runner::RunError,
+> {
+    let m = Model::new(study)?;
+    let p = runner::plans(study, &m)?;
+    runner::check_memory(study, &m, &p)?;
+    let w = crate::study::work::check(study, &p, m.nominal.coordinates.len())?;
+    Ok((m, p, w))
+}
+
 fn cmd_check(path: PathBuf) -> i32 {
     let checked = Study::load(&path)
         .map_err(runner::RunError::from)
-        .and_then(|s| {
-            let m = Model::new(&s)?;
-            let p = runner::plans(&s, &m)?;
-            runner::check_memory(&s, &m, &p)?;
-            Ok((s, m, p))
-        });
+        .and_then(|s| check_before_integrating(&s).map(|(m, p, w)| (s, m, p, w)));
     match checked {
-        Ok((s, m, p)) => {
+        Ok((s, m, p, w)) => {
             println!(
                 "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
                 path.display(),
@@ -296,10 +447,20 @@ fn cmd_check(path: PathBuf) -> i32 {
                 m.highest_frequency_hz(),
                 p.iter().map(|x| x.step).fold(f64::INFINITY, f64::min) * 1e6
             );
+            println!(
+                "work: {} variants × {} speed(s) × {} revolutions, up to {} steps per revolution = {:.3e} variant-steps; estimated run time on the CPU backend: {} (measured on {}; a GPU is faster)",
+                w.variants,
+                w.speeds,
+                s.revolutions,
+                w.max_steps_per_revolution,
+                w.variant_steps,
+                crate::study::work::describe_duration(w.cpu_seconds),
+                crate::study::work::CPU_COST_MACHINE
+            );
             0
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            print_error(&e);
             1
         }
     }
@@ -309,7 +470,7 @@ fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
     let (study, model) = match Study::load(&path).and_then(|s| Model::new(&s).map(|m| (s, m))) {
         Ok(x) => x,
         Err(e) => {
-            eprintln!("error: {e}");
+            print_error(&e);
             return 1;
         }
     };
@@ -350,7 +511,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     let study = match Study::load(&path) {
         Ok(s) => runner::apply_options(s, &opts),
         Err(e) => {
-            eprintln!("error: {e}");
+            print_error(&e);
             return 1;
         }
     };
@@ -393,14 +554,8 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     }
     // Everything that can be checked before a variant runs is checked before the folder
     // is touched (the run checks it again: the model is cheap).
-    if let Err(e) = Model::new(&study)
-        .map_err(runner::RunError::from)
-        .and_then(|m| {
-            let p = runner::plans(&study, &m)?;
-            runner::check_memory(&study, &m, &p)
-        })
-    {
-        eprintln!("error: {e}");
+    if let Err(e) = check_before_integrating(&study) {
+        print_error(&e);
         return 1;
     }
     let partial = out.join("partial");

@@ -11,7 +11,7 @@
 //!
 //! `expect:` lists, separated by ` | `, texts the error must contain; an optional
 //! `# line: N` says the error must give line N (for errors that name no key, such as TOML
-//! syntax errors). A lift table a study
+//! syntax errors, or a key written twice: reported at its repeat). A lift table a study
 //! names (`table_file = "NN_name.csv"`) lies beside it: table files are resolved relative
 //! to the study file. Besides the expected texts, the test checks that the error starts
 //! with the file's path, and — where the key it names is written in the file as
@@ -23,12 +23,13 @@ use std::path::{Path, PathBuf};
 
 use valvetol::model::Model;
 use valvetol::runner;
-use valvetol::study::Study;
+use valvetol::study::{work, Study, StudyError};
 
 const CORPUS: &str = "tests/bad_studies";
 
-/// Parses, builds, plans and sizes the study at `path` (as `valvetol check` and `run` do
-/// before any variant is integrated); the error, or `None` if the study was accepted.
+/// Parses, builds, plans, sizes and bounds the work of the study at `path` (as
+/// `valvetol check` and `run` do before any variant is integrated); the error, or `None`
+/// if the study was accepted.
 fn error_of_file(path: &Path) -> Option<String> {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     error_of_text(&text, path)
@@ -40,7 +41,9 @@ fn error_of_text(text: &str, path: &Path) -> Option<String> {
         .and_then(|s| {
             let m = Model::new(&s)?;
             let p = runner::plans(&s, &m)?;
-            runner::check_memory(&s, &m, &p)
+            runner::check_memory(&s, &m, &p)?;
+            work::check(&s, &p, m.nominal.coordinates.len())?;
+            Ok(())
         });
     r.err().map(|e| e.to_string())
 }
@@ -141,12 +144,14 @@ fn every_bad_study_file_is_rejected_with_its_key_line_and_what_was_expected() {
             .take_while(|l| l.starts_with('#'))
             .find_map(|l| l.strip_prefix("# line:"))
             .map(|l| l.trim().to_string());
-        if let Some(line) = explicit_line {
+        if let Some(line) = &explicit_line {
             if !msg.starts_with(&format!("{name}:{line}: ")) {
                 failures.push(format!("{name}: `{msg}` lacks the line {line}"));
             }
         }
-        if let Some((section, key)) = named_key(&msg, &name) {
+        // An explicit `# line:` wins over the line where the key is first written (a key
+        // written twice is reported at its repeat).
+        if let Some((section, key)) = named_key(&msg, &name).filter(|_| explicit_line.is_none()) {
             if let Some(line) = written_line(&text, &section, &key) {
                 if !msg.starts_with(&format!("{name}:{line}: ")) {
                     failures.push(format!("{name}: `{msg}` lacks the line {line} of `{key}`"));
@@ -277,4 +282,158 @@ fn every_shipped_study_is_valid() {
             runner::plans(&s, &m).unwrap_or_else(|e| panic!("{e}"));
         }
     }
+}
+
+#[test]
+fn every_independent_error_of_a_study_is_reported_at_once() {
+    // Five independent mistakes in four sections: all five come back, sorted by line, each
+    // a complete error of its own (file, line, key, message).
+    let text = common::stiff_direct_acting("[1000, 1000]", "-200", "")
+        .replace("name = \"test train\"", "name = \"\"")
+        .replace("[tappet]\nmass_g = 40", "[tappet]\nmass_g = 0")
+        .replace("[valve]\nmass_g = 60", "[valve]\nmas_g = 60");
+    let e = Study::parse(&text, Path::new("many.toml")).expect_err("rejected");
+    let keys: Vec<&str> = e.all().map(|e| e.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "[study] name",
+            "[study] camshaft_rpm",
+            "[tappet] mass_g",
+            "[valve]",
+            "[valve] mas_g",
+            "[valve_spring] preload_n",
+        ],
+        "{e}"
+    );
+    assert_eq!(e.count(), 6);
+    let lines: Vec<usize> = e.all().map(|e| e.line.expect("a line")).collect();
+    assert!(
+        lines.windows(2).all(|w| w[0] <= w[1]),
+        "sorted by line: {lines:?}"
+    );
+    // The display is one line per error.
+    assert_eq!(e.to_string().lines().count(), 6, "{e}");
+    // The first error alone still reads as before (file:line: key: message).
+    assert!(
+        e.to_string().starts_with("many.toml:3: [study] name: "),
+        "{e}"
+    );
+}
+
+#[test]
+fn near_miss_names_get_a_suggestion_and_unrelated_ones_none() {
+    use valvetol::study::did_you_mean;
+    let keys = ["mass_g", "stiffness_n_per_mm", "damping_n_s_per_m", "law"];
+    // Case, a missing unit suffix, one or two typing slips.
+    assert_eq!(did_you_mean("Law", &keys), Some("law"));
+    assert_eq!(did_you_mean("mass", &keys), Some("mass_g"));
+    assert_eq!(did_you_mean("mass_kg", &keys), Some("mass_g"));
+    assert_eq!(
+        did_you_mean("stifness_n_per_mm", &keys),
+        Some("stiffness_n_per_mm")
+    );
+    assert_eq!(
+        did_you_mean("dampnig_n_s_per_m", &keys),
+        Some("damping_n_s_per_m")
+    );
+    // Unrelated words are not "corrected".
+    assert_eq!(did_you_mean("colour", &keys), None);
+    assert_eq!(did_you_mean("x", &keys), None);
+    assert_eq!(did_you_mean("", &keys), None);
+}
+
+/// `n` criteria on the stiff test train, each at its own line.
+fn study_with_criteria(n: usize) -> String {
+    let mut extra = String::with_capacity(n * 90);
+    for i in 0..n {
+        extra += &format!(
+            "\n[[criteria]]\nname = \"criterion {i}\"\nevent = \"cam_contact_loss\"\nbelow = 0.01\ncamshaft_rpm = [1000]\n"
+        );
+    }
+    common::stiff_direct_acting("[1000, 2000]", "200", &extra)
+}
+
+/// Best of three timings of validating `text` (parse + model, which checks each
+/// criterion's metric), s.
+fn validation_seconds(text: &str) -> f64 {
+    (0..3)
+        .map(|_| {
+            let t = std::time::Instant::now();
+            let s = Study::parse(text, Path::new("many_criteria.toml")).expect("valid");
+            Model::new(&s).expect("model");
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn validation_time_grows_linearly_with_the_number_of_criteria() {
+    // It was quadratic: each criterion searched the whole text for its header (1 k
+    // criteria 0.3 s, 3 k 2.5 s, 10 k 16 s). Linear work makes 4× the criteria take
+    // about 4× the time; quadratic would take 16×. The bound 8 sits between the two
+    // with room for timer noise on a shared machine (the best of three runs is taken to
+    // damp it); the absolute bound of 5 s for 20 000 criteria is generous (the quadratic
+    // code needed over a minute) and catches a regression that scales well but slowly.
+    let small = study_with_criteria(5_000);
+    let large = study_with_criteria(20_000);
+    let t_small = validation_seconds(&small);
+    let t_large = validation_seconds(&large);
+    assert!(
+        t_large < 5.0,
+        "20 000 criteria took {t_large:.2} s to validate"
+    );
+    assert!(
+        t_large / t_small < 8.0,
+        "5 000 criteria: {t_small:.3} s, 20 000: {t_large:.3} s — ratio {:.1}, linear is 4, quadratic 16",
+        t_large / t_small
+    );
+    let s = Study::parse(&large, Path::new("many_criteria.toml")).expect("valid");
+    assert_eq!(s.criteria.len(), 20_000);
+    // Each criterion keeps the line of its own header.
+    let first = large.lines().position(|l| l == "[[criteria]]").unwrap() + 1;
+    assert_eq!(s.criteria[0].line, Some(first));
+    assert_eq!(s.criteria[19_999].line, Some(first + 19_999 * 6));
+}
+
+#[test]
+fn the_work_bound_names_its_key_and_a_study_within_it_passes() {
+    // The test train at 1000 rpm with step_us = 0.5: 120 000 steps per revolution, well
+    // inside the limit; at 10 rpm the same step needs 1.2e7 and is refused at step_us.
+    let ok = common::stiff_direct_acting("1000", "200", "").replace(
+        "settling_revolutions = 1",
+        "settling_revolutions = 1\nstep_us = 0.5",
+    );
+    assert_eq!(error_of_text(&ok, Path::new("ok.toml")), None);
+    let slow = ok.replace("camshaft_rpm = 1000", "camshaft_rpm = 10");
+    let e = error_of_text(&slow, Path::new("slow.toml")).expect("refused");
+    assert!(
+        e.contains("[study] step_us") && e.contains("1.200e7 steps per revolution"),
+        "{e}"
+    );
+    let s = Study::parse(&ok, Path::new("ok.toml")).expect("valid");
+    let m = Model::new(&s).expect("model");
+    let p = runner::plans(&s, &m).expect("plans");
+    let w = work::check(&s, &p, m.nominal.coordinates.len()).expect("within the bound");
+    // 16 variants × 2 revolutions × the plan's steps, exactly; the plan rounds the 0.06 s
+    // revolution / 0.5 µs up to a whole number of steps (120 000 or one more).
+    let steps = p[0].steps_per_revolution;
+    assert!((120_000..=120_001).contains(&steps), "{steps}");
+    assert_eq!(w.variant_steps, 16.0 * 2.0 * steps as f64);
+    assert_eq!(w.max_steps_per_revolution, steps);
+    // The estimate is the measured cost times the work and the network's size.
+    let expect = w.variant_steps
+        * m.nominal.coordinates.len() as f64
+        * work::CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE;
+    assert!((w.cpu_seconds - expect).abs() <= 1e-12 * expect);
+}
+
+#[test]
+fn a_study_error_combines_and_keeps_file_order() {
+    let e = |line: Option<usize>, key: &str| StudyError::new("f.toml", line, key, "bad");
+    let c =
+        StudyError::combine(vec![e(Some(9), "b"), e(None, "z"), e(Some(2), "a")]).expect("three");
+    let keys: Vec<&str> = c.all().map(|e| e.key.as_str()).collect();
+    assert_eq!(keys, ["a", "b", "z"], "by line, errors without a line last");
+    assert_eq!(StudyError::combine(Vec::new()), None);
 }

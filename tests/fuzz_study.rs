@@ -23,7 +23,9 @@ fn check(text: &str) -> Result<(), TestCaseError> {
             .and_then(|s| {
                 let m = Model::new(&s)?;
                 let p = runner::plans(&s, &m)?;
-                runner::check_memory(&s, &m, &p)
+                runner::check_memory(&s, &m, &p)?;
+                valvetol::study::work::check(&s, &p, m.nominal.coordinates.len())?;
+                Ok(())
             })
             .err()
             .map(|e| e.to_string())

@@ -729,6 +729,58 @@ pub enum CamError {
     },
 }
 
+impl CamError {
+    /// The error of a lift table read from a file, in the file's terms: angles in
+    /// degrees, lifts in millimetres, and a point given as its 1-based line of the file
+    /// (`line_of_point` maps a 0-based point index to that line). Errors that name no
+    /// point read as [`std::fmt::Display`] gives them.
+    pub fn in_file_units(&self, line_of_point: &dyn Fn(usize) -> usize) -> String {
+        match self {
+            CamError::TableNonFinite {
+                index,
+                angle_rad,
+                lift_m,
+            } => format!(
+                "line {}: not a finite number (angle {}°, lift {} mm)",
+                line_of_point(*index),
+                angle_rad.to_degrees(),
+                lift_m * 1e3
+            ),
+            CamError::TableNotIncreasing {
+                index,
+                angle_rad,
+                previous_rad,
+            } => format!(
+                "line {}: angle {}° is not after the previous row's {}°: angles must be strictly increasing",
+                line_of_point(*index),
+                round_for_display(angle_rad.to_degrees()),
+                round_for_display(previous_rad.to_degrees())
+            ),
+            CamError::TableNegativeLift { index, lift_m } => format!(
+                "line {}: lift {} mm is negative; lift is measured above the base circle and must be 0 or more",
+                line_of_point(*index),
+                round_for_display(lift_m * 1e3)
+            ),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// A value converted back to the file's unit, rounded to 12 significant digits so that
+/// the degree → radian → degree round trip prints what the file says (`10`, not
+/// `10.000000000000002`).
+fn round_for_display(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let digits = 12 - x.abs().log10().ceil() as i32;
+    if !(-290..=290).contains(&digits) {
+        return x;
+    }
+    let scale = 10f64.powi(digits);
+    (x * scale).round() / scale
+}
+
 /// Lift table interpolated by a C² cubic spline.
 ///
 /// Built with [`LiftTable::new`]; see there for the interpolation rules.

@@ -368,6 +368,7 @@ impl Model {
                         study.topology,
                         choices.join(", ")
                     ),
+                    also: Vec::new(),
                 });
             }
         }

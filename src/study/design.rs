@@ -189,11 +189,13 @@ pub(super) fn read_design(
             ));
         };
         for (gi, item) in items.iter().enumerate() {
-            let here = |key: &str, m: String| StudyError {
-                file: ctx.file.clone(),
-                line: nth_table_key_line(ctx.text, "correlation", gi, key),
-                key: format!("[[correlation]] #{} {key}", gi + 1),
-                message: m,
+            let here = |key: &str, m: String| {
+                StudyError::new(
+                    ctx.file.clone(),
+                    nth_table_key_line(ctx.text, "correlation", gi, key),
+                    format!("[[correlation]] #{} {key}", gi + 1),
+                    m,
+                )
             };
             let toml::Value::Table(t) = item else {
                 return Err(here(
@@ -540,15 +542,15 @@ fn read_rare_event(
         let judged_here =
             matches!(&c.target, CriterionTarget::Probability { event: e } if *e == event);
         if !judged_here {
-            return Err(StudyError {
-                file: ctx.file.clone(),
-                line: c.line,
-                key: format!("[[criteria]] #{}", i + 1),
-                message: format!(
+            return Err(StudyError::new(
+                ctx.file.clone(),
+                c.line,
+                format!("[[criteria]] #{}", i + 1),
+                format!(
                     "with [rare_event] the variants are drawn from the importance proposal, so only a criterion on the event `{event}` can be judged (from the weighted estimate); judge `{}` in a study without [rare_event]",
                     c.name
                 ),
-            });
+            ));
         }
     }
     Ok(RareEvent {

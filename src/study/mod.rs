@@ -9,6 +9,7 @@
 pub mod design;
 pub mod param;
 pub mod schema;
+pub mod work;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -17,9 +18,9 @@ pub use design::{Correlation, Design, RareEvent, SamplingPlan};
 pub use param::{Distribution, Param, RawTolerance};
 use schema::{ParamSpec, Rule, SectionSpec};
 
-/// A bad study: where, which key, what was expected.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{}{}: {key}: {message}", file, line.map(|l| format!(":{l}")).unwrap_or_default())]
+/// A bad study: where, which key, what was expected — and every further error found in
+/// the same study (a study is checked whole, so the engineer fixes all in one pass).
+#[derive(Debug, Clone, PartialEq)]
 pub struct StudyError {
     /// Study file as given.
     pub file: String,
@@ -29,7 +30,75 @@ pub struct StudyError {
     pub key: String,
     /// What is wrong and what was expected.
     pub message: String,
+    /// Further errors of the same study, in file order; each is printed on a line of its
+    /// own after this one.
+    pub also: Vec<StudyError>,
 }
+
+impl StudyError {
+    /// An error about `key` at `line` of `file`.
+    pub fn new(
+        file: impl Into<String>,
+        line: Option<usize>,
+        key: impl Into<String>,
+        message: impl Into<String>,
+    ) -> StudyError {
+        StudyError {
+            file: file.into(),
+            line,
+            key: key.into(),
+            message: message.into(),
+            also: Vec::new(),
+        }
+    }
+
+    /// This error and the further ones, in order.
+    pub fn all(&self) -> impl Iterator<Item = &StudyError> {
+        std::iter::once(self).chain(self.also.iter())
+    }
+
+    /// Number of errors this value carries (1 + the further ones).
+    pub fn count(&self) -> usize {
+        1 + self.also.len()
+    }
+
+    /// One error from several (sorted by line, errors without a line last; the order of
+    /// discovery is kept among equals). `None` for an empty list.
+    pub fn combine(mut errors: Vec<StudyError>) -> Option<StudyError> {
+        let mut flat = Vec::with_capacity(errors.len());
+        for mut e in errors.drain(..) {
+            let also = std::mem::take(&mut e.also);
+            flat.push(e);
+            flat.extend(also);
+        }
+        flat.sort_by_key(|e| e.line.unwrap_or(usize::MAX));
+        let mut it = flat.into_iter();
+        let mut first = it.next()?;
+        first.also = it.collect();
+        Some(first)
+    }
+}
+
+impl std::fmt::Display for StudyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (i, e) in self.all().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(
+                f,
+                "{}{}: {}: {}",
+                e.file,
+                e.line.map(|l| format!(":{l}")).unwrap_or_default(),
+                e.key,
+                e.message
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for StudyError {}
 
 /// Which backend integrates the variants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -190,9 +259,19 @@ pub struct Tolerance {
 struct Ctx<'a> {
     file: String,
     text: &'a str,
+    /// Errors found so far that did not stop the validation (see [`Ctx::keep`]).
+    errors: std::cell::RefCell<Vec<StudyError>>,
 }
 
-impl Ctx<'_> {
+impl<'a> Ctx<'a> {
+    fn new(path: &Path, text: &'a str) -> Ctx<'a> {
+        Ctx {
+            file: path.display().to_string(),
+            text,
+            errors: std::cell::RefCell::new(Vec::new()),
+        }
+    }
+
     fn err(&self, section: &str, key: &str, message: impl Into<String>) -> StudyError {
         let (line, key_text) = if key.is_empty() {
             (find_line(self.text, section, None), format!("[{section}]"))
@@ -202,13 +281,163 @@ impl Ctx<'_> {
                 format!("[{section}] {key}"),
             )
         };
-        StudyError {
-            file: self.file.clone(),
-            line,
-            key: key_text,
-            message: message.into(),
+        StudyError::new(self.file.clone(), line, key_text, message)
+    }
+
+    /// Records an error and goes on validating the rest of the study.
+    fn push(&self, e: StudyError) {
+        self.errors.borrow_mut().push(e);
+    }
+
+    /// The value, or `None` after recording the error (validation goes on).
+    fn keep<T>(&self, r: Result<T, StudyError>) -> Option<T> {
+        match r {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.push(e);
+                None
+            }
         }
     }
+
+    /// Whether any error has been recorded.
+    fn failed(&self) -> bool {
+        !self.errors.borrow().is_empty()
+    }
+
+    /// Every recorded error as one, if there are any.
+    fn take_errors(&self) -> Option<StudyError> {
+        StudyError::combine(std::mem::take(&mut *self.errors.borrow_mut()))
+    }
+}
+
+/// The candidate a misspelt name most likely meant: the same name in another case, a
+/// name that only adds a unit suffix (`mass` → `mass_g`), or the closest name within a
+/// small edit distance (optimal string alignment: a swap of two letters is one edit).
+/// Up to 2 edits for names of up to 8 letters, 3 for longer ones: enough for a typo,
+/// few enough that unrelated short names are not offered.
+pub fn did_you_mean<'c>(word: &str, candidates: &[&'c str]) -> Option<&'c str> {
+    let w = word.to_lowercase();
+    if w.is_empty() {
+        return None;
+    }
+    if let Some(c) = candidates.iter().find(|c| c.to_lowercase() == w) {
+        return Some(*c);
+    }
+    if w.len() >= 3 {
+        if let Some(c) = candidates
+            .iter()
+            .find(|c| c.to_lowercase().starts_with(&format!("{w}_")))
+        {
+            return Some(*c);
+        }
+    }
+    let limit = if w.chars().count() <= 8 { 2 } else { 3 };
+    candidates
+        .iter()
+        .map(|c| (strsim::osa_distance(&w, &c.to_lowercase()), *c))
+        .filter(|(d, _)| *d <= limit)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// `"; did you mean `x`?"` when a candidate is near `word`, else empty.
+fn suggestion(word: &str, candidates: &[&str], bracket: bool) -> String {
+    match did_you_mean(word, candidates) {
+        Some(c) if bracket => format!("; did you mean [{c}]?"),
+        Some(c) => format!("; did you mean `{c}`?"),
+        None => String::new(),
+    }
+}
+
+/// A key of `table` that is not in `known` and looks like a misspelling of `wanted`
+/// (for "missing required key" errors).
+fn misspelt_as<'t>(table: &'t toml::Table, wanted: &str, known: &[&str]) -> Option<&'t str> {
+    table
+        .keys()
+        .map(String::as_str)
+        .filter(|k| !known.contains(k))
+        .find(|k| did_you_mean(k, &[wanted]).is_some())
+}
+
+/// Files a study reads are read whole into memory: refuse anything larger than this
+/// (a study of 100 000 criteria is about 15 MB; 64 MiB leaves room and stops `/dev/zero`
+/// or a wrong file from filling the memory).
+pub const MAX_STUDY_FILE_BYTES: u64 = 64 << 20;
+
+/// Largest table file (lift table, cylinder-pressure table): a lift table every 0.01°
+/// of one revolution is 36 000 rows, under 1 MB; 16 MiB is twenty times that.
+pub const MAX_TABLE_FILE_BYTES: u64 = 16 << 20;
+
+/// Reads a text file of at most `max_bytes`, refusing what is not a regular file (a
+/// FIFO or a device would block or never end) before opening it. The error is a
+/// sentence naming `what` and the path.
+pub fn read_text_file(path: &Path, what: &str, max_bytes: u64) -> Result<String, String> {
+    use std::io::Read;
+    // `metadata` follows links and does not open the file: a FIFO is not blocked on.
+    let meta = std::fs::metadata(path)
+        .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
+    let ft = meta.file_type();
+    if !ft.is_file() {
+        let kind = if ft.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a device, FIFO or socket)"
+        };
+        return Err(format!(
+            "cannot read {what} {}: it is {kind}; expected a text file",
+            path.display()
+        ));
+    }
+    let limit = |n: u64| {
+        format!(
+            "{what} {} is larger than the limit of {} MiB (read {} bytes); is it the right file?",
+            path.display(),
+            max_bytes >> 20,
+            n
+        )
+    };
+    if meta.len() > max_bytes {
+        return Err(limit(meta.len()));
+    }
+    let file = std::fs::File::open(path)
+        .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
+    // The size on disk may be 0 (files under /proc) or grow while read: cap the read.
+    let mut bytes = Vec::new();
+    file.take(max_bytes + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read {what} {}: {e}", path.display()))?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(limit(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "{what} {} is not UTF-8 text (byte {} is not valid): is it the right file?",
+            path.display(),
+            e.utf8_error().valid_up_to() + 1
+        )
+    })
+}
+
+/// A value from a file, quoted for an error message: at most 24 characters, control
+/// characters escaped, so an error never echoes a whole line of an unrelated file.
+fn quote_value(v: &str) -> String {
+    const MAX: usize = 24;
+    let mut out: String = v
+        .chars()
+        .take(MAX)
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    if v.chars().count() > MAX {
+        out.push('…');
+    }
+    format!("`{out}`")
 }
 
 /// Line (1-based) of `key` in `[section]` (or of the section header when `key` is None),
@@ -407,38 +636,43 @@ fn check_rule(ctx: &Ctx, section: &str, spec: &ParamSpec, param: &Param) -> Resu
     Ok(())
 }
 
-/// Reads a section's numeric keys against its spec.
-fn read_section(
-    ctx: &Ctx,
-    spec: &SectionSpec,
-    table: &toml::Table,
-    skip: &[&str],
-) -> Result<Section, StudyError> {
+/// Reads a section's numeric keys against its spec. Every bad key of the section is
+/// recorded in `ctx` (unknown keys with a suggestion, bad values, missing required
+/// keys); the entries that could be read are returned.
+fn read_section(ctx: &Ctx, spec: &SectionSpec, table: &toml::Table, skip: &[&str]) -> Section {
     let mut out = Section::new();
+    let mut known: Vec<&str> = spec.params.iter().map(|p| p.key).collect();
+    known.extend_from_slice(skip);
     for (k, v) in table {
         if skip.contains(&k.as_str()) {
             continue;
         }
         let Some(ps) = spec.params.iter().find(|p| p.key == k) else {
-            let mut known: Vec<&str> = spec.params.iter().map(|p| p.key).collect();
-            known.extend_from_slice(skip);
-            return Err(ctx.err(
+            ctx.push(ctx.err(
                 spec.name,
                 k,
-                format!("unknown key; [{}] accepts: {}", spec.name, known.join(", ")),
+                format!(
+                    "unknown key{}; [{}] accepts: {}",
+                    suggestion(k, &known, false),
+                    spec.name,
+                    known.join(", ")
+                ),
             ));
+            continue;
         };
-        out.insert(
-            ps.key,
-            Entry {
-                param: read_param(ctx, spec.name, ps, v)?,
-                spec: *ps,
-                given: true,
-            },
-        );
+        if let Some(param) = ctx.keep(read_param(ctx, spec.name, ps, v)) {
+            out.insert(
+                ps.key,
+                Entry {
+                    param,
+                    spec: *ps,
+                    given: true,
+                },
+            );
+        }
     }
     for ps in &spec.params {
-        if out.contains_key(ps.key) {
+        if table.contains_key(ps.key) {
             continue;
         }
         match ps.default {
@@ -453,18 +687,21 @@ fn read_section(
                 );
             }
             None => {
-                return Err(ctx.err(
+                let hint = misspelt_as(table, ps.key, &known)
+                    .map(|k| format!("; `{k}` is written instead: a misspelling of `{}`?", ps.key))
+                    .unwrap_or_default();
+                ctx.push(ctx.err(
                     spec.name,
                     "",
                     format!(
-                        "missing required key `{}` ({}, {})",
+                        "missing required key `{}` ({}, {}){hint}",
                         ps.key, ps.unit, ps.doc
                     ),
                 ))
             }
         }
     }
-    Ok(out)
+    out
 }
 
 fn get_table<'a>(
@@ -544,6 +781,21 @@ fn get_number(
     }
 }
 
+/// Highest speed a study or `valvetol trace --speed` may name, rpm.
+pub const MAX_RPM: f64 = 100_000.0;
+
+/// The first pair of equal speeds `(earlier, later)` (0-based), sorting a copy: linear
+/// after the sort, so long lists stay cheap.
+fn first_repeat(list: &[f64]) -> Option<(usize, usize)> {
+    let mut order: Vec<usize> = (0..list.len()).collect();
+    order.sort_by(|&a, &b| list[a].total_cmp(&list[b]).then(a.cmp(&b)));
+    order
+        .windows(2)
+        .filter(|w| list[w[0]] == list[w[1]])
+        .map(|w| (w[0], w[1]))
+        .min_by_key(|&(_, later)| later)
+}
+
 /// Speeds: a number, an array of numbers, or `{ from, to, step }`.
 fn read_speeds(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<f64>, StudyError> {
     let list = match v {
@@ -597,13 +849,25 @@ fn read_speeds(ctx: &Ctx, key: &str, v: &toml::Value) -> Result<Vec<f64>, StudyE
         return Err(ctx.err("study", key, "expected at least one speed"));
     }
     for s in &list {
-        if !(s.is_finite() && *s > 0.0 && *s <= 100_000.0) {
+        if !(s.is_finite() && *s > 0.0 && *s <= MAX_RPM) {
             return Err(ctx.err(
                 "study",
                 key,
-                format!("every speed must be in (0, 100000] rpm, got {s}"),
+                format!("every speed must be in (0, {MAX_RPM}] rpm, got {s}"),
             ));
         }
+    }
+    if let Some((i, j)) = first_repeat(&list) {
+        return Err(ctx.err(
+            "study",
+            key,
+            format!(
+                "{} rpm is listed twice (entries {} and {}): each speed is integrated and judged once, remove the repeat",
+                list[j],
+                i + 1,
+                j + 1
+            ),
+        ));
     }
     Ok(list)
 }
@@ -613,44 +877,58 @@ fn read_lift_table(
     study_file: &Path,
     name: &str,
 ) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
-    let (_, rows) = read_two_column_table(
+    use crate::model::cam::{LiftTable, LIFT_TABLE_MIN_POINTS};
+    let (path, rows) = read_two_column_table(
         ctx,
         study_file,
         name,
         ("cam", "table_file"),
-        ("lift table", "angle_deg, lift_mm"),
+        ("lift table", "angle_deg, lift_mm", LIFT_TABLE_MIN_POINTS),
         |a, l| a.is_finite() && l.is_finite(),
     )?;
-    Ok(rows
+    let (angles_rad, lift_m): (Vec<f64>, Vec<f64>) = rows
         .iter()
         .map(|&(_, a, l)| (a.to_radians(), l * 1e-3))
-        .unzip())
+        .unzip();
+    // Checked here, where the file's lines are known, so that an error names the line
+    // and the values as written (degrees, millimetres); the model builds the same table.
+    if let Err(e) = LiftTable::new(&angles_rad, &lift_m) {
+        let line_of = |point: usize| rows.get(point).map_or(0, |r| r.0);
+        return Err(ctx.err(
+            "cam",
+            "table_file",
+            format!(
+                "lift table {} rejected: {}",
+                path.display(),
+                e.in_file_units(&line_of)
+            ),
+        ));
+    }
+    Ok((angles_rad, lift_m))
 }
 
 /// One row of a two-column table file: its line number (from 1) and its two numbers.
 type TableRow = (usize, f64, f64);
 
-/// Reads a table file of two numbers per row beside the study file: comma, semicolon,
-/// tab or space separated, `#` comments and blank lines skipped, the first other line
-/// allowed to be a header. Returns the path and each row's line number (from 1) and two
-/// numbers; a row that is not two numbers, or that `accept` refuses, is an error at
-/// `key` naming the file, the line and the `columns` expected (`what` names the table).
+/// Reads a table file of two numbers per row beside the study file (a relative name is
+/// resolved against the study's folder): comma, semicolon, tab or space separated, `#`
+/// comments and blank lines skipped, the first other line allowed to be a header.
+/// Returns the path and each row's line number (from 1) and two numbers. The file must
+/// be a regular file of at most [`MAX_TABLE_FILE_BYTES`]. A row that is not two numbers,
+/// or that `accept` refuses, is an error at `key` naming the file, the line, the
+/// offending value (never the whole line) and the `columns` expected; so is a file with
+/// no rows (`what` names the table, `min_rows` is how many it needs).
 fn read_two_column_table(
     ctx: &Ctx,
     study_file: &Path,
     name: &str,
     (section, key): (&str, &str),
-    (what, columns): (&str, &str),
+    (what, columns, min_rows): (&str, &str, usize),
     accept: impl Fn(f64, f64) -> bool,
 ) -> Result<(PathBuf, Vec<TableRow>), StudyError> {
     let path = study_file.parent().unwrap_or(Path::new(".")).join(name);
-    let text = std::fs::read_to_string(&path).map_err(|e| {
-        ctx.err(
-            section,
-            key,
-            format!("cannot read {what} {}: {e}", path.display()),
-        )
-    })?;
+    let text =
+        read_text_file(&path, what, MAX_TABLE_FILE_BYTES).map_err(|m| ctx.err(section, key, m))?;
     let mut rows = Vec::new();
     let mut header_seen = false;
     for (i, line) in text.lines().enumerate() {
@@ -662,25 +940,345 @@ fn read_two_column_table(
             .split([',', ';', '\t', ' '])
             .filter(|s| !s.is_empty())
             .collect();
-        let parsed: Option<Vec<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
-        match parsed {
+        let parsed: Vec<Option<f64>> = cols.iter().map(|c| c.parse::<f64>().ok()).collect();
+        let numbers: Option<Vec<f64>> = parsed.iter().copied().collect();
+        match numbers {
             Some(v) if v.len() == 2 && accept(v[0], v[1]) => rows.push((i + 1, v[0], v[1])),
             // One header line, the first that is not a comment.
             _ if rows.is_empty() && !header_seen => header_seen = true,
             _ => {
+                let found = if cols.len() != 2 {
+                    format!("{} field(s)", cols.len())
+                } else {
+                    let bad = parsed
+                        .iter()
+                        .zip(&cols)
+                        .find(|(p, _)| !p.is_some_and(f64::is_finite))
+                        .map_or(cols[0], |(_, c)| *c);
+                    format!("{} where a finite number belongs", quote_value(bad))
+                };
                 return Err(ctx.err(
                     section,
                     key,
                     format!(
-                        "{}:{}: expected two numbers `{columns}`, got `{line}`",
+                        "{}:{}: expected two numbers `{columns}`, found {found}",
                         path.display(),
                         i + 1
                     ),
-                ))
+                ));
             }
         }
     }
+    if rows.is_empty() {
+        return Err(ctx.err(
+            section,
+            key,
+            format!(
+                "{what} {} holds no rows of two numbers `{columns}` (at least {min_rows} are needed; \
+                 the first line that is not a comment may be a header): is it the right file?",
+                path.display()
+            ),
+        ));
+    }
     Ok((path, rows))
+}
+
+/// Keys of `[study]`.
+const STUDY_KEYS: [&str; 17] = [
+    "name",
+    "samples",
+    "max_samples",
+    "initial_samples",
+    "seed",
+    "camshaft_rpm",
+    "engine_rpm",
+    "revolutions",
+    "settling_revolutions",
+    "backend",
+    "topology",
+    "step_us",
+    "orders",
+    "confidence",
+    "description",
+    "overspeed_engine_rpm",
+    "sampling",
+];
+
+/// Sections every topology may hold besides its own.
+const COMMON_SECTIONS: [&str; 7] = [
+    "study",
+    "cam",
+    "gas",
+    "criteria",
+    "correlation",
+    "rare_event",
+    "sensitivity",
+];
+
+/// Most variants a study (`samples`, `max_samples`) or `--samples` may ask for.
+pub const MAX_SAMPLES: u64 = 1_000_000_000;
+
+/// Largest seed: the study file's integers are signed 64-bit (TOML), so the command line
+/// is held to the same cap.
+pub const MAX_SEED: u64 = i64::MAX as u64;
+
+/// The one check of a seed, for the study file and `--seed` alike.
+///
+/// # Errors
+/// A sentence naming the accepted range.
+pub fn check_seed(seed: u64) -> Result<u64, String> {
+    if seed <= MAX_SEED {
+        Ok(seed)
+    } else {
+        Err(format!(
+            "expected an integer in [0, {MAX_SEED}], got {seed}"
+        ))
+    }
+}
+
+/// The one check of a sample count, for the study file and `--samples` alike.
+///
+/// # Errors
+/// A sentence naming the accepted range.
+pub fn check_samples(samples: u64) -> Result<u64, String> {
+    if (1..=MAX_SAMPLES).contains(&samples) {
+        Ok(samples)
+    } else {
+        Err(format!(
+            "expected an integer in [1, {MAX_SAMPLES}], got {samples}"
+        ))
+    }
+}
+
+/// `"; [valve_sprng] in the file looks like a misspelling of it"` when an unknown
+/// top-level name is near `wanted`, else empty.
+fn misspelt_section(root: &toml::Table, wanted: &str) -> String {
+    let known = |k: &str| {
+        COMMON_SECTIONS.contains(&k)
+            || schema::TOPOLOGIES.iter().any(|t| {
+                schema::topology_sections(t)
+                    .unwrap_or_default()
+                    .iter()
+                    .any(|s| s.name == k)
+            })
+    };
+    root.keys()
+        .filter(|k| !known(k))
+        .find(|k| did_you_mean(k, &[wanted]).is_some())
+        .map(|k| format!("; [{k}] in the file looks like a misspelling of it"))
+        .unwrap_or_default()
+}
+
+/// Every top-level name that is no section of this study is an error: a key written
+/// above the first header (it belongs to no section), or an unknown section, with a
+/// suggestion. `known` is the topology's sections and its name (None when the topology
+/// is not known: then the sections of every topology are accepted here).
+fn check_root_keys(ctx: &Ctx, root: &toml::Table, known: Option<(&[SectionSpec], &str)>) {
+    let all_topologies: Vec<SectionSpec> = schema::TOPOLOGIES
+        .iter()
+        .flat_map(|t| schema::topology_sections(t).unwrap_or_default())
+        .collect();
+    let sections: &[SectionSpec] = match known {
+        Some((s, _)) => s,
+        None => &all_topologies,
+    };
+    let mut names: Vec<&str> = COMMON_SECTIONS.to_vec();
+    names.extend(sections.iter().map(|s| s.name));
+    for (k, v) in root {
+        if names.contains(&k.as_str()) {
+            continue;
+        }
+        if !matches!(v, toml::Value::Table(_) | toml::Value::Array(_)) {
+            // `samples = 16` above `[study]`: TOML reads it as a top-level key.
+            let owner = if STUDY_KEYS.contains(&k.as_str()) {
+                Some("study".to_string())
+            } else {
+                std::iter::once(schema::cam_section())
+                    .chain(sections.iter().cloned())
+                    .find(|s| s.params.iter().any(|p| p.key == k))
+                    .map(|s| s.name.to_string())
+            };
+            let line = find_line(ctx.text, k, None);
+            let advice = match owner {
+                Some(s) => format!("move it under [{s}]"),
+                None => format!("keys belong under a section header ({})", names.join(", ")),
+            };
+            ctx.push(StudyError::new(
+                ctx.file.clone(),
+                line,
+                format!("`{k}`"),
+                format!(
+                    "is written above the first [section] header, where it belongs to no section: {advice}"
+                ),
+            ));
+            continue;
+        }
+        let (what, hint) = match known {
+            Some((_, topology)) => {
+                let other = schema::TOPOLOGIES
+                    .iter()
+                    .find(|t| {
+                        schema::topology_sections(t)
+                            .unwrap_or_default()
+                            .iter()
+                            .any(|s| s.name == k)
+                    })
+                    .filter(|_| did_you_mean(k, &names).is_none());
+                (
+                    format!("unknown section for topology {topology}"),
+                    match other {
+                        Some(t) => format!(" (it belongs to topology {t})"),
+                        None => suggestion(k, &names, true),
+                    },
+                )
+            }
+            None => ("unknown section".to_string(), suggestion(k, &names, true)),
+        };
+        ctx.push(ctx.err(
+            k,
+            "",
+            format!("{what}{hint}; expected: {}", names.join(", ")),
+        ));
+    }
+}
+
+/// Lines (1-based) of every header `header` (e.g. `[[criteria]]`), in order: one pass.
+fn header_lines(lines: &[&str], header: &str) -> Vec<usize> {
+    lines
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.trim().starts_with(header))
+        .map(|(i, _)| i + 1)
+        .collect()
+}
+
+/// Line (1-based) of `key = …` in the block that starts at the header `line` (up to the
+/// next header); the header's line when the key is not written there.
+fn key_line_in_block(lines: &[&str], line: Option<usize>, key: &str) -> Option<usize> {
+    let start = line?;
+    lines
+        .iter()
+        .enumerate()
+        .skip(start)
+        .take_while(|(_, l)| !l.trim_start().starts_with('['))
+        .find(|(_, l)| {
+            l.split_once('=')
+                .is_some_and(|(k, _)| k.trim().trim_matches('"') == key)
+        })
+        .map(|(i, _)| i + 1)
+        .or(line)
+}
+
+/// The header on a line, if it is one: (name, is an array-of-tables header).
+fn parse_header(line: &str) -> Option<(String, bool)> {
+    let l = line.trim();
+    let array = l.starts_with("[[");
+    let inner = l.strip_prefix(if array { "[[" } else { "[" })?;
+    let name = inner.split(']').next()?.trim();
+    let name: String = name
+        .split('.')
+        .map(|p| p.trim().trim_matches('"'))
+        .collect::<Vec<_>>()
+        .join(".");
+    (!name.is_empty()).then_some((name, array))
+}
+
+/// A TOML syntax error, explained where the common mistakes can be recognised: a
+/// section opened twice, a table and an array of tables of one name, a key with no
+/// value, a key written twice.
+fn syntax_error(ctx: &Ctx, e: &toml::de::Error) -> StudyError {
+    let text = ctx.text;
+    let line = e
+        .span()
+        .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+    let lines: Vec<&str> = text.lines().collect();
+    let at = |l: usize| StudyError::new(ctx.file.clone(), Some(l), "(syntax)", String::new());
+    let explained = line.and_then(|l| {
+        let raw = lines.get(l - 1)?;
+        // Headers seen before the error line: first line of each name and kind.
+        let mut tables: BTreeMap<String, usize> = BTreeMap::new();
+        let mut arrays: BTreeMap<String, usize> = BTreeMap::new();
+        let mut current = String::new();
+        let mut keys: BTreeMap<(String, String), usize> = BTreeMap::new();
+        for (i, text_line) in lines.iter().enumerate().take(l - 1) {
+            if let Some((name, array)) = parse_header(text_line) {
+                if array {
+                    arrays.entry(name.clone()).or_insert(i + 1);
+                } else {
+                    tables.entry(name.clone()).or_insert(i + 1);
+                }
+                current = name;
+            } else if let Some((k, _)) = text_line.split_once('=') {
+                let k = k.trim().trim_matches('"').to_string();
+                if !k.starts_with('#') {
+                    keys.entry((current.clone(), k)).or_insert(i + 1);
+                }
+            }
+        }
+        if let Some((name, array)) = parse_header(raw) {
+            let root = name.split('.').next().unwrap_or(&name).to_string();
+            let message = if !array {
+                if let Some(first) = tables.get(&name) {
+                    format!("section [{name}] is opened twice (lines {first} and {l}): write its keys under one [{name}] header")
+                } else if let Some(first) = arrays.get(&root) {
+                    format!("[{name}] cannot follow [[{root}]] (line {first}): `{root}` is a list of tables, so each entry is written under its own [[{root}]] header")
+                } else if let Some((sub, first)) =
+                    tables.iter().find(|(t, _)| t.starts_with(&format!("{name}.")))
+                {
+                    format!("[{name}] is opened after [{sub}] (line {first}) already created it: write [{name}] before its sub-tables, once")
+                } else {
+                    return None;
+                }
+            } else if let Some(first) = tables.get(&name) {
+                format!("[[{name}]] cannot follow [{name}] (line {first}): write `{name}` either as one table [{name}] or as a list of [[{name}]] entries, not both")
+            } else {
+                return None;
+            };
+            let mut err = at(l);
+            err.message = message;
+            return Some(err);
+        }
+        let (k, v) = raw.split_once('=')?;
+        let key = k.trim().trim_matches('"');
+        let v = v.trim();
+        let mut err = at(l);
+        err.key = if current.is_empty() {
+            format!("`{key}`")
+        } else {
+            format!("[{current}] {key}")
+        };
+        let digits = v.trim_start_matches(['+', '-']).replace('_', "");
+        if !digits.is_empty()
+            && digits.bytes().all(|b| b.is_ascii_digit())
+            && v.replace('_', "").parse::<i64>().is_err()
+        {
+            // A study file's integers are signed 64-bit (TOML).
+            err.message = format!(
+                "expected an integer in [0, {MAX_SEED}], got {v}: a study file's integers stop at 2^63 − 1"
+            );
+            return Some(err);
+        }
+        if v.is_empty() || v.starts_with('#') {
+            err.message = format!(
+                "`{key}` has no value after `=`: give a number, a \"string\", an array [ … ] or a table {{ … }}"
+            );
+            return Some(err);
+        }
+        if let Some(first) = keys.get(&(current.clone(), key.to_string())) {
+            err.message =
+                format!("`{key}` is written twice in [{current}] (lines {first} and {l}): keep one");
+            return Some(err);
+        }
+        None
+    });
+    explained.unwrap_or_else(|| {
+        StudyError::new(
+            ctx.file.clone(),
+            line,
+            "(syntax)",
+            format!("not valid TOML: {}", e.message().trim()),
+        )
+    })
 }
 
 /// The `[gas]` keys that give the pressure table rather than a number.
@@ -731,7 +1329,7 @@ fn read_gas_table(
                 study_file,
                 &name,
                 ("gas", "pressure_table"),
-                ("cylinder-pressure table", "crank_deg, pressure_bar"),
+                ("cylinder-pressure table", "crank_deg, pressure_bar", 2),
                 // Non-finite values are CylinderPressure::new's to refuse, by row.
                 |_, _| true,
             )?;
@@ -791,80 +1389,99 @@ fn read_gas_table(
 }
 
 impl Study {
-    /// Reads and validates a study file.
+    /// Reads and validates a study file: a regular file of at most
+    /// [`MAX_STUDY_FILE_BYTES`].
     ///
     /// # Errors
-    /// [`StudyError`] naming file, line, key and what was expected.
+    /// [`StudyError`] naming file, line, key and what was expected (every error of the
+    /// study, see [`StudyError::also`]).
     pub fn load(path: &Path) -> Result<Study, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError {
-            file: path.display().to_string(),
-            line: None,
-            key: "(file)".into(),
-            message: format!("cannot read the study file: {e}"),
-        })?;
+        let text = read_text_file(path, "the study file", MAX_STUDY_FILE_BYTES)
+            .map_err(|m| StudyError::new(path.display().to_string(), None, "(file)", m))?;
         Study::parse(&text, path)
     }
 
     /// Validates study text; `path` names it in errors and anchors relative table files.
     ///
     /// # Errors
-    /// [`StudyError`] naming file, line, key and what was expected.
+    /// [`StudyError`] naming file, line, key and what was expected. Every independent
+    /// error is reported at once (see [`StudyError::also`]): each section's keys, every
+    /// criterion, every unknown section; checks that need a valid earlier part (the
+    /// sampling design needs the toleranced keys) run once that part is valid.
     pub fn parse(text: &str, path: &Path) -> Result<Study, StudyError> {
-        let ctx = Ctx {
-            file: path.display().to_string(),
-            text,
+        let ctx = Ctx::new(path, text);
+        let root: toml::Table = text
+            .parse::<toml::Table>()
+            .map_err(|e| syntax_error(&ctx, &e))?;
+        let fail = |ctx: &Ctx| {
+            ctx.take_errors()
+                .unwrap_or_else(|| ctx.err("study", "", "invalid study"))
         };
-        let root: toml::Table = text.parse::<toml::Table>().map_err(|e| {
-            let line = e
-                .span()
-                .map(|s| text[..s.start.min(text.len())].matches('\n').count() + 1);
-            StudyError {
-                file: ctx.file.clone(),
-                line,
-                key: "(syntax)".into(),
-                message: format!("not valid TOML: {}", e.message()),
-            }
-        })?;
 
-        let study_t = get_table(&ctx, &root, "study")?
-            .ok_or_else(|| ctx.err("study", "", "missing [study] section"))?;
-        const STUDY_KEYS: [&str; 17] = [
-            "name",
-            "samples",
-            "max_samples",
-            "initial_samples",
-            "seed",
-            "camshaft_rpm",
-            "engine_rpm",
-            "revolutions",
-            "settling_revolutions",
-            "backend",
-            "topology",
-            "step_us",
-            "orders",
-            "confidence",
-            "description",
-            "overspeed_engine_rpm",
-            "sampling",
-        ];
+        let study_t = match ctx.keep(get_table(&ctx, &root, "study")) {
+            Some(Some(t)) => t,
+            found => {
+                if found.is_some() {
+                    let hint = misspelt_section(&root, "study");
+                    ctx.push(ctx.err("study", "", format!("missing [study] section{hint}")));
+                }
+                check_root_keys(&ctx, &root, None);
+                return Err(fail(&ctx));
+            }
+        };
         for k in study_t.keys() {
             if !STUDY_KEYS.contains(&k.as_str()) {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     k,
-                    format!("unknown key; [study] accepts: {}", STUDY_KEYS.join(", ")),
+                    format!(
+                        "unknown key{}; [study] accepts: {}",
+                        suggestion(k, &STUDY_KEYS, false),
+                        STUDY_KEYS.join(", ")
+                    ),
                 ));
             }
         }
-        let name = get_string(&ctx, study_t, "study", "name")?
-            .ok_or_else(|| ctx.err("study", "", "missing required key `name`"))?;
+        let required = |key: &str, what: String| {
+            let hint = misspelt_as(study_t, key, &STUDY_KEYS)
+                .map(|k| format!("; `{k}` is written instead: a misspelling of `{key}`?"))
+                .unwrap_or_default();
+            ctx.err(
+                "study",
+                "",
+                format!("missing required key `{key}`{what}{hint}"),
+            )
+        };
+        let name = match ctx.keep(get_string(&ctx, study_t, "study", "name")) {
+            Some(Some(n)) if n.trim().is_empty() => {
+                ctx.push(ctx.err(
+                    "study",
+                    "name",
+                    "expected a study title, got an empty string: every output is titled with it",
+                ));
+                String::new()
+            }
+            Some(Some(n)) => n,
+            Some(None) => {
+                ctx.push(required("name", String::new()));
+                String::new()
+            }
+            None => String::new(),
+        };
         let auto = matches!(study_t.get("samples"), Some(toml::Value::String(a)) if a == "auto");
-        let samples_limit = |key: &str| get_integer(&ctx, study_t, "study", key, 1, 1_000_000_000);
+        let samples_limit =
+            |key: &str| get_integer(&ctx, study_t, "study", key, 1, MAX_SAMPLES as i64);
         let (samples, auto_samples) = if auto {
-            let max = samples_limit("max_samples")?.unwrap_or(100_000) as u64;
-            let initial = samples_limit("initial_samples")?.unwrap_or(256) as u64;
+            let max = ctx
+                .keep(samples_limit("max_samples"))
+                .flatten()
+                .unwrap_or(100_000) as u64;
+            let initial = ctx
+                .keep(samples_limit("initial_samples"))
+                .flatten()
+                .unwrap_or(256) as u64;
             if initial > max {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "initial_samples",
                     format!("expected at most max_samples ({max}), got {initial}"),
@@ -873,7 +1490,7 @@ impl Study {
             (max, Some(AutoSamples { initial, max }))
         } else {
             if let Some(toml::Value::String(other)) = study_t.get("samples") {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "samples",
                     format!("expected an integer or \"auto\", got \"{other}\""),
@@ -881,94 +1498,162 @@ impl Study {
             }
             for key in ["max_samples", "initial_samples"] {
                 if study_t.contains_key(key) {
-                    return Err(ctx.err(
+                    ctx.push(ctx.err(
                         "study",
                         key,
                         "only with samples = \"auto\" (a fixed sample count has no rounds)",
                     ));
                 }
             }
-            let n = samples_limit("samples")?.unwrap_or(1000) as u64;
+            let n = if matches!(study_t.get("samples"), Some(toml::Value::String(_))) {
+                1000
+            } else {
+                ctx.keep(samples_limit("samples")).flatten().unwrap_or(1000) as u64
+            };
             (n, None)
         };
-        let seed = get_integer(&ctx, study_t, "study", "seed", 0, i64::MAX)?.unwrap_or(1) as u64;
-        let speeds = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
-            (Some(v), None) => read_speeds(&ctx, "camshaft_rpm", v)?,
-            (None, Some(v)) => read_speeds(&ctx, "engine_rpm", v)?.into_iter().map(|s| s / 2.0).collect(),
+        let seed = ctx
+            .keep(get_integer(
+                &ctx,
+                study_t,
+                "study",
+                "seed",
+                0,
+                MAX_SEED as i64,
+            ))
+            .flatten()
+            .unwrap_or(1) as u64;
+        let speeds: Option<Vec<f64>> = match (
+            study_t.get("camshaft_rpm"),
+            study_t.get("engine_rpm"),
+        ) {
+            (Some(v), None) => ctx.keep(read_speeds(&ctx, "camshaft_rpm", v)),
+            (None, Some(v)) => ctx
+                .keep(read_speeds(&ctx, "engine_rpm", v))
+                .map(|l| l.into_iter().map(|s| s / 2.0).collect()),
             (Some(_), Some(_)) => {
-                return Err(ctx.err("study", "engine_rpm", "give either camshaft_rpm or engine_rpm, not both"))
+                ctx.push(ctx.err(
+                    "study",
+                    "engine_rpm",
+                    "give either camshaft_rpm or engine_rpm, not both",
+                ));
+                None
             }
             (None, None) => {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "",
                     "missing speeds: give camshaft_rpm (or engine_rpm = 2 × camshaft) as a number, array or range",
-                ))
+                ));
+                None
             }
         };
-        let revolutions =
-            get_integer(&ctx, study_t, "study", "revolutions", 1, 1000)?.unwrap_or(3) as u32;
-        let settling = get_integer(&ctx, study_t, "study", "settling_revolutions", 0, 999)?
+        let revolutions = ctx
+            .keep(get_integer(&ctx, study_t, "study", "revolutions", 1, 1000))
+            .flatten()
+            .unwrap_or(3) as u32;
+        let settling = ctx
+            .keep(get_integer(
+                &ctx,
+                study_t,
+                "study",
+                "settling_revolutions",
+                0,
+                999,
+            ))
+            .flatten()
             .unwrap_or(2) as u32;
         if settling >= revolutions {
-            return Err(ctx.err(
+            ctx.push(ctx.err(
                 "study",
                 "settling_revolutions",
                 format!("must be less than revolutions ({revolutions}) so at least one revolution is measured, got {settling}"),
             ));
         }
-        let backend = match get_string(&ctx, study_t, "study", "backend")?.as_deref() {
+        let backend = match ctx
+            .keep(get_string(&ctx, study_t, "study", "backend"))
+            .flatten()
+            .as_deref()
+        {
             None | Some("auto") => BackendChoice::Auto,
             Some("cpu") => BackendChoice::Cpu,
             Some("gpu") => BackendChoice::Gpu,
             Some(other) => {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "backend",
-                    format!("expected \"cpu\", \"gpu\" or \"auto\", got \"{other}\""),
-                ))
+                    format!(
+                        "expected \"cpu\", \"gpu\" or \"auto\", got \"{other}\"{}",
+                        suggestion(other, &["cpu", "gpu", "auto"], false)
+                    ),
+                ));
+                BackendChoice::Auto
             }
         };
-        let topology = get_string(&ctx, study_t, "study", "topology")?.ok_or_else(|| {
-            ctx.err(
-                "study",
-                "",
-                format!(
-                    "missing required key `topology` (one of {})",
-                    schema::TOPOLOGIES.join(", ")
-                ),
-            )
-        })?;
-        let Some(sections) = schema::topology_sections(&topology) else {
-            return Err(ctx.err(
-                "study",
-                "topology",
-                format!(
-                    "unknown topology \"{topology}\"; expected one of {}",
-                    schema::TOPOLOGIES.join(", ")
-                ),
-            ));
-        };
-        let step = match get_number(&ctx, study_t, "study", "step_us")? {
+        let topology = match ctx.keep(get_string(&ctx, study_t, "study", "topology")) {
+            Some(Some(t)) => Some(t),
+            Some(None) => {
+                ctx.push(required(
+                    "topology",
+                    format!(" (one of {})", schema::TOPOLOGIES.join(", ")),
+                ));
+                None
+            }
             None => None,
-            Some(s) if s > 0.0 && s <= 1000.0 => Some(s * 1e-6),
-            Some(s) => {
-                return Err(ctx.err(
-                    "study",
-                    "step_us",
-                    format!("expected a step in (0, 1000] µs, got {s}"),
-                ))
-            }
         };
-        let orders = get_integer(&ctx, study_t, "study", "orders", 1, 200)?.unwrap_or(12) as usize;
-        let overspeed_engine_rpm = match get_number(&ctx, study_t, "study", "overspeed_engine_rpm")?
+        let sections = topology.as_deref().and_then(|topology| {
+            let s = schema::topology_sections(topology);
+            if s.is_none() {
+                ctx.push(ctx.err(
+                    "study",
+                    "topology",
+                    format!(
+                        "unknown topology \"{topology}\"{}; expected one of {}",
+                        suggestion(topology, &schema::TOPOLOGIES, false),
+                        schema::TOPOLOGIES.join(", ")
+                    ),
+                ));
+            }
+            s
+        });
+        let step = match ctx
+            .keep(get_number(&ctx, study_t, "study", "step_us"))
+            .flatten()
         {
             None => None,
-            Some(r) => {
+            Some(s) if (work::MIN_STEP_US..=work::MAX_STEP_US).contains(&s) => Some(s * 1e-6),
+            Some(s) => {
+                ctx.push(ctx.err(
+                    "study",
+                    "step_us",
+                    format!(
+                        "expected a step in [{}, {}] µs, got {s}{}",
+                        work::MIN_STEP_US,
+                        work::MAX_STEP_US,
+                        if s > 0.0 && s < work::MIN_STEP_US {
+                            " (a valve train's highest natural frequencies, tens of kHz, need steps of about 0.1–2 µs; leave step_us out to have it chosen from the network)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+                None
+            }
+        };
+        let orders = ctx
+            .keep(get_integer(&ctx, study_t, "study", "orders", 1, 200))
+            .flatten()
+            .unwrap_or(12) as usize;
+        let overspeed_engine_rpm = match (
+            ctx.keep(get_number(&ctx, study_t, "study", "overspeed_engine_rpm"))
+                .flatten(),
+            &speeds,
+        ) {
+            (Some(r), Some(speeds)) => {
                 let lo = speeds.iter().copied().fold(f64::INFINITY, f64::min) * 2.0;
                 let hi = speeds.iter().copied().fold(0.0, f64::max) * 2.0;
                 if !(r.is_finite() && r >= lo && r <= hi) {
-                    return Err(ctx.err(
+                    ctx.push(ctx.err(
                         "study",
                         "overspeed_engine_rpm",
                         format!(
@@ -979,21 +1664,26 @@ impl Study {
                 }
                 Some(r)
             }
+            _ => None,
         };
-        let confidence = match get_number(&ctx, study_t, "study", "confidence")? {
+        let confidence = match ctx
+            .keep(get_number(&ctx, study_t, "study", "confidence"))
+            .flatten()
+        {
             None => 0.95,
             Some(c) if c > 0.5 && c < 1.0 => c,
             Some(c) => {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "confidence",
                     format!("expected a confidence in (0.5, 1), got {c}"),
-                ))
+                ));
+                0.95
             }
         };
         if let Some(v) = study_t.get("description") {
             if !matches!(v, toml::Value::String(_)) {
-                return Err(ctx.err(
+                ctx.push(ctx.err(
                     "study",
                     "description",
                     format!("expected a string, got {}", type_name(v)),
@@ -1002,72 +1692,113 @@ impl Study {
         }
 
         // [cam]
-        let cam_t = get_table(&ctx, &root, "cam")?
-            .ok_or_else(|| ctx.err("cam", "", "missing [cam] section"))?;
-        let cam_spec = schema::cam_section();
-        let law_name = get_string(&ctx, cam_t, "cam", "law")?.ok_or_else(|| {
-            ctx.err(
-                "cam",
-                "",
-                "missing required key `law` (\"cycloidal\", \"polynomial_345\" or \"table\")",
-            )
-        })?;
-        let mut cam_spec_eff = cam_spec.clone();
-        let cam_law = match law_name.as_str() {
-            "cycloidal" => CamLawChoice::Cycloidal,
-            "polynomial_345" => CamLawChoice::Polynomial345,
-            "table" => {
-                let file = get_string(&ctx, cam_t, "cam", "table_file")?
-                    .ok_or_else(|| ctx.err("cam", "law", "law = \"table\" needs table_file = \"lift.csv\""))?;
-                let (angles_rad, lift_m) = read_lift_table(&ctx, path, &file)?;
-                // A measured table defines the lift and the event: those keys are not used.
-                for ps in &mut cam_spec_eff.params {
-                    if matches!(ps.key, "lift_mm" | "rise_deg" | "return_deg") {
-                        ps.default = Some(0.0);
-                        ps.rule = Rule::NonNegative;
+        let mut cam_law = CamLawChoice::Cycloidal;
+        let mut profile_error_order = 30;
+        let mut cam = Section::new();
+        match ctx.keep(get_table(&ctx, &root, "cam")) {
+            None => {}
+            Some(None) => {
+                let hint = misspelt_section(&root, "cam");
+                ctx.push(ctx.err("cam", "", format!("missing [cam] section{hint}")));
+            }
+            Some(Some(cam_t)) => {
+                let cam_spec = schema::cam_section();
+                let cam_text_keys = ["law", "table_file", "profile_error_order"];
+                let mut cam_known: Vec<&str> = cam_spec.params.iter().map(|p| p.key).collect();
+                cam_known.extend_from_slice(&cam_text_keys);
+                let mut cam_spec_eff = cam_spec.clone();
+                match ctx.keep(get_string(&ctx, cam_t, "cam", "law")) {
+                    None => {}
+                    Some(None) => {
+                        let hint = misspelt_as(cam_t, "law", &cam_known)
+                            .map(|k| format!("; `{k}` is written instead: a misspelling of `law`?"))
+                            .unwrap_or_default();
+                        ctx.push(ctx.err(
+                            "cam",
+                            "",
+                            format!("missing required key `law` (\"cycloidal\", \"polynomial_345\" or \"table\"){hint}"),
+                        ));
                     }
+                    Some(Some(law_name)) => match law_name.as_str() {
+                        "cycloidal" => cam_law = CamLawChoice::Cycloidal,
+                        "polynomial_345" => cam_law = CamLawChoice::Polynomial345,
+                        "table" => {
+                            // A measured table defines the lift and the event: those keys are not used.
+                            for ps in &mut cam_spec_eff.params {
+                                if matches!(ps.key, "lift_mm" | "rise_deg" | "return_deg") {
+                                    ps.default = Some(0.0);
+                                    ps.rule = Rule::NonNegative;
+                                }
+                            }
+                            match ctx.keep(get_string(&ctx, cam_t, "cam", "table_file")) {
+                                None => {}
+                                Some(None) => ctx.push(ctx.err(
+                                    "cam",
+                                    "law",
+                                    "law = \"table\" needs table_file = \"lift.csv\"",
+                                )),
+                                Some(Some(file)) => {
+                                    if let Some((angles_rad, lift_m)) =
+                                        ctx.keep(read_lift_table(&ctx, path, &file))
+                                    {
+                                        cam_law = CamLawChoice::Table { angles_rad, lift_m };
+                                    }
+                                }
+                            }
+                        }
+                        other => ctx.push(ctx.err(
+                            "cam",
+                            "law",
+                            format!(
+                                "unknown cam law \"{other}\"{}; expected \"cycloidal\", \"polynomial_345\" or \"table\"",
+                                suggestion(other, &["cycloidal", "polynomial_345", "table"], false)
+                            ),
+                        )),
+                    },
                 }
-                CamLawChoice::Table { angles_rad, lift_m }
+                let table_law =
+                    matches!(cam_t.get("law"), Some(toml::Value::String(l)) if l == "table");
+                if !table_law && cam_t.contains_key("table_file") {
+                    ctx.push(ctx.err(
+                        "cam",
+                        "table_file",
+                        "table_file is only used with law = \"table\"",
+                    ));
+                }
+                profile_error_order = ctx
+                    .keep(get_integer(
+                        &ctx,
+                        cam_t,
+                        "cam",
+                        "profile_error_order",
+                        1,
+                        1000,
+                    ))
+                    .flatten()
+                    .unwrap_or(30) as u32;
+                cam = read_section(&ctx, &cam_spec_eff, cam_t, &cam_text_keys);
             }
-            other => {
-                return Err(ctx.err(
-                    "cam",
-                    "law",
-                    format!("unknown cam law \"{other}\"; expected \"cycloidal\", \"polynomial_345\" or \"table\""),
-                ))
-            }
-        };
-        if !matches!(cam_law, CamLawChoice::Table { .. }) && cam_t.contains_key("table_file") {
-            return Err(ctx.err(
-                "cam",
-                "table_file",
-                "table_file is only used with law = \"table\"",
-            ));
         }
-        let profile_error_order =
-            get_integer(&ctx, cam_t, "cam", "profile_error_order", 1, 1000)?.unwrap_or(30) as u32;
-        let cam = read_section(
-            &ctx,
-            &cam_spec_eff,
-            cam_t,
-            &["law", "table_file", "profile_error_order"],
-        )?;
 
         // Component sections.
         let mut components = BTreeMap::new();
-        for spec in &sections {
-            match get_table(&ctx, &root, spec.name)? {
-                Some(t) => {
-                    components.insert(spec.name.to_string(), read_section(&ctx, spec, t, &[])?);
+        for spec in sections.iter().flatten() {
+            match ctx.keep(get_table(&ctx, &root, spec.name)) {
+                None => {}
+                Some(Some(t)) => {
+                    components.insert(spec.name.to_string(), read_section(&ctx, spec, t, &[]));
                 }
-                None if spec.optional => {}
-                None => {
-                    return Err(ctx.err(
+                Some(None) if spec.optional => {}
+                Some(None) => {
+                    let hint = misspelt_section(&root, spec.name);
+                    ctx.push(ctx.err(
                         spec.name,
                         "",
                         format!(
-                            "missing section [{}] ({}) required by topology {topology}",
-                            spec.name, spec.doc
+                            "missing section [{}] ({}) required by topology {}{hint}",
+                            spec.name,
+                            spec.doc,
+                            topology.as_deref().unwrap_or_default()
                         ),
                     ))
                 }
@@ -1075,13 +1806,12 @@ impl Study {
         }
 
         // [gas] (optional, any topology).
-        let gas_pressure = match get_table(&ctx, &root, "gas")? {
+        let gas_pressure = match ctx.keep(get_table(&ctx, &root, "gas")).flatten() {
             Some(t) => {
                 let spec = schema::gas_section();
-                let section = read_section(&ctx, &spec, t, &GAS_TABLE_KEYS)?;
-                let pressure = read_gas_table(&ctx, path, t)?;
+                let section = read_section(&ctx, &spec, t, &GAS_TABLE_KEYS);
                 components.insert("gas".to_string(), section);
-                Some(pressure)
+                ctx.keep(read_gas_table(&ctx, path, t))
             }
             None => None,
         };
@@ -1089,90 +1819,102 @@ impl Study {
         // Criteria.
         let mut criteria = Vec::new();
         if let Some(v) = root.get("criteria") {
-            let toml::Value::Array(items) = v else {
-                return Err(ctx.err(
+            match v {
+                toml::Value::Array(items) => {
+                    let lines: Vec<&str> = text.lines().collect();
+                    let headers = header_lines(&lines, "[[criteria]]");
+                    for (i, item) in items.iter().enumerate() {
+                        let line = headers.get(i).copied();
+                        let toml::Value::Table(t) = item else {
+                            ctx.push(StudyError::new(
+                                ctx.file.clone(),
+                                line,
+                                format!("[[criteria]] #{}", i + 1),
+                                "each [[criteria]] entry must be a table",
+                            ));
+                            continue;
+                        };
+                        let c = read_criterion(
+                            &ctx,
+                            t,
+                            (i, line, lines.as_slice()),
+                            confidence,
+                            speeds.as_deref(),
+                        );
+                        if let Some(c) = ctx.keep(c) {
+                            criteria.push(c);
+                        }
+                    }
+                }
+                _ => ctx.push(ctx.err(
                     "criteria",
                     "",
-                    "criteria are written as [[criteria]] tables",
-                ));
-            };
-            for (i, item) in items.iter().enumerate() {
-                let toml::Value::Table(t) = item else {
-                    return Err(ctx.err("criteria", "", "each [[criteria]] entry must be a table"));
-                };
-                criteria.push(read_criterion(&ctx, t, i, confidence, &speeds)?);
+                    "criteria are written as [[criteria]] tables (one [[criteria]] header per criterion), not as a [criteria] table",
+                )),
             }
         }
 
-        let sobol_base_samples = match get_table(&ctx, &root, "sensitivity")? {
+        let sobol_base_samples = match ctx.keep(get_table(&ctx, &root, "sensitivity")).flatten() {
             None => None,
             Some(t) => {
+                const KEYS: [&str; 2] = ["method", "base_samples"];
                 for k in t.keys() {
-                    if !["method", "base_samples"].contains(&k.as_str()) {
-                        return Err(ctx.err(
+                    if !KEYS.contains(&k.as_str()) {
+                        ctx.push(ctx.err(
                             "sensitivity",
                             k,
-                            "unknown key; [sensitivity] accepts: method, base_samples",
+                            format!(
+                                "unknown key{}; [sensitivity] accepts: method, base_samples",
+                                suggestion(k, &KEYS, false)
+                            ),
                         ));
                     }
                 }
-                match get_string(&ctx, t, "sensitivity", "method")?.as_deref() {
-                    Some("sobol") => {}
-                    Some(other) => {
-                        return Err(ctx.err(
+                match ctx.keep(get_string(&ctx, t, "sensitivity", "method")) {
+                    None | Some(Some(_)) => {}
+                    Some(None) => ctx.push(ctx.err(
+                        "sensitivity",
+                        "",
+                        "missing required key `method` (\"sobol\")",
+                    )),
+                }
+                if let Some(toml::Value::String(other)) = t.get("method") {
+                    if other != "sobol" {
+                        ctx.push(ctx.err(
                             "sensitivity",
                             "method",
                             format!("expected \"sobol\", got \"{other}\""),
-                        ))
-                    }
-                    None => {
-                        return Err(ctx.err(
-                            "sensitivity",
-                            "",
-                            "missing required key `method` (\"sobol\")",
-                        ))
+                        ));
                     }
                 }
                 Some(
-                    get_integer(&ctx, t, "sensitivity", "base_samples", 2, 10_000_000)?
-                        .unwrap_or(256) as u64,
+                    ctx.keep(get_integer(
+                        &ctx,
+                        t,
+                        "sensitivity",
+                        "base_samples",
+                        2,
+                        10_000_000,
+                    ))
+                    .flatten()
+                    .unwrap_or(256) as u64,
                 )
             }
         };
 
         // Unknown sections last, so a typo in a section name is reported as such.
-        for k in root.keys() {
-            const TOP: [&str; 7] = [
-                "study",
-                "cam",
-                "gas",
-                "criteria",
-                "correlation",
-                "rare_event",
-                "sensitivity",
-            ];
-            let known = TOP.contains(&k.as_str()) || sections.iter().any(|s| s.name == k);
-            if !known {
-                let mut names: Vec<&str> = TOP.to_vec();
-                names.extend(sections.iter().map(|s| s.name));
-                return Err(ctx.err(
-                    k,
-                    "",
-                    format!(
-                        "unknown section for topology {topology}; expected: {}",
-                        names.join(", ")
-                    ),
-                ));
-            }
-        }
+        check_root_keys(&ctx, &root, sections.as_deref().zip(topology.as_deref()));
 
-        if auto_samples.is_some() && criteria.is_empty() {
-            return Err(ctx.err(
+        if auto_samples.is_some() && root.get("criteria").is_none() {
+            ctx.push(ctx.err(
                 "study",
                 "samples",
                 "samples = \"auto\" samples until every criterion is decided, but the study has no [[criteria]]: give a sample count or add criteria",
             ));
         }
+        let (Some(speeds), Some(topology), false) = (speeds, topology, ctx.failed()) else {
+            return Err(fail(&ctx));
+        };
         let echo = serde_json::to_value(&root).unwrap_or(serde_json::Value::Null);
         let mut study = Study {
             file: path.to_path_buf(),
@@ -1200,7 +1942,7 @@ impl Study {
             echo,
             source: text.to_string(),
         };
-        // The design names toleranced parameters: read it once the sections are known.
+        // The design names toleranced parameters: read it once the sections are valid.
         let tolerances = study.tolerances();
         let is_key = |p: &str| {
             p.split_once('.')
@@ -1223,11 +1965,7 @@ impl Study {
 
     /// Builds a [`StudyError`] about a key of this study (for checks made after parsing).
     pub fn error(&self, section: &str, key: &str, message: impl Into<String>) -> StudyError {
-        let ctx = Ctx {
-            file: self.file.display().to_string(),
-            text: &self.source,
-        };
-        ctx.err(section, key, message)
+        Ctx::new(&self.file, &self.source).err(section, key, message)
     }
 
     /// Every scattered parameter, in a fixed order (schema order: cam first, then the
@@ -1268,12 +2006,16 @@ impl Study {
     }
 }
 
+/// Reads the `index`-th `[[criteria]]` table (0-based) whose header is at `line`;
+/// `lines` is the study text split into lines (for the line of each key), `speeds` the
+/// study's speeds when they are valid. Unknown keys are recorded in `ctx` and reading
+/// goes on; the first other error is returned.
 fn read_criterion(
     ctx: &Ctx,
     t: &toml::Table,
-    index: usize,
+    (index, line, lines): (usize, Option<usize>, &[&str]),
     default_confidence: f64,
-    speeds: &[f64],
+    speeds: Option<&[f64]>,
 ) -> Result<Criterion, StudyError> {
     const KEYS: [&str; 8] = [
         "name",
@@ -1285,18 +2027,23 @@ fn read_criterion(
         "confidence",
         "camshaft_rpm",
     ];
-    let line = nth_criteria_line(ctx.text, index);
-    let here = |key: &str, m: String| StudyError {
-        file: ctx.file.clone(),
-        line,
-        key: format!("[[criteria]] #{} {key}", index + 1),
-        message: m,
+    let here = |key: &str, m: String| {
+        StudyError::new(
+            ctx.file.clone(),
+            key_line_in_block(lines, line, key),
+            format!("[[criteria]] #{} {key}", index + 1),
+            m,
+        )
     };
     for k in t.keys() {
         if !KEYS.contains(&k.as_str()) {
-            return Err(here(
+            ctx.push(here(
                 k,
-                format!("unknown key; [[criteria]] accepts: {}", KEYS.join(", ")),
+                format!(
+                    "unknown key{}; [[criteria]] accepts: {}",
+                    suggestion(k, &KEYS, false),
+                    KEYS.join(", ")
+                ),
             ));
         }
     }
@@ -1312,14 +2059,26 @@ fn read_criterion(
             None => Ok(None),
             Some(v) => match value_as_f64(v) {
                 Some(x) if x.is_finite() => Ok(Some(x)),
-                _ => Err(here(
-                    k,
-                    format!("expected a finite number, got {}", type_name(v)),
-                )),
+                Some(x) => Err(here(k, format!("expected a finite number, got {x}"))),
+                None => Err(here(k, format!("expected a number, got {}", type_name(v)))),
             },
         }
     };
-    let name = s("name")?.ok_or_else(|| here("name", "missing required key `name`".into()))?;
+    let name = match s("name")? {
+        None => {
+            let hint = misspelt_as(t, "name", &KEYS)
+                .map(|k| format!("; `{k}` is written instead: a misspelling of `name`?"))
+                .unwrap_or_default();
+            return Err(here("name", format!("missing required key `name` (the criterion's title in the report){hint}")));
+        }
+        Some(n) if n.trim().is_empty() => {
+            return Err(here(
+                "name",
+                "expected the criterion's title, got an empty string: the report and the JUnit file name each criterion by it".into(),
+            ))
+        }
+        Some(n) => n,
+    };
     let (limit, below) = match (n("below")?, n("above")?) {
         (Some(l), None) => (l, true),
         (None, Some(l)) => (l, false),
@@ -1370,16 +2129,51 @@ fn read_criterion(
     let speeds_camshaft_rpm = match t.get("camshaft_rpm") {
         None => Vec::new(),
         Some(v) => {
-            let list: Vec<f64> = match v {
-                toml::Value::Array(a) => a.iter().filter_map(value_as_f64).collect(),
-                o => value_as_f64(o).into_iter().collect(),
+            let items: Vec<&toml::Value> = match v {
+                toml::Value::Array(a) => a.iter().collect(),
+                o => vec![o],
             };
-            for s in &list {
-                if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
-                    return Err(here(
-                        "camshaft_rpm",
-                        format!("{s} rpm is not one of the study's speeds {speeds:?}"),
-                    ));
+            if items.is_empty() {
+                return Err(here(
+                    "camshaft_rpm",
+                    "expected one or more of the study's speeds, got an empty list: leave camshaft_rpm out to judge the criterion at every speed".into(),
+                ));
+            }
+            let mut list = Vec::with_capacity(items.len());
+            for (i, x) in items.iter().enumerate() {
+                match value_as_f64(x) {
+                    Some(s) if s.is_finite() => list.push(s),
+                    _ => {
+                        return Err(here(
+                            "camshaft_rpm",
+                            format!(
+                                "entry {}: expected a speed in rpm, got {}",
+                                i + 1,
+                                type_name(x)
+                            ),
+                        ))
+                    }
+                }
+            }
+            if let Some((i, j)) = first_repeat(&list) {
+                return Err(here(
+                    "camshaft_rpm",
+                    format!(
+                        "{} rpm is listed twice (entries {} and {})",
+                        list[j],
+                        i + 1,
+                        j + 1
+                    ),
+                ));
+            }
+            if let Some(speeds) = speeds {
+                for s in &list {
+                    if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
+                        return Err(here(
+                            "camshaft_rpm",
+                            format!("{s} rpm is not one of the study's speeds {speeds:?}"),
+                        ));
+                    }
                 }
             }
             list
@@ -1394,12 +2188,4 @@ fn read_criterion(
         speeds_camshaft_rpm,
         line,
     })
-}
-
-fn nth_criteria_line(text: &str, index: usize) -> Option<usize> {
-    text.lines()
-        .enumerate()
-        .filter(|(_, l)| l.trim().starts_with("[[criteria]]"))
-        .nth(index)
-        .map(|(i, _)| i + 1)
 }

@@ -1,0 +1,199 @@
+//! The work a study asks for, bounded before anything is integrated, and the run time it
+//! will take.
+//!
+//! Contract: a variant-step is one integration step of one variant at one speed. The
+//! work of a study is `Σ over speeds of steps per revolution × revolutions × variants`
+//! (the Sobol design's extra variants included). [`check`] refuses, with a
+//! [`StudyError`] naming the key that drives it, a study whose excitation table of one
+//! speed would not fit in memory ([`MAX_STEPS_PER_REVOLUTION`]) or whose total work no
+//! machine finishes ([`MAX_VARIANT_STEPS`]); otherwise it returns the [`WorkEstimate`]
+//! `valvetol check` prints, with the run time on the CPU backend from a measured cost.
+//! The step itself is bounded where the study is read ([`MIN_STEP_US`]).
+
+use crate::integrate::plan::SpeedPlan;
+use crate::study::{Study, StudyError};
+
+/// Smallest `step_us`, µs. RK4 at `ω·Δt = 0.25` (the automatic step) resolves a mode of
+/// `0.25 / (2π · 10 ns) ≈ 4 MHz`; a valve train's highest natural frequencies are tens
+/// of kHz (seed 000, table 3: 20 168 Hz), so a smaller step only multiplies the work
+/// (`step_us = 1e-6` asked for 6e10 steps per revolution at 1000 rpm and a 12 TB table).
+pub const MIN_STEP_US: f64 = 0.01;
+
+/// Largest `step_us`, µs.
+pub const MAX_STEP_US: f64 = 1000.0;
+
+/// Most integration steps per camshaft revolution. The excitation table holds two
+/// 104-byte points per step, so 2e6 steps are a table of about 420 MB per speed. That
+/// still allows a 0.1 µs step at 300 camshaft rpm (idle) or the automatic step of a
+/// train stiff to 100 kHz at 150 rpm; anything finer is a mistaken step or speed.
+pub const MAX_STEPS_PER_REVOLUTION: usize = 2_000_000;
+
+/// Most variant-steps a study may ask for: 1e15 is about 28 hours of one H100 at the
+/// design's target of 1e10 variant-steps/s, and years of the CPU backend. A larger study
+/// is a mistake (or is split into several studies, e.g. by speed, or sampled with
+/// `[rare_event]` importance sampling, which needs far fewer variants).
+pub const MAX_VARIANT_STEPS: f64 = 1e15;
+
+/// Measured cost of the CPU backend, seconds of wall time per variant-step per
+/// coordinate of the network (the right-hand side and the metrics grow about linearly
+/// with the network). Measured once with a timed `valvetol run --backend cpu` (release
+/// build) of the shipped `studies/seed000_healthy.toml` (rocker-roller, 8 coordinates,
+/// 400 variants × 3 revolutions × 46 080 steps at 800 rpm = 5.53e7 variant-steps) on the
+/// development machine, a 2-core AMD EPYC (AVX-512): see [`MEASURED_CPU_S_PER_VS`].
+pub const CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE: f64 = MEASURED_CPU_S_PER_VS / 8.0;
+
+/// Whole-run cost per variant-step of the 8-coordinate seed 000 train: the run took
+/// 10.2 s of CPU time (user; sampling, equilibrium and writing the results included) on
+/// its 2 rayon threads, so 10.2 s / 2 / 5.53e7 = 9.2e-8 s of wall time when both cores
+/// are free. The machine was shared (load average about 12) during the measurement, so
+/// its wall time, 44 s, was not used; the README's idle-machine figure for the same
+/// study (7.3 s at load 2, 1.3e-7 s per variant-step) agrees within that load.
+pub const MEASURED_CPU_S_PER_VS: f64 = 9.2e-8;
+
+/// The machine the CPU cost was measured on, for the message `check` prints.
+pub const CPU_COST_MACHINE: &str = "the 2-core AMD EPYC development machine";
+
+/// What a study asks the integrator to do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkEstimate {
+    /// Variants integrated at each speed (Sobol design rows included).
+    pub variants: u64,
+    /// Speeds.
+    pub speeds: usize,
+    /// Largest steps per revolution of any speed.
+    pub max_steps_per_revolution: usize,
+    /// Total variant-steps.
+    pub variant_steps: f64,
+    /// Estimated wall time on the CPU backend of [`CPU_COST_MACHINE`], s.
+    pub cpu_seconds: f64,
+}
+
+/// Variants integrated at each speed: the samples, plus the Sobol pick-freeze design's
+/// `(tolerances + 2) × base_samples` rows where `[sensitivity]` asks for it.
+pub fn variants_per_speed(study: &Study) -> u64 {
+    let sobol = study
+        .sobol_base_samples
+        .map_or(0, |n| n.saturating_mul(study.tolerances().len() as u64 + 2));
+    study.samples.saturating_add(sobol)
+}
+
+/// Counts the work of `study` on `plans` for a network of `coordinates` coordinates.
+pub fn estimate(study: &Study, plans: &[SpeedPlan], coordinates: usize) -> WorkEstimate {
+    let variants = variants_per_speed(study);
+    let variant_steps: f64 = plans
+        .iter()
+        .map(|p| p.steps_per_revolution as f64 * p.revolutions as f64 * variants as f64)
+        .sum();
+    WorkEstimate {
+        variants,
+        speeds: plans.len(),
+        max_steps_per_revolution: plans
+            .iter()
+            .map(|p| p.steps_per_revolution)
+            .max()
+            .unwrap_or(0),
+        variant_steps,
+        cpu_seconds: variant_steps
+            * coordinates.max(1) as f64
+            * CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE,
+    }
+}
+
+/// Refuses a time grid finer than [`MAX_STEPS_PER_REVOLUTION`].
+///
+/// # Errors
+/// A sentence with the speed, the step and what to change; `step_given` says whether the
+/// step came from `step_us` (else from the network's highest natural frequency).
+pub fn check_steps_per_revolution(plan: &SpeedPlan, step_given: bool) -> Result<(), String> {
+    if plan.steps_per_revolution <= MAX_STEPS_PER_REVOLUTION {
+        return Ok(());
+    }
+    let source = if step_given {
+        "step_us"
+    } else {
+        "the network's highest natural frequency"
+    };
+    Err(format!(
+        "at {} camshaft rpm a step of {:.4} µs (from {source}) takes {:.3e} steps per revolution, \
+         more than the limit of {MAX_STEPS_PER_REVOLUTION:.0e} (its excitation table alone would \
+         need {:.1} GB): use a higher speed or a larger step",
+        plan.camshaft_rpm,
+        plan.step * 1e6,
+        plan.steps_per_revolution as f64,
+        plan.steps_per_revolution as f64 * 2.0 * 104.0 / 1e9
+    ))
+}
+
+/// Bounds the work of `study` on `plans` before anything is integrated.
+///
+/// # Errors
+/// [`StudyError`] at `[study] step_us` (or the speed key, when the step is automatic)
+/// for a grid finer than [`MAX_STEPS_PER_REVOLUTION`], and at `[study] samples` for more
+/// than [`MAX_VARIANT_STEPS`] in all.
+pub fn check(
+    study: &Study,
+    plans: &[SpeedPlan],
+    coordinates: usize,
+) -> Result<WorkEstimate, StudyError> {
+    let engine = study
+        .echo
+        .get("study")
+        .is_some_and(|s| s.get("engine_rpm").is_some());
+    let speed_key = if engine { "engine_rpm" } else { "camshaft_rpm" };
+    for p in plans {
+        check_steps_per_revolution(p, study.step.is_some()).map_err(|m| {
+            study.error(
+                "study",
+                if study.step.is_some() {
+                    "step_us"
+                } else {
+                    speed_key
+                },
+                m,
+            )
+        })?;
+    }
+    let w = estimate(study, plans, coordinates);
+    if w.variant_steps > MAX_VARIANT_STEPS {
+        return Err(study.error(
+            "study",
+            "samples",
+            format!(
+                "{} variants × {} speed(s) × {} revolutions × up to {} steps per revolution = {:.2e} variant-steps, \
+                 more than the limit of {MAX_VARIANT_STEPS:.0e} (about a day of an H100, {} of the CPU backend): \
+                 use fewer samples, speeds or revolutions, split the speeds into several studies, or estimate a \
+                 small probability with [rare_event]",
+                w.variants,
+                w.speeds,
+                study.revolutions,
+                w.max_steps_per_revolution,
+                w.variant_steps,
+                describe_duration(w.cpu_seconds)
+            ),
+        ));
+    }
+    Ok(w)
+}
+
+/// A duration in words: `42 s`, `3.5 min`, `2.1 h`, `4.0 days`, `3.2 years`.
+pub fn describe_duration(seconds: f64) -> String {
+    const MIN: f64 = 60.0;
+    const HOUR: f64 = 3600.0;
+    const DAY: f64 = 86_400.0;
+    const YEAR: f64 = 365.25 * DAY;
+    if !seconds.is_finite() {
+        "forever".to_string()
+    } else if seconds < 1.0 {
+        "under a second".to_string()
+    } else if seconds < 2.0 * MIN {
+        format!("{seconds:.0} s")
+    } else if seconds < 2.0 * HOUR {
+        format!("{:.1} min", seconds / MIN)
+    } else if seconds < 2.0 * DAY {
+        format!("{:.1} h", seconds / HOUR)
+    } else if seconds < YEAR {
+        format!("{:.1} days", seconds / DAY)
+    } else {
+        format!("{:.1} years", seconds / YEAR)
+    }
+}

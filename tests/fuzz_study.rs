@@ -1,6 +1,6 @@
 //! Property test of the study parser and validator: random and mutated study texts never
-//! panic `Study::parse` + `Model::new` + `runner::plans` (+ the memory check), and every
-//! error names the file first. Bounded (256 cases per property, `VALVETOL_FUZZ_CASES`
+//! panic `Study::parse` + `Model::new` + `runner::plans` (+ the memory and work checks),
+//! and every error line names the file first. Bounded (256 cases per property, `VALVETOL_FUZZ_CASES`
 //! for a longer search) so it runs in seconds in CI.
 
 mod common;
@@ -14,8 +14,9 @@ use valvetol::study::Study;
 
 const FILE: &str = "fuzz.toml";
 
-/// Validates `text` as `fuzz.toml`; panics (failing the property) on a panic inside, or
-/// on an error that does not start with the file name.
+/// Validates `text` as `fuzz.toml` (parse, model, plans, memory and work bounds); fails
+/// the property on a panic inside, or on an error line that does not start with the file
+/// name.
 fn check(text: &str) -> Result<(), TestCaseError> {
     let outcome = std::panic::catch_unwind(|| {
         Study::parse(text, Path::new(FILE))
@@ -32,9 +33,12 @@ fn check(text: &str) -> Result<(), TestCaseError> {
     });
     match outcome {
         Err(_) => Err(TestCaseError::fail(format!("panicked on:\n{text}"))),
-        Ok(Some(msg)) if !msg.starts_with(&format!("{FILE}:")) => Err(TestCaseError::fail(
-            format!("error `{msg}` does not start with the file name; text:\n{text}"),
-        )),
+        // A study with several errors prints one per line: each names the file.
+        Ok(Some(msg)) if !msg.lines().all(|l| l.starts_with(&format!("{FILE}:"))) => {
+            Err(TestCaseError::fail(format!(
+                "error `{msg}` has a line that does not start with the file name; text:\n{text}"
+            )))
+        }
         Ok(_) => Ok(()),
     }
 }

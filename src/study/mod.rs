@@ -3,8 +3,13 @@
 //!
 //! Contract: [`Study::load`] either returns a study whose every value obeys its rule over
 //! its whole distribution, or a [`StudyError`] naming the file, the line (where the key is
-//! written), the key and what was expected. It never panics on any input. Unknown
-//! sections and keys are rejected. The key reference is [`schema`].
+//! written), the key and what was expected — every independent error of the study at
+//! once, in file order ([`StudyError::also`]). It never panics on any input. Unknown
+//! sections and keys are rejected, with a suggestion for a near miss ([`did_you_mean`]).
+//! Files are read only when they are regular files within a size cap
+//! ([`read_text_file`]); table files are resolved against the study's folder, and an
+//! error quotes at most the offending value of a file, never a whole line. The key
+//! reference is [`schema`]; the bound on the work a study asks for is [`work`].
 
 pub mod design;
 pub mod param;
@@ -1083,7 +1088,11 @@ fn check_root_keys(ctx: &Ctx, root: &toml::Table, known: Option<(&[SectionSpec],
         None => &all_topologies,
     };
     let mut names: Vec<&str> = COMMON_SECTIONS.to_vec();
-    names.extend(sections.iter().map(|s| s.name));
+    for s in sections {
+        if !names.contains(&s.name) {
+            names.push(s.name);
+        }
+    }
     for (k, v) in root {
         if names.contains(&k.as_str()) {
             continue;
@@ -1846,10 +1855,13 @@ impl Study {
                         }
                     }
                 }
-                _ => ctx.push(ctx.err(
-                    "criteria",
-                    "",
-                    "criteria are written as [[criteria]] tables (one [[criteria]] header per criterion), not as a [criteria] table",
+                _ => ctx.push(StudyError::new(
+                    ctx.file.clone(),
+                    text.lines()
+                        .position(|l| l.trim_start().starts_with("[criteria"))
+                        .map(|i| i + 1),
+                    "[criteria]",
+                    "criteria are written as [[criteria]] tables (one [[criteria]] header per criterion), not as a [criteria] or [criteria.name] table",
                 )),
             }
         }
@@ -2035,17 +2047,24 @@ fn read_criterion(
             m,
         )
     };
-    for k in t.keys() {
-        if !KEYS.contains(&k.as_str()) {
-            ctx.push(here(
-                k,
-                format!(
-                    "unknown key{}; [[criteria]] accepts: {}",
-                    suggestion(k, &KEYS, false),
-                    KEYS.join(", ")
-                ),
-            ));
+    for (k, v) in t {
+        if KEYS.contains(&k.as_str()) {
+            continue;
         }
+        let message = if matches!(v, toml::Value::Table(_)) {
+            format!(
+                "is a table: a [criteria.{k}] header after [[criteria]] adds it to the criterion above; \
+                 a criterion holds only keys ({}), and each new criterion starts with its own [[criteria]] header",
+                KEYS.join(", ")
+            )
+        } else {
+            format!(
+                "unknown key{}; [[criteria]] accepts: {}",
+                suggestion(k, &KEYS, false),
+                KEYS.join(", ")
+            )
+        };
+        ctx.push(here(k, message));
     }
     let s = |k: &str| -> Result<Option<String>, StudyError> {
         match t.get(k) {

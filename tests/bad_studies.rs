@@ -422,9 +422,17 @@ fn the_work_bound_names_its_key_and_a_study_within_it_passes() {
     assert_eq!(w.variant_steps, 16.0 * 2.0 * steps as f64);
     assert_eq!(w.max_steps_per_revolution, steps);
     // The estimate is the measured cost times the work and the network's size.
-    let expect = w.variant_steps
-        * m.nominal.coordinates.len() as f64
-        * work::CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE;
+    let expect = w.variant_steps * work::cpu_seconds_per_variant_step(m.nominal.coordinates.len());
+    // The fitted cost reproduces its two measured points within the rounding of its
+    // constants (2 %): 8.8e-8 s for the 8-coordinate seed 000 train, 4.8e-8 s for the
+    // 2-coordinate seed 003 train.
+    for (n, measured) in [(8, 8.8e-8), (2, 4.8e-8)] {
+        let fitted = work::cpu_seconds_per_variant_step(n);
+        assert!(
+            (fitted / measured - 1.0).abs() < 0.02,
+            "{n} coordinates: {fitted:e}"
+        );
+    }
     assert!((w.cpu_seconds - expect).abs() <= 1e-12 * expect);
 }
 

@@ -34,21 +34,34 @@ pub const MAX_STEPS_PER_REVOLUTION: usize = 2_000_000;
 /// `[rare_event]` importance sampling, which needs far fewer variants).
 pub const MAX_VARIANT_STEPS: f64 = 1e15;
 
-/// Measured cost of the CPU backend, seconds of wall time per variant-step per
-/// coordinate of the network (the right-hand side and the metrics grow about linearly
-/// with the network). Measured once with a timed `valvetol run --backend cpu` (release
-/// build) of the shipped `studies/seed000_healthy.toml` (rocker-roller, 8 coordinates,
-/// 400 variants × 3 revolutions × 46 080 steps at 800 rpm = 5.53e7 variant-steps) on the
-/// development machine, a 2-core AMD EPYC (AVX-512): see [`MEASURED_CPU_S_PER_VS`].
-pub const CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE: f64 = MEASURED_CPU_S_PER_VS / 8.0;
+/// Measured cost of the CPU backend, seconds of wall time per variant-step of a network
+/// of `coordinates` coordinates: a fixed part (stepping, the excitation table, the
+/// metrics) plus a part per coordinate, fitted through two points of the development
+/// machine, a 2-core AMD EPYC (AVX-512):
+///
+/// - 8 coordinates: a timed `valvetol run --backend cpu` (release build) of the shipped
+///   `studies/seed000_healthy.toml` (rocker-roller, 400 variants × 3 revolutions ×
+///   47 982 steps at 800 rpm = 5.76e7 variant-steps) took 10.2 s of CPU time (user;
+///   sampling, equilibrium and writing the results included) on its 2 rayon threads:
+///   10.2 s / 2 / 5.76e7 = 8.8e-8 s of wall time when both cores are free. The machine
+///   was shared (load average about 12) during the measurement, so its wall time, 44 s,
+///   was not used; the README's idle-machine run of the same study (7.3 s) agrees.
+/// - 2 coordinates: the README's throughput table gives the seed 003 direct-acting train
+///   (2 coordinates) 1.85× the variant-steps per second of the seed 000 train on the same
+///   machine (2.3e7 against 1.25e7), so 8.8e-8 / 1.85 = 4.8e-8 s.
+///
+/// A straight line through both: 3.5e-8 s + 6.7e-9 s per coordinate.
+pub fn cpu_seconds_per_variant_step(coordinates: usize) -> f64 {
+    CPU_SECONDS_PER_VARIANT_STEP_FIXED
+        + CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE * coordinates.max(1) as f64
+}
 
-/// Whole-run cost per variant-step of the 8-coordinate seed 000 train: the run took
-/// 10.2 s of CPU time (user; sampling, equilibrium and writing the results included) on
-/// its 2 rayon threads, so 10.2 s / 2 / 5.53e7 = 9.2e-8 s of wall time when both cores
-/// are free. The machine was shared (load average about 12) during the measurement, so
-/// its wall time, 44 s, was not used; the README's idle-machine figure for the same
-/// study (7.3 s at load 2, 1.3e-7 s per variant-step) agrees within that load.
-pub const MEASURED_CPU_S_PER_VS: f64 = 9.2e-8;
+/// The fixed part of [`cpu_seconds_per_variant_step`], s.
+pub const CPU_SECONDS_PER_VARIANT_STEP_FIXED: f64 = 3.5e-8;
+
+/// The part per coordinate of [`cpu_seconds_per_variant_step`], s:
+/// (8.8e-8 − 4.8e-8) / (8 − 2) coordinates.
+pub const CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE: f64 = 6.7e-9;
 
 /// The machine the CPU cost was measured on, for the message `check` prints.
 pub const CPU_COST_MACHINE: &str = "the 2-core AMD EPYC development machine";
@@ -93,9 +106,7 @@ pub fn estimate(study: &Study, plans: &[SpeedPlan], coordinates: usize) -> WorkE
             .max()
             .unwrap_or(0),
         variant_steps,
-        cpu_seconds: variant_steps
-            * coordinates.max(1) as f64
-            * CPU_SECONDS_PER_VARIANT_STEP_PER_COORDINATE,
+        cpu_seconds: variant_steps * cpu_seconds_per_variant_step(coordinates),
     }
 }
 

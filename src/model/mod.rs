@@ -369,6 +369,7 @@ impl Model {
                         study.topology,
                         choices.join(", ")
                     ),
+                    also: Vec::new(),
                 });
             }
         }

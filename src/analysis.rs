@@ -5,7 +5,10 @@
 //! Clopper–Pearson intervals, capability against the criteria's limits, sensitivities of
 //! each metric to each tolerance, and every criterion's verdict. Only variants with
 //! status `ok` enter the statistics; the others are counted, and a criterion whose verdict
-//! could change if every excluded variant had failed is INCONCLUSIVE.
+//! could change if every excluded variant had failed is INCONCLUSIVE, and so is one whose
+//! deciding bound lies within the run's measured discretisation error of its limit
+//! ([`crate::discretisation`], which integrates a few trains again at half the step).
+//! The summary also lists the defaults in force ([`crate::defaults`]).
 //!
 //! With a `[rare_event]` proposal the variants are weighted (f/g): the estimated event's
 //! probability is the importance-sampling estimate (`importance`, its `probability` left
@@ -158,6 +161,10 @@ pub struct CriterionAtSpeed {
     pub judgement: Judgement,
     /// Variants excluded (diverged or failed) that could have changed the verdict.
     pub excluded: usize,
+    /// Why a verdict the bounds decided is INCONCLUSIVE after all (the deciding bound lies
+    /// within the estimated discretisation error of the limit: [`crate::discretisation`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
 }
 
 /// A criterion's verdict over its speeds.
@@ -174,6 +181,9 @@ pub struct CriterionResult {
     pub samples_needed: Option<u64>,
     /// Per speed.
     pub speeds: Vec<CriterionAtSpeed>,
+    /// The first speed's reason for an INCONCLUSIVE the bounds alone did not give.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
 }
 
 /// The statistics of a run.
@@ -188,6 +198,10 @@ pub struct Summary {
     pub overall_verdict: Verdict,
     /// Each variant's jump speed across the study's speeds (see [`crate::jump`]).
     pub jump_speed: Option<crate::jump::JumpSummary>,
+    /// The run's own discretisation error per speed and metric ([`crate::discretisation`]).
+    pub discretisation: crate::discretisation::Discretisation,
+    /// Every key the study left out that took a default ([`crate::defaults`]).
+    pub defaults_in_force: Vec<crate::defaults::DefaultInForce>,
 }
 
 fn ok_values(out: &RunOutput, speed: usize, metric: usize) -> Vec<f64> {
@@ -315,7 +329,12 @@ pub fn analyse(out: &RunOutput) -> Summary {
         })
         .collect();
 
-    let criteria = judge_criteria(out, &out.study.criteria);
+    let mut criteria = judge_criteria(out, &out.study.criteria);
+    // Once the bounds are known, the trains that decide them are integrated again at half
+    // the step; a verdict within that error of its limit becomes INCONCLUSIVE. Here, not
+    // in the runner, so that a merged run (which passes only through here) gets the same.
+    let discretisation = crate::discretisation::measure(out, &criteria);
+    crate::discretisation::apply(out, &mut criteria, &discretisation);
     let overall_verdict = if criteria.iter().any(|c| c.verdict == Verdict::Fail) {
         Verdict::Fail
     } else if criteria.is_empty() || criteria.iter().any(|c| c.verdict == Verdict::Inconclusive) {
@@ -328,6 +347,8 @@ pub fn analyse(out: &RunOutput) -> Summary {
         criteria,
         overall_verdict,
         jump_speed: crate::jump::summarise(out),
+        discretisation,
+        defaults_in_force: crate::defaults::defaults_in_force(&out.study, &out.plans),
     }
 }
 
@@ -452,6 +473,7 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
             camshaft_rpm: plan.camshaft_rpm,
             judgement: j,
             excluded,
+            reason: None,
         });
     }
     let rank = |v: Verdict| match v {
@@ -490,5 +512,6 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
         worst_camshaft_rpm,
         samples_needed,
         speeds,
+        reason: None,
     }
 }

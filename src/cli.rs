@@ -296,11 +296,40 @@ fn cmd_check(path: PathBuf) -> i32 {
                 m.highest_frequency_hz(),
                 p.iter().map(|x| x.step).fold(f64::INFINITY, f64::min) * 1e6
             );
+            print_preflight(&s, &m, &p, true);
             0
         }
         Err(e) => {
             eprintln!("error: {e}");
             1
+        }
+    }
+}
+
+/// What a study can decide and its doubtful values (`crate::preflight`), and with
+/// `defaults` every default in force (`crate::defaults`): on stdout for `check`, on
+/// stderr at the start of `run` (whose stdout stays clean).
+fn print_preflight(
+    study: &Study,
+    model: &Model,
+    plans: &[crate::integrate::plan::SpeedPlan],
+    defaults: bool,
+) {
+    let lines = crate::preflight::preflight(study, model).lines();
+    let out = |l: &str| {
+        if defaults {
+            println!("{l}");
+        } else {
+            eprintln!("{l}");
+        }
+    };
+    lines.iter().for_each(|l| out(l));
+    if defaults {
+        out("defaults in force (keys the study leaves out):");
+        for d in crate::defaults::defaults_in_force(study, plans) {
+            let v = d.value.as_str().map_or(d.value.to_string(), str::to_string);
+            let unit = if d.unit == "-" { "" } else { d.unit.as_str() };
+            out(&format!("  {} = {v} {unit} — {}", d.key, d.effect));
         }
     }
 }
@@ -397,7 +426,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         .map_err(runner::RunError::from)
         .and_then(|m| {
             let p = runner::plans(&study, &m)?;
-            runner::check_memory(&study, &m, &p)
+            runner::check_memory(&study, &m, &p)?;
+            print_preflight(&study, &m, &p, false);
+            Ok(())
         })
     {
         eprintln!("error: {e}");

@@ -7,11 +7,14 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod defaults;
+pub mod discretisation;
 pub mod integrate;
 pub mod jump;
 pub mod merge;
 pub mod metrics;
 pub mod model;
+pub mod preflight;
 pub mod report;
 pub mod rounds;
 pub mod runner;

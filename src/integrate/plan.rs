@@ -109,7 +109,7 @@ pub fn plan_speed(
         }
         None => rule.omega_step / omega_max.max(1e-30),
     };
-    let mut steps = (period / dt_target).ceil() as usize;
+    let mut steps = steps_for(period, dt_target);
     if step_override.is_none() {
         steps = steps
             .max(rule.min_steps_per_revolution)
@@ -125,6 +125,27 @@ pub fn plan_speed(
         settling_revolutions,
         theta_start,
     })
+}
+
+/// Relative tolerance on the quotient period / step before it is rounded up to whole
+/// steps: a quotient within this of an integer is that integer. 1e-9 is ~10⁷ ulps of a
+/// quotient of ~10⁴ (rounding of `60/rpm` and of `step_us · 1e-6` leave a few ulps), and
+/// far below one step in any grid (at most ~10⁸ steps per revolution would be needed to
+/// be moved by it).
+pub const STEP_COUNT_TOLERANCE: f64 = 1e-9;
+
+/// Whole steps per revolution for a step of at most `dt` s: `⌈period/dt⌉`, except that a
+/// quotient within [`STEP_COUNT_TOLERANCE`] (relative) of an integer is that integer —
+/// `step_us = 1` at 4000 rpm is 15000 steps, not the 15001 that `ceil(15000.000000000002)`
+/// gives (the step is then `period/15000`, equal to 1 µs to 1e-9).
+pub fn steps_for(period: f64, dt: f64) -> usize {
+    let q = period / dt;
+    let nearest = q.round();
+    if (q - nearest).abs() <= STEP_COUNT_TOLERANCE * nearest.max(1.0) {
+        nearest as usize
+    } else {
+        q.ceil() as usize
+    }
 }
 
 /// The grid a study integrates `camshaft_rpm` on: the study's step override,

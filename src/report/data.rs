@@ -293,6 +293,9 @@ pub struct CriterionSpeed {
     /// Variants excluded (diverged or failed).
     #[serde(default)]
     pub excluded: usize,
+    /// Why the bounds' verdict became INCONCLUSIVE (discretisation error); absent otherwise.
+    #[serde(default)]
+    pub reason: Option<String>,
 }
 
 /// A criterion and its verdict.
@@ -319,6 +322,9 @@ pub struct CriterionInfo {
     pub samples_needed: Option<u64>,
     /// Per speed.
     pub speeds: Vec<CriterionSpeed>,
+    /// Why the bounds' verdict became INCONCLUSIVE (discretisation error); absent otherwise.
+    #[serde(default)]
+    pub reason: Option<String>,
 }
 
 impl CriterionInfo {
@@ -392,6 +398,14 @@ pub struct SummaryFile {
     /// folders written before it existed.
     #[serde(default)]
     pub jump_speed: Option<serde_json::Value>,
+    /// The run's own discretisation error (`crate::discretisation::Discretisation` as
+    /// JSON); absent in folders written before it existed.
+    #[serde(default)]
+    pub discretisation: Option<serde_json::Value>,
+    /// Every key the study left out that took a default (`crate::defaults`); empty in
+    /// folders written before it existed.
+    #[serde(default)]
+    pub defaults_in_force: Vec<crate::defaults::DefaultInForce>,
 }
 
 impl SummaryFile {

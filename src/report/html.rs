@@ -544,7 +544,10 @@ impl Page<'_> {
                         "<span data-v=\"{n}\">≈ {n}</span> <span class=\"muted\">(run has {})</span>",
                         s.samples
                     ),
-                    ("INCONCLUSIVE", None) => "cannot be decided by sampling alone".into(),
+                    ("INCONCLUSIVE", None) => match &c.reason {
+                        Some(r) => format!("<span class=\"reason\">{}</span>", esc(r)),
+                        None => "cannot be decided by sampling alone".into(),
+                    },
                     _ => "—".into(),
                 };
                 let _ = writeln!(
@@ -1620,7 +1623,95 @@ impl Page<'_> {
             let _ = writeln!(b, "<tr><td><code>{}</code></td>{}</tr>", esc(k), td(*v));
         }
         b.push_str("</tbody></table>\n");
+        self.defaults_in_force(&mut b);
+        self.discretisation(&mut b);
         self.section("method", "Method and caveats", 0, &b);
+    }
+
+    /// Every default in force (`summary.json`'s `defaults_in_force`): key, value, effect.
+    fn defaults_in_force(&self, b: &mut String) {
+        let d = &self.s.defaults_in_force;
+        b.push_str("<h3 id=\"defaults-in-force\">Defaults in force</h3>\n");
+        if d.is_empty() {
+            b.push_str("<p>The study gives every key: no default is in force (or this run folder predates the list).</p>\n");
+            return;
+        }
+        let _ = writeln!(
+            b,
+            "<p>{} key(s) the study leaves out took these values. Some change the answer (the contact damping's fade-in \
+             depth and the hold force: see <code>studies/README.md</code>, “Defaults in force”); give a key in the study to \
+             override it.</p>\n<table class=\"dense\" id=\"defaults-table\"><thead><tr><th>Key</th><th>Value</th><th>Unit</th>\
+             <th>What it does</th></tr></thead><tbody>",
+            d.len()
+        );
+        for x in d {
+            let v = x.value.as_str().map_or(x.value.to_string(), str::to_string);
+            let _ = writeln!(
+                b,
+                "<tr><td><code>{}</code></td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                esc(&x.key),
+                esc(&v),
+                esc(&x.unit),
+                esc(&x.effect)
+            );
+        }
+        b.push_str("</tbody></table>\n");
+    }
+
+    /// The run's own discretisation error (`summary.json`'s `discretisation`): per speed,
+    /// the criteria's metrics and the key metrics, with the trains checked.
+    fn discretisation(&self, b: &mut String) {
+        b.push_str("<h3 id=\"discretisation\">Discretisation error of this run</h3>\n");
+        let Some(d) = &self.s.discretisation else {
+            b.push_str("<p>Not measured (this run folder predates the check).</p>\n");
+            return;
+        };
+        let _ = writeln!(b, "<p>{}.</p>", esc(d["method"].as_str().unwrap_or("")));
+        let mut names: Vec<String> = self
+            .s
+            .criteria
+            .iter()
+            .map(|c| c.target.metric_name().to_string())
+            .collect();
+        names.extend(self.key.iter().cloned());
+        let mut seen = std::collections::BTreeSet::new();
+        names.retain(|n| seen.insert(n.clone()));
+        b.push_str("<table class=\"dense\" id=\"discretisation-table\"><thead><tr><th>rpm</th><th>Metric</th>\
+                    <th>Estimated error</th><th>Unit</th><th>Relative to nominal</th><th>Observed order</th><th>Trains checked</th></tr></thead><tbody>\n");
+        for sp in d["speeds"].as_array().into_iter().flatten() {
+            let rpm = sp["camshaft_rpm"].as_f64().unwrap_or(f64::NAN);
+            let trains = sp["trains"].as_array().map_or(0, Vec::len);
+            for n in &names {
+                let m = &sp["metrics"][n.as_str()];
+                if m.is_null() {
+                    continue;
+                }
+                let _ = writeln!(
+                    b,
+                    "<tr><td class=\"n\">{}</td><td><code>{}</code></td>{}<td>{}</td>{}{}<td class=\"n\">{trains}</td></tr>",
+                    rpm_label(rpm),
+                    esc(n),
+                    td(m["error"].as_f64()),
+                    esc(m["unit"].as_str().unwrap_or("")),
+                    td(m["relative"].as_f64()),
+                    td(m["observed_order"].as_f64()),
+                );
+            }
+        }
+        b.push_str("</tbody></table>\n");
+        let reasons: Vec<String> = self
+            .s
+            .criteria
+            .iter()
+            .filter_map(|c| c.reason.as_ref().map(|r| format!("{}: {r}", c.name)))
+            .collect();
+        if !reasons.is_empty() {
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\"><b>INCONCLUSIVE by discretisation.</b> {}</div>",
+                esc(&reasons.join("; "))
+            );
+        }
     }
 }
 

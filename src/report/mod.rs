@@ -172,6 +172,8 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
         "criteria": summary.criteria,
         "overall_verdict": summary.overall_verdict,
         "jump_speed": summary.jump_speed,
+        "discretisation": summary.discretisation,
+        "defaults_in_force": summary.defaults_in_force,
     });
     if let Some(r) = &out.rounds {
         v["sampling_rounds"] = serde_json::to_value(r).unwrap_or_default();

@@ -38,6 +38,7 @@ pub use interval::{clopper_pearson, clopper_pearson_lower, clopper_pearson_upper
 pub use sensitivity::{contributions, spearman, standardised_regression, Regression};
 pub use sobol::{sobol_indices, SobolIndex, SobolIndices, BOOTSTRAP_RESAMPLES};
 pub use verdict::{
-    judge_probability_below, judge_quantile, min_samples_for_quantile_bound,
-    min_samples_for_quantile_lower_bound, Judgement, Verdict, MAX_SAMPLES_NEEDED,
+    judge_probability_below, judge_quantile, min_samples_for_event_pass,
+    min_samples_for_quantile_bound, min_samples_for_quantile_lower_bound, Judgement, Verdict,
+    MAX_SAMPLES_NEEDED,
 };

@@ -137,6 +137,20 @@ pub fn judge_probability_below(events: u64, n: u64, limit: f64, confidence: f64)
     j
 }
 
+/// Smallest sample count at which "the probability of the event is below `limit`" can
+/// PASS at `confidence` at all: the smallest N whose one-sided Clopper–Pearson upper
+/// bound with zero events, 1 − (1 − c)^(1/N), is below `limit` — the same search
+/// [`judge_probability_below`] uses for `samples_needed` with no events (so a run of this
+/// size with no event is judged PASS and one sample fewer cannot be). E.g. 2995 for
+/// 1e-3 at 95 %. `None` when no N up to [`MAX_SAMPLES_NEEDED`] can, or for a limit or
+/// confidence outside (0, 1).
+pub fn min_samples_for_event_pass(limit: f64, confidence: f64) -> Option<u64> {
+    if !open_unit(confidence) || !(limit > 0.0) {
+        return None;
+    }
+    samples_to_decide(0.0, limit, 0, confidence)
+}
+
 /// Smallest n for which the one-sided distribution-free upper bound of the
 /// p-quantile exists at `confidence`: the largest order statistic x₍ₙ₎ covers the
 /// quantile with probability 1 − pⁿ, so n = ⌈ln(1 − c)/ln p⌉ (checked exactly around

@@ -121,6 +121,43 @@ pub struct AutoSamples {
     pub max: u64,
 }
 
+/// Variants of a study that gives no `samples` and has no criteria to decide.
+pub const DEFAULT_SAMPLES: i64 = 1000;
+/// `initial_samples` of the default `samples = "auto"`.
+pub const DEFAULT_INITIAL_SAMPLES: u64 = 256;
+/// `max_samples` of the default `samples = "auto"` (raised to what the criteria need).
+pub const DEFAULT_MAX_SAMPLES: u64 = 100_000;
+
+/// The sample count of a study whose file gives none: with criteria, one that can decide
+/// them — `samples = "auto"` from [`DEFAULT_INITIAL_SAMPLES`] up to the larger of
+/// [`DEFAULT_MAX_SAMPLES`] and the most any criterion needs before it can PASS at all
+/// (`crate::preflight::min_samples_to_decide`: 2218 for P99.865 at 95 %, 2995 for an
+/// event below 1e-3) — or, with `sampling = "lhs"` (which cannot run in rounds), a fixed
+/// count of at least [`DEFAULT_SAMPLES`] and that most; without criteria
+/// [`DEFAULT_SAMPLES`].
+fn default_sample_count(study: &mut Study) {
+    if study.criteria.is_empty() {
+        return;
+    }
+    let needed = study
+        .criteria
+        .iter()
+        .filter_map(|c| crate::preflight::min_samples_to_decide(c).0)
+        .max()
+        .unwrap_or(0)
+        .min(1_000_000_000);
+    if study.design.plan == design::SamplingPlan::Lhs {
+        study.samples = needed.max(DEFAULT_SAMPLES as u64);
+        return;
+    }
+    let max = needed.max(DEFAULT_MAX_SAMPLES);
+    study.samples = max;
+    study.auto_samples = Some(AutoSamples {
+        initial: DEFAULT_INITIAL_SAMPLES.min(max),
+        max,
+    });
+}
+
 /// A validated study.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Study {
@@ -888,9 +925,10 @@ impl Study {
                     ));
                 }
             }
-            let n = samples_limit("samples")?.unwrap_or(1000) as u64;
+            let n = samples_limit("samples")?.unwrap_or(DEFAULT_SAMPLES) as u64;
             (n, None)
         };
+        let samples_given = study_t.contains_key("samples");
         let seed = get_integer(&ctx, study_t, "study", "seed", 0, i64::MAX)?.unwrap_or(1) as u64;
         let speeds = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
             (Some(v), None) => read_speeds(&ctx, "camshaft_rpm", v)?,
@@ -1217,6 +1255,9 @@ impl Study {
                 "`lhs` cannot be combined with samples = \"auto\" (its strata depend on the \
                  final sample count); use `random` or `sobol`, or a fixed sample count",
             ));
+        }
+        if !samples_given {
+            default_sample_count(&mut study);
         }
         Ok(study)
     }

@@ -799,7 +799,7 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 35] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod`, `desmodromic` or `finger_follower`"),
-    ("study", "samples", "integer or \"auto\"", "1000", "number of variants; `\"auto\"`: rounds doubling from initial_samples until every criterion is decided or max_samples is reached"),
+    ("study", "samples", "integer or \"auto\"", "\"auto\" with criteria (1000 without; with sampling = \"lhs\" the most the criteria need, at least 1000)", "number of variants; `\"auto\"`: rounds doubling from initial_samples until every criterion is decided or max_samples is reached; left out with criteria it is `\"auto\"` with max_samples raised to the most any criterion needs before it can PASS (`valvetol check` names it)"),
     ("study", "max_samples", "integer", "100000", "with samples = \"auto\": the most variants the run may take"),
     ("study", "initial_samples", "integer", "256", "with samples = \"auto\": variants of the first round"),
     ("study", "seed", "integer", "1", "seed of every variant's random stream"),

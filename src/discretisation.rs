@@ -1,0 +1,503 @@
+//! Every run measures its own discretisation error (issue 12, item 5).
+//!
+//! Contract: [`measure`] integrates, at every speed, a few trains again on the CPU backend
+//! (f64) at the run's step h and at h/2 — the nominal train and, per criterion, the
+//! variants that decide it (for a quantile criterion the order statistics at and next to
+//! its deciding bound; for an event criterion the variants nearest the event's threshold
+//! on a continuous margin metric, with and without the event) — and reports per metric
+//! and speed the estimated error of the run's value. [`apply`] then turns a PASS or FAIL
+//! whose deciding bound lies within that error of its limit into INCONCLUSIVE, with the
+//! reason. The nominal train is also integrated at h/4 to observe the order of
+//! convergence. Deterministic: the same run gives the same figures, whatever the backend
+//! or how it was split into shards (the merge computes the same).
+//!
+//! The error estimate. For a method of order p, m(h) = m* + C·hᵖ, so the error of the
+//! run's value is |m(h) − m*| = |m(h) − m(h/2)| / (1 − 2⁻ᵖ). Fixed-step RK4 keeps p = 4
+//! on smooth motion but drops to first order where a contact force switches on inside a
+//! step (DESIGN §1, "Lessons"); the observed order of a metric can be lower still before
+//! the asymptotic range. So p is taken as the order observed on the nominal train from
+//! h, h/2 and h/4, p = log₂(|m(h) − m(h/2)| / |m(h/2) − m(h/4)|), but never above 1 and
+//! never below 1/2: the factor 1/(1 − 2⁻ᵖ) is 2 at p = 1 (and overstates a fourth-order
+//! metric's error by only 1.9×, the safe side) and at most 3.4 at p = ½. Where the
+//! nominal shows no order (a metric exactly unchanged, or not observed) p = 1. An event
+//! (0/1) cannot be differenced: its error is the number of checked variants whose event
+//! changes between h and h/2, times the same factor, in events.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::analysis::{CriterionAtSpeed, CriterionResult};
+use crate::integrate::plan::SpeedPlan;
+use crate::integrate::{self, PreparedVariant, VariantResult};
+use crate::metrics::{MetricKind, Status};
+use crate::runner::RunOutput;
+use crate::sampling::VariantDraw;
+use crate::stats::{self, Verdict};
+use crate::study::CriterionTarget;
+
+/// Order statistics on each side of a quantile criterion's deciding bound that are
+/// checked too (the bound's rank can pass to a neighbour when the step changes).
+const QUANTILE_NEIGHBOURS: usize = 1;
+/// Variants checked on each side of an event's threshold (with the event, without).
+const EVENT_SIDE: usize = 2;
+/// Lowest and highest order of convergence the error estimate assumes (module docs).
+const ORDER_RANGE: (f64, f64) = (0.5, 1.0);
+
+/// A train integrated again: the nominal (`variant` None) or a variant by index.
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckedTrain {
+    /// Variant index (`variants.csv`), or None for the nominal train.
+    pub variant: Option<u64>,
+    /// Why it was checked (criterion names, `nominal`).
+    pub reasons: Vec<String>,
+    /// `ok` at both steps, else the status that stopped the comparison.
+    pub status: String,
+}
+
+/// The estimated error of one metric at one speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricError {
+    /// Unit of `error` (for an event: `events`).
+    pub unit: String,
+    /// Estimated error of the run's value, largest over the checked trains; for an event
+    /// the number of events that may change.
+    pub error: f64,
+    /// `error` relative to the nominal train's value at h (None where that is 0 or not
+    /// observed).
+    pub relative: Option<f64>,
+    /// Largest |m(h) − m(h/2)| over the checked trains (for an event: trains whose event
+    /// changed).
+    pub half_step_change: f64,
+    /// Order of convergence observed on the nominal train (None where it shows none).
+    pub observed_order: Option<f64>,
+    /// The factor 1/(1 − 2⁻ᵖ) applied (module docs).
+    pub factor: f64,
+    /// Trains whose metric was observed at one step and not at the other.
+    pub observation_changes: usize,
+    /// The train with the largest change (None: nominal).
+    pub worst_variant: Option<u64>,
+}
+
+/// The discretisation check at one speed.
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedDiscretisation {
+    /// Camshaft speed, rpm.
+    pub camshaft_rpm: f64,
+    /// The run's step h, s.
+    pub step_s: f64,
+    /// The trains integrated again.
+    pub trains: Vec<CheckedTrain>,
+    /// Per metric.
+    pub metrics: BTreeMap<String, MetricError>,
+}
+
+/// What [`measure`] found (summary.json's `discretisation`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Discretisation {
+    /// How the figures were obtained, in words.
+    pub method: String,
+    /// Per speed of the run.
+    pub speeds: Vec<SpeedDiscretisation>,
+}
+
+impl Discretisation {
+    fn at(&self, rpm: f64) -> Option<&SpeedDiscretisation> {
+        self.speeds
+            .iter()
+            .find(|s| (s.camshaft_rpm - rpm).abs() < 1e-9)
+    }
+}
+
+/// `plan` with its step divided by `k`: the same grid subdivided exactly (k·N steps per
+/// revolution), so every cam angle of the run's grid is on the finer one.
+fn refined(plan: &SpeedPlan, k: usize) -> SpeedPlan {
+    let steps = plan.steps_per_revolution * k;
+    SpeedPlan {
+        steps_per_revolution: steps,
+        step: 2.0 * std::f64::consts::PI / plan.omega / steps as f64,
+        ..plan.clone()
+    }
+}
+
+/// Integrates `trains` on the CPU at `plan`, with the host-derived metrics filled in as
+/// the runner fills them.
+fn integrate_at(
+    out: &RunOutput,
+    trains: &[PreparedVariant],
+    plan: &SpeedPlan,
+) -> Vec<VariantResult> {
+    let exc = out.model.excitation(plan, out.study.profile_error_order);
+    let layout = &out.model.layout;
+    let mut r = integrate::run_speed_cpu(trains, &exc, layout, &|_| {});
+    for (v, res) in trains.iter().zip(r.iter_mut()) {
+        if res.status == Status::Ok {
+            res.metrics[layout.safety_factor] = integrate::spring_safety_factor(&v.network, &exc);
+            layout.finish_derived(&mut res.metrics);
+        }
+    }
+    r
+}
+
+/// The nominal train as a prepared variant (no tolerances, no cam errors).
+fn nominal_train(out: &RunOutput) -> PreparedVariant {
+    PreparedVariant {
+        draw: VariantDraw {
+            index: u64::MAX,
+            values: vec![],
+            eccentricity_phase: 0.0,
+            profile_phase: 0.0,
+            weight: 1.0,
+        },
+        network: out.model.nominal.clone(),
+        errors: Default::default(),
+        initial_u: out.model.equilibrium.u.clone(),
+        setup_error: None,
+    }
+}
+
+/// Positions (in `out.variants`) of the ok variants at speed `si` with a finite value of
+/// metric `mi`, sorted by it (ties by position).
+fn ranked(out: &RunOutput, si: usize, mi: usize, ascending: bool) -> Vec<usize> {
+    let res = &out.results[si];
+    let mut v: Vec<usize> = (0..res.len())
+        .filter(|&i| res[i].status == Status::Ok && res[i].metrics[mi].is_finite())
+        .collect();
+    v.sort_by(|&a, &b| {
+        let o = res[a].metrics[mi].total_cmp(&res[b].metrics[mi]);
+        if ascending {
+            o
+        } else {
+            o.reverse()
+        }
+    });
+    v
+}
+
+/// For an event, the continuous metric that measures how near a variant is to it, and
+/// whether small values are near: (rank of the variants with the event, rank of those
+/// without). `X_loss` has the contact's smallest force (a loss is the force reaching 0)
+/// and the loss duration (the shortest losses are the marginal ones); the valve bounce
+/// has the largest lift after seating; the coil clash the peak clash force and the
+/// spring's peak force (the most compressed springs are nearest solid).
+fn margins(event: &str) -> (Option<(String, bool)>, Option<(String, bool)>) {
+    if let Some(c) = event.strip_suffix("_loss") {
+        (
+            Some((format!("{c}_loss_duration_deg"), true)),
+            Some((format!("{c}_force_min_n"), true)),
+        )
+    } else if event == "valve_bounce" {
+        (
+            Some(("bounce_height_um".into(), true)),
+            Some(("bounce_height_um".into(), false)),
+        )
+    } else if event == "coil_clash" {
+        (
+            Some(("coil_clash_force_max_n".into(), true)),
+            Some(("valve_spring_force_max_n".into(), false)),
+        )
+    } else {
+        (None, None)
+    }
+}
+
+/// The variants (positions) that decide criterion `c` at speed `si`.
+fn deciding(out: &RunOutput, si: usize, c: &CriterionResult, at: &CriterionAtSpeed) -> Vec<usize> {
+    let layout = &out.model.layout;
+    let res = &out.results[si];
+    match &c.criterion.target {
+        CriterionTarget::Quantile { metric, .. } => {
+            let Some(mi) = layout.index(metric) else {
+                return vec![];
+            };
+            let j = &at.judgement;
+            // The bound that decided (or, undecided, the one nearest the limit).
+            let bound = match (j.verdict, c.criterion.below) {
+                (Verdict::Pass, true) | (Verdict::Fail, false) => j.bound_high,
+                (Verdict::Pass, false) | (Verdict::Fail, true) => j.bound_low,
+                _ => [j.bound_low, j.bound_high]
+                    .into_iter()
+                    .flatten()
+                    .min_by(|a, b| (a - j.limit).abs().total_cmp(&(b - j.limit).abs())),
+            };
+            let order = ranked(out, si, mi, true);
+            let Some(rank) =
+                bound.and_then(|b| order.iter().position(|&i| res[i].metrics[mi] == b))
+            else {
+                return vec![];
+            };
+            let lo = rank.saturating_sub(QUANTILE_NEIGHBOURS);
+            let hi = (rank + QUANTILE_NEIGHBOURS + 1).min(order.len());
+            order[lo..hi].to_vec()
+        }
+        CriterionTarget::Probability { event } => {
+            let Some(ei) = layout.index(event) else {
+                return vec![];
+            };
+            let (with, without) = margins(event);
+            let has = |i: usize| res[i].metrics[ei] > 0.5;
+            let mut picked = Vec::new();
+            for (side, want) in [(with, true), (without, false)] {
+                let order: Vec<usize> =
+                    match side.and_then(|(m, asc)| layout.index(&m).map(|mi| (mi, asc))) {
+                        Some((mi, asc)) => ranked(out, si, mi, asc),
+                        // No margin metric: the variants in index order.
+                        None => (0..res.len())
+                            .filter(|&i| res[i].status == Status::Ok)
+                            .collect(),
+                    };
+                picked.extend(
+                    order
+                        .into_iter()
+                        .filter(|&i| has(i) == want)
+                        .take(EVENT_SIDE),
+                );
+            }
+            picked
+        }
+    }
+}
+
+/// Measures the run's discretisation error (module contract); `criteria` are the
+/// verdicts of [`crate::analysis::judge_criteria`] on `out`.
+pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation {
+    let layout = &out.model.layout;
+    let mut speeds = Vec::new();
+    for (si, plan) in out.plans.iter().enumerate() {
+        // Trains: nominal first, then the deciding variants of each criterion here.
+        let mut picks: Vec<(Option<usize>, Vec<String>)> = vec![(None, vec!["nominal".into()])];
+        for c in criteria {
+            let Some(at) = c
+                .speeds
+                .iter()
+                .find(|s| (s.camshaft_rpm - plan.camshaft_rpm).abs() < 1e-9)
+            else {
+                continue;
+            };
+            for i in deciding(out, si, c, at) {
+                match picks.iter_mut().find(|(p, _)| *p == Some(i)) {
+                    Some((_, why)) => why.push(c.criterion.name.clone()),
+                    None => picks.push((Some(i), vec![c.criterion.name.clone()])),
+                }
+            }
+        }
+        let trains: Vec<PreparedVariant> = picks
+            .iter()
+            .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.variants[i].clone()))
+            .collect();
+        let at_h = integrate_at(out, &trains, plan);
+        let at_h2 = integrate_at(out, &trains, &refined(plan, 2));
+        let nominal_h4 = integrate_at(out, &trains[..1], &refined(plan, 4));
+        let index = |k: usize| picks[k].0.map(|i| out.variants[i].draw.index);
+        let checked: Vec<CheckedTrain> = picks
+            .iter()
+            .enumerate()
+            .map(|(k, (_, why))| CheckedTrain {
+                variant: index(k),
+                reasons: why.clone(),
+                status: if at_h[k].status == Status::Ok && at_h2[k].status == Status::Ok {
+                    "ok".into()
+                } else {
+                    format!(
+                        "{} at h, {} at h/2",
+                        at_h[k].status.as_str(),
+                        at_h2[k].status.as_str()
+                    )
+                },
+            })
+            .collect();
+        let mut metrics = BTreeMap::new();
+        for (mi, def) in layout.metrics.iter().enumerate() {
+            let (n0, n1, n2) = (
+                at_h[0].metrics[mi],
+                at_h2[0].metrics[mi],
+                nominal_h4[0].metrics[mi],
+            );
+            let observed_order = ((n0 - n1).abs() > 0.0 && (n1 - n2).abs() > 0.0)
+                .then(|| ((n0 - n1).abs() / (n1 - n2).abs()).log2())
+                .filter(|p| p.is_finite());
+            let p = observed_order.map_or(1.0, |p| p.clamp(ORDER_RANGE.0, ORDER_RANGE.1));
+            let factor = 1.0 / (1.0 - 2f64.powf(-p));
+            let mut change = 0.0f64;
+            let mut worst = None;
+            let mut observation_changes = 0;
+            for k in 0..trains.len() {
+                if at_h[k].status != Status::Ok || at_h2[k].status != Status::Ok {
+                    continue;
+                }
+                let (a, b) = (at_h[k].metrics[mi], at_h2[k].metrics[mi]);
+                if a.is_finite() != b.is_finite() {
+                    observation_changes += 1;
+                    continue;
+                }
+                let d = if def.kind == MetricKind::Event {
+                    f64::from(u8::from((a > 0.5) != (b > 0.5)))
+                } else {
+                    (a - b).abs()
+                };
+                if d.is_finite() && d > change {
+                    change = d;
+                    worst = Some(index(k));
+                }
+            }
+            let changes = if def.kind == MetricKind::Event {
+                // Events that may change: every checked train whose event changed.
+                (0..trains.len())
+                    .filter(|&k| {
+                        at_h[k].status == Status::Ok
+                            && at_h2[k].status == Status::Ok
+                            && (at_h[k].metrics[mi] > 0.5) != (at_h2[k].metrics[mi] > 0.5)
+                    })
+                    .count() as f64
+            } else {
+                change
+            };
+            let error = factor * changes;
+            metrics.insert(
+                def.name.clone(),
+                MetricError {
+                    unit: if def.kind == MetricKind::Event {
+                        "events".into()
+                    } else {
+                        def.unit.to_string()
+                    },
+                    error,
+                    relative: (n0.is_finite() && n0 != 0.0).then(|| error / n0.abs()),
+                    half_step_change: changes,
+                    observed_order,
+                    factor,
+                    observation_changes,
+                    worst_variant: worst.flatten(),
+                },
+            );
+        }
+        speeds.push(SpeedDiscretisation {
+            camshaft_rpm: plan.camshaft_rpm,
+            step_s: plan.step,
+            trains: checked,
+            metrics,
+        });
+    }
+    Discretisation {
+        method: "the nominal train and each criterion's deciding variants integrated again on the CPU (f64) at the \
+                 run's step h and at h/2 (the nominal also at h/4); error of the run's value = |m(h) − m(h/2)| / (1 − 2^−p), \
+                 p the order observed on the nominal clamped to [0.5, 1] (1 where none is observed); events: trains whose \
+                 event changes, times the same factor"
+            .into(),
+        speeds,
+    }
+}
+
+/// Turns each PASS or FAIL of `criteria` whose deciding bound lies within the estimated
+/// discretisation error of its limit into INCONCLUSIVE, saying why, and recomputes each
+/// criterion's verdict over its speeds. A quantile's bound is compared with the metric's
+/// error; an event's with the bound it would have if that many events changed.
+pub fn apply(out: &RunOutput, criteria: &mut [CriterionResult], d: &Discretisation) {
+    for c in criteria.iter_mut() {
+        let crit = c.criterion.clone();
+        for at in c.speeds.iter_mut() {
+            let j = &at.judgement;
+            if j.verdict == Verdict::Inconclusive {
+                continue;
+            }
+            let Some(ds) = d.at(at.camshaft_rpm) else {
+                continue;
+            };
+            let reason = match &crit.target {
+                CriterionTarget::Quantile { metric, .. } => {
+                    let Some(e) = ds.metrics.get(metric) else {
+                        continue;
+                    };
+                    let bound = match (j.verdict, crit.below) {
+                        (Verdict::Pass, true) | (Verdict::Fail, false) => j.bound_high,
+                        _ => j.bound_low,
+                    };
+                    let Some(b) = bound else {
+                        continue;
+                    };
+                    ((b - j.limit).abs() <= e.error).then(|| {
+                        format!(
+                            "within the estimated discretisation error {} {} of the limit (deciding bound {}, limit {}): halve step_us",
+                            sig(e.error),
+                            e.unit,
+                            sig(b),
+                            sig(j.limit)
+                        )
+                    })
+                }
+                CriterionTarget::Probability { event } => {
+                    let Some(e) = ds.metrics.get(event) else {
+                        continue;
+                    };
+                    let shift = e.error.ceil() as u64;
+                    if shift == 0 {
+                        continue;
+                    }
+                    let Some(si) = out
+                        .plans
+                        .iter()
+                        .position(|p| (p.camshaft_rpm - at.camshaft_rpm).abs() < 1e-9)
+                    else {
+                        continue;
+                    };
+                    let Some(ei) = out.model.layout.index(event) else {
+                        continue;
+                    };
+                    let values: Vec<f64> = out.results[si]
+                        .iter()
+                        .filter(|r| r.status == Status::Ok && r.metrics[ei].is_finite())
+                        .map(|r| r.metrics[ei])
+                        .collect();
+                    let n = values.len() as u64;
+                    let events = values.iter().filter(|x| **x > 0.5).count() as u64;
+                    let moved = if j.verdict == Verdict::Pass {
+                        (events + shift).min(n)
+                    } else {
+                        events.saturating_sub(shift)
+                    };
+                    let again = stats::judge_probability_below(moved, n, j.limit, j.confidence);
+                    (again.verdict != j.verdict).then(|| {
+                        format!(
+                            "within the estimated discretisation error of the limit: {shift} event(s) may change with the step \
+                             ({} of the checked variants near the threshold changed between h and h/2), and {moved} events in {n} \
+                             would not decide it: halve step_us",
+                            e.half_step_change
+                        )
+                    })
+                }
+            };
+            if let Some(r) = reason {
+                at.judgement.verdict = Verdict::Inconclusive;
+                // More samples do not decide what a finer step must.
+                at.judgement.samples_needed = None;
+                at.reason = Some(r);
+            }
+        }
+        let worst = c
+            .speeds
+            .iter()
+            .map(|s| s.judgement.verdict)
+            .max_by_key(|v| match v {
+                Verdict::Fail => 2,
+                Verdict::Inconclusive => 1,
+                Verdict::Pass => 0,
+            })
+            .unwrap_or(Verdict::Inconclusive);
+        if worst != c.verdict {
+            c.verdict = worst;
+            if let Some(s) = c.speeds.iter().find(|s| s.judgement.verdict == worst) {
+                c.worst_camshaft_rpm = s.camshaft_rpm;
+            }
+        }
+        c.reason = c.speeds.iter().find_map(|s| s.reason.clone());
+    }
+}
+
+/// Four significant digits, as the report writes them.
+fn sig(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}

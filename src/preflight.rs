@@ -268,8 +268,14 @@ fn implausible_values(study: &Study) -> Vec<String> {
             if x == 0.0 || (r.lo..=r.hi).contains(&x) {
                 continue;
             }
+            // Exponent form for the absurd (1e300 has 301 digits in plain form).
+            let shown = if x.abs() >= 1e6 || x.abs() < 1e-3 {
+                format!("{x:e}")
+            } else {
+                format!("{x}")
+            };
             out.push(format!(
-                "[{section}] {key} = {x} {} is outside the physical range {} – {} {} ({}, widened tenfold): check the value and its unit",
+                "[{section}] {key} = {shown} {} is outside the physical range {} – {} {} ({}, widened tenfold): check the value and its unit",
                 e.spec.unit, r.lo, r.hi, e.spec.unit, r.source
             ));
         }

@@ -391,7 +391,9 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
 /// Turns each PASS or FAIL of `criteria` whose deciding bound lies within the estimated
 /// discretisation error of its limit into INCONCLUSIVE, saying why, and recomputes each
 /// criterion's verdict over its speeds. A quantile's bound is compared with the metric's
-/// error; an event's with the bound it would have if that many events changed.
+/// error; an event's with the bound it would have if that many events changed (the
+/// `[rare_event]` event, judged from weighted draws, keeps its verdict: its error is
+/// reported only).
 pub fn apply(out: &RunOutput, criteria: &mut [CriterionResult], d: &Discretisation) {
     for c in criteria.iter_mut() {
         let crit = c.criterion.clone();
@@ -426,7 +428,15 @@ pub fn apply(out: &RunOutput, criteria: &mut [CriterionResult], d: &Discretisati
                     })
                 }
                 CriterionTarget::Probability { event } => {
-                    let Some(e) = ds.metrics.get(event) else {
+                    // The `[rare_event]` event is judged from weighted draws: a count of
+                    // events that may change has no bound to move there.
+                    let weighted = out
+                        .study
+                        .design
+                        .rare_event
+                        .as_ref()
+                        .is_some_and(|r| &r.event == event);
+                    let Some(e) = ds.metrics.get(event).filter(|_| !weighted) else {
                         continue;
                     };
                     let shift = e.error.ceil() as u64;

@@ -128,7 +128,23 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
     // No ok variant loses contact here; the verdict on them alone is PASS or not by
     // their count, and it must stay PASS only if it would also pass with every diverged
     // variant counted as a loss.
-    let c = &summary.criteria[0];
+    // The exclusion rule is judged on the bounds' verdict (`judge_criteria`); the run's own
+    // discretisation check may then make it INCONCLUSIVE too (this grid is inaccurate for
+    // the stiff variants: tests/discretisation.rs).
+    let judged = analysis::judge_criteria(&out, &out.study.criteria);
+    let c = &judged[0];
+    let analysed = &summary.criteria[0];
+    assert!(
+        analysed.verdict == c.verdict
+            || (analysed.verdict == Verdict::Inconclusive
+                && analysed
+                    .reason
+                    .as_deref()
+                    .is_some_and(|r| r.contains("discretisation"))),
+        "{:?} against {:?}",
+        analysed.verdict,
+        c.verdict
+    );
     let events_ok = out.results[0]
         .iter()
         .filter(|r| r.status == Status::Ok)

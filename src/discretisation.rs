@@ -174,13 +174,17 @@ fn ranked(out: &RunOutput, si: usize, mi: usize, ascending: bool) -> Vec<usize> 
     v
 }
 
+/// A continuous metric ranking variants by nearness to an event, and whether small
+/// values are near.
+type Margin = (String, bool);
+
 /// For an event, the continuous metric that measures how near a variant is to it, and
 /// whether small values are near: (rank of the variants with the event, rank of those
 /// without). `X_loss` has the contact's smallest force (a loss is the force reaching 0)
 /// and the loss duration (the shortest losses are the marginal ones); the valve bounce
 /// has the largest lift after seating; the coil clash the peak clash force and the
 /// spring's peak force (the most compressed springs are nearest solid).
-fn margins(event: &str) -> (Option<(String, bool)>, Option<(String, bool)>) {
+fn margins(event: &str) -> (Option<Margin>, Option<Margin>) {
     if let Some(c) = event.strip_suffix("_loss") {
         (
             Some((format!("{c}_loss_duration_deg"), true)),
@@ -321,11 +325,11 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
             let mut change = 0.0f64;
             let mut worst = None;
             let mut observation_changes = 0;
-            for k in 0..trains.len() {
-                if at_h[k].status != Status::Ok || at_h2[k].status != Status::Ok {
+            for (k, (rh, rh2)) in at_h.iter().zip(&at_h2).enumerate() {
+                if rh.status != Status::Ok || rh2.status != Status::Ok {
                     continue;
                 }
-                let (a, b) = (at_h[k].metrics[mi], at_h2[k].metrics[mi]);
+                let (a, b) = (rh.metrics[mi], rh2.metrics[mi]);
                 if a.is_finite() != b.is_finite() {
                     observation_changes += 1;
                     continue;
@@ -342,11 +346,12 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
             }
             let changes = if def.kind == MetricKind::Event {
                 // Events that may change: every checked train whose event changed.
-                (0..trains.len())
-                    .filter(|&k| {
-                        at_h[k].status == Status::Ok
-                            && at_h2[k].status == Status::Ok
-                            && (at_h[k].metrics[mi] > 0.5) != (at_h2[k].metrics[mi] > 0.5)
+                at_h.iter()
+                    .zip(&at_h2)
+                    .filter(|(a, b)| {
+                        a.status == Status::Ok
+                            && b.status == Status::Ok
+                            && (a.metrics[mi] > 0.5) != (b.metrics[mi] > 0.5)
                     })
                     .count() as f64
             } else {

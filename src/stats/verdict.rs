@@ -145,7 +145,7 @@ pub fn judge_probability_below(events: u64, n: u64, limit: f64, confidence: f64)
 /// 1e-3 at 95 %. `None` when no N up to [`MAX_SAMPLES_NEEDED`] can, or for a limit or
 /// confidence outside (0, 1).
 pub fn min_samples_for_event_pass(limit: f64, confidence: f64) -> Option<u64> {
-    if !open_unit(confidence) || !(limit > 0.0) {
+    if !open_unit(confidence) || limit.is_nan() || limit <= 0.0 {
         return None;
     }
     samples_to_decide(0.0, limit, 0, confidence)

@@ -465,11 +465,40 @@ fn cmd_check(path: PathBuf) -> i32 {
                 crate::study::work::describe_duration(w.cpu_seconds),
                 crate::study::work::CPU_COST_MACHINE
             );
+            print_preflight(&s, &m, &p, true);
             0
         }
         Err(e) => {
             print_error(&e);
             1
+        }
+    }
+}
+
+/// What a study can decide and its doubtful values (`crate::preflight`), and with
+/// `defaults` every default in force (`crate::defaults`): on stdout for `check`, on
+/// stderr at the start of `run` (whose stdout stays clean).
+fn print_preflight(
+    study: &Study,
+    model: &Model,
+    plans: &[crate::integrate::plan::SpeedPlan],
+    defaults: bool,
+) {
+    let lines = crate::preflight::preflight(study, model).lines();
+    let out = |l: &str| {
+        if defaults {
+            println!("{l}");
+        } else {
+            eprintln!("{l}");
+        }
+    };
+    lines.iter().for_each(|l| out(l));
+    if defaults {
+        out("defaults in force (keys the study leaves out):");
+        for d in crate::defaults::defaults_in_force(study, plans) {
+            let v = d.value.as_str().map_or(d.value.to_string(), str::to_string);
+            let unit = if d.unit == "-" { "" } else { d.unit.as_str() };
+            out(&format!("  {} = {v} {unit} — {}", d.key, d.effect));
         }
     }
 }
@@ -539,9 +568,12 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     }
     // Everything that can be checked before a variant runs is checked before the folder
     // is touched (the run checks it again: the model is cheap).
-    if let Err(e) = check_before_integrating(&study) {
-        print_error(&e);
-        return 1;
+    match check_before_integrating(&study) {
+        Ok((m, p, _)) => print_preflight(&study, &m, &p, false),
+        Err(e) => {
+            print_error(&e);
+            return 1;
+        }
     }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     // The folder is checked (a folder of valvetol's, no links) and locked for the whole

@@ -7,6 +7,8 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod defaults;
+pub mod discretisation;
 pub mod integrate;
 pub mod interrupt;
 pub mod jump;
@@ -14,6 +16,7 @@ pub mod merge;
 pub mod metrics;
 pub mod model;
 pub mod outdir;
+pub mod preflight;
 pub mod report;
 pub mod rounds;
 pub mod runner;

@@ -856,7 +856,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         if !step_end(h6) {
             // Diverged: the lane's metrics are discarded, so it stops here (the CPU parks
             // its lane at rest instead; the outcome is the same).
-            acc.diverged = 1.0;
+            // The step it diverged at, + 1 (0 means ok), for the row's status_detail.
+            acc.diverged = f32(step) + 1.0;
             step = total;
             break;
         }

@@ -82,10 +82,14 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
         diverged >= 2 && ok >= 40,
         "expected some diverged and mostly ok variants: {diverged} diverged, {ok} ok"
     );
-    assert!(res
-        .iter()
-        .filter(|r| r.status == Status::Diverged)
-        .all(|r| r.metrics.iter().all(|m| m.is_nan())));
+    // A diverged result has no metrics: it carries only where it diverged (the step and
+    // the state), which no statistic reads.
+    for r in res.iter().filter(|r| r.status == Status::Diverged) {
+        let (step, state) = integrate::divergence(r).expect("where it diverged");
+        assert!(step < out.plans[0].total_steps(), "step {step}");
+        assert!(state.is_some_and(|j| j < out.model.nominal.coordinates.len()));
+        assert!(r.metrics[2..].iter().all(|m| m.is_nan()));
+    }
 
     let csv = String::from_utf8(report::variants_csv(&out).expect("csv")).expect("utf8");
     let rows: Vec<&str> = csv
@@ -98,6 +102,13 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
         diverged,
         "every diverged variant has its row, marked"
     );
+    // status_detail says where and which state, and the metric cells are empty.
+    for r in &rows {
+        assert!(
+            r.contains("diverged at step") && r.contains("left its bounds"),
+            "{r}"
+        );
+    }
     // Its sampled stiffness is in the row (column after the speeds), and large.
     let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
     let col = header

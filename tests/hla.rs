@@ -460,7 +460,12 @@ fn a_step_too_long_for_the_check_valve_is_reported_as_diverged() {
         &mut rec,
     );
     assert_eq!(status, Status::Diverged);
-    assert!(metrics.iter().all(|m| m.is_nan()));
+    // No metrics: the first two slots say only where it diverged (the step) and which
+    // state (the chamber, after the bench's one coordinate).
+    let r = valvetol::integrate::VariantResult { status, metrics };
+    let (_, state) = valvetol::integrate::divergence(&r).expect("where it diverged");
+    assert_eq!(state, Some(1), "the chamber pressure, state 1 of the bench");
+    assert!(r.metrics[2..].iter().all(|m| m.is_nan()));
 }
 
 /// The lash adjuster's metrics are the extremes of its force and chamber pressure over

@@ -1030,6 +1030,7 @@ fn run_body(
     let mut scratch_f = vec![ZERO; ne];
     let mut scratch_d = vec![ZERO; ne];
     let mut diverged = [false; LANES];
+    let mut divergence: [(usize, Option<usize>); LANES] = [(0, None); LANES];
     // Hydraulic chamber pressures (Pa), one slot per element, used only at the hydraulic
     // elements; they start at their static value, the supply pressure, unless given.
     let hydraulic: Vec<usize> = (0..ne)
@@ -1212,6 +1213,23 @@ fn run_body(
         if bad.iter().any(|b| *b) {
             for l in 0..LANES {
                 if bad[l] {
+                    if !diverged[l] {
+                        // Which state left its bounds first, for the row's status_detail.
+                        let state = (0..nc)
+                            .find(|&j| {
+                                !((u[j][l].abs() < DIVERGED_DEVIATION)
+                                    & (v[j][l].abs() < DIVERGED_RATE))
+                            })
+                            .or_else(|| {
+                                hydraulic
+                                    .iter()
+                                    .position(|&e| {
+                                        pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE)
+                                    })
+                                    .map(|k| nc + k)
+                            });
+                        divergence[l] = (step, state);
+                    }
                     diverged[l] = true;
                     // Park the lane at rest so it costs nothing and poisons nothing.
                     for j in 0..nc {
@@ -1229,7 +1247,11 @@ fn run_body(
     (0..count)
         .map(|l| {
             if diverged[l] {
-                (Status::Diverged, vec![f64::NAN; layout.len()])
+                let (step, state) = divergence[l];
+                (
+                    Status::Diverged,
+                    crate::integrate::diverged_metrics(layout.len(), step, state),
+                )
             } else {
                 (Status::Ok, finish(&mplan, &acc, l))
             }

@@ -45,6 +45,59 @@ pub struct VariantResult {
     pub metrics: Vec<f64>,
 }
 
+/// The metric vector of a diverged variant: every metric NaN (not a number: a diverged
+/// variant has no metrics), except that the first slot carries the step at which the state
+/// left its bounds and the second the index of that state (a coordinate, or the
+/// coordinates' count plus a chamber; NaN when the backend does not say). So the detail
+/// travels with the result through checkpoints and shards without a format change; only
+/// [`divergence`] reads it, and nothing reads a diverged row's metrics.
+pub fn diverged_metrics(len: usize, step: usize, state: Option<usize>) -> Vec<f64> {
+    let mut m = vec![f64::NAN; len];
+    if len >= 2 {
+        m[0] = step as f64;
+        m[1] = state.map_or(f64::NAN, |s| s as f64);
+    }
+    m
+}
+
+/// The step and state a diverged result carries ([`diverged_metrics`]).
+pub fn divergence(r: &VariantResult) -> Option<(usize, Option<usize>)> {
+    if r.status != Status::Diverged || r.metrics.len() < 2 || !r.metrics[0].is_finite() {
+        return None;
+    }
+    let state = r.metrics[1];
+    Some((
+        r.metrics[0] as usize,
+        state.is_finite().then_some(state as usize),
+    ))
+}
+
+/// The `status_detail` of a diverged result at `plan`: the step, revolution and cam angle
+/// where the state left its bounds, and which state.
+pub fn divergence_detail(r: &VariantResult, network: &Network, plan: &SpeedPlan) -> String {
+    let Some((step, state)) = divergence(r) else {
+        return "the state became non-finite or left its bounds".into();
+    };
+    let spr = plan.steps_per_revolution.max(1);
+    let nc = network.coordinates.len();
+    let which = match state {
+        Some(j) if j < nc => format!(
+            "`{}` left its bounds (1 m from its kinematic motion or 1e4 m/s)",
+            network.coordinates[j].name
+        ),
+        Some(j) => format!(
+            "the chamber pressure of hydraulic element {} left ±1e9 Pa",
+            j - nc + 1
+        ),
+        None => "the state left its bounds".into(),
+    };
+    format!(
+        "diverged at step {step} (revolution {}, cam angle {:.1}° into it): {which}; a smaller step_us may integrate it",
+        step / spr + 1,
+        (step % spr) as f64 * plan.step_angle().to_degrees()
+    )
+}
+
 /// Draws and sets up variants `indices`.
 pub fn prepare(
     study: &Study,

@@ -137,14 +137,23 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
                 row.push(fmt(v.draw.eccentricity_phase.to_degrees()));
                 row.push(fmt(v.draw.profile_phase.to_degrees()));
             }
-            row.extend(r.metrics.iter().map(|x| fmt(*x)));
+            if r.status == crate::metrics::Status::Ok {
+                row.extend(r.metrics.iter().map(|x| fmt(*x)));
+            } else {
+                // A variant that diverged or was not set up has no metrics.
+                row.extend(r.metrics.iter().map(|_| String::new()));
+            }
             row.push(r.status.as_str().into());
             row.push(v.setup_error.clone().unwrap_or_else(|| {
-                if r.status == crate::metrics::Status::Ok {
-                    crate::metrics::following_detail(&out.model.layout, &r.metrics)
-                        .unwrap_or_default()
-                } else {
-                    String::new()
+                match r.status {
+                    crate::metrics::Status::Ok => {
+                        crate::metrics::following_detail(&out.model.layout, &r.metrics)
+                            .unwrap_or_default()
+                    }
+                    crate::metrics::Status::Diverged => {
+                        crate::integrate::divergence_detail(r, &v.network, plan)
+                    }
+                    crate::metrics::Status::Failed => String::new(),
                 }
             }));
             if out.study.design.rare_event.is_some() {

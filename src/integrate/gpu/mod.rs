@@ -1081,9 +1081,14 @@ fn run_batch(
     Ok((0..n)
         .map(|lane| {
             if lacc[lane].diverged != 0.0 {
+                // The shader keeps the step it diverged at (+1, in f32: exact below 2^24).
                 VariantResult {
                     status: Status::Diverged,
-                    metrics: vec![f64::NAN; layout.len()],
+                    metrics: crate::integrate::diverged_metrics(
+                        layout.len(),
+                        (lacc[lane].diverged - 1.0).max(0.0) as usize,
+                        None,
+                    ),
                 }
             } else {
                 VariantResult {

@@ -35,19 +35,7 @@ fn study(dir: &Path) -> PathBuf {
 }
 
 fn run_args(study: &Path, out: &Path, extra: &[&str]) -> Vec<String> {
-    let mut a = vec![
-        "run".to_string(),
-        study.display().to_string(),
-        "--out".into(),
-        out.display().to_string(),
-        "--quiet".into(),
-        "--backend".into(),
-        "cpu".into(),
-        "--chunk-variants".into(),
-        CHUNK.to_string(),
-    ];
-    a.extend(extra.iter().map(|s| s.to_string()));
-    a
+    common::cpu_run_args(study, out, CHUNK, extra)
 }
 
 fn chunks(out: &Path) -> usize {

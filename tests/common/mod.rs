@@ -112,6 +112,24 @@ pub fn critical_speed() -> (f64, f64) {
     (rpm, critical_preload(rpm))
 }
 
+/// The arguments of `valvetol run STUDY --out OUT --quiet --backend cpu
+/// --chunk-variants CHUNK`, then `extra`.
+pub fn cpu_run_args(study: &Path, out: &Path, chunk: usize, extra: &[&str]) -> Vec<String> {
+    let mut a = vec![
+        "run".to_string(),
+        study.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--quiet".into(),
+        "--backend".into(),
+        "cpu".into(),
+        "--chunk-variants".into(),
+        chunk.to_string(),
+    ];
+    a.extend(extra.iter().map(|s| s.to_string()));
+    a
+}
+
 /// The wgpu adapter the GPU tests run on. With `CI=true` a missing adapter fails the test
 /// (CI installs lavapipe); otherwise it prints why the test skips and returns `None`.
 pub fn gpu_context() -> Option<GpuContext> {

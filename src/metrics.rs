@@ -578,13 +578,6 @@ pub fn open_share(was_open: bool, open: bool, d0: f64, d1: f64) -> f64 {
     }
 }
 
-/// The fraction of the step, from the previous sample, at which a seat deflection going
-/// from `d0 ≤ 0` (open) to `d1 > 0` (closed) crosses zero: the seating impact.
-#[inline(always)]
-pub fn impact_fraction(d0: f64, d1: f64) -> f64 {
-    crossing_fraction(d0, d1)
-}
-
 /// The largest |y| of a smooth signal sampled at `y0, y1, y2` (equal steps) near `y1`: where
 /// `y1` is a local extremum, the vertex of the parabola through the three samples, else
 /// `|y1|`. A peak read at the samples alone is low by up to `1 − cos(ω·Δt/2)` for a
@@ -606,11 +599,12 @@ pub fn peak_between(y0: f64, y1: f64, y2: f64) -> f64 {
 /// The `status_detail` of an ok variant whose valve did not follow its cam (from its
 /// metrics), or `None`.
 pub fn following_detail(layout: &MetricLayout, metrics: &[f64]) -> Option<String> {
-    let i = layout.valve_first;
-    if metrics.get(i + 6).copied() != Some(1.0) {
+    let at = |name: &str| layout.index(name).map(|i| metrics[i]);
+    if at("valve_not_following_cam") != Some(1.0) {
         return None;
     }
-    let (lift, shortfall) = (metrics[i + 5], metrics[i + 3]);
+    let lift = at("valve_lift_max_mm").unwrap_or(f64::NAN);
+    let shortfall = at("lift_deviation_max_mm").unwrap_or(f64::NAN);
     // A valve that lifted less than half its kinematic lift falls short of it by more
     // than it lifted: the largest lift deviation exceeds the largest lift.
     let opened = lift >= shortfall;

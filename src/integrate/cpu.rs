@@ -19,7 +19,8 @@
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
 use crate::metrics::{
-    impact_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS, VALVE_METRICS,
+    crossing_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS,
+    VALVE_METRICS,
 };
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
@@ -675,7 +676,7 @@ fn accumulate(
                     // the step just ended, where the seat deflection crosses zero. The
                     // speed there is extrapolated from the pre-impact sample (no seat
                     // force acts before the crossing), not read inside the contact.
-                    let s = impact_fraction(acc.seat_d_prev[l], d[l]);
+                    let s = crossing_fraction(acc.seat_d_prev[l], d[l]);
                     let vel_impact = acc.valve_v_prev[l] + acc.valve_a_prev[l] * (s * m.step);
                     acc.seating_velocity[l] = acc.seating_velocity[l].max(vel_impact.abs());
                     acc.seat_seated[l] = 1.0;

@@ -141,7 +141,9 @@ pub fn trace(
 /// The first speed at which it does not, with the reason (a sentence).
 pub fn nominal_follows_cam(study: &Study, model: &Model) -> Result<(), String> {
     let layout = &model.layout;
-    let flag = layout.valve_first + 6;
+    let flag = layout
+        .index("valve_not_following_cam")
+        .ok_or("the metric layout has no valve_not_following_cam")?;
     for &rpm in &study.speeds_camshaft_rpm {
         let t = trace(study, model, None, rpm, usize::MAX)?;
         if t.status != Status::Ok {

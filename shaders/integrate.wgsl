@@ -44,6 +44,9 @@ const DIVERGED_PRESSURE: f32 = 1.0e9;
 const BOUNCE_LIFT: f32 = 10e-6;
 // cpu::SEATING_WINDOW_DEG, deg.
 const SEATING_WINDOW_DEG: f32 = 10.0;
+// Substeps of a step in which a contact switches (plan.rs `SUBSTEPS`); the excitation
+// table holds 2·SUBSTEPS points a step.
+const SUBSTEPS: u32 = 4u;
 
 struct Params {
     lanes: u32,
@@ -249,6 +252,15 @@ var<private> seat_f: f32;
 var<private> seat_d: f32;
 var<private> lp: LaneParams;
 var<private> lane_id: u32;
+// Which contact elements carry force in the latest `rhs` (bit e mod 32 for element e;
+// cpu.rs `contact_pattern`).
+var<private> pattern: u32;
+// The lane's own lift at the previous sample was above its event threshold, and where
+// inside the step since then the lift crossed it (cpu.rs `accumulate`).
+var<private> was_on_event: bool;
+// A contact marked beyond the step's stability limit (k6) carried force in `rhs`.
+var<private> unstable_contact: bool;
+var<private> window_fraction: f32;
 
 struct Cam {
     lift: f32,
@@ -298,17 +310,25 @@ fn is_finite(x: f32) -> bool {
 fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
     let i = slot * params.lanes + lane_id;
     var c = contact_acc[i];
+    let f_before = c.f_prev2;
+    let f0 = c.f_prev;
     c.f_max = max(c.f_max, f);
     if interpolate_peaks {
-        c.f_max = max(c.f_max, peak_between(c.f_prev2, c.f_prev, f));
+        c.f_max = max(c.f_max, peak_between(f_before, f0, f));
     }
-    c.f_prev2 = c.f_prev;
+    c.f_prev2 = f0;
     c.f_prev = f;
     if on_event {
         let open = f <= 0.0;
         let was_open = c.in_loss == 1.0;
         c.f_min = min(c.f_min, f);
-        c.dur_rev += open_share(was_open, open, c.d_prev, d) * params.step_angle_deg;
+        var share = 0.0;
+        if was_on_event {
+            share = open_share(was_open, open, c.d_prev, d, f_before, f0);
+        } else if open {
+            share = 1.0 - window_fraction;
+        }
+        c.dur_rev += share * params.step_angle_deg;
         if open {
             c.loss = 1.0;
             if !was_open {
@@ -318,6 +338,9 @@ fn contact_metrics(slot: u32, f: f32, d: f32, on_event: bool) {
         }
         c.in_loss = select(0.0, 1.0, open);
     } else {
+        if c.in_loss == 1.0 {
+            c.dur_rev += window_fraction * params.step_angle_deg;
+        }
         c.in_loss = 0.0;
     }
     c.d_prev = d;
@@ -346,8 +369,17 @@ fn peak_between(y0: f32, y1: f32, y2: f32) -> f32 {
     return abs(y1);
 }
 
+// metrics.rs `release_fraction`: where a contact force released by its damping reaches
+// zero after the sample of force f0, extrapolated from f_before and f0.
+fn release_fraction(f_before: f32, f0: f32) -> f32 {
+    if f_before > f0 && f0 > 0.0 {
+        return min(f0 / (f_before - f0), 1.0);
+    }
+    return 0.5;
+}
+
 // metrics.rs `open_share`: the share of the step a contact spent open.
-fn open_share(was_open: bool, open: bool, d0: f32, d1: f32) -> f32 {
+fn open_share(was_open: bool, open: bool, d0: f32, d1: f32, f_before: f32, f0: f32) -> f32 {
     if was_open && open {
         return 1.0;
     }
@@ -356,6 +388,9 @@ fn open_share(was_open: bool, open: bool, d0: f32, d1: f32) -> f32 {
     }
     if was_open {
         return crossing_fraction(d0, d1);
+    }
+    if d0 > 0.0 && d1 > 0.0 {
+        return 1.0 - release_fraction(f_before, f0);
     }
     return 1.0 - crossing_fraction(d0, d1);
 }
@@ -515,6 +550,7 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
     for (var j = 0u; j < nc; j++) {
         a[j] = 0.0;
     }
+    pattern = 0u;
     let ne = params.elements;
     for (var e = 0u; e < ne; e++) {
         let s = shapes[e];
@@ -544,6 +580,8 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
             f = force_hydraulic(p, d, dd, s.chamber);
         } else {
             f = force_contact(p, d, dd, s.power, s.exponent);
+            pattern |= select(0u, 1u << (e % 32u), f > 0.0);
+            unstable_contact = unstable_contact || (p.k6 > 0.5 && f > 0.0);
         }
         a[s.coord0] -= pc0 * f;
         a[s.coord1] -= pc1 * f;
@@ -731,10 +769,10 @@ fn sum_chamber(i: u32, w: f32) {
     }
 }
 
-// Stage input: ut = u + f·h·(stage velocity), vt = v + f·h·(stage acceleration).
+// Stage input: ut = u + hf·(stage velocity), vt = v + hf·(stage acceleration).
 // specialize:begin stage
-fn stage(f: f32) {
-    let h = params.h * f;
+fn stage(hf: f32) {
+    let h = hf;
     for (var j = 0u; j < params.coords; j++) {
         stage_coordinate(j, h);
     }
@@ -820,16 +858,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let end = min(acc.step + params.chunk_steps, total);
     var a_sq_chunk = 0.0;
     var step = acc.step;
-    var c0 = lane_cam(excitation[2u * (step % spr)]);
+    let per_step = 2u * SUBSTEPS;
+    var c0 = lane_cam(excitation[per_step * (step % spr)]);
+    var lift_prev = c0.lift;
+    if step > 0u {
+        lift_prev = lane_cam(excitation[per_step * ((step - 1u) % spr)]).lift;
+    }
+    let hs = params.h / f32(SUBSTEPS);
     for (; step < end; step++) {
-        let k = 2u * (step % spr);
+        let k = per_step * (step % spr);
         let p0 = excitation[k];
-        let c1 = lane_cam(excitation[k + 1u]);
-        let c2 = lane_cam(excitation[k + 2u]);
+        let c1 = lane_cam(excitation[k + SUBSTEPS]);
+        let c2 = lane_cam(excitation[k + per_step]);
         let measure = step >= settle;
         // On the event where this lane's own lift is above its own clearance (and the
         // ramps): cpu.rs `accumulate`.
         let on_event = c0.lift > lp.event_threshold;
+        was_on_event = lift_prev > lp.event_threshold;
+        window_fraction = crossing_fraction(lift_prev - lp.event_threshold, c0.lift - lp.event_threshold);
         interpolate_peaks = step >= settle + 2u;
         if measure && step > settle && step % spr == 0u {
             end_revolution();
@@ -837,7 +883,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
 
         // Stage 1 at (u, v), measured.
         stage_start();
+        unstable_contact = false;
         rhs(c0, measure, on_event);
+        let pattern0 = pattern;
+        if unstable_contact {
+            // A contact closed beyond the step's stability limit (cpu.rs `run_body`).
+            acc.diverged = f32(step) + 1.0;
+            step = total;
+            break;
+        }
         if measure {
             if has_seat {
                 seat_metrics(c0, p0.after_peak > 0.5);
@@ -845,15 +899,43 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             a_sq_chunk += valve_metrics(c0, p0, step);
         }
         stage_sum(1.0);
-        stage(0.5);
+        stage(0.5 * params.h);
         rhs(c1, false, false);
+        var switched = pattern != pattern0;
         stage_sum(2.0);
-        stage(0.5);
+        stage(0.5 * params.h);
         rhs(c1, false, false);
+        switched = switched || pattern != pattern0;
         stage_sum(2.0);
-        stage(1.0);
+        stage(params.h);
         rhs(c2, false, false);
-        if !step_end(h6) {
+        switched = switched || pattern != pattern0;
+        var ok = true;
+        if switched {
+            // A contact switched inside the step: integrate it again as SUBSTEPS
+            // substeps from the same start (cpu.rs `run_body`, plan.rs `SUBSTEPS`).
+            for (var i = 0u; i < SUBSTEPS; i++) {
+                let q = k + 2u * i;
+                let d0 = lane_cam(excitation[q]);
+                let d1 = lane_cam(excitation[q + 1u]);
+                let d2 = lane_cam(excitation[q + 2u]);
+                stage_start();
+                rhs(d0, false, false);
+                stage_sum(1.0);
+                stage(0.5 * hs);
+                rhs(d1, false, false);
+                stage_sum(2.0);
+                stage(0.5 * hs);
+                rhs(d1, false, false);
+                stage_sum(2.0);
+                stage(hs);
+                rhs(d2, false, false);
+                ok = step_end(hs / 6.0) && ok;
+            }
+        } else {
+            ok = step_end(h6);
+        }
+        if !ok {
             // Diverged: the lane's metrics are discarded, so it stops here (the CPU parks
             // its lane at rest instead; the outcome is the same).
             // The step it diverged at, + 1 (0 means ok), for the row's status_detail.
@@ -861,6 +943,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             step = total;
             break;
         }
+        lift_prev = c0.lift;
         c0 = c2;
     }
     acc.a_sq += a_sq_chunk;

@@ -564,17 +564,42 @@ pub fn crossing_fraction(d0: f64, d1: f64) -> f64 {
     }
 }
 
-/// The fraction of the step between two samples during which a contact was open, from
-/// its state at both (`was_open`, `open`) and its deflection: the contact is taken to
-/// open or close where the deflection crosses zero, so a loss duration is interpolated
-/// rather than counted in whole steps.
+/// Where a contact force released by its damping reaches zero, as the fraction of the
+/// step after the sample of force `f0`, extrapolated from that sample and the one before
+/// (`f_before`); 0.5 when the force was not falling.
+///
+/// Without a damping fade-in (`damping_depth_um = 0`) a separating contact's damping
+/// pulls its force to zero while the deflection is still positive (micrometres, at the
+/// seeds' damping and separation speeds): the contact opens there, not where the
+/// deflection crosses zero, and the deflection's samples do not tell where.
 #[inline(always)]
-pub fn open_share(was_open: bool, open: bool, d0: f64, d1: f64) -> f64 {
+pub fn release_fraction(f_before: f64, f0: f64) -> f64 {
+    if f_before > f0 && f0 > 0.0 {
+        (f0 / (f_before - f0)).min(1.0)
+    } else {
+        0.5
+    }
+}
+
+/// The fraction of the step between two samples during which a contact was open, from
+/// its state at both (`was_open`, `open`), its deflection `d0`, `d1` and its force at
+/// the first sample and the one before it (`f0`, `f_before`): the contact is taken to
+/// open where its force reaches zero ([`release_fraction`]) when the deflection is still
+/// positive at both, else where the deflection crosses zero, so a loss duration is
+/// interpolated rather than counted in whole steps.
+#[inline(always)]
+pub fn open_share(was_open: bool, open: bool, d0: f64, d1: f64, f_before: f64, f0: f64) -> f64 {
     match (was_open, open) {
         (true, true) => 1.0,
         (false, false) => 0.0,
         (true, false) => crossing_fraction(d0, d1),
-        (false, true) => 1.0 - crossing_fraction(d0, d1),
+        (false, true) => {
+            if d0 > 0.0 && d1 > 0.0 {
+                1.0 - release_fraction(f_before, f0)
+            } else {
+                1.0 - crossing_fraction(d0, d1)
+            }
+        }
     }
 }
 

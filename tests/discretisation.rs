@@ -135,67 +135,30 @@ fn a_bound_within_the_measured_error_of_the_limit_is_inconclusive_with_the_reaso
 }
 
 #[test]
-fn spurious_contact_loss_of_an_inaccurate_grid_is_inconclusive_not_fail() {
-    // tests/divergence.rs's setup: a grid chosen from the nominal train only, on which
-    // the stiffest stem-contact variants integrate stably but inaccurately and lose
-    // contact spuriously (none does on the study's own, corner-safe grid). The bounds
-    // call the loss probability FAIL; the variants nearest the loss, integrated again
-    // at half the step, change their event, so the verdict is INCONCLUSIVE, with why.
-    use valvetol::integrate::{self, plan};
-    use valvetol::model::Model;
-    let text = common::stiff_direct_acting("1000", "200", "")
-        .replace("samples = 16", "samples = 64")
-        .replacen(
-            "[stem_contact]\nstiffness_n_per_mm = 1e6",
-            "[stem_contact]\nstiffness_n_per_mm = { min = 1e5, mode = 1e5, max = 2e8 }",
-            1,
-        )
-        + "\n[[criteria]]\nname = \"no contact loss\"\nevent = \"cam_contact_loss\"\nbelow = 0.1\n";
+fn events_that_change_with_the_step_are_inconclusive_not_fail() {
+    // The reference train of the independent check with its plain laws at 1000 rpm: with
+    // no hold force the tappet rattles free in the lash on the base circle, so whether the
+    // stem contact opens on the event is sensitive to everything, the step included (see
+    // the README, "Accuracy"). 9 of the 16 variants lose the stem contact at the default
+    // step, so the bounds call P(loss) < 0.3 FAIL; the variants nearest the threshold,
+    // integrated again at half the step, change their event, so the verdict is
+    // INCONCLUSIVE, with why. (Until the contact-switch substeps, the same was shown with
+    // a grid chosen from the nominal train alone, on which stiff variants lost contact
+    // spuriously; the substeps integrate those accurately now.)
+    let text = include_str!("data/direct_acting_8dof.toml")
+        .replace("camshaft_rpm = [3000]", "camshaft_rpm = [1000]")
+        .replace("width_mm = 17.5", "width_mm = 17.5\neccentricity_um = 10")
+        + "\n[[criteria]]\nname = \"no stem loss\"\nevent = \"stem_contact_loss\"\nbelow = 0.3\n";
     let study = common::parse(&text);
-    let model = Model::new(&study).expect("model");
-    let nominal_hz = model
-        .modes
-        .iter()
-        .map(|m| m.frequency_hz)
-        .fold(0.0, f64::max);
-    let p = plan::plan_speed(
-        1000.0,
-        nominal_hz,
-        None,
-        &plan::StepRule::default(),
-        study.profile_error_order,
-        study.revolutions,
-        study.settling_revolutions,
-        model.theta_start,
-    )
-    .expect("plan");
-    let exc = model.excitation(&p, study.profile_error_order);
-    let tolerances = study.tolerances();
-    let variants = integrate::prepare(&study, &model, &tolerances, 0..study.samples);
-    let results = integrate::run_speed_cpu(&variants, &exc, &model.layout, &|_| {});
-    let out = valvetol::runner::RunOutput {
-        study,
-        model,
-        tolerances,
-        plans: vec![p],
-        variants,
-        results: vec![results],
-        backend: "cpu".into(),
-        device: "test".into(),
-        run_time_s: 0.0,
-        resumed_variants: 0,
-        warnings: vec![],
-        rounds: None,
-        sobol: None,
-    };
+    let out = valvetol::runner::run(study, &|_, _| {}).expect("run");
     let by_bounds = analysis::judge_criteria(&out, &out.study.criteria);
     assert_eq!(
         by_bounds[0].verdict,
         Verdict::Fail,
-        "the spurious losses fail the limit"
+        "the losses fail the limit by the bounds"
     );
     let s = analysis::analyse(&out);
-    let e = &s.discretisation.speeds[0].metrics["cam_contact_loss"];
+    let e = &s.discretisation.speeds[0].metrics["stem_contact_loss"];
     assert!(e.half_step_change >= 1.0, "{e:?}");
     let c = &s.criteria[0];
     assert_eq!(c.verdict, Verdict::Inconclusive);

@@ -139,7 +139,7 @@ fn timing_moves_the_pressure_with_the_cam() {
     let model = Model::new(&study).expect("model");
     let plan = valvetol::integrate::plan::plan_for_study(&study, &model, 60.0).unwrap();
     let exc = model.excitation(&plan, study.profile_error_order);
-    let dtheta = plan.step_angle().to_degrees() / 2.0;
+    let dtheta = plan.step_angle().to_degrees() / (2 * valvetol::integrate::plan::SUBSTEPS) as f64;
     let mut worst = 0.0f64;
     for (k, p) in exc.points.iter().enumerate().step_by(97) {
         let theta = model.theta_start.to_degrees() + k as f64 * dtheta;

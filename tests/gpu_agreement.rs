@@ -443,3 +443,28 @@ fn truncation_is_detected() {
         }
     }
 }
+
+/// The 8-degree-of-freedom direct-acting train of the independent check at 3000 rpm,
+/// where the follower leaves the cam over the nose and the tappet, stem and seat contacts
+/// switch some ten times a revolution: the steps in which a contact switches are
+/// integrated again as substeps (plan.rs `SUBSTEPS`) in both integrators. Without the
+/// substeps the peak valve acceleration and the seat force peaks move by 0.6 % (what
+/// `tests/trust_metrics.rs` measures against a sixteenth of the step), so a shader that
+/// skipped or mis-indexed them would leave the tolerances of every study here.
+#[test]
+fn gpu_matches_cpu_where_contacts_switch_inside_steps() {
+    let Some(ctx) = context() else { return };
+    let text = include_str!("data/direct_acting_8dof.toml")
+        .replace("damping_depth_um = 0\n", "")
+        .replace("hold_force_n = 0", "hold_force_n = 5")
+        .replace("width_mm = 17.5", "width_mm = 17.5\neccentricity_um = 10");
+    let c = case_of(common::parse(&text), "8-DOF train".into(), 8, 3, 1);
+    let mut tally = Tally::default();
+    for exc in &c.excitations {
+        let (cpu, gpu) = run_both(&ctx, &c, exc);
+        check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+    }
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
+}

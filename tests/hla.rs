@@ -104,7 +104,7 @@ fn still(duration: f64, steps: usize) -> Excitation {
         settling_revolutions: 0,
         theta_start: 0.0,
     };
-    let points = (0..=2 * steps)
+    let points = (0..=2 * valvetol::integrate::plan::SUBSTEPS * steps)
         .map(|_| ExcitationPoint {
             cos_pressure: 1.0,
             cam_radius: 1.0,

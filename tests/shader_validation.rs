@@ -37,8 +37,8 @@ fn every_shader_parses_and_validates() {
 
 /// The shader specialised to each shipped study's network (what `--backend gpu` compiles
 /// by default) parses and validates too, with the generic blocks all replaced and no
-/// loop left but the step and camshaft-order loops (what the specialised dispatch sizing
-/// counts on).
+/// loop left but the step, camshaft-order and substep loops (what the specialised
+/// dispatch sizing counts on).
 #[test]
 fn specialised_shaders_of_every_study_validate() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
@@ -54,7 +54,7 @@ fn specialised_shaders_of_every_study_validate() {
         let model = valvetol::model::Model::new(&study).unwrap();
         let src = gpu::specialized_shader(&model.nominal, &model.layout).unwrap();
         assert!(!src.contains("// specialize:begin"), "{}", path.display());
-        assert_eq!(src.matches("for (").count(), 2, "{}", path.display());
+        assert_eq!(src.matches("for (").count(), 3, "{}", path.display());
         let module = naga::front::wgsl::parse_str(&src)
             .unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&src)));
         let mut v = naga::valid::Validator::new(
@@ -152,6 +152,10 @@ fn shader_constants_match_the_host() {
         format!(
             "const SEATING_WINDOW_DEG: f32 = {:.1};",
             valvetol::integrate::cpu::SEATING_WINDOW_DEG
+        ),
+        format!(
+            "const SUBSTEPS: u32 = {}u;",
+            valvetol::integrate::plan::SUBSTEPS
         ),
     ];
     for e in &expect {

@@ -92,9 +92,10 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
         theta_start: 0.0,
     };
     let w = harmonic * omega;
-    let points = (0..=2 * steps)
+    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
+    let points = (0..=per_step * steps)
         .map(|k| {
-            let t = k as f64 * plan.step / 2.0;
+            let t = k as f64 * plan.step / per_step as f64;
             let theta = omega * t;
             ExcitationPoint {
                 lift: amp * (w * t).sin(),
@@ -266,27 +267,29 @@ fn contact_orders(damping: f64) -> (Vec<f64>, Vec<f64>) {
 fn hertzian_impacts_converge_above_second_order_without_damping() {
     // The mass is driven into and out of a one-sided Hertzian contact (p = 1.5) and held
     // by a preloaded spring, so it separates and re-impacts every cycle. δ^1.5 is C¹ at
-    // first touch with an unbounded second derivative: one crossing per cycle costs RK4
-    // a local error of order Δt^2.5, so the global order is about 2.5 (not 4). We
-    // require > 2 on every halving: a law with a force jump at touch gives ≈ 1.
+    // first touch with an unbounded second derivative: plain RK4 pays a local error of
+    // order Δt^2.5 at each crossing, a global order of about 2.5 (not 4). The steps in
+    // which the contact switches are integrated again as 4 substeps (plan.rs `SUBSTEPS`),
+    // which takes that local error down by 4^2.5 at the same step: the measured order over
+    // the three halvings is 4.2 (single halvings scatter from 1.1 to 6.8 as the crossing
+    // falls at other places within the step and its substeps). Required: > 3 on average,
+    // and the finest error below 1e-10 m; without the substeps the average is about 2.5.
     let (e, orders) = contact_orders(0.0);
-    assert!(
-        orders.iter().all(|o| *o > 2.0),
-        "errors {e:?}, observed orders {orders:?}"
-    );
+    let mean_order = (e[0] / e[3]).log2() / 3.0;
+    assert!(mean_order > 3.0, "errors {e:?}, observed orders {orders:?}");
+    assert!(e[3] < 1e-10, "finest error {:e} m", e[3]);
 }
 
 #[test]
 fn damped_impacts_still_converge() {
     // With contact damping the force is clipped at zero while the contact opens fast
-    // (F = max(0, elastic + damping)): a kink in force, so RK4 drops to about first order
-    // near separation. This is the stated accuracy of the fixed-step scheme with damped
-    // contacts (README, "accuracy"); the test holds the average order over the three
-    // halvings at ≥ 0.9 (single halvings scatter between 0.6 and 1.5 as impacts fall at
-    // different places within a step) so a regression to a discontinuous force (order 0:
-    // no convergence) fails.
+    // (F = max(0, elastic + damping)): a kink in force, so plain RK4 drops to about first
+    // order near separation (single halvings scattered between 0.6 and 1.5). With the
+    // contact-switch substeps the average order over the three halvings is 2.2 measured
+    // (halvings 2.0, 1.1, 3.6); the test holds it at ≥ 1.8, so that losing the substeps
+    // (≈ 1) or a regression to a discontinuous force (order 0: no convergence) fails.
     let (e, orders) = contact_orders(20.0);
     let mean_order = (e[0] / e[3]).log2() / 3.0;
-    assert!(mean_order > 0.9, "errors {e:?}, observed orders {orders:?}");
-    assert!(e[3] < 1e-8, "finest error {:e} m", e[3]);
+    assert!(mean_order > 1.8, "errors {e:?}, observed orders {orders:?}");
+    assert!(e[3] < 2e-9, "finest error {:e} m", e[3]);
 }

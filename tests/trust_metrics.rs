@@ -378,19 +378,19 @@ fn default_step_accuracy_on_the_reference_train() {
     // starts to leave the cam over the nose (4000 rpm is chaotic: the jump's landing is
     // sensitive to everything, and no step converges it).
     //
-    // The goal is 0.5 % on every metric. Reached on forces, stress, seating velocity,
-    // RMS and lift deviation; not yet on the peaks that impacts ring up between samples
-    // (valve acceleration peak and seat force peaks: 0.6 % measured at 3000 rpm), nor
-    // on loss durations (0.07° against the goal's small fraction of a degree) and
-    // separation counts (a chattering tappet re-contacts one time more or less). Those
-    // are held here at what the step gives today, so that they cannot get worse unseen.
+    // The goal is 0.5 % on every metric. The steps in which a contact switches are
+    // integrated again as substeps (plan.rs `SUBSTEPS`), which brought the valve
+    // acceleration peak from 0.62 % to 0.08 % and the seat force peaks from 0.59 % to
+    // under 0.1 % at 3000 rpm (largest now: 0.17 %, the acceleration peak at 1000 rpm).
+    // Not reached on the separation counts (a chattering tappet re-contacts one time
+    // more or less) and so on loss durations either: the one separation more or less lasts
+    // a few hundredths of a degree (0.06° measured at 3000 rpm); those are held at 0.1°
+    // and a count of one in two, so that they cannot get worse unseen.
     let goal = 5e-3;
     let held = |name: &str| -> Option<f64> {
         if name.ends_with("_count") {
-            // Separations are counted: one more or less of three is a third.
+            // Separations are counted: one more or less of two or three.
             Some(0.5)
-        } else if name == "valve_accel_peak_m_s2" || name.starts_with("seat") {
-            Some(1e-2)
         } else if name.ends_with("_duration_deg") {
             // 0.1° (the scale of durations is 0.05° per 0.5 %, see worst_difference).
             Some(1e-2)
@@ -398,12 +398,25 @@ fn default_step_accuracy_on_the_reference_train() {
             None
         }
     };
-    for rpm in [1000.0, 3000.0] {
+    // By hand: VALVETOL_ACCURACY_RPM="1000,2000" for other speeds, VALVETOL_ACCURACY_PLAIN=1
+    // for the plain laws of the independent check (no damping fade-in, no hold force).
+    let speeds: Vec<f64> = std::env::var("VALVETOL_ACCURACY_RPM")
+        .map(|s| {
+            s.split(',')
+                .map(|x| x.trim().parse().expect("rpm"))
+                .collect()
+        })
+        .unwrap_or(vec![1000.0, 3000.0]);
+    let plain = std::env::var("VALVETOL_ACCURACY_PLAIN").is_ok();
+    for rpm in speeds {
         let cam = std::env::var("VALVETOL_ACCURACY_CAM").unwrap_or(PROFILE.into());
-        let text = train(rpm, &cam.replace("\\n", "\n"), "")
-            .replace("damping_depth_um = 0\n", "")
-            .replace("hold_force_n = 0", "hold_force_n = 5")
-            .replace("samples = 16", "samples = 4");
+        let mut text =
+            train(rpm, &cam.replace("\\n", "\n"), "").replace("samples = 16", "samples = 4");
+        if !plain {
+            text = text
+                .replace("damping_depth_um = 0\n", "")
+                .replace("hold_force_n = 0", "hold_force_n = 5");
+        }
         let (study, _, fine, _) = refined(&text, 16.0);
         let coarse = valvetol::runner::run(study, &|_, _| {}).expect("run");
         let converged = valvetol::runner::run(fine, &|_, _| {}).expect("run");

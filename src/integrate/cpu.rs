@@ -17,7 +17,7 @@
 // form the vectoriser turns into one instruction per operation across the lanes.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam};
+use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam, SUBSTEPS};
 use crate::metrics::{
     crossing_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS,
     VALVE_METRICS,
@@ -67,6 +67,9 @@ enum BlockLaw {
         damping: Lane,
     },
     Contact {
+        /// No quadratic or Hertz part in any lane: the elastic force is `linear·x`, and
+        /// the power of `x` (a square root for 3/2) is not evaluated.
+        linear_only: bool,
         linear: Lane,
         quadratic: Lane,
         hertz: Lane,
@@ -99,6 +102,9 @@ enum BlockLaw {
 struct BlockElement {
     terms: Vec<BlockTerm>,
     excitation: [Lane; 3],
+    /// Whether the excitation has a pressure-angle part in any lane (else `ex` is its
+    /// first component, and the two products with the cam's projections are skipped).
+    projected_excitation: bool,
     gap: Lane,
     law: BlockLaw,
 }
@@ -188,6 +194,8 @@ impl Block {
                         };
                         let p = c0.hertz_exponent;
                         BlockLaw::Contact {
+                            linear_only: (0..LANES)
+                                .all(|l| c(l).quadratic == 0.0 && c(l).hertz == 0.0),
                             linear: lanes(|l| c(l).linear),
                             quadratic: lanes(|l| c(l).quadratic),
                             hertz: lanes(|l| c(l).hertz),
@@ -220,6 +228,7 @@ impl Block {
                         lanes(|l| exc[l][1]),
                         lanes(|l| exc[l][2]),
                     ],
+                    projected_excitation: exc.iter().any(|x| x[1] != 0.0 || x[2] != 0.0),
                     gap: lanes(|l| nets[l].elements[ei].gap),
                     law,
                 }
@@ -295,20 +304,37 @@ fn rhs(
     for (ei, e) in b.elements.iter().enumerate() {
         let mut d = ZERO;
         let mut dd = ZERO;
-        for l in 0..LANES {
-            let ex = e.excitation[0][l]
-                + e.excitation[1][l] * cam.proj[1][l]
-                + e.excitation[2][l] * cam.proj[2][l];
-            d[l] = ex * cam.lift[l] - e.gap[l];
-            dd[l] = ex * cam.rate[l];
+        if e.projected_excitation {
+            for l in 0..LANES {
+                let ex = e.excitation[0][l]
+                    + e.excitation[1][l] * cam.proj[1][l]
+                    + e.excitation[2][l] * cam.proj[2][l];
+                d[l] = ex * cam.lift[l] - e.gap[l];
+                dd[l] = ex * cam.rate[l];
+            }
+        } else {
+            for l in 0..LANES {
+                let ex = e.excitation[0][l];
+                d[l] = ex * cam.lift[l] - e.gap[l];
+                dd[l] = ex * cam.rate[l];
+            }
         }
         for t in &e.terms {
-            let pv = &cam.proj[t.projection];
             let (uj, vj) = (&u[t.coordinate], &v[t.coordinate]);
-            for l in 0..LANES {
-                let c = t.coefficient[l] * pv[l];
-                d[l] += c * uj[l];
-                dd[l] += c * vj[l];
+            if t.projection == 0 {
+                // The projection is 1: the coefficient itself.
+                for l in 0..LANES {
+                    let c = t.coefficient[l];
+                    d[l] += c * uj[l];
+                    dd[l] += c * vj[l];
+                }
+            } else {
+                let pv = &cam.proj[t.projection];
+                for l in 0..LANES {
+                    let c = t.coefficient[l] * pv[l];
+                    d[l] += c * uj[l];
+                    dd[l] += c * vj[l];
+                }
             }
         }
         let mut f = ZERO;
@@ -367,6 +393,7 @@ fn rhs(
                 pres_rate[ei] = rate;
             }
             BlockLaw::Contact {
+                linear_only,
                 linear,
                 quadratic,
                 hertz,
@@ -382,27 +409,38 @@ fn rhs(
                 for l in 0..LANES {
                     x[l] = if d[l] > 0.0 { d[l] } else { 0.0 };
                 }
-                let mut xp = ZERO;
-                match power {
-                    Power::One => xp = x,
-                    Power::ThreeHalves => {
-                        for l in 0..LANES {
-                            xp[l] = x[l] * x[l].sqrt();
+                let mut elastic = ZERO;
+                if *linear_only {
+                    for l in 0..LANES {
+                        elastic[l] = linear[l] * x[l];
+                    }
+                } else {
+                    let mut xp = ZERO;
+                    match power {
+                        Power::One => xp = x,
+                        Power::ThreeHalves => {
+                            for l in 0..LANES {
+                                xp[l] = x[l] * x[l].sqrt();
+                            }
+                        }
+                        Power::Two => {
+                            for l in 0..LANES {
+                                xp[l] = x[l] * x[l];
+                            }
+                        }
+                        Power::General(p) => {
+                            for l in 0..LANES {
+                                xp[l] = x[l].powf(*p);
+                            }
                         }
                     }
-                    Power::Two => {
-                        for l in 0..LANES {
-                            xp[l] = x[l] * x[l];
-                        }
-                    }
-                    Power::General(p) => {
-                        for l in 0..LANES {
-                            xp[l] = x[l].powf(*p);
-                        }
+                    for l in 0..LANES {
+                        elastic[l] =
+                            linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l];
                     }
                 }
                 for l in 0..LANES {
-                    let elastic = linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l];
+                    let elastic = elastic[l];
                     let s0 = x[l] * inv_depth[l];
                     let s = if s0 < 1.0 { s0 } else { 1.0 };
                     let step = s * s * (3.0 - 2.0 * s);
@@ -417,10 +455,16 @@ fn rhs(
             }
         }
         for t in &e.terms {
-            let pv = &cam.proj[t.projection];
             let a = &mut acc[t.coordinate];
-            for l in 0..LANES {
-                a[l] -= t.coefficient[l] * pv[l] * f[l];
+            if t.projection == 0 {
+                for l in 0..LANES {
+                    a[l] -= t.coefficient[l] * f[l];
+                }
+            } else {
+                let pv = &cam.proj[t.projection];
+                for l in 0..LANES {
+                    a[l] -= t.coefficient[l] * pv[l] * f[l];
+                }
             }
         }
         force[ei] = f;
@@ -597,6 +641,7 @@ fn accumulate(
     pres: &[Lane],
     step_angle_deg: f64,
     orders_cs: &[(f64, f64)],
+    lift_prev: &Lane,
 ) {
     let after_peak = point.after_peak > 0.5;
     let mut on_event = [false; LANES];
@@ -612,23 +657,41 @@ fn accumulate(
             acc.hyd_p_min[hi][l] = acc.hyd_p_min[hi][l].min(p[l]);
         }
     }
+    // Where the lane's own lift crossed its event threshold inside the step since the
+    // previous sample, as the fraction of the step: a loss in progress there starts or
+    // ends at the crossing, not at a sample.
+    let mut was_on_event = [false; LANES];
+    let mut window = [0.0; LANES];
+    for l in 0..LANES {
+        was_on_event[l] = lift_prev[l] > m.event_threshold[l];
+        window[l] = crossing_fraction(
+            lift_prev[l] - m.event_threshold[l],
+            cam.lift[l] - m.event_threshold[l],
+        );
+    }
     for (ci, slots) in m.layout.contacts.iter().enumerate() {
         let (f, d) = (&force[slots.element], &defl[slots.element]);
         let interpolate = acc.samples >= 2;
         for l in 0..LANES {
+            let (f_before, f0) = (acc.f_prev2[ci][l], acc.f_prev[ci][l]);
             acc.f_max[ci][l] = acc.f_max[ci][l].max(f[l]);
             if interpolate {
-                acc.f_max[ci][l] =
-                    acc.f_max[ci][l].max(peak_between(acc.f_prev2[ci][l], acc.f_prev[ci][l], f[l]));
+                acc.f_max[ci][l] = acc.f_max[ci][l].max(peak_between(f_before, f0, f[l]));
             }
-            acc.f_prev2[ci][l] = acc.f_prev[ci][l];
+            acc.f_prev2[ci][l] = f0;
             acc.f_prev[ci][l] = f[l];
             if on_event[l] {
                 let open = f[l] <= 0.0;
                 let was_open = acc.in_loss[ci][l] == 1.0;
                 acc.f_min[ci][l] = acc.f_min[ci][l].min(f[l]);
-                acc.loss_dur_rev[ci][l] +=
-                    open_share(was_open, open, acc.d_prev[ci][l], d[l]) * step_angle_deg;
+                let share = if was_on_event[l] {
+                    open_share(was_open, open, acc.d_prev[ci][l], d[l], f_before, f0)
+                } else if open {
+                    1.0 - window[l]
+                } else {
+                    0.0
+                };
+                acc.loss_dur_rev[ci][l] += share * step_angle_deg;
                 if open {
                     acc.loss[ci][l] = 1.0;
                     if !was_open {
@@ -638,6 +701,10 @@ fn accumulate(
                 }
                 acc.in_loss[ci][l] = if open { 1.0 } else { 0.0 };
             } else {
+                if acc.in_loss[ci][l] == 1.0 {
+                    // Open when the lift left the event: open up to the crossing.
+                    acc.loss_dur_rev[ci][l] += window[l] * step_angle_deg;
+                }
                 acc.in_loss[ci][l] = 0.0;
             }
             acc.d_prev[ci][l] = d[l];
@@ -884,6 +951,192 @@ pub fn integrate_recorded_from_pressure(
 }
 
 #[allow(clippy::too_many_arguments)]
+/// Scratch of the RK4 stages 2–4 of one step.
+struct Stages {
+    a2: [Lane; MAX_COORDINATES],
+    a3: [Lane; MAX_COORDINATES],
+    a4: [Lane; MAX_COORDINATES],
+    ut: [Lane; MAX_COORDINATES],
+    v2: [Lane; MAX_COORDINATES],
+    v3: [Lane; MAX_COORDINATES],
+    v4: [Lane; MAX_COORDINATES],
+    pt: Vec<Lane>,
+    r2: Vec<Lane>,
+    r3: Vec<Lane>,
+    r4: Vec<Lane>,
+    force: Vec<Lane>,
+    defl: Vec<Lane>,
+}
+
+impl Stages {
+    fn new(elements: usize) -> Stages {
+        Stages {
+            a2: [ZERO; MAX_COORDINATES],
+            a3: [ZERO; MAX_COORDINATES],
+            a4: [ZERO; MAX_COORDINATES],
+            ut: [ZERO; MAX_COORDINATES],
+            v2: [ZERO; MAX_COORDINATES],
+            v3: [ZERO; MAX_COORDINATES],
+            v4: [ZERO; MAX_COORDINATES],
+            pt: vec![ZERO; elements],
+            r2: vec![ZERO; elements],
+            r3: vec![ZERO; elements],
+            r4: vec![ZERO; elements],
+            force: vec![ZERO; elements],
+            defl: vec![ZERO; elements],
+        }
+    }
+}
+
+/// Which contact elements carry force, one bit per element (element index mod 32, the
+/// same bits as the shader's `contact_pattern`), per lane.
+#[inline(always)]
+fn contact_pattern(contacts: &[usize], force: &[Lane]) -> [u32; LANES] {
+    let mut p = [0u32; LANES];
+    for &e in contacts {
+        let bit = 1u32 << (e % 32);
+        for l in 0..LANES {
+            p[l] |= if force[e][l] > 0.0 { bit } else { 0 };
+        }
+    }
+    p
+}
+
+/// RK4 stages 2–4 of a step of length `h` from (u, v, pr), whose stage-1 rates `a1`, `r1`
+/// are given, into `rk`. With `pattern0` (the step start's contact pattern), returns the
+/// lanes where a stage's contact pattern differs from it: a contact switched in the step.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn stages(
+    b: &Block,
+    cams: [&CamLanes; 3],
+    h: f64,
+    u: &[Lane],
+    v: &[Lane],
+    pr: &[Lane],
+    a1: &[Lane],
+    r1: &[Lane],
+    hydraulic: &[usize],
+    contacts: &[usize],
+    pattern0: Option<&[u32; LANES]>,
+    rk: &mut Stages,
+) -> [bool; LANES] {
+    let nc = b.coordinates;
+    let mut switched = [false; LANES];
+    let compare = |rk: &Stages, switched: &mut [bool; LANES]| {
+        if let Some(p0) = pattern0 {
+            let p = contact_pattern(contacts, &rk.force);
+            for l in 0..LANES {
+                switched[l] |= p[l] != p0[l];
+            }
+        }
+    };
+    for j in 0..nc {
+        for l in 0..LANES {
+            rk.ut[j][l] = u[j][l] + 0.5 * h * v[j][l];
+            rk.v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
+        }
+    }
+    for &e in hydraulic {
+        for l in 0..LANES {
+            rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
+        }
+    }
+    rhs(
+        b,
+        cams[1],
+        &rk.ut,
+        &rk.v2,
+        &rk.pt,
+        &mut rk.a2,
+        &mut rk.force,
+        &mut rk.defl,
+        &mut rk.r2,
+    );
+    compare(rk, &mut switched);
+    for j in 0..nc {
+        for l in 0..LANES {
+            rk.ut[j][l] = u[j][l] + 0.5 * h * rk.v2[j][l];
+            rk.v3[j][l] = v[j][l] + 0.5 * h * rk.a2[j][l];
+        }
+    }
+    for &e in hydraulic {
+        for l in 0..LANES {
+            rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
+        }
+    }
+    rhs(
+        b,
+        cams[1],
+        &rk.ut,
+        &rk.v3,
+        &rk.pt,
+        &mut rk.a3,
+        &mut rk.force,
+        &mut rk.defl,
+        &mut rk.r3,
+    );
+    compare(rk, &mut switched);
+    for j in 0..nc {
+        for l in 0..LANES {
+            rk.ut[j][l] = u[j][l] + h * rk.v3[j][l];
+            rk.v4[j][l] = v[j][l] + h * rk.a3[j][l];
+        }
+    }
+    for &e in hydraulic {
+        for l in 0..LANES {
+            rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
+        }
+    }
+    rhs(
+        b,
+        cams[2],
+        &rk.ut,
+        &rk.v4,
+        &rk.pt,
+        &mut rk.a4,
+        &mut rk.force,
+        &mut rk.defl,
+        &mut rk.r4,
+    );
+    compare(rk, &mut switched);
+    switched
+}
+
+/// The RK4 update of (u, v, pr) from the stages in `rk`; returns the lanes whose state
+/// left its bounds.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn update(
+    u: &mut [Lane],
+    v: &mut [Lane],
+    pr: &mut [Lane],
+    a1: &[Lane],
+    r1: &[Lane],
+    hydraulic: &[usize],
+    nc: usize,
+    h: f64,
+    rk: &Stages,
+) -> [bool; LANES] {
+    let sixth = h / 6.0;
+    let mut bad = [false; LANES];
+    for j in 0..nc {
+        for l in 0..LANES {
+            u[j][l] += sixth * (v[j][l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l]);
+            v[j][l] += sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l]);
+            // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
+            bad[l] |= !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE));
+        }
+    }
+    for &e in hydraulic {
+        for l in 0..LANES {
+            pr[e][l] += sixth * (r1[e][l] + 2.0 * rk.r2[e][l] + 2.0 * rk.r3[e][l] + rk.r4[e][l]);
+            bad[l] |= pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE);
+        }
+    }
+    bad
+}
+
 fn run_dispatch(
     nets: &[&Network],
     errors: &[CamErrors],
@@ -1019,17 +1272,12 @@ fn run_body(
         }
     }
     let mut a1 = [ZERO; MAX_COORDINATES];
-    let mut a2 = [ZERO; MAX_COORDINATES];
-    let mut a3 = [ZERO; MAX_COORDINATES];
-    let mut a4 = [ZERO; MAX_COORDINATES];
-    let mut ut = [ZERO; MAX_COORDINATES];
-    let mut v2 = [ZERO; MAX_COORDINATES];
-    let mut v3 = [ZERO; MAX_COORDINATES];
-    let mut v4 = [ZERO; MAX_COORDINATES];
+    let mut rk = Stages::new(ne);
+    let mut us = [ZERO; MAX_COORDINATES];
+    let mut vs = [ZERO; MAX_COORDINATES];
+    let mut sa1 = [ZERO; MAX_COORDINATES];
     let mut force = vec![ZERO; ne];
     let mut defl = vec![ZERO; ne];
-    let mut scratch_f = vec![ZERO; ne];
-    let mut scratch_d = vec![ZERO; ne];
     let mut diverged = [false; LANES];
     let mut divergence: [(usize, Option<usize>); LANES] = [(0, None); LANES];
     // Hydraulic chamber pressures (Pa), one slot per element, used only at the hydraulic
@@ -1048,30 +1296,55 @@ fn run_body(
             }
         }
     }
-    let mut pt = vec![ZERO; ne];
     let mut r1 = vec![ZERO; ne];
-    let mut r2 = vec![ZERO; ne];
-    let mut r3 = vec![ZERO; ne];
-    let mut r4 = vec![ZERO; ne];
+    let mut ps = vec![ZERO; ne];
+    let mut sr1 = vec![ZERO; ne];
+    // Contacts that some lane cannot integrate stably at this step once closed
+    // ([`crate::integrate::closed_contact_omega_step`]), with those lanes.
+    let unstable: Vec<(usize, [bool; LANES])> = (0..ne)
+        .filter_map(|e| {
+            let mask = std::array::from_fn(|l| {
+                crate::integrate::closed_contact_omega_step(lane_nets[l], e, h)
+                    > crate::integrate::RK4_STABILITY_LIMIT
+            });
+            mask.iter().any(|m| *m).then_some((e, mask))
+        })
+        .collect();
+    // The contact elements whose switching makes a step take substeps.
+    let contacts: Vec<usize> = (0..ne)
+        .filter(|&e| matches!(block.elements[e].law, BlockLaw::Contact { .. }))
+        .collect();
     let mut acc = Accumulators::new(
         layout.contacts.len(),
         layout.hydraulics.len(),
         layout.orders,
     );
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
+    // Every lane's own cam lift at the previous sample (event-window crossings).
+    let mut lift_prev = ZERO;
 
     let total = plan.total_steps();
     let settle = plan.settling_steps();
     for step in 0..total {
-        let k = 2 * (step % spr);
-        let (p0, p1, p2) = (&exc.points[k], &exc.points[k + 1], &exc.points[k + 2]);
+        let [p0, p1, p2] = exc.step_points(step);
         let c0 = cam_lanes(p0, &block.errors, omega, n);
         let c1 = cam_lanes(p1, &block.errors, omega, n);
         let c2 = cam_lanes(p2, &block.errors, omega, n);
+        if step == 0 {
+            lift_prev = c0.lift;
+        }
 
         rhs(
             &block, &c0, &u, &v, &pr, &mut a1, &mut force, &mut defl, &mut r1,
         );
+        for (e, mask) in &unstable {
+            for l in 0..LANES {
+                if mask[l] && !diverged[l] && force[*e][l] > 0.0 {
+                    diverged[l] = true;
+                    divergence[l] = (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
+                }
+            }
+        }
         if step >= settle {
             if step > settle && step % spr == 0 {
                 acc.end_revolution();
@@ -1100,6 +1373,7 @@ fn run_body(
                 &pr,
                 step_angle_deg,
                 &orders_cs,
+                &lift_prev,
             );
             if let Some(r) = rec.as_deref_mut() {
                 let every = r.every.max(1);
@@ -1129,86 +1403,112 @@ fn run_body(
                 }
             }
         }
-        for j in 0..nc {
-            for l in 0..LANES {
-                ut[j][l] = u[j][l] + 0.5 * h * v[j][l];
-                v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
-            }
-        }
-        for &e in &hydraulic {
-            for l in 0..LANES {
-                pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
-            }
-        }
-        rhs(
+        lift_prev = c0.lift;
+        // RK4 over the step; where a contact switched inside it (the contact pattern of
+        // the stages differs from the step start's), that lane's step is integrated again
+        // as SUBSTEPS substeps from the same start ([`plan::SUBSTEPS`]). The choice is
+        // per lane, from the lane's own state only, so results do not depend on the
+        // block a variant shares.
+        let pattern0 = contact_pattern(&contacts, &force);
+        let switched = stages(
             &block,
-            &c1,
-            &ut,
-            &v2,
-            &pt,
-            &mut a2,
-            &mut scratch_f,
-            &mut scratch_d,
-            &mut r2,
+            [&c0, &c1, &c2],
+            h,
+            &u,
+            &v,
+            &pr,
+            &a1,
+            &r1,
+            &hydraulic,
+            &contacts,
+            Some(&pattern0),
+            &mut rk,
         );
-        for j in 0..nc {
-            for l in 0..LANES {
-                ut[j][l] = u[j][l] + 0.5 * h * v2[j][l];
-                v3[j][l] = v[j][l] + 0.5 * h * a2[j][l];
+        let refine = switched.iter().any(|s| *s);
+        if refine {
+            us[..nc].copy_from_slice(&u[..nc]);
+            vs[..nc].copy_from_slice(&v[..nc]);
+            for &e in &hydraulic {
+                ps[e] = pr[e];
             }
         }
-        for &e in &hydraulic {
-            for l in 0..LANES {
-                pt[e][l] = pr[e][l] + 0.5 * h * r2[e][l];
+        let mut bad = update(&mut u, &mut v, &mut pr, &a1, &r1, &hydraulic, nc, h, &rk);
+        if refine {
+            let hs = h / SUBSTEPS as f64;
+            for i in 0..SUBSTEPS {
+                let q = exc.substep_points(step, i);
+                let d0 = if i == 0 {
+                    c0
+                } else {
+                    cam_lanes(q[0], &block.errors, omega, n)
+                };
+                let d1 = cam_lanes(q[1], &block.errors, omega, n);
+                let d2 = if i + 1 == SUBSTEPS {
+                    c2
+                } else {
+                    cam_lanes(q[2], &block.errors, omega, n)
+                };
+                if i == 0 {
+                    sa1[..nc].copy_from_slice(&a1[..nc]);
+                    for &e in &hydraulic {
+                        sr1[e] = r1[e];
+                    }
+                } else {
+                    rhs(
+                        &block,
+                        &d0,
+                        &us,
+                        &vs,
+                        &ps,
+                        &mut sa1,
+                        &mut rk.force,
+                        &mut rk.defl,
+                        &mut sr1,
+                    );
+                }
+                stages(
+                    &block,
+                    [&d0, &d1, &d2],
+                    hs,
+                    &us,
+                    &vs,
+                    &ps,
+                    &sa1,
+                    &sr1,
+                    &hydraulic,
+                    &contacts,
+                    None,
+                    &mut rk,
+                );
+                let sub_bad = update(
+                    &mut us, &mut vs, &mut ps, &sa1, &sr1, &hydraulic, nc, hs, &rk,
+                );
+                for l in 0..LANES {
+                    if switched[l] {
+                        bad[l] |= sub_bad[l];
+                    }
+                }
             }
-        }
-        rhs(
-            &block,
-            &c1,
-            &ut,
-            &v3,
-            &pt,
-            &mut a3,
-            &mut scratch_f,
-            &mut scratch_d,
-            &mut r3,
-        );
-        for j in 0..nc {
             for l in 0..LANES {
-                ut[j][l] = u[j][l] + h * v3[j][l];
-                v4[j][l] = v[j][l] + h * a3[j][l];
+                if switched[l] {
+                    for j in 0..nc {
+                        u[j][l] = us[j][l];
+                        v[j][l] = vs[j][l];
+                    }
+                    for &e in &hydraulic {
+                        pr[e][l] = ps[e][l];
+                    }
+                }
             }
-        }
-        for &e in &hydraulic {
+            // A lane that took the substeps is judged by their end state alone.
             for l in 0..LANES {
-                pt[e][l] = pr[e][l] + h * r3[e][l];
-            }
-        }
-        rhs(
-            &block,
-            &c2,
-            &ut,
-            &v4,
-            &pt,
-            &mut a4,
-            &mut scratch_f,
-            &mut scratch_d,
-            &mut r4,
-        );
-        let sixth = h / 6.0;
-        let mut bad = [false; LANES];
-        for j in 0..nc {
-            for l in 0..LANES {
-                u[j][l] += sixth * (v[j][l] + 2.0 * v2[j][l] + 2.0 * v3[j][l] + v4[j][l]);
-                v[j][l] += sixth * (a1[j][l] + 2.0 * a2[j][l] + 2.0 * a3[j][l] + a4[j][l]);
-                // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
-                bad[l] |= !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE));
-            }
-        }
-        for &e in &hydraulic {
-            for l in 0..LANES {
-                pr[e][l] += sixth * (r1[e][l] + 2.0 * r2[e][l] + 2.0 * r3[e][l] + r4[e][l]);
-                bad[l] |= pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE);
+                if switched[l] {
+                    bad[l] = (0..nc).any(|j| {
+                        !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE))
+                    }) || hydraulic
+                        .iter()
+                        .any(|&e| pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE));
+                }
             }
         }
         if bad.iter().any(|b| *b) {

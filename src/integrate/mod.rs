@@ -60,6 +60,38 @@ pub fn diverged_metrics(len: usize, step: usize, state: Option<usize>) -> Vec<f6
     m
 }
 
+/// RK4's stability limit on the imaginary axis: a vibration at ω is integrated stably by
+/// a step Δt only while ω·Δt < 2√2.
+pub const RK4_STABILITY_LIMIT: f64 = 2.0 * std::f64::consts::SQRT_2;
+
+/// The `state` a diverged result carries for a contact that closed beyond the step's
+/// stability limit ([`closed_contact_omega_step`]): this plus the element's index.
+pub const UNSTABLE_CONTACT_STATE: usize = 1 << 20;
+
+/// ω_e·Δt of contact `element` of `net` while closed, with ω_e² = k·Σ c²/m over its
+/// terms (k its linear stiffness; c, m the lever coefficients and masses of its
+/// coordinates); 0 for an element that is not a contact.
+///
+/// ω_e is a lower bound on the highest natural frequency of the train with that contact
+/// closed (the element's own share of the mass-normalised stiffness, whose largest
+/// eigenvalue the whole can only exceed), so where ω_e·Δt passes
+/// [`RK4_STABILITY_LIMIT`] the step is unstable whenever the contact closes. Such a
+/// contact chatters at the step rate, and the contact-switch substeps would integrate
+/// that chatter stably, into plausible-looking but wrong metrics; both integrators
+/// mark the variant diverged instead, at the first step it closes.
+pub fn closed_contact_omega_step(net: &Network, element: usize, step: f64) -> f64 {
+    let e = &net.elements[element];
+    let crate::model::network::ElementLaw::Contact(c) = e.law else {
+        return 0.0;
+    };
+    let inv_mass: f64 = e
+        .terms
+        .iter()
+        .map(|t| t.coefficient * t.coefficient / net.coordinates[t.coordinate].mass)
+        .sum();
+    (c.linear * inv_mass).max(0.0).sqrt() * step
+}
+
 /// The step and state a diverged result carries ([`diverged_metrics`]).
 pub fn divergence(r: &VariantResult) -> Option<(usize, Option<usize>)> {
     if r.status != Status::Diverged || r.metrics.len() < 2 || !r.metrics[0].is_finite() {
@@ -81,6 +113,18 @@ pub fn divergence_detail(r: &VariantResult, network: &Network, plan: &SpeedPlan)
     let spr = plan.steps_per_revolution.max(1);
     let nc = network.coordinates.len();
     let which = match state {
+        Some(j)
+            if j >= UNSTABLE_CONTACT_STATE
+                && j - UNSTABLE_CONTACT_STATE < network.elements.len() =>
+        {
+            let e = j - UNSTABLE_CONTACT_STATE;
+            format!(
+                "the contact `{}` closed, and its own vibration (ω·Δt = {:.2}) is beyond RK4's stability limit {:.2}",
+                network.elements[e].name,
+                closed_contact_omega_step(network, e, plan.step),
+                RK4_STABILITY_LIMIT
+            )
+        }
         Some(j) if j < nc => format!(
             "`{}` left its bounds (1 m from its kinematic motion or 1e4 m/s)",
             network.coordinates[j].name
@@ -321,7 +365,7 @@ pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
     let [e_one, _, _] = net.elements[spring].kinematic_excitation(&net.coordinates);
     let per_lift = e_one / kv;
     let mut sf = f64::INFINITY;
-    for p in exc.points.iter().step_by(16) {
+    for p in exc.step_starts().step_by(8) {
         let lift = (kv * p.lift - net.valve_lash).max(0.0);
         let decel = -kv * p.lift_accel;
         if lift > 0.0 && decel > 0.0 {

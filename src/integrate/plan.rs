@@ -212,8 +212,9 @@ pub struct ExcitationPoint {
 pub struct Excitation {
     /// Grid.
     pub plan: SpeedPlan,
-    /// `2·steps_per_revolution + 1` points: index `2·(n mod N)`, `+1`, `+2` are the RK4
-    /// stage times of step `n`.
+    /// `2·SUBSTEPS·steps_per_revolution + 1` points, a half substep apart: step `n`
+    /// spans indices `2·SUBSTEPS·(n mod N)` to `+2·SUBSTEPS` ([`Excitation::step_points`]),
+    /// its substep `i` the three from `+2i` ([`Excitation::substep_points`]).
     pub points: Vec<ExcitationPoint>,
     /// Profile-error harmonic number n.
     pub profile_order: f64,
@@ -223,6 +224,18 @@ pub struct Excitation {
     /// plus [`ENGAGEMENT_MARGIN`].
     pub ramp_height: f64,
 }
+
+/// Substeps of a step in which a contact closes or opens (its force switches on or off).
+///
+/// A contact force has a kink (linear law) or a jump (damping without a fade-in depth) where
+/// it switches, and RK4 across such a point loses its order: the local error of that one
+/// step is O(h³) (kink) or O(h²) (jump) instead of O(h⁵), and it dominated the error of
+/// peak forces, accelerations and loss durations at the default step (issue 12, item 4).
+/// Both integrators detect the switch from the contact pattern of the four RK4 stages and
+/// integrate that step again as this many substeps, which cuts the switch's local error by
+/// 4³ = 64 (kink) or 4² = 16 (jump); the table holds the cam at the substeps' stage times,
+/// so the substeps use the exact cam, not an interpolation.
+pub const SUBSTEPS: usize = 4;
 
 /// Margin over a variant's own clearance (referred to the cam) above which the rigid
 /// train would hold every contact between cam and valve closed, m: a separation there is a
@@ -253,8 +266,8 @@ impl Excitation {
         geometry: &CamGeometry,
         profile_order: u32,
     ) -> Excitation {
-        let n_half = 2 * plan.steps_per_revolution;
-        let dtheta = plan.step_angle() / 2.0;
+        let n_half = 2 * SUBSTEPS * plan.steps_per_revolution;
+        let dtheta = plan.step_angle() / (2 * SUBSTEPS) as f64;
         let w = plan.omega;
         let n = profile_order as f64;
         // The first table point of the largest nominal lift: the event's peak.
@@ -315,10 +328,34 @@ impl Excitation {
         }
     }
 
+    /// The table points at the three RK4 stage times of step `step` (start, middle, end).
+    #[inline(always)]
+    pub fn step_points(&self, step: usize) -> [&ExcitationPoint; 3] {
+        let k = 2 * SUBSTEPS * (step % self.plan.steps_per_revolution);
+        [
+            &self.points[k],
+            &self.points[k + SUBSTEPS],
+            &self.points[k + 2 * SUBSTEPS],
+        ]
+    }
+
+    /// The table points at the three RK4 stage times of substep `i` (< [`SUBSTEPS`]) of
+    /// step `step`.
+    #[inline(always)]
+    pub fn substep_points(&self, step: usize, i: usize) -> [&ExcitationPoint; 3] {
+        let k = 2 * SUBSTEPS * (step % self.plan.steps_per_revolution) + 2 * i;
+        [&self.points[k], &self.points[k + 1], &self.points[k + 2]]
+    }
+
+    /// The table points at the steps' starts (one a step, `steps_per_revolution + 1`).
+    pub fn step_starts(&self) -> impl Iterator<Item = &ExcitationPoint> {
+        self.points.iter().step_by(2 * SUBSTEPS)
+    }
+
     /// Fills the gas-pressure column from `gas` (the cylinder pressure at each point's
     /// crank angle, less the port pressure).
     pub fn with_gas(mut self, gas: &crate::model::gas::GasLoad) -> Excitation {
-        let dtheta = self.plan.step_angle() / 2.0;
+        let dtheta = self.plan.step_angle() / (2 * SUBSTEPS) as f64;
         for (k, p) in self.points.iter_mut().enumerate() {
             p.gas_pressure = gas.pressure_difference(self.plan.theta_start + k as f64 * dtheta);
         }

@@ -157,6 +157,7 @@ pub struct ElementParams {
     /// coefficient C_d·S·sqrt(2/ρ).
     pub k5: f32,
     /// Hydraulic: pressure difference of the check valve's laminar transition, Pa.
+    /// Contact: 1 where the closed contact is beyond the step's stability limit, else 0.
     pub k6: f32,
     /// Hydraulic: leakage conductance, m³/(s·Pa).
     pub k7: f32,

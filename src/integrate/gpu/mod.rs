@@ -557,17 +557,21 @@ fn no_adapter() -> GpuError {
 }
 
 /// Loop-header executions of one step in `main` (shaders/integrate.wgsl), which is what
-/// lavapipe's 65 535 cap counts (measured: trips + 1 for every loop entered): four `rhs`
-/// calls of (2·nc + ne) trips in 3 loops each, 8·nc trips in the 8 stage copy/sum loops,
-/// the orders loop, the step loop itself, and 8 loops of `chambers` trips that copy, sum
-/// and update the chamber pressures — 29 loops entered per step. The chamber loops count
-/// even for a train without chambers: with the loops behind `if chambers > 0` and left
-/// out of this count, lavapipe truncated the dispatches of chamberless trains (so it
-/// charges a skipped loop's header all the same), and the shader has no such guards.
+/// lavapipe's 65 535 cap counts (measured: trips + 1 for every loop entered), for the
+/// worst case of a step in which a contact switches: the trial RK4 step and
+/// [`SUBSTEPS`](crate::integrate::plan::SUBSTEPS) substeps (and the substep loop itself).
+/// One RK4 step has four `rhs` calls of (2·nc + ne) trips in 3 loops each, 8·nc trips in
+/// the 8 stage copy/sum loops and 8 loops of `chambers` trips that copy, sum and update
+/// the chamber pressures — 28 loops entered; then the orders loop and the step loop
+/// itself. The chamber loops count even for a train without chambers: with the loops
+/// behind `if chambers > 0` and left out of this count, lavapipe truncated the
+/// dispatches of chamberless trains (so it charges a skipped loop's header all the
+/// same), and the shader has no such guards.
 pub fn loop_iterations_per_step(nc: usize, ne: usize, orders: usize, chambers: usize) -> u32 {
-    let trips = 4 * (2 * nc + ne) + 8 * nc + orders + 1 + 8 * chambers;
-    let entries = 4 * 3 + 8 + 1 + 8;
-    (trips + entries) as u32
+    let substeps = crate::integrate::plan::SUBSTEPS;
+    let rk4 = 4 * (2 * nc + ne) + 8 * nc + 8 * chambers + (4 * 3 + 8 + 8);
+    let switched_step = rk4 * (1 + substeps) + substeps + 1;
+    (switched_step + orders + 1 + 1) as u32
 }
 
 /// Steps per dispatch that keep one invocation under [`LOOP_BUDGET`] loop-header
@@ -701,7 +705,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
     })
 }
 
-fn element_params(net: &Network, ei: usize) -> ElementParams {
+fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
     let e = &net.elements[ei];
     let mut c = [0.0f32; 4];
     for (slot, t) in c.iter_mut().zip(&e.terms) {
@@ -749,6 +753,15 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
                 (1.0 / c.damping_depth) as f32
             } else {
                 1e30
+            };
+            // Closed, beyond the step's stability limit: the lane is diverged once it
+            // closes (crate::integrate::closed_contact_omega_step).
+            p.k6 = if crate::integrate::closed_contact_omega_step(net, ei, step)
+                > crate::integrate::RK4_STABILITY_LIMIT
+            {
+                1.0
+            } else {
+                0.0
             };
         }
     }
@@ -918,7 +931,7 @@ fn run_batch(
         )
         .lift_rate;
         for ei in 0..ne {
-            eparams[ei * n + lane] = element_params(&v.network, ei);
+            eparams[ei * n + lane] = element_params(&v.network, ei, plan.step);
         }
         for (j, c) in v.network.coordinates.iter().enumerate() {
             cparams[j * n + lane] = CoordParams {

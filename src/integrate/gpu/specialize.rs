@@ -95,10 +95,12 @@ impl NetworkCode {
     }
 }
 
-/// Loop-header executions of one step in a specialised shader: the step loop's trip and
-/// the camshaft-order loop (entered once, `orders` trips); nothing else loops.
+/// Loop-header executions of one step in a specialised shader: the step loop's trip, the
+/// camshaft-order loop (entered once, `orders` trips) and, in a step where a contact
+/// switches, the substep loop (entered once, [`SUBSTEPS`](crate::integrate::plan::SUBSTEPS)
+/// trips); nothing else loops.
 pub fn loop_iterations_per_step(orders: usize) -> u32 {
-    (1 + orders + 1) as u32
+    (1 + orders + 1 + crate::integrate::plan::SUBSTEPS + 1) as u32
 }
 
 /// Steps per dispatch of a specialised shader under the loop budget: no loop runs
@@ -211,8 +213,8 @@ fn blocks(net: &NetworkCode) -> Vec<(&'static str, String)> {
             "stage",
             straight(
                 net,
-                "stage(f: f32)",
-                "    let h = params.h * f;\n",
+                "stage(hf: f32)",
+                "    let h = hf;\n",
                 &|j| format!("    stage_coordinate({j}u, h);\n"),
                 &|i| format!("    prt[{i}] = pr[{i}] + h * prate[{i}];\n"),
                 "",
@@ -247,6 +249,7 @@ fn rhs(net: &NetworkCode) -> String {
     for j in 0..net.coordinates {
         let _ = writeln!(s, "    a[{j}] = 0.0;");
     }
+    s.push_str("    pattern = 0u;\n");
     for (e, el) in net.elements.iter().enumerate() {
         let _ = writeln!(s, "    {{");
         let _ = writeln!(
@@ -278,6 +281,16 @@ fn rhs(net: &NetworkCode) -> String {
             ),
         };
         let _ = writeln!(s, "        let f = {force};");
+        if !matches!(
+            el.law,
+            layout::LAW_SPRING | layout::LAW_GAS | layout::LAW_HYDRAULIC
+        ) {
+            let _ = writeln!(
+                s,
+                "        pattern |= select(0u, {:#x}u, f > 0.0);\n        unstable_contact = unstable_contact || (p.k6 > 0.5 && f > 0.0);",
+                1u32 << (e % 32)
+            );
+        }
         for (t, &(c, _)) in el.terms.iter().enumerate() {
             let _ = writeln!(s, "        a[{c}] -= pc{t} * f;");
         }
@@ -335,8 +348,8 @@ mod tests {
         let src = shader_for(&net);
         assert!(!src.contains("// specialize:begin"), "a block was left");
         assert_eq!(src.matches("// specialized: ").count(), blocks(&net).len());
-        // Only the step loop and the order loop remain.
-        assert_eq!(src.matches("for (").count(), 2, "{src}");
+        // Only the step loop, the order loop and the substep loop remain.
+        assert_eq!(src.matches("for (").count(), 3, "{src}");
         assert!(src.contains("ok = update_chamber(0u, h6) && ok;"));
         assert!(src.contains("load_chamber(0u, 2u * lanes + lane_id);"));
         assert!(src.contains("return 1u;"));

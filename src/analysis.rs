@@ -19,7 +19,7 @@
 use serde::Serialize;
 
 use crate::metrics::{MetricKind, Status};
-use crate::runner::RunOutput;
+use crate::pipeline::output::RunOutput;
 use crate::stats::{self, Capability, Describe, Judgement, Proportion, Verdict};
 use crate::study::{Criterion, CriterionTarget};
 

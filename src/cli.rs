@@ -369,7 +369,9 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
     // The time grid of this speed must be bounded like a run's before it is allocated.
     let grid = Model::new(&s)
         .map_err(|e| e.to_string())
-        .and_then(|m| crate::integrate::plan::plan_for_study(&s, &m, rpm))
+        .and_then(|m| {
+            crate::integrate::plan::plan_for_study(&s, &m, rpm).map_err(|e| e.to_string())
+        })
         .and_then(|p| {
             crate::study::work::check_steps_per_revolution(&p, s.step.is_some())
                 .map_err(|m| format!("--speed {rpm}: {m}"))

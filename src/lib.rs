@@ -1,25 +1,28 @@
 //! valvetol — Monte-Carlo tolerance analysis of engine valve-train dynamics.
 //!
-//! Flow (one direction, one module per stage):
-//! study file → [`study`] (parse, validate, units) → [`model`] (cam, topology → network)
-//! → [`sampling`] (variants) → [`integrate`] (cpu | gpu backends, same metrics)
-//! → [`stats`] (distributions, probabilities, sensitivities) → [`report`] (files).
+//! Layers, each importing only those before it (checked by `tests/layers.rs`, which lists
+//! the exceptions still open):
+//! study file → [`study`] (parse, validate, units) → [`model`] (cam, topologies →
+//! network, time grid and excitation) → [`sampling`] (variants) → [`metrics`] (what is
+//! measured) → [`integrate`] (cpu | gpu backends, same metrics) → [`stats`]
+//! (distributions, probabilities, sensitivities) → [`pipeline`] (run, checkpoint, rounds,
+//! memory estimate, preflight; with [`analysis`] and [`merge`]) → [`report`] (files) →
+//! [`cli`].
 
 pub mod analysis;
 pub mod cli;
-pub mod defaults;
-pub mod discretisation;
 pub mod integrate;
-pub mod interrupt;
-pub mod jump;
 pub mod merge;
 pub mod metrics;
 pub mod model;
-pub mod outdir;
-pub mod preflight;
+pub mod pipeline;
 pub mod report;
-pub mod rounds;
-pub mod runner;
 pub mod sampling;
 pub mod stats;
 pub mod study;
+
+// The pipeline's modules under the names they had as top-level files, so that code
+// written against those paths (`valvetol::runner::run`, `crate::interrupt::check`) keeps
+// working; new code names `pipeline::…`.
+pub use pipeline as runner;
+pub use pipeline::{defaults, discretisation, interrupt, jump, outdir, preflight, rounds};

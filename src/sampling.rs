@@ -30,11 +30,12 @@
 
 pub mod copula;
 pub mod plan;
+pub mod variant;
 
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::model::topology::Values;
+use crate::model::values::Values;
 use crate::study::{SamplingPlan, Study, Tolerance};
 
 /// One variant's draws.

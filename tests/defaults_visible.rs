@@ -77,7 +77,7 @@ fn every_schema_default_left_out_is_listed_and_nothing_given_is() {
     let s = common::parse(&common::stiff_direct_acting("1000", "150", ""));
     let d = listed(&s);
     let mut sections = vec![schema::cam_section()];
-    sections.extend(schema::topology_sections(&s.topology).unwrap());
+    sections.extend(s.topology.sections());
     for spec in sections {
         let Some(entries) = (if spec.name == "cam" {
             Some(&s.cam)

@@ -60,7 +60,7 @@ fn shortened(path: &Path) -> Study {
 
 /// SHA-256 (hex) of the shortened study's `variants.csv`.
 fn variants_hash(path: &Path) -> String {
-    let out = valvetol::runner::run(shortened(path), &|_, _| {})
+    let out = valvetol::pipeline::run(shortened(path), &|_, _| {})
         .unwrap_or_else(|e| panic!("{}: run failed: {e}", path.display()));
     let csv = valvetol::report::variants_csv(&out)
         .unwrap_or_else(|e| panic!("{}: variants.csv: {e}", path.display()));

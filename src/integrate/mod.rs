@@ -8,33 +8,20 @@
 
 pub mod cpu;
 pub mod gpu;
-pub mod plan;
+/// The time grid and the excitation table, kept with the model they are built from
+/// (`crate::model::plan`); named here too, where the integrators have always found them.
+pub use crate::model::plan;
 pub mod trace;
 
 use rayon::prelude::*;
 
 use crate::metrics::{MetricLayout, Status};
 use crate::model::network::Network;
-use crate::model::statics::{self, CamState};
-use crate::model::{topology, Model};
-use crate::sampling::{self, VariantDraw};
-use crate::study::{Study, Tolerance};
-use plan::{CamErrors, Excitation, LaneCam, SpeedPlan};
+use plan::{CamErrors, Excitation, SpeedPlan};
 
-/// A variant ready to integrate at any speed.
-#[derive(Debug, Clone)]
-pub struct PreparedVariant {
-    /// Draws (study units).
-    pub draw: VariantDraw,
-    /// Its network.
-    pub network: Network,
-    /// Its cam errors.
-    pub errors: CamErrors,
-    /// Static equilibrium deviations at the start angle.
-    pub initial_u: Vec<f64>,
-    /// Why the variant could not be set up, if it could not.
-    pub setup_error: Option<String>,
-}
+/// Preparing variants is sampling's work; named here too, where the backends and the
+/// pipeline have always found it.
+pub use crate::sampling::variant::{prepare, prepare_draws, PreparedVariant};
 
 /// One variant's outcome at one speed.
 #[derive(Debug, Clone, PartialEq)]
@@ -96,112 +83,6 @@ pub fn divergence_detail(r: &VariantResult, network: &Network, plan: &SpeedPlan)
         step / spr + 1,
         (step % spr) as f64 * plan.step_angle().to_degrees()
     )
-}
-
-/// Draws and sets up variants `indices`.
-pub fn prepare(
-    study: &Study,
-    model: &Model,
-    tolerances: &[Tolerance],
-    indices: std::ops::Range<u64>,
-) -> Vec<PreparedVariant> {
-    let sampler = sampling::Sampler::new(study, tolerances);
-    let draws = indices
-        .collect::<Vec<u64>>()
-        .par_iter()
-        .map(|&index| sampler.draw(index))
-        .collect();
-    prepare_draws(study, model, tolerances, draws)
-}
-
-/// Sets up variants from draws made elsewhere (the pick-freeze design of
-/// `sampling::sobol_design`).
-pub fn prepare_draws(
-    study: &Study,
-    model: &Model,
-    tolerances: &[Tolerance],
-    draws: Vec<VariantDraw>,
-) -> Vec<PreparedVariant> {
-    let nominal_values = crate::model::nominal_values(study);
-    let signature = model.nominal.structure_signature();
-    let point = start_point_excitation(model, study.profile_error_order);
-    draws
-        .into_par_iter()
-        .map(|draw| {
-            let values = sampling::variant_values(&nominal_values, tolerances, &draw);
-            let errors = CamErrors::new(
-                values.get("cam", "eccentricity_um"),
-                draw.eccentricity_phase,
-                values.get("cam", "profile_tolerance_um"),
-                draw.profile_phase,
-            );
-            let network = match topology::build(&study.topology, &values) {
-                Ok(n) => n,
-                Err(m) => return failed(draw, model, errors, m),
-            };
-            if let Err(e) = network.check() {
-                return failed(draw, model, errors, e.to_string());
-            }
-            if network.structure_signature() != signature {
-                return failed(
-                    draw,
-                    model,
-                    errors,
-                    "variant network differs in structure from the nominal".into(),
-                );
-            }
-            // Equilibrium where the integration starts: on the base circle, with this
-            // variant's cam errors at that angle.
-            let c = LaneCam::at(&point, &errors, 0.0, study.profile_error_order as f64);
-            let cam = CamState {
-                lift: c.lift,
-                cos_pressure: c.cos_pressure,
-                sin_pressure: c.sin_pressure,
-                gas_pressure: point.gas_pressure,
-            };
-            match statics::equilibrium(&network, &cam) {
-                Ok(s) => PreparedVariant {
-                    draw,
-                    network,
-                    errors,
-                    initial_u: s.u,
-                    setup_error: None,
-                },
-                Err(m) => PreparedVariant {
-                    draw,
-                    network,
-                    errors,
-                    initial_u: vec![0.0; model.nominal.coordinates.len()],
-                    setup_error: Some(m),
-                },
-            }
-        })
-        .collect()
-}
-
-fn start_point_excitation(model: &Model, profile_order: u32) -> plan::ExcitationPoint {
-    // A one-point table at the start angle, so that equilibrium and integration see the
-    // same cam state.
-    let p = SpeedPlan {
-        camshaft_rpm: 1.0,
-        omega: 1.0,
-        steps_per_revolution: 16,
-        step: 1.0,
-        revolutions: 1,
-        settling_revolutions: 0,
-        theta_start: model.theta_start,
-    };
-    model.excitation(&p, profile_order).points[0]
-}
-
-fn failed(draw: VariantDraw, model: &Model, errors: CamErrors, m: String) -> PreparedVariant {
-    PreparedVariant {
-        draw,
-        network: model.nominal.clone(),
-        errors,
-        initial_u: vec![0.0; model.nominal.coordinates.len()],
-        setup_error: Some(m),
-    }
 }
 
 /// Integrates `variants` at one speed on the CPU backend; `progress` is called with the

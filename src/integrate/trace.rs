@@ -88,7 +88,7 @@ pub fn trace(
     camshaft_rpm: f64,
     every: usize,
 ) -> Result<Trace, String> {
-    let plan = plan::plan_for_study(study, model, camshaft_rpm)?;
+    let plan = plan::plan_for_study(study, model, camshaft_rpm).map_err(|e| e.to_string())?;
     let exc = model.excitation(&plan, study.profile_error_order);
     let (network, errors, initial_u) = match variant {
         None => (

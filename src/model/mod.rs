@@ -10,19 +10,22 @@
 pub mod cam;
 pub mod gas;
 pub mod network;
+pub mod plan;
 pub mod spring;
 pub mod statics;
 pub mod topology;
+pub mod values;
 
 use std::f64::consts::PI;
 
-use crate::integrate::plan::CamGeometry;
 use crate::metrics::MetricLayout;
 use crate::study::{CamLawChoice, Study, StudyError};
 use cam::{CamProfile, EventCam, LiftLaw, LiftTable, Ramp};
 use network::Network;
+use plan::CamGeometry;
 use statics::{CamState, Mode, StaticState};
-use topology::Values;
+use topology::Topology;
+use values::Values;
 
 /// Everything variant-independent about a study's valve train.
 #[derive(Debug, Clone)]
@@ -186,13 +189,30 @@ impl Model {
     /// larger than the lift, lift beyond the base radius, no static equilibrium).
     pub fn new(study: &Study) -> Result<Model, StudyError> {
         let cam = cam_profile(study)?;
+        // The finger's pivot is held either by a mechanical support or by an HLA (checked
+        // before the network is built: it reads the one support given).
+        if study.topology == Topology::FingerFollower {
+            let pivot = study.components.contains_key("pivot");
+            let hla = study.components.contains_key("lash_adjuster");
+            if pivot == hla {
+                return Err(study.error(
+                    if pivot { "lash_adjuster" } else { "pivot" },
+                    "",
+                    "the finger's pivot needs exactly one support: a [pivot] section (mechanical) or a [lash_adjuster] section (hydraulic)",
+                ));
+            }
+        }
         let values = nominal_values(study);
+        let topology_error =
+            |e: values::MissingValue| study.error("study", "topology", e.to_string());
         spring::check(
             study,
-            topology::coordinates_without_coils(&study.topology, &values),
+            study
+                .topology
+                .coordinates_without_coils(&values)
+                .map_err(topology_error)?,
         )?;
-        let nominal = topology::build(&study.topology, &values)
-            .map_err(|m| study.error("study", "topology", m))?;
+        let nominal = study.topology.build(&values).map_err(topology_error)?;
         nominal
             .check()
             .map_err(|e| study.error("study", "topology", e.to_string()))?;
@@ -227,18 +247,6 @@ impl Model {
                     max_lift * 1e3
                 ),
             ));
-        }
-        // The finger's pivot is held either by a mechanical support or by an HLA.
-        if study.topology == "finger_follower" {
-            let pivot = study.components.contains_key("pivot");
-            let hla = study.components.contains_key("lash_adjuster");
-            if pivot == hla {
-                return Err(study.error(
-                    if pivot { "lash_adjuster" } else { "pivot" },
-                    "",
-                    "the finger's pivot needs exactly one support: a [pivot] section (mechanical) or a [lash_adjuster] section (hydraulic)",
-                ));
-            }
         }
         // A hydraulic lash adjuster keeps the train free of clearance: both at once would
         // be a train that cannot exist.
@@ -326,7 +334,9 @@ impl Model {
         let equilibrium = statics::equilibrium(&nominal, &start_state)
             .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))?;
         let modes = statics::modes(&nominal, &equilibrium, &CamState::BASE_CIRCLE);
-        let corner_frequency_hz = topology::build(&study.topology, &stiffest_corner(study))
+        let corner_frequency_hz = study
+            .topology
+            .build(&stiffest_corner(study))
             .ok()
             .and_then(|net| {
                 let eq = statics::equilibrium(&net, &CamState::BASE_CIRCLE).ok()?;
@@ -417,11 +427,10 @@ impl Model {
     /// pressure difference across the valve head at every point.
     pub fn excitation(
         &self,
-        plan: &crate::integrate::plan::SpeedPlan,
+        plan: &crate::model::plan::SpeedPlan,
         profile_order: u32,
-    ) -> crate::integrate::plan::Excitation {
-        let e =
-            crate::integrate::plan::Excitation::new(plan, &self.cam, &self.geometry, profile_order);
+    ) -> crate::model::plan::Excitation {
+        let e = crate::model::plan::Excitation::new(plan, &self.cam, &self.geometry, profile_order);
         match &self.gas {
             Some(g) => e.with_gas(g),
             None => e,

@@ -113,7 +113,7 @@ pub struct ContactLaw {
 
 /// Gas force on the valve head: `F = A·Δp(θ)`, with `Δp = p_cyl(φ(θ)) − p_port` the
 /// pressure difference across the head tabulated over cam angle next to the lift
-/// ([`crate::integrate::plan::ExcitationPoint::gas_pressure`]). It depends on the cam
+/// ([`crate::model::plan::ExcitationPoint::gas_pressure`]). It depends on the cam
 /// angle alone, never on the deflection: an external force (DESIGN §1; seed 003, eq 10;
 /// seed 004, fig. 8). With the term `+1·valve` a positive `Δp` pushes the valve onto its
 /// seat, as cylinder pressure does on both intake and exhaust valves (they open into the

@@ -13,7 +13,7 @@
 use std::f64::consts::PI;
 
 use super::network::MAX_COORDINATES;
-use super::topology::Values;
+use super::values::{MissingValue, SectionValues};
 use crate::study::{Study, StudyError};
 
 /// A given rate and the rate from the wire geometry must agree to within this fraction:
@@ -35,15 +35,19 @@ pub struct WireGeometry {
 }
 
 impl WireGeometry {
-    /// The geometry in a variant's values, when all of d, D and n are given (> 0).
-    pub fn from_values(v: &Values) -> Option<WireGeometry> {
+    /// The geometry in a variant's `[valve_spring]` values, when all of d, D and n are
+    /// given (> 0).
+    ///
+    /// # Errors
+    /// [`MissingValue`] when the section lacks one of the geometry's keys.
+    pub fn read(s: SectionValues) -> Result<Option<WireGeometry>, MissingValue> {
         let g = WireGeometry {
-            wire_diameter: v.get("valve_spring", "wire_diameter_mm"),
-            mean_diameter: v.get("valve_spring", "mean_diameter_mm"),
-            active_coils: v.get("valve_spring", "active_coils"),
-            shear_modulus: v.get("valve_spring", "shear_modulus_gpa"),
+            wire_diameter: s.si("wire_diameter_mm")?,
+            mean_diameter: s.si("mean_diameter_mm")?,
+            active_coils: s.si("active_coils")?,
+            shear_modulus: s.si("shear_modulus_gpa")?,
         };
-        (g.wire_diameter > 0.0 && g.mean_diameter > 0.0 && g.active_coils > 0.0).then_some(g)
+        Ok((g.wire_diameter > 0.0 && g.mean_diameter > 0.0 && g.active_coils > 0.0).then_some(g))
     }
 
     /// Spring index C = D/d.
@@ -183,7 +187,11 @@ pub fn check(study: &Study, base_coordinates: usize) -> Result<(), StudyError> {
 /// The shear stress per newton of the study's nominal spring geometry, when it is given.
 pub fn shear_stress_per_newton(study: &Study) -> Option<f64> {
     let v = super::nominal_values(study);
-    WireGeometry::from_values(&v).map(|g| g.shear_stress_per_newton())
+    let spring = v.optional_section("valve_spring")?;
+    WireGeometry::read(spring)
+        .ok()
+        .flatten()
+        .map(|g| g.shear_stress_per_newton())
 }
 
 #[cfg(test)]

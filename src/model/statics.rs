@@ -106,12 +106,29 @@ fn residual_and_stiffness(
     (r, k, scale)
 }
 
+/// Why a network has no static equilibrium.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum NoEquilibrium {
+    /// The stiffness matrix is singular.
+    #[error("singular stiffness: a coordinate is held by nothing")]
+    Singular,
+    /// Newton's method stopped short of a force balance.
+    #[error("no static equilibrium found (force imbalance {residual_n:.3e} N after {iterations} iterations)")]
+    NotConverged {
+        /// Largest force imbalance left, N.
+        residual_n: f64,
+        /// Newton iterations made.
+        iterations: usize,
+    },
+}
+
 /// Static equilibrium at the given cam state.
 ///
 /// # Errors
-/// When Newton's method does not reach a force balance of 1e-9 of the largest force
-/// (a network with an unconstrained coordinate, or contacts that cannot close).
-pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, String> {
+/// [`NoEquilibrium`] when Newton's method does not reach a force balance of 1e-9 of the
+/// largest force (a network with an unconstrained coordinate, or contacts that cannot
+/// close).
+pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, NoEquilibrium> {
     let n = net.coordinates.len();
     let mut u = vec![0.0; n];
     let norm = |r: &DVector<f64>| r.iter().fold(0.0f64, |m, x| m.max(x.abs()));
@@ -130,7 +147,7 @@ pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, String>
             kr[(i, i)] += reg;
         }
         let Some(step) = kr.lu().solve(&r) else {
-            return Err("singular stiffness: a coordinate is held by nothing".into());
+            return Err(NoEquilibrium::Singular);
         };
         let r0 = norm(&r);
         let mut alpha = 1.0;
@@ -154,7 +171,10 @@ pub fn equilibrium(net: &Network, cam: &CamState) -> Result<StaticState, String>
     let residual = norm(&r);
     // Written so that a NaN residual also fails.
     if residual.is_nan() || residual > 1e-6 * scale {
-        return Err(format!("no static equilibrium found (force imbalance {residual:.3e} N after {iterations} iterations)"));
+        return Err(NoEquilibrium::NotConverged {
+            residual_n: residual,
+            iterations,
+        });
     }
     let deflections: Vec<f64> = (0..net.elements.len())
         .map(|i| deflection(net, i, &u, cam))

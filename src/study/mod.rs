@@ -19,6 +19,7 @@ pub mod work;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use crate::model::topology::Topology;
 pub use design::{Correlation, Design, RareEvent, SamplingPlan};
 pub use param::{Distribution, Param, RawTolerance};
 use schema::{ParamSpec, Rule, SectionSpec};
@@ -256,7 +257,7 @@ pub struct Study {
     /// Backend asked for.
     pub backend: BackendChoice,
     /// Topology name.
-    pub topology: String,
+    pub topology: Topology,
     /// Step override, s.
     pub step: Option<f64>,
     /// Camshaft orders of valve acceleration reported.
@@ -1097,12 +1098,9 @@ pub fn check_samples(samples: u64) -> Result<u64, String> {
 fn misspelt_section(root: &toml::Table, wanted: &str) -> String {
     let known = |k: &str| {
         COMMON_SECTIONS.contains(&k)
-            || schema::TOPOLOGIES.iter().any(|t| {
-                schema::topology_sections(t)
-                    .unwrap_or_default()
-                    .iter()
-                    .any(|s| s.name == k)
-            })
+            || Topology::ALL
+                .iter()
+                .any(|t| t.sections().iter().any(|s| s.name == k))
     };
     root.keys()
         .filter(|k| !known(k))
@@ -1116,10 +1114,8 @@ fn misspelt_section(root: &toml::Table, wanted: &str) -> String {
 /// suggestion. `known` is the topology's sections and its name (None when the topology
 /// is not known: then the sections of every topology are accepted here).
 fn check_root_keys(ctx: &Ctx, root: &toml::Table, known: Option<(&[SectionSpec], &str)>) {
-    let all_topologies: Vec<SectionSpec> = schema::TOPOLOGIES
-        .iter()
-        .flat_map(|t| schema::topology_sections(t).unwrap_or_default())
-        .collect();
+    let all_topologies: Vec<SectionSpec> =
+        Topology::ALL.iter().flat_map(|t| t.sections()).collect();
     let sections: &[SectionSpec] = match known {
         Some((s, _)) => s,
         None => &all_topologies,
@@ -1161,14 +1157,9 @@ fn check_root_keys(ctx: &Ctx, root: &toml::Table, known: Option<(&[SectionSpec],
         }
         let (what, hint) = match known {
             Some((_, topology)) => {
-                let other = schema::TOPOLOGIES
+                let other = Topology::ALL
                     .iter()
-                    .find(|t| {
-                        schema::topology_sections(t)
-                            .unwrap_or_default()
-                            .iter()
-                            .any(|s| s.name == k)
-                    })
+                    .find(|t| t.sections().iter().any(|s| s.name == k))
                     .filter(|_| did_you_mean(k, &names).is_none());
                 (
                     format!("unknown section for topology {topology}"),
@@ -1434,6 +1425,562 @@ fn read_gas_table(
     }
 }
 
+/// The keys of `[study]`, read and checked (errors pushed to the context).
+struct StudyKeys {
+    /// `name`.
+    name: String,
+    /// `samples` (the most with `"auto"`).
+    samples: u64,
+    /// the rounds of `samples = "auto"`.
+    auto_samples: Option<AutoSamples>,
+    /// whether `samples` is written.
+    samples_given: bool,
+    /// `seed`.
+    seed: u64,
+    /// camshaft speeds, rpm (`None` when invalid).
+    speeds: Option<Vec<f64>>,
+    /// `revolutions`.
+    revolutions: u32,
+    /// `settling_revolutions`.
+    settling: u32,
+    /// `backend`.
+    backend: BackendChoice,
+    /// `topology` as written.
+    topology: Option<String>,
+    /// the topology it names.
+    kind: Option<Topology>,
+    /// that topology's sections.
+    sections: Option<Vec<SectionSpec>>,
+    /// `step_us`, s.
+    step: Option<f64>,
+    /// `orders`.
+    orders: usize,
+    /// `overspeed_engine_rpm`.
+    overspeed_engine_rpm: Option<f64>,
+    /// `confidence`.
+    confidence: f64,
+}
+
+/// Reads and checks the `[study]` table.
+fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
+    for k in study_t.keys() {
+        if !STUDY_KEYS.contains(&k.as_str()) {
+            ctx.push(ctx.err(
+                "study",
+                k,
+                format!(
+                    "unknown key{}; [study] accepts: {}",
+                    suggestion(k, &STUDY_KEYS, false),
+                    STUDY_KEYS.join(", ")
+                ),
+            ));
+        }
+    }
+    let required = |key: &str, what: String| {
+        let hint = misspelt_as(study_t, key, &STUDY_KEYS)
+            .map(|k| format!("; `{k}` is written instead: a misspelling of `{key}`?"))
+            .unwrap_or_default();
+        ctx.err(
+            "study",
+            "",
+            format!("missing required key `{key}`{what}{hint}"),
+        )
+    };
+    let name = match ctx.keep(get_string(ctx, study_t, "study", "name")) {
+        Some(Some(n)) if n.trim().is_empty() => {
+            ctx.push(ctx.err(
+                "study",
+                "name",
+                "expected a study title, got an empty string: every output is titled with it",
+            ));
+            String::new()
+        }
+        Some(Some(n)) => n,
+        Some(None) => {
+            ctx.push(required("name", String::new()));
+            String::new()
+        }
+        None => String::new(),
+    };
+    let auto = matches!(study_t.get("samples"), Some(toml::Value::String(a)) if a == "auto");
+    let samples_limit = |key: &str| get_integer(ctx, study_t, "study", key, 1, MAX_SAMPLES as i64);
+    let (samples, auto_samples) = if auto {
+        let max = ctx
+            .keep(samples_limit("max_samples"))
+            .flatten()
+            .unwrap_or(100_000) as u64;
+        let initial = ctx
+            .keep(samples_limit("initial_samples"))
+            .flatten()
+            .unwrap_or(256) as u64;
+        if initial > max {
+            ctx.push(ctx.err(
+                "study",
+                "initial_samples",
+                format!("expected at most max_samples ({max}), got {initial}"),
+            ));
+        }
+        (max, Some(AutoSamples { initial, max }))
+    } else {
+        if let Some(toml::Value::String(other)) = study_t.get("samples") {
+            ctx.push(ctx.err(
+                "study",
+                "samples",
+                format!("expected an integer or \"auto\", got \"{other}\""),
+            ));
+        }
+        for key in ["max_samples", "initial_samples"] {
+            if study_t.contains_key(key) {
+                ctx.push(ctx.err(
+                    "study",
+                    key,
+                    "only with samples = \"auto\" (a fixed sample count has no rounds)",
+                ));
+            }
+        }
+        let n = if matches!(study_t.get("samples"), Some(toml::Value::String(_))) {
+            1000
+        } else {
+            ctx.keep(samples_limit("samples"))
+                .flatten()
+                .unwrap_or(DEFAULT_SAMPLES) as u64
+        };
+        (n, None)
+    };
+    let samples_given = study_t.contains_key("samples");
+    let seed = ctx
+        .keep(get_integer(
+            ctx,
+            study_t,
+            "study",
+            "seed",
+            0,
+            MAX_SEED as i64,
+        ))
+        .flatten()
+        .unwrap_or(1) as u64;
+    let speeds: Option<Vec<f64>> = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
+        (Some(v), None) => ctx.keep(read_speeds(ctx, "camshaft_rpm", v)),
+        (None, Some(v)) => ctx
+            .keep(read_speeds(ctx, "engine_rpm", v))
+            .map(|l| l.into_iter().map(|s| s / 2.0).collect()),
+        (Some(_), Some(_)) => {
+            ctx.push(ctx.err(
+                "study",
+                "engine_rpm",
+                "give either camshaft_rpm or engine_rpm, not both",
+            ));
+            None
+        }
+        (None, None) => {
+            ctx.push(ctx.err(
+                    "study",
+                    "",
+                    "missing speeds: give camshaft_rpm (or engine_rpm = 2 × camshaft) as a number, array or range",
+                ));
+            None
+        }
+    };
+    let revolutions = ctx
+        .keep(get_integer(ctx, study_t, "study", "revolutions", 1, 1000))
+        .flatten()
+        .unwrap_or(3) as u32;
+    let settling = ctx
+        .keep(get_integer(
+            ctx,
+            study_t,
+            "study",
+            "settling_revolutions",
+            0,
+            999,
+        ))
+        .flatten()
+        .unwrap_or(2) as u32;
+    if settling >= revolutions {
+        ctx.push(ctx.err(
+                "study",
+                "settling_revolutions",
+                format!("must be less than revolutions ({revolutions}) so at least one revolution is measured, got {settling}"),
+            ));
+    }
+    let backend = match ctx
+        .keep(get_string(ctx, study_t, "study", "backend"))
+        .flatten()
+        .as_deref()
+    {
+        None | Some("auto") => BackendChoice::Auto,
+        Some("cpu") => BackendChoice::Cpu,
+        Some("gpu") => BackendChoice::Gpu,
+        Some(other) => {
+            ctx.push(ctx.err(
+                "study",
+                "backend",
+                format!(
+                    "expected \"cpu\", \"gpu\" or \"auto\", got \"{other}\"{}",
+                    suggestion(other, &["cpu", "gpu", "auto"], false)
+                ),
+            ));
+            BackendChoice::Auto
+        }
+    };
+    let topology = match ctx.keep(get_string(ctx, study_t, "study", "topology")) {
+        Some(Some(t)) => Some(t),
+        Some(None) => {
+            ctx.push(required(
+                "topology",
+                format!(" (one of {})", Topology::names().join(", ")),
+            ));
+            None
+        }
+        None => None,
+    };
+    let kind = topology.as_deref().and_then(Topology::from_name);
+    let sections = topology.as_deref().and_then(|topology| {
+        let s = Topology::from_name(topology).map(Topology::sections);
+        if s.is_none() {
+            ctx.push(ctx.err(
+                "study",
+                "topology",
+                format!(
+                    "unknown topology \"{topology}\"{}; expected one of {}",
+                    suggestion(topology, &Topology::names(), false),
+                    Topology::names().join(", ")
+                ),
+            ));
+        }
+        s
+    });
+    let step = match ctx
+        .keep(get_number(ctx, study_t, "study", "step_us"))
+        .flatten()
+    {
+        None => None,
+        Some(s) if (work::MIN_STEP_US..=work::MAX_STEP_US).contains(&s) => Some(s * 1e-6),
+        Some(s) => {
+            ctx.push(ctx.err(
+                    "study",
+                    "step_us",
+                    format!(
+                        "expected a step in [{}, {}] µs, got {s}{}",
+                        work::MIN_STEP_US,
+                        work::MAX_STEP_US,
+                        if s > 0.0 && s < work::MIN_STEP_US {
+                            " (a valve train's highest natural frequencies, tens of kHz, need steps of about 0.1–2 µs; leave step_us out to have it chosen from the network)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            None
+        }
+    };
+    let orders = ctx
+        .keep(get_integer(ctx, study_t, "study", "orders", 1, 200))
+        .flatten()
+        .unwrap_or(12) as usize;
+    let overspeed_engine_rpm = match (
+        ctx.keep(get_number(ctx, study_t, "study", "overspeed_engine_rpm"))
+            .flatten(),
+        &speeds,
+    ) {
+        (Some(r), Some(speeds)) => {
+            let lo = speeds.iter().copied().fold(f64::INFINITY, f64::min) * 2.0;
+            let hi = speeds.iter().copied().fold(0.0, f64::max) * 2.0;
+            if !(r.is_finite() && r >= lo && r <= hi) {
+                ctx.push(ctx.err(
+                        "study",
+                        "overspeed_engine_rpm",
+                        format!(
+                            "expected an engine speed within the study's speeds ({lo} to {hi} rpm engine), \
+                             so that each variant's jump speed is bracketed there; found {r}"
+                        ),
+                    ));
+            }
+            Some(r)
+        }
+        _ => None,
+    };
+    let confidence = match ctx
+        .keep(get_number(ctx, study_t, "study", "confidence"))
+        .flatten()
+    {
+        None => 0.95,
+        Some(c) if c > 0.5 && c < 1.0 => c,
+        Some(c) => {
+            ctx.push(ctx.err(
+                "study",
+                "confidence",
+                format!("expected a confidence in (0.5, 1), got {c}"),
+            ));
+            0.95
+        }
+    };
+    if let Some(v) = study_t.get("description") {
+        if !matches!(v, toml::Value::String(_)) {
+            ctx.push(ctx.err(
+                "study",
+                "description",
+                format!("expected a string, got {}", type_name(v)),
+            ));
+        }
+    }
+
+    StudyKeys {
+        name,
+        samples,
+        auto_samples,
+        samples_given,
+        seed,
+        speeds,
+        revolutions,
+        settling,
+        backend,
+        topology,
+        kind,
+        sections,
+        step,
+        orders,
+        overspeed_engine_rpm,
+        confidence,
+    }
+}
+
+/// Reads and checks the `[cam]` section: the lift law, the profile-error order and the
+/// numeric keys (a lift table is read relative to the study file `path`).
+fn read_cam(ctx: &Ctx, root: &toml::Table, path: &Path) -> (CamLawChoice, u32, Section) {
+    let mut cam_law = CamLawChoice::Cycloidal;
+    let mut profile_error_order = 30;
+    let mut cam = Section::new();
+    match ctx.keep(get_table(ctx, root, "cam")) {
+        None => {}
+        Some(None) => {
+            let hint = misspelt_section(root, "cam");
+            ctx.push(ctx.err("cam", "", format!("missing [cam] section{hint}")));
+        }
+        Some(Some(cam_t)) => {
+            let cam_spec = schema::cam_section();
+            let cam_text_keys = ["law", "table_file", "profile_error_order"];
+            let mut cam_known: Vec<&str> = cam_spec.params.iter().map(|p| p.key).collect();
+            cam_known.extend_from_slice(&cam_text_keys);
+            let mut cam_spec_eff = cam_spec.clone();
+            match ctx.keep(get_string(ctx, cam_t, "cam", "law")) {
+                    None => {}
+                    Some(None) => {
+                        let hint = misspelt_as(cam_t, "law", &cam_known)
+                            .map(|k| format!("; `{k}` is written instead: a misspelling of `law`?"))
+                            .unwrap_or_default();
+                        ctx.push(ctx.err(
+                            "cam",
+                            "",
+                            format!("missing required key `law` (\"cycloidal\", \"polynomial_345\" or \"table\"){hint}"),
+                        ));
+                    }
+                    Some(Some(law_name)) => match law_name.as_str() {
+                        "cycloidal" => cam_law = CamLawChoice::Cycloidal,
+                        "polynomial_345" => cam_law = CamLawChoice::Polynomial345,
+                        "table" => {
+                            // A measured table defines the lift and the event: those keys are not used.
+                            for ps in &mut cam_spec_eff.params {
+                                if matches!(ps.key, "lift_mm" | "rise_deg" | "return_deg") {
+                                    ps.default = Some(0.0);
+                                    ps.rule = Rule::NonNegative;
+                                }
+                            }
+                            match ctx.keep(get_string(ctx, cam_t, "cam", "table_file")) {
+                                None => {}
+                                Some(None) => ctx.push(ctx.err(
+                                    "cam",
+                                    "law",
+                                    "law = \"table\" needs table_file = \"lift.csv\"",
+                                )),
+                                Some(Some(file)) => {
+                                    if let Some((angles_rad, lift_m)) =
+                                        ctx.keep(read_lift_table(ctx, path, &file))
+                                    {
+                                        cam_law = CamLawChoice::Table { angles_rad, lift_m };
+                                    }
+                                }
+                            }
+                        }
+                        other => ctx.push(ctx.err(
+                            "cam",
+                            "law",
+                            format!(
+                                "unknown cam law \"{other}\"{}; expected \"cycloidal\", \"polynomial_345\" or \"table\"",
+                                suggestion(other, &["cycloidal", "polynomial_345", "table"], false)
+                            ),
+                        )),
+                    },
+                }
+            let table_law =
+                matches!(cam_t.get("law"), Some(toml::Value::String(l)) if l == "table");
+            if !table_law && cam_t.contains_key("table_file") {
+                ctx.push(ctx.err(
+                    "cam",
+                    "table_file",
+                    "table_file is only used with law = \"table\"",
+                ));
+            }
+            profile_error_order = ctx
+                .keep(get_integer(
+                    ctx,
+                    cam_t,
+                    "cam",
+                    "profile_error_order",
+                    1,
+                    1000,
+                ))
+                .flatten()
+                .unwrap_or(30) as u32;
+            cam = read_section(ctx, &cam_spec_eff, cam_t, &cam_text_keys);
+        }
+    }
+
+    (cam_law, profile_error_order, cam)
+}
+
+/// Reads and checks the component sections of the study's topology (`sections`; none
+/// when the topology is unknown).
+fn read_components(
+    ctx: &Ctx,
+    root: &toml::Table,
+    sections: Option<&[SectionSpec]>,
+    topology: Option<&str>,
+) -> BTreeMap<String, Section> {
+    // Component sections.
+    let mut components = BTreeMap::new();
+    for spec in sections.into_iter().flatten() {
+        match ctx.keep(get_table(ctx, root, spec.name)) {
+            None => {}
+            Some(Some(t)) => {
+                components.insert(spec.name.to_string(), read_section(ctx, spec, t, &[]));
+            }
+            Some(None) if spec.optional => {}
+            Some(None) => {
+                let hint = misspelt_section(root, spec.name);
+                ctx.push(ctx.err(
+                    spec.name,
+                    "",
+                    format!(
+                        "missing section [{}] ({}) required by topology {}{hint}",
+                        spec.name,
+                        spec.doc,
+                        topology.unwrap_or_default()
+                    ),
+                ))
+            }
+        }
+    }
+
+    components
+}
+
+/// Reads and checks the `[[criteria]]` (`confidence` is the study's default, `speeds`
+/// its camshaft speeds when valid).
+fn read_criteria(
+    ctx: &Ctx,
+    root: &toml::Table,
+    text: &str,
+    confidence: f64,
+    speeds: Option<&[f64]>,
+) -> Vec<Criterion> {
+    // Criteria.
+    let mut criteria = Vec::new();
+    if let Some(v) = root.get("criteria") {
+        match v {
+                toml::Value::Array(items) => {
+                    let lines: Vec<&str> = text.lines().collect();
+                    let headers = header_lines(&lines, "[[criteria]]");
+                    for (i, item) in items.iter().enumerate() {
+                        let line = headers.get(i).copied();
+                        let toml::Value::Table(t) = item else {
+                            ctx.push(StudyError::new(
+                                ctx.file.clone(),
+                                line,
+                                format!("[[criteria]] #{}", i + 1),
+                                "each [[criteria]] entry must be a table",
+                            ));
+                            continue;
+                        };
+                        let c = read_criterion(
+                            ctx,
+                            t,
+                            (i, line, lines.as_slice()),
+                            confidence,
+                            speeds,
+                        );
+                        if let Some(c) = ctx.keep(c) {
+                            criteria.push(c);
+                        }
+                    }
+                }
+                _ => ctx.push(StudyError::new(
+                    ctx.file.clone(),
+                    text.lines()
+                        .position(|l| l.trim_start().starts_with("[criteria"))
+                        .map(|i| i + 1),
+                    "[criteria]",
+                    "criteria are written as [[criteria]] tables (one [[criteria]] header per criterion), not as a [criteria] or [criteria.name] table",
+                )),
+            }
+    }
+
+    criteria
+}
+
+/// Reads and checks `[sensitivity]`: the Sobol design's base rows, `None` without one.
+fn read_sensitivity(ctx: &Ctx, root: &toml::Table) -> Option<u64> {
+    let sobol_base_samples = match ctx.keep(get_table(ctx, root, "sensitivity")).flatten() {
+        None => None,
+        Some(t) => {
+            const KEYS: [&str; 2] = ["method", "base_samples"];
+            for k in t.keys() {
+                if !KEYS.contains(&k.as_str()) {
+                    ctx.push(ctx.err(
+                        "sensitivity",
+                        k,
+                        format!(
+                            "unknown key{}; [sensitivity] accepts: method, base_samples",
+                            suggestion(k, &KEYS, false)
+                        ),
+                    ));
+                }
+            }
+            match ctx.keep(get_string(ctx, t, "sensitivity", "method")) {
+                None | Some(Some(_)) => {}
+                Some(None) => ctx.push(ctx.err(
+                    "sensitivity",
+                    "",
+                    "missing required key `method` (\"sobol\")",
+                )),
+            }
+            if let Some(toml::Value::String(other)) = t.get("method") {
+                if other != "sobol" {
+                    ctx.push(ctx.err(
+                        "sensitivity",
+                        "method",
+                        format!("expected \"sobol\", got \"{other}\""),
+                    ));
+                }
+            }
+            Some(
+                ctx.keep(get_integer(
+                    ctx,
+                    t,
+                    "sensitivity",
+                    "base_samples",
+                    2,
+                    10_000_000,
+                ))
+                .flatten()
+                .unwrap_or(256) as u64,
+            )
+        }
+    };
+
+    sobol_base_samples
+}
+
 impl Study {
     /// Reads and validates a study file: a regular file of at most
     /// [`MAX_STUDY_FILE_BYTES`].
@@ -1475,384 +2022,28 @@ impl Study {
                 return Err(fail(&ctx));
             }
         };
-        for k in study_t.keys() {
-            if !STUDY_KEYS.contains(&k.as_str()) {
-                ctx.push(ctx.err(
-                    "study",
-                    k,
-                    format!(
-                        "unknown key{}; [study] accepts: {}",
-                        suggestion(k, &STUDY_KEYS, false),
-                        STUDY_KEYS.join(", ")
-                    ),
-                ));
-            }
-        }
-        let required = |key: &str, what: String| {
-            let hint = misspelt_as(study_t, key, &STUDY_KEYS)
-                .map(|k| format!("; `{k}` is written instead: a misspelling of `{key}`?"))
-                .unwrap_or_default();
-            ctx.err(
-                "study",
-                "",
-                format!("missing required key `{key}`{what}{hint}"),
-            )
-        };
-        let name = match ctx.keep(get_string(&ctx, study_t, "study", "name")) {
-            Some(Some(n)) if n.trim().is_empty() => {
-                ctx.push(ctx.err(
-                    "study",
-                    "name",
-                    "expected a study title, got an empty string: every output is titled with it",
-                ));
-                String::new()
-            }
-            Some(Some(n)) => n,
-            Some(None) => {
-                ctx.push(required("name", String::new()));
-                String::new()
-            }
-            None => String::new(),
-        };
-        let auto = matches!(study_t.get("samples"), Some(toml::Value::String(a)) if a == "auto");
-        let samples_limit =
-            |key: &str| get_integer(&ctx, study_t, "study", key, 1, MAX_SAMPLES as i64);
-        let (samples, auto_samples) = if auto {
-            let max = ctx
-                .keep(samples_limit("max_samples"))
-                .flatten()
-                .unwrap_or(100_000) as u64;
-            let initial = ctx
-                .keep(samples_limit("initial_samples"))
-                .flatten()
-                .unwrap_or(256) as u64;
-            if initial > max {
-                ctx.push(ctx.err(
-                    "study",
-                    "initial_samples",
-                    format!("expected at most max_samples ({max}), got {initial}"),
-                ));
-            }
-            (max, Some(AutoSamples { initial, max }))
-        } else {
-            if let Some(toml::Value::String(other)) = study_t.get("samples") {
-                ctx.push(ctx.err(
-                    "study",
-                    "samples",
-                    format!("expected an integer or \"auto\", got \"{other}\""),
-                ));
-            }
-            for key in ["max_samples", "initial_samples"] {
-                if study_t.contains_key(key) {
-                    ctx.push(ctx.err(
-                        "study",
-                        key,
-                        "only with samples = \"auto\" (a fixed sample count has no rounds)",
-                    ));
-                }
-            }
-            let n = if matches!(study_t.get("samples"), Some(toml::Value::String(_))) {
-                1000
-            } else {
-                ctx.keep(samples_limit("samples"))
-                    .flatten()
-                    .unwrap_or(DEFAULT_SAMPLES) as u64
-            };
-            (n, None)
-        };
-        let samples_given = study_t.contains_key("samples");
-        let seed = ctx
-            .keep(get_integer(
-                &ctx,
-                study_t,
-                "study",
-                "seed",
-                0,
-                MAX_SEED as i64,
-            ))
-            .flatten()
-            .unwrap_or(1) as u64;
-        let speeds: Option<Vec<f64>> = match (
-            study_t.get("camshaft_rpm"),
-            study_t.get("engine_rpm"),
-        ) {
-            (Some(v), None) => ctx.keep(read_speeds(&ctx, "camshaft_rpm", v)),
-            (None, Some(v)) => ctx
-                .keep(read_speeds(&ctx, "engine_rpm", v))
-                .map(|l| l.into_iter().map(|s| s / 2.0).collect()),
-            (Some(_), Some(_)) => {
-                ctx.push(ctx.err(
-                    "study",
-                    "engine_rpm",
-                    "give either camshaft_rpm or engine_rpm, not both",
-                ));
-                None
-            }
-            (None, None) => {
-                ctx.push(ctx.err(
-                    "study",
-                    "",
-                    "missing speeds: give camshaft_rpm (or engine_rpm = 2 × camshaft) as a number, array or range",
-                ));
-                None
-            }
-        };
-        let revolutions = ctx
-            .keep(get_integer(&ctx, study_t, "study", "revolutions", 1, 1000))
-            .flatten()
-            .unwrap_or(3) as u32;
-        let settling = ctx
-            .keep(get_integer(
-                &ctx,
-                study_t,
-                "study",
-                "settling_revolutions",
-                0,
-                999,
-            ))
-            .flatten()
-            .unwrap_or(2) as u32;
-        if settling >= revolutions {
-            ctx.push(ctx.err(
-                "study",
-                "settling_revolutions",
-                format!("must be less than revolutions ({revolutions}) so at least one revolution is measured, got {settling}"),
-            ));
-        }
-        let backend = match ctx
-            .keep(get_string(&ctx, study_t, "study", "backend"))
-            .flatten()
-            .as_deref()
-        {
-            None | Some("auto") => BackendChoice::Auto,
-            Some("cpu") => BackendChoice::Cpu,
-            Some("gpu") => BackendChoice::Gpu,
-            Some(other) => {
-                ctx.push(ctx.err(
-                    "study",
-                    "backend",
-                    format!(
-                        "expected \"cpu\", \"gpu\" or \"auto\", got \"{other}\"{}",
-                        suggestion(other, &["cpu", "gpu", "auto"], false)
-                    ),
-                ));
-                BackendChoice::Auto
-            }
-        };
-        let topology = match ctx.keep(get_string(&ctx, study_t, "study", "topology")) {
-            Some(Some(t)) => Some(t),
-            Some(None) => {
-                ctx.push(required(
-                    "topology",
-                    format!(" (one of {})", schema::TOPOLOGIES.join(", ")),
-                ));
-                None
-            }
-            None => None,
-        };
-        let sections = topology.as_deref().and_then(|topology| {
-            let s = schema::topology_sections(topology);
-            if s.is_none() {
-                ctx.push(ctx.err(
-                    "study",
-                    "topology",
-                    format!(
-                        "unknown topology \"{topology}\"{}; expected one of {}",
-                        suggestion(topology, &schema::TOPOLOGIES, false),
-                        schema::TOPOLOGIES.join(", ")
-                    ),
-                ));
-            }
-            s
-        });
-        let step = match ctx
-            .keep(get_number(&ctx, study_t, "study", "step_us"))
-            .flatten()
-        {
-            None => None,
-            Some(s) if (work::MIN_STEP_US..=work::MAX_STEP_US).contains(&s) => Some(s * 1e-6),
-            Some(s) => {
-                ctx.push(ctx.err(
-                    "study",
-                    "step_us",
-                    format!(
-                        "expected a step in [{}, {}] µs, got {s}{}",
-                        work::MIN_STEP_US,
-                        work::MAX_STEP_US,
-                        if s > 0.0 && s < work::MIN_STEP_US {
-                            " (a valve train's highest natural frequencies, tens of kHz, need steps of about 0.1–2 µs; leave step_us out to have it chosen from the network)"
-                        } else {
-                            ""
-                        }
-                    ),
-                ));
-                None
-            }
-        };
-        let orders = ctx
-            .keep(get_integer(&ctx, study_t, "study", "orders", 1, 200))
-            .flatten()
-            .unwrap_or(12) as usize;
-        let overspeed_engine_rpm = match (
-            ctx.keep(get_number(&ctx, study_t, "study", "overspeed_engine_rpm"))
-                .flatten(),
-            &speeds,
-        ) {
-            (Some(r), Some(speeds)) => {
-                let lo = speeds.iter().copied().fold(f64::INFINITY, f64::min) * 2.0;
-                let hi = speeds.iter().copied().fold(0.0, f64::max) * 2.0;
-                if !(r.is_finite() && r >= lo && r <= hi) {
-                    ctx.push(ctx.err(
-                        "study",
-                        "overspeed_engine_rpm",
-                        format!(
-                            "expected an engine speed within the study's speeds ({lo} to {hi} rpm engine), \
-                             so that each variant's jump speed is bracketed there; found {r}"
-                        ),
-                    ));
-                }
-                Some(r)
-            }
-            _ => None,
-        };
-        let confidence = match ctx
-            .keep(get_number(&ctx, study_t, "study", "confidence"))
-            .flatten()
-        {
-            None => 0.95,
-            Some(c) if c > 0.5 && c < 1.0 => c,
-            Some(c) => {
-                ctx.push(ctx.err(
-                    "study",
-                    "confidence",
-                    format!("expected a confidence in (0.5, 1), got {c}"),
-                ));
-                0.95
-            }
-        };
-        if let Some(v) = study_t.get("description") {
-            if !matches!(v, toml::Value::String(_)) {
-                ctx.push(ctx.err(
-                    "study",
-                    "description",
-                    format!("expected a string, got {}", type_name(v)),
-                ));
-            }
-        }
+        let StudyKeys {
+            name,
+            samples,
+            auto_samples,
+            samples_given,
+            seed,
+            speeds,
+            revolutions,
+            settling,
+            backend,
+            topology,
+            kind,
+            sections,
+            step,
+            orders,
+            overspeed_engine_rpm,
+            confidence,
+        } = read_study_keys(&ctx, study_t);
 
-        // [cam]
-        let mut cam_law = CamLawChoice::Cycloidal;
-        let mut profile_error_order = 30;
-        let mut cam = Section::new();
-        match ctx.keep(get_table(&ctx, &root, "cam")) {
-            None => {}
-            Some(None) => {
-                let hint = misspelt_section(&root, "cam");
-                ctx.push(ctx.err("cam", "", format!("missing [cam] section{hint}")));
-            }
-            Some(Some(cam_t)) => {
-                let cam_spec = schema::cam_section();
-                let cam_text_keys = ["law", "table_file", "profile_error_order"];
-                let mut cam_known: Vec<&str> = cam_spec.params.iter().map(|p| p.key).collect();
-                cam_known.extend_from_slice(&cam_text_keys);
-                let mut cam_spec_eff = cam_spec.clone();
-                match ctx.keep(get_string(&ctx, cam_t, "cam", "law")) {
-                    None => {}
-                    Some(None) => {
-                        let hint = misspelt_as(cam_t, "law", &cam_known)
-                            .map(|k| format!("; `{k}` is written instead: a misspelling of `law`?"))
-                            .unwrap_or_default();
-                        ctx.push(ctx.err(
-                            "cam",
-                            "",
-                            format!("missing required key `law` (\"cycloidal\", \"polynomial_345\" or \"table\"){hint}"),
-                        ));
-                    }
-                    Some(Some(law_name)) => match law_name.as_str() {
-                        "cycloidal" => cam_law = CamLawChoice::Cycloidal,
-                        "polynomial_345" => cam_law = CamLawChoice::Polynomial345,
-                        "table" => {
-                            // A measured table defines the lift and the event: those keys are not used.
-                            for ps in &mut cam_spec_eff.params {
-                                if matches!(ps.key, "lift_mm" | "rise_deg" | "return_deg") {
-                                    ps.default = Some(0.0);
-                                    ps.rule = Rule::NonNegative;
-                                }
-                            }
-                            match ctx.keep(get_string(&ctx, cam_t, "cam", "table_file")) {
-                                None => {}
-                                Some(None) => ctx.push(ctx.err(
-                                    "cam",
-                                    "law",
-                                    "law = \"table\" needs table_file = \"lift.csv\"",
-                                )),
-                                Some(Some(file)) => {
-                                    if let Some((angles_rad, lift_m)) =
-                                        ctx.keep(read_lift_table(&ctx, path, &file))
-                                    {
-                                        cam_law = CamLawChoice::Table { angles_rad, lift_m };
-                                    }
-                                }
-                            }
-                        }
-                        other => ctx.push(ctx.err(
-                            "cam",
-                            "law",
-                            format!(
-                                "unknown cam law \"{other}\"{}; expected \"cycloidal\", \"polynomial_345\" or \"table\"",
-                                suggestion(other, &["cycloidal", "polynomial_345", "table"], false)
-                            ),
-                        )),
-                    },
-                }
-                let table_law =
-                    matches!(cam_t.get("law"), Some(toml::Value::String(l)) if l == "table");
-                if !table_law && cam_t.contains_key("table_file") {
-                    ctx.push(ctx.err(
-                        "cam",
-                        "table_file",
-                        "table_file is only used with law = \"table\"",
-                    ));
-                }
-                profile_error_order = ctx
-                    .keep(get_integer(
-                        &ctx,
-                        cam_t,
-                        "cam",
-                        "profile_error_order",
-                        1,
-                        1000,
-                    ))
-                    .flatten()
-                    .unwrap_or(30) as u32;
-                cam = read_section(&ctx, &cam_spec_eff, cam_t, &cam_text_keys);
-            }
-        }
+        let (cam_law, profile_error_order, cam) = read_cam(&ctx, &root, path);
 
-        // Component sections.
-        let mut components = BTreeMap::new();
-        for spec in sections.iter().flatten() {
-            match ctx.keep(get_table(&ctx, &root, spec.name)) {
-                None => {}
-                Some(Some(t)) => {
-                    components.insert(spec.name.to_string(), read_section(&ctx, spec, t, &[]));
-                }
-                Some(None) if spec.optional => {}
-                Some(None) => {
-                    let hint = misspelt_section(&root, spec.name);
-                    ctx.push(ctx.err(
-                        spec.name,
-                        "",
-                        format!(
-                            "missing section [{}] ({}) required by topology {}{hint}",
-                            spec.name,
-                            spec.doc,
-                            topology.as_deref().unwrap_or_default()
-                        ),
-                    ))
-                }
-            }
-        }
+        let mut components = read_components(&ctx, &root, sections.as_deref(), topology.as_deref());
 
         // [gas] (optional, any topology).
         let gas_pressure = match ctx.keep(get_table(&ctx, &root, "gas")).flatten() {
@@ -1865,94 +2056,9 @@ impl Study {
             None => None,
         };
 
-        // Criteria.
-        let mut criteria = Vec::new();
-        if let Some(v) = root.get("criteria") {
-            match v {
-                toml::Value::Array(items) => {
-                    let lines: Vec<&str> = text.lines().collect();
-                    let headers = header_lines(&lines, "[[criteria]]");
-                    for (i, item) in items.iter().enumerate() {
-                        let line = headers.get(i).copied();
-                        let toml::Value::Table(t) = item else {
-                            ctx.push(StudyError::new(
-                                ctx.file.clone(),
-                                line,
-                                format!("[[criteria]] #{}", i + 1),
-                                "each [[criteria]] entry must be a table",
-                            ));
-                            continue;
-                        };
-                        let c = read_criterion(
-                            &ctx,
-                            t,
-                            (i, line, lines.as_slice()),
-                            confidence,
-                            speeds.as_deref(),
-                        );
-                        if let Some(c) = ctx.keep(c) {
-                            criteria.push(c);
-                        }
-                    }
-                }
-                _ => ctx.push(StudyError::new(
-                    ctx.file.clone(),
-                    text.lines()
-                        .position(|l| l.trim_start().starts_with("[criteria"))
-                        .map(|i| i + 1),
-                    "[criteria]",
-                    "criteria are written as [[criteria]] tables (one [[criteria]] header per criterion), not as a [criteria] or [criteria.name] table",
-                )),
-            }
-        }
+        let criteria = read_criteria(&ctx, &root, text, confidence, speeds.as_deref());
 
-        let sobol_base_samples = match ctx.keep(get_table(&ctx, &root, "sensitivity")).flatten() {
-            None => None,
-            Some(t) => {
-                const KEYS: [&str; 2] = ["method", "base_samples"];
-                for k in t.keys() {
-                    if !KEYS.contains(&k.as_str()) {
-                        ctx.push(ctx.err(
-                            "sensitivity",
-                            k,
-                            format!(
-                                "unknown key{}; [sensitivity] accepts: method, base_samples",
-                                suggestion(k, &KEYS, false)
-                            ),
-                        ));
-                    }
-                }
-                match ctx.keep(get_string(&ctx, t, "sensitivity", "method")) {
-                    None | Some(Some(_)) => {}
-                    Some(None) => ctx.push(ctx.err(
-                        "sensitivity",
-                        "",
-                        "missing required key `method` (\"sobol\")",
-                    )),
-                }
-                if let Some(toml::Value::String(other)) = t.get("method") {
-                    if other != "sobol" {
-                        ctx.push(ctx.err(
-                            "sensitivity",
-                            "method",
-                            format!("expected \"sobol\", got \"{other}\""),
-                        ));
-                    }
-                }
-                Some(
-                    ctx.keep(get_integer(
-                        &ctx,
-                        t,
-                        "sensitivity",
-                        "base_samples",
-                        2,
-                        10_000_000,
-                    ))
-                    .flatten()
-                    .unwrap_or(256) as u64,
-                )
-            }
-        };
+        let sobol_base_samples = read_sensitivity(&ctx, &root);
 
         // Unknown sections last, so a typo in a section name is reported as such.
         check_root_keys(&ctx, &root, sections.as_deref().zip(topology.as_deref()));
@@ -1964,7 +2070,7 @@ impl Study {
                 "samples = \"auto\" samples until every criterion is decided, but the study has no [[criteria]]: give a sample count or add criteria",
             ));
         }
-        let (Some(speeds), Some(topology), false) = (speeds, topology, ctx.failed()) else {
+        let (Some(speeds), Some(topology), false) = (speeds, kind, ctx.failed()) else {
             return Err(fail(&ctx));
         };
         let echo = serde_json::to_value(&root).unwrap_or(serde_json::Value::Null);
@@ -2041,7 +2147,7 @@ impl Study {
             }
         };
         push("cam", &self.cam, &schema::cam_section().params);
-        for spec in schema::topology_sections(&self.topology).unwrap_or_default() {
+        for spec in self.topology.sections() {
             if let Some(s) = self.components.get(spec.name) {
                 push(spec.name, s, &spec.params);
             }

@@ -10,7 +10,7 @@
 //! `valvetol check` prints, with the run time on the CPU backend from a measured cost.
 //! The step itself is bounded where the study is read ([`MIN_STEP_US`]).
 
-use crate::integrate::plan::SpeedPlan;
+use crate::model::plan::SpeedPlan;
 use crate::study::{Study, StudyError};
 
 /// Smallest `step_us`, µs. RK4 at `ω·Δt = 0.25` (the automatic step) resolves a mode of

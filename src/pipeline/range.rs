@@ -1,20 +1,23 @@
-//! Running a study end to end in memory: model, variants, every speed, on a backend.
+//! Running a range of variants on a backend: the backend choice, the chunks and their
+//! checkpoint files, the GPU's fall-back to the CPU (the memory check is [`super::memory`]).
 //!
-//! Contract: [`run`] returns a [`RunOutput`] holding every variant's draws and its result
-//! at every speed, plus what is needed to describe the run (backend, device, time); it
-//! writes nothing — except, with a [`Checkpoint`], the finished chunks of variants in
-//! `DIR/partial/` (see [`run_checkpointed`]), so that an interrupted run can resume.
-//! Results are the same for any thread count, any order of work and any chunking.
+//! Contract: [`run_range`] returns a [`RunOutput`] of the variants in its range at every
+//! speed; it writes nothing — except, with a [`Checkpoint`], the finished chunks of
+//! variants in `DIR/partial/`, so that an interrupted run can resume. Results are the
+//! same for any thread count, any order of work and any chunking.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::interrupt;
+use super::memory::check_memory;
+use super::output::{RunError, RunOutput, SobolDesign};
 use crate::integrate::gpu::GpuContext;
-use crate::integrate::plan::{self, Excitation, SpeedPlan};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::Status;
+use crate::model::plan::{self, Excitation, SpeedPlan};
 use crate::model::Model;
-use crate::study::{BackendChoice, Study, StudyError, Tolerance};
+use crate::study::{BackendChoice, Study, StudyError};
 
 /// Overrides from the command line.
 #[derive(Debug, Clone, Default)]
@@ -27,75 +30,6 @@ pub struct RunOptions {
     pub backend: Option<BackendChoice>,
 }
 
-/// Why a run could not be made.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The study is invalid.
-    #[error("{0}")]
-    Study(#[from] StudyError),
-    /// The backend asked for cannot run.
-    #[error("{0}")]
-    Backend(String),
-    /// The run would not fit in this machine's memory (names `[study] samples`).
-    #[error("{0}")]
-    Memory(StudyError),
-    /// The finished chunks of an interrupted run cannot be used or written.
-    #[error("{0}")]
-    Checkpoint(String),
-    /// A signal asked the run to stop (`crate::interrupt`); the chunks finished are kept.
-    #[error("{signal}: {finished} of {total} variants finished")]
-    Interrupted {
-        /// The signal.
-        signal: crate::interrupt::Interrupted,
-        /// Variants of this range finished (and kept in the checkpoint folder).
-        finished: u64,
-        /// Variants of this range.
-        total: u64,
-    },
-}
-
-/// Everything a run produced.
-#[derive(Debug, Clone)]
-pub struct RunOutput {
-    /// The study as run (overrides applied).
-    pub study: Study,
-    /// Its nominal model.
-    pub model: Model,
-    /// Scattered parameters (columns of `variants.csv`).
-    pub tolerances: Vec<Tolerance>,
-    /// Time grid of each speed.
-    pub plans: Vec<SpeedPlan>,
-    /// Every variant (draws, network).
-    pub variants: Vec<PreparedVariant>,
-    /// `results[speed][variant]`.
-    pub results: Vec<Vec<VariantResult>>,
-    /// Backend used: `cpu` or `gpu`.
-    pub backend: String,
-    /// Device used, in words.
-    pub device: String,
-    /// Wall time of the integration, s.
-    pub run_time_s: f64,
-    /// Variants whose results were read back from an interrupted run's chunks (`--resume`).
-    pub resumed_variants: u64,
-    /// What went wrong on the way and was recovered from (GPU batches retried smaller, a
-    /// fall-back to the CPU backend): summary.json's `warnings`, shown in every report.
-    pub warnings: Vec<String>,
-    /// With `samples = "auto"`: the rounds run and each criterion's verdict after each.
-    pub rounds: Option<crate::rounds::Rounds>,
-    /// With `[sensitivity] method = "sobol"`: the pick-freeze design's results, apart
-    /// from the Monte-Carlo variants (never in their statistics or `variants.csv`).
-    pub sobol: Option<SobolDesign>,
-}
-
-/// The results of a Sobol pick-freeze design (`sampling::sobol_design`).
-#[derive(Debug, Clone)]
-pub struct SobolDesign {
-    /// Base rows N.
-    pub base: u64,
-    /// `results[speed][k]`, k over the rows of A, B, then each `A_B^(i)`.
-    pub results: Vec<Vec<VariantResult>>,
-}
-
 /// The grid of every speed of a study.
 ///
 /// # Errors
@@ -105,7 +39,8 @@ pub fn plans(study: &Study, model: &Model) -> Result<Vec<SpeedPlan>, StudyError>
         .speeds_camshaft_rpm
         .iter()
         .map(|&rpm| {
-            plan::plan_for_study(study, model, rpm).map_err(|m| study.error("study", "step_us", m))
+            plan::plan_for_study(study, model, rpm)
+                .map_err(|e| study.error("study", "step_us", e.to_string()))
         })
         .collect()
 }
@@ -183,27 +118,6 @@ impl Backend {
     }
 }
 
-/// Runs a validated study; `progress(done, total)` is called as variants finish.
-///
-/// # Errors
-/// [`RunError`] for a study the model rejects or a backend that cannot run.
-pub fn run(study: Study, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<RunOutput, RunError> {
-    let backend = Backend::select(study.backend)?;
-    run_on(study, &backend, progress)
-}
-
-/// Runs a validated study on a backend already chosen ([`Backend::select`]).
-///
-/// # Errors
-/// [`RunError`] for a study the model rejects or a backend that fails.
-pub fn run_on(
-    study: Study,
-    engine: &Backend,
-    progress: &(dyn Fn(u64, u64) + Sync),
-) -> Result<RunOutput, RunError> {
-    run_checkpointed(study, engine, progress, None)
-}
-
 /// Where a run keeps its finished work, and whether it continues an interrupted one.
 #[derive(Debug, Clone)]
 pub struct Checkpoint {
@@ -229,45 +143,6 @@ pub fn default_chunk_variants(engine: &Backend) -> u64 {
 const MANIFEST: &str = "manifest.json";
 /// First bytes of a chunk file.
 const CHUNK_MAGIC: &[u8; 8] = b"VTCHUNK2";
-
-/// Runs a validated study; with a checkpoint, the variant range is split into chunks of
-/// `chunk_variants`, each integrated at every speed and written to
-/// `partial/chunk_NNNNNNNNNN.bin` (named by its first variant; temporary name, then rename) as soon as it is finished:
-/// per variant and speed its status and metric vector, bit for bit, under the hash of
-/// what determines the results (study text, lift table, cylinder-pressure table, samples,
-/// seed, backend). A run
-/// stopped by Ctrl-C, SIGTERM or a crash keeps every chunk it finished; with
-/// `resume` those are read back and only the missing chunks are integrated. Each
-/// variant's result depends only on the seed and its index, so the assembled output is
-/// identical to an uninterrupted run's.
-///
-/// # Errors
-/// [`RunError`] for a study the model rejects, a run too large for memory, a backend
-/// that fails, or a checkpoint written for a different study or backend.
-pub fn run_checkpointed(
-    study: Study,
-    engine: &Backend,
-    progress: &(dyn Fn(u64, u64) + Sync),
-    checkpoint: Option<&Checkpoint>,
-) -> Result<RunOutput, RunError> {
-    let mut out = if study.auto_samples.is_some() {
-        crate::rounds::run_rounds(study, engine, progress, checkpoint)?
-    } else {
-        let n = study.samples;
-        run_range(study, engine, progress, checkpoint, 0..n)?
-    };
-    if out.sobol.is_none() && out.study.sobol_base_samples.is_some() {
-        crate::interrupt::check().map_err(|signal| RunError::Interrupted {
-            signal,
-            finished: out.study.samples,
-            total: out.study.samples,
-        })?;
-    }
-    let (sobol, warnings) = run_sobol_design(&out, engine)?;
-    out.sobol = sobol;
-    out.warnings.extend(warnings);
-    Ok(out)
-}
 
 /// Integrates the Sobol design of a study with `[sensitivity] method = "sobol"` at every
 /// speed (`None` without one). The design is not checkpointed: a resumed run integrates
@@ -312,12 +187,12 @@ pub fn run_sobol_design(
 }
 
 /// Runs the variants `range` of a validated study (a shard: `--shard I/N`, or a round of
-/// `samples = "auto"`), as [`run_checkpointed`] runs them all: `variants` and `results`
+/// `samples = "auto"`), as [`super::run::run_checkpointed`] runs them all: `variants` and `results`
 /// of the output hold that range only, in index order. The study's `samples` stays the
 /// size of the whole run (it is part of what the draws of a variant may depend on).
 ///
 /// # Errors
-/// As [`run_checkpointed`].
+/// As [`super::run::run_checkpointed`].
 pub fn run_range(
     study: Study,
     engine: &Backend,
@@ -386,7 +261,7 @@ pub fn run_range(
             }
             None => {
                 // A signal asked the run to stop: the chunks finished so far are kept.
-                crate::interrupt::check().map_err(|signal| RunError::Interrupted {
+                interrupt::check().map_err(|signal| RunError::Interrupted {
                     signal,
                     finished: start - first,
                     total: n - first,
@@ -849,89 +724,6 @@ pub(crate) fn decode_results(
         }
     }
     Ok(out)
-}
-
-/// Bytes a run holds in memory at once, estimated: every variant's result at every speed
-/// (status and metric vector), every prepared variant (draws, network, start state) and
-/// the `variants.csv` text built before it is written.
-pub fn memory_estimate(study: &Study, model: &Model, plans: &[SpeedPlan]) -> MemoryEstimate {
-    let n = study.samples as f64;
-    let speeds = plans.len() as f64;
-    let metrics = model.layout.len() as f64;
-    let tolerances = study.tolerances().len() as f64;
-    let net = &model.nominal;
-    let network = (std::mem::size_of::<crate::model::network::Network>()
-        + net.coordinates.len()
-            * (std::mem::size_of::<crate::model::network::Coordinate>() + 32 + 8)
-        + net.elements.len() * (std::mem::size_of::<crate::model::network::Element>() + 32))
-        as f64;
-    let results = n * speeds * (metrics * 8.0 + std::mem::size_of::<VariantResult>() as f64);
-    let variants = n * (std::mem::size_of::<PreparedVariant>() as f64 + network + tolerances * 8.0);
-    // A row: index, speeds, draws, metrics and status; about 16 characters a field.
-    let csv = n * speeds * (tolerances + metrics + 6.0) * 16.0;
-    MemoryEstimate {
-        results,
-        variants,
-        csv,
-    }
-}
-
-/// What [`memory_estimate`] found, bytes.
-#[derive(Debug, Clone, Copy)]
-pub struct MemoryEstimate {
-    /// Status and metric vectors of every variant and speed.
-    pub results: f64,
-    /// Prepared variants (draws, networks, start states).
-    pub variants: f64,
-    /// The text of `variants.csv`.
-    pub csv: f64,
-}
-
-impl MemoryEstimate {
-    /// All of it, bytes.
-    pub fn total(&self) -> f64 {
-        self.results + self.variants + self.csv
-    }
-}
-
-/// Memory available to a new run, bytes (`MemAvailable` of `/proc/meminfo`; `None`
-/// where that cannot be read, e.g. off Linux).
-pub fn available_memory() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
-}
-
-/// Refuses a run whose [`memory_estimate`] exceeds the memory available, before any
-/// variant is prepared, with the estimate and what is available.
-///
-/// # Errors
-/// [`RunError::Memory`] naming `[study] samples`.
-pub fn check_memory(study: &Study, model: &Model, plans: &[SpeedPlan]) -> Result<(), RunError> {
-    let Some(available) = available_memory() else {
-        return Ok(());
-    };
-    let est = memory_estimate(study, model, plans);
-    if est.total() <= available {
-        return Ok(());
-    }
-    let gib = |b: f64| b / (1u64 << 30) as f64;
-    let fits = (study.samples as f64 * available / est.total()).floor();
-    Err(RunError::Memory(study.error(
-        "study",
-        "samples",
-        format!(
-            "{} samples × {} speed(s) need about {:.1} GiB of memory ({:.1} GiB of results, {:.1} GiB of variants, {:.1} GiB of variants.csv), but this machine has {:.1} GiB available (MemAvailable in /proc/meminfo): use at most about {fits:.0} samples, or split the speeds into several studies",
-            study.samples,
-            plans.len(),
-            gib(est.total()),
-            gib(est.results),
-            gib(est.variants),
-            gib(est.csv),
-            gib(available),
-        ),
-    )))
 }
 
 /// The CPU device in words.

@@ -74,11 +74,30 @@ impl Default for StepRule {
 /// RK4 on `ẍ = −ω²x` is stable while `ω·Δt < 2√2`.
 pub const RK4_STABILITY_LIMIT: f64 = 2.0 * std::f64::consts::SQRT_2;
 
+/// A requested step RK4 cannot integrate stably (the study's `step_us`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "step {:.3} µs is unstable for the network's highest natural frequency {:.0} Hz \
+     (RK4 needs ω·Δt < {:.2}; use step_us ≤ {:.3})",
+    step_s * 1e6,
+    highest_frequency_hz,
+    RK4_STABILITY_LIMIT,
+    largest_step_s * 1e6
+)]
+pub struct UnstableStep {
+    /// The step asked for, s.
+    pub step_s: f64,
+    /// The network's highest natural frequency, Hz.
+    pub highest_frequency_hz: f64,
+    /// The largest step accepted (90 % of the stability limit), s.
+    pub largest_step_s: f64,
+}
+
 /// Chooses the grid for one speed.
 ///
 /// # Errors
-/// A requested step that RK4 cannot integrate stably for the network's highest natural
-/// frequency (a sentence with both numbers).
+/// [`UnstableStep`]: a requested step that RK4 cannot integrate stably for the network's
+/// highest natural frequency.
 #[allow(clippy::too_many_arguments)]
 pub fn plan_speed(
     camshaft_rpm: f64,
@@ -89,21 +108,18 @@ pub fn plan_speed(
     revolutions: u32,
     settling_revolutions: u32,
     theta_start: f64,
-) -> Result<SpeedPlan, String> {
+) -> Result<SpeedPlan, UnstableStep> {
     let omega = camshaft_rpm * 2.0 * PI / 60.0;
     let period = 2.0 * PI / omega;
     let omega_max = 2.0 * PI * highest_frequency_hz;
     let dt_target = match step_override {
         Some(dt) => {
             if omega_max * dt >= 0.9 * RK4_STABILITY_LIMIT {
-                return Err(format!(
-                    "step {:.3} µs is unstable for the network's highest natural frequency {:.0} Hz \
-                     (RK4 needs ω·Δt < {:.2}; use step_us ≤ {:.3})",
-                    dt * 1e6,
+                return Err(UnstableStep {
+                    step_s: dt,
                     highest_frequency_hz,
-                    RK4_STABILITY_LIMIT,
-                    0.9 * RK4_STABILITY_LIMIT / omega_max * 1e6
-                ));
+                    largest_step_s: 0.9 * RK4_STABILITY_LIMIT / omega_max,
+                });
             }
             dt
         }
@@ -152,12 +168,12 @@ pub fn steps_for(period: f64, dt: f64) -> usize {
 /// revolutions and profile order, the model's highest natural frequency and start angle.
 ///
 /// # Errors
-/// A `step_us` that RK4 cannot integrate stably for the network (a sentence).
+/// [`UnstableStep`]: a `step_us` that RK4 cannot integrate stably for the network.
 pub fn plan_for_study(
     study: &crate::study::Study,
     model: &crate::model::Model,
     camshaft_rpm: f64,
-) -> Result<SpeedPlan, String> {
+) -> Result<SpeedPlan, UnstableStep> {
     plan_speed(
         camshaft_rpm,
         model.highest_frequency_hz(),

@@ -22,52 +22,12 @@
 //! `max_samples`; the decision to continue was data-dependent, so their error rate is
 //! not exactly the nominal one (bounded by `2(1 − c)` by the same union argument).
 
-use serde::Serialize;
-
+pub use super::output::{Round, RoundVerdict, Rounds};
+use super::output::{RunError, RunOutput};
+use super::range::{self, Backend, Checkpoint};
 use crate::analysis;
-use crate::runner::{self, Backend, Checkpoint, RunError, RunOutput};
 use crate::stats::Verdict;
 use crate::study::Study;
-
-/// The rounds of an auto-sampled run (summary.json's `sampling_rounds`).
-#[derive(Debug, Clone, Serialize)]
-pub struct Rounds {
-    /// `initial_samples`.
-    pub initial_samples: u64,
-    /// `max_samples`.
-    pub max_samples: u64,
-    /// Rounds the plan can take (K of the Bonferroni split).
-    pub planned_rounds: usize,
-    /// `decided` (every criterion PASS or FAIL at the stopping confidence) or
-    /// `max_samples` (the plan ran out).
-    pub stopped: &'static str,
-    /// Variants in the final sample.
-    pub final_samples: u64,
-    /// Each round run.
-    pub rounds: Vec<Round>,
-}
-
-/// One round: the sample so far and each criterion's verdict on it.
-#[derive(Debug, Clone, Serialize)]
-pub struct Round {
-    /// Variants so far (this round's last index + 1).
-    pub samples: u64,
-    /// Per criterion, in study order.
-    pub criteria: Vec<RoundVerdict>,
-}
-
-/// A criterion after a round.
-#[derive(Debug, Clone, Serialize)]
-pub struct RoundVerdict {
-    /// Criterion name.
-    pub name: String,
-    /// Verdict at the criterion's confidence (what a fixed-N run of this size reports).
-    pub verdict: Verdict,
-    /// Verdict at the stopping confidence `1 − (1 − c)/K`.
-    pub stop_verdict: Verdict,
-    /// The stopping confidence.
-    pub stop_confidence: f64,
-}
 
 /// The cumulative sample sizes of the rounds: `initial`, doubling, the last cut at `max`.
 pub fn round_sizes(initial: u64, max: u64) -> Vec<u64> {
@@ -86,7 +46,7 @@ pub fn round_sizes(initial: u64, max: u64) -> Vec<u64> {
 /// checkpoint see); the output's `study.samples` is the final N.
 ///
 /// # Errors
-/// As [`runner::run_range`].
+/// As [`range::run_range`].
 pub fn run_rounds(
     study: Study,
     engine: &Backend,
@@ -95,7 +55,7 @@ pub fn run_rounds(
 ) -> Result<RunOutput, RunError> {
     let Some(auto) = study.auto_samples else {
         let n = study.samples;
-        return runner::run_range(study, engine, progress, checkpoint, 0..n);
+        return range::run_range(study, engine, progress, checkpoint, 0..n);
     };
     let sizes = round_sizes(auto.initial, auto.max);
     let k = sizes.len();
@@ -117,7 +77,7 @@ pub fn run_rounds(
     for &n in &sizes {
         let offset = first * speeds;
         let tick = |d: u64, t: u64| progress(offset + d, offset + t);
-        let part = runner::run_range(study.clone(), engine, &tick, checkpoint.as_ref(), first..n)?;
+        let part = range::run_range(study.clone(), engine, &tick, checkpoint.as_ref(), first..n)?;
         // Later rounds add chunks to the same checkpoint folder instead of clearing it.
         if let Some(c) = checkpoint.as_mut() {
             c.resume = true;

@@ -256,7 +256,7 @@ pub fn finished_leftover(dir: &Path, resume: bool) -> Option<i32> {
     if !resume || !partial.is_dir() {
         return None;
     }
-    if let Err(e) = crate::runner::discard_checkpoint(&partial) {
+    if let Err(e) = super::range::discard_checkpoint(&partial) {
         eprintln!("warning: {e}");
     }
     eprintln!(
@@ -304,7 +304,7 @@ fn shell_quote(w: &str) -> String {
 /// Prints what a run stopped by a signal kept and how to resume it; returns the exit code
 /// (128 + the signal number).
 pub fn report_interrupted(
-    signal: crate::interrupt::Interrupted,
+    signal: super::interrupt::Interrupted,
     finished: u64,
     total: u64,
     partial: &Path,
@@ -321,7 +321,7 @@ pub fn report_interrupted(
 /// Prints why a run's outputs could not be written (a full disk, a signal) and how to
 /// finish them once the cause is gone; returns the exit code.
 pub fn report_write_failed(e: &anyhow::Error, variants: u64, partial: &Path) -> i32 {
-    if let Some(signal) = e.downcast_ref::<crate::interrupt::Interrupted>() {
+    if let Some(signal) = e.downcast_ref::<super::interrupt::Interrupted>() {
         return report_interrupted(*signal, variants, variants, partial);
     }
     let args: Vec<String> = std::env::args().collect();
@@ -337,13 +337,13 @@ pub fn report_write_failed(e: &anyhow::Error, variants: u64, partial: &Path) -> 
 /// Prints why a run failed before its outputs were written; where finished chunks are
 /// kept (a full disk, a GPU that failed for good), says how to continue from them.
 /// Returns the exit code 1.
-pub fn report_run_failed(e: &crate::runner::RunError, partial: &Path) -> i32 {
+pub fn report_run_failed(e: &super::output::RunError, partial: &Path) -> i32 {
     eprintln!("error: {e}");
     let kept = std::fs::read_dir(partial).is_ok_and(|d| {
         d.flatten()
             .any(|f| f.file_name().to_string_lossy().ends_with(".bin"))
     });
-    if kept && !matches!(e, crate::runner::RunError::Checkpoint(m) if m.contains("cannot resume")) {
+    if kept && !matches!(e, super::output::RunError::Checkpoint(m) if m.contains("cannot resume")) {
         let args: Vec<String> = std::env::args().collect();
         eprintln!(
             "  the finished chunks are kept in {}: once the cause is fixed, `{}` continues from them",

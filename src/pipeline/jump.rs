@@ -21,7 +21,7 @@ use serde::Serialize;
 
 use crate::metrics::Status;
 use crate::model::network::Role;
-use crate::runner::RunOutput;
+use crate::pipeline::output::RunOutput;
 use crate::stats::{self, Describe, Proportion};
 
 /// One variant's jump speed, engine rpm.

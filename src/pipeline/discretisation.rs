@@ -28,10 +28,10 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use crate::analysis::{CriterionAtSpeed, CriterionResult};
-use crate::integrate::plan::SpeedPlan;
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::{MetricKind, Status};
-use crate::runner::RunOutput;
+use crate::model::plan::SpeedPlan;
+use crate::pipeline::output::RunOutput;
 use crate::sampling::VariantDraw;
 use crate::stats::{self, Verdict};
 use crate::study::CriterionTarget;

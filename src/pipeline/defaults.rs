@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::integrate::plan::{SpeedPlan, StepRule};
+use crate::model::plan::{SpeedPlan, StepRule};
 use crate::study::schema::{self, SectionSpec};
 use crate::study::{CriterionTarget, Study};
 
@@ -235,7 +235,7 @@ pub fn defaults_in_force(study: &Study, plans: &[SpeedPlan]) -> Vec<DefaultInFor
         }
     }
     numeric_defaults("cam", &schema::cam_section(), study, &mut out);
-    for spec in schema::topology_sections(&study.topology).unwrap_or_default() {
+    for spec in study.topology.sections() {
         numeric_defaults(spec.name, &spec, study, &mut out);
     }
     numeric_defaults("gas", &schema::gas_section(), study, &mut out);

@@ -1,0 +1,186 @@
+//! Topology builders: a study's components (in SI, one variant's values) → a [`Network`].
+//!
+//! Contract: a [`Topology`] is one of the trains valvetol can build; each lives in its
+//! own file with its schema sections (what the study validator accepts), its typed
+//! parameters (read once per variant from [`Values`], SI units in the field names; a key
+//! its schema lacks is a [`MissingValue`] error, never NaN) and its builder, which emits
+//! coordinates (positive in the valve-opening direction) and elements. The parts several
+//! trains share (contacts, valve spring, camshaft bearing, lash adjuster, gas force) are
+//! in [`parts`]. A new topology is a new file here and a line in [`Topology`], never a
+//! change to an integrator or the shader. Sign convention: a deflection is positive in
+//! compression and its force acts on each term's coordinate as `−c·F` (see
+//! [`super::network`]).
+
+pub mod desmodromic;
+pub mod direct_acting;
+pub mod finger_follower;
+pub mod parts;
+pub mod pushrod;
+pub mod rocker_roller;
+
+use super::network::Network;
+use super::values::{MissingValue, Values};
+use crate::study::schema::SectionSpec;
+
+/// A valve-train layout valvetol can build (`[study] topology`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topology {
+    /// Cam → bucket tappet → valve (seed 001, seed 003).
+    DirectActing,
+    /// Cam → roller → two-mass follower → rocker → valve (seed 000).
+    RockerRoller,
+    /// OHV: cam → lifter → pushrod → rocker → valve.
+    Pushrod,
+    /// Opening and closing cams and rockers, no spring (seed 002).
+    Desmodromic,
+    /// End-pivot roller finger follower (seed 004).
+    FingerFollower,
+}
+
+impl Topology {
+    /// Every topology, in the order the key reference lists them.
+    pub const ALL: [Topology; 5] = [
+        Topology::DirectActing,
+        Topology::RockerRoller,
+        Topology::Pushrod,
+        Topology::Desmodromic,
+        Topology::FingerFollower,
+    ];
+
+    /// The name a study file gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topology::DirectActing => "direct_acting",
+            Topology::RockerRoller => "rocker_roller",
+            Topology::Pushrod => "pushrod",
+            Topology::Desmodromic => "desmodromic",
+            Topology::FingerFollower => "finger_follower",
+        }
+    }
+
+    /// The topology a study file names, if it is one.
+    pub fn from_name(name: &str) -> Option<Topology> {
+        Topology::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Every topology's name.
+    pub fn names() -> Vec<&'static str> {
+        Topology::ALL.iter().map(|t| t.name()).collect()
+    }
+
+    /// Its component sections (the `[cam]`, `[gas]` and `[study]` keys are common).
+    pub fn sections(self) -> Vec<SectionSpec> {
+        match self {
+            Topology::DirectActing => direct_acting::sections(),
+            Topology::RockerRoller => rocker_roller::sections(),
+            Topology::Pushrod => pushrod::sections(),
+            Topology::Desmodromic => desmodromic::sections(),
+            Topology::FingerFollower => finger_follower::sections(),
+        }
+    }
+
+    /// Builds its network from one variant's values, with the `[gas]` force when the
+    /// study has one.
+    ///
+    /// # Errors
+    /// [`MissingValue`] for a key a builder reads that its schema lacks.
+    pub fn build(self, v: &Values) -> Result<Network, MissingValue> {
+        let mut net = match self {
+            Topology::DirectActing => direct_acting::build(&direct_acting::Params::read(v)?),
+            Topology::RockerRoller => rocker_roller::build(&rocker_roller::Params::read(v)?),
+            Topology::Pushrod => pushrod::build(&pushrod::Params::read(v)?),
+            Topology::Desmodromic => desmodromic::build(&desmodromic::Params::read(v)?),
+            Topology::FingerFollower => finger_follower::build(&finger_follower::Params::read(v)?),
+        };
+        if v.has("gas") {
+            parts::add_gas_force(&mut net, v)?;
+        }
+        Ok(net)
+    }
+
+    /// How many coordinates it has besides the valve spring's coil masses (for the
+    /// coordinate-limit check of `coil_masses`).
+    ///
+    /// # Errors
+    /// As [`Topology::build`].
+    pub fn coordinates_without_coils(self, v: &Values) -> Result<usize, MissingValue> {
+        let mut v = v.clone();
+        if v.map.contains_key("valve_spring.coil_masses") {
+            v.map.insert("valve_spring.coil_masses".into(), 0.0);
+        }
+        Ok(self.build(&v)?.coordinates.len())
+    }
+}
+
+impl std::fmt::Display for Topology {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The values of a study that gives every section of `t` (optional ones included,
+    /// except `leave_out`) with every key at its default, or 1 (in the file's unit) where
+    /// the key has none — and 0 for the valve spring's rate, so its wire geometry is read.
+    fn schema_values(t: Topology, leave_out: &[&str]) -> Values {
+        let mut v = Values::default();
+        let mut sections = t.sections();
+        sections.push(crate::study::schema::cam_section());
+        sections.push(crate::study::schema::gas_section());
+        for s in sections.iter().filter(|s| !leave_out.contains(&s.name)) {
+            v.sections.push(s.name.into());
+            for p in &s.params {
+                let x = match (s.name, p.key) {
+                    ("valve_spring", "rate_n_per_mm") => 0.0,
+                    ("valve_spring", "wire_diameter_mm" | "mean_diameter_mm" | "active_coils") => {
+                        2.0
+                    }
+                    _ => p.default.unwrap_or(1.0),
+                };
+                v.map.insert(format!("{}.{}", s.name, p.key), x * p.to_si);
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn every_key_a_builder_reads_is_in_its_schema() {
+        for t in Topology::ALL {
+            let net = t
+                .build(&schema_values(t, &[]))
+                .unwrap_or_else(|e| panic!("{t}: {e}"));
+            assert_eq!(net.topology, t.name());
+            assert!(net.elements.iter().any(|e| e.name == "gas_force"), "{t}");
+        }
+        // The finger's mechanical pivot is read only without a lash adjuster.
+        let t = Topology::FingerFollower;
+        let net = t
+            .build(&schema_values(t, &["lash_adjuster"]))
+            .unwrap_or_else(|e| panic!("{t}: {e}"));
+        assert!(net.elements.iter().any(|e| e.name == "pivot"));
+    }
+
+    #[test]
+    fn a_key_missing_from_the_values_is_an_error_naming_it() {
+        let t = Topology::DirectActing;
+        let mut v = schema_values(t, &[]);
+        v.map.remove("stem_contact.damping_depth_um");
+        let e = t.build(&v).unwrap_err();
+        assert_eq!(
+            (e.section.as_str(), e.key.as_str()),
+            ("stem_contact", "damping_depth_um")
+        );
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for t in Topology::ALL {
+            assert_eq!(Topology::from_name(t.name()), Some(t));
+            assert_eq!(t.to_string(), t.name());
+        }
+        assert_eq!(Topology::from_name("direct-acting"), None);
+    }
+}

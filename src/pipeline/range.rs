@@ -631,7 +631,7 @@ fn checksum(b: &[u8]) -> u32 {
     h.finalize()
 }
 
-/// Why a results file ([`encode_results`]) cannot be read back.
+/// Why a results file (`encode_results`) cannot be read back.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ResultsFileError {
     /// Its bytes are not those written: wrong length, unknown magic, checksum mismatch.

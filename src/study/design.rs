@@ -1,7 +1,7 @@
 //! The sampling design of a study: `[study] sampling`, `[[correlation]]` groups and the
 //! `[rare_event]` importance-sampling proposal.
 //!
-//! Contract: [`read_design`] either returns a [`Design`] whose every correlation matrix is
+//! Contract: `read_design` either returns a [`Design`] whose every correlation matrix is
 //! symmetric, has a unit diagonal, entries in [−1, 1] and is positive definite (it has a
 //! Cholesky factor), whose parameters are toleranced keys of the study each in at most one
 //! group, and whose importance proposal names toleranced keys with a scale in [1, 10] — or a

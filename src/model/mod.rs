@@ -51,10 +51,22 @@ pub struct Model {
     pub gas: Option<gas::GasLoad>,
 }
 
-fn si(study: &Study, section: &str, key: &str) -> f64 {
+/// The nominal SI value of `[section] key`.
+///
+/// # Errors
+/// A [`StudyError`] naming the key when the study holds none: a key the model reads that
+/// the schema does not define, reported instead of propagating NaN.
+fn si(study: &Study, section: &str, key: &str) -> Result<f64, StudyError> {
     study
         .entry(section, key)
-        .map_or(f64::NAN, |e| e.param.nominal() * e.spec.to_si)
+        .map(|e| e.param.nominal() * e.spec.to_si)
+        .ok_or_else(|| {
+            study.error(
+                section,
+                key,
+                "the model reads this key, but the study holds no value for it",
+            )
+        })
 }
 
 /// The parameter values that make the train stiffest: every stiffness at the top of its
@@ -106,14 +118,14 @@ pub fn nominal_values(study: &Study) -> Values {
 /// # Errors
 /// [`StudyError`] on the `[cam]` key the cam law rejects.
 pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
-    let deg = |k: &str| si(study, "cam", k).to_radians();
+    let deg = |k: &str| si(study, "cam", k).map(f64::to_radians);
     let mm = |k: &str| si(study, "cam", k);
     match &study.cam_law {
         CamLawChoice::Table { angles_rad, lift_m } => {
             let t = LiftTable::new(angles_rad, lift_m).map_err(|e| {
                 study.error("cam", "table_file", format!("lift table rejected: {e}"))
             })?;
-            let threshold = mm("opening_ramp_mm");
+            let threshold = mm("opening_ramp_mm")?;
             let t = if threshold > 0.0 {
                 t.with_event_threshold(threshold)
                     .map_err(|e| study.error("cam", "opening_ramp_mm", e.to_string()))?
@@ -131,11 +143,11 @@ pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
             } else {
                 LiftLaw::Polynomial345
             };
-            let total = deg("opening_ramp_deg")
-                + deg("rise_deg")
-                + deg("dwell_top_deg")
-                + deg("return_deg")
-                + deg("closing_ramp_deg");
+            let total = deg("opening_ramp_deg")?
+                + deg("rise_deg")?
+                + deg("dwell_top_deg")?
+                + deg("return_deg")?
+                + deg("closing_ramp_deg")?;
             if total >= 2.0 * PI {
                 return Err(study.error(
                     "cam",
@@ -147,7 +159,7 @@ pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
                 ("opening_ramp_mm", "opening_ramp_deg"),
                 ("closing_ramp_mm", "closing_ramp_deg"),
             ] {
-                if (mm(h) > 0.0) != (deg(d) > 0.0) {
+                if (mm(h)? > 0.0) != (deg(d)? > 0.0) {
                     return Err(study.error(
                         "cam",
                         h,
@@ -155,25 +167,26 @@ pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
                     ));
                 }
             }
-            let ramp = |h: &str, d: &str| {
-                (mm(h) > 0.0).then(|| Ramp {
-                    height_m: mm(h),
-                    duration_rad: deg(d),
-                })
+            let ramp = |h: &str, d: &str| -> Result<Option<Ramp>, StudyError> {
+                let (height_m, duration_rad) = (mm(h)?, deg(d)?);
+                Ok((height_m > 0.0).then_some(Ramp {
+                    height_m,
+                    duration_rad,
+                }))
             };
             let base = EventCam::new(
                 law,
-                deg("open_deg"),
-                deg("rise_deg"),
-                deg("dwell_top_deg"),
-                deg("return_deg"),
-                mm("lift_mm"),
+                deg("open_deg")?,
+                deg("rise_deg")?,
+                deg("dwell_top_deg")?,
+                deg("return_deg")?,
+                mm("lift_mm")?,
             )
             .map_err(|e| study.error("cam", "rise_deg", e.to_string()))?;
             let cam = base
                 .with_ramps(
-                    ramp("opening_ramp_mm", "opening_ramp_deg"),
-                    ramp("closing_ramp_mm", "closing_ramp_deg"),
+                    ramp("opening_ramp_mm", "opening_ramp_deg")?,
+                    ramp("closing_ramp_mm", "closing_ramp_deg")?,
                 )
                 .map_err(|e| study.error("cam", "opening_ramp_mm", e.to_string()))?;
             Ok(CamProfile::Event(cam))
@@ -216,7 +229,7 @@ impl Model {
         nominal
             .check()
             .map_err(|e| study.error("study", "topology", e.to_string()))?;
-        let base_radius = si(study, "cam", "base_radius_mm");
+        let base_radius = si(study, "cam", "base_radius_mm")?;
         let max_lift = cam.max_lift();
         if max_lift > 2.0 * base_radius {
             return Err(study.error(
@@ -315,14 +328,15 @@ impl Model {
                 "the cam has no base circle to start from (lift everywhere)",
             ));
         }
-        let gas = study.gas_pressure.as_ref().map(|p| {
-            gas::GasLoad::new(
+        let gas = match &study.gas_pressure {
+            Some(p) => Some(gas::GasLoad::new(
                 p.clone(),
-                si(study, "gas", "port_pressure_bar"),
-                si(study, "gas", "peak_lift_crank_deg"),
+                si(study, "gas", "port_pressure_bar")?,
+                si(study, "gas", "peak_lift_crank_deg")?,
                 &cam,
-            )
-        });
+            )),
+            None => None,
+        };
         // Equilibrium where the integration starts: the base circle, under the gas
         // pressure at the start angle.
         let start_state = CamState {

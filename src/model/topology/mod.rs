@@ -176,6 +176,20 @@ mod tests {
     }
 
     #[test]
+    fn the_key_reference_names_every_topology() {
+        let (.., meaning) = crate::study::schema::OTHER_KEYS
+            .iter()
+            .find(|(section, key, ..)| (*section, *key) == ("study", "topology"))
+            .expect("[study] topology in the key reference");
+        for t in Topology::ALL {
+            assert!(
+                meaning.contains(&format!("`{t}`")),
+                "{t} missing from `{meaning}`"
+            );
+        }
+    }
+
+    #[test]
     fn names_round_trip() {
         for t in Topology::ALL {
             assert_eq!(Topology::from_name(t.name()), Some(t));

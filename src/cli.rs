@@ -652,7 +652,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let backend = match runner::Backend::select(study.backend) {
+    let backend = match runner::Backend::select(crate::model::friction::backend_choice(&study)) {
         Ok(b) => b,
         Err(e) => {
             eprintln!("error: {e}");

@@ -96,6 +96,9 @@ pub struct MetricLayout {
     /// Index of `valve_spring_shear_stress_max_mpa` and the Wahl-corrected shear stress
     /// per newton of spring force, Pa/N: derived on the host from the peak spring force.
     pub spring_shear_stress: Option<(usize, f64)>,
+    /// Tappet and valve rotation and camshaft drive torque (seed 001), with a `[rotation]`
+    /// section only ([`crate::integrate::rotation::RotationSlots`]).
+    pub rotation: Option<crate::integrate::rotation::RotationSlots>,
 }
 
 /// Cam angle after the first seating impact over which the seat force counts as the
@@ -377,6 +380,7 @@ impl MetricLayout {
                 );
                 n
             });
+        let rotation = crate::integrate::rotation::RotationSlots::define(network, n, &mut def);
         MetricLayout {
             metrics: m,
             contacts,
@@ -389,6 +393,7 @@ impl MetricLayout {
             safety_factor,
             coil_clash,
             spring_shear_stress: None,
+            rotation,
         }
     }
 

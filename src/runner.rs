@@ -188,7 +188,7 @@ impl Backend {
 /// # Errors
 /// [`RunError`] for a study the model rejects or a backend that cannot run.
 pub fn run(study: Study, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<RunOutput, RunError> {
-    let backend = Backend::select(study.backend)?;
+    let backend = Backend::select(crate::model::friction::backend_choice(&study))?;
     run_on(study, &backend, progress)
 }
 

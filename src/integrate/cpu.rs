@@ -33,6 +33,9 @@ const ZERO: Lane = [0.0; LANES];
 /// integration, not a valve train: no valve deviates a metre from its cam.
 const DIVERGED_DEVIATION: f64 = 1.0;
 const DIVERGED_RATE: f64 = 1.0e4;
+/// A rotation about a part's own axis beyond this (rad, ~16 000 turns) is a diverged
+/// integration: valves turn a few degrees per revolution.
+const DIVERGED_ROTATION: f64 = 1.0e5;
 /// A chamber pressure beyond this (Pa, either sign) is a diverged integration: 10 kbar is
 /// ten times what any lash adjuster's housing holds, and oil cannot sit below −1 bar.
 const DIVERGED_PRESSURE: f64 = 1.0e9;
@@ -93,6 +96,8 @@ enum BlockLaw {
         transition_flow: Lane,
         leakage: Lane,
     },
+    /// Regularised Coulomb friction pressed by another element's force (seed 001).
+    Friction(crate::integrate::rotation::FrictionLanes),
 }
 
 #[derive(Clone)]
@@ -106,6 +111,9 @@ struct BlockElement {
 /// One block's parameters in structure-of-arrays form.
 struct Block {
     coordinates: usize,
+    /// Largest |deviation| per coordinate before the lane counts as diverged: a metre
+    /// for a translation; a rotation about its axis may turn freely.
+    deviation_bound: Vec<f64>,
     inv_mass: Vec<Lane>,
     kappa: Vec<Lane>,
     elements: Vec<BlockElement>,
@@ -143,6 +151,9 @@ impl Block {
                     .map(|l| nets[l].elements[ei].kinematic_excitation(&nets[l].coordinates))
                     .collect();
                 let law = match e.law {
+                    ElementLaw::Friction(_) => {
+                        BlockLaw::Friction(crate::integrate::rotation::FrictionLanes::new(nets, ei))
+                    }
                     ElementLaw::Hydraulic(_) => {
                         let hl = |l: usize| match nets[l].elements[ei].law {
                             ElementLaw::Hydraulic(h) => h,
@@ -227,6 +238,14 @@ impl Block {
             .collect();
         Block {
             coordinates: nc,
+            deviation_bound: n0
+                .coordinates
+                .iter()
+                .map(|c| match c.kind {
+                    crate::model::network::CoordinateKind::Translation => DIVERGED_DEVIATION,
+                    crate::model::network::CoordinateKind::Rotation => DIVERGED_ROTATION,
+                })
+                .collect(),
             inv_mass: (0..nc)
                 .map(|j| lanes(|l| 1.0 / nets[l].coordinates[j].mass))
                 .collect(),
@@ -249,6 +268,8 @@ struct CamLanes {
     radius: Lane,
     /// Pressure difference across the valve head, Pa (the same for every lane).
     gas: f64,
+    /// Camshaft speed, rad/s (the cam surface's sliding speed under a friction element).
+    omega: f64,
 }
 
 #[inline(always)]
@@ -260,6 +281,7 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
         proj: [[1.0; LANES], ZERO, ZERO],
         radius: ZERO,
         gas: p.gas_pressure,
+        omega,
     };
     for l in 0..LANES {
         let s = LaneCam::at(p, &errors[l], omega, n);
@@ -313,6 +335,15 @@ fn rhs(
         }
         let mut f = ZERO;
         match &e.law {
+            BlockLaw::Friction(fr) => {
+                // Seed 001: the normal force is an earlier element's, already in `force`.
+                let spin = e.terms[0].coordinate;
+                f = fr.evaluate(
+                    force, &dd, v, &b.kappa, cam.omega, &cam.lift, &cam.rate, spin, acc,
+                );
+                // A friction element's "deflection" is its slip from the coordinates.
+                d = dd;
+            }
             BlockLaw::Spring {
                 preload,
                 stiffness,
@@ -1059,6 +1090,17 @@ fn run_body(
         layout.orders,
     );
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
+    // Seed 001: rotation and camshaft-drive metrics, with a [rotation] section only.
+    let mut rotation_acc = crate::integrate::rotation::RotationAccumulators::new();
+    let rotation_lanes: Vec<&crate::integrate::rotation::FrictionLanes> = layout
+        .rotation
+        .iter()
+        .flat_map(|r| r.friction.iter())
+        .filter_map(|&e| match &block.elements[e].law {
+            BlockLaw::Friction(fr) => Some(fr),
+            _ => None,
+        })
+        .collect();
 
     let total = plan.total_steps();
     let settle = plan.settling_steps();
@@ -1101,6 +1143,22 @@ fn run_body(
                 step_angle_deg,
                 &orders_cs,
             );
+            if let Some(slots) = &layout.rotation {
+                rotation_acc.sample(
+                    slots,
+                    &rotation_lanes,
+                    &defl,
+                    &crate::integrate::rotation::RotationSample {
+                        u: &u,
+                        v: &v,
+                        kappa: &block.kappa,
+                        force: &force,
+                        lift: &c0.lift,
+                        rate: &c0.rate,
+                        omega,
+                    },
+                );
+            }
             if let Some(r) = rec.as_deref_mut() {
                 let every = r.every.max(1);
                 if (step - settle) % every == 0 {
@@ -1198,11 +1256,12 @@ fn run_body(
         let sixth = h / 6.0;
         let mut bad = [false; LANES];
         for j in 0..nc {
+            let bound = block.deviation_bound[j];
             for l in 0..LANES {
                 u[j][l] += sixth * (v[j][l] + 2.0 * v2[j][l] + 2.0 * v3[j][l] + v4[j][l]);
                 v[j][l] += sixth * (a1[j][l] + 2.0 * a2[j][l] + 2.0 * a3[j][l] + a4[j][l]);
                 // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
-                bad[l] |= !((u[j][l].abs() < DIVERGED_DEVIATION) & (v[j][l].abs() < DIVERGED_RATE));
+                bad[l] |= !((u[j][l].abs() < bound) & (v[j][l].abs() < DIVERGED_RATE));
             }
         }
         for &e in &hydraulic {
@@ -1218,7 +1277,7 @@ fn run_body(
                         // Which state left its bounds first, for the row's status_detail.
                         let state = (0..nc)
                             .find(|&j| {
-                                !((u[j][l].abs() < DIVERGED_DEVIATION)
+                                !((u[j][l].abs() < block.deviation_bound[j])
                                     & (v[j][l].abs() < DIVERGED_RATE))
                             })
                             .or_else(|| {
@@ -1254,7 +1313,18 @@ fn run_body(
                     crate::integrate::diverged_metrics(layout.len(), step, state),
                 )
             } else {
-                (Status::Ok, finish(&mplan, &acc, l))
+                let mut m = finish(&mplan, &acc, l);
+                if let Some(slots) = &layout.rotation {
+                    rotation_acc.finish(
+                        slots,
+                        &u,
+                        l,
+                        mplan.measured_revolutions,
+                        plan.camshaft_rpm,
+                        &mut m,
+                    );
+                }
+                (Status::Ok, m)
             }
         })
         .collect()

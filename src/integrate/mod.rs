@@ -9,6 +9,7 @@
 pub mod cpu;
 pub mod gpu;
 pub mod plan;
+pub mod rotation;
 pub mod trace;
 
 use rayon::prelude::*;

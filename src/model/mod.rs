@@ -8,6 +8,7 @@
 //! reported as [`StudyError`]s naming the key.
 
 pub mod cam;
+pub mod friction;
 pub mod gas;
 pub mod network;
 pub mod spring;
@@ -335,7 +336,9 @@ impl Model {
                     .map(|m| m.frequency_hz)
                     .reduce(f64::max)
             })
-            .unwrap_or(0.0);
+            .unwrap_or(0.0)
+            // Seed 001's friction elements: their slip rate bounds the step like a mode.
+            .max(friction::step_rate_hz(study, &cam));
         let mut layout = MetricLayout::new(&nominal, study.orders);
         if let Some(pa_per_n) = spring::shear_stress_per_newton(study) {
             layout = layout.with_spring_shear_stress(pa_per_n);
@@ -479,6 +482,8 @@ pub fn describe(study: &Study, model: &Model) -> String {
         let (law, k, f0) = match e.law {
             ElementLaw::Spring(sp) => ("spring", sp.stiffness * 1e-3, sp.preload),
             ElementLaw::Gas(_) => ("gas", 0.0, 0.0),
+            // Friction carries no stiffness and no static force (it acts on slip speeds).
+            ElementLaw::Friction(_) => ("friction", 0.0, 0.0),
             // Its hydraulic stiffness β·A²/V0 and its force at the supply pressure.
             ElementLaw::Hydraulic(h) => ("hla", h.stiffness() * 1e-3, h.force(h.static_pressure())),
             // A contact shows its tangent stiffness at equilibrium (k1 when it is open).

@@ -245,6 +245,9 @@ pub enum ElementLaw {
     Gas(GasLaw),
     /// Hydraulic lash adjuster: force from a chamber pressure that is a state of its own.
     Hydraulic(HydraulicLaw),
+    /// Regularised Coulomb friction on a slip speed, pressed by another element's force
+    /// ([`super::friction`]).
+    Friction(super::friction::FrictionLaw),
 }
 
 /// What an element is to the metrics (which figures are reported for it).
@@ -474,6 +477,8 @@ impl Network {
                 return bad(format!("element `{}` names a missing coordinate", e.name));
             }
         }
+        super::friction::check(self)
+            .map_err(|m| NetworkError::Malformed(self.topology.clone(), m))?;
         Ok(())
     }
 
@@ -528,6 +533,13 @@ impl Network {
                 ElementLaw::Contact(c) => format!("C{};", c.hertz_exponent),
                 ElementLaw::Gas(_) => "G;".to_string(),
                 ElementLaw::Hydraulic(_) => "H;".to_string(),
+                // Normal force source, axial coordinate and cam drive: structure.
+                ElementLaw::Friction(f) => format!(
+                    "F{}:{:?}:{};",
+                    f.normal_element,
+                    f.axial,
+                    f.cam_drive_radius.is_some()
+                ),
             };
         }
         s

@@ -63,6 +63,8 @@ fn static_force(net: &Network, element: usize, delta: f64, cam: &CamState) -> (f
         // (`HydraulicLaw::static_pressure`); its force does not depend on the position
         // (the plunger takes up whatever length the train leaves it), so no stiffness.
         ElementLaw::Hydraulic(h) => (h.force(h.static_pressure()), 0.0),
+        // Friction acts on slip speeds: no force and no stiffness at rest.
+        ElementLaw::Friction(_) => (0.0, 0.0),
     }
 }
 
@@ -199,7 +201,7 @@ pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
         }
         let kt = match e.law {
             ElementLaw::Spring(s) => s.stiffness,
-            ElementLaw::Gas(_) => 0.0,
+            ElementLaw::Gas(_) | ElementLaw::Friction(_) => 0.0,
             // The trapped oil under the plunger (check valve shut): β·A²/V0.
             ElementLaw::Hydraulic(h) => h.stiffness(),
             ElementLaw::Contact(c) => {
@@ -226,9 +228,16 @@ pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
         .iter()
         .map(|c| 1.0 / c.mass.sqrt())
         .collect();
-    let a: DMatrix<f64> = DMatrix::from_fn(n, n, |i, j| k[(i, j)] * inv_sqrt_m[i] * inv_sqrt_m[j]);
+    // Coordinates held by friction alone (rotations about the axes) have no stiffness:
+    // their 0 Hz rigid-body motion is no mode, so they are left out.
+    let free = super::friction::free_coordinates(net);
+    let keep: Vec<usize> = (0..n).filter(|&j| !free[j]).collect();
+    let nk = keep.len();
+    let a: DMatrix<f64> = DMatrix::from_fn(nk, nk, |i, j| {
+        k[(keep[i], keep[j])] * inv_sqrt_m[keep[i]] * inv_sqrt_m[keep[j]]
+    });
     let eig = SymmetricEigen::new(a);
-    let mut out: Vec<Mode> = (0..n)
+    let mut out: Vec<Mode> = (0..nk)
         .map(|m| {
             let lambda: f64 = eig.eigenvalues[m].max(0.0);
             let v = eig.eigenvectors.column(m);
@@ -237,7 +246,7 @@ pub fn modes(net: &Network, state: &StaticState, cam: &CamState) -> Vec<Mode> {
             let mut part: Vec<(String, f64)> = v
                 .iter()
                 .enumerate()
-                .map(|(j, x)| (net.coordinates[j].name.clone(), x * x / total))
+                .map(|(j, x)| (net.coordinates[keep[j]].name.clone(), x * x / total))
                 .filter(|(_, s)| *s >= 0.05)
                 .collect();
             part.sort_by(|a, b| b.1.total_cmp(&a.1));

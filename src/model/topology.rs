@@ -135,6 +135,10 @@ pub fn build(topology: &str, v: &Values) -> Result<Network, String> {
     if v.has("gas") {
         add_gas_force(&mut net, v);
     }
+    // Seed 001: tappet and valve rotation, appended after every other element.
+    if v.has("rotation") {
+        super::friction::add_rotation(&mut net, v)?;
+    }
     Ok(net)
 }
 

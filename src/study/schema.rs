@@ -515,6 +515,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
             },
             seat_section(),
             camshaft_line_of_lift(),
+            crate::model::friction::rotation_section(),
         ]),
         "rocker_roller" => Some(vec![
             SectionSpec {

@@ -609,6 +609,13 @@ fn projection_code(p: Projection) -> u32 {
 
 fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError> {
     let nc = net.coordinates.len();
+    // Seed 001's friction elements ([rotation]) have no shader law yet.
+    if crate::model::friction::has_friction(net) {
+        return Err(GpuError::Unsupported(
+            "friction elements (the [rotation] section) are integrated by the cpu backend only"
+                .into(),
+        ));
+    }
     if nc > layout::SHADER_MAX_COORDINATES {
         return Err(GpuError::Unsupported(format!(
             "{nc} coordinates; the shader holds at most {}",
@@ -653,6 +660,8 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 }
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
                 ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
+                // Refused above: no network with friction reaches this.
+                ElementLaw::Friction(_) => {}
                 ElementLaw::Contact(c) => {
                     s.law = layout::LAW_CONTACT;
                     let p = c.hertz_exponent;
@@ -733,6 +742,8 @@ fn element_params(net: &Network, ei: usize) -> ElementParams {
         ElementLaw::Gas(g) => {
             p.k0 = g.area as f32;
         }
+        // Refused by `structure` before any parameter is written.
+        ElementLaw::Friction(_) => {}
         ElementLaw::Spring(s) => {
             p.k0 = s.preload as f32;
             p.k1 = s.stiffness as f32;

@@ -1,0 +1,430 @@
+//! Friction elements and the rotation of the tappet and the valve about their axes
+//! (seed 001: a direct-acting valve rotates because the cam is offset from the tappet's
+//! axis; the tappet drags the valve by friction at the stem tip, the guides resist).
+//!
+//! Contract: [`FrictionLaw`] is a regularised Coulomb law whose normal force is another
+//! element's force; [`add_rotation`] appends to a direct-acting network, when the study
+//! has a `[rotation]` section ([`rotation_section`]), two rotational coordinates
+//! (`tappet_rotation`, `valve_rotation`) and four friction elements (`cam_friction`,
+//! `bore_friction`, `tip_friction`, `guide_friction`), after every other coordinate and
+//! element, so a study without the section builds exactly the network it built before.
+//!
+//! A friction element's "deflection rate" is a slip speed along the direction its force
+//! turns a coordinate: `s = Σ c_m·q̇_m + ω·(r_b + h)·[cam drive]` (the lever arm `c_m`, in
+//! m/rad, times the rotational speed; the cam surface slides under a flat tappet at
+//! `ω·(r_b + h)`, the distance from the cam centre to the tappet face). Its force
+//! `F = N·μ(|S|)·s/|S|` acts on each term's coordinate with `−c_m·F` (the network's
+//! virtual-work convention), `|S| = sqrt(s² + w²)`, where `w` is the slip across that
+//! direction: the axial sliding speed of the tappet in its bore and of the valve in its
+//! guide (combined slip: while a valve slides axially at metres per second, the guide's
+//! friction resists its rotation only by the share `s/|S|` of `μN`).
+//!
+//! Rotation does not feed back into the axial motion here: no axial element reads a
+//! rotational coordinate, and the friction elements act on rotational coordinates only.
+//! The neglected axial share of the guide and bore friction, `μN·w/|S|`, is at most
+//! `μ·side load` (a few newtons against spring forces of hundreds, seed 001 §3.4), and the
+//! cam friction of a flat tappet acts in the face's plane, with no axial component.
+
+use serde::Serialize;
+
+use super::network::{
+    Coordinate, CoordinateKind, Element, ElementLaw, Network, Projection, Role, Term,
+};
+use super::topology::Values;
+use crate::study::schema::{ParamSpec, Rule, SectionSpec};
+
+/// Ratio of the dynamic to the static transition slip speed, `v_d = 2·v_s`.
+pub const DYNAMIC_VELOCITY_RATIO: f64 = 2.0;
+
+/// A regularised Coulomb friction law with static and dynamic coefficients.
+///
+/// The coefficient is a C¹ function of the slip speed `x = |S|` (the transition of the
+/// ADAMS and LMS friction elements, which seed 001 §2 used): it rises from 0 at `x = 0`
+/// to the static coefficient `μ_s` at the static transition speed `v_s` along
+/// `μ_s·y(3 − y²)/2` (`y = x/v_s`: slope `1.5·μ_s/v_s` at rest, zero at `v_s`), falls to
+/// the dynamic coefficient `μ_d` at `v_d = 2·v_s` along a cubic step, and stays there.
+/// Below `v_s` the friction is a very stiff viscous law: "sticking" is a creep at a
+/// fraction of `v_s` (the regularisation), which RK4 integrates stably while
+/// `1.5·μ_s·N/v_s · Σ c²/J · Δt < 2.79` ([`FrictionLaw::largest_rate`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FrictionLaw {
+    /// Element whose force is the normal force (evaluated before this one).
+    pub normal_element: usize,
+    /// Normal force per unit of that element's force (a side-load ratio; 1 for a contact
+    /// that presses the surfaces together directly).
+    pub normal_ratio: f64,
+    /// Static coefficient μ_s.
+    pub static_coefficient: f64,
+    /// Dynamic coefficient μ_d.
+    pub dynamic_coefficient: f64,
+    /// Static transition slip speed v_s, m/s.
+    pub static_velocity: f64,
+    /// For the cam contact: the cam's base radius r_b, m — the cam surface slides under a
+    /// flat tappet at `ω·(r_b + h)`; `None` for friction between two train parts.
+    pub cam_drive_radius: Option<f64>,
+    /// For the cam contact: the cam width b, m. The contact line runs across the tappet
+    /// face at `x_c = h'(θ)` from the axis (a flat tappet) over the width, so a spinning
+    /// tappet also slips across the cam's sliding direction; that slip, `ρ·φ̇` with
+    /// `ρ² = h'² + b²/12` (the contact line's second moment about the axis, less the
+    /// offset's), resists the spin with the moment `ρ·N·μ(|S|)/|S|·ρφ̇`, which is what
+    /// bounds a free tappet's speed. 0 for other elements.
+    pub cam_width: f64,
+    /// Coordinate (a translation) whose absolute speed is the slip across the force's
+    /// direction (axial sliding in a bore or guide).
+    pub axial: Option<usize>,
+}
+
+impl FrictionLaw {
+    /// The friction coefficient at slip speed `x ≥ 0`.
+    pub fn coefficient(&self, x: f64) -> f64 {
+        self.coefficient_per_slip(x) * x
+    }
+
+    /// `μ(x)/x`, 1/(m/s): finite at `x = 0` (`1.5·μ_s/v_s`), so `F = N·s·μ(x)/x` has no
+    /// division by a vanishing slip.
+    #[inline(always)]
+    pub fn coefficient_per_slip(&self, x: f64) -> f64 {
+        coefficient_per_slip(
+            x,
+            self.static_coefficient,
+            self.dynamic_coefficient,
+            self.static_velocity,
+        )
+    }
+
+    /// Force along the lever direction, N, for normal force `n`, slip `s` along it and
+    /// `w` across it.
+    pub fn force(&self, n: f64, s: f64, w: f64) -> f64 {
+        n * s * self.coefficient_per_slip((s * s + w * w).sqrt())
+    }
+
+    /// Largest rate `1.5·μ_s·N/v_s · Σ c²/J` (1/s) of the linearised slip equation for a
+    /// normal force up to `n`: RK4 is stable for `rate·Δt < 2.79` (treated, like the
+    /// hydraulic relaxation rate, as an angular frequency by the step rule).
+    pub fn largest_rate(&self, n: f64, reduced_inverse_inertia: f64) -> f64 {
+        1.5 * self.static_coefficient.max(self.dynamic_coefficient) * n / self.static_velocity
+            * reduced_inverse_inertia
+    }
+}
+
+/// `μ(x)/x` of [`FrictionLaw`] from its coefficients (shared by the CPU lanes).
+#[inline(always)]
+pub fn coefficient_per_slip(x: f64, mu_s: f64, mu_d: f64, v_s: f64) -> f64 {
+    let v_d = DYNAMIC_VELOCITY_RATIO * v_s;
+    if x <= v_s {
+        let y = x / v_s;
+        mu_s * (3.0 - y * y) / (2.0 * v_s)
+    } else if x < v_d {
+        let t = (x - v_s) / (v_d - v_s);
+        (mu_s + (mu_d - mu_s) * t * t * (3.0 - 2.0 * t)) / x
+    } else {
+        mu_d / x
+    }
+}
+
+/// Degrees per camshaft revolution below which the valve counts as not rotating (the
+/// `valve_not_rotating` event): one turn in 3600 revolutions.
+pub const ROTATING_DEG_PER_REV: f64 = 0.1;
+
+const fn key(
+    key: &'static str,
+    unit: &'static str,
+    to_si: f64,
+    rule: Rule,
+    default: f64,
+    tolerable: bool,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        key,
+        unit,
+        to_si,
+        rule,
+        default: Some(default),
+        tolerable,
+        doc,
+    }
+}
+
+/// The optional `[rotation]` section of `direct_acting` (seed 001). Every key has a
+/// default; seed 001 prints its friction coefficients (table 1, §3.2) but not its offset,
+/// inertias or radii, which are assumed (a 30 mm bucket, a 7 mm stem).
+pub fn rotation_section() -> SectionSpec {
+    SectionSpec {
+        name: "rotation",
+        doc: "tappet and valve rotation about their axes from friction (seed 001): cam offset, friction at cam, stem tip, tappet bore and valve guide",
+        optional: true,
+        params: vec![
+            key("cam_offset_mm", "mm", 1e-3, Rule::Range(-10.0, 10.0), 1.0, true, "offset e of the cam's mid-plane from the tappet axis: the lever arm of the cam friction about the tappet axis (sign: direction of rotation)"),
+            key("tappet_inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, 9.0, true, "moment of inertia of the tappet (bucket and shim) about its axis"),
+            key("valve_inertia_kg_mm2", "kg·mm²", 1e-6, Rule::Positive, 4.0, true, "moment of inertia of the valve with retainer and cotters about its axis"),
+            key("cam_static_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.23, true, "static friction coefficient, cam–tappet (seed 001 table 1, lubricated steel–steel)"),
+            key("cam_dynamic_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.16, true, "dynamic friction coefficient, cam–tappet (seed 001 table 1)"),
+            key("tip_static_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.23, true, "static friction coefficient, tappet–valve stem tip (seed 001 table 1)"),
+            key("tip_dynamic_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.16, true, "dynamic friction coefficient, tappet–valve stem tip (seed 001 table 1)"),
+            key("guide_static_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.11, true, "static friction coefficient of the valve in its guide and the tappet in its bore (table 1's static/dynamic ratio on the mixed-lubrication μ_d)"),
+            key("guide_dynamic_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.075, true, "dynamic friction coefficient of the valve in its guide and the tappet in its bore (seed 001 §3.2: 0.05 full film, 0.075 mixed, 0.1 boundary lubrication)"),
+            key("tappet_radius_mm", "mm", 1e-3, Rule::Positive, 15.0, false, "tappet outer radius: lever arm of the bore friction"),
+            key("stem_radius_mm", "mm", 1e-3, Rule::Positive, 3.5, false, "valve stem radius: lever arm of the guide friction; the stem tip's flat contact turns at 2/3 of it (uniform pressure on a disc)"),
+            key("guide_side_load_ratio", "—", 1.0, Rule::Range(0.0, 1.0), 0.05, true, "side load on the valve guide per newton of valve-spring force (the spring's lateral force; a stiffer spring presses the guide harder, seed 001 §3.4)"),
+            key("static_slip_mm_s", "mm/s", 1e-3, Rule::Positive, 1.0, false, "static transition slip speed v_s of the regularised Coulomb law (μ_s reached at v_s, μ_d from 2·v_s); sticking creeps at a fraction of it"),
+        ],
+    }
+}
+
+fn rotation_coordinate(name: &str, inertia: f64) -> Coordinate {
+    Coordinate {
+        name: name.into(),
+        kind: CoordinateKind::Rotation,
+        mass: inertia,
+        kinematic_ratio: 0.0,
+    }
+}
+
+fn friction_element(name: &str, terms: &[(usize, f64)], law: FrictionLaw) -> Element {
+    Element {
+        name: name.into(),
+        terms: terms
+            .iter()
+            .map(|&(coordinate, coefficient)| Term {
+                coordinate,
+                coefficient,
+                projection: Projection::One,
+            })
+            .collect(),
+        lift_coefficient: 0.0,
+        lift_projection: Projection::One,
+        gap: 0.0,
+        law: ElementLaw::Friction(law),
+        role: Role::Structure,
+        hertz: None,
+    }
+}
+
+/// Appends the tappet and valve rotations and their friction elements to a direct-acting
+/// network (see the module contract; keys from [`rotation_section`], SI values).
+///
+/// Sign convention: both rotations are positive in the direction the cam friction drives
+/// the tappet for a positive offset. Slips:
+/// - `cam_friction`: `s = ω(r_b + h) − e·φ̇_t`, across it `ρ·φ̇_t` (see
+///   [`FrictionLaw::cam_width`]), normal force the cam contact's;
+/// - `bore_friction`: `s = R_t·φ̇_t`, across it the tappet's axial speed; normal force
+///   the cam friction's (the side force the bore reacts);
+/// - `tip_friction`: `s = (2/3)·r_s·(φ̇_t − φ̇_v)`, normal force the stem contact's;
+/// - `guide_friction`: `s = r_s·φ̇_v`, across it the valve's axial speed; normal force
+///   `guide_side_load_ratio` × the valve spring's.
+///
+/// # Errors
+/// When the network lacks the elements the friction presses on (not a direct-acting
+/// train).
+pub fn add_rotation(net: &mut Network, v: &Values) -> Result<(), String> {
+    let get = |k: &str| v.get("rotation", k);
+    let find = |net: &Network, name: &str| {
+        net.find_element(name).ok_or_else(|| {
+            format!("[rotation] needs the `{name}` element of a direct-acting train")
+        })
+    };
+    let cam = find(net, "cam_contact")?;
+    let stem = find(net, "stem_contact")?;
+    let spring = net
+        .find_role(Role::ValveSpring)
+        .ok_or("[rotation] needs a valve spring")?;
+    let tappet = net
+        .coordinates
+        .iter()
+        .position(|c| c.name == "tappet")
+        .ok_or("[rotation] needs a tappet")?;
+    let valve = net.valve;
+    net.coordinates.push(rotation_coordinate(
+        "tappet_rotation",
+        get("tappet_inertia_kg_mm2"),
+    ));
+    let tr = net.coordinates.len() - 1;
+    net.coordinates.push(rotation_coordinate(
+        "valve_rotation",
+        get("valve_inertia_kg_mm2"),
+    ));
+    let vr = net.coordinates.len() - 1;
+    let v_s = get("static_slip_mm_s");
+    let law = |normal_element: usize, normal_ratio: f64, which: &str| FrictionLaw {
+        normal_element,
+        normal_ratio,
+        static_coefficient: get(&format!("{which}_static_friction")),
+        dynamic_coefficient: get(&format!("{which}_dynamic_friction")),
+        static_velocity: v_s,
+        cam_drive_radius: None,
+        cam_width: 0.0,
+        axial: None,
+    };
+    let r_stem = get("stem_radius_mm");
+    let cam_friction = net.elements.len();
+    net.elements.push(friction_element(
+        "cam_friction",
+        &[(tr, -get("cam_offset_mm"))],
+        FrictionLaw {
+            cam_drive_radius: Some(v.get("cam", "base_radius_mm")),
+            cam_width: v.get("cam", "width_mm"),
+            ..law(cam, 1.0, "cam")
+        },
+    ));
+    net.elements.push(friction_element(
+        "bore_friction",
+        &[(tr, get("tappet_radius_mm"))],
+        FrictionLaw {
+            axial: Some(tappet),
+            ..law(cam_friction, 1.0, "guide")
+        },
+    ));
+    net.elements.push(friction_element(
+        "tip_friction",
+        &[(tr, 2.0 / 3.0 * r_stem), (vr, -2.0 / 3.0 * r_stem)],
+        law(stem, 1.0, "tip"),
+    ));
+    net.elements.push(friction_element(
+        "guide_friction",
+        &[(vr, r_stem)],
+        FrictionLaw {
+            axial: Some(valve),
+            ..law(spring, get("guide_side_load_ratio"), "guide")
+        },
+    ));
+    Ok(())
+}
+
+/// Checks the friction elements' references: every normal force comes from an element
+/// evaluated before (the integrators compute the elements in order) and every axial
+/// coordinate exists. Returns a message naming the element.
+pub fn check(net: &Network) -> Result<(), String> {
+    for (i, e) in net.elements.iter().enumerate() {
+        if let ElementLaw::Friction(f) = e.law {
+            if f.normal_element >= i {
+                return Err(format!(
+                    "friction element `{}` takes its normal force from element {} (expected an element before it)",
+                    e.name, f.normal_element
+                ));
+            }
+            if f.axial.is_some_and(|a| a >= net.coordinates.len()) {
+                return Err(format!(
+                    "friction element `{}` names a missing axial coordinate",
+                    e.name
+                ));
+            }
+            if !(f.static_velocity > 0.0) {
+                return Err(format!(
+                    "friction element `{}` has slip scale {}",
+                    e.name, f.static_velocity
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether the network has any friction element.
+pub fn has_friction(net: &Network) -> bool {
+    net.elements
+        .iter()
+        .any(|e| matches!(e.law, ElementLaw::Friction(_)))
+}
+
+/// Coordinates touched by friction elements alone: they carry no stiffness, so the
+/// static equilibrium leaves them at 0 and the modal analysis leaves them out (their
+/// rigid-body "mode" at 0 Hz is no vibration).
+pub fn free_coordinates(net: &Network) -> Vec<bool> {
+    let mut held = vec![false; net.coordinates.len()];
+    for e in &net.elements {
+        if !matches!(e.law, ElementLaw::Friction(_)) {
+            for t in &e.terms {
+                held[t.coordinate] = true;
+            }
+        }
+    }
+    held.iter().map(|h| !h).collect()
+}
+
+/// Fastest friction rate of the network (1/s, 0 without friction), for normal forces up
+/// to `normal_bound` on the train's contacts (a friction element pressed by another
+/// friction element's force sees that one's `μ·bound`).
+pub fn fastest_rate(net: &Network, normal_bound: f64) -> f64 {
+    let mut bound = vec![normal_bound; net.elements.len()];
+    let mut fastest: f64 = 0.0;
+    for (i, e) in net.elements.iter().enumerate() {
+        if let ElementLaw::Friction(f) = e.law {
+            let n = f.normal_ratio * bound[f.normal_element];
+            let inv_j: f64 = e
+                .terms
+                .iter()
+                .map(|t| t.coefficient * t.coefficient / net.coordinates[t.coordinate].mass)
+                .sum();
+            fastest = fastest.max(f.largest_rate(n, inv_j));
+            bound[i] = n * f.static_coefficient.max(f.dynamic_coefficient);
+        }
+    }
+    fastest
+}
+
+/// Fastest friction rate any variant of `study` can have, as a frequency (Hz, `rate/2π`:
+/// RK4's bound for a first-order mode, `rate·Δt < 2.79`, is the oscillator's to 1.5 %,
+/// as for the hydraulic relaxation rate), or 0 without a `[rotation]` section.
+///
+/// The rate `1.5·μ_s·N/v_s · Σ c²/J` is taken at every friction coefficient and side-load
+/// ratio at the top of its tolerance and every inertia at its bottom (a normal tail counted
+/// to 4 sd, as [`super::stiffest_corner`] does for masses), for a normal force bound
+/// `N = F(h_max) + m_eff·ω_max²·max|h''|`: the nominal train's largest static element force
+/// at full lift plus the train's inertia force reduced to the valve at the highest speed's
+/// largest kinematic acceleration.
+pub fn step_rate_hz(study: &crate::study::Study, cam: &super::cam::CamProfile) -> f64 {
+    if !study.components.contains_key("rotation") {
+        return 0.0;
+    }
+    let mut v = super::stiffest_corner(study);
+    for t in study.tolerances() {
+        if !t.path.starts_with("rotation.") || t.spec.unit.starts_with("kg") {
+            continue;
+        }
+        let (_, hi) = t.param.support();
+        let x = hi.min(t.param.nominal() + 4.0 * t.param.spread_sd());
+        if t.path.ends_with("_friction") || t.path.ends_with("_ratio") {
+            v.map.insert(t.path.clone(), x * t.spec.to_si);
+        }
+    }
+    let Ok(net) = super::topology::build(&study.topology, &v) else {
+        return 0.0;
+    };
+    let max_lift = cam.max_lift();
+    let full_lift = super::statics::CamState {
+        lift: max_lift,
+        ..super::statics::CamState::BASE_CIRCLE
+    };
+    let static_force = super::statics::equilibrium(&net, &full_lift)
+        .map(|s| s.forces.iter().fold(0.0f64, |m, f| m.max(f.abs())))
+        .unwrap_or(0.0);
+    let accel = (0..3600)
+        .map(|i| {
+            cam.evaluate(i as f64 * 2.0 * std::f64::consts::PI / 3600.0)
+                .d2
+                .abs()
+        })
+        .fold(0.0f64, f64::max);
+    let omega_max = study
+        .speeds_camshaft_rpm
+        .iter()
+        .fold(0.0f64, |m, r| m.max(*r))
+        * 2.0
+        * std::f64::consts::PI
+        / 60.0;
+    let normal_bound = static_force + net.effective_mass_at_valve() * omega_max * omega_max * accel;
+    fastest_rate(&net, normal_bound) / (2.0 * std::f64::consts::PI)
+}
+
+/// The backend a study runs on: its own choice, except that `auto` means the CPU for a
+/// study with `[rotation]` (the shader has no friction law; an explicit `gpu` is refused
+/// with a message naming the friction elements).
+pub fn backend_choice(study: &crate::study::Study) -> crate::study::BackendChoice {
+    match study.backend {
+        crate::study::BackendChoice::Auto if study.components.contains_key("rotation") => {
+            crate::study::BackendChoice::Cpu
+        }
+        other => other,
+    }
+}

@@ -1,0 +1,297 @@
+//! Friction and rotation (seed 001) against closed forms: the spin-up of a free tappet
+//! under a constant normal force and offset, the stick–slip transition of the regularised
+//! Coulomb law, and the absence of any feedback of rotation into the axial motion.
+//!
+//! The networks are written by hand, like tests/single_dof.rs, so every force is known
+//! exactly: a "load" spring of zero rate whose preload is the normal force, a cam friction
+//! element whose slip is the cam surface's `ω·r_b` (no lift), and rotational coordinates.
+
+use std::f64::consts::PI;
+
+use valvetol::integrate::cpu::{self, Recording};
+use valvetol::integrate::plan::{CamErrors, Excitation, ExcitationPoint, SpeedPlan};
+use valvetol::metrics::{MetricLayout, Status};
+use valvetol::model::friction::FrictionLaw;
+use valvetol::model::network::{
+    Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, Network, Projection, Role,
+    SpringLaw, Term,
+};
+
+const PERIOD: f64 = 0.06; // s: 1000 rpm camshaft
+const STEPS: usize = 6000; // 10 µs
+const BASE_RADIUS: f64 = 0.017; // m: cam surface slides at ω·r_b = 1.78 m/s
+const J: f64 = 9e-6; // kg·m², a bucket tappet about its axis
+const MU_S: f64 = 0.23; // seed 001 table 1, lubricated steel–steel
+const MU_D: f64 = 0.16;
+const V_S: f64 = 1e-3; // m/s
+
+fn coordinate(name: &str, kind: CoordinateKind, mass: f64) -> Coordinate {
+    Coordinate {
+        name: name.into(),
+        kind,
+        mass,
+        kinematic_ratio: 0.0,
+    }
+}
+
+fn element(name: &str, terms: &[(usize, f64)], law: ElementLaw) -> Element {
+    Element {
+        name: name.into(),
+        terms: terms
+            .iter()
+            .map(|&(coordinate, coefficient)| Term {
+                coordinate,
+                coefficient,
+                projection: Projection::One,
+            })
+            .collect(),
+        lift_coefficient: 0.0,
+        lift_projection: Projection::One,
+        gap: 0.0,
+        law,
+        role: Role::Structure,
+        hertz: None,
+    }
+}
+
+/// A constant force `n` (N): a spring of zero rate whose deflection is 0·(coordinate 0).
+fn load(name: &str, n: f64) -> Element {
+    element(
+        name,
+        &[(0, 0.0)],
+        ElementLaw::Spring(SpringLaw {
+            preload: n,
+            stiffness: 0.0,
+            damping: 0.0,
+        }),
+    )
+}
+
+fn friction(normal_element: usize, mu_s: f64, mu_d: f64, cam: bool) -> FrictionLaw {
+    FrictionLaw {
+        normal_element,
+        normal_ratio: 1.0,
+        static_coefficient: mu_s,
+        dynamic_coefficient: mu_d,
+        static_velocity: V_S,
+        cam_drive_radius: cam.then_some(BASE_RADIUS),
+        cam_width: 0.0,
+        axial: None,
+    }
+}
+
+/// Coordinate 0 a translation nothing moves (it carries the loads), 1 the tappet's
+/// rotation: the cam friction pressed by `n_cam` at offset `e`, and optionally a brake
+/// (a friction of lever `r` pressed by `n_brake`, no drive).
+fn tappet(n_cam: f64, e: f64, brake: Option<(f64, f64)>) -> Network {
+    let mut elements = vec![
+        load("cam_load", n_cam),
+        element(
+            "cam_friction",
+            &[(1, -e)],
+            ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+        ),
+    ];
+    if let Some((n, r)) = brake {
+        elements.push(load("brake_load", n));
+        elements.push(element(
+            "brake",
+            &[(1, r)],
+            ElementLaw::Friction(friction(2, MU_S, MU_D, false)),
+        ));
+    }
+    Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![
+            coordinate("carrier", CoordinateKind::Translation, 0.05),
+            coordinate("tappet_rotation", CoordinateKind::Rotation, J),
+        ],
+        elements,
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    }
+}
+
+/// `revolutions` of a cam with no lift at `PERIOD`.
+fn no_lift(revolutions: u32) -> Excitation {
+    let omega = 2.0 * PI / PERIOD;
+    let plan = SpeedPlan {
+        camshaft_rpm: 60.0 / PERIOD,
+        omega,
+        steps_per_revolution: STEPS,
+        step: PERIOD / STEPS as f64,
+        revolutions,
+        settling_revolutions: 0,
+        theta_start: 0.0,
+    };
+    let points = (0..=2 * STEPS)
+        .map(|k| {
+            let theta = omega * k as f64 * plan.step / 2.0;
+            ExcitationPoint {
+                lift: 0.0,
+                lift_rate: 0.0,
+                lift_accel: 0.0,
+                cos_pressure: 1.0,
+                sin_pressure: 0.0,
+                inv_pitch_radius: 0.0,
+                cam_radius: 1.0,
+                sin_theta: theta.sin(),
+                cos_theta: theta.cos(),
+                sin_n_theta: 0.0,
+                cos_n_theta: 0.0,
+                after_peak: 0.0,
+                gas_pressure: 0.0,
+            }
+        })
+        .collect();
+    Excitation {
+        plan,
+        points,
+        profile_order: 1.0,
+        ramp_height: 0.0,
+    }
+}
+
+fn record(net: &Network, exc: &Excitation) -> Recording {
+    net.check().expect("test network is well formed");
+    let layout = MetricLayout::new(net, 1);
+    let mut rec = Recording {
+        every: 1,
+        ..Default::default()
+    };
+    let u0 = vec![0.0; net.coordinates.len()];
+    let (status, _) =
+        cpu::integrate_recorded(net, &CamErrors::default(), &u0, exc, &layout, &mut rec);
+    assert_eq!(status, Status::Ok);
+    rec
+}
+
+/// A free tappet under a constant normal force N at offset e: the cam surface slides at
+/// `ω·r_b ≫ v_s`, so the friction is `μ_d·N` and its moment `e·μ_d·N` spins the tappet
+/// up at `φ̈ = e·μ_d·N/J` — while the slip `ω·r_b − e·φ̇` stays above `2·v_s` (here
+/// e·φ̇ reaches 0.3 m/s against 1.78 m/s). RK4 integrates a constant acceleration
+/// exactly, so the angle must match `½·φ̈·t²` to rounding (1e-9 relative).
+#[test]
+fn free_tappet_spins_up_at_the_friction_moment_over_its_inertia() {
+    let (n, e) = (300.0, 1.0e-3);
+    let rec = record(&tappet(n, e, None), &no_lift(1));
+    let alpha = e * MU_D * n / J;
+    for (k, t) in rec.time.iter().enumerate().skip(1) {
+        let exact = 0.5 * alpha * t * t;
+        let got = rec.position[k][1];
+        assert!(
+            ((got - exact) / exact).abs() < 1e-9,
+            "t = {t} s: angle {got} rad, closed form {exact} rad"
+        );
+        let rate = rec.velocity[k][1];
+        assert!(((rate - alpha * t) / (alpha * t)).abs() < 1e-9);
+    }
+    // The slip stayed in the dynamic regime the closed form assumes.
+    let last = rec.velocity.last().unwrap()[1];
+    assert!(2.0 * PI / PERIOD * BASE_RADIUS - e * last > 2.0 * V_S);
+}
+
+/// Stick–slip: the cam friction's constant moment `T = e·μ_d·N_cam` against a brake of
+/// lever r pressed by N_b, static capacity `C_s = μ_s·N_b·r`, dynamic `C_d = μ_d·N_b·r`.
+/// - At `T = 0.95·C_s` the tappet sticks: it creeps at the slip where the regularised
+///   law's rising branch carries T, `μ_s·y(3 − y²)/2 = T/(N_b·r)`, `y = r·φ̇/v_s` — a
+///   creep below v_s, which the integration must reach (1e-6 relative once settled).
+/// - At `T = 1.05·C_s` it breaks away: past `2·v_s` the brake holds only `C_d`, and the
+///   tappet accelerates at `(T − C_d)/J` (exact for RK4 once in the dynamic regime).
+#[test]
+fn stick_slip_transition_at_the_static_capacity() {
+    let (e, r, n_b) = (1.0e-3, 0.015, 10.0);
+    let c_s = MU_S * n_b * r;
+    let c_d = MU_D * n_b * r;
+    // Sticking.
+    let n_cam = 0.95 * c_s / (e * MU_D);
+    let rec = record(&tappet(n_cam, e, Some((n_b, r))), &no_lift(1));
+    let share = 0.95;
+    // Solve μ_s·y(3 − y²)/2 = share·μ_s on [0, 1] by bisection (monotonic branch).
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid * (3.0 - mid * mid) / 2.0 < share {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let creep = lo * V_S / r;
+    let last = rec.velocity.last().unwrap()[1];
+    assert!(
+        ((last - creep) / creep).abs() < 1e-6,
+        "sticking tappet creeps at {last} rad/s; the law's rising branch gives {creep} rad/s"
+    );
+    assert!(last * r < V_S, "a sticking contact slips below v_s");
+    // Slipping.
+    let n_cam = 1.05 * c_s / (e * MU_D);
+    let rec = record(&tappet(n_cam, e, Some((n_b, r))), &no_lift(1));
+    let t_drive = e * MU_D * n_cam;
+    let expected = (t_drive - c_d) / J;
+    let k1 = rec.time.len() / 2;
+    let k2 = rec.time.len() - 1;
+    assert!(rec.velocity[k1][1] * r > 2.0 * V_S, "broke away by mid-run");
+    let accel = (rec.velocity[k2][1] - rec.velocity[k1][1]) / (rec.time[k2] - rec.time[k1]);
+    assert!(
+        ((accel - expected) / expected).abs() < 1e-9,
+        "slipping tappet accelerates at {accel} rad/s², (T − C_d)/J = {expected} rad/s²"
+    );
+}
+
+/// Rotation does not feed back into the axial motion: a one-mass train driven by the
+/// lift through a spring, with and without a rotating tappet pressed by that spring's
+/// force, gives bit-identical axial histories (no axial element reads a rotation, and the
+/// friction acts on the rotation only) — and the rotation does turn.
+#[test]
+fn rotation_does_not_feed_back_into_axial_motion() {
+    let drive = |terms: &[(usize, f64)]| {
+        let mut e = element(
+            "drive",
+            terms,
+            ElementLaw::Spring(SpringLaw {
+                preload: 50.0,
+                stiffness: 4.0e5,
+                damping: 20.0,
+            }),
+        );
+        e.lift_coefficient = 1.0;
+        e
+    };
+    let axial = Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![coordinate("carrier", CoordinateKind::Translation, 0.1)],
+        elements: vec![drive(&[(0, -1.0)])],
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    };
+    let mut rotating = axial.clone();
+    rotating
+        .coordinates
+        .push(coordinate("tappet_rotation", CoordinateKind::Rotation, J));
+    rotating.elements.push(element(
+        "cam_friction",
+        &[(1, -1.0e-3)],
+        ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+    ));
+    // A lift h = 1 mm·sin(2θ): the spring force, the normal force, varies.
+    let mut exc = no_lift(1);
+    let omega = exc.plan.omega;
+    for (k, p) in exc.points.iter_mut().enumerate() {
+        let t = k as f64 * exc.plan.step / 2.0;
+        let w = 2.0 * omega;
+        p.lift = 1e-3 * (w * t).sin();
+        p.lift_rate = 1e-3 * w * (w * t).cos();
+        p.lift_accel = -1e-3 * w * w * (w * t).sin();
+    }
+    let a = record(&axial, &exc);
+    let b = record(&rotating, &exc);
+    for k in 0..a.time.len() {
+        assert_eq!(a.position[k][0].to_bits(), b.position[k][0].to_bits());
+        assert_eq!(a.velocity[k][0].to_bits(), b.velocity[k][0].to_bits());
+        assert_eq!(a.force[k][0].to_bits(), b.force[k][0].to_bits());
+    }
+    assert!(b.position.last().unwrap()[1] > 0.1, "the tappet turned");
+}

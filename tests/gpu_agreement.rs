@@ -294,6 +294,11 @@ fn gpu_matches_cpu_on_every_study() {
     for path in studies() {
         // Small samples; two revolutions, one of them settling, keep CI time low.
         let c = case(&path, 24, 2, 1);
+        if valvetol::model::friction::has_friction(&c.model.nominal) {
+            // The shader has no friction law: a [rotation] study runs on the CPU only.
+            eprintln!("  {}: friction elements, CPU only (skipped)", c.name);
+            continue;
+        }
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
             if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {

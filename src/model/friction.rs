@@ -309,7 +309,7 @@ pub fn check(net: &Network) -> Result<(), String> {
                     e.name
                 ));
             }
-            if !(f.static_velocity > 0.0) {
+            if !f.static_velocity.is_finite() || f.static_velocity <= 0.0 {
                 return Err(format!(
                     "friction element `{}` has slip scale {}",
                     e.name, f.static_velocity

@@ -295,3 +295,137 @@ fn rotation_does_not_feed_back_into_axial_motion() {
     }
     assert!(b.position.last().unwrap()[1] > 0.1, "the tappet turned");
 }
+
+/// Camshaft drive torque against the quasi-static closed form: a tappet (45 g) pressed on
+/// a cam `h = A(1 − cos θ)/2` by a spring `F0 + k·q` through a contact of rate `k_c`, at
+/// 60 rpm (inertia `m·ḧ` is 4e-5 of the load), no offset (the tappet does not turn), the
+/// cam friction `μ_d·F_c` at the cam radius `r_b + h`. Quasi-statically
+/// `F_c = (F0 + k·h)·k_c/(k_c + k)` (spring and contact in series), and
+/// `T(θ) = F_c·(h'(θ) + μ_d·(r_b + h))`; over a revolution `F_c·h'` averages to 0 (the
+/// spring's energy comes back), so the mean torque is `μ_d·mean(F_c·(r_b + h))`. The
+/// tolerance 1e-3 covers the inertia (4e-5), the contact damping (~1e-4) and the sampled
+/// peak (1e-7).
+#[test]
+fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
+    let (m, f0, k, k_c, c_c, lift) = (0.045, 200.0, 40e3, 1e7, 130.0, 8e-3);
+    let spring = |name: &str, terms: &[(usize, f64)], preload, stiffness, damping| {
+        element(
+            name,
+            terms,
+            ElementLaw::Spring(SpringLaw {
+                preload,
+                stiffness,
+                damping,
+            }),
+        )
+    };
+    let mut cam = spring("cam_contact", &[(0, -1.0)], 0.0, k_c, c_c);
+    cam.lift_coefficient = 1.0;
+    let net = Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![
+            Coordinate {
+                kinematic_ratio: 1.0,
+                ..coordinate("tappet", CoordinateKind::Translation, m)
+            },
+            coordinate("tappet_rotation", CoordinateKind::Rotation, J),
+            coordinate("valve_rotation", CoordinateKind::Rotation, 4e-6),
+        ],
+        elements: vec![
+            cam,
+            spring("valve_spring", &[(0, 1.0)], f0, k, 0.0),
+            element(
+                "cam_friction",
+                &[(1, 0.0)],
+                ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+            ),
+        ],
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    };
+    net.check().expect("well formed");
+    let steps = 20_000;
+    let omega = 2.0 * PI;
+    let plan = SpeedPlan {
+        camshaft_rpm: 60.0,
+        omega,
+        steps_per_revolution: steps,
+        step: 1.0 / steps as f64,
+        revolutions: 2,
+        settling_revolutions: 1,
+        theta_start: 0.0,
+    };
+    let points = (0..=2 * steps)
+        .map(|i| {
+            let th = omega * i as f64 * plan.step / 2.0;
+            ExcitationPoint {
+                lift: lift * (1.0 - th.cos()) / 2.0,
+                lift_rate: lift * omega * th.sin() / 2.0,
+                lift_accel: lift * omega * omega * th.cos() / 2.0,
+                cos_pressure: 1.0,
+                sin_pressure: 0.0,
+                inv_pitch_radius: 0.0,
+                cam_radius: 1.0,
+                sin_theta: th.sin(),
+                cos_theta: th.cos(),
+                sin_n_theta: 0.0,
+                cos_n_theta: 0.0,
+                after_peak: 0.0,
+                gas_pressure: 0.0,
+            }
+        })
+        .collect();
+    let exc = Excitation {
+        plan,
+        points,
+        profile_order: 1.0,
+        ramp_height: 0.0,
+    };
+    let layout = MetricLayout::new(&net, 1);
+    assert!(layout.rotation.is_some(), "rotation metrics laid out");
+    // Static equilibrium on the base circle: the contact carries F0·k_c/(k_c + k).
+    let f_static = f0 * k_c / (k_c + k);
+    let u0 = [-f_static / k_c, 0.0, 0.0];
+    let mut rec = Recording {
+        every: 1000,
+        ..Default::default()
+    };
+    let (status, metrics) =
+        cpu::integrate_recorded(&net, &CamErrors::default(), &u0, &exc, &layout, &mut rec);
+    assert_eq!(status, Status::Ok);
+    let at = |name: &str| metrics[layout.index(name).expect(name)];
+    let (mut t_max, mut t_min, mut t_sum) = (f64::NEG_INFINITY, f64::INFINITY, 0.0);
+    let n = 200_000;
+    for i in 0..n {
+        let th = 2.0 * PI * i as f64 / n as f64;
+        let h = lift * (1.0 - th.cos()) / 2.0;
+        let h1 = lift * th.sin() / 2.0;
+        let f = (f0 + k * h) * k_c / (k_c + k);
+        let t = f * (h1 + MU_D * (BASE_RADIUS + h));
+        t_max = t_max.max(t);
+        t_min = t_min.min(t);
+        t_sum += t;
+    }
+    let t_mean = t_sum / n as f64;
+    for (name, want) in [
+        ("camshaft_torque_max_nm", t_max),
+        ("camshaft_torque_min_nm", t_min),
+        ("camshaft_torque_mean_nm", t_mean),
+    ] {
+        let got = at(name);
+        assert!(
+            ((got - want) / want).abs() < 1e-3,
+            "{name}: {got} N·m, quasi-static closed form {want} N·m"
+        );
+    }
+    // The friction power is the cam friction's `μ_d·F_c·ω·(r_b + h)`: the mean torque
+    // times ω, the spring's share averaging out.
+    let p = at("cam_friction_power_mean_w");
+    assert!(((p - t_mean * omega) / (t_mean * omega)).abs() < 1e-3);
+    assert_eq!(
+        at("valve_rotation_deg_per_rev"),
+        0.0,
+        "no offset, no rotation"
+    );
+}

@@ -51,6 +51,11 @@ fn specialised_shaders_of_every_study_validate() {
     paths.sort();
     for path in paths {
         let study = valvetol::study::Study::load(&path).unwrap();
+        if study.components.contains_key("rotation") {
+            // Friction and rotation (seed 001) run on the CPU backend only; the GPU
+            // backend refuses such a network (tests/rotation.rs).
+            continue;
+        }
         let model = valvetol::model::Model::new(&study).unwrap();
         let src = gpu::specialized_shader(&model.nominal, &model.layout).unwrap();
         assert!(!src.contains("// specialize:begin"), "{}", path.display());

@@ -11,6 +11,7 @@ pub mod gpu;
 /// The time grid and the excitation table, kept with the model they are built from
 /// (`crate::model::plan`); named here too, where the integrators have always found them.
 pub use crate::model::plan;
+pub mod rotation;
 pub mod trace;
 
 use rayon::prelude::*;

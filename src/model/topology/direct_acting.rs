@@ -60,6 +60,7 @@ pub fn sections() -> Vec<SectionSpec> {
         },
         seat_section(),
         camshaft_line_of_lift(),
+        crate::model::friction::rotation_section(),
     ]
 }
 

@@ -86,7 +86,14 @@ impl Topology {
     /// [`MissingValue`] for a key a builder reads that its schema lacks.
     pub fn build(self, v: &Values) -> Result<Network, MissingValue> {
         let mut net = match self {
-            Topology::DirectActing => direct_acting::build(&direct_acting::Params::read(v)?),
+            Topology::DirectActing => {
+                let mut net = direct_acting::build(&direct_acting::Params::read(v)?);
+                // Seed 001: tappet and valve rotation, appended after every other element.
+                if v.has("rotation") {
+                    super::friction::add_rotation(&mut net, v)?;
+                }
+                net
+            }
             Topology::RockerRoller => rocker_roller::build(&rocker_roller::Params::read(v)?),
             Topology::Pushrod => pushrod::build(&pushrod::Params::read(v)?),
             Topology::Desmodromic => desmodromic::build(&desmodromic::Params::read(v)?),

@@ -1,0 +1,433 @@
+//! Friction and rotation (seed 001) against closed forms: the spin-up of a free tappet
+//! under a constant normal force and offset, the stick–slip transition of the regularised
+//! Coulomb law, and the absence of any feedback of rotation into the axial motion.
+//!
+//! The networks are written by hand, like tests/single_dof.rs, so every force is known
+//! exactly: a "load" spring of zero rate whose preload is the normal force, a cam friction
+//! element whose slip is the cam surface's `ω·r_b` (no lift), and rotational coordinates.
+
+use std::f64::consts::PI;
+
+use valvetol::integrate::cpu::{self, Recording};
+use valvetol::integrate::plan::{CamErrors, Excitation, ExcitationPoint, SpeedPlan};
+use valvetol::metrics::{MetricLayout, Status};
+use valvetol::model::friction::FrictionLaw;
+use valvetol::model::network::{
+    Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, Network, Projection, Role,
+    SpringLaw, Term,
+};
+
+const PERIOD: f64 = 0.06; // s: 1000 rpm camshaft
+const STEPS: usize = 6000; // 10 µs
+const BASE_RADIUS: f64 = 0.017; // m: cam surface slides at ω·r_b = 1.78 m/s
+const J: f64 = 9e-6; // kg·m², a bucket tappet about its axis
+const MU_S: f64 = 0.23; // seed 001 table 1, lubricated steel–steel
+const MU_D: f64 = 0.16;
+const V_S: f64 = 1e-3; // m/s
+
+fn coordinate(name: &str, kind: CoordinateKind, mass: f64) -> Coordinate {
+    Coordinate {
+        name: name.into(),
+        kind,
+        mass,
+        kinematic_ratio: 0.0,
+    }
+}
+
+fn element(name: &str, terms: &[(usize, f64)], law: ElementLaw) -> Element {
+    Element {
+        name: name.into(),
+        terms: terms
+            .iter()
+            .map(|&(coordinate, coefficient)| Term {
+                coordinate,
+                coefficient,
+                projection: Projection::One,
+            })
+            .collect(),
+        lift_coefficient: 0.0,
+        lift_projection: Projection::One,
+        gap: 0.0,
+        law,
+        role: Role::Structure,
+        hertz: None,
+    }
+}
+
+/// A constant force `n` (N): a spring of zero rate whose deflection is 0·(coordinate 0).
+fn load(name: &str, n: f64) -> Element {
+    element(
+        name,
+        &[(0, 0.0)],
+        ElementLaw::Spring(SpringLaw {
+            preload: n,
+            stiffness: 0.0,
+            damping: 0.0,
+        }),
+    )
+}
+
+fn friction(normal_element: usize, mu_s: f64, mu_d: f64, cam: bool) -> FrictionLaw {
+    FrictionLaw {
+        normal_element,
+        normal_ratio: 1.0,
+        static_coefficient: mu_s,
+        dynamic_coefficient: mu_d,
+        static_velocity: V_S,
+        cam_drive_radius: cam.then_some(BASE_RADIUS),
+        cam_width: 0.0,
+        axial: None,
+    }
+}
+
+/// Coordinate 0 a translation nothing moves (it carries the loads), 1 the tappet's
+/// rotation: the cam friction pressed by `n_cam` at offset `e`, and optionally a brake
+/// (a friction of lever `r` pressed by `n_brake`, no drive).
+fn tappet(n_cam: f64, e: f64, brake: Option<(f64, f64)>) -> Network {
+    let mut elements = vec![
+        load("cam_load", n_cam),
+        element(
+            "cam_friction",
+            &[(1, -e)],
+            ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+        ),
+    ];
+    if let Some((n, r)) = brake {
+        elements.push(load("brake_load", n));
+        elements.push(element(
+            "brake",
+            &[(1, r)],
+            ElementLaw::Friction(friction(2, MU_S, MU_D, false)),
+        ));
+    }
+    Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![
+            coordinate("carrier", CoordinateKind::Translation, 0.05),
+            coordinate("tappet_rotation", CoordinateKind::Rotation, J),
+        ],
+        elements,
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    }
+}
+
+/// `revolutions` of a cam with no lift at `PERIOD`.
+fn no_lift(revolutions: u32) -> Excitation {
+    let omega = 2.0 * PI / PERIOD;
+    let plan = SpeedPlan {
+        camshaft_rpm: 60.0 / PERIOD,
+        omega,
+        steps_per_revolution: STEPS,
+        step: PERIOD / STEPS as f64,
+        revolutions,
+        settling_revolutions: 0,
+        theta_start: 0.0,
+    };
+    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
+    let points = (0..=per_step * STEPS)
+        .map(|k| {
+            let theta = omega * k as f64 * plan.step / per_step as f64;
+            ExcitationPoint {
+                lift: 0.0,
+                lift_rate: 0.0,
+                lift_accel: 0.0,
+                cos_pressure: 1.0,
+                sin_pressure: 0.0,
+                inv_pitch_radius: 0.0,
+                cam_radius: 1.0,
+                sin_theta: theta.sin(),
+                cos_theta: theta.cos(),
+                sin_n_theta: 0.0,
+                cos_n_theta: 0.0,
+                after_peak: 0.0,
+                gas_pressure: 0.0,
+            }
+        })
+        .collect();
+    Excitation {
+        plan,
+        points,
+        profile_order: 1.0,
+        ramp_height: 0.0,
+    }
+}
+
+fn record(net: &Network, exc: &Excitation) -> Recording {
+    net.check().expect("test network is well formed");
+    let layout = MetricLayout::new(net, 1);
+    let mut rec = Recording {
+        every: 1,
+        ..Default::default()
+    };
+    let u0 = vec![0.0; net.coordinates.len()];
+    let (status, _) =
+        cpu::integrate_recorded(net, &CamErrors::default(), &u0, exc, &layout, &mut rec);
+    assert_eq!(status, Status::Ok);
+    rec
+}
+
+/// A free tappet under a constant normal force N at offset e: the cam surface slides at
+/// `ω·r_b ≫ v_s`, so the friction is `μ_d·N` and its moment `e·μ_d·N` spins the tappet
+/// up at `φ̈ = e·μ_d·N/J` — while the slip `ω·r_b − e·φ̇` stays above `2·v_s` (here
+/// e·φ̇ reaches 0.3 m/s against 1.78 m/s). RK4 integrates a constant acceleration
+/// exactly, so the angle must match `½·φ̈·t²` to rounding (1e-9 relative).
+#[test]
+fn free_tappet_spins_up_at_the_friction_moment_over_its_inertia() {
+    let (n, e) = (300.0, 1.0e-3);
+    let rec = record(&tappet(n, e, None), &no_lift(1));
+    let alpha = e * MU_D * n / J;
+    for (k, t) in rec.time.iter().enumerate().skip(1) {
+        let exact = 0.5 * alpha * t * t;
+        let got = rec.position[k][1];
+        assert!(
+            ((got - exact) / exact).abs() < 1e-9,
+            "t = {t} s: angle {got} rad, closed form {exact} rad"
+        );
+        let rate = rec.velocity[k][1];
+        assert!(((rate - alpha * t) / (alpha * t)).abs() < 1e-9);
+    }
+    // The slip stayed in the dynamic regime the closed form assumes.
+    let last = rec.velocity.last().unwrap()[1];
+    assert!(2.0 * PI / PERIOD * BASE_RADIUS - e * last > 2.0 * V_S);
+}
+
+/// Stick–slip: the cam friction's constant moment `T = e·μ_d·N_cam` against a brake of
+/// lever r pressed by N_b, static capacity `C_s = μ_s·N_b·r`, dynamic `C_d = μ_d·N_b·r`.
+/// - At `T = 0.95·C_s` the tappet sticks: it creeps at the slip where the regularised
+///   law's rising branch carries T, `μ_s·y(3 − y²)/2 = T/(N_b·r)`, `y = r·φ̇/v_s` — a
+///   creep below v_s, which the integration must reach (1e-6 relative once settled).
+/// - At `T = 1.05·C_s` it breaks away: past `2·v_s` the brake holds only `C_d`, and the
+///   tappet accelerates at `(T − C_d)/J` (exact for RK4 once in the dynamic regime).
+#[test]
+fn stick_slip_transition_at_the_static_capacity() {
+    let (e, r, n_b) = (1.0e-3, 0.015, 10.0);
+    let c_s = MU_S * n_b * r;
+    let c_d = MU_D * n_b * r;
+    // Sticking.
+    let n_cam = 0.95 * c_s / (e * MU_D);
+    let rec = record(&tappet(n_cam, e, Some((n_b, r))), &no_lift(1));
+    let share = 0.95;
+    // Solve μ_s·y(3 − y²)/2 = share·μ_s on [0, 1] by bisection (monotonic branch).
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid * (3.0 - mid * mid) / 2.0 < share {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let creep = lo * V_S / r;
+    let last = rec.velocity.last().unwrap()[1];
+    assert!(
+        ((last - creep) / creep).abs() < 1e-6,
+        "sticking tappet creeps at {last} rad/s; the law's rising branch gives {creep} rad/s"
+    );
+    assert!(last * r < V_S, "a sticking contact slips below v_s");
+    // Slipping.
+    let n_cam = 1.05 * c_s / (e * MU_D);
+    let rec = record(&tappet(n_cam, e, Some((n_b, r))), &no_lift(1));
+    let t_drive = e * MU_D * n_cam;
+    let expected = (t_drive - c_d) / J;
+    let k1 = rec.time.len() / 2;
+    let k2 = rec.time.len() - 1;
+    assert!(rec.velocity[k1][1] * r > 2.0 * V_S, "broke away by mid-run");
+    let accel = (rec.velocity[k2][1] - rec.velocity[k1][1]) / (rec.time[k2] - rec.time[k1]);
+    assert!(
+        ((accel - expected) / expected).abs() < 1e-9,
+        "slipping tappet accelerates at {accel} rad/s², (T − C_d)/J = {expected} rad/s²"
+    );
+}
+
+/// Rotation does not feed back into the axial motion: a one-mass train driven by the
+/// lift through a spring, with and without a rotating tappet pressed by that spring's
+/// force, gives bit-identical axial histories (no axial element reads a rotation, and the
+/// friction acts on the rotation only) — and the rotation does turn.
+#[test]
+fn rotation_does_not_feed_back_into_axial_motion() {
+    let drive = |terms: &[(usize, f64)]| {
+        let mut e = element(
+            "drive",
+            terms,
+            ElementLaw::Spring(SpringLaw {
+                preload: 50.0,
+                stiffness: 4.0e5,
+                damping: 20.0,
+            }),
+        );
+        e.lift_coefficient = 1.0;
+        e
+    };
+    let axial = Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![coordinate("carrier", CoordinateKind::Translation, 0.1)],
+        elements: vec![drive(&[(0, -1.0)])],
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    };
+    let mut rotating = axial.clone();
+    rotating
+        .coordinates
+        .push(coordinate("tappet_rotation", CoordinateKind::Rotation, J));
+    rotating.elements.push(element(
+        "cam_friction",
+        &[(1, -1.0e-3)],
+        ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+    ));
+    // A lift h = 1 mm·sin(2θ): the spring force, the normal force, varies.
+    let mut exc = no_lift(1);
+    let omega = exc.plan.omega;
+    for (k, p) in exc.points.iter_mut().enumerate() {
+        let t = k as f64 * exc.plan.step / (2 * valvetol::integrate::plan::SUBSTEPS) as f64;
+        let w = 2.0 * omega;
+        p.lift = 1e-3 * (w * t).sin();
+        p.lift_rate = 1e-3 * w * (w * t).cos();
+        p.lift_accel = -1e-3 * w * w * (w * t).sin();
+    }
+    let a = record(&axial, &exc);
+    let b = record(&rotating, &exc);
+    for k in 0..a.time.len() {
+        assert_eq!(a.position[k][0].to_bits(), b.position[k][0].to_bits());
+        assert_eq!(a.velocity[k][0].to_bits(), b.velocity[k][0].to_bits());
+        assert_eq!(a.force[k][0].to_bits(), b.force[k][0].to_bits());
+    }
+    assert!(b.position.last().unwrap()[1] > 0.1, "the tappet turned");
+}
+
+/// Camshaft drive torque against the quasi-static closed form: a tappet (45 g) pressed on
+/// a cam `h = A(1 − cos θ)/2` by a spring `F0 + k·q` through a contact of rate `k_c`, at
+/// 60 rpm (inertia `m·ḧ` is 4e-5 of the load), no offset (the tappet does not turn), the
+/// cam friction `μ_d·F_c` at the cam radius `r_b + h`. Quasi-statically
+/// `F_c = (F0 + k·h)·k_c/(k_c + k)` (spring and contact in series), and
+/// `T(θ) = F_c·(h'(θ) + μ_d·(r_b + h))`; over a revolution `F_c·h'` averages to 0 (the
+/// spring's energy comes back), so the mean torque is `μ_d·mean(F_c·(r_b + h))`. The
+/// tolerance 1e-3 covers the inertia (4e-5), the contact damping (~1e-4) and the sampled
+/// peak (1e-7).
+#[test]
+fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
+    let (m, f0, k, k_c, c_c, lift) = (0.045, 200.0, 40e3, 1e7, 130.0, 8e-3);
+    let spring = |name: &str, terms: &[(usize, f64)], preload, stiffness, damping| {
+        element(
+            name,
+            terms,
+            ElementLaw::Spring(SpringLaw {
+                preload,
+                stiffness,
+                damping,
+            }),
+        )
+    };
+    let mut cam = spring("cam_contact", &[(0, -1.0)], 0.0, k_c, c_c);
+    cam.lift_coefficient = 1.0;
+    let net = Network {
+        topology: "rotation_test".into(),
+        coordinates: vec![
+            Coordinate {
+                kinematic_ratio: 1.0,
+                ..coordinate("tappet", CoordinateKind::Translation, m)
+            },
+            coordinate("tappet_rotation", CoordinateKind::Rotation, J),
+            coordinate("valve_rotation", CoordinateKind::Rotation, 4e-6),
+        ],
+        elements: vec![
+            cam,
+            spring("valve_spring", &[(0, 1.0)], f0, k, 0.0),
+            element(
+                "cam_friction",
+                &[(1, 0.0)],
+                ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
+            ),
+        ],
+        valve: 0,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+    };
+    net.check().expect("well formed");
+    let steps = 20_000;
+    let omega = 2.0 * PI;
+    let plan = SpeedPlan {
+        camshaft_rpm: 60.0,
+        omega,
+        steps_per_revolution: steps,
+        step: 1.0 / steps as f64,
+        revolutions: 2,
+        settling_revolutions: 1,
+        theta_start: 0.0,
+    };
+    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
+    let points = (0..=per_step * steps)
+        .map(|i| {
+            let th = omega * i as f64 * plan.step / per_step as f64;
+            ExcitationPoint {
+                lift: lift * (1.0 - th.cos()) / 2.0,
+                lift_rate: lift * omega * th.sin() / 2.0,
+                lift_accel: lift * omega * omega * th.cos() / 2.0,
+                cos_pressure: 1.0,
+                sin_pressure: 0.0,
+                inv_pitch_radius: 0.0,
+                cam_radius: 1.0,
+                sin_theta: th.sin(),
+                cos_theta: th.cos(),
+                sin_n_theta: 0.0,
+                cos_n_theta: 0.0,
+                after_peak: 0.0,
+                gas_pressure: 0.0,
+            }
+        })
+        .collect();
+    let exc = Excitation {
+        plan,
+        points,
+        profile_order: 1.0,
+        ramp_height: 0.0,
+    };
+    let layout = MetricLayout::new(&net, 1);
+    assert!(layout.rotation.is_some(), "rotation metrics laid out");
+    // Static equilibrium on the base circle: the contact carries F0·k_c/(k_c + k).
+    let f_static = f0 * k_c / (k_c + k);
+    let u0 = [-f_static / k_c, 0.0, 0.0];
+    let mut rec = Recording {
+        every: 1000,
+        ..Default::default()
+    };
+    let (status, metrics) =
+        cpu::integrate_recorded(&net, &CamErrors::default(), &u0, &exc, &layout, &mut rec);
+    assert_eq!(status, Status::Ok);
+    let at = |name: &str| metrics[layout.index(name).expect(name)];
+    let (mut t_max, mut t_min, mut t_sum) = (f64::NEG_INFINITY, f64::INFINITY, 0.0);
+    let n = 200_000;
+    for i in 0..n {
+        let th = 2.0 * PI * i as f64 / n as f64;
+        let h = lift * (1.0 - th.cos()) / 2.0;
+        let h1 = lift * th.sin() / 2.0;
+        let f = (f0 + k * h) * k_c / (k_c + k);
+        let t = f * (h1 + MU_D * (BASE_RADIUS + h));
+        t_max = t_max.max(t);
+        t_min = t_min.min(t);
+        t_sum += t;
+    }
+    let t_mean = t_sum / n as f64;
+    for (name, want) in [
+        ("camshaft_torque_max_nm", t_max),
+        ("camshaft_torque_min_nm", t_min),
+        ("camshaft_torque_mean_nm", t_mean),
+    ] {
+        let got = at(name);
+        assert!(
+            ((got - want) / want).abs() < 1e-3,
+            "{name}: {got} N·m, quasi-static closed form {want} N·m"
+        );
+    }
+    // The friction power is the cam friction's `μ_d·F_c·ω·(r_b + h)`: the mean torque
+    // times ω, the spring's share averaging out.
+    let p = at("cam_friction_power_mean_w");
+    assert!(((p - t_mean * omega) / (t_mean * omega)).abs() < 1e-3);
+    assert_eq!(
+        at("valve_rotation_deg_per_rev"),
+        0.0,
+        "no offset, no rotation"
+    );
+}

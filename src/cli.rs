@@ -11,7 +11,7 @@
 //! several errors gets one line per error.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -84,6 +84,12 @@ enum Command {
         /// a shard (shard.json, results.bin) for `valvetol merge` instead of a report.
         #[arg(long, value_name = "I/N")]
         shard: Option<crate::merge::ShardSpec>,
+        /// Change one key of the study for this run, without editing the file:
+        /// `section.key=VALUE` or `section.key.field=VALUE` (a field of an inline table,
+        /// e.g. `lash.clearance_mm.nominal=0.18`, `valve.mass_g.tol=0.5`); VALUE is TOML
+        /// (a number, a "quoted string", `{ nominal = 45, tol = 0.9 }`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
     },
     /// Merge the shard folders of one run (`run --shard I/N`, all N of them) into a
     /// finished run: variants.csv, summary.json and the reports, as a single run writes.
@@ -105,6 +111,9 @@ enum Command {
     Check {
         /// Study file (TOML).
         study: PathBuf,
+        /// Change one key of the study, as `run --set` does. Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
     },
     /// Print the assembled network: coordinates, elements, equilibrium, natural frequencies.
     Model {
@@ -224,6 +233,7 @@ pub fn main() -> i32 {
             resume,
             chunk_variants,
             shard,
+            set,
         } => {
             let backend = backend.map(|b| match b {
                 BackendArg::Cpu => BackendChoice::Cpu,
@@ -245,6 +255,7 @@ pub fn main() -> i32 {
                     resume,
                     chunk_variants,
                     shard,
+                    set,
                 },
             )
         }
@@ -254,7 +265,7 @@ pub fn main() -> i32 {
             strict,
             force,
         } => cmd_merge(&shards, &out, strict, force),
-        Command::Check { study } => cmd_check(study),
+        Command::Check { study, set } => cmd_check(study, &set),
         Command::Model { study, json } => cmd_model(study, json),
         Command::Keys => {
             print!("{}", crate::study::schema::key_reference());
@@ -433,8 +444,8 @@ fn check_before_integrating(
     Ok((m, p, w))
 }
 
-fn cmd_check(path: PathBuf) -> i32 {
-    let checked = Study::load(&path)
+fn cmd_check(path: PathBuf, set: &[String]) -> i32 {
+    let checked = load_study(&path, set)
         .map_err(runner::RunError::from)
         .and_then(|s| check_before_integrating(&s).map(|(m, p, w)| (s, m, p, w)));
     match checked {
@@ -534,6 +545,124 @@ struct RunFlags {
     resume: bool,
     chunk_variants: Option<u64>,
     shard: Option<crate::merge::ShardSpec>,
+    set: Vec<String>,
+}
+
+/// Loads a study with `--set` changes applied to its text (see [`apply_sets`]).
+fn load_study(path: &Path, sets: &[String]) -> Result<Study, crate::study::StudyError> {
+    if sets.is_empty() {
+        return Study::load(path);
+    }
+    let file = || path.display().to_string();
+    let text = crate::study::read_text_file(
+        path,
+        "the study file",
+        crate::study::MAX_STUDY_FILE_BYTES,
+    )
+    .map_err(|m| crate::study::StudyError::new(file(), None, "(file)", m))?;
+    let changed = apply_sets(&text, sets)
+        .map_err(|m| crate::study::StudyError::new(file(), None, "--set", m))?;
+    Study::parse(&changed, path)
+}
+
+/// Applies `--set KEY=VALUE` changes to study text, keeping its layout (so the lines of
+/// later errors still point at the file's own lines): `KEY` is a dotted path of a
+/// section that exists, a key, and optionally a field of the key's inline table; a
+/// `[[criteria]]` table is addressed by its 1-based number (`criteria.2.below`). A new
+/// key may be added to an existing section or inline table; a new section may not (a
+/// misspelt section would otherwise pass unnoticed into a run).
+///
+/// # Errors
+/// The `--set` argument and what is wrong with it.
+pub fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e| format!("the study is not valid TOML, so no key can be set in it: {e}"))?;
+    for arg in sets {
+        let (key, raw) = arg.split_once('=').ok_or_else(|| {
+            format!("{arg:?}: expected KEY=VALUE, e.g. --set lash.clearance_mm.nominal=0.18")
+        })?;
+        let parts: Vec<&str> = key.trim().split('.').map(str::trim).collect();
+        if parts.len() < 2 || parts.iter().any(|p| p.is_empty()) {
+            return Err(format!(
+                "{arg:?}: expected section.key[.field]=VALUE, e.g. valve.mass_g.tol=0.5"
+            ));
+        }
+        let value: toml_edit::Value = raw.trim().parse().map_err(|_| {
+            format!(
+                "{arg:?}: {:?} is not a TOML value: write a number (0.18), a quoted string (\"lhs\") or an inline table ({{ nominal = 45, tol = 0.9 }})",
+                raw.trim()
+            )
+        })?;
+        set_in(doc.as_item_mut(), &parts, 0, value, arg)?;
+    }
+    Ok(doc.to_string())
+}
+
+/// Sets `parts[at..]` below `item` (see [`apply_sets`]).
+fn set_in(
+    item: &mut toml_edit::Item,
+    parts: &[&str],
+    at: usize,
+    value: toml_edit::Value,
+    arg: &str,
+) -> Result<(), String> {
+    use toml_edit::{Item, Value};
+    let part = parts[at];
+    let here = parts[..=at].join(".");
+    let above = parts[..at].join(".");
+    let last = at + 1 == parts.len();
+    match item {
+        Item::Table(t) if last => {
+            if t.get(part).is_some_and(|x| !x.is_value()) {
+                return Err(format!(
+                    "{arg:?}: {here} is a table, not a key: set one of its keys"
+                ));
+            }
+            t[part] = Item::Value(value);
+            Ok(())
+        }
+        Item::Table(t) => match t.get_mut(part) {
+            Some(next) => set_in(next, parts, at + 1, value, arg),
+            None => Err(format!(
+                "{arg:?}: the study has no {here} (a --set changes a key of an existing section: check the spelling)"
+            )),
+        },
+        Item::ArrayOfTables(a) => {
+            let n = a.len();
+            let k: usize = part
+                .parse()
+                .ok()
+                .filter(|k| (1..=n).contains(k))
+                .ok_or_else(|| {
+                    format!("{arg:?}: {above} holds {n} tables, numbered 1 to {n}: got {part:?}")
+                })?;
+            if last {
+                return Err(format!(
+                    "{arg:?}: {here} is a table, not a key: set one of its keys"
+                ));
+            }
+            let t = a
+                .get_mut(k - 1)
+                .ok_or_else(|| format!("{arg:?}: {above} has no table {k}"))?;
+            let mut as_item = Item::Table(std::mem::take(t));
+            let r = set_in(&mut as_item, parts, at + 1, value, arg);
+            if let Item::Table(back) = as_item {
+                *t = back;
+            }
+            r
+        }
+        Item::Value(Value::InlineTable(t)) if last => {
+            t.insert(part, value);
+            Ok(())
+        }
+        Item::Value(Value::InlineTable(_)) => Err(format!(
+            "{arg:?}: {above} is an inline table, and its field {part} has no fields of its own"
+        )),
+        _ => Err(format!(
+            "{arg:?}: {above} is a single value, not a table: set the whole key, e.g. --set '{above}={{ nominal = …, tol = … }}'"
+        )),
+    }
 }
 
 fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i32 {
@@ -544,8 +673,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         resume,
         chunk_variants,
         shard,
+        set,
     } = flags;
-    let study = match Study::load(&path) {
+    let study = match load_study(&path, &set) {
         Ok(s) => runner::apply_options(s, &opts),
         Err(e) => {
             print_error(&e);

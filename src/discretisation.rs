@@ -25,7 +25,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::analysis::{CriterionAtSpeed, CriterionResult};
 use crate::integrate::plan::SpeedPlan;
@@ -45,7 +45,7 @@ const EVENT_SIDE: usize = 2;
 const ORDER_RANGE: (f64, f64) = (0.5, 1.0);
 
 /// A train integrated again: the nominal (`variant` None) or a variant by index.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CheckedTrain {
     /// Variant index (`variants.csv`), or None for the nominal train.
     pub variant: Option<u64>,
@@ -56,22 +56,25 @@ pub struct CheckedTrain {
 }
 
 /// The estimated error of one metric at one speed.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MetricError {
     /// Unit of `error` (for an event: `events`).
     pub unit: String,
     /// Estimated error of the run's value, largest over the checked trains; for an event
     /// the number of events that may change.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub error: f64,
     /// `error` relative to the nominal train's value at h (None where that is 0 or not
     /// observed).
     pub relative: Option<f64>,
     /// Largest |m(h) − m(h/2)| over the checked trains (for an event: trains whose event
     /// changed).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub half_step_change: f64,
     /// Order of convergence observed on the nominal train (None where it shows none).
     pub observed_order: Option<f64>,
     /// The factor 1/(1 − 2⁻ᵖ) applied (module docs).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub factor: f64,
     /// Trains whose metric was observed at one step and not at the other.
     pub observation_changes: usize,
@@ -80,7 +83,7 @@ pub struct MetricError {
 }
 
 /// The discretisation check at one speed.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SpeedDiscretisation {
     /// Camshaft speed, rpm.
     pub camshaft_rpm: f64,
@@ -93,7 +96,7 @@ pub struct SpeedDiscretisation {
 }
 
 /// What [`measure`] found (summary.json's `discretisation`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Discretisation {
     /// How the figures were obtained, in words.
     pub method: String,

@@ -17,7 +17,7 @@
 //! bracket straddles the overspeed counts as an event for the upper bound and as none for
 //! the lower one, and so does a variant excluded (diverged, failed) before its first loss.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::metrics::Status;
 use crate::model::network::Role;
@@ -25,7 +25,7 @@ use crate::runner::RunOutput;
 use crate::stats::{self, Describe, Proportion};
 
 /// One variant's jump speed, engine rpm.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct JumpSpeed {
     /// Highest study speed below the first loss (`None`: lost at the lowest speed).
     pub above_engine_rpm: Option<f64>,
@@ -39,7 +39,7 @@ pub struct JumpSpeed {
 }
 
 /// `P(jump ≤ speed)` at one study speed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JumpCdfPoint {
     /// Engine speed, rpm.
     pub engine_rpm: f64,
@@ -48,7 +48,7 @@ pub struct JumpCdfPoint {
 }
 
 /// The probability that the jump speed is at or below the overspeed.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OverspeedProbability {
     /// `[study] overspeed_engine_rpm`.
     pub engine_rpm: f64,
@@ -60,15 +60,18 @@ pub struct OverspeedProbability {
     /// Variants counted.
     pub n: u64,
     /// `events / n`.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub estimate: f64,
     /// Exact lower bound (two-sided at the study's confidence) with the events alone.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_low: f64,
     /// Exact upper bound with the undetermined variants counted as events.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_high: f64,
 }
 
 /// The jump speed of a run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JumpSummary {
     /// The cam contact judged.
     pub contact: String,

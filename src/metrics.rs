@@ -5,12 +5,12 @@
 //! integrators fill a `Vec<f64>` in exactly this order; [`Status`] says whether the
 //! numbers mean anything. Names carry their unit as engineers write it.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::model::network::{Network, Role};
 
 /// How a metric is summarised.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MetricKind {
     /// A measured quantity: distribution, quantiles, capability.

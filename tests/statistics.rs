@@ -245,14 +245,14 @@ fn capability_closed_form() {
     // mean 10, sd 0.5, LSL 8, USL 13: Cp = 5/3, Cpk = min(3, 2)/1.5 = 4/3.
     let c = capability(10.0, 0.5, Some(8.0), Some(13.0)).unwrap();
     // Exact arithmetic up to rounding: 1e-12.
-    assert!((c.cp.unwrap() - 5.0 / 3.0).abs() < 1e-12);
-    assert!((c.cpk - 4.0 / 3.0).abs() < 1e-12);
+    assert!((c.pp.unwrap() - 5.0 / 3.0).abs() < 1e-12);
+    assert!((c.ppk - 4.0 / 3.0).abs() < 1e-12);
     let upper_only = capability(10.0, 0.5, None, Some(13.0)).unwrap();
-    assert_eq!(upper_only.cp, None);
-    assert!((upper_only.cpk - 2.0).abs() < 1e-12);
+    assert_eq!(upper_only.pp, None);
+    assert!((upper_only.ppk - 2.0).abs() < 1e-12);
     let lower_only = capability(10.0, 0.5, Some(11.0), None).unwrap();
     assert!(
-        (lower_only.cpk + 2.0 / 3.0).abs() < 1e-12,
+        (lower_only.ppk + 2.0 / 3.0).abs() < 1e-12,
         "mean below LSL gives negative Cpk"
     );
     assert!(capability(10.0, 0.0, Some(8.0), Some(13.0)).is_none());

@@ -305,8 +305,18 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                         .map_err(err)?
                 };
                 if first && !l.label.is_empty() {
+                    // The legend's sample is dashed where the line is: three pieces,
+                    // gapped for a dashed line and touching for a solid one.
+                    let (w, p) = if l.dashed {
+                        (1, [(0, 5), (8, 13), (16, 20)])
+                    } else {
+                        (2, [(0, 7), (7, 14), (14, 20)])
+                    };
                     anno.label(l.label.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                        let seg = |(a, b): (i32, i32)| {
+                            PathElement::new(vec![(a, 0), (b, 0)], c.stroke_width(w))
+                        };
+                        EmptyElement::at((x, y)) + seg(p[0]) + seg(p[1]) + seg(p[2])
                     });
                     first = false;
                 }
@@ -332,10 +342,13 @@ pub struct Histogram {
     pub marks: Vec<Mark>,
     /// Width, height in px.
     pub size: (u32, u32),
+    /// Every mark within the axis, however far from the data (a criterion's card: the
+    /// margin to the limit is what it shows).
+    pub to_scale: bool,
 }
 
-/// Draws a histogram. Marks farther than five data spans from the data are drawn at the
-/// edge of the plot, labelled "off scale", so the bars stay readable.
+/// Draws a histogram. Unless `to_scale`, marks farther than five data spans from the data
+/// are drawn at the edge of the plot, labelled "off scale", so the bars stay readable.
 ///
 /// # Errors
 /// A plotters drawing error.
@@ -347,7 +360,9 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
         .marks
         .iter()
         .map(|m| m.at)
-        .filter(|a| a.is_finite() && *a >= dlo - 5.0 * span && *a <= dhi + 5.0 * span)
+        .filter(|a| {
+            a.is_finite() && (h.to_scale || (*a >= dlo - 5.0 * span && *a <= dhi + 5.0 * span))
+        })
         .collect();
     let (x0, x1) = range_of(vals.iter().copied().chain(near.iter().copied()), 0.05);
     let bins = ((vals.len() as f64).sqrt() * 1.5).ceil().clamp(10.0, 50.0) as usize;

@@ -11,330 +11,115 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-/// One coordinate of the network.
-#[derive(Debug, Clone, Deserialize)]
-pub struct CoordinateInfo {
-    /// Name (`valve`, `rocker`…).
-    pub name: String,
-    /// `translation` or `rotation`.
-    pub kind: String,
-}
+pub use crate::analysis::{
+    CoordinateInfo, CriterionAtSpeed as CriterionSpeed, CriterionResult as CriterionInfo,
+    IntegrationInfo, InputSensitivity, MetricInfo, MetricSensitivity as Sensitivity,
+    MetricSobol as SobolStats, MetricSummary as MetricStats, ModelInfo,
+    SpeedSummary as SpeedStats, SummaryFile, ToleranceInfo,
+};
+use crate::metrics::MetricKind;
+use crate::stats::{QuantileEstimate, Verdict};
+use crate::study::CriterionTarget;
 
-/// The model as echoed in `summary.json`.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ModelInfo {
-    /// Topology name.
-    pub topology: String,
-    /// Coordinates.
-    pub coordinates: Vec<CoordinateInfo>,
-    /// Natural frequencies, Hz, ascending.
-    pub natural_frequencies_hz: Vec<Option<f64>>,
-    /// Static forces of every element at the seated equilibrium, N.
-    #[serde(default)]
-    pub equilibrium_forces_n: BTreeMap<String, Option<f64>>,
-}
-
-/// Integration settings.
-#[derive(Debug, Clone, Deserialize)]
-pub struct IntegrationInfo {
-    /// Method in words.
-    pub method: String,
-    /// `f64` or `f32`.
-    pub precision: String,
-    /// Revolutions per variant and speed.
-    pub revolutions: u32,
-    /// Leading revolutions discarded.
-    pub settling_revolutions: u32,
-    /// Highest natural frequency, Hz.
-    pub highest_natural_frequency_hz: Option<f64>,
-    /// Lift above which the cam is on its event, mm.
-    pub event_threshold_mm: Option<f64>,
-}
-
-/// One scattered parameter.
-#[derive(Debug, Clone, Deserialize)]
-pub struct ToleranceInfo {
-    /// Path, e.g. `valve.mass_g`.
-    pub parameter: String,
-    /// Unit.
-    pub unit: String,
-    /// The distribution as a tagged object (`distribution`: normal | uniform | …).
-    pub distribution: serde_json::Value,
-    /// In words.
-    pub description: String,
-    /// Nominal value.
-    pub nominal: Option<f64>,
-    /// Mean of the drawn values.
-    pub sampled_mean: Option<f64>,
-    /// Standard deviation of the drawn values.
-    pub sampled_sd: Option<f64>,
-}
-
-/// One metric column.
-#[derive(Debug, Clone, Deserialize)]
-pub struct MetricInfo {
-    /// Column name.
-    pub name: String,
-    /// Unit.
-    pub unit: String,
-    /// `continuous`, `event` or `count`.
-    pub kind: String,
-    /// Meaning.
-    pub doc: String,
-}
-
-/// A quantile with its distribution-free interval.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Quantile {
-    /// Probability level.
-    pub p: f64,
-    /// Sample quantile.
-    pub value: Option<f64>,
-    /// Lower confidence bound.
-    pub ci_low: Option<f64>,
-    /// Upper confidence bound.
-    pub ci_high: Option<f64>,
-}
-
-/// A proportion with its Clopper–Pearson interval.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Probability {
-    /// Events.
-    pub events: u64,
-    /// Trials.
-    pub n: u64,
-    /// Point estimate.
-    pub estimate: Option<f64>,
-    /// Lower end (two-sided).
-    pub ci_low: Option<f64>,
-    /// Upper end (two-sided).
-    pub ci_high: Option<f64>,
-    /// Confidence level.
-    pub confidence: f64,
-}
-
-/// Capability indices.
-#[derive(Debug, Clone, Deserialize)]
-pub struct CapabilityInfo {
-    /// Cp (two-sided limits only).
-    pub cp: Option<f64>,
-    /// Cpk.
-    pub cpk: Option<f64>,
-}
-
-/// Statistics of one metric at one speed.
-#[derive(Debug, Clone, Deserialize)]
-pub struct MetricStats {
-    /// Unit.
-    pub unit: String,
-    /// Kind.
-    pub kind: String,
-    /// Ok variants with a finite value.
-    pub n: Option<usize>,
-    /// Mean.
-    pub mean: Option<f64>,
-    /// Standard deviation.
-    pub sd: Option<f64>,
-    /// Minimum.
-    pub min: Option<f64>,
-    /// Maximum.
-    pub max: Option<f64>,
-    /// Quantiles.
-    #[serde(default)]
-    pub quantiles: Vec<Quantile>,
-    /// Event probability.
-    pub probability: Option<Probability>,
-    /// Capability.
-    pub capability: Option<CapabilityInfo>,
-}
-
+/// The reading side of a metric's statistics.
 impl MetricStats {
-    /// The quantile at level `p`.
-    pub fn quantile(&self, p: f64) -> Option<&Quantile> {
-        self.quantiles.iter().find(|q| (q.p - p).abs() < 1e-9)
+    /// The quantile at level `p` (None for an event or without data).
+    pub fn quantile(&self, p: f64) -> Option<&QuantileEstimate> {
+        self.describe
+            .as_ref()?
+            .quantiles
+            .iter()
+            .find(|q| (q.p - p).abs() < 1e-9)
+    }
+
+    /// Ok variants with a finite value (0 for an event or without data).
+    pub fn n(&self) -> usize {
+        self.describe.as_ref().map_or(0, |d| d.n)
+    }
+
+    /// Mean, where there are data.
+    pub fn mean(&self) -> Option<f64> {
+        self.describe.as_ref().map(|d| d.mean)
+    }
+
+    /// Sample standard deviation.
+    pub fn sd(&self) -> Option<f64> {
+        self.describe.as_ref().map(|d| d.sd)
+    }
+
+    /// Smallest value.
+    pub fn min(&self) -> Option<f64> {
+        self.describe.as_ref().map(|d| d.min)
+    }
+
+    /// Largest value.
+    pub fn max(&self) -> Option<f64> {
+        self.describe.as_ref().map(|d| d.max)
+    }
+
+    /// The value of the quantile at level `p` where finite.
+    pub fn q(&self, p: f64) -> Option<f64> {
+        self.quantile(p).map(|q| q.value).filter(|v| v.is_finite())
     }
 }
 
-/// Sensitivity of a metric to one tolerance.
-#[derive(Debug, Clone, Deserialize)]
-pub struct InputSensitivity {
-    /// Tolerance path.
-    pub parameter: String,
-    /// Spearman rank correlation.
-    pub spearman: Option<f64>,
-    /// Standardised regression coefficient.
-    pub src: Option<f64>,
-    /// Share of explained variance, %.
-    pub contribution_pct: Option<f64>,
-}
+impl CriterionSpeed {
+    /// Point estimate, where finite.
+    pub fn estimate(&self) -> Option<f64> {
+        Some(self.judgement.estimate).filter(|v| v.is_finite())
+    }
 
-/// Sensitivity of one metric.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Sensitivity {
-    /// R² of the linear model.
-    pub r_squared: Option<f64>,
-    /// Per tolerance.
-    pub inputs: Vec<InputSensitivity>,
-}
+    /// One-sided lower bound.
+    pub fn bound_low(&self) -> Option<f64> {
+        self.judgement.bound_low
+    }
 
-/// Everything at one speed.
-#[derive(Debug, Clone, Deserialize)]
-pub struct SpeedStats {
-    /// Camshaft speed, rpm.
-    pub camshaft_rpm: f64,
-    /// Engine speed, rpm.
-    pub engine_rpm: f64,
-    /// Step, s.
-    pub step_s: f64,
-    /// Steps per revolution.
-    pub steps_per_revolution: usize,
-    /// Ok variants.
-    pub n_ok: usize,
-    /// Diverged variants.
-    pub n_diverged: usize,
-    /// Variants that could not be set up.
-    pub n_failed: usize,
-    /// Per metric.
-    pub metrics: BTreeMap<String, MetricStats>,
-    /// Per metric.
-    #[serde(default)]
-    pub sensitivity: BTreeMap<String, Sensitivity>,
-    /// Per metric, with `[sensitivity] method = "sobol"`.
-    #[serde(default)]
-    pub sobol: BTreeMap<String, SobolStats>,
-}
+    /// One-sided upper bound.
+    pub fn bound_high(&self) -> Option<f64> {
+        self.judgement.bound_high
+    }
 
-/// Sobol indices of one metric (`analysis::MetricSobol`).
-#[derive(Debug, Clone, Deserialize)]
-pub struct SobolStats {
-    /// Tolerance paths, in the order of `inputs`.
-    pub parameters: Vec<String>,
-    /// Design rows used.
-    pub rows: usize,
-    /// Confidence of the intervals.
-    pub confidence: f64,
-    /// Per tolerance.
-    pub inputs: Vec<SobolInput>,
-}
-
-/// One tolerance's Sobol indices.
-#[derive(Debug, Clone, Deserialize)]
-pub struct SobolInput {
-    /// First-order index.
-    pub first_order: Option<f64>,
-    /// Its bootstrap interval.
-    pub first_order_interval: (Option<f64>, Option<f64>),
-    /// Total index.
-    pub total: Option<f64>,
-    /// Its bootstrap interval.
-    pub total_interval: (Option<f64>, Option<f64>),
+    /// The verdict at this speed.
+    pub fn verdict(&self) -> Verdict {
+        self.judgement.verdict
+    }
 }
 
 impl SobolStats {
-    /// Rows `(parameter, S1, S1 interval, ST, ST interval)`, largest total first.
-    pub fn rows_by_total(&self) -> Vec<(&str, &SobolInput)> {
-        let mut v: Vec<(&str, &SobolInput)> = self
+    /// Rows `(parameter, indices)`, largest total first.
+    pub fn rows_by_total(&self) -> Vec<(&str, &crate::stats::SobolIndex)> {
+        let mut v: Vec<(&str, &crate::stats::SobolIndex)> = self
             .parameters
             .iter()
             .map(String::as_str)
-            .zip(&self.inputs)
+            .zip(&self.indices.inputs)
             .collect();
         v.sort_by(|a, b| {
-            b.1.total
-                .unwrap_or(f64::NEG_INFINITY)
-                .total_cmp(&a.1.total.unwrap_or(f64::NEG_INFINITY))
+            let t = |x: f64| if x.is_finite() { x } else { f64::NEG_INFINITY };
+            t(b.1.total).total_cmp(&t(a.1.total))
         });
         v
     }
 }
 
-/// What a criterion judges.
-#[derive(Debug, Clone, Deserialize)]
-pub struct Target {
-    /// `probability` or `quantile`.
-    pub kind: String,
-    /// Event metric (probability criteria).
-    pub event: Option<String>,
-    /// Metric (quantile criteria).
-    pub metric: Option<String>,
-    /// Quantile level (quantile criteria).
-    pub quantile: Option<f64>,
+/// A finite number, else None (what a table shows as "—").
+pub fn fin(x: f64) -> Option<f64> {
+    Some(x).filter(|v| v.is_finite())
 }
 
-impl Target {
-    /// The metric column judged.
-    pub fn metric_name(&self) -> &str {
-        self.event
-            .as_deref()
-            .or(self.metric.as_deref())
-            .unwrap_or("")
+/// The judged metric of a criterion and whether it is a probability.
+pub fn judged_metric(c: &CriterionInfo) -> (&str, bool) {
+    match &c.criterion.target {
+        CriterionTarget::Probability { event } => (event, true),
+        CriterionTarget::Quantile { metric, .. } => (metric, false),
     }
-}
-
-/// One criterion at one speed.
-#[derive(Debug, Clone, Deserialize)]
-pub struct CriterionSpeed {
-    /// Camshaft speed, rpm.
-    pub camshaft_rpm: f64,
-    /// `PASS`, `FAIL`, `INCONCLUSIVE`.
-    pub verdict: String,
-    /// Point estimate.
-    pub estimate: Option<f64>,
-    /// One-sided lower bound.
-    pub bound_low: Option<f64>,
-    /// One-sided upper bound.
-    pub bound_high: Option<f64>,
-    /// Limit.
-    pub limit: f64,
-    /// Confidence.
-    pub confidence: f64,
-    /// Samples likely needed to decide.
-    pub samples_needed: Option<u64>,
-    /// Variants excluded (diverged or failed).
-    #[serde(default)]
-    pub excluded: usize,
-    /// Ok variants without a value of the judged metric (its event did not happen),
-    /// judged as failing.
-    #[serde(default)]
-    pub not_observed: usize,
-    /// Why the bounds' verdict became INCONCLUSIVE (discretisation error); absent otherwise.
-    #[serde(default)]
-    pub reason: Option<String>,
-}
-
-/// A criterion and its verdict.
-#[derive(Debug, Clone, Deserialize)]
-pub struct CriterionInfo {
-    /// Title.
-    pub name: String,
-    /// Target.
-    pub target: Target,
-    /// Limit.
-    pub limit: f64,
-    /// True: must stay below.
-    pub below: bool,
-    /// Confidence.
-    pub confidence: f64,
-    /// Speeds it applies to (empty: all).
-    #[serde(default)]
-    pub speeds_camshaft_rpm: Vec<f64>,
-    /// Overall verdict.
-    pub verdict: String,
-    /// The deciding speed.
-    pub worst_camshaft_rpm: Option<f64>,
-    /// Samples likely needed.
-    pub samples_needed: Option<u64>,
-    /// Per speed.
-    pub speeds: Vec<CriterionSpeed>,
-    /// Why the bounds' verdict became INCONCLUSIVE (discretisation error); absent otherwise.
-    #[serde(default)]
-    pub reason: Option<String>,
 }
 
 impl CriterionInfo {
     /// The judgement at the deciding speed (else the first).
     pub fn deciding(&self) -> Option<&CriterionSpeed> {
-        self.worst_camshaft_rpm
+        Some(self.worst_camshaft_rpm)
+            .filter(|w| w.is_finite())
             .and_then(|w| {
                 self.speeds
                     .iter()
@@ -342,74 +127,38 @@ impl CriterionInfo {
             })
             .or_else(|| self.speeds.first())
     }
+
+    /// The judged metric's name.
+    pub fn metric_name(&self) -> &str {
+        judged_metric(self).0
+    }
+
+    /// True for a probability criterion.
+    pub fn is_probability(&self) -> bool {
+        judged_metric(self).1
+    }
+
+    /// The quantile level of a quantile criterion.
+    pub fn quantile_level(&self) -> Option<f64> {
+        match self.criterion.target {
+            CriterionTarget::Quantile { quantile, .. } => Some(quantile),
+            CriterionTarget::Probability { .. } => None,
+        }
+    }
 }
 
-/// `summary.json`.
-#[derive(Debug, Clone, Deserialize)]
-pub struct SummaryFile {
-    /// Format number.
-    pub format: u32,
-    /// valvetol version that wrote it.
-    pub valvetol_version: String,
-    /// Study name.
-    pub study_name: String,
-    /// Study file.
-    pub study_file: String,
-    /// Command line as invoked.
-    pub command: String,
-    /// When the run finished (UTC, ISO 8601); absent in folders written before it existed.
-    #[serde(default)]
-    pub finished_at_utc: Option<String>,
-    /// `cpu` or `gpu`.
-    pub backend: String,
-    /// Device in words.
-    pub device: String,
-    /// Samples.
-    pub samples: u64,
-    /// Seed.
-    pub seed: u64,
-    /// Integration wall time, s.
-    pub run_time_s: Option<f64>,
-    /// What went wrong during the run and was recovered from (GPU retries, CPU
-    /// fall-back); absent in folders written before it existed.
-    #[serde(default)]
-    pub warnings: Vec<String>,
-    /// Integration settings.
-    pub integration: IntegrationInfo,
-    /// Model.
-    pub model: ModelInfo,
-    /// Scattered parameters.
-    pub tolerances: Vec<ToleranceInfo>,
-    /// Metric columns.
-    pub metrics: Vec<MetricInfo>,
-    /// Per speed.
-    pub speeds: Vec<SpeedStats>,
-    /// Criteria.
-    pub criteria: Vec<CriterionInfo>,
-    /// `PASS`, `FAIL`, `INCONCLUSIVE`.
-    pub overall_verdict: String,
-    /// With `samples = "auto"`: the rounds run (`crate::rounds::Rounds`).
-    #[serde(default)]
-    pub sampling_rounds: Option<serde_json::Value>,
-    /// The sampling plan (`crate::sampling::Sampler::describe`); absent in folders
-    /// written before it existed.
-    #[serde(default)]
-    pub sampling: Option<serde_json::Value>,
-    /// A merged run's shards (`crate::merge`).
-    #[serde(default)]
-    pub shards: Option<Vec<serde_json::Value>>,
-    /// The jump speed across the speeds (`crate::jump::JumpSummary` as JSON); absent in
-    /// folders written before it existed.
-    #[serde(default)]
-    pub jump_speed: Option<serde_json::Value>,
-    /// The run's own discretisation error (`crate::discretisation::Discretisation` as
-    /// JSON); absent in folders written before it existed.
-    #[serde(default)]
-    pub discretisation: Option<serde_json::Value>,
-    /// Every key the study left out that took a default (`crate::defaults`); empty in
-    /// folders written before it existed.
-    #[serde(default)]
-    pub defaults_in_force: Vec<crate::defaults::DefaultInForce>,
+/// A verdict as written (`PASS`, `FAIL`, `INCONCLUSIVE`).
+pub fn verdict_word(v: Verdict) -> &'static str {
+    match v {
+        Verdict::Pass => "PASS",
+        Verdict::Fail => "FAIL",
+        Verdict::Inconclusive => "INCONCLUSIVE",
+    }
+}
+
+/// True for an event metric.
+pub fn is_event(m: &MetricInfo) -> bool {
+    m.kind == MetricKind::Event
 }
 
 impl SummaryFile {
@@ -458,9 +207,7 @@ impl SummaryFile {
         }
         (!parts.is_empty()).then(|| parts.join("; "))
     }
-}
 
-impl SummaryFile {
     /// The metric definition by name.
     pub fn metric(&self, name: &str) -> Option<&MetricInfo> {
         self.metrics.iter().find(|m| m.name == name)

@@ -14,8 +14,13 @@ use std::fmt::Write as _;
 use super::charts::{
     self, colour, Histogram, Line, LinePlot, Mark, OrderSeries, ProbabilityPoint, TornadoBar,
 };
-use super::data::{CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile, TraceEntry};
+use super::data::{
+    fin, verdict_word, CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile, TraceEntry,
+};
 use super::traces::{history_charts, rpm_label, Train};
+use crate::analysis::remedy::{ActionKind, Remedy};
+use crate::metrics::MetricKind;
+use crate::stats::Verdict;
 
 /// Escapes text for HTML element content and attribute values.
 pub fn esc(s: &str) -> String {
@@ -83,20 +88,111 @@ fn span(x: Option<f64>) -> String {
 }
 
 /// CSS class of a verdict.
-pub fn verdict_class(v: &str) -> &'static str {
+pub fn verdict_class(v: Verdict) -> &'static str {
     match v {
-        "PASS" => "pass",
-        "FAIL" => "fail",
-        _ => "inconclusive",
+        Verdict::Pass => "pass",
+        Verdict::Fail => "fail",
+        Verdict::Inconclusive => "inconclusive",
     }
 }
 
-fn badge(v: &str) -> String {
+fn badge(v: Verdict) -> String {
     format!(
         "<span class=\"verdict {}\">{}</span>",
         verdict_class(v),
-        esc(v)
+        verdict_word(v)
     )
+}
+
+/// A speed in both conventions, labelled: `3000 rpm camshaft (6000 rpm engine)`.
+pub fn both_speeds(camshaft_rpm: f64) -> String {
+    if camshaft_rpm.is_finite() {
+        format!(
+            "{} rpm camshaft ({} rpm engine)",
+            rpm_label(camshaft_rpm),
+            rpm_label(2.0 * camshaft_rpm)
+        )
+    } else {
+        "—".into()
+    }
+}
+
+/// One line of a remedy, in words, with the `--set` arguments that write it.
+#[derive(Debug, Clone)]
+pub struct RemedyLine {
+    /// The change and its predicted effect.
+    pub text: String,
+    /// `section.key.field=value` arguments for `valvetol run … --set`.
+    pub set: Vec<String>,
+    /// True when the change is predicted to pass.
+    pub passes: bool,
+}
+
+/// A remedy's changes in words (shared by the HTML and the Markdown report).
+pub fn remedy_lines(r: &Remedy) -> Vec<RemedyLine> {
+    if r.samples_only {
+        return vec![RemedyLine {
+            text: format!(
+                "No tolerance change needed yet: run more samples{}",
+                r.samples_needed
+                    .map_or(String::new(), |n| format!(" (≈ {n} estimated to decide)"))
+            ),
+            set: Vec::new(),
+            passes: false,
+        }];
+    }
+    r.actions
+        .iter()
+        .map(|a| {
+            let what = match a.kind {
+                ActionKind::Tighten if a.passes => format!(
+                    "Tighten {} to {} % of its spread: {}",
+                    a.parameter,
+                    num_sig(a.spread_factor.map(|k| 100.0 * k), 2),
+                    a.proposed
+                ),
+                ActionKind::Tighten => format!(
+                    "Tightening {} alone cannot pass (even with no spread at all the predicted estimate is {})",
+                    a.parameter,
+                    num(fin(a.predicted_estimate))
+                ),
+                ActionKind::MoveNominal if a.passes => format!(
+                    "Move the nominal of {} by {} {} (from {} to {}): {}",
+                    a.parameter,
+                    num_sig(a.shift, 3),
+                    a.unit,
+                    num(Some(a.nominal)),
+                    num(a.shift.map(|d| a.nominal + d)),
+                    a.proposed
+                ),
+                ActionKind::MoveNominal => format!(
+                    "Moving the nominal of {} by up to {} {} does not pass",
+                    a.parameter,
+                    num_sig(a.shift, 3),
+                    a.unit
+                ),
+            };
+            let effect = if a.passes {
+                format!(
+                    " — predicted estimate {}, deciding bound {}{}",
+                    num(fin(a.predicted_estimate)),
+                    num(a.predicted_bound),
+                    if a.extrapolated {
+                        "; beyond the sampled range, so extrapolated"
+                    } else {
+                        ""
+                    }
+                )
+            } else {
+                String::new()
+            };
+            RemedyLine {
+                text: format!("{what}{effect}"),
+                set: if a.passes { a.set.clone() } else { Vec::new() },
+                passes: a.passes,
+            }
+        })
+        .collect()
 }
 
 fn same_rpm(a: f64, b: f64) -> bool {
@@ -110,8 +206,8 @@ fn same_rpm(a: f64, b: f64) -> bool {
 pub fn key_metrics(s: &SummaryFile) -> Vec<String> {
     let mut v: Vec<String> = Vec::new();
     for c in &s.criteria {
-        if c.target.kind == "quantile" {
-            let m = c.target.metric_name().to_string();
+        if !c.is_probability() {
+            let m = c.metric_name().to_string();
             if s.metric(&m).is_some() && !v.contains(&m) {
                 v.push(m);
             }
@@ -132,7 +228,7 @@ pub fn key_metrics(s: &SummaryFile) -> Vec<String> {
         if v.len() >= 8 {
             break;
         }
-        if s.metric(&m).is_some_and(|d| d.kind != "event") && !v.contains(&m) {
+        if s.metric(&m).is_some_and(|d| d.kind != MetricKind::Event) && !v.contains(&m) {
             v.push(m);
         }
     }
@@ -143,7 +239,7 @@ pub fn key_metrics(s: &SummaryFile) -> Vec<String> {
 pub fn event_metrics(s: &SummaryFile) -> Vec<String> {
     s.metrics
         .iter()
-        .filter(|m| m.kind == "event")
+        .filter(|m| m.kind == MetricKind::Event)
         .map(|m| m.name.clone())
         .collect()
 }
@@ -155,17 +251,14 @@ fn low_is_bad(s: &SummaryFile, metric: &str) -> bool {
         || metric.ends_with("safety_factor")
         || s.criteria
             .iter()
-            .any(|c| c.target.metric_name() == metric && !c.below)
+            .any(|c| c.metric_name() == metric && !c.criterion.below)
 }
 
-fn judged_quantity(c: &CriterionInfo) -> String {
-    match c.target.kind.as_str() {
-        "probability" => format!("P({})", c.target.metric_name()),
-        _ => format!(
-            "{} of {}",
-            plevel(c.target.quantile.unwrap_or(f64::NAN)),
-            c.target.metric_name()
-        ),
+/// What a criterion judges, in words: `P(cam_contact_loss)`, `P99.865 of …`.
+pub fn judged_quantity(c: &CriterionInfo) -> String {
+    match c.quantile_level() {
+        None => format!("P({})", c.metric_name()),
+        Some(q) => format!("{} of {}", plevel(q), c.metric_name()),
     }
 }
 
@@ -180,10 +273,10 @@ fn wbr(s: &str) -> String {
 }
 
 fn unit_of(s: &SummaryFile, c: &CriterionInfo) -> String {
-    if c.target.kind == "probability" {
+    if c.is_probability() {
         return String::new();
     }
-    s.metric(c.target.metric_name())
+    s.metric(c.metric_name())
         .map(|m| m.unit.clone())
         .filter(|u| u != "-")
         .unwrap_or_default()
@@ -235,13 +328,32 @@ td.decides { font-weight:700; }
 th.crit, td.crit { min-width:16em; }
 nav.toc { font-size:13px; margin:6px 0 0; }
 nav.toc a { color:#1d4f91; margin-right:12px; text-decoration:none; }
+.cards { display:grid; grid-template-columns: minmax(0, 1fr); gap:12px; margin:10px 0; }
+article.card { border:1px solid var(--line); border-left:6px solid; border-radius:4px; padding:8px 12px 10px; break-inside:avoid; page-break-inside:avoid; }
+article.card.pass { border-left-color:var(--pass); } article.card.fail { border-left-color:var(--fail); } article.card.inconclusive { border-left-color:var(--inc); }
+article.card h3 { margin:2px 0 6px; display:flex; gap:10px; align-items:baseline; flex-wrap:wrap; }
+.card-body { display:grid; grid-template-columns: minmax(0, 1.15fr) minmax(0, 1fr); gap:12px; }
+.card-body figure { margin:0; }
+table.facts { margin:0 0 6px; width:100%; }
+table.facts th { width:42%; font-weight:600; background:#f6f7f9; }
+.cause { background:#fbfbfc; border:1px solid var(--line); padding:6px 10px; margin:6px 0 0; }
+.cause h4 { margin:0 0 4px; font-size:13.5px; }
+.cause ul { margin:2px 0 4px 18px; padding:0; }
+.cause li.nopass { color:var(--muted); }
+details.fold { border-top:1px solid var(--line); margin:4px 0; }
+details.fold > summary { cursor:pointer; list-style:none; padding:6px 0; }
+details.fold > summary::-webkit-details-marker { display:none; }
+details.fold > summary h2 { display:inline; border:none; font-size:16px; margin:0; }
+details.fold > summary::before { content:"▸ "; color:var(--muted); }
+details.fold[open] > summary::before { content:"▾ "; }
 @page { size: A4; margin: 12mm 11mm; }
 @media print {
   body { background:#fff; font-size:10pt; }
   main { max-width:none; padding:0; }
   nav.toc { display:none; }
-  section { break-before:page; page-break-before:always; }
-  section#header, section#verdicts { break-before:auto; page-break-before:auto; }
+  section { break-before:auto; page-break-before:auto; }
+  details.fold:not([open]) { display:none; }
+  .card-body { grid-template-columns: minmax(0, 1fr) minmax(0, 1fr); }
   h2, h3 { break-after:avoid; page-break-after:avoid; }
   tr, figure, .overall { break-inside:avoid; page-break-inside:avoid; }
   thead { display:table-header-group; }
@@ -258,9 +370,13 @@ struct Page<'a> {
     s: &'a SummaryFile,
     key: Vec<String>,
     html: String,
+    /// Sections written, for the contents line: (id, title).
+    toc: Vec<(String, String)>,
 }
 
-/// Renders `report.html`.
+/// Renders `report.html`: the decision first (the verdict and one card per criterion),
+/// then every other part folded (`<details>`), listed in a contents line that names only
+/// the parts the page has.
 ///
 /// # Errors
 /// A chart that cannot be drawn.
@@ -270,6 +386,7 @@ pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
         s: &f.summary,
         key: key_metrics(&f.summary),
         html: String::with_capacity(1 << 20),
+        toc: Vec::new(),
     };
     let s = p.s;
     let _ = write!(
@@ -277,10 +394,12 @@ pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
          <title>{} — {} — valvetol sign-off report</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
-        esc(&s.overall_verdict),
+        verdict_word(s.overall_verdict),
         esc(&s.study_name)
     );
-    p.header(rendered_utc);
+    p.header();
+    p.decision()?;
+    p.run_details(rendered_utc);
     p.verdicts();
     p.tolerances();
     p.distributions()?;
@@ -293,18 +412,31 @@ pub fn render(f: &RunFolder, rendered_utc: &str) -> anyhow::Result<String> {
     p.spectrum()?;
     p.method();
     p.html.push_str("</main>\n</body>\n</html>\n");
-    Ok(p.html)
+    let links: String = p
+        .toc
+        .iter()
+        .map(|(id, t)| format!("<a href=\"#{id}\">{}</a>", esc(t)))
+        .collect();
+    let html = p.html.replacen(
+        TOC_PLACEHOLDER,
+        &format!("<nav class=\"toc\">{links}</nav>\n"),
+        1,
+    );
+    Ok(html)
 }
+
+/// Where the contents line goes, once the sections are known.
+const TOC_PLACEHOLDER: &str = "<!--toc-->";
 
 /// Dashed limit lines of the criteria of `kind` (`quantile`, `probability`) on `metric`,
 /// for a chart against speed (every speed the criterion applies to shares the line).
 fn limit_marks(s: &SummaryFile, kind: &str, metric: &str) -> Vec<Mark> {
     s.criteria
         .iter()
-        .filter(|c| c.target.kind == kind && c.target.metric_name() == metric)
+        .filter(|c| c.is_probability() == (kind == "probability") && c.metric_name() == metric)
         .map(|c| Mark {
-            at: c.limit,
-            label: format!("limit {}", charts::tick(c.limit)),
+            at: c.criterion.limit,
+            label: format!("limit {}", charts::tick(c.criterion.limit)),
             colour: colour::LIMIT,
             dashed: true,
         })
@@ -327,61 +459,134 @@ fn slug(s: &str) -> String {
 }
 
 impl Page<'_> {
+    /// A folded section: its title is the `<summary>`, its body opens on a click.
     fn section(&mut self, id: &str, title: &str, charts: usize, body: &str) {
-        let h2 = if title.is_empty() {
-            String::new()
-        } else {
-            format!("<h2>{}</h2>\n", esc(title))
-        };
         let _ = write!(
             self.html,
-            "<section id=\"{id}\" data-charts=\"{charts}\">\n{h2}{body}</section>\n"
+            "<section id=\"{id}\" data-charts=\"{charts}\">\n<details class=\"fold\"><summary><h2>{}</h2></summary>\n{body}</details></section>\n",
+            esc(title)
         );
+        self.toc.push((id.to_string(), title.to_string()));
     }
 
     fn speed(&self, rpm: f64) -> Option<&SpeedStats> {
         self.s.speeds.iter().find(|x| same_rpm(x.camshaft_rpm, rpm))
     }
 
-    fn header(&mut self, rendered_utc: &str) {
+    /// The title, the overall verdict, what was run in one line, and the run's warnings.
+    fn header(&mut self) {
         let s = self.s;
-        let f = self.f;
         let mut b = String::new();
         let _ = writeln!(
             b,
             "<h1>Valve-train tolerance sign-off: {}</h1>",
             esc(&s.study_name)
         );
-        let v = &s.overall_verdict;
+        let v = s.overall_verdict;
         let n_crit = s.criteria.len();
-        let count = |w: &str| s.criteria.iter().filter(|c| c.verdict == w).count();
+        let count = |w: Verdict| s.criteria.iter().filter(|c| c.verdict == w).count();
         let _ = writeln!(
             b,
             "<div class=\"overall {}\" id=\"overall\" data-verdict=\"{}\"><span>Overall verdict</span><span class=\"word\">{}</span>\
              <span>{} criteria: {} PASS, {} FAIL, {} INCONCLUSIVE{}</span></div>",
             verdict_class(v),
-            esc(v),
-            esc(v),
+            verdict_word(v),
+            verdict_word(v),
             n_crit,
-            count("PASS"),
-            count("FAIL"),
-            count("INCONCLUSIVE"),
+            count(Verdict::Pass),
+            count(Verdict::Fail),
+            count(Verdict::Inconclusive),
             if n_crit == 0 {
                 " — the study has no criteria, so nothing was judged"
             } else {
                 ""
             }
         );
+        let speeds: Vec<String> = s.speeds.iter().map(|x| rpm_label(x.camshaft_rpm)).collect();
+        let _ = writeln!(
+            b,
+            "<p class=\"muted\" id=\"run-line\"><code>{}</code> · {} variants · seed {} · {} on {} · camshaft {} rpm (engine = 2 × camshaft) · valvetol {}</p>",
+            esc(&s.study_file),
+            s.samples,
+            s.seed,
+            esc(&s.backend),
+            esc(&s.device),
+            esc(&speeds.join(", ")),
+            esc(&s.valvetol_version)
+        );
+        b.push_str(TOC_PLACEHOLDER);
+        if !s.warnings.is_empty() {
+            let items: String = s
+                .warnings
+                .iter()
+                .map(|w| format!("<li>{}</li>", esc(w)))
+                .collect();
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\" id=\"run-warnings\"><b>Run warnings.</b> The run recovered from these failures; \
+                 results computed after a fall-back come from the f64 CPU reference.<ul>{items}</ul></div>"
+            );
+        }
+        let excluded: Vec<String> = s
+            .speeds
+            .iter()
+            .filter(|x| x.n_diverged + x.n_failed > 0)
+            .map(|x| {
+                format!(
+                    "{}: {} diverged, {} could not be set up",
+                    both_speeds(x.camshaft_rpm),
+                    x.n_diverged,
+                    x.n_failed
+                )
+            })
+            .collect();
+        if !excluded.is_empty() {
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\"><b>Excluded variants.</b> {}. They are left out of every statistic; \
+                 a criterion whose verdict would change if all of them had failed is reported INCONCLUSIVE.</div>",
+                esc(&excluded.join("; "))
+            );
+        }
+        let unobserved: Vec<String> = s
+            .criteria
+            .iter()
+            .flat_map(|c| {
+                c.speeds
+                    .iter()
+                    .filter(|x| x.not_observed > 0)
+                    .map(move |x| {
+                        format!(
+                            "{} at {}: {} variant(s)",
+                            c.criterion.name,
+                            both_speeds(x.camshaft_rpm),
+                            x.not_observed
+                        )
+                    })
+            })
+            .collect();
+        if !unobserved.is_empty() {
+            let _ = writeln!(
+                b,
+                "<div class=\"warn\" id=\"not-observed\"><b>Not observed.</b> {}. In these variants the judged \
+                 metric's event did not happen (a valve that never returned to its seat has no seating velocity): \
+                 they are judged as failing, never as passing. See <code>status_detail</code> in variants.csv.</div>",
+                esc(&unobserved.join("; "))
+            );
+        }
+        let _ = write!(self.html, "<section id=\"header\" data-charts=\"0\">\n{b}</section>\n");
+    }
+
+    /// The run's particulars (folded): files, versions, times, the command and how to
+    /// reproduce it.
+    fn run_details(&mut self, rendered_utc: &str) {
+        let s = self.s;
+        let f = self.f;
+        let mut b = String::new();
         let speeds: Vec<String> = s
             .speeds
             .iter()
-            .map(|x| {
-                format!(
-                    "{} ({} engine)",
-                    rpm_label(x.camshaft_rpm),
-                    rpm_label(x.engine_rpm)
-                )
-            })
+            .map(|x| both_speeds(x.camshaft_rpm))
             .collect();
         let finished = s
             .finished_at_utc
@@ -442,7 +647,7 @@ impl Page<'_> {
             "Seed",
             format!("<span data-v=\"{}\">{}</span>", s.seed, s.seed),
         );
-        row("Camshaft speeds (rpm)", esc(&speeds.join(", ")));
+        row("Speeds", esc(&speeds.join(", ")));
         row(
             "Revolutions",
             format!(
@@ -467,73 +672,277 @@ impl Page<'_> {
             ),
         );
         b.push_str("</dl>\n");
-        b.push_str(
-            "<nav class=\"toc\"><a href=\"#verdicts\">Verdicts</a><a href=\"#tolerances\">Tolerances</a>\
-             <a href=\"#distributions\">Distributions</a><a href=\"#quantiles\">Quantile tables</a>\
-             <a href=\"#against-speed\">Against speed</a><a href=\"#probabilities\">Event probabilities</a><a href=\"#jump-speed\">Jump speed</a><a href=\"#sensitivity\">Sensitivity</a>\
-             <a href=\"#time-histories\">Time histories</a><a href=\"#spectrum\">Order spectrum</a>\
-             <a href=\"#method\">Method</a></nav>\n",
+        self.section("run", "Run", 0, &b);
+    }
+
+    /// The decision: one card per criterion, in the study's order.
+    fn decision(&mut self) -> anyhow::Result<()> {
+        let s = self.s;
+        let mut b = String::new();
+        let mut n = 0;
+        if s.criteria.is_empty() {
+            b.push_str("<p>The study defines no criteria (<code>[[criteria]]</code>): nothing was judged, so the overall verdict is INCONCLUSIVE.</p>\n");
+        }
+        b.push_str("<div class=\"cards\">\n");
+        for (i, c) in s.criteria.iter().enumerate() {
+            let (card, charts) = self.card(i, c)?;
+            b.push_str(&card);
+            n += charts;
+        }
+        b.push_str("</div>\n");
+        let _ = write!(
+            self.html,
+            "<section id=\"decision\" data-charts=\"{n}\">\n<h2>Decision</h2>\n{b}</section>\n"
         );
-        let excluded: Vec<String> = s
-            .speeds
-            .iter()
-            .filter(|x| x.n_diverged + x.n_failed > 0)
-            .map(|x| {
-                format!(
-                    "{} rpm: {} diverged, {} could not be set up",
-                    rpm_label(x.camshaft_rpm),
-                    x.n_diverged,
-                    x.n_failed
-                )
-            })
-            .collect();
-        if !s.warnings.is_empty() {
-            let items: String = s
-                .warnings
+        self.toc.insert(0, ("decision".into(), "Decision".into()));
+        Ok(())
+    }
+
+    /// One criterion's card: the judged distribution (or probability against speed) with
+    /// the limit to scale, the numbers that decide, the drivers and what to change.
+    fn card(&self, i: usize, c: &CriterionInfo) -> anyhow::Result<(String, usize)> {
+        let s = self.s;
+        let mut b = String::new();
+        let d = c.deciding();
+        let unit = unit_of(s, c);
+        let metric = c.metric_name().to_string();
+        let rpm = d.map_or(f64::NAN, |x| x.camshaft_rpm);
+        let _ = writeln!(
+            b,
+            "<article class=\"card {}\" id=\"card-{}\" data-criterion=\"{}\" data-verdict=\"{}\" data-metric=\"{}\">\
+             <h3><span>{}. {}</span>{}<span class=\"muted\"><code>{}</code> {} {} {} at {} % confidence</span></h3>",
+            verdict_class(c.verdict),
+            i + 1,
+            esc(&c.criterion.name),
+            verdict_word(c.verdict),
+            esc(&metric),
+            i + 1,
+            esc(&c.criterion.name),
+            badge(c.verdict),
+            wbr(&judged_quantity(c)),
+            if c.criterion.below { "below" } else { "above" },
+            charts::tick(c.criterion.limit),
+            esc(&unit),
+            charts::tick(c.criterion.confidence * 100.0)
+        );
+        b.push_str("<div class=\"card-body\">\n");
+        // The chart.
+        let mut charts_n = 0;
+        let limit_mark = Mark {
+            at: c.criterion.limit,
+            label: format!("limit {} {}", charts::tick(c.criterion.limit), unit),
+            colour: colour::LIMIT,
+            dashed: false,
+        };
+        let chart = if c.is_probability() {
+            let points: Vec<ProbabilityPoint> = c
+                .speeds
                 .iter()
-                .map(|w| format!("<li>{}</li>", esc(w)))
-                .collect();
-            let _ = writeln!(
-                b,
-                "<div class=\"warn\" id=\"run-warnings\"><b>Run warnings.</b> The run recovered from these failures; \
-                 results computed after a fall-back come from the f64 CPU reference.<ul>{items}</ul></div>"
-            );
-        }
-        if !excluded.is_empty() {
-            let _ = writeln!(
-                b,
-                "<div class=\"warn\"><b>Excluded variants.</b> {}. They are left out of every statistic; \
-                 a criterion whose verdict would change if all of them had failed is reported INCONCLUSIVE.</div>",
-                esc(&excluded.join("; "))
-            );
-        }
-        let unobserved: Vec<String> = s
-            .criteria
-            .iter()
-            .flat_map(|c| {
-                c.speeds
-                    .iter()
-                    .filter(|x| x.not_observed > 0)
-                    .map(move |x| {
-                        format!(
-                            "{} at {} rpm: {} variant(s)",
-                            c.name,
-                            rpm_label(x.camshaft_rpm),
-                            x.not_observed
-                        )
+                .filter_map(|x| {
+                    let pr = self.speed(x.camshaft_rpm)?.metrics.get(&metric)?.probability.as_ref()?;
+                    Some(ProbabilityPoint {
+                        rpm: x.camshaft_rpm,
+                        estimate: pr.estimate,
+                        low: fin(pr.ci_low).unwrap_or(0.0),
+                        high: fin(pr.ci_high).unwrap_or(1.0),
                     })
-            })
-            .collect();
-        if !unobserved.is_empty() {
-            let _ = writeln!(
+                })
+                .collect();
+            (!points.is_empty())
+                .then(|| {
+                    charts::probability_plot(
+                        &format!("P({metric}) against speed"),
+                        &points,
+                        &[Mark {
+                            dashed: true,
+                            ..limit_mark.clone()
+                        }],
+                        "95 % Clopper–Pearson interval",
+                        (520, 280),
+                    )
+                })
+                .transpose()?
+        } else {
+            let values = self.f.variants.ok_values(&metric, rpm);
+            let mut marks = vec![limit_mark.clone()];
+            if let Some(e) = d.and_then(|x| x.estimate()) {
+                marks.push(Mark {
+                    at: e,
+                    label: format!("{} {}", plevel(c.quantile_level().unwrap_or(f64::NAN)), charts::tick(e)),
+                    colour: colour::TAIL,
+                    dashed: true,
+                });
+            }
+            let bound = d.and_then(|x| if c.criterion.below { x.bound_high() } else { x.bound_low() });
+            if let Some(bd) = bound {
+                marks.push(Mark {
+                    at: bd,
+                    label: format!("bound {}", charts::tick(bd)),
+                    colour: colour::MIN_MARGIN,
+                    dashed: true,
+                });
+            }
+            (!values.is_empty())
+                .then(|| {
+                    charts::histogram(&Histogram {
+                        title: format!("{metric} at {}", both_speeds(rpm)),
+                        x_desc: format!("{metric} ({})", if unit.is_empty() { "-" } else { &unit }),
+                        values,
+                        marks,
+                        size: (520, 280),
+                        to_scale: true,
+                    })
+                })
+                .transpose()?
+        };
+        match chart {
+            Some(svg) => {
+                b.push_str(&figure(
+                    &format!("card-chart-{}", i + 1),
+                    &svg,
+                    &format!("judged distribution of {}", c.criterion.name),
+                    &if c.is_probability() {
+                        "Event probability at each speed the criterion covers, with its two-sided 95 % interval; dashed: the limit.".to_string()
+                    } else {
+                        format!(
+                            "Ok variants at the deciding speed; the limit (red) and the estimate and deciding bound are drawn to scale ({} values).",
+                            self.f.variants.ok_values(&metric, rpm).len()
+                        )
+                    },
+                ));
+                charts_n += 1;
+            }
+            None => b.push_str("<p class=\"muted\">No ok variant has a value of the judged metric.</p>"),
+        }
+        // The numbers.
+        b.push_str("<div><table class=\"facts\">\n");
+        let mut fact = |k: &str, v: String| {
+            let _ = writeln!(b, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
+        };
+        fact("Deciding speed", esc(&both_speeds(c.worst_camshaft_rpm)));
+        fact("Estimate", format!("{} {}", span(d.and_then(|x| x.estimate())), esc(&unit)));
+        let (bound, side) = match d {
+            Some(x) if c.criterion.below => (x.bound_high(), "upper"),
+            Some(x) => (x.bound_low(), "lower"),
+            None => (None, if c.criterion.below { "upper" } else { "lower" }),
+        };
+        fact(
+            &format!("Deciding bound ({side}, one-sided)"),
+            match bound {
+                Some(v) => format!(
+                    "<span class=\"n decides\" data-v=\"{v}\">{}</span> {} against the limit {} {}",
+                    num(Some(v)),
+                    esc(&unit),
+                    if c.criterion.below { "&lt;" } else { "&gt;" },
+                    charts::tick(c.criterion.limit)
+                ),
+                None => "does not exist: the sample is too small for this bound at this confidence".into(),
+            },
+        );
+        if let Some(x) = d {
+            if let Some(o) = &x.out_of_spec {
+                fact(
+                    "Out of spec",
+                    format!(
+                        "{} of {} = <span class=\"n\" data-v=\"{}\" id=\"oos-{}\">{}</span> [{}, {}] ({} % two-sided)",
+                        o.events,
+                        o.n,
+                        o.estimate,
+                        i + 1,
+                        num(fin(o.estimate)),
+                        num(fin(o.ci_low)),
+                        num(fin(o.ci_high)),
+                        charts::tick(o.confidence * 100.0)
+                    ),
+                );
+                fact(
+                    "Ppk",
+                    format!(
+                        "{} <span class=\"muted\">(performance index of the sample; normal assumption — the quantile bound above needs none)</span>",
+                        span(x.ppk)
+                    ),
+                );
+            }
+            if x.excluded > 0 || x.not_observed > 0 {
+                fact(
+                    "Excluded / not observed",
+                    format!("{} / {} (judged as failing)", x.excluded, x.not_observed),
+                );
+            }
+        }
+        let needed = match (c.verdict, c.samples_needed) {
+            (Verdict::Inconclusive, Some(n)) => format!(
+                "<span data-v=\"{n}\">≈ {n}</span> <span class=\"muted\">(the run has {})</span>",
+                s.samples
+            ),
+            (Verdict::Inconclusive, None) => match &c.reason {
+                Some(r) => format!("<span class=\"reason\">{}</span>", esc(r)),
+                None => "cannot be decided by sampling alone".into(),
+            },
+            _ => format!("decided with {}", s.samples),
+        };
+        fact("Samples needed", needed);
+        b.push_str("</table>\n");
+        // The drivers.
+        if !c.contributors.is_empty() {
+            let event = c.is_probability();
+            let _ = write!(
                 b,
-                "<div class=\"warn\" id=\"not-observed\"><b>Not observed.</b> {}. In these variants the judged \
-                 metric's event did not happen (a valve that never returned to its seat has no seating velocity): \
-                 they are judged as failing, never as passing. See <code>status_detail</code> in variants.csv.</div>",
-                esc(&unobserved.join("; "))
+                "<table class=\"dense drivers\"><thead><tr><th>Top contributors</th><th>SRC</th><th>Spearman</th><th>{}</th></tr></thead><tbody>",
+                if event { "log-odds / sd" } else { "share %" }
+            );
+            for t in c.contributors.iter().take(3) {
+                let _ = write!(
+                    b,
+                    "<tr><td><code>{}</code></td>{}{}{}</tr>",
+                    wbr(&t.parameter),
+                    td(t.src),
+                    td(t.spearman),
+                    if event {
+                        td(t.log_odds_per_sd)
+                    } else {
+                        td(fin(t.contribution_pct))
+                    }
+                );
+            }
+            b.push_str("</tbody></table>\n");
+        }
+        b.push_str("</div></div>\n");
+        if let Some(r) = &c.remedy {
+            let _ = write!(
+                b,
+                "<div class=\"cause\" id=\"remedy-{}\"><h4>What to change</h4><ul>",
+                i + 1
+            );
+            for l in remedy_lines(r) {
+                let cmd = if l.set.is_empty() {
+                    String::new()
+                } else {
+                    let args: Vec<String> =
+                        l.set.iter().map(|a| format!("--set {}", shell_quote(a))).collect();
+                    format!(
+                        "<pre class=\"cmd\">valvetol run {} {} --out {}</pre>",
+                        shell_quote(&s.study_file),
+                        args.join(" "),
+                        shell_quote(&format!("{}-changed", self.f.dir.display()))
+                    )
+                };
+                let _ = write!(
+                    b,
+                    "<li class=\"{}\">{}{cmd}</li>",
+                    if l.passes { "passes" } else { "nopass" },
+                    esc(&l.text)
+                );
+            }
+            let _ = write!(
+                b,
+                "</ul><p class=\"muted\">{}. Then <code>valvetol compare {} DIR-changed</code> shows the difference.</p></div>\n",
+                esc(&r.note),
+                esc(&shell_quote(&self.f.dir.display().to_string()))
             );
         }
-        self.section("header", "", 0, &b);
+        b.push_str("</article>\n");
+        Ok((b, charts_n))
     }
 
     fn verdicts(&mut self) {
@@ -544,7 +953,7 @@ impl Page<'_> {
         } else {
             b.push_str(
                 "<div class=\"scroll\"><table class=\"wide\" id=\"verdict-table\"><thead><tr><th>#</th><th class=\"crit\">Criterion</th><th>Judged</th>\
-                 <th>Deciding speed (rpm)</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Limit</th>\
+                 <th>Deciding speed</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Limit</th>\
                  <th>Verdict</th><th>Samples to decide</th></tr></thead><tbody>\n",
             );
             for (i, c) in s.criteria.iter().enumerate() {
@@ -552,10 +961,10 @@ impl Page<'_> {
                 let unit = unit_of(s, c);
                 // The bound that decides: for "below", PASS needs the upper bound under the
                 // limit, FAIL the lower bound over it (mirrored for "above").
-                let upper_decides = match c.verdict.as_str() {
-                    "PASS" => Some(c.below),
-                    "FAIL" => Some(!c.below),
-                    _ => None,
+                let upper_decides = match c.verdict {
+                    Verdict::Pass => Some(c.criterion.below),
+                    Verdict::Fail => Some(!c.criterion.below),
+                    Verdict::Inconclusive => None,
                 };
                 let bound = |x: Option<f64>, decides: bool| {
                     let cell = td(x);
@@ -565,7 +974,7 @@ impl Page<'_> {
                         cell
                     }
                 };
-                let needed = match (c.verdict.as_str(), c.samples_needed) {
+                let needed = match (verdict_word(c.verdict), c.samples_needed) {
                     ("INCONCLUSIVE", Some(n)) => format!(
                         "<span data-v=\"{n}\">≈ {n}</span> <span class=\"muted\">(run has {})</span>",
                         s.samples
@@ -581,27 +990,25 @@ impl Page<'_> {
                     "<tr class=\"criterion\" data-verdict=\"{}\"><td>{}</td><td class=\"crit\">{}</td><td><code>{}</code><br>\
                      <span class=\"muted\">{} bounds, {} %</span></td><td class=\"n\">{}</td>{}{}{}\
                      <td class=\"n\">{} <span data-v=\"{}\">{}</span> {}</td><td>{}</td><td>{}</td></tr>",
-                    esc(&c.verdict),
+                    verdict_word(c.verdict),
                     i + 1,
-                    esc(&c.name),
+                    esc(&c.criterion.name),
                     wbr(&judged_quantity(c)),
-                    if c.target.kind == "probability" {
+                    if c.is_probability() {
                         "Clopper–Pearson"
                     } else {
                         "order-statistic"
                     },
-                    charts::tick(c.confidence * 100.0),
-                    c.worst_camshaft_rpm
-                        .filter(|x| x.is_finite())
-                        .map_or("—".into(), rpm_label),
-                    td(d.and_then(|x| x.estimate)),
-                    bound(d.and_then(|x| x.bound_low), upper_decides == Some(false)),
-                    bound(d.and_then(|x| x.bound_high), upper_decides == Some(true)),
-                    if c.below { "&lt;" } else { "&gt;" },
-                    c.limit,
-                    charts::tick(c.limit),
+                    charts::tick(c.criterion.confidence * 100.0),
+                    esc(&both_speeds(c.worst_camshaft_rpm)),
+                    td(d.and_then(|x| x.estimate())),
+                    bound(d.and_then(|x| x.bound_low()), upper_decides == Some(false)),
+                    bound(d.and_then(|x| x.bound_high()), upper_decides == Some(true)),
+                    if c.criterion.below { "&lt;" } else { "&gt;" },
+                    c.criterion.limit,
+                    charts::tick(c.criterion.limit),
                     esc(&unit),
-                    badge(&c.verdict),
+                    badge(c.verdict),
                     needed
                 );
             }
@@ -609,19 +1016,20 @@ impl Page<'_> {
                         that decides a PASS or FAIL is in bold. “—”: the sample is too small for that bound to exist.</p>\n");
             // Per-speed detail where a criterion covers more than one speed.
             if s.criteria.iter().any(|c| c.speeds.len() > 1) {
-                b.push_str("<h3>Per speed</h3><table class=\"dense\"><thead><tr><th>Criterion</th><th>rpm</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Excluded</th><th>Verdict</th></tr></thead><tbody>\n");
+                b.push_str("<h3>Per speed</h3><table class=\"dense\"><thead><tr><th>Criterion</th><th>Camshaft rpm</th><th>Engine rpm</th><th>Estimate</th><th>Lower bound</th><th>Upper bound</th><th>Excluded</th><th>Verdict</th></tr></thead><tbody>\n");
                 for c in s.criteria.iter().filter(|c| c.speeds.len() > 1) {
                     for x in &c.speeds {
                         let _ = writeln!(
                             b,
-                            "<tr><td>{}</td><td class=\"n\">{}</td>{}{}{}<td class=\"n\">{}</td><td>{}</td></tr>",
-                            esc(&c.name),
+                            "<tr><td>{}</td><td class=\"n\">{}</td><td class=\"n\">{}</td>{}{}{}<td class=\"n\">{}</td><td>{}</td></tr>",
+                            esc(&c.criterion.name),
                             rpm_label(x.camshaft_rpm),
-                            td(x.estimate),
-                            td(x.bound_low),
-                            td(x.bound_high),
+                            rpm_label(x.engine_rpm),
+                            td(x.estimate()),
+                            td(x.bound_low()),
+                            td(x.bound_high()),
                             x.excluded,
-                            badge(&x.verdict)
+                            badge(x.verdict())
                         );
                     }
                 }
@@ -631,7 +1039,8 @@ impl Page<'_> {
             let _ = writeln!(
                 b,
                 "<p class=\"muted\">PASS: the one-sided confidence bound lies on the safe side of the limit; FAIL: it lies beyond \
-                 the limit on the other side; INCONCLUSIVE: the bounds straddle the limit, and more samples would decide it \
+                 the limit on the other side; INCONCLUSIVE: the bounds straddle the limit, or the deciding bound does not exist \
+                 because the sample is too small for it at this confidence (“—”), and more samples would decide it \
                  (the column gives the total estimated to suffice if the observed rate or quantile held). \
                  With zero events in N samples the 95 % upper bound on a probability is about 3/N — here 3/{} ≈ {} — \
                  so a probability limit can only be shown with N well above 3/limit.</p>",
@@ -639,7 +1048,7 @@ impl Page<'_> {
                 num_sig(Some(3.0 / n), 3)
             );
         }
-        self.section("verdicts", "Verdicts", 0, &b);
+        self.section("verdicts", "Verdict table", 0, &b);
     }
 
     fn tolerances(&mut self) {
@@ -649,7 +1058,7 @@ impl Page<'_> {
             b.push_str("<p>No parameter is toleranced: every variant is the nominal train.</p>\n");
         } else {
             b.push_str(
-                "<div class=\"scroll\"><table class=\"wide\" id=\"tolerance-table\"><thead><tr><th>Parameter</th><th>Unit</th><th>Distribution</th>\
+                "<div class=\"scroll\"><table class=\"wide\" id=\"tolerance-table\"><thead><tr><th>Parameter</th><th>As written</th><th>Unit</th><th>Distribution</th>\
                  <th>Nominal</th><th>Spread</th><th>Truncated to</th><th>Sampled mean</th><th>Sampled sd</th></tr></thead><tbody>\n",
             );
             for t in &s.tolerances {
@@ -676,8 +1085,9 @@ impl Page<'_> {
                 };
                 let _ = writeln!(
                     b,
-                    "<tr><td><code>{}</code></td><td>{}</td><td title=\"{}\">{}</td>{}<td class=\"n\">{}</td><td class=\"n\">{}</td>{}{}</tr>",
+                    "<tr><td><code>{}</code></td><td class=\"as-written\">{}</td><td>{}</td><td title=\"{}\">{}</td>{}<td class=\"n\">{}</td><td class=\"n\">{}</td>{}{}</tr>",
                     esc(&t.parameter),
+                    esc(&t.as_written),
                     esc(&t.unit),
                     esc(&t.description),
                     esc(kind),
@@ -746,27 +1156,40 @@ impl Page<'_> {
                     continue;
                 };
                 let values = self.f.variants.ok_values(&m, sp.camshaft_rpm);
+                if values.iter().all(|v| !v.is_finite()) {
+                    // No ok variant has a value here (n = 0): no empty chart.
+                    continue;
+                }
                 let mut marks = Vec::new();
+                if m.ends_with("_force_min_n") {
+                    // Below 0 N the contact has opened: the line the margin is read against.
+                    marks.push(Mark {
+                        at: 0.0,
+                        label: "0 N".into(),
+                        colour: colour::LIMIT,
+                        dashed: true,
+                    });
+                }
                 for c in s.criteria.iter().filter(|c| {
-                    c.target.kind == "quantile"
-                        && c.target.metric_name() == m
-                        && (c.speeds_camshaft_rpm.is_empty()
-                            || c.speeds_camshaft_rpm
+                    !c.is_probability()
+                        && c.metric_name() == m
+                        && (c.criterion.speeds_camshaft_rpm.is_empty()
+                            || c.criterion.speeds_camshaft_rpm
                                 .iter()
                                 .any(|r| same_rpm(*r, sp.camshaft_rpm)))
                 }) {
                     marks.push(Mark {
-                        at: c.limit,
+                        at: c.criterion.limit,
                         label: format!(
                             "limit {} {}",
-                            charts::tick(c.limit),
+                            charts::tick(c.criterion.limit),
                             if unit == "-" { "" } else { &unit }
                         ),
                         colour: colour::LIMIT,
                         dashed: false,
                     });
                 }
-                let q = |p: f64| st.quantile(p).and_then(|q| q.value);
+                let q = |p: f64| st.q(p);
                 if let Some(v) = q(0.5) {
                     marks.push(Mark {
                         at: v,
@@ -812,8 +1235,8 @@ impl Page<'_> {
                     values,
                     marks,
                     size,
+                    to_scale: false,
                 })?;
-                let p99865 = st.quantile(0.99865);
                 let what = if many {
                     String::new()
                 } else {
@@ -822,12 +1245,12 @@ impl Page<'_> {
                 let cap = format!(
                     "{what}{} rpm camshaft: n = {}, mean {}, sd {}, P1 {}, P50 {}, P99.865 {} {}",
                     rpm_label(sp.camshaft_rpm),
-                    st.n.unwrap_or(0),
-                    span(st.mean),
-                    span(st.sd),
+                    st.n(),
+                    span(st.mean()),
+                    span(st.sd()),
                     span(q(0.01)),
                     span(q(0.5)),
-                    span(p99865.and_then(|x| x.value)),
+                    span(q(0.99865)),
                     esc(&unit)
                 );
                 b.push_str(&figure(
@@ -853,8 +1276,9 @@ impl Page<'_> {
         let s = self.s;
         let mut b = String::new();
         b.push_str("<p class=\"muted\">Quantiles are sample quantiles; brackets give the distribution-free confidence interval \
-                    (order statistics) where the sample size allows one. Cpk assumes a normal distribution — read it as indicative; \
-                    the quantiles need no such assumption. Key metrics in bold.</p>\n");
+                    (order statistics) where the sample size allows one. Ppk is the performance index of this sample against the criteria's \
+                    limits on the metric (from the overall sd, assuming a normal distribution: read it as indicative, and only where a \
+                    criterion gives a limit); the quantiles need no such assumption. Key metrics in bold.</p>\n");
         let levels = [0.01, 0.05, 0.5, 0.95, 0.99, 0.99865];
         for sp in &s.speeds {
             let _ = writeln!(
@@ -873,8 +1297,8 @@ impl Page<'_> {
             for l in levels {
                 let _ = write!(b, "<th>{}</th>", plevel(l));
             }
-            b.push_str("<th>P99.865 CI</th><th>Max</th><th>Cpk</th></tr></thead><tbody>\n");
-            for def in s.metrics.iter().filter(|d| d.kind != "event") {
+            b.push_str("<th>P99.865 CI</th><th>Max</th><th>Ppk</th></tr></thead><tbody>\n");
+            for def in s.metrics.iter().filter(|d| d.kind != MetricKind::Event) {
                 let Some(st) = sp.metrics.get(&def.name) else {
                     continue;
                 };
@@ -885,13 +1309,13 @@ impl Page<'_> {
                     esc(&def.name),
                     esc(&def.name),
                     esc(&def.unit),
-                    st.n.unwrap_or(0),
-                    td(st.mean),
-                    td(st.sd),
-                    td(st.min)
+                    st.n(),
+                    td(st.mean()),
+                    td(st.sd()),
+                    td(st.min())
                 );
                 for l in levels {
-                    b.push_str(&td(st.quantile(l).and_then(|q| q.value)));
+                    b.push_str(&td(st.q(l)));
                 }
                 let ci = st
                     .quantile(0.99865)
@@ -901,13 +1325,15 @@ impl Page<'_> {
                     b,
                     "<td class=\"n\">{}</td>{}{}</tr>",
                     ci,
-                    td(st.max),
-                    td(st.capability.as_ref().and_then(|c| c.cpk))
+                    td(st.max()),
+                    td(st.capability.as_ref().and_then(|c| fin(c.ppk)))
                 );
             }
             b.push_str("</tbody></table></div>\n");
-            b.push_str("<table class=\"dense\"><thead><tr><th>Event</th><th>Events / n</th><th>Probability</th><th>95 % interval (Clopper–Pearson, two-sided)</th></tr></thead><tbody>\n");
-            for def in s.metrics.iter().filter(|d| d.kind == "event") {
+            if s.metrics.iter().any(|d| d.kind == MetricKind::Event) {
+                b.push_str("<table class=\"dense\"><thead><tr><th>Event</th><th>Events / n</th><th>Probability</th><th>95 % interval (Clopper–Pearson, two-sided)</th></tr></thead><tbody>\n");
+            }
+            for def in s.metrics.iter().filter(|d| d.kind == MetricKind::Event) {
                 let Some(pr) = sp
                     .metrics
                     .get(&def.name)
@@ -922,12 +1348,14 @@ impl Page<'_> {
                     esc(&def.name),
                     pr.events,
                     pr.n,
-                    td(pr.estimate),
-                    span(pr.ci_low),
-                    span(pr.ci_high)
+                    td(fin(pr.estimate)),
+                    span(fin(pr.ci_low)),
+                    span(fin(pr.ci_high))
                 );
             }
-            b.push_str("</tbody></table>\n");
+            if s.metrics.iter().any(|d| d.kind == MetricKind::Event) {
+                b.push_str("</tbody></table>\n");
+            }
         }
         self.section("quantiles", "Quantile tables (all metrics)", 0, &b);
     }
@@ -950,8 +1378,8 @@ impl Page<'_> {
                 s.speeds
                     .iter()
                     .filter_map(|sp| {
-                        let v = sp.metrics.get(&m)?.quantile(p)?.value?;
-                        v.is_finite().then_some((sp.camshaft_rpm, v))
+                        let v = sp.metrics.get(&m)?.q(p)?;
+                        Some((sp.camshaft_rpm, v))
                     })
                     .collect()
             };
@@ -972,7 +1400,15 @@ impl Page<'_> {
             if lines.is_empty() {
                 continue;
             }
-            let hmarks = limit_marks(s, "quantile", &m);
+            let mut hmarks = limit_marks(s, "quantile", &m);
+            if m.ends_with("_force_min_n") {
+                hmarks.push(Mark {
+                    at: 0.0,
+                    label: "0 N: contact opens".into(),
+                    colour: colour::LIMIT,
+                    dashed: true,
+                });
+            }
             let svg = charts::line_plot(&LinePlot {
                 title: format!("{m} against speed"),
                 x_desc: "camshaft speed (rpm)".into(),
@@ -999,80 +1435,77 @@ impl Page<'_> {
     /// study's speeds and the probability at the overspeed.
     fn jump_speed(&mut self) -> anyhow::Result<()> {
         let s = self.s;
-        let Some(j) = s.jump_speed.as_ref() else {
+        // One speed brackets nothing: no section (no dead link either).
+        let Some(j) = s.jump_speed.as_ref().filter(|j| j.speeds_engine_rpm.len() > 1) else {
             return Ok(());
         };
-        let num_of = |v: &serde_json::Value| v.as_f64();
-        let count = |k: &str| j[k].as_u64().unwrap_or(0);
         let mut b = String::new();
-        let contact = j["contact"].as_str().unwrap_or("cam contact");
-        let speeds: Vec<f64> = j["speeds_engine_rpm"]
-            .as_array()
-            .map(|a| a.iter().filter_map(num_of).collect())
-            .unwrap_or_default();
-        let top = speeds.last().copied().unwrap_or(f64::NAN);
-        let bottom = speeds.first().copied().unwrap_or(f64::NAN);
+        let top = j.speeds_engine_rpm.last().copied().unwrap_or(f64::NAN);
+        let bottom = j.speeds_engine_rpm.first().copied().unwrap_or(f64::NAN);
         let _ = write!(
             b,
             "<p>A variant's jump speed is the lowest study speed at which its <code>{}</code> is lost; it lies between \
              that speed and the one below (the resolution is the spacing of the speeds). Of {} variants with a usable \
-             bracket, {} kept contact at every speed up to {} rpm engine, {} lost it already at {} rpm, and {} were \
+             bracket, {} kept contact at every speed up to {}, {} lost it already at {}, and {} were \
              excluded (diverged or not set up before their first loss).",
-            esc(contact),
-            count("n_usable"),
-            count("n_above_range"),
-            rpm_label(top),
-            count("n_below_range"),
-            rpm_label(bottom),
-            count("n_excluded"),
+            esc(&j.contact),
+            j.n_usable,
+            j.n_above_range,
+            both_speeds(top / 2.0),
+            j.n_below_range,
+            both_speeds(bottom / 2.0),
+            j.n_excluded,
         );
-        if let Some(q) = j["estimate"]["quantiles"].as_array() {
+        if let Some(d) = &j.estimate {
             let at = |p: f64| {
-                q.iter()
-                    .find(|x| x["p"].as_f64().is_some_and(|v| (v - p).abs() < 1e-9))
-                    .and_then(|x| x["value"].as_f64())
+                d.quantiles
+                    .iter()
+                    .find(|q| (q.p - p).abs() < 1e-9)
+                    .and_then(|q| fin(q.value))
             };
             let _ = write!(
                 b,
                 " Estimated jump speed of the bracketed variants (quasi-static margin law inside the bracket): \
-                 P1 {}, median {}, P99 {} rpm engine.",
+                 P1 {}, median {}, P99 {} rpm engine (camshaft: half).",
                 span(at(0.01)),
                 span(at(0.5)),
                 span(at(0.99))
             );
         }
         b.push_str("</p>\n");
-        if let Some(o) = j.get("overspeed").filter(|o| !o.is_null()) {
+        let confidence = j
+            .cdf
+            .iter()
+            .find_map(|c| c.probability.as_ref().map(|p| p.confidence))
+            .unwrap_or(f64::NAN);
+        if let Some(o) = &j.overspeed {
             let _ = writeln!(
                 b,
-                "<p id=\"jump-overspeed\"><b>P(jump speed ≤ overspeed {} rpm engine)</b> = {} ({} of {} variants; {} \
+                "<p id=\"jump-overspeed\"><b>P(jump speed ≤ overspeed {})</b> = {} ({} of {} variants; {} \
                  undetermined, counted as events for the upper bound): {} % interval [{}, {}].</p>",
-                rpm_label(o["engine_rpm"].as_f64().unwrap_or(f64::NAN)),
-                span(o["estimate"].as_f64()),
-                o["events"],
-                o["n"],
-                o["undetermined"],
-                charts::tick(100.0 * j["cdf"][0]["probability"]["confidence"].as_f64().unwrap_or(f64::NAN)),
-                span(o["ci_low"].as_f64()),
-                span(o["ci_high"].as_f64()),
+                both_speeds(o.engine_rpm / 2.0),
+                span(fin(o.estimate)),
+                o.events,
+                o.n,
+                o.undetermined,
+                charts::tick(100.0 * confidence),
+                span(fin(o.ci_low)),
+                span(fin(o.ci_high)),
             );
         }
-        let points: Vec<ProbabilityPoint> = j["cdf"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .filter_map(|c| {
-                        let p = &c["probability"];
-                        Some(ProbabilityPoint {
-                            rpm: c["engine_rpm"].as_f64()? / 2.0,
-                            estimate: p["estimate"].as_f64()?,
-                            low: p["ci_low"].as_f64().unwrap_or(0.0),
-                            high: p["ci_high"].as_f64().unwrap_or(1.0),
-                        })
-                    })
-                    .collect()
+        let points: Vec<ProbabilityPoint> = j
+            .cdf
+            .iter()
+            .filter_map(|c| {
+                let p = c.probability.as_ref()?;
+                Some(ProbabilityPoint {
+                    rpm: c.engine_rpm / 2.0,
+                    estimate: p.estimate,
+                    low: fin(p.ci_low).unwrap_or(0.0),
+                    high: fin(p.ci_high).unwrap_or(1.0),
+                })
             })
-            .unwrap_or_default();
+            .collect();
         let mut n = 0;
         if !points.is_empty() {
             let svg = charts::probability_plot(
@@ -1086,7 +1519,7 @@ impl Page<'_> {
                 "jump-cdf",
                 &svg,
                 "jump speed distribution",
-                "Share of variants whose cam contact is lost at or below each camshaft speed (engine = 2 × camshaft).",
+                "Share of variants whose cam contact is lost at or below each speed; the axis is camshaft rpm (engine rpm = 2 × camshaft, as in the text above).",
             ));
             n = 1;
         }
@@ -1116,9 +1549,9 @@ impl Page<'_> {
                     let pr = sp.metrics.get(&e)?.probability.as_ref()?;
                     Some(ProbabilityPoint {
                         rpm: sp.camshaft_rpm,
-                        estimate: pr.estimate.unwrap_or(f64::NAN),
-                        low: pr.ci_low.unwrap_or(0.0),
-                        high: pr.ci_high.unwrap_or(1.0),
+                        estimate: pr.estimate,
+                        low: fin(pr.ci_low).unwrap_or(0.0),
+                        high: fin(pr.ci_high).unwrap_or(1.0),
                     })
                 })
                 .collect();
@@ -1143,9 +1576,9 @@ impl Page<'_> {
                         rpm_label(sp.camshaft_rpm),
                         pr.events,
                         pr.n,
-                        span(pr.estimate),
-                        span(pr.ci_low),
-                        span(pr.ci_high)
+                        span(fin(pr.estimate)),
+                        span(fin(pr.ci_low)),
+                        span(fin(pr.ci_high))
                     ))
                 })
                 .collect();
@@ -1173,8 +1606,8 @@ impl Page<'_> {
         let s = self.s;
         s.criteria
             .iter()
-            .filter(|c| c.target.metric_name() == metric)
-            .filter_map(|c| c.worst_camshaft_rpm)
+            .filter(|c| c.metric_name() == metric)
+            .map(|c| c.worst_camshaft_rpm)
             .find_map(|r| self.speed(r))
             .or_else(|| {
                 s.speeds
@@ -1208,7 +1641,7 @@ impl Page<'_> {
                         label: i.parameter.clone(),
                         src: i.src?,
                         spearman: i.spearman,
-                        contribution_pct: i.contribution_pct.unwrap_or(0.0),
+                        contribution_pct: fin(i.contribution_pct).unwrap_or(0.0),
                     })
                 })
                 .collect();
@@ -1277,20 +1710,20 @@ impl Page<'_> {
                     esc(&m),
                     esc(&m),
                     rpm_label(sp.camshaft_rpm),
-                    x.rows,
-                    num_sig(Some(100.0 * x.confidence), 3)
+                    x.indices.rows,
+                    num_sig(Some(100.0 * x.indices.confidence), 3)
                 );
                 for (p, i) in x.rows_by_total() {
                     let _ = writeln!(
                         b,
                         "<tr><td><code>{}</code></td>{}<td>[{}, {}]</td>{}<td>[{}, {}]</td></tr>",
                         esc(p),
-                        td(i.first_order),
-                        num_sig(i.first_order_interval.0, 3),
-                        num_sig(i.first_order_interval.1, 3),
-                        td(i.total),
-                        num_sig(i.total_interval.0, 3),
-                        num_sig(i.total_interval.1, 3)
+                        td(fin(i.first_order)),
+                        num_sig(fin(i.first_order_interval.0), 3),
+                        num_sig(fin(i.first_order_interval.1), 3),
+                        td(fin(i.total)),
+                        num_sig(fin(i.total_interval.0), 3),
+                        num_sig(fin(i.total_interval.1), 3)
                     );
                 }
                 b.push_str("</tbody></table></div>\n");
@@ -1314,7 +1747,7 @@ impl Page<'_> {
                         .speed(*r)
                         .and_then(|sp| sp.sensitivity.get(m))
                         .and_then(|x| x.inputs.iter().find(|i| i.parameter == t.parameter))
-                        .and_then(|i| i.contribution_pct);
+                        .and_then(|i| fin(i.contribution_pct));
                     b.push_str(&td(v));
                 }
                 b.push_str("</tr>\n");
@@ -1507,8 +1940,7 @@ impl Page<'_> {
             let q = |k: usize, p: f64| -> f64 {
                 sp.metrics
                     .get(&format!("order_{k}_accel_m_s2"))
-                    .and_then(|m: &MetricStats| m.quantile(p))
-                    .and_then(|x| x.value)
+                    .and_then(|m: &MetricStats| m.q(p))
                     .unwrap_or(f64::NAN)
             };
             let median: Vec<f64> = orders.iter().map(|k| q(*k, 0.5)).collect();
@@ -1692,35 +2124,34 @@ impl Page<'_> {
             b.push_str("<p>Not measured (this run folder predates the check).</p>\n");
             return;
         };
-        let _ = writeln!(b, "<p>{}.</p>", esc(d["method"].as_str().unwrap_or("")));
+        let _ = writeln!(b, "<p>{}.</p>", esc(&d.method));
         let mut names: Vec<String> = self
             .s
             .criteria
             .iter()
-            .map(|c| c.target.metric_name().to_string())
+            .map(|c| c.metric_name().to_string())
             .collect();
         names.extend(self.key.iter().cloned());
         let mut seen = std::collections::BTreeSet::new();
         names.retain(|n| seen.insert(n.clone()));
-        b.push_str("<table class=\"dense\" id=\"discretisation-table\"><thead><tr><th>rpm</th><th>Metric</th>\
+        b.push_str("<table class=\"dense\" id=\"discretisation-table\"><thead><tr><th>Camshaft rpm</th><th>Metric</th>\
                     <th>Estimated error</th><th>Unit</th><th>Relative to nominal</th><th>Observed order</th><th>Trains checked</th></tr></thead><tbody>\n");
-        for sp in d["speeds"].as_array().into_iter().flatten() {
-            let rpm = sp["camshaft_rpm"].as_f64().unwrap_or(f64::NAN);
-            let trains = sp["trains"].as_array().map_or(0, Vec::len);
+        for sp in &d.speeds {
+            let rpm = sp.camshaft_rpm;
+            let trains = sp.trains.len();
             for n in &names {
-                let m = &sp["metrics"][n.as_str()];
-                if m.is_null() {
+                let Some(m) = sp.metrics.get(n.as_str()) else {
                     continue;
-                }
+                };
                 let _ = writeln!(
                     b,
                     "<tr><td class=\"n\">{}</td><td><code>{}</code></td>{}<td>{}</td>{}{}<td class=\"n\">{trains}</td></tr>",
                     rpm_label(rpm),
                     esc(n),
-                    td(m["error"].as_f64()),
-                    esc(m["unit"].as_str().unwrap_or("")),
-                    td(m["relative"].as_f64()),
-                    td(m["observed_order"].as_f64()),
+                    td(fin(m.error)),
+                    esc(&m.unit),
+                    td(m.relative),
+                    td(m.observed_order),
                 );
             }
         }
@@ -1729,7 +2160,7 @@ impl Page<'_> {
             .s
             .criteria
             .iter()
-            .filter_map(|c| c.reason.as_ref().map(|r| format!("{}: {r}", c.name)))
+            .filter_map(|c| c.reason.as_ref().map(|r| format!("{}: {r}", c.criterion.name)))
             .collect();
         if !reasons.is_empty() {
             let _ = writeln!(

@@ -8,7 +8,8 @@
 
 use std::fmt::Write as _;
 
-use super::data::RunFolder;
+use super::data::{verdict_word, RunFolder};
+use crate::stats::Verdict;
 use super::html::num;
 use super::traces::rpm_label;
 
@@ -32,7 +33,7 @@ pub fn xml_esc(s: &str) -> String {
 /// Renders `criteria.xml`.
 pub fn render(f: &RunFolder) -> String {
     let s = &f.summary;
-    let fails = s.criteria.iter().filter(|c| c.verdict != "PASS").count();
+    let fails = s.criteria.iter().filter(|c| c.verdict != Verdict::Pass).count();
     let suite = xml_esc(&s.study_name);
     let class = format!(
         "valvetol.{}",
@@ -67,7 +68,7 @@ pub fn render(f: &RunFolder) -> String {
         ("seed", s.seed.to_string()),
         ("backend", s.backend.clone()),
         ("device", s.device.clone()),
-        ("overall_verdict", s.overall_verdict.clone()),
+        ("overall_verdict", verdict_word(s.overall_verdict).to_string()),
         ("command", s.command.clone()),
     ] {
         let _ = writeln!(
@@ -85,31 +86,31 @@ pub fn render(f: &RunFolder) -> String {
                 format!(
                     "{} rpm: {} estimate {} bounds [{}, {}] limit {} {}",
                     rpm_label(p.camshaft_rpm),
-                    p.verdict,
-                    num(p.estimate),
-                    num(p.bound_low),
-                    num(p.bound_high),
-                    if c.below { "<" } else { ">" },
-                    super::charts::tick(p.limit)
+                    verdict_word(p.verdict()),
+                    num(p.estimate()),
+                    num(p.bound_low()),
+                    num(p.bound_high()),
+                    if c.criterion.below { "<" } else { ">" },
+                    super::charts::tick(c.criterion.limit)
                 )
             })
             .collect();
         let d = c.deciding();
-        let bound = if c.below {
-            d.and_then(|p| p.bound_high)
+        let bound = if c.criterion.below {
+            d.and_then(|p| p.bound_high())
         } else {
-            d.and_then(|p| p.bound_low)
+            d.and_then(|p| p.bound_low())
         };
         let summary = format!(
             "{}: estimate {}, {} % {} bound {}, limit {} {}{}",
-            c.verdict,
-            num(d.and_then(|p| p.estimate)),
-            super::charts::tick(c.confidence * 100.0),
-            if c.below { "upper" } else { "lower" },
+            verdict_word(c.verdict),
+            num(d.and_then(|p| p.estimate())),
+            super::charts::tick(c.criterion.confidence * 100.0),
+            if c.criterion.below { "upper" } else { "lower" },
             num(bound),
-            if c.below { "<" } else { ">" },
-            super::charts::tick(c.limit),
-            match (c.verdict.as_str(), c.samples_needed) {
+            if c.criterion.below { "<" } else { ">" },
+            super::charts::tick(c.criterion.limit),
+            match (verdict_word(c.verdict), c.samples_needed) {
                 ("INCONCLUSIVE", Some(n)) => format!(
                     "; about {n} samples would decide it (run had {})",
                     s.samples
@@ -122,9 +123,9 @@ pub fn render(f: &RunFolder) -> String {
             x,
             "    <testcase classname=\"{}\" name=\"{}\" time=\"0\"",
             xml_esc(&class),
-            xml_esc(&c.name)
+            xml_esc(&c.criterion.name)
         );
-        if c.verdict == "PASS" {
+        if c.verdict == Verdict::Pass {
             let _ = writeln!(
                 x,
                 ">\n      <system-out>{}</system-out>\n    </testcase>",
@@ -134,7 +135,7 @@ pub fn render(f: &RunFolder) -> String {
             let _ = writeln!(
                 x,
                 ">\n      <failure type=\"{}\" message=\"{}\">{}</failure>\n    </testcase>",
-                xml_esc(&c.verdict),
+                xml_esc(verdict_word(c.verdict)),
                 xml_esc(&summary),
                 xml_esc(&per_speed.join("\n"))
             );

@@ -32,8 +32,7 @@ pub mod junit;
 pub mod markdown;
 pub mod traces;
 
-/// Format of `summary.json` (bumped when a field changes meaning).
-pub const SUMMARY_FORMAT: u32 = 1;
+pub use crate::analysis::SUMMARY_FORMAT;
 
 /// The name `summary.json` is written under until the reports are rendered from it; its
 /// rename to `summary.json` finishes a run.
@@ -166,84 +165,11 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
     w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
 }
 
-/// `summary.json` as a value.
+/// `summary.json` as a value: [`crate::analysis::SummaryFile`] of the run, without the
+/// `variants_csv` record and finishing time the writer adds.
 pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_json::Value {
-    let model = &out.model;
-    let mut v = json!({
-        "format": SUMMARY_FORMAT,
-        "valvetol_version": env!("CARGO_PKG_VERSION"),
-        "study_name": out.study.name,
-        "study_file": out.study.file.display().to_string(),
-        "command": command,
-        "study": out.study.echo,
-        "backend": out.backend,
-        "device": out.device,
-        "samples": out.study.samples,
-        "seed": out.study.seed,
-        "sampling": crate::sampling::Sampler::new(&out.study, &out.tolerances).describe(&out.study),
-        "run_time_s": out.run_time_s,
-        "warnings": out.warnings,
-        "integration": {
-            "method": "classical RK4, fixed step, deviations from the kinematic motion",
-            "precision": match out.backend.as_str() {
-                "cpu" => "f64",
-                "gpu" => "f32",
-                _ => "f32 on the GPU, f64 on the CPU after the fall-back",
-            },
-            "revolutions": out.study.revolutions,
-            "settling_revolutions": out.study.settling_revolutions,
-            "highest_natural_frequency_hz": model.highest_frequency_hz(),
-            "event_threshold_mm": model.geometry.event_threshold * 1e3,
-        },
-        "model": {
-            "topology": model.nominal.topology,
-            "coordinates": model.nominal.coordinates,
-            "natural_frequencies_hz": model.modes.iter().map(|m| m.frequency_hz).collect::<Vec<_>>(),
-            "equilibrium_forces_n": model.nominal.elements.iter().zip(&model.equilibrium.forces)
-                .map(|(e, f)| (e.name.clone(), *f)).collect::<std::collections::BTreeMap<_, _>>(),
-        },
-        "tolerances": out.tolerances.iter().map(|t| json!({
-            "parameter": t.path,
-            "unit": t.spec.unit,
-            "distribution": t.param,
-            "description": t.param.describe(t.spec.unit),
-            "nominal": t.param.nominal(),
-            "sampled_mean": mean(out.variants.iter().map(|v| v.draw.values[idx(out, &t.path)])),
-            "sampled_sd": sd(out.variants.iter().map(|v| v.draw.values[idx(out, &t.path)])),
-        })).collect::<Vec<_>>(),
-        "metrics": model.layout.metrics,
-        "speeds": summary.speeds,
-        "criteria": summary.criteria,
-        "overall_verdict": summary.overall_verdict,
-        "jump_speed": summary.jump_speed,
-        "discretisation": summary.discretisation,
-        "defaults_in_force": summary.defaults_in_force,
-    });
-    if let Some(r) = &out.rounds {
-        v["sampling_rounds"] = serde_json::to_value(r).unwrap_or_default();
-    }
-    v
-}
-
-fn idx(out: &RunOutput, path: &str) -> usize {
-    out.tolerances
-        .iter()
-        .position(|t| t.path == path)
-        .unwrap_or(0)
-}
-
-fn mean(it: impl Iterator<Item = f64>) -> f64 {
-    let v: Vec<f64> = it.collect();
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn sd(it: impl Iterator<Item = f64>) -> f64 {
-    let v: Vec<f64> = it.collect();
-    if v.len() < 2 {
-        return 0.0;
-    }
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+    let file = crate::analysis::SummaryFile::new(out, summary.clone(), command);
+    serde_json::to_value(&file).unwrap_or_default()
 }
 
 /// Writes a finished run into `dir` (created if missing): `variants.csv`, `traces/`,

@@ -13,14 +13,17 @@ pub const REPORTED_QUANTILES: [f64; 6] = [0.01, 0.05, 0.50, 0.95, 0.99, 0.99865]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QuantileEstimate {
     /// Probability level of the quantile, in [0, 1].
+    #[serde(with = "crate::stats::nan_as_null")]
     pub p: f64,
     /// Point estimate (Hyndman–Fan type 7).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub value: f64,
     /// Lower end of the two-sided interval; `None` when no order statistic has enough coverage.
     pub ci_low: Option<f64>,
     /// Upper end of the two-sided interval; `None` when no order statistic has enough coverage.
     pub ci_high: Option<f64>,
     /// Nominal two-sided confidence of `[ci_low, ci_high]`.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub confidence: f64,
 }
 
@@ -30,15 +33,52 @@ pub struct Describe {
     /// Number of finite values used.
     pub n: usize,
     /// Arithmetic mean.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub mean: f64,
     /// Sample standard deviation (divisor n − 1); 0 when n = 1.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub sd: f64,
     /// Smallest finite value.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub min: f64,
     /// Largest finite value.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub max: f64,
-    /// One estimate per level of [`REPORTED_QUANTILES`], in that order.
+    /// One estimate per level of [`REPORTED_QUANTILES`], in that order; written as an
+    /// object with one named field per level (`p1`, `p50`, `p99_865`: [`quantile_key`]).
+    #[serde(with = "named_quantiles")]
     pub quantiles: Vec<QuantileEstimate>,
+}
+
+/// The field name of quantile level `p` in `summary.json`: `p` and the percentage with
+/// `_` for the decimal point (0.01 → `p1`, 0.5 → `p50`, 0.99865 → `p99_865`).
+pub fn quantile_key(p: f64) -> String {
+    // Rounded to 1e-3 %: 0.99865 × 100 is 99.86500000000001 in binary.
+    let pct = (p * 1e5).round() / 1e3;
+    format!("p{pct}").replace('.', "_")
+}
+
+/// `Describe::quantiles` as an object of named levels, so a spreadsheet or a JSON path
+/// (`quantiles.p99_865.value`) reads a level without searching a list.
+mod named_quantiles {
+    use super::QuantileEstimate;
+    use serde::ser::SerializeMap;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(q: &[QuantileEstimate], s: S) -> Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(q.len()))?;
+        for x in q {
+            m.serialize_entry(&super::quantile_key(x.p), x)?;
+        }
+        m.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<QuantileEstimate>, D::Error> {
+        let m = std::collections::BTreeMap::<String, QuantileEstimate>::deserialize(d)?;
+        let mut v: Vec<QuantileEstimate> = m.into_values().collect();
+        v.sort_by(|a, b| a.p.total_cmp(&b.p));
+        Ok(v)
+    }
 }
 
 fn valid_confidence(confidence: f64) -> bool {
@@ -203,20 +243,25 @@ pub fn quantile_lower_bound(sorted: &[f64], p: f64, confidence: f64) -> Option<f
         .map(|l| sorted[(l - 1) as usize])
 }
 
-/// Process capability indices of a metric against its specification limits.
+/// Process performance indices of a metric against its specification limits.
+///
+/// Named Pp and Ppk, not Cp and Cpk: they come from the overall standard deviation of
+/// one Monte-Carlo sample, which has no rational subgroups to give a within-subgroup σ
+/// (ISO 22514-2 and AIAG PPAP call the index from the overall σ the performance index).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Capability {
-    /// Cp = (USL − LSL) / 6σ; `None` unless both limits are given.
-    pub cp: Option<f64>,
-    /// Cpk = min over the given limits of (USL − μ)/3σ and (μ − LSL)/3σ.
-    pub cpk: f64,
+    /// Pp = (USL − LSL) / 6σ; `None` unless both limits are given.
+    pub pp: Option<f64>,
+    /// Ppk = min over the given limits of (USL − μ)/3σ and (μ − LSL)/3σ.
+    #[serde(with = "crate::stats::nan_as_null")]
+    pub ppk: f64,
     /// Lower specification limit used, if any.
     pub lower_limit: Option<f64>,
     /// Upper specification limit used, if any.
     pub upper_limit: Option<f64>,
 }
 
-/// Cp and Cpk (Montgomery, *Introduction to Statistical Quality Control*, ch. 8)
+/// Pp and Ppk (Montgomery, *Introduction to Statistical Quality Control*, ch. 8)
 /// from a mean and standard deviation.
 ///
 /// Cp needs both limits; Cpk = min((USL − mean)/3sd, (mean − LSL)/3sd) over the
@@ -236,19 +281,19 @@ pub fn capability(
     }
     let cpu = upper_limit.map(|usl| (usl - mean) / (3.0 * sd));
     let cpl = lower_limit.map(|lsl| (mean - lsl) / (3.0 * sd));
-    let cpk = match (cpl, cpu) {
+    let ppk = match (cpl, cpu) {
         (Some(l), Some(u)) => l.min(u),
         (Some(l), None) => l,
         (None, Some(u)) => u,
         (None, None) => return None,
     };
-    let cp = match (lower_limit, upper_limit) {
+    let pp = match (lower_limit, upper_limit) {
         (Some(lsl), Some(usl)) => Some((usl - lsl) / (6.0 * sd)),
         _ => None,
     };
     Some(Capability {
-        cp,
-        cpk,
+        pp,
+        ppk,
         lower_limit,
         upper_limit,
     })

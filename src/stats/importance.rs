@@ -29,20 +29,28 @@ pub struct WeightedProportion {
     /// Variants in which the event happened (drawn from the proposal).
     pub events: u64,
     /// Estimate Σ w·1 / n of the probability under the tolerances.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub estimate: f64,
     /// Standard error of the estimate.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub standard_error: f64,
     /// Lower end of the two-sided normal interval (≥ 0).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_low: f64,
     /// Upper end of the two-sided normal interval (≤ 1).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_high: f64,
     /// Two-sided confidence of the interval.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub confidence: f64,
     /// Kish effective sample size of all weights, (Σw)²/Σw².
+    #[serde(with = "crate::stats::nan_as_null")]
     pub effective_sample_size: f64,
     /// Kish effective sample size of the event variants' weights.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub effective_events: f64,
     /// Mean weight (≈ 1 for a proposal that covers the tolerances; a check).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub mean_weight: f64,
 }
 

@@ -12,12 +12,16 @@ pub struct Proportion {
     /// Number of samples.
     pub n: u64,
     /// Point estimate events / n.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub estimate: f64,
     /// Lower end of the two-sided interval (0 when events = 0).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_low: f64,
     /// Upper end of the two-sided interval (1 when events = n).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub ci_high: f64,
     /// Nominal two-sided confidence.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub confidence: f64,
 }
 

@@ -27,15 +27,63 @@ mod sensitivity;
 mod sobol;
 mod verdict;
 
+/// Serde helpers for an `f64` that may be non-finite: `serde_json` writes NaN and ±∞ as
+/// `null`, and this reads `null` back as NaN, so a summary written with a missing
+/// statistic (an estimate with no data) reads back instead of failing.
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    /// Writes `x` as a number (`null` where not finite, as `serde_json` does).
+    ///
+    /// # Errors
+    /// The serializer's.
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_f64(*x)
+    }
+
+    /// Reads a number or `null` (NaN).
+    ///
+    /// # Errors
+    /// Neither a number nor `null`.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    /// The same for a pair (an interval).
+    pub mod pair {
+        use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+        /// Writes the pair as a two-element array.
+        ///
+        /// # Errors
+        /// The serializer's.
+        pub fn serialize<S: Serializer>(x: &(f64, f64), s: S) -> Result<S::Ok, S::Error> {
+            x.serialize(s)
+        }
+
+        /// Reads a two-element array of numbers or `null`s.
+        ///
+        /// # Errors
+        /// Not such an array.
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<(f64, f64), D::Error> {
+            let (a, b) = <(Option<f64>, Option<f64>)>::deserialize(d)?;
+            Ok((a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)))
+        }
+    }
+}
+
 pub use descriptive::{
-    capability, describe, quantile_interval, quantile_lower_bound, quantile_sorted,
+    capability, describe, quantile_interval, quantile_key, quantile_lower_bound, quantile_sorted,
     quantile_upper_bound, Capability, Describe, QuantileEstimate, REPORTED_QUANTILES,
 };
 pub use importance::{
     importance_estimate, judge_importance, WeightedProportion, MIN_EFFECTIVE_EVENTS,
 };
 pub use interval::{clopper_pearson, clopper_pearson_lower, clopper_pearson_upper, Proportion};
-pub use sensitivity::{contributions, spearman, standardised_regression, Regression};
+pub use sensitivity::{
+    contributions, logistic, logistic_regression, spearman, standardised_regression, Logistic,
+    Regression, LOGISTIC_RIDGE,
+};
 pub use sobol::{sobol_indices, SobolIndex, SobolIndices, BOOTSTRAP_RESAMPLES};
 pub use verdict::{
     judge_probability_below, judge_quantile, min_samples_for_event_pass,

@@ -159,3 +159,144 @@ pub fn contributions(src: &[Option<f64>]) -> Vec<f64> {
     }
     sq.iter().map(|s| 100.0 * s / total).collect()
 }
+
+/// A logistic regression of a 0/1 event on standardised inputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Logistic {
+    /// Intercept of the linear predictor (log-odds at the inputs' means).
+    pub intercept: f64,
+    /// One coefficient per input column (log-odds per standard deviation of the input);
+    /// `None` for a constant column (left out).
+    pub coefficients: Vec<Option<f64>>,
+    /// Means of the input columns (to standardise a changed input).
+    pub means: Vec<f64>,
+    /// Standard deviations of the input columns.
+    pub sds: Vec<f64>,
+    /// McFadden's pseudo-R²: 1 − deviance / null deviance, in [0, 1].
+    pub pseudo_r_squared: f64,
+    /// Rows used.
+    pub n: usize,
+}
+
+/// The ridge weight of [`logistic_regression`]: with completely separated data (an event
+/// that every variant beyond some clearance has) the maximum-likelihood coefficients are
+/// infinite; a penalty of 1 on the standardised coefficients (a N(0, 1) prior on each
+/// log-odds slope per sd, negligible beside the likelihood of a few hundred rows when
+/// the data are not separated) keeps them finite and the fitted probabilities steep.
+pub const LOGISTIC_RIDGE: f64 = 1.0;
+
+/// The logistic function 1 / (1 + e⁻ˣ).
+pub fn logistic(x: f64) -> f64 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// Logistic regression of the 0/1 `y` (values > 0.5 count as events) on the
+/// standardised `columns`, fitted by Newton's method (iteratively reweighted least
+/// squares; McCullagh & Nelder 1989, §4.4) with the ridge penalty [`LOGISTIC_RIDGE`] on
+/// the slopes. Rows with a non-finite value are dropped. Returns `None` when the lengths
+/// disagree, fewer than 3 rows are left, `y` is constant (no event or only events), or
+/// the iteration does not converge in 100 steps.
+pub fn logistic_regression(columns: &[Vec<f64>], y: &[f64]) -> Option<Logistic> {
+    if columns.iter().any(|c| c.len() != y.len()) {
+        return None;
+    }
+    let rows: Vec<usize> = (0..y.len())
+        .filter(|&i| y[i].is_finite() && columns.iter().all(|c| c[i].is_finite()))
+        .collect();
+    let n = rows.len();
+    if n < 3 {
+        return None;
+    }
+    let ys: Vec<f64> = rows
+        .iter()
+        .map(|&i| if y[i] > 0.5 { 1.0 } else { 0.0 })
+        .collect();
+    let events: f64 = ys.iter().sum();
+    if events == 0.0 || events == n as f64 {
+        return None;
+    }
+    let mut means = Vec::with_capacity(columns.len());
+    let mut sds = Vec::with_capacity(columns.len());
+    let mut used: Vec<(usize, Vec<f64>)> = Vec::new();
+    for (j, col) in columns.iter().enumerate() {
+        let xs: Vec<f64> = rows.iter().map(|&i| col[i]).collect();
+        let (m, s) = mean_sd(&xs);
+        means.push(m);
+        sds.push(s);
+        if s > 0.0 && s.is_finite() {
+            used.push((j, xs.iter().map(|v| (v - m) / s).collect()));
+        }
+    }
+    let d = used.len() + 1;
+    let x = DMatrix::from_fn(n, d, |i, j| if j == 0 { 1.0 } else { used[j - 1].1[i] });
+    let yv = DVector::from_vec(ys.clone());
+    let mut beta = DVector::zeros(d);
+    let p0 = events / n as f64;
+    beta[0] = (p0 / (1.0 - p0)).ln();
+    let mut penalty = DMatrix::identity(d, d) * LOGISTIC_RIDGE;
+    penalty[(0, 0)] = 0.0;
+    let mut converged = false;
+    for _ in 0..100 {
+        let eta = &x * &beta;
+        let p = eta.map(logistic);
+        let w = p.map(|q| (q * (1.0 - q)).max(1e-12));
+        let grad = x.transpose() * (&yv - &p) - &penalty * &beta;
+        let mut h = penalty.clone();
+        for i in 0..n {
+            let row = x.row(i);
+            h += row.transpose() * row * w[i];
+        }
+        let step = h.lu().solve(&grad)?;
+        beta += &step;
+        if step.amax() < 1e-9 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged || beta.iter().any(|b| !b.is_finite()) {
+        return None;
+    }
+    let eta = &x * &beta;
+    let ll = |p: &dyn Fn(usize) -> f64| -> f64 {
+        (0..n)
+            .map(|i| {
+                let q = p(i).clamp(1e-300, 1.0 - 1e-16);
+                ys[i] * q.ln() + (1.0 - ys[i]) * (1.0 - q).ln()
+            })
+            .sum()
+    };
+    let ll_model = ll(&|i| logistic(eta[i]));
+    let ll_null = ll(&|_| p0);
+    let pseudo_r_squared = if ll_null < 0.0 {
+        (1.0 - ll_model / ll_null).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut coefficients = vec![None; columns.len()];
+    for (k, (j, _)) in used.iter().enumerate() {
+        coefficients[*j] = Some(beta[k + 1]);
+    }
+    Some(Logistic {
+        intercept: beta[0],
+        coefficients,
+        means,
+        sds,
+        pseudo_r_squared,
+        n,
+    })
+}
+
+impl Logistic {
+    /// The fitted probability of the event at the inputs `x` (one value per column).
+    pub fn probability(&self, x: &[f64]) -> f64 {
+        let eta = self.intercept
+            + self
+                .coefficients
+                .iter()
+                .zip(x)
+                .zip(self.means.iter().zip(&self.sds))
+                .filter_map(|((b, xi), (m, s))| b.map(|b| b * (xi - m) / s))
+                .sum::<f64>();
+        logistic(eta)
+    }
+}

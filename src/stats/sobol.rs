@@ -22,33 +22,41 @@
 
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One input's indices.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SobolIndex {
     /// First-order index S_i (Saltelli 2010).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub first_order: f64,
     /// Its bootstrap interval at the confidence asked for.
+    #[serde(with = "crate::stats::nan_as_null::pair")]
     pub first_order_interval: (f64, f64),
     /// Bootstrap standard error of S_i.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub first_order_se: f64,
     /// Total index S_Ti (Jansen).
+    #[serde(with = "crate::stats::nan_as_null")]
     pub total: f64,
     /// Its bootstrap interval.
+    #[serde(with = "crate::stats::nan_as_null::pair")]
     pub total_interval: (f64, f64),
     /// Bootstrap standard error of S_Ti.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub total_se: f64,
 }
 
 /// The indices of every input at one output (see the module contract).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SobolIndices {
     /// Rows used (base samples with every output finite).
     pub rows: usize,
     /// Variance of the output over A and B.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub variance: f64,
     /// Confidence of the intervals.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub confidence: f64,
     /// Per input, in column order.
     pub inputs: Vec<SobolIndex>,

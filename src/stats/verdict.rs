@@ -27,14 +27,17 @@ pub struct Judgement {
     /// The verdict.
     pub verdict: Verdict,
     /// Point estimate of the judged quantity (event rate or sample quantile); NaN if there is no data.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub estimate: f64,
     /// One-sided lower confidence bound at `confidence`, when it exists.
     pub bound_low: Option<f64>,
     /// One-sided upper confidence bound at `confidence`, when it exists.
     pub bound_high: Option<f64>,
     /// The limit judged against.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub limit: f64,
     /// Confidence level of each one-sided bound.
+    #[serde(with = "crate::stats::nan_as_null")]
     pub confidence: f64,
     /// For INCONCLUSIVE only: the estimated total number of samples that would decide
     /// the criterion if the observed behaviour held; `None` when it can never decide

@@ -148,7 +148,7 @@ pub struct Entry {
 pub type Section = BTreeMap<&'static str, Entry>;
 
 /// What a criterion judges.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum CriterionTarget {
     /// Probability of an event (a 0/1 metric such as `cam_contact_loss`) below a limit.
@@ -166,7 +166,7 @@ pub enum CriterionTarget {
 }
 
 /// One sign-off criterion from `[[criteria]]`.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Criterion {
     /// Title shown in the report.
     pub name: String,
@@ -2072,7 +2072,7 @@ fn read_criterion(
     default_confidence: f64,
     speeds: Option<&[f64]>,
 ) -> Result<Criterion, StudyError> {
-    const KEYS: [&str; 8] = [
+    const KEYS: [&str; 9] = [
         "name",
         "event",
         "metric",
@@ -2081,6 +2081,7 @@ fn read_criterion(
         "above",
         "confidence",
         "camshaft_rpm",
+        "engine_rpm",
     ];
     let here = |key: &str, m: String| {
         StudyError::new(
@@ -2188,7 +2189,19 @@ fn read_criterion(
             ))
         }
     };
-    let speeds_camshaft_rpm = match t.get("camshaft_rpm") {
+    // The speeds, in either convention (as `[study]` takes them): `engine_rpm` is twice
+    // the camshaft's on a four-stroke engine, and the criterion keeps camshaft rpm.
+    let (speed_key, factor) = match (t.get("camshaft_rpm"), t.get("engine_rpm")) {
+        (Some(_), Some(_)) => {
+            return Err(here(
+                "engine_rpm",
+                "give the criterion's speeds as either camshaft_rpm or engine_rpm (= 2 × camshaft), not both".into(),
+            ))
+        }
+        (None, Some(_)) => ("engine_rpm", 0.5),
+        _ => ("camshaft_rpm", 1.0),
+    };
+    let speeds_camshaft_rpm = match t.get(speed_key) {
         None => Vec::new(),
         Some(v) => {
             let items: Vec<&toml::Value> = match v {
@@ -2197,17 +2210,17 @@ fn read_criterion(
             };
             if items.is_empty() {
                 return Err(here(
-                    "camshaft_rpm",
-                    "expected one or more of the study's speeds, got an empty list: leave camshaft_rpm out to judge the criterion at every speed".into(),
+                    speed_key,
+                    format!("expected one or more of the study's speeds, got an empty list: leave {speed_key} out to judge the criterion at every speed"),
                 ));
             }
             let mut list = Vec::with_capacity(items.len());
             for (i, x) in items.iter().enumerate() {
                 match value_as_f64(x) {
-                    Some(s) if s.is_finite() => list.push(s),
+                    Some(s) if s.is_finite() => list.push(s * factor),
                     _ => {
                         return Err(here(
-                            "camshaft_rpm",
+                            speed_key,
                             format!(
                                 "entry {}: expected a speed in rpm, got {}",
                                 i + 1,
@@ -2219,10 +2232,10 @@ fn read_criterion(
             }
             if let Some((i, j)) = first_repeat(&list) {
                 return Err(here(
-                    "camshaft_rpm",
+                    speed_key,
                     format!(
                         "{} rpm is listed twice (entries {} and {})",
-                        list[j],
+                        list[j] / factor,
                         i + 1,
                         j + 1
                     ),
@@ -2231,9 +2244,14 @@ fn read_criterion(
             if let Some(speeds) = speeds {
                 for s in &list {
                     if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
+                        let given: Vec<f64> = speeds.iter().map(|x| x / factor).collect();
                         return Err(here(
-                            "camshaft_rpm",
-                            format!("{s} rpm is not one of the study's speeds {speeds:?}"),
+                            speed_key,
+                            format!(
+                                "{} rpm is not one of the study's speeds {given:?} ({})",
+                                s / factor,
+                                speed_key.replace('_', " ")
+                            ),
                         ));
                     }
                 }

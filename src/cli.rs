@@ -133,6 +133,18 @@ enum Command {
         /// Output folder of `valvetol run`.
         dir: PathBuf,
     },
+    /// Compare two finished runs (before and after a change): verdicts, and the
+    /// difference of each criterion's judged quantity with its interval, in
+    /// compare.html and compare.md.
+    Compare {
+        /// The run before (A).
+        run_a: PathBuf,
+        /// The run after (B).
+        run_b: PathBuf,
+        /// Folder for compare.html and compare.md (created).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Record the full time history of one variant (or the nominal train) at one speed:
     /// trace.csv, trace.json and SVG plots.
     Trace {
@@ -287,6 +299,20 @@ pub fn main() -> i32 {
                 1
             }
         },
+        Command::Compare { run_a, run_b, out } => {
+            match report::compare::compare(&run_a, &run_b, &out) {
+                Ok(files) => {
+                    for f in files {
+                        println!("wrote {}", f.display());
+                    }
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
         Command::Trace {
             study,
             variant,

@@ -277,8 +277,14 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                     style,
                 ))
                 .map_err(err)?;
-            // Stagger labels so neighbouring marks do not overprint.
+            // Stagger labels so neighbouring marks do not overprint; left of a line in
+            // the right half, so a label near the edge is not cut off.
             let y = y1 - (y1 - y0) * (0.02 + 0.07 * (i % 4) as f64);
+            let hpos = if m.at > (x0 + x1) / 2.0 {
+                HPos::Right
+            } else {
+                HPos::Left
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
@@ -286,7 +292,7 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                     (FONT, 11)
                         .into_font()
                         .color(&m.colour)
-                        .pos(Pos::new(HPos::Left, VPos::Top)),
+                        .pos(Pos::new(hpos, VPos::Top)),
                 )))
                 .map_err(err)?;
         }

@@ -365,6 +365,11 @@ details.fold[open] > summary::before { content:"▾ "; }
 }
 "#;
 
+/// The page's style sheet (shared with `compare.html`).
+pub fn css() -> &'static str {
+    CSS
+}
+
 struct Page<'a> {
     f: &'a RunFolder,
     s: &'a SummaryFile,

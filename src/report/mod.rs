@@ -26,6 +26,7 @@ use crate::analysis::Summary;
 use crate::runner::RunOutput;
 
 pub mod charts;
+pub mod compare;
 pub mod data;
 pub mod html;
 pub mod junit;

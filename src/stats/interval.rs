@@ -66,3 +66,41 @@ pub fn clopper_pearson_upper(events: u64, n: u64, confidence: f64) -> Option<f64
 pub fn clopper_pearson_lower(events: u64, n: u64, confidence: f64) -> Option<f64> {
     args_ok(events, n, confidence).then(|| binomial::cp_lower(events, n, confidence))
 }
+
+/// Wilson's score interval for a binomial proportion (Wilson 1927), two-sided at
+/// `confidence`: the building block of [`proportion_difference`].
+fn wilson(events: u64, n: u64, confidence: f64) -> (f64, f64) {
+    use statrs::distribution::{ContinuousCDF, Normal};
+    // N(0, 1) is always a valid normal; 1.96 is never used.
+    let z = Normal::new(0.0, 1.0).map_or(1.96, |n| n.inverse_cdf(0.5 + confidence / 2.0));
+    let nf = n as f64;
+    let p = events as f64 / nf;
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * nf)) / (1.0 + z2 / nf);
+    let half = z / (1.0 + z2 / nf) * (p * (1.0 - p) / nf + z2 / (4.0 * nf * nf)).sqrt();
+    ((centre - half).max(0.0), (centre + half).min(1.0))
+}
+
+/// The difference `p_b − p_a` of two independent proportions with Newcombe's hybrid
+/// score interval (Newcombe 1998, *Statistics in Medicine* 17, method 10), two-sided at
+/// `confidence`: `(difference, low, high)`. Unlike the Wald interval it stays inside
+/// [−1, 1] and keeps its coverage at zero events, the usual case of a contact-loss
+/// probability. `None` when either sample is empty or the arguments are invalid.
+pub fn proportion_difference(
+    events_a: u64,
+    n_a: u64,
+    events_b: u64,
+    n_b: u64,
+    confidence: f64,
+) -> Option<(f64, f64, f64)> {
+    if !args_ok(events_a, n_a, confidence) || !args_ok(events_b, n_b, confidence) {
+        return None;
+    }
+    let (pa, pb) = (events_a as f64 / n_a as f64, events_b as f64 / n_b as f64);
+    let (la, ua) = wilson(events_a, n_a, confidence);
+    let (lb, ub) = wilson(events_b, n_b, confidence);
+    let d = pb - pa;
+    let low = d - ((pb - lb).powi(2) + (ua - pa).powi(2)).sqrt();
+    let high = d + ((ub - pb).powi(2) + (pa - la).powi(2)).sqrt();
+    Some((d, low.max(-1.0), high.min(1.0)))
+}

@@ -156,9 +156,13 @@ enum Command {
         /// Trace the nominal train (no tolerances, no cam errors) instead of a variant.
         #[arg(long)]
         nominal: bool,
-        /// Camshaft speed, rpm, in (0, 100000] (default: the study's first speed).
-        #[arg(long, allow_hyphen_values = true)]
+        /// Camshaft speed, rpm, in (0, 100000] (default: the study's first speed); the
+        /// same as --camshaft-rpm.
+        #[arg(long, visible_alias = "camshaft-rpm", allow_hyphen_values = true)]
         speed: Option<f64>,
+        /// Engine speed, rpm (2 × camshaft on a four-stroke engine), instead of --speed.
+        #[arg(long, conflicts_with = "speed", allow_hyphen_values = true)]
+        engine_rpm: Option<f64>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -318,6 +322,7 @@ pub fn main() -> i32 {
             variant,
             nominal,
             speed,
+            engine_rpm,
             out,
             every,
             samples,
@@ -326,7 +331,11 @@ pub fn main() -> i32 {
             study,
             TraceArgs {
                 variant: if nominal { None } else { variant },
-                speed,
+                speed: match (speed, engine_rpm) {
+                    (Some(c), _) => Some(TraceSpeed::Camshaft(c)),
+                    (None, Some(e)) => Some(TraceSpeed::Engine(e)),
+                    (None, None) => None,
+                },
                 out,
                 every,
                 samples,
@@ -339,22 +348,51 @@ pub fn main() -> i32 {
 /// Arguments of `valvetol trace` (the variant is `None` for the nominal train).
 struct TraceArgs {
     variant: Option<u64>,
-    speed: Option<f64>,
+    speed: Option<TraceSpeed>,
     out: PathBuf,
     every: Option<u64>,
     samples: Option<u64>,
     seed: Option<u64>,
 }
 
-/// Checks a `--speed` of `valvetol trace`: a finite speed in (0, [`crate::study::MAX_RPM`]].
-fn check_trace_speed(rpm: f64) -> Result<f64, String> {
-    if rpm.is_finite() && rpm > 0.0 && rpm <= crate::study::MAX_RPM {
-        Ok(rpm)
+/// The speed of `valvetol trace`, as given.
+#[derive(Debug, Clone, Copy)]
+enum TraceSpeed {
+    /// `--speed` / `--camshaft-rpm`.
+    Camshaft(f64),
+    /// `--engine-rpm`.
+    Engine(f64),
+}
+
+impl TraceSpeed {
+    fn flag(self) -> String {
+        match self {
+            TraceSpeed::Camshaft(r) => format!("--speed {r}"),
+            TraceSpeed::Engine(r) => format!("--engine-rpm {r}"),
+        }
+    }
+}
+
+/// Checks a speed of `valvetol trace` and gives it in camshaft rpm: a finite speed in
+/// (0, [`crate::study::MAX_RPM`]] camshaft rpm.
+fn check_trace_speed(speed: TraceSpeed) -> Result<f64, String> {
+    let (rpm, cam) = match speed {
+        TraceSpeed::Camshaft(r) => (r, r),
+        TraceSpeed::Engine(r) => (r, r / 2.0),
+    };
+    if cam.is_finite() && cam > 0.0 && cam <= crate::study::MAX_RPM {
+        Ok(cam)
     } else {
-        Err(format!(
-            "--speed {rpm}: expected a camshaft speed in (0, {}] rpm, as in a study's camshaft_rpm",
-            crate::study::MAX_RPM
-        ))
+        Err(match speed {
+            TraceSpeed::Camshaft(_) => format!(
+                "--speed {rpm}: expected a camshaft speed in (0, {}] rpm, as in a study's camshaft_rpm (or give --engine-rpm)",
+                crate::study::MAX_RPM
+            ),
+            TraceSpeed::Engine(_) => format!(
+                "--engine-rpm {rpm}: expected an engine speed in (0, {}] rpm, as in a study's engine_rpm",
+                2.0 * crate::study::MAX_RPM
+            ),
+        })
     }
 }
 
@@ -397,19 +435,37 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
         },
         None => s.speeds_camshaft_rpm[0],
     };
+    let flag = args
+        .speed
+        .map_or_else(|| "the first study speed".to_string(), TraceSpeed::flag);
     if !s.speeds_camshaft_rpm.iter().any(|x| (x - rpm).abs() < 1e-9) {
-        eprintln!(
-            "warning: --speed {rpm} rpm is not one of the study's speeds {:?} (camshaft rpm): the trace is made, but no run of this study has a row at this speed",
+        let list = |k: f64| {
             s.speeds_camshaft_rpm
+                .iter()
+                .map(|x| crate::report::traces::rpm_label(k * x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        eprintln!(
+            "warning: {flag}: {} rpm camshaft ({} rpm engine) is not one of the study's speeds (camshaft {} rpm = engine {} rpm): the trace is made, but no run of this study has a row at this speed",
+            crate::report::traces::rpm_label(rpm),
+            crate::report::traces::rpm_label(2.0 * rpm),
+            list(1.0),
+            list(2.0)
         );
     }
+    eprintln!(
+        "tracing at {} rpm camshaft ({} rpm engine)",
+        crate::report::traces::rpm_label(rpm),
+        crate::report::traces::rpm_label(2.0 * rpm)
+    );
     // The time grid of this speed must be bounded like a run's before it is allocated.
     let grid = Model::new(&s)
         .map_err(|e| e.to_string())
         .and_then(|m| crate::integrate::plan::plan_for_study(&s, &m, rpm))
         .and_then(|p| {
             crate::study::work::check_steps_per_revolution(&p, s.step.is_some())
-                .map_err(|m| format!("--speed {rpm}: {m}"))
+                .map_err(|m| format!("{flag}: {m}"))
         });
     if let Err(m) = grid {
         for line in m.lines() {
@@ -480,15 +536,29 @@ fn cmd_check(path: PathBuf, set: &[String]) -> i32 {
                 eprintln!("error: {}: {why}", path.display());
                 return 1;
             }
+            let samples = match s.auto_samples {
+                // `samples = "auto"`: the count is decided as the run goes.
+                Some(a) => format!(
+                    "samples = \"auto\" ({} to at most {} samples)",
+                    a.initial, a.max
+                ),
+                None => format!("{} samples", s.samples),
+            };
+            let nominal_top = m
+                .modes
+                .iter()
+                .map(|x| x.frequency_hz)
+                .fold(f64::NAN, f64::max);
             println!(
-                "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
+                "{}: valid — {} ({}), {samples}, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.1} Hz nominal \
+                 ({:.1} Hz at the stiffest tolerance corner, which sizes the step), step {:.3} µs",
                 path.display(),
                 s.name,
                 s.topology,
-                s.samples,
                 p.len(),
                 s.tolerances().len(),
                 m.nominal.coordinates.len(),
+                nominal_top,
                 m.highest_frequency_hz(),
                 p.iter().map(|x| x.step).fold(f64::INFINITY, f64::min) * 1e6
             );
@@ -559,7 +629,13 @@ fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
         return 0;
     }
-    print!("{}", crate::model::describe(&study, &model));
+    let text = crate::model::describe(&study, &model);
+    // Ends with a newline, so a shell prompt does not follow on the last line.
+    if text.ends_with('\n') {
+        print!("{text}");
+    } else {
+        println!("{text}");
+    }
     0
 }
 
@@ -572,6 +648,20 @@ struct RunFlags {
     chunk_variants: Option<u64>,
     shard: Option<crate::merge::ShardSpec>,
     set: Vec<String>,
+}
+
+/// The result of a run on stdout (progress and warnings go to stderr): one line per
+/// criterion, then the overall verdict, in the words the reports use.
+fn print_verdicts(summary: &crate::analysis::Summary) {
+    use crate::report::data::verdict_word;
+    for c in &summary.criteria {
+        println!(
+            "  {:<13} {}",
+            verdict_word(c.verdict),
+            c.criterion.name
+        );
+    }
+    println!("  overall: {}", verdict_word(summary.overall_verdict));
 }
 
 /// Loads a study with `--set` changes applied to its text (see [`apply_sets`]).
@@ -880,14 +970,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         output.run_time_s,
         out.display()
     );
-    for c in &summary.criteria {
-        eprintln!(
-            "  {:<13} {}",
-            format!("{:?}", c.verdict).to_uppercase(),
-            c.criterion.name
-        );
-    }
-    eprintln!("  overall: {:?}", summary.overall_verdict);
+    print_verdicts(&summary);
     if strict && summary.overall_verdict != Verdict::Pass {
         return 2;
     }
@@ -979,14 +1062,7 @@ fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: boo
         output.plans.len(),
         out.display()
     );
-    for c in &summary.criteria {
-        eprintln!(
-            "  {:<13} {}",
-            format!("{:?}", c.verdict).to_uppercase(),
-            c.criterion.name
-        );
-    }
-    eprintln!("  overall: {:?}", summary.overall_verdict);
+    print_verdicts(&summary);
     if strict && summary.overall_verdict != Verdict::Pass {
         return 2;
     }

@@ -188,7 +188,43 @@ fn trace_refuses_a_variant_beyond_the_study_and_warns_of_a_speed_it_lacks() {
     ]);
     assert_eq!(code, 0, "{stderr}");
     assert!(
-        stderr.contains("warning: --speed 1500 rpm is not one of the study's speeds [1000.0]"),
+        stderr.contains(
+            "warning: --speed 1500: 1500 rpm camshaft (3000 rpm engine) is not one of the study's speeds (camshaft 1000 rpm = engine 2000 rpm)"
+        ),
+        "{stderr}"
+    );
+    // The same speed in engine rpm: the same warning, naming the flag given.
+    let (code, stderr) = code_and_stderr(&[
+        "trace",
+        study,
+        "--variant",
+        "15",
+        "--engine-rpm",
+        "3000",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("warning: --engine-rpm 3000: 1500 rpm camshaft (3000 rpm engine)"),
+        "{stderr}"
+    );
+    // A study speed given in engine rpm (2 × 1000): no warning, and traced at 1000
+    // camshaft rpm.
+    let (code, stderr) = code_and_stderr(&[
+        "trace",
+        study,
+        "--variant",
+        "3",
+        "--engine-rpm",
+        "2000",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert!(
+        stderr.contains("tracing at 1000 rpm camshaft (2000 rpm engine)"),
         "{stderr}"
     );
     assert!(Path::new(out).join("trace.csv").exists());

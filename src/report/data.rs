@@ -193,8 +193,16 @@ impl SummaryFile {
                 .unwrap_or_default();
             let why = if r["stopped"] == "decided" {
                 "every criterion decided at the stopping confidence 1 − (1 − c)/K".to_string()
+            } else if self.criteria.iter().all(|c| c.verdict != Verdict::Inconclusive) {
+                // Decided at their own confidence, but not at the stricter one that may
+                // stop the rounds early: the full max_samples were run.
+                format!(
+                    "max_samples {} reached: every criterion is decided at its own confidence, but not all at the \
+                     stricter stopping confidence 1 − (1 − c)/K that ends the rounds early",
+                    r["max_samples"]
+                )
             } else {
-                format!("max_samples {} reached", r["max_samples"])
+                format!("max_samples {} reached with a criterion still undecided", r["max_samples"])
             };
             parts.push(format!(
                 "sampled until decided (samples = \"auto\"): rounds {} of at most {} planned, stopped: {why}",

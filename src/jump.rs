@@ -43,6 +43,9 @@ pub struct JumpSpeed {
 pub struct JumpCdfPoint {
     /// Engine speed, rpm.
     pub engine_rpm: f64,
+    /// The same, camshaft rpm (every speed in summary.json is keyed in both).
+    #[serde(default)]
+    pub camshaft_rpm: f64,
     /// Estimate and exact two-sided interval over the usable variants.
     pub probability: Option<Proportion>,
 }
@@ -77,6 +80,9 @@ pub struct JumpSummary {
     pub contact: String,
     /// Study speeds, engine rpm, ascending.
     pub speeds_engine_rpm: Vec<f64>,
+    /// The same, camshaft rpm.
+    #[serde(default)]
+    pub speeds_camshaft_rpm: Vec<f64>,
     /// Variants with a usable bracket.
     pub n_usable: usize,
     /// Variants excluded before their first loss (diverged or not set up).
@@ -200,6 +206,7 @@ pub fn summarise(out: &RunOutput) -> Option<JumpSummary> {
         .iter()
         .map(|&s| JumpCdfPoint {
             engine_rpm: s,
+            camshaft_rpm: s / 2.0,
             probability: stats::clopper_pearson(lost_by(s), usable.len() as u64, conf),
         })
         .collect();
@@ -236,6 +243,7 @@ pub fn summarise(out: &RunOutput) -> Option<JumpSummary> {
     });
     Some(JumpSummary {
         contact,
+        speeds_camshaft_rpm: speeds.iter().map(|s| s / 2.0).collect(),
         speeds_engine_rpm: speeds,
         n_usable: usable.len(),
         n_excluded: all.len() - usable.len(),

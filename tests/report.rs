@@ -9,8 +9,9 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use valvetol::report::data::RunFolder;
+use valvetol::report::data::{verdict_word, RunFolder};
 use valvetol::report::html::{event_metrics, key_metrics};
+use valvetol::stats::Verdict;
 
 const SAMPLES: &str = "24";
 
@@ -129,13 +130,14 @@ fn check_report(study: &Path, dir: &Path) {
         assert!(!html.contains(bad), "{ctx}: report.html contains {bad:?}");
     }
     assert!(html.starts_with("<!DOCTYPE html>"), "{ctx}");
+    // Printed, the page is the decision: folded parts stay folded.
     assert!(
-        html.contains("@media print") && html.contains("break-before:page"),
+        html.contains("@media print") && html.contains("details.fold:not([open]) { display:none; }"),
         "{ctx}: print CSS"
     );
 
-    // Header.
-    let header = section(&html, "header");
+    // Header and the run's particulars.
+    let header = format!("{}{}", section(&html, "header"), section(&html, "run"));
     for needle in [
         esc(&s.study_name),
         esc(&s.study_file),
@@ -156,8 +158,16 @@ fn check_report(study: &Path, dir: &Path) {
         "{ctx}: run date"
     );
 
-    // Verdicts first, overall verdict as colour class and word.
+    // The decision first, then the folded parts; overall verdict as colour class and word.
     let pos = |id: &str| html.find(&format!("<section id=\"{id}\"")).unwrap();
+    for later in ["run", "verdicts", "tolerances", "quantiles", "method"] {
+        assert!(pos("decision") < pos(later), "{ctx}: the decision precedes {later}");
+        assert!(
+            section(&html, later).contains("<details class=\"fold\">"),
+            "{ctx}: {later} is folded"
+        );
+    }
+    check_cards(&ctx, s, section(&html, "decision"));
     for later in [
         "tolerances",
         "distributions",
@@ -178,11 +188,14 @@ fn check_report(study: &Path, dir: &Path) {
     let overall_tag = &html[html[..overall_at].rfind('<').unwrap()..];
     assert_eq!(
         attr(overall_tag, "data-verdict").as_deref(),
-        Some(s.overall_verdict.as_str()),
+        Some(verdict_word(s.overall_verdict)),
         "{ctx}"
     );
     assert!(
-        overall_tag[..300].contains(&format!("class=\"word\">{}</span>", s.overall_verdict)),
+        overall_tag[..300].contains(&format!(
+            "class=\"word\">{}</span>",
+            verdict_word(s.overall_verdict)
+        )),
         "{ctx}: overall word"
     );
     let verdicts = section(&html, "verdicts");
@@ -191,43 +204,47 @@ fn check_report(study: &Path, dir: &Path) {
     for (row, c) in rows.iter().zip(&s.criteria) {
         assert_eq!(
             attr(row, "data-verdict").as_deref(),
-            Some(c.verdict.as_str()),
+            Some(verdict_word(c.verdict)),
             "{ctx}: {}",
-            c.name
+            c.criterion.name
         );
-        assert!(row.contains(&esc(&c.name)), "{ctx}: {}", c.name);
         assert!(
-            row.contains(&format!(">{}</span>", c.verdict)),
+            row.contains(&esc(&c.criterion.name)),
+            "{ctx}: {}",
+            c.criterion.name
+        );
+        assert!(
+            row.contains(&format!(">{}</span>", verdict_word(c.verdict))),
             "{ctx}: verdict word of {}",
-            c.name
+            c.criterion.name
         );
         let d = c.deciding().expect("judged at some speed");
         let vals = data_values(row);
-        if let Some(e) = d.estimate {
+        if let Some(e) = d.estimate() {
             assert!(
                 vals.iter().any(|(v, _)| *v == e),
                 "{ctx}: estimate {e} of {}",
-                c.name
+                c.criterion.name
             );
         }
-        for b in [d.bound_low, d.bound_high].into_iter().flatten() {
+        for b in [d.bound_low(), d.bound_high()].into_iter().flatten() {
             assert!(
                 vals.iter().any(|(v, _)| *v == b),
                 "{ctx}: bound {b} of {}",
-                c.name
+                c.criterion.name
             );
         }
         assert!(
-            vals.iter().any(|(v, _)| *v == c.limit),
+            vals.iter().any(|(v, _)| *v == c.criterion.limit),
             "{ctx}: limit of {}",
-            c.name
+            c.criterion.name
         );
-        if c.verdict == "INCONCLUSIVE" {
+        if c.verdict == Verdict::Inconclusive {
             if let Some(n) = c.samples_needed {
                 assert!(
                     vals.iter().any(|(v, _)| *v == n as f64),
                     "{ctx}: samples needed of {}",
-                    c.name
+                    c.criterion.name
                 );
             }
         }
@@ -239,6 +256,8 @@ fn check_report(study: &Path, dir: &Path) {
     let known: HashSet<u64> = known.iter().map(|x| x.to_bits()).collect();
     for id in [
         "header",
+        "decision",
+        "run",
         "verdicts",
         "tolerances",
         "distributions",
@@ -303,9 +322,9 @@ fn check_report(study: &Path, dir: &Path) {
     };
     let key = key_metrics(s);
     for c in &s.criteria {
-        if c.target.kind == "quantile" {
+        if !c.is_probability() {
             assert!(
-                key.iter().any(|k| k == c.target.metric_name()),
+                key.iter().any(|k| k == c.metric_name()),
                 "{ctx}: judged metric charted"
             );
         }
@@ -321,18 +340,24 @@ fn check_report(study: &Path, dir: &Path) {
         assert_eq!(n, 1, "{ctx}: the jump speed distribution is drawn");
         let j = s.jump_speed.as_ref().expect("summary.json has jump_speed");
         assert!(
-            jump.contains(&format!("Of {} variants", j["n_usable"])),
+            jump.contains(&format!("Of {} variants", j.n_usable)),
             "{ctx}: the jump speed counts are those of summary.json"
         );
     }
     let (dist, n) = count("distributions");
+    // A key metric no ok variant has a value of at a speed (n = 0) has no empty chart.
+    let with_values = |k: &str, sp: &valvetol::report::data::SpeedStats| {
+        sp.metrics.get(k).is_some_and(|m| m.n() > 0)
+    };
     assert_eq!(
         n,
-        key.len() * s.speeds.len(),
-        "{ctx}: one histogram per key metric and speed"
+        key.iter()
+            .map(|k| s.speeds.iter().filter(|sp| with_values(k, sp)).count())
+            .sum::<usize>(),
+        "{ctx}: one histogram per key metric and speed with values"
     );
     for k in &key {
-        for sp in &s.speeds {
+        for sp in s.speeds.iter().filter(|sp| with_values(k, sp)) {
             let id = format!(
                 "id=\"hist-{}-{}\"",
                 k.replace(|c: char| !c.is_ascii_alphanumeric(), "-"),
@@ -458,27 +483,72 @@ fn check_report(study: &Path, dir: &Path) {
 
     // summary.md and criteria.xml.
     let md = std::fs::read_to_string(dir.join("summary.md")).expect("summary.md");
-    assert!(md.contains(&s.overall_verdict), "{ctx}");
+    assert!(md.contains(verdict_word(s.overall_verdict)), "{ctx}");
     for c in &s.criteria {
         assert!(
-            md.contains(&c.name.replace('|', "\\|")),
+            md.contains(&valvetol::report::markdown::text(&c.criterion.name)),
             "{ctx}: md {}",
-            c.name
+            c.criterion.name
         );
     }
     let xml = std::fs::read_to_string(dir.join("criteria.xml")).expect("criteria.xml");
     assert!(xml.starts_with("<?xml"), "{ctx}");
     assert_eq!(xml.matches("<testcase ").count(), s.criteria.len(), "{ctx}");
-    let not_pass = s.criteria.iter().filter(|c| c.verdict != "PASS").count();
+    let not_pass = s
+        .criteria
+        .iter()
+        .filter(|c| c.verdict != Verdict::Pass)
+        .count();
     assert_eq!(xml.matches("<failure ").count(), not_pass, "{ctx}");
     assert_eq!(
         xml.matches("type=\"INCONCLUSIVE\"").count(),
         s.criteria
             .iter()
-            .filter(|c| c.verdict == "INCONCLUSIVE")
+            .filter(|c| c.verdict == Verdict::Inconclusive)
             .count()
     );
     assert!(xml.contains(&format!("failures=\"{not_pass}\"")), "{ctx}");
+}
+
+/// The decision section: one card per criterion, in order, each with its verdict, its
+/// judged chart with the limit to scale, its deciding bound (or why there is none), the
+/// out-of-spec share of a quantile criterion, and a "What to change" for every criterion
+/// the analysis gave a remedy.
+fn check_cards(ctx: &str, s: &valvetol::report::data::SummaryFile, decision: &str) {
+    let cards: Vec<&str> = decision.split("<article class=\"card ").skip(1).collect();
+    assert_eq!(cards.len(), s.criteria.len(), "{ctx}: one card per criterion");
+    for (card, c) in cards.iter().zip(&s.criteria) {
+        let name = &c.criterion.name;
+        assert_eq!(
+            attr(card, "data-verdict").as_deref(),
+            Some(verdict_word(c.verdict)),
+            "{ctx}: card of {name}"
+        );
+        assert_eq!(attr(card, "data-criterion"), Some(esc(name)), "{ctx}");
+        assert!(card.contains("Deciding bound"), "{ctx}: {name}");
+        assert!(card.contains("Deciding speed"), "{ctx}: {name}");
+        assert!(card.contains("rpm camshaft ("), "{ctx}: {name}: speeds labelled");
+        if let Some(svg) = card.split("<svg").nth(1) {
+            // The limit is drawn to scale on the card's chart, never "off scale".
+            assert!(!svg.contains("off scale"), "{ctx}: {name}: limit off scale");
+            assert!(
+                svg.contains(&format!("limit {}", valvetol::report::charts::tick(c.criterion.limit))),
+                "{ctx}: {name}: limit on the chart"
+            );
+        }
+        let d = c.deciding().expect("judged");
+        if !c.is_probability() {
+            assert!(
+                d.out_of_spec.is_some() && card.contains("Out of spec") && card.contains("Ppk"),
+                "{ctx}: {name}: out-of-spec share and Ppk"
+            );
+        }
+        assert_eq!(
+            card.contains("What to change"),
+            c.remedy.is_some(),
+            "{ctx}: {name}: remedy shown where the analysis gave one"
+        );
+    }
 }
 
 #[test]

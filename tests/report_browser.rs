@@ -20,6 +20,12 @@ fn artifacts() -> PathBuf {
     d
 }
 
+/// True when the run's study has no criteria (no verdict table, no card).
+fn criteria_none(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .is_ok_and(|t| t.contains("\"criteria\": []"))
+}
+
 fn chromium(profile: &Path, args: &[String]) -> Output {
     // Bounded: a hung browser must not hang the test run.
     let mut c = if Path::new("/usr/bin/timeout").exists() {
@@ -120,12 +126,37 @@ fn report_renders_in_headless_chromium() {
         assert!(o.status.success(), "{name}: chromium --dump-dom failed");
         let dom = String::from_utf8_lossy(&o.stdout);
         assert!(
-            dom.contains("id=\"verdict-table\""),
+            dom.contains("id=\"verdict-table\"") || criteria_none(&dir),
             "{name}: verdict table not in the DOM"
         );
         assert!(
             dom.contains("Overall verdict"),
             "{name}: overall verdict not in the DOM"
+        );
+        // The decision as the browser built it: one card per criterion of summary.json,
+        // each with its verdict, deciding speed (both conventions) and deciding bound,
+        // before any folded part.
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        let criteria = summary["criteria"].as_array().unwrap();
+        let decision = &dom[dom.find("<section id=\"decision\"").expect("decision section")..];
+        let decision = &decision[..decision.find("</section>").unwrap()];
+        let cards: Vec<&str> = decision.split("<article class=\"card ").skip(1).collect();
+        assert_eq!(cards.len(), criteria.len(), "{name}: one card per criterion");
+        for (card, c) in cards.iter().zip(criteria) {
+            let v = c["verdict"].as_str().unwrap();
+            assert!(
+                card.contains(&format!("data-verdict=\"{v}\"")),
+                "{name}: card verdict {v}"
+            );
+            for needle in ["Deciding speed", "Deciding bound", "rpm camshaft ("] {
+                assert!(card.contains(needle), "{name}: card lacks {needle}");
+            }
+        }
+        assert!(
+            dom.find("<section id=\"decision\"") < dom.find("<details class=\"fold\""),
+            "{name}: the decision comes before the folded parts"
         );
         assert!(
             dom.matches("<svg").count() >= 10,

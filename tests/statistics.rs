@@ -544,3 +544,60 @@ fn extreme_inputs_terminate_with_sane_values() {
     let hopeless = judge_probability_below(4_999_999, 10_000_000, 0.5, 0.95);
     assert_eq!(hopeless.samples_needed, None, "needs > 10¹² samples");
 }
+
+// ---------------------------------------------------------------- difference of proportions
+
+#[test]
+fn newcombe_difference_matches_the_published_example() {
+    // Newcombe (1998), Statistics in Medicine 17, table II, example (a): 56/70 − 48/80 =
+    // 0.2000 with the hybrid score interval [0.0524, 0.3339] (method 10), printed to 4
+    // decimals: a tolerance of 6e-5 covers the rounding.
+    let (d, lo, hi) = valvetol::stats::proportion_difference(48, 80, 56, 70, 0.95).unwrap();
+    assert!((d - 0.2).abs() < 1e-12, "{d}");
+    assert!((lo - 0.0524).abs() < 6e-5, "{lo}");
+    assert!((hi - 0.3339).abs() < 6e-5, "{hi}");
+    // Zero events on one side (a contact loss removed by a tolerance change): the interval
+    // stays inside [−1, 1], excludes 0 here, and the point estimate is the plain
+    // difference; values from the closed form evaluated independently (−0.054804,
+    // −0.016059).
+    let (d, lo, hi) = valvetol::stats::proportion_difference(13, 400, 0, 400, 0.95).unwrap();
+    assert!((d + 0.0325).abs() < 1e-12);
+    assert!((lo + 0.054804).abs() < 1e-6, "{lo}");
+    assert!((hi + 0.016059).abs() < 1e-6, "{hi}");
+    assert!(valvetol::stats::proportion_difference(0, 0, 1, 2, 0.95).is_none());
+}
+
+#[test]
+fn logistic_regression_recovers_a_known_slope() {
+    // Events drawn with P = logistic(−1 + 2 z) on a deterministic grid of z: the fitted
+    // slope per sd of z must be near 2·sd(z) (the ridge of 1 and the finite sample pull
+    // it a little towards 0: 15 % allowed at n = 2000).
+    let n = 2000;
+    let z: Vec<f64> = (0..n).map(|i| -2.0 + 4.0 * i as f64 / (n - 1) as f64).collect();
+    // A deterministic "draw": event where the logistic probability exceeds a
+    // low-discrepancy uniform (golden-ratio sequence).
+    let y: Vec<f64> = z
+        .iter()
+        .enumerate()
+        .map(|(i, zi)| {
+            let u = (i as f64 * 0.618_033_988_749_895).fract();
+            if u < valvetol::stats::logistic(-1.0 + 2.0 * zi) {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let l = valvetol::stats::logistic_regression(&[z.clone()], &y).unwrap();
+    let sd = {
+        let m = z.iter().sum::<f64>() / n as f64;
+        (z.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64).sqrt()
+    };
+    let slope = l.coefficients[0].unwrap() / sd;
+    assert!((slope - 2.0).abs() < 0.3, "slope {slope}");
+    assert!(l.pseudo_r_squared > 0.1 && l.pseudo_r_squared < 1.0);
+    // The fitted probability at z = 0 is near logistic(−1) = 0.269.
+    assert!((l.probability(&[0.0]) - 0.269).abs() < 0.05);
+    // No event at all: no fit.
+    assert!(valvetol::stats::logistic_regression(&[z], &vec![0.0; n]).is_none());
+}

@@ -192,7 +192,7 @@ fn check_report(study: &Path, dir: &Path) {
         "{ctx}"
     );
     assert!(
-        overall_tag[..300].contains(&format!(
+        overall_tag[..overall_tag.find("</div>").unwrap()].contains(&format!(
             "class=\"word\">{}</span>",
             verdict_word(s.overall_verdict)
         )),

@@ -498,9 +498,16 @@ pub fn remedy(
         }
     }
     let weak = fit < 0.5;
+    let none_reaches = !actions.iter().any(|a| a.passes);
     let note = format!(
-        "estimated from the {n} variants at {} rpm camshaft ({} rpm engine) through a {model} ({fit_name} = {fit:.3}){}; \
+        "{}estimated from the {n} variants at {} rpm camshaft ({} rpm engine) through a {model} ({fit_name} = {fit:.3}){}; \
          each change alone, the others as drawn; {}verify with a run of the changed study",
+        if none_reaches {
+            "no change of one tolerance (tightened to no spread, or its nominal moved by up to 10 sd) reaches the limit: \
+             the design itself (a nominal not toleranced, the cam profile, the limit) has to change; "
+        } else {
+            ""
+        },
         plan.camshaft_rpm,
         2.0 * plan.camshaft_rpm,
         if weak {

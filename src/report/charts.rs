@@ -89,6 +89,8 @@ pub struct LinePlot {
     pub hmarks: Vec<Mark>,
     /// Fixed x range (else from the data).
     pub x_range: Option<(f64, f64)>,
+    /// Fixed y range (else from the data and marks); what lies outside is cut off.
+    pub y_range: Option<(f64, f64)>,
     /// Width, height in px.
     pub size: (u32, u32),
 }
@@ -210,13 +212,19 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             0.0,
         )
     });
-    let (y0, mut y1) = range_of(
+    let (y0, y1) = range_of(
         p.lines
             .iter()
             .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
             .chain(p.hmarks.iter().map(|m| m.at)),
         0.06,
     );
+    let (y0, mut y1) = p.y_range.unwrap_or((y0, y1));
+    // With a fixed y range, values beyond it are drawn at its edge (the caller says so).
+    let cut = |q: &(f64, f64)| match p.y_range {
+        Some((lo, hi)) => (q.0, q.1.clamp(lo, hi)),
+        None => *q,
+    };
     // Headroom for the legend box (upper right), so it does not hide the curves.
     let legend_rows = p.lines.iter().filter(|l| !l.label.is_empty()).count();
     if legend_rows > 0 {
@@ -301,6 +309,7 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             let style = c.stroke_width(if l.dashed { 1 } else { 2 });
             let mut first = true;
             for seg in &l.segments {
+                let seg: Vec<(f64, f64)> = seg.iter().map(cut).collect();
                 let anno = if l.dashed {
                     chart
                         .draw_series(DashedLineSeries::new(seg.clone(), 6, 3, style))
@@ -517,7 +526,8 @@ pub fn probability_plot(
         .filter(|v| v.is_finite())
         .fold(0.0_f64, f64::max)
         .max(1e-3)
-        * 1.25;
+        // Headroom for the legend box (upper right) above the highest whisker.
+        * 1.6;
     svg_of(size, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 14))
@@ -843,9 +853,7 @@ pub fn order_spectrum(
                 .filter(|(_, a)| a.is_finite())
                 .map(|(i, a)| ((i + 1) as f64, *a))
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(1)))
-                .map_err(err)?;
+            // Orders are discrete: markers only, no line joining them.
             chart
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))
                 .map_err(err)?

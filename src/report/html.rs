@@ -254,6 +254,19 @@ fn low_is_bad(s: &SummaryFile, metric: &str) -> bool {
             .any(|c| c.metric_name() == metric && !c.criterion.below)
 }
 
+/// The bound that decides a criterion at its deciding speed, and which side it is: a
+/// FAIL is shown by the bound beyond the limit (the lower one for `below`), a PASS or an
+/// undecided criterion by the one that has to come inside it (the upper one for `below`).
+pub fn deciding_bound(c: &CriterionInfo) -> (Option<f64>, &'static str) {
+    let upper = c.criterion.below != (c.verdict == Verdict::Fail);
+    let d = c.deciding();
+    if upper {
+        (d.and_then(|x| x.bound_high()), "upper")
+    } else {
+        (d.and_then(|x| x.bound_low()), "lower")
+    }
+}
+
 /// What a criterion judges, in words: `P(cam_contact_loss)`, `P99.865 of …`.
 pub fn judged_quantity(c: &CriterionInfo) -> String {
     match c.quantile_level() {
@@ -778,7 +791,7 @@ impl Page<'_> {
                     dashed: true,
                 });
             }
-            let bound = d.and_then(|x| if c.criterion.below { x.bound_high() } else { x.bound_low() });
+            let bound = deciding_bound(c).0;
             if let Some(bd) = bound {
                 marks.push(Mark {
                     at: bd,
@@ -826,11 +839,7 @@ impl Page<'_> {
         };
         fact("Deciding speed", esc(&both_speeds(c.worst_camshaft_rpm)));
         fact("Estimate", format!("{} {}", span(d.and_then(|x| x.estimate())), esc(&unit)));
-        let (bound, side) = match d {
-            Some(x) if c.criterion.below => (x.bound_high(), "upper"),
-            Some(x) => (x.bound_low(), "lower"),
-            None => (None, if c.criterion.below { "upper" } else { "lower" }),
-        };
+        let (bound, side) = deciding_bound(c);
         fact(
             &format!("Deciding bound ({side}, one-sided)"),
             match bound {
@@ -1414,12 +1423,20 @@ impl Page<'_> {
                     dashed: true,
                 });
             }
+            // A safety factor matters between 1 and 2; a tail of 50 at low speed would
+            // flatten that range to a line: the axis is cut at 4.
+            let top = lines
+                .iter()
+                .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let cut = m.ends_with("safety_factor") && top > 4.0;
             let svg = charts::line_plot(&LinePlot {
                 title: format!("{m} against speed"),
-                x_desc: "camshaft speed (rpm)".into(),
+                x_desc: "camshaft speed (rpm); engine = 2 × camshaft".into(),
                 y_desc: format!("{m} ({})", def.unit),
                 lines,
                 hmarks,
+                y_range: cut.then_some((0.0, 4.0)),
                 size: (540, 300),
                 ..Default::default()
             })?;
@@ -1427,7 +1444,15 @@ impl Page<'_> {
                 &format!("speed-{}", slug(&m)),
                 &svg,
                 &format!("{m} against speed"),
-                &esc(&def.doc),
+                &format!(
+                    "{}{}",
+                    esc(&def.doc),
+                    if cut {
+                        " The axis is cut at 4 (larger values are drawn at 4) so that the critical range 1–2 stays readable."
+                    } else {
+                        ""
+                    }
+                ),
             ));
             n += 1;
         }
@@ -1520,12 +1545,14 @@ impl Page<'_> {
                 "two-sided Clopper–Pearson interval",
                 (540, 300),
             )?;
+            b.push_str("<div class=\"grid2\">");
             b.push_str(&figure(
                 "jump-cdf",
                 &svg,
                 "jump speed distribution",
                 "Share of variants whose cam contact is lost at or below each speed; the axis is camshaft rpm (engine rpm = 2 × camshaft, as in the text above).",
             ));
+            b.push_str("</div>\n");
             n = 1;
         }
         self.section("jump-speed", "Jump speed", n, &b);

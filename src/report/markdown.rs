@@ -10,7 +10,9 @@
 use std::fmt::Write as _;
 
 use super::data::{fin, verdict_word, CriterionInfo, RunFolder};
-use super::html::{event_metrics, judged_quantity, key_metrics, num, num_sig, remedy_lines};
+use super::html::{
+    deciding_bound, event_metrics, judged_quantity, key_metrics, num, num_sig, remedy_lines,
+};
 use super::traces::rpm_label;
 use crate::stats::Verdict;
 
@@ -19,7 +21,15 @@ use crate::stats::Verdict;
 /// and `&` become entities, line breaks become spaces.
 pub fn text(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
+    let chars: Vec<char> = s.chars().collect();
+    for (i, &c) in chars.iter().enumerate() {
+        // An underscore inside a word (`max_samples`) is never emphasis (CommonMark
+        // §6.2): left as written, so identifiers stay readable and searchable.
+        let inside_word = |j: Option<usize>| j.and_then(|j| chars.get(j)).is_some_and(|x| x.is_alphanumeric());
+        if c == '_' && inside_word(i.checked_sub(1)) && inside_word(Some(i + 1)) {
+            o.push(c);
+            continue;
+        }
         match c {
             '<' => o.push_str("&lt;"),
             '>' => o.push_str("&gt;"),
@@ -85,13 +95,7 @@ fn criterion_block(m: &mut String, i: usize, c: &CriterionInfo, samples: u64) {
         text(&c.criterion.name),
         mark(c.verdict)
     );
-    let bound = d.and_then(|x| {
-        if c.criterion.below {
-            x.bound_high()
-        } else {
-            x.bound_low()
-        }
-    });
+    let (bound, side) = deciding_bound(c);
     let _ = writeln!(
         m,
         "{} {} {} at {} % confidence · deciding speed {} rpm · estimate {} · deciding {} bound {}{}",
@@ -101,7 +105,7 @@ fn criterion_block(m: &mut String, i: usize, c: &CriterionInfo, samples: u64) {
         super::charts::tick(c.criterion.confidence * 100.0),
         speed(c.worst_camshaft_rpm),
         num(d.and_then(|x| x.estimate())),
-        if c.criterion.below { "upper" } else { "lower" },
+        side,
         match bound {
             Some(b) => num(Some(b)),
             None => "— (the sample is too small for it to exist)".into(),

@@ -467,11 +467,7 @@ fn drivers(out: &RunOutput, speeds: &[SpeedSummary], c: &mut CriterionResult) {
             })
             .collect();
         v.sort_by(|a, b| {
-            let key = |x: &Contributor| {
-                x.src
-                    .or(x.spearman)
-                    .map_or(0.0, f64::abs)
-            };
+            let key = |x: &Contributor| x.src.or(x.spearman).map_or(0.0, f64::abs);
             key(b).total_cmp(&key(a))
         });
         v.truncate(TOP_CONTRIBUTORS);
@@ -619,11 +615,20 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
         } else {
             let beyond = values
                 .iter()
-                .filter(|v| if c.below { **v > c.limit } else { **v < c.limit })
+                .filter(|v| {
+                    if c.below {
+                        **v > c.limit
+                    } else {
+                        **v < c.limit
+                    }
+                })
                 .count()
                 + unobserved;
-            let share =
-                stats::clopper_pearson(beyond as u64, (values.len() + unobserved) as u64, c.confidence);
+            let share = stats::clopper_pearson(
+                beyond as u64,
+                (values.len() + unobserved) as u64,
+                c.confidence,
+            );
             let (lo, hi) = if c.below {
                 (None, Some(c.limit))
             } else {
@@ -854,7 +859,14 @@ fn as_written(out: &RunOutput, t: &crate::study::Tolerance) -> String {
     let v = &out.study.echo[section][key];
     let g = |k: &str| v.get(k).and_then(serde_json::Value::as_f64);
     let unit = t.spec.unit;
-    let mut s = match (g("nominal"), g("tol"), g("mean"), g("sd"), g("min"), g("max")) {
+    let mut s = match (
+        g("nominal"),
+        g("tol"),
+        g("mean"),
+        g("sd"),
+        g("min"),
+        g("max"),
+    ) {
         (Some(n), Some(tol), ..) => {
             let mut s = format!("{n} ± {tol} {unit}");
             if let Some(cp) = g("cp") {

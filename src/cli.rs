@@ -655,11 +655,7 @@ struct RunFlags {
 fn print_verdicts(summary: &crate::analysis::Summary) {
     use crate::report::data::verdict_word;
     for c in &summary.criteria {
-        println!(
-            "  {:<13} {}",
-            verdict_word(c.verdict),
-            c.criterion.name
-        );
+        println!("  {:<13} {}", verdict_word(c.verdict), c.criterion.name);
     }
     println!("  overall: {}", verdict_word(summary.overall_verdict));
 }
@@ -670,12 +666,9 @@ fn load_study(path: &Path, sets: &[String]) -> Result<Study, crate::study::Study
         return Study::load(path);
     }
     let file = || path.display().to_string();
-    let text = crate::study::read_text_file(
-        path,
-        "the study file",
-        crate::study::MAX_STUDY_FILE_BYTES,
-    )
-    .map_err(|m| crate::study::StudyError::new(file(), None, "(file)", m))?;
+    let text =
+        crate::study::read_text_file(path, "the study file", crate::study::MAX_STUDY_FILE_BYTES)
+            .map_err(|m| crate::study::StudyError::new(file(), None, "(file)", m))?;
     let changed = apply_sets(&text, sets)
         .map_err(|m| crate::study::StudyError::new(file(), None, "--set", m))?;
     Study::parse(&changed, path)

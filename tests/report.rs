@@ -132,7 +132,8 @@ fn check_report(study: &Path, dir: &Path) {
     assert!(html.starts_with("<!DOCTYPE html>"), "{ctx}");
     // Printed, the page is the decision: folded parts stay folded.
     assert!(
-        html.contains("@media print") && html.contains("details.fold:not([open]) { display:none; }"),
+        html.contains("@media print")
+            && html.contains("details.fold:not([open]) { display:none; }"),
         "{ctx}: print CSS"
     );
 
@@ -161,7 +162,10 @@ fn check_report(study: &Path, dir: &Path) {
     // The decision first, then the folded parts; overall verdict as colour class and word.
     let pos = |id: &str| html.find(&format!("<section id=\"{id}\"")).unwrap();
     for later in ["run", "verdicts", "tolerances", "quantiles", "method"] {
-        assert!(pos("decision") < pos(later), "{ctx}: the decision precedes {later}");
+        assert!(
+            pos("decision") < pos(later),
+            "{ctx}: the decision precedes {later}"
+        );
         assert!(
             section(&html, later).contains("<details class=\"fold\">"),
             "{ctx}: {later} is folded"
@@ -516,7 +520,11 @@ fn check_report(study: &Path, dir: &Path) {
 /// the analysis gave a remedy.
 fn check_cards(ctx: &str, s: &valvetol::report::data::SummaryFile, decision: &str) {
     let cards: Vec<&str> = decision.split("<article class=\"card ").skip(1).collect();
-    assert_eq!(cards.len(), s.criteria.len(), "{ctx}: one card per criterion");
+    assert_eq!(
+        cards.len(),
+        s.criteria.len(),
+        "{ctx}: one card per criterion"
+    );
     for (card, c) in cards.iter().zip(&s.criteria) {
         let name = &c.criterion.name;
         assert_eq!(
@@ -527,12 +535,18 @@ fn check_cards(ctx: &str, s: &valvetol::report::data::SummaryFile, decision: &st
         assert_eq!(attr(card, "data-criterion"), Some(esc(name)), "{ctx}");
         assert!(card.contains("Deciding bound"), "{ctx}: {name}");
         assert!(card.contains("Deciding speed"), "{ctx}: {name}");
-        assert!(card.contains("rpm camshaft ("), "{ctx}: {name}: speeds labelled");
+        assert!(
+            card.contains("rpm camshaft ("),
+            "{ctx}: {name}: speeds labelled"
+        );
         if let Some(svg) = card.split("<svg").nth(1) {
             // The limit is drawn to scale on the card's chart, never "off scale".
             assert!(!svg.contains("off scale"), "{ctx}: {name}: limit off scale");
             assert!(
-                svg.contains(&format!("limit {}", valvetol::report::charts::tick(c.criterion.limit))),
+                svg.contains(&format!(
+                    "limit {}",
+                    valvetol::report::charts::tick(c.criterion.limit)
+                )),
                 "{ctx}: {name}: limit on the chart"
             );
         }

@@ -22,8 +22,7 @@ fn artifacts() -> PathBuf {
 
 /// True when the run's study has no criteria (no verdict table, no card).
 fn criteria_none(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .is_ok_and(|t| t.contains("\"criteria\": []"))
+    std::fs::read_to_string(dir.join("summary.json")).is_ok_and(|t| t.contains("\"criteria\": []"))
 }
 
 fn chromium(profile: &Path, args: &[String]) -> Output {
@@ -140,10 +139,16 @@ fn report_renders_in_headless_chromium() {
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
                 .unwrap();
         let criteria = summary["criteria"].as_array().unwrap();
-        let decision = &dom[dom.find("<section id=\"decision\"").expect("decision section")..];
+        let decision = &dom[dom
+            .find("<section id=\"decision\"")
+            .expect("decision section")..];
         let decision = &decision[..decision.find("</section>").unwrap()];
         let cards: Vec<&str> = decision.split("<article class=\"card ").skip(1).collect();
-        assert_eq!(cards.len(), criteria.len(), "{name}: one card per criterion");
+        assert_eq!(
+            cards.len(),
+            criteria.len(),
+            "{name}: one card per criterion"
+        );
         for (card, c) in cards.iter().zip(criteria) {
             let v = c["verdict"].as_str().unwrap();
             assert!(

@@ -78,7 +78,10 @@ fn a_fail_names_its_cause_and_a_change_that_is_verified_by_a_run_and_compared() 
     assert_eq!(c["worst_engine_rpm"], 6000.0);
     assert_eq!(c["verdict"], "FAIL", "{c}");
     // The cause: the clearance leads the drivers and the remedy.
-    assert_eq!(c["contributors"][0]["parameter"], "lash.clearance_mm", "{c}");
+    assert_eq!(
+        c["contributors"][0]["parameter"], "lash.clearance_mm",
+        "{c}"
+    );
     let actions = c["remedy"]["actions"].as_array().expect("a remedy");
     let first = &actions[0];
     assert_eq!(first["parameter"], "lash.clearance_mm");
@@ -94,12 +97,17 @@ fn a_fail_names_its_cause_and_a_change_that_is_verified_by_a_run_and_compared() 
 
     // The report shows it on the criterion's card, with the command.
     let html = std::fs::read_to_string(a.join("report.html")).unwrap();
-    let card = &html[html.find("<article class=\"card fail\"").expect("a FAIL card")..];
+    let card = &html[html
+        .find("<article class=\"card fail\"")
+        .expect("a FAIL card")..];
     let card = &card[..card.find("</article>").unwrap()];
     assert!(card.contains("What to change"), "card");
     assert!(card.contains("lash.clearance_mm"), "card");
     assert!(card.contains(&format!("--set {set}")), "card: {set}");
-    assert!(card.contains("3000 rpm camshaft (6000 rpm engine)"), "card speeds");
+    assert!(
+        card.contains("3000 rpm camshaft (6000 rpm engine)"),
+        "card speeds"
+    );
     let md = std::fs::read_to_string(a.join("summary.md")).unwrap();
     assert!(md.contains(&format!("--set {set}")), "summary.md: {set}");
 
@@ -110,7 +118,9 @@ fn a_fail_names_its_cause_and_a_change_that_is_verified_by_a_run_and_compared() 
     let b = dir.join("b");
     let s_b = run(&study, &b, &["--set", &set]);
     let before = c["speeds"][0]["estimate"].as_f64().unwrap();
-    let after = s_b["criteria"][0]["speeds"][0]["estimate"].as_f64().unwrap();
+    let after = s_b["criteria"][0]["speeds"][0]["estimate"]
+        .as_f64()
+        .unwrap();
     assert!(before > 0.01, "before {before}");
     assert!(after <= 0.01, "after {after} (before {before})");
     assert_ne!(s_b["criteria"][0]["verdict"], "FAIL");
@@ -141,7 +151,10 @@ fn a_fail_names_its_cause_and_a_change_that_is_verified_by_a_run_and_compared() 
     assert!(lo < d && d < hi && hi < 0.0, "[{lo}, {hi}]");
     let html = std::fs::read_to_string(out.join("compare.html")).unwrap();
     assert!(html.contains("data-verdict-a=\"FAIL\""));
-    assert!(html.matches("<svg").count() >= 1, "the decisive chart overlaid");
+    assert!(
+        html.matches("<svg").count() >= 1,
+        "the decisive chart overlaid"
+    );
 }
 
 #[test]
@@ -149,7 +162,10 @@ fn set_refuses_a_key_the_study_does_not_have() {
     let dir = scratch("set");
     let study = study(&dir);
     for (arg, says) in [
-        ("lash.clearnce_mm.nominal=0.2", "the study has no lash.clearnce_mm"),
+        (
+            "lash.clearnce_mm.nominal=0.2",
+            "the study has no lash.clearnce_mm",
+        ),
         ("lash.clearance_mm.nominal=fast", "is not a TOML value"),
         ("lash.clearance_mm", "expected KEY=VALUE"),
         ("criteria.2.below=0.1", "numbered 1 to 1"),

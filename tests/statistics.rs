@@ -573,7 +573,9 @@ fn logistic_regression_recovers_a_known_slope() {
     // slope per sd of z must be near 2·sd(z) (the ridge of 1 and the finite sample pull
     // it a little towards 0: 15 % allowed at n = 2000).
     let n = 2000;
-    let z: Vec<f64> = (0..n).map(|i| -2.0 + 4.0 * i as f64 / (n - 1) as f64).collect();
+    let z: Vec<f64> = (0..n)
+        .map(|i| -2.0 + 4.0 * i as f64 / (n - 1) as f64)
+        .collect();
     // A deterministic "draw": event where the logistic probability exceeds a
     // low-discrepancy uniform (golden-ratio sequence).
     let y: Vec<f64> = z
@@ -588,7 +590,7 @@ fn logistic_regression_recovers_a_known_slope() {
             }
         })
         .collect();
-    let l = valvetol::stats::logistic_regression(&[z.clone()], &y).unwrap();
+    let l = valvetol::stats::logistic_regression(std::slice::from_ref(&z), &y).unwrap();
     let sd = {
         let m = z.iter().sum::<f64>() / n as f64;
         (z.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1) as f64).sqrt()

@@ -184,12 +184,16 @@ fn deciding_bound(c: &Criterion, j: &stats::Judgement) -> Option<f64> {
 
 /// Rounds `x` to 3 significant digits of `scale`, towards `up` (true: away from zero).
 fn round_to(x: f64, scale: f64, up: bool) -> f64 {
-    if !(scale.is_finite() && scale > 0.0) || !x.is_finite() {
+    if !(scale.is_finite() && scale > 0.0 && x.is_finite()) {
         return x;
     }
     let step = 10f64.powf((scale.log10()).floor() - 2.0);
     let q = x / step;
-    let r = if up == (x >= 0.0) { q.ceil() } else { q.floor() };
+    let r = if up == (x >= 0.0) {
+        q.ceil()
+    } else {
+        q.floor()
+    };
     let v = r * step;
     // Print without binary noise (0.30000000000000004).
     let decimals = (-(step.log10().floor())).max(0.0) as usize;
@@ -198,12 +202,7 @@ fn round_to(x: f64, scale: f64, up: bool) -> f64 {
 
 /// The `--set` arguments and the written form of a tolerance after `change`, from the
 /// study's own form of it (its echo).
-fn proposal(
-    out: &RunOutput,
-    t: usize,
-    change: &Change,
-    scale: f64,
-) -> (Vec<String>, String) {
+fn proposal(out: &RunOutput, t: usize, change: &Change, scale: f64) -> (Vec<String>, String) {
     let tol = &out.tolerances[t];
     let (section, key) = tol.path.split_once('.').unwrap_or(("", tol.path.as_str()));
     let v = &out.study.echo[section][key];
@@ -268,7 +267,12 @@ fn proposal(
 
 /// Largest k in [0, 1] (tighten) or smallest |Δ| (move) that passes, by bisection on a
 /// change that is monotone in its size; `None` when the largest change tried fails.
-fn smallest_passing(pass: &dyn Fn(f64) -> bool, lo: f64, hi: f64, passes_at_hi: bool) -> Option<f64> {
+fn smallest_passing(
+    pass: &dyn Fn(f64) -> bool,
+    lo: f64,
+    hi: f64,
+    passes_at_hi: bool,
+) -> Option<f64> {
     if !passes_at_hi {
         return None;
     }
@@ -400,7 +404,11 @@ pub fn remedy(
         }
         let fit = l.pseudo_r_squared;
         j.logistic = Some(l);
-        ("logistic regression of the event on the tolerances", fit, "pseudo-R²")
+        (
+            "logistic regression of the event on the tolerances",
+            fit,
+            "pseudo-R²",
+        )
     } else {
         let reg = stats::standardised_regression(&columns, &j.y)?;
         let finite_y: Vec<f64> = j.y.iter().copied().filter(|v| v.is_finite()).collect();
@@ -415,7 +423,11 @@ pub fn remedy(
         }
         let r2 = reg.r_squared;
         j.linear = Some((slopes, r2));
-        ("linear regression of the metric on the tolerances", r2, "R²")
+        (
+            "linear regression of the metric on the tolerances",
+            r2,
+            "R²",
+        )
     };
     effects.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
     let mut actions = Vec::new();
@@ -430,7 +442,9 @@ pub fn remedy(
         let (mean, sx) = mean_sd(&columns[t]);
         let (lo, hi) = columns[t]
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(*v), b.max(*v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
         let _ = mean;
         let pass = |ch: &Change| safe(&j.judge(t, ch));
         // Tighten: the largest factor k that passes (k = 0: no spread at all).
@@ -466,7 +480,12 @@ pub fn remedy(
         };
         match k {
             // A little inside the boundary found, so the rounded spread passes too.
-            Some(k) => actions.push(push(ActionKind::Tighten, Change::Scale(k * 0.98), true, false)),
+            Some(k) => actions.push(push(
+                ActionKind::Tighten,
+                Change::Scale(k * 0.98),
+                true,
+                false,
+            )),
             // Said for the leading tolerance only: that tightening it cannot do it is
             // the reason to move a nominal instead.
             None if rank == 0 => {
@@ -489,9 +508,19 @@ pub fn remedy(
         actions.push(match t_pass {
             Some(s) => {
                 let s = s * 1.02;
-                push(ActionKind::MoveNominal, Change::Shift(dir * s), true, s > half_range)
+                push(
+                    ActionKind::MoveNominal,
+                    Change::Shift(dir * s),
+                    true,
+                    s > half_range,
+                )
             }
-            None => push(ActionKind::MoveNominal, Change::Shift(dir * far), false, true),
+            None => push(
+                ActionKind::MoveNominal,
+                Change::Shift(dir * far),
+                false,
+                true,
+            ),
         });
         if actions.last().is_some_and(|a| !a.passes) && rank > 0 {
             actions.pop();

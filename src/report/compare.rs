@@ -51,12 +51,18 @@ fn find<'a>(s: &'a SummaryFile, name: &str) -> Option<&'a CriterionInfo> {
 }
 
 fn at_speed(c: &CriterionInfo, rpm: f64) -> Option<&super::data::CriterionSpeed> {
-    c.speeds.iter().find(|x| (x.camshaft_rpm - rpm).abs() < 1e-9)
+    c.speeds
+        .iter()
+        .find(|x| (x.camshaft_rpm - rpm).abs() < 1e-9)
 }
 
 /// The criteria of both runs, A's order first, then those only in B.
 pub fn criterion_changes(a: &SummaryFile, b: &SummaryFile) -> Vec<CriterionChange> {
-    let mut names: Vec<String> = a.criteria.iter().map(|c| c.criterion.name.clone()).collect();
+    let mut names: Vec<String> = a
+        .criteria
+        .iter()
+        .map(|c| c.criterion.name.clone())
+        .collect();
     for c in &b.criteria {
         if !names.contains(&c.criterion.name) {
             names.push(c.criterion.name.clone());
@@ -359,7 +365,9 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
                     let all = va.iter().chain(&vb).copied().chain([c.criterion.limit]);
                     let (lo, hi) = all
                         .filter(|x| x.is_finite())
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                            (a.min(x), b.max(x))
+                        });
                     let pad = 0.05 * (hi - lo).max(1e-12);
                     (lo - pad, hi + pad)
                 }),

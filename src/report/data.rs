@@ -13,9 +13,9 @@ use serde::Deserialize;
 
 pub use crate::analysis::{
     CoordinateInfo, CriterionAtSpeed as CriterionSpeed, CriterionResult as CriterionInfo,
-    IntegrationInfo, InputSensitivity, MetricInfo, MetricSensitivity as Sensitivity,
-    MetricSobol as SobolStats, MetricSummary as MetricStats, ModelInfo,
-    SpeedSummary as SpeedStats, SummaryFile, ToleranceInfo,
+    InputSensitivity, IntegrationInfo, MetricInfo, MetricSensitivity as Sensitivity,
+    MetricSobol as SobolStats, MetricSummary as MetricStats, ModelInfo, SpeedSummary as SpeedStats,
+    SummaryFile, ToleranceInfo,
 };
 use crate::metrics::MetricKind;
 use crate::stats::{QuantileEstimate, Verdict};
@@ -193,7 +193,11 @@ impl SummaryFile {
                 .unwrap_or_default();
             let why = if r["stopped"] == "decided" {
                 "every criterion decided at the stopping confidence 1 − (1 − c)/K".to_string()
-            } else if self.criteria.iter().all(|c| c.verdict != Verdict::Inconclusive) {
+            } else if self
+                .criteria
+                .iter()
+                .all(|c| c.verdict != Verdict::Inconclusive)
+            {
                 // Decided at their own confidence, but not at the stricter one that may
                 // stop the rounds early: the full max_samples were run.
                 format!(
@@ -202,7 +206,10 @@ impl SummaryFile {
                     r["max_samples"]
                 )
             } else {
-                format!("max_samples {} reached with a criterion still undecided", r["max_samples"])
+                format!(
+                    "max_samples {} reached with a criterion still undecided",
+                    r["max_samples"]
+                )
             };
             parts.push(format!(
                 "sampled until decided (samples = \"auto\"): rounds {} of at most {} planned, stopped: {why}",

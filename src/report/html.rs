@@ -592,7 +592,10 @@ impl Page<'_> {
                 esc(&unobserved.join("; "))
             );
         }
-        let _ = write!(self.html, "<section id=\"header\" data-charts=\"0\">\n{b}</section>\n");
+        let _ = write!(
+            self.html,
+            "<section id=\"header\" data-charts=\"0\">\n{b}</section>\n"
+        );
     }
 
     /// The run's particulars (folded): files, versions, times, the command and how to
@@ -757,7 +760,12 @@ impl Page<'_> {
                 .speeds
                 .iter()
                 .filter_map(|x| {
-                    let pr = self.speed(x.camshaft_rpm)?.metrics.get(&metric)?.probability.as_ref()?;
+                    let pr = self
+                        .speed(x.camshaft_rpm)?
+                        .metrics
+                        .get(&metric)?
+                        .probability
+                        .as_ref()?;
                     Some(ProbabilityPoint {
                         rpm: x.camshaft_rpm,
                         estimate: pr.estimate,
@@ -786,7 +794,11 @@ impl Page<'_> {
             if let Some(e) = d.and_then(|x| x.estimate()) {
                 marks.push(Mark {
                     at: e,
-                    label: format!("{} {}", plevel(c.quantile_level().unwrap_or(f64::NAN)), charts::tick(e)),
+                    label: format!(
+                        "{} {}",
+                        plevel(c.quantile_level().unwrap_or(f64::NAN)),
+                        charts::tick(e)
+                    ),
                     colour: colour::TAIL,
                     dashed: true,
                 });
@@ -830,7 +842,9 @@ impl Page<'_> {
                 ));
                 charts_n += 1;
             }
-            None => b.push_str("<p class=\"muted\">No ok variant has a value of the judged metric.</p>"),
+            None => {
+                b.push_str("<p class=\"muted\">No ok variant has a value of the judged metric.</p>")
+            }
         }
         // The numbers.
         b.push_str("<div><table class=\"facts\">\n");
@@ -838,7 +852,10 @@ impl Page<'_> {
             let _ = writeln!(b, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
         };
         fact("Deciding speed", esc(&both_speeds(c.worst_camshaft_rpm)));
-        fact("Estimate", format!("{} {}", span(d.and_then(|x| x.estimate())), esc(&unit)));
+        fact(
+            "Estimate",
+            format!("{} {}", span(d.and_then(|x| x.estimate())), esc(&unit)),
+        );
         let (bound, side) = deciding_bound(c);
         fact(
             &format!("Deciding bound ({side}, one-sided)"),
@@ -850,7 +867,8 @@ impl Page<'_> {
                     if c.criterion.below { "&lt;" } else { "&gt;" },
                     charts::tick(c.criterion.limit)
                 ),
-                None => "does not exist: the sample is too small for this bound at this confidence".into(),
+                None => "does not exist: the sample is too small for this bound at this confidence"
+                    .into(),
             },
         );
         if let Some(x) = d {
@@ -932,8 +950,11 @@ impl Page<'_> {
                 let cmd = if l.set.is_empty() {
                     String::new()
                 } else {
-                    let args: Vec<String> =
-                        l.set.iter().map(|a| format!("--set {}", shell_quote(a))).collect();
+                    let args: Vec<String> = l
+                        .set
+                        .iter()
+                        .map(|a| format!("--set {}", shell_quote(a)))
+                        .collect();
                     format!(
                         "<pre class=\"cmd\">valvetol run {} {} --out {}</pre>",
                         shell_quote(&s.study_file),
@@ -948,11 +969,18 @@ impl Page<'_> {
                     esc(&l.text)
                 );
             }
-            let _ = write!(
+            let then = if r.samples_only {
+                String::new()
+            } else {
+                format!(
+                    " Then <code>valvetol compare {} DIR-changed</code> shows the difference.",
+                    esc(&shell_quote(&self.f.dir.display().to_string()))
+                )
+            };
+            let _ = writeln!(
                 b,
-                "</ul><p class=\"muted\">{}. Then <code>valvetol compare {} DIR-changed</code> shows the difference.</p></div>\n",
-                esc(&r.note),
-                esc(&shell_quote(&self.f.dir.display().to_string()))
+                "</ul><p class=\"muted\">{}.{then}</p></div>",
+                esc(&r.note)
             );
         }
         b.push_str("</article>\n");
@@ -1188,7 +1216,8 @@ impl Page<'_> {
                     !c.is_probability()
                         && c.metric_name() == m
                         && (c.criterion.speeds_camshaft_rpm.is_empty()
-                            || c.criterion.speeds_camshaft_rpm
+                            || c.criterion
+                                .speeds_camshaft_rpm
                                 .iter()
                                 .any(|r| same_rpm(*r, sp.camshaft_rpm)))
                 }) {
@@ -1466,7 +1495,11 @@ impl Page<'_> {
     fn jump_speed(&mut self) -> anyhow::Result<()> {
         let s = self.s;
         // One speed brackets nothing: no section (no dead link either).
-        let Some(j) = s.jump_speed.as_ref().filter(|j| j.speeds_engine_rpm.len() > 1) else {
+        let Some(j) = s
+            .jump_speed
+            .as_ref()
+            .filter(|j| j.speeds_engine_rpm.len() > 1)
+        else {
             return Ok(());
         };
         let mut b = String::new();
@@ -2192,7 +2225,11 @@ impl Page<'_> {
             .s
             .criteria
             .iter()
-            .filter_map(|c| c.reason.as_ref().map(|r| format!("{}: {r}", c.criterion.name)))
+            .filter_map(|c| {
+                c.reason
+                    .as_ref()
+                    .map(|r| format!("{}: {r}", c.criterion.name))
+            })
             .collect();
         if !reasons.is_empty() {
             let _ = writeln!(

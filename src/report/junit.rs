@@ -9,9 +9,9 @@
 use std::fmt::Write as _;
 
 use super::data::{verdict_word, RunFolder};
-use crate::stats::Verdict;
 use super::html::num;
 use super::traces::rpm_label;
+use crate::stats::Verdict;
 
 /// Escapes text for XML content and attributes.
 pub fn xml_esc(s: &str) -> String {
@@ -33,7 +33,11 @@ pub fn xml_esc(s: &str) -> String {
 /// Renders `criteria.xml`.
 pub fn render(f: &RunFolder) -> String {
     let s = &f.summary;
-    let fails = s.criteria.iter().filter(|c| c.verdict != Verdict::Pass).count();
+    let fails = s
+        .criteria
+        .iter()
+        .filter(|c| c.verdict != Verdict::Pass)
+        .count();
     let suite = xml_esc(&s.study_name);
     let class = format!(
         "valvetol.{}",
@@ -68,7 +72,10 @@ pub fn render(f: &RunFolder) -> String {
         ("seed", s.seed.to_string()),
         ("backend", s.backend.clone()),
         ("device", s.device.clone()),
-        ("overall_verdict", verdict_word(s.overall_verdict).to_string()),
+        (
+            "overall_verdict",
+            verdict_word(s.overall_verdict).to_string(),
+        ),
         ("command", s.command.clone()),
     ] {
         let _ = writeln!(

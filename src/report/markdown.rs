@@ -25,7 +25,10 @@ pub fn text(s: &str) -> String {
     for (i, &c) in chars.iter().enumerate() {
         // An underscore inside a word (`max_samples`) is never emphasis (CommonMark
         // §6.2): left as written, so identifiers stay readable and searchable.
-        let inside_word = |j: Option<usize>| j.and_then(|j| chars.get(j)).is_some_and(|x| x.is_alphanumeric());
+        let inside_word = |j: Option<usize>| {
+            j.and_then(|j| chars.get(j))
+                .is_some_and(|x| x.is_alphanumeric())
+        };
         if c == '_' && inside_word(i.checked_sub(1)) && inside_word(Some(i + 1)) {
             o.push(c);
             continue;

@@ -80,7 +80,8 @@ pub use importance::{
     importance_estimate, judge_importance, WeightedProportion, MIN_EFFECTIVE_EVENTS,
 };
 pub use interval::{
-    clopper_pearson, clopper_pearson_lower, clopper_pearson_upper, proportion_difference, Proportion,
+    clopper_pearson, clopper_pearson_lower, clopper_pearson_upper, proportion_difference,
+    Proportion,
 };
 pub use sensitivity::{
     contributions, logistic, logistic_regression, spearman, standardised_regression, Logistic,

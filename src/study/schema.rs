@@ -823,7 +823,7 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 35] = [
     ("criteria", "name", "string", "required", "title of the criterion"),
     ("criteria", "event / metric", "string", "one required", "an event (`…_loss`, `valve_bounce`) whose probability is judged, or a metric whose quantile is judged"),
     ("criteria", "quantile", "number", "0.99865", "probability level of the judged quantile (metric criteria)"),
-    ("criteria", "below / above, confidence, camshaft_rpm", "number", "one of below/above required; confidence from [study]; all speeds", "the limit, the confidence of the verdict, the speeds it applies to"),
+    ("criteria", "below / above, confidence, camshaft_rpm / engine_rpm", "number", "one of below/above required; confidence from [study]; all speeds", "the limit, the confidence of the verdict, the speeds it applies to (either convention: engine = 2 × camshaft)"),
     ("correlation", "params", "array of \"section.key\"", "required", "two or more toleranced parameters correlated through their normal scores"),
     ("correlation", "matrix / coefficient", "array of arrays / number", "one required", "the normal-score correlation matrix (symmetric, unit diagonal, positive definite), or for two parameters the coefficient ρ"),
     ("rare_event", "method", "string", "required", "`importance`: variants drawn from a proposal, each weighted f/g"),

@@ -883,8 +883,26 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         let b = indicatif::ProgressBar::new(0);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {eta} left",
+                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {left}",
             )
+            .map(|st| {
+                // Time left from the run's average rate so far, and only once a tenth of
+                // the work is done: the first blocks carry the start-up (model, shader,
+                // first batch), which a rate from them alone would extrapolate (an
+                // estimate of 89 s for a 4 s run).
+                st.with_key(
+                    "left",
+                    |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let f = state.fraction() as f64;
+                        let t = state.elapsed().as_secs_f64();
+                        let _ = if f < 0.1 || t < 1.0 {
+                            write!(w, "estimating time left")
+                        } else {
+                            write!(w, "{:.0} s left", t * (1.0 - f) / f)
+                        };
+                    },
+                )
+            })
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b

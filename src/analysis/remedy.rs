@@ -359,8 +359,7 @@ pub fn remedy(
     let more_samples = if is_prob {
         format!(
             "even with no event in {n} variants the {} % upper bound on the probability would be {:.3} > {}, so no \
-             change can show a PASS at this sample size: the changes below bring the estimate under the limit, and \
-             at least {} samples would then be needed to show a PASS",
+             change can show a PASS at this sample size: at least {} samples are needed to show one",
             100.0 * c.confidence,
             best.bound_high.unwrap_or(1.0),
             c.limit,
@@ -547,7 +546,7 @@ pub fn remedy(
         if pass_possible {
             "the target is a PASS at the run's sample size; ".to_string()
         } else {
-            format!("{more_samples}; ")
+            format!("{more_samples}; the changes bring the estimate under the limit; ")
         }
     );
     Some(Remedy {

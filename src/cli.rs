@@ -11,7 +11,7 @@
 //! several errors gets one line per error.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use clap::{Parser, Subcommand, ValueEnum};
 
@@ -84,6 +84,12 @@ enum Command {
         /// a shard (shard.json, results.bin) for `valvetol merge` instead of a report.
         #[arg(long, value_name = "I/N")]
         shard: Option<crate::merge::ShardSpec>,
+        /// Change one key of the study for this run, without editing the file:
+        /// `section.key=VALUE` or `section.key.field=VALUE` (a field of an inline table,
+        /// e.g. `lash.clearance_mm.nominal=0.18`, `valve.mass_g.tol=0.5`); VALUE is TOML
+        /// (a number, a "quoted string", `{ nominal = 45, tol = 0.9 }`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
     },
     /// Merge the shard folders of one run (`run --shard I/N`, all N of them) into a
     /// finished run: variants.csv, summary.json and the reports, as a single run writes.
@@ -105,6 +111,9 @@ enum Command {
     Check {
         /// Study file (TOML).
         study: PathBuf,
+        /// Change one key of the study, as `run --set` does. Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
     },
     /// Print the assembled network: coordinates, elements, equilibrium, natural frequencies.
     Model {
@@ -124,6 +133,18 @@ enum Command {
         /// Output folder of `valvetol run`.
         dir: PathBuf,
     },
+    /// Compare two finished runs (before and after a change): verdicts, and the
+    /// difference of each criterion's judged quantity with its interval, in
+    /// compare.html and compare.md.
+    Compare {
+        /// The run before (A).
+        run_a: PathBuf,
+        /// The run after (B).
+        run_b: PathBuf,
+        /// Folder for compare.html and compare.md (created).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Record the full time history of one variant (or the nominal train) at one speed:
     /// trace.csv, trace.json and SVG plots.
     Trace {
@@ -135,9 +156,13 @@ enum Command {
         /// Trace the nominal train (no tolerances, no cam errors) instead of a variant.
         #[arg(long)]
         nominal: bool,
-        /// Camshaft speed, rpm, in (0, 100000] (default: the study's first speed).
-        #[arg(long, allow_hyphen_values = true)]
+        /// Camshaft speed, rpm, in (0, 100000] (default: the study's first speed); the
+        /// same as --camshaft-rpm.
+        #[arg(long, visible_alias = "camshaft-rpm", allow_hyphen_values = true)]
         speed: Option<f64>,
+        /// Engine speed, rpm (2 × camshaft on a four-stroke engine), instead of --speed.
+        #[arg(long, conflicts_with = "speed", allow_hyphen_values = true)]
+        engine_rpm: Option<f64>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -224,6 +249,7 @@ pub fn main() -> i32 {
             resume,
             chunk_variants,
             shard,
+            set,
         } => {
             let backend = backend.map(|b| match b {
                 BackendArg::Cpu => BackendChoice::Cpu,
@@ -245,6 +271,7 @@ pub fn main() -> i32 {
                     resume,
                     chunk_variants,
                     shard,
+                    set,
                 },
             )
         }
@@ -254,7 +281,7 @@ pub fn main() -> i32 {
             strict,
             force,
         } => cmd_merge(&shards, &out, strict, force),
-        Command::Check { study } => cmd_check(study),
+        Command::Check { study, set } => cmd_check(study, &set),
         Command::Model { study, json } => cmd_model(study, json),
         Command::Keys => {
             print!("{}", crate::study::schema::key_reference());
@@ -276,11 +303,26 @@ pub fn main() -> i32 {
                 1
             }
         },
+        Command::Compare { run_a, run_b, out } => {
+            match report::compare::compare(&run_a, &run_b, &out) {
+                Ok(files) => {
+                    for f in files {
+                        println!("wrote {}", f.display());
+                    }
+                    0
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    1
+                }
+            }
+        }
         Command::Trace {
             study,
             variant,
             nominal,
             speed,
+            engine_rpm,
             out,
             every,
             samples,
@@ -289,7 +331,11 @@ pub fn main() -> i32 {
             study,
             TraceArgs {
                 variant: if nominal { None } else { variant },
-                speed,
+                speed: match (speed, engine_rpm) {
+                    (Some(c), _) => Some(TraceSpeed::Camshaft(c)),
+                    (None, Some(e)) => Some(TraceSpeed::Engine(e)),
+                    (None, None) => None,
+                },
                 out,
                 every,
                 samples,
@@ -302,22 +348,51 @@ pub fn main() -> i32 {
 /// Arguments of `valvetol trace` (the variant is `None` for the nominal train).
 struct TraceArgs {
     variant: Option<u64>,
-    speed: Option<f64>,
+    speed: Option<TraceSpeed>,
     out: PathBuf,
     every: Option<u64>,
     samples: Option<u64>,
     seed: Option<u64>,
 }
 
-/// Checks a `--speed` of `valvetol trace`: a finite speed in (0, [`crate::study::MAX_RPM`]].
-fn check_trace_speed(rpm: f64) -> Result<f64, String> {
-    if rpm.is_finite() && rpm > 0.0 && rpm <= crate::study::MAX_RPM {
-        Ok(rpm)
+/// The speed of `valvetol trace`, as given.
+#[derive(Debug, Clone, Copy)]
+enum TraceSpeed {
+    /// `--speed` / `--camshaft-rpm`.
+    Camshaft(f64),
+    /// `--engine-rpm`.
+    Engine(f64),
+}
+
+impl TraceSpeed {
+    fn flag(self) -> String {
+        match self {
+            TraceSpeed::Camshaft(r) => format!("--speed {r}"),
+            TraceSpeed::Engine(r) => format!("--engine-rpm {r}"),
+        }
+    }
+}
+
+/// Checks a speed of `valvetol trace` and gives it in camshaft rpm: a finite speed in
+/// (0, [`crate::study::MAX_RPM`]] camshaft rpm.
+fn check_trace_speed(speed: TraceSpeed) -> Result<f64, String> {
+    let (rpm, cam) = match speed {
+        TraceSpeed::Camshaft(r) => (r, r),
+        TraceSpeed::Engine(r) => (r, r / 2.0),
+    };
+    if cam.is_finite() && cam > 0.0 && cam <= crate::study::MAX_RPM {
+        Ok(cam)
     } else {
-        Err(format!(
-            "--speed {rpm}: expected a camshaft speed in (0, {}] rpm, as in a study's camshaft_rpm",
-            crate::study::MAX_RPM
-        ))
+        Err(match speed {
+            TraceSpeed::Camshaft(_) => format!(
+                "--speed {rpm}: expected a camshaft speed in (0, {}] rpm, as in a study's camshaft_rpm (or give --engine-rpm)",
+                crate::study::MAX_RPM
+            ),
+            TraceSpeed::Engine(_) => format!(
+                "--engine-rpm {rpm}: expected an engine speed in (0, {}] rpm, as in a study's engine_rpm",
+                2.0 * crate::study::MAX_RPM
+            ),
+        })
     }
 }
 
@@ -360,12 +435,30 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
         },
         None => s.speeds_camshaft_rpm[0],
     };
+    let flag = args
+        .speed
+        .map_or_else(|| "the first study speed".to_string(), TraceSpeed::flag);
     if !s.speeds_camshaft_rpm.iter().any(|x| (x - rpm).abs() < 1e-9) {
-        eprintln!(
-            "warning: --speed {rpm} rpm is not one of the study's speeds {:?} (camshaft rpm): the trace is made, but no run of this study has a row at this speed",
+        let list = |k: f64| {
             s.speeds_camshaft_rpm
+                .iter()
+                .map(|x| crate::report::traces::rpm_label(k * x))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        eprintln!(
+            "warning: {flag}: {} rpm camshaft ({} rpm engine) is not one of the study's speeds (camshaft {} rpm = engine {} rpm): the trace is made, but no run of this study has a row at this speed",
+            crate::report::traces::rpm_label(rpm),
+            crate::report::traces::rpm_label(2.0 * rpm),
+            list(1.0),
+            list(2.0)
         );
     }
+    eprintln!(
+        "tracing at {} rpm camshaft ({} rpm engine)",
+        crate::report::traces::rpm_label(rpm),
+        crate::report::traces::rpm_label(2.0 * rpm)
+    );
     // The time grid of this speed must be bounded like a run's before it is allocated.
     let grid = Model::new(&s)
         .map_err(|e| e.to_string())
@@ -374,7 +467,7 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
         })
         .and_then(|p| {
             crate::study::work::check_steps_per_revolution(&p, s.step.is_some())
-                .map_err(|m| format!("--speed {rpm}: {m}"))
+                .map_err(|m| format!("{flag}: {m}"))
         });
     if let Err(m) = grid {
         for line in m.lines() {
@@ -435,8 +528,8 @@ fn check_before_integrating(
     Ok((m, p, w))
 }
 
-fn cmd_check(path: PathBuf) -> i32 {
-    let checked = Study::load(&path)
+fn cmd_check(path: PathBuf, set: &[String]) -> i32 {
+    let checked = load_study(&path, set)
         .map_err(runner::RunError::from)
         .and_then(|s| check_before_integrating(&s).map(|(m, p, w)| (s, m, p, w)));
     match checked {
@@ -445,15 +538,29 @@ fn cmd_check(path: PathBuf) -> i32 {
                 eprintln!("error: {}: {why}", path.display());
                 return 1;
             }
+            let samples = match s.auto_samples {
+                // `samples = "auto"`: the count is decided as the run goes.
+                Some(a) => format!(
+                    "samples = \"auto\" ({} to at most {} samples)",
+                    a.initial, a.max
+                ),
+                None => format!("{} samples", s.samples),
+            };
+            let nominal_top = m
+                .modes
+                .iter()
+                .map(|x| x.frequency_hz)
+                .fold(f64::NAN, f64::max);
             println!(
-                "{}: valid — {} ({}), {} samples, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.0} Hz, step {:.3} µs",
+                "{}: valid — {} ({}), {samples}, {} speed(s), {} tolerance(s), {} coordinates, highest natural frequency {:.1} Hz nominal \
+                 ({:.1} Hz at the stiffest tolerance corner, which sizes the step), step {:.3} µs",
                 path.display(),
                 s.name,
                 s.topology,
-                s.samples,
                 p.len(),
                 s.tolerances().len(),
                 m.nominal.coordinates.len(),
+                nominal_top,
                 m.highest_frequency_hz(),
                 p.iter().map(|x| x.step).fold(f64::INFINITY, f64::min) * 1e6
             );
@@ -524,7 +631,13 @@ fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
         println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
         return 0;
     }
-    print!("{}", crate::model::describe(&study, &model));
+    let text = crate::model::describe(&study, &model);
+    // Ends with a newline, so a shell prompt does not follow on the last line.
+    if text.ends_with('\n') {
+        print!("{text}");
+    } else {
+        println!("{text}");
+    }
     0
 }
 
@@ -536,6 +649,131 @@ struct RunFlags {
     resume: bool,
     chunk_variants: Option<u64>,
     shard: Option<crate::merge::ShardSpec>,
+    set: Vec<String>,
+}
+
+/// The result of a run on stdout (progress and warnings go to stderr): one line per
+/// criterion, then the overall verdict, in the words the reports use.
+fn print_verdicts(summary: &crate::analysis::Summary) {
+    use crate::report::data::verdict_word;
+    for c in &summary.criteria {
+        println!("  {:<13} {}", verdict_word(c.verdict), c.criterion.name);
+    }
+    println!("  overall: {}", verdict_word(summary.overall_verdict));
+}
+
+/// Loads a study with `--set` changes applied to its text (see [`apply_sets`]).
+fn load_study(path: &Path, sets: &[String]) -> Result<Study, crate::study::StudyError> {
+    if sets.is_empty() {
+        return Study::load(path);
+    }
+    let file = || path.display().to_string();
+    let text =
+        crate::study::read_text_file(path, "the study file", crate::study::MAX_STUDY_FILE_BYTES)
+            .map_err(|m| crate::study::StudyError::new(file(), None, "(file)", m))?;
+    let changed = apply_sets(&text, sets)
+        .map_err(|m| crate::study::StudyError::new(file(), None, "--set", m))?;
+    Study::parse(&changed, path)
+}
+
+/// Applies `--set KEY=VALUE` changes to study text, keeping its layout (so the lines of
+/// later errors still point at the file's own lines): `KEY` is a dotted path of a
+/// section that exists, a key, and optionally a field of the key's inline table; a
+/// `[[criteria]]` table is addressed by its 1-based number (`criteria.2.below`). A new
+/// key may be added to an existing section or inline table; a new section may not (a
+/// misspelt section would otherwise pass unnoticed into a run).
+///
+/// # Errors
+/// The `--set` argument and what is wrong with it.
+pub fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
+    let mut doc: toml_edit::DocumentMut = text
+        .parse()
+        .map_err(|e| format!("the study is not valid TOML, so no key can be set in it: {e}"))?;
+    for arg in sets {
+        let (key, raw) = arg.split_once('=').ok_or_else(|| {
+            format!("{arg:?}: expected KEY=VALUE, e.g. --set lash.clearance_mm.nominal=0.18")
+        })?;
+        let parts: Vec<&str> = key.trim().split('.').map(str::trim).collect();
+        if parts.len() < 2 || parts.iter().any(|p| p.is_empty()) {
+            return Err(format!(
+                "{arg:?}: expected section.key[.field]=VALUE, e.g. valve.mass_g.tol=0.5"
+            ));
+        }
+        let value: toml_edit::Value = raw.trim().parse().map_err(|_| {
+            format!(
+                "{arg:?}: {:?} is not a TOML value: write a number (0.18), a quoted string (\"lhs\") or an inline table ({{ nominal = 45, tol = 0.9 }})",
+                raw.trim()
+            )
+        })?;
+        set_in(doc.as_item_mut(), &parts, 0, value, arg)?;
+    }
+    Ok(doc.to_string())
+}
+
+/// Sets `parts[at..]` below `item` (see [`apply_sets`]).
+fn set_in(
+    item: &mut toml_edit::Item,
+    parts: &[&str],
+    at: usize,
+    value: toml_edit::Value,
+    arg: &str,
+) -> Result<(), String> {
+    use toml_edit::{Item, Value};
+    let part = parts[at];
+    let here = parts[..=at].join(".");
+    let above = parts[..at].join(".");
+    let last = at + 1 == parts.len();
+    match item {
+        Item::Table(t) if last => {
+            if t.get(part).is_some_and(|x| !x.is_value()) {
+                return Err(format!(
+                    "{arg:?}: {here} is a table, not a key: set one of its keys"
+                ));
+            }
+            t[part] = Item::Value(value);
+            Ok(())
+        }
+        Item::Table(t) => match t.get_mut(part) {
+            Some(next) => set_in(next, parts, at + 1, value, arg),
+            None => Err(format!(
+                "{arg:?}: the study has no {here} (a --set changes a key of an existing section: check the spelling)"
+            )),
+        },
+        Item::ArrayOfTables(a) => {
+            let n = a.len();
+            let k: usize = part
+                .parse()
+                .ok()
+                .filter(|k| (1..=n).contains(k))
+                .ok_or_else(|| {
+                    format!("{arg:?}: {above} holds {n} tables, numbered 1 to {n}: got {part:?}")
+                })?;
+            if last {
+                return Err(format!(
+                    "{arg:?}: {here} is a table, not a key: set one of its keys"
+                ));
+            }
+            let t = a
+                .get_mut(k - 1)
+                .ok_or_else(|| format!("{arg:?}: {above} has no table {k}"))?;
+            let mut as_item = Item::Table(std::mem::take(t));
+            let r = set_in(&mut as_item, parts, at + 1, value, arg);
+            if let Item::Table(back) = as_item {
+                *t = back;
+            }
+            r
+        }
+        Item::Value(Value::InlineTable(t)) if last => {
+            t.insert(part, value);
+            Ok(())
+        }
+        Item::Value(Value::InlineTable(_)) => Err(format!(
+            "{arg:?}: {above} is an inline table, and its field {part} has no fields of its own"
+        )),
+        _ => Err(format!(
+            "{arg:?}: {above} is a single value, not a table: set the whole key, e.g. --set '{above}={{ nominal = …, tol = … }}'"
+        )),
+    }
 }
 
 fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i32 {
@@ -546,8 +784,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         resume,
         chunk_variants,
         shard,
+        set,
     } = flags;
-    let study = match Study::load(&path) {
+    let study = match load_study(&path, &set) {
         Ok(s) => runner::apply_options(s, &opts),
         Err(e) => {
             print_error(&e);
@@ -646,8 +885,26 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         let b = indicatif::ProgressBar::new(0);
         b.set_style(
             indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {eta} left",
+                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {left}",
             )
+            .map(|st| {
+                // Time left from the run's average rate so far, and only once a tenth of
+                // the work is done: the first blocks carry the start-up (model, shader,
+                // first batch), which a rate from them alone would extrapolate (an
+                // estimate of 89 s for a 4 s run).
+                st.with_key(
+                    "left",
+                    |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                        let f = state.fraction() as f64;
+                        let t = state.elapsed().as_secs_f64();
+                        let _ = if f < 0.1 || t < 1.0 {
+                            write!(w, "estimating time left")
+                        } else {
+                            write!(w, "{:.0} s left", t * (1.0 - f) / f)
+                        };
+                    },
+                )
+            })
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
         b
@@ -726,14 +983,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         output.run_time_s,
         out.display()
     );
-    for c in &summary.criteria {
-        eprintln!(
-            "  {:<13} {}",
-            format!("{:?}", c.verdict).to_uppercase(),
-            c.criterion.name
-        );
-    }
-    eprintln!("  overall: {:?}", summary.overall_verdict);
+    print_verdicts(&summary);
     if strict && summary.overall_verdict != Verdict::Pass {
         return 2;
     }
@@ -825,14 +1075,7 @@ fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: boo
         output.plans.len(),
         out.display()
     );
-    for c in &summary.criteria {
-        eprintln!(
-            "  {:<13} {}",
-            format!("{:?}", c.verdict).to_uppercase(),
-            c.criterion.name
-        );
-    }
-    eprintln!("  overall: {:?}", summary.overall_verdict);
+    print_verdicts(&summary);
     if strict && summary.overall_verdict != Verdict::Pass {
         return 2;
     }

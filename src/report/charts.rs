@@ -89,6 +89,8 @@ pub struct LinePlot {
     pub hmarks: Vec<Mark>,
     /// Fixed x range (else from the data).
     pub x_range: Option<(f64, f64)>,
+    /// Fixed y range (else from the data and marks); what lies outside is cut off.
+    pub y_range: Option<(f64, f64)>,
     /// Width, height in px.
     pub size: (u32, u32),
 }
@@ -210,13 +212,19 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             0.0,
         )
     });
-    let (y0, mut y1) = range_of(
+    let (y0, y1) = range_of(
         p.lines
             .iter()
             .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
             .chain(p.hmarks.iter().map(|m| m.at)),
         0.06,
     );
+    let (y0, mut y1) = p.y_range.unwrap_or((y0, y1));
+    // With a fixed y range, values beyond it are drawn at its edge (the caller says so).
+    let cut = |q: &(f64, f64)| match p.y_range {
+        Some((lo, hi)) => (q.0, q.1.clamp(lo, hi)),
+        None => *q,
+    };
     // Headroom for the legend box (upper right), so it does not hide the curves.
     let legend_rows = p.lines.iter().filter(|l| !l.label.is_empty()).count();
     if legend_rows > 0 {
@@ -277,8 +285,14 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                     style,
                 ))
                 .map_err(err)?;
-            // Stagger labels so neighbouring marks do not overprint.
+            // Stagger labels so neighbouring marks do not overprint; left of a line in
+            // the right half, so a label near the edge is not cut off.
             let y = y1 - (y1 - y0) * (0.02 + 0.07 * (i % 4) as f64);
+            let hpos = if m.at > (x0 + x1) / 2.0 {
+                HPos::Right
+            } else {
+                HPos::Left
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
                     m.label.clone(),
@@ -286,7 +300,7 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                     (FONT, 11)
                         .into_font()
                         .color(&m.colour)
-                        .pos(Pos::new(HPos::Left, VPos::Top)),
+                        .pos(Pos::new(hpos, VPos::Top)),
                 )))
                 .map_err(err)?;
         }
@@ -295,6 +309,7 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
             let style = c.stroke_width(if l.dashed { 1 } else { 2 });
             let mut first = true;
             for seg in &l.segments {
+                let seg: Vec<(f64, f64)> = seg.iter().map(cut).collect();
                 let anno = if l.dashed {
                     chart
                         .draw_series(DashedLineSeries::new(seg.clone(), 6, 3, style))
@@ -305,8 +320,18 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                         .map_err(err)?
                 };
                 if first && !l.label.is_empty() {
+                    // The legend's sample is dashed where the line is: three pieces,
+                    // gapped for a dashed line and touching for a solid one.
+                    let (w, p) = if l.dashed {
+                        (1, [(0, 5), (8, 13), (16, 20)])
+                    } else {
+                        (2, [(0, 7), (7, 14), (14, 20)])
+                    };
                     anno.label(l.label.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+                        let seg = |(a, b): (i32, i32)| {
+                            PathElement::new(vec![(a, 0), (b, 0)], c.stroke_width(w))
+                        };
+                        EmptyElement::at((x, y)) + seg(p[0]) + seg(p[1]) + seg(p[2])
                     });
                     first = false;
                 }
@@ -332,10 +357,13 @@ pub struct Histogram {
     pub marks: Vec<Mark>,
     /// Width, height in px.
     pub size: (u32, u32),
+    /// Every mark within the axis, however far from the data (a criterion's card: the
+    /// margin to the limit is what it shows).
+    pub to_scale: bool,
 }
 
-/// Draws a histogram. Marks farther than five data spans from the data are drawn at the
-/// edge of the plot, labelled "off scale", so the bars stay readable.
+/// Draws a histogram. Unless `to_scale`, marks farther than five data spans from the data
+/// are drawn at the edge of the plot, labelled "off scale", so the bars stay readable.
 ///
 /// # Errors
 /// A plotters drawing error.
@@ -347,7 +375,9 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
         .marks
         .iter()
         .map(|m| m.at)
-        .filter(|a| a.is_finite() && *a >= dlo - 5.0 * span && *a <= dhi + 5.0 * span)
+        .filter(|a| {
+            a.is_finite() && (h.to_scale || (*a >= dlo - 5.0 * span && *a <= dhi + 5.0 * span))
+        })
         .collect();
     let (x0, x1) = range_of(vals.iter().copied().chain(near.iter().copied()), 0.05);
     let bins = ((vals.len() as f64).sqrt() * 1.5).ceil().clamp(10.0, 50.0) as usize;
@@ -496,7 +526,8 @@ pub fn probability_plot(
         .filter(|v| v.is_finite())
         .fold(0.0_f64, f64::max)
         .max(1e-3)
-        * 1.25;
+        // Headroom for the legend box (upper right) above the highest whisker.
+        * 1.6;
     svg_of(size, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(title, (FONT, 14))
@@ -822,9 +853,7 @@ pub fn order_spectrum(
                 .filter(|(_, a)| a.is_finite())
                 .map(|(i, a)| ((i + 1) as f64, *a))
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), c.stroke_width(1)))
-                .map_err(err)?;
+            // Orders are discrete: markers only, no line joining them.
             chart
                 .draw_series(pts.iter().map(|p| Circle::new(*p, 3, c.filled())))
                 .map_err(err)?

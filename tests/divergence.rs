@@ -87,7 +87,20 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
     for r in res.iter().filter(|r| r.status == Status::Diverged) {
         let (step, state) = integrate::divergence(r).expect("where it diverged");
         assert!(step < out.plans[0].total_steps(), "step {step}");
-        assert!(state.is_some_and(|j| j < out.model.nominal.coordinates.len()));
+        // A state that left its bounds, or (the usual case here) the stem contact, which
+        // closed beyond RK4's stability limit at this step
+        // (`integrate::closed_contact_omega_step`): the contact-switch substeps would
+        // otherwise integrate its chatter stably into wrong metrics.
+        let stem = out
+            .model
+            .nominal
+            .find_element("stem_contact")
+            .expect("stem");
+        assert!(
+            state.is_some_and(|j| j < out.model.nominal.coordinates.len()
+                || j == integrate::UNSTABLE_CONTACT_STATE + stem),
+            "{state:?}"
+        );
         assert!(r.metrics[2..].iter().all(|m| m.is_nan()));
     }
 
@@ -105,7 +118,10 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
     // status_detail says where and which state, and the metric cells are empty.
     for r in &rows {
         assert!(
-            r.contains("diverged at step") && r.contains("left its bounds"),
+            r.contains("diverged at step")
+                && (r.contains("left its bounds")
+                    || r.contains("the contact `stem_contact` closed")
+                        && r.contains("beyond RK4's stability limit 2.83")),
             "{r}"
         );
     }

@@ -1,7 +1,7 @@
 //! Friction forces on the CPU lanes, and the rotation and camshaft-drive metrics (seed 001).
 //!
 //! Contract: [`FrictionLanes`] is one friction element's parameters across a block's
-//! lanes; [`FrictionLanes::force`] evaluates the law of
+//! lanes; [`FrictionLanes::evaluate`] evaluates the law of
 //! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
 //! [`RotationSlots::define`] lists the metric columns of a network that has a
 //! `[rotation]` section (none otherwise, so a study without it keeps its columns);

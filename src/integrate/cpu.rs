@@ -1502,6 +1502,10 @@ fn run_body(
             &rk,
         );
         if refine {
+            // A lane that takes the substeps is judged by their states, not the trial's.
+            for l in 0..LANES {
+                bad[l] &= !switched[l];
+            }
             let hs = h / SUBSTEPS as f64;
             for i in 0..SUBSTEPS {
                 let q = exc.substep_points(step, i);
@@ -1516,12 +1520,8 @@ fn run_body(
                 } else {
                     cam_lanes(q[2], &block.errors, omega, n)
                 };
-                if i == 0 {
-                    sa1[..nc].copy_from_slice(&a1[..nc]);
-                    for &e in &hydraulic {
-                        sr1[e] = r1[e];
-                    }
-                } else {
+                // The first substep starts at the step's start: its stage 1 is the step's.
+                if i > 0 {
                     rhs(
                         &block,
                         &d0,
@@ -1534,6 +1534,11 @@ fn run_body(
                         &mut sr1,
                     );
                 }
+                let (sa, sr) = if i == 0 {
+                    (&a1[..], &r1[..])
+                } else {
+                    (&sa1[..], &sr1[..])
+                };
                 stages(
                     &block,
                     [&d0, &d1, &d2],
@@ -1541,8 +1546,8 @@ fn run_body(
                     &us,
                     &vs,
                     &ps,
-                    &sa1,
-                    &sr1,
+                    sa,
+                    sr,
                     &hydraulic,
                     &contacts,
                     None,
@@ -1552,17 +1557,15 @@ fn run_body(
                     &mut us,
                     &mut vs,
                     &mut ps,
-                    &sa1,
-                    &sr1,
+                    sa,
+                    sr,
                     &hydraulic,
                     &block.deviation_bound,
                     hs,
                     &rk,
                 );
                 for l in 0..LANES {
-                    if switched[l] {
-                        bad[l] |= sub_bad[l];
-                    }
+                    bad[l] |= switched[l] & sub_bad[l];
                 }
             }
             for l in 0..LANES {
@@ -1574,17 +1577,6 @@ fn run_body(
                     for &e in &hydraulic {
                         pr[e][l] = ps[e][l];
                     }
-                }
-            }
-            // A lane that took the substeps is judged by their end state alone.
-            for l in 0..LANES {
-                if switched[l] {
-                    bad[l] = (0..nc).any(|j| {
-                        !((u[j][l].abs() < block.deviation_bound[j])
-                            & (v[j][l].abs() < DIVERGED_RATE))
-                    }) || hydraulic
-                        .iter()
-                        .any(|&e| pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE));
                 }
             }
         }

@@ -11,6 +11,8 @@
 //!   closes `∫Q dt = ∫V/β dP − A·Δx`;
 //! - step halving: the plunger's trajectory converges as the step is halved.
 
+mod common;
+
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -104,7 +106,7 @@ fn still(duration: f64, steps: usize) -> Excitation {
         settling_revolutions: 0,
         theta_start: 0.0,
     };
-    let points = (0..=2 * valvetol::integrate::plan::SUBSTEPS * steps)
+    let points = common::table_times(&plan)
         .map(|_| ExcitationPoint {
             cos_pressure: 1.0,
             cam_radius: 1.0,

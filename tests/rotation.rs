@@ -6,6 +6,8 @@
 //! exactly: a "load" spring of zero rate whose preload is the normal force, a cam friction
 //! element whose slip is the cam surface's `ω·r_b` (no lift), and rotational coordinates.
 
+mod common;
+
 use std::f64::consts::PI;
 
 use valvetol::integrate::cpu::{self, Recording};
@@ -125,10 +127,9 @@ fn no_lift(revolutions: u32) -> Excitation {
         settling_revolutions: 0,
         theta_start: 0.0,
     };
-    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
-    let points = (0..=per_step * STEPS)
-        .map(|k| {
-            let theta = omega * k as f64 * plan.step / per_step as f64;
+    let points = common::table_times(&plan)
+        .map(|t| {
+            let theta = omega * t;
             ExcitationPoint {
                 lift: 0.0,
                 lift_rate: 0.0,
@@ -280,8 +281,8 @@ fn rotation_does_not_feed_back_into_axial_motion() {
     // A lift h = 1 mm·sin(2θ): the spring force, the normal force, varies.
     let mut exc = no_lift(1);
     let omega = exc.plan.omega;
-    for (k, p) in exc.points.iter_mut().enumerate() {
-        let t = k as f64 * exc.plan.step / (2 * valvetol::integrate::plan::SUBSTEPS) as f64;
+    let times: Vec<f64> = common::table_times(&exc.plan).collect();
+    for (p, &t) in exc.points.iter_mut().zip(&times) {
         let w = 2.0 * omega;
         p.lift = 1e-3 * (w * t).sin();
         p.lift_rate = 1e-3 * w * (w * t).cos();
@@ -357,10 +358,9 @@ fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
         settling_revolutions: 1,
         theta_start: 0.0,
     };
-    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
-    let points = (0..=per_step * steps)
-        .map(|i| {
-            let th = omega * i as f64 * plan.step / per_step as f64;
+    let points = common::table_times(&plan)
+        .map(|t| {
+            let th = omega * t;
             ExcitationPoint {
                 lift: lift * (1.0 - th.cos()) / 2.0,
                 lift_rate: lift * omega * th.sin() / 2.0,

@@ -5,6 +5,8 @@
 //! `m q̈ = k (h − q) + c (ḣ − q̇)` (κ = 0, so the deviation is the position itself). The
 //! excitation table is written directly, so `h(t)` is an exact sinusoid.
 
+mod common;
+
 use std::f64::consts::PI;
 
 use valvetol::integrate::cpu::{self, Recording};
@@ -92,10 +94,8 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
         theta_start: 0.0,
     };
     let w = harmonic * omega;
-    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
-    let points = (0..=per_step * steps)
-        .map(|k| {
-            let t = k as f64 * plan.step / per_step as f64;
+    let points = common::table_times(&plan)
+        .map(|t| {
             let theta = omega * t;
             ExcitationPoint {
                 lift: amp * (w * t).sin(),

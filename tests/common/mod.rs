@@ -148,3 +148,12 @@ pub fn gpu_context() -> Option<GpuContext> {
         }
     }
 }
+
+/// The times (s from the table's start) of the excitation-table points of `plan`:
+/// `2·SUBSTEPS` a step, the layout `Excitation::step_points` and `substep_points` read.
+/// For tests that tabulate a cam of their own.
+pub fn table_times(plan: &valvetol::integrate::plan::SpeedPlan) -> impl Iterator<Item = f64> {
+    let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;
+    let step = plan.step;
+    (0..=per_step * plan.steps_per_revolution).map(move |k| k as f64 * step / per_step as f64)
+}

@@ -130,6 +130,29 @@ fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
     std::array::from_fn(f)
 }
 
+// Lane arithmetic by value. Written as whole-lane values (not updates through references
+// into the block's arrays), the compiler keeps each lane group in vector registers: it
+// cannot prove that a `&mut` row and the block's coefficients never overlap once
+// everything is inlined, and otherwise falls back to one lane at a time. Each is exactly
+// the IEEE operation per lane, in the order written, so results do not change.
+#[inline(always)]
+fn mul(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] * b[l])
+}
+#[inline(always)]
+fn add(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] + b[l])
+}
+#[inline(always)]
+fn sub(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] - b[l])
+}
+/// `a + b·c`, rounded after the product (no fused multiply-add).
+#[inline(always)]
+fn add_mul(a: &Lane, b: &Lane, c: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] + b[l] * c[l])
+}
+
 impl Block {
     fn new(nets: &[&Network; LANES], errors: [CamErrors; LANES]) -> Block {
         let n0 = nets[0];
@@ -324,40 +347,26 @@ fn rhs(
         *a = ZERO;
     }
     for (ei, e) in b.elements.iter().enumerate() {
-        let mut d = ZERO;
-        let mut dd = ZERO;
-        if e.projected_excitation {
-            for l in 0..LANES {
-                let ex = e.excitation[0][l]
-                    + e.excitation[1][l] * cam.proj[1][l]
-                    + e.excitation[2][l] * cam.proj[2][l];
-                d[l] = ex * cam.lift[l] - e.gap[l];
-                dd[l] = ex * cam.rate[l];
-            }
+        let ex = if e.projected_excitation {
+            add(
+                &add(&e.excitation[0], &mul(&e.excitation[1], &cam.proj[1])),
+                &mul(&e.excitation[2], &cam.proj[2]),
+            )
         } else {
-            for l in 0..LANES {
-                let ex = e.excitation[0][l];
-                d[l] = ex * cam.lift[l] - e.gap[l];
-                dd[l] = ex * cam.rate[l];
-            }
-        }
+            e.excitation[0]
+        };
+        let mut d = sub(&mul(&ex, &cam.lift), &e.gap);
+        let mut dd = mul(&ex, &cam.rate);
         for t in &e.terms {
             let (uj, vj) = (&u[t.coordinate], &v[t.coordinate]);
-            if t.projection == 0 {
-                // The projection is 1: the coefficient itself.
-                for l in 0..LANES {
-                    let c = t.coefficient[l];
-                    d[l] += c * uj[l];
-                    dd[l] += c * vj[l];
-                }
+            // A projection of 1 is the coefficient itself.
+            let c = if t.projection == 0 {
+                t.coefficient
             } else {
-                let pv = &cam.proj[t.projection];
-                for l in 0..LANES {
-                    let c = t.coefficient[l] * pv[l];
-                    d[l] += c * uj[l];
-                    dd[l] += c * vj[l];
-                }
-            }
+                mul(&t.coefficient, &cam.proj[t.projection])
+            };
+            d = add_mul(&d, &c, uj);
+            dd = add_mul(&dd, &c, vj);
         }
         let mut f = ZERO;
         match &e.law {
@@ -375,9 +384,7 @@ fn rhs(
                 stiffness,
                 damping,
             } => {
-                for l in 0..LANES {
-                    f[l] = preload[l] + stiffness[l] * d[l] + damping[l] * dd[l];
-                }
+                f = add_mul(&add_mul(preload, stiffness, &d), damping, &dd);
             }
             BlockLaw::Gas { area } => {
                 for l in 0..LANES {
@@ -436,75 +443,49 @@ fn rhs(
                 // Plain compare-and-select instead of f64::max/min (which also handle
                 // NaN and so cost several instructions per lane), and the Hertz power
                 // chosen once per element, outside the lane loop, so the loop vectorises.
-                let mut x = ZERO;
-                for l in 0..LANES {
-                    x[l] = if d[l] > 0.0 { d[l] } else { 0.0 };
-                }
-                let mut elastic = ZERO;
-                if *linear_only {
-                    for l in 0..LANES {
-                        elastic[l] = linear[l] * x[l];
-                    }
+                let x: Lane = std::array::from_fn(|l| if d[l] > 0.0 { d[l] } else { 0.0 });
+                let elastic = if *linear_only {
+                    mul(linear, &x)
                 } else {
-                    let mut xp = ZERO;
-                    match power {
-                        Power::One => xp = x,
-                        Power::ThreeHalves => {
-                            for l in 0..LANES {
-                                xp[l] = x[l] * x[l].sqrt();
-                            }
-                        }
-                        Power::Two => {
-                            for l in 0..LANES {
-                                xp[l] = x[l] * x[l];
-                            }
-                        }
-                        Power::General(p) => {
-                            for l in 0..LANES {
-                                xp[l] = x[l].powf(*p);
-                            }
-                        }
-                    }
-                    for l in 0..LANES {
-                        elastic[l] =
-                            linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l];
-                    }
-                }
-                for l in 0..LANES {
-                    let elastic = elastic[l];
-                    let s0 = x[l] * inv_depth[l];
-                    let s = if s0 < 1.0 { s0 } else { 1.0 };
-                    let step = s * s * (3.0 - 2.0 * s);
-                    let c = if dd[l] > 0.0 { pen[l] } else { sep[l] };
-                    let total = elastic + c * step * dd[l];
-                    f[l] = if d[l] > 0.0 && total > 0.0 {
-                        total
+                    let xp: Lane = match power {
+                        Power::One => x,
+                        Power::ThreeHalves => std::array::from_fn(|l| x[l] * x[l].sqrt()),
+                        Power::Two => mul(&x, &x),
+                        Power::General(p) => std::array::from_fn(|l| x[l].powf(*p)),
+                    };
+                    std::array::from_fn(|l| {
+                        linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l]
+                    })
+                };
+                // Copies, so that both are loaded whole and the choice is a blend.
+                let (pen, sep) = (*pen, *sep);
+                let s0 = mul(&x, inv_depth);
+                let s: Lane = std::array::from_fn(|l| if s0[l] < 1.0 { s0[l] } else { 1.0 });
+                let step: Lane = std::array::from_fn(|l| s[l] * s[l] * (3.0 - 2.0 * s[l]));
+                let c: Lane = std::array::from_fn(|l| if dd[l] > 0.0 { pen[l] } else { sep[l] });
+                let total: Lane = std::array::from_fn(|l| elastic[l] + c[l] * step[l] * dd[l]);
+                f = std::array::from_fn(|l| {
+                    if d[l] > 0.0 && total[l] > 0.0 {
+                        total[l]
                     } else {
                         0.0
-                    };
-                }
+                    }
+                });
             }
         }
         for t in &e.terms {
-            let a = &mut acc[t.coordinate];
-            if t.projection == 0 {
-                for l in 0..LANES {
-                    a[l] -= t.coefficient[l] * f[l];
-                }
+            let cf = if t.projection == 0 {
+                mul(&t.coefficient, &f)
             } else {
-                let pv = &cam.proj[t.projection];
-                for l in 0..LANES {
-                    a[l] -= t.coefficient[l] * pv[l] * f[l];
-                }
-            }
+                mul(&mul(&t.coefficient, &cam.proj[t.projection]), &f)
+            };
+            acc[t.coordinate] = sub(&acc[t.coordinate], &cf);
         }
         force[ei] = f;
         defl[ei] = d;
     }
     for j in 0..b.coordinates {
-        for l in 0..LANES {
-            acc[j][l] = acc[j][l] * b.inv_mass[j][l] - b.kappa[j][l] * cam.accel[l];
-        }
+        acc[j] = sub(&mul(&acc[j], &b.inv_mass[j]), &mul(&b.kappa[j], &cam.accel));
     }
 }
 
@@ -1054,19 +1035,27 @@ fn stages(
 ) -> [bool; LANES] {
     let nc = b.coordinates;
     let mut switched = [false; LANES];
-    let compare = |rk: &Stages, switched: &mut [bool; LANES]| {
+    // A plain function, not a closure: a closure does not inherit the caller's target
+    // features and would be called, not inlined, three times a step.
+    #[inline(always)]
+    fn compare(
+        pattern0: Option<&[u32; LANES]>,
+        contacts: &[usize],
+        rk: &Stages,
+        switched: &mut [bool; LANES],
+    ) {
         if let Some(p0) = pattern0 {
             let p = contact_pattern(contacts, &rk.force);
             for l in 0..LANES {
                 switched[l] |= p[l] != p0[l];
             }
         }
-    };
+    }
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + 0.5 * h * v[j][l];
-            rk.v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * v[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * a1[j][l]);
+        rk.ut[j] = x;
+        rk.v2[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
@@ -1084,12 +1073,12 @@ fn stages(
         &mut rk.defl,
         &mut rk.r2,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + 0.5 * h * rk.v2[j][l];
-            rk.v3[j][l] = v[j][l] + 0.5 * h * rk.a2[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * rk.v2[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * rk.a2[j][l]);
+        rk.ut[j] = x;
+        rk.v3[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
@@ -1107,12 +1096,12 @@ fn stages(
         &mut rk.defl,
         &mut rk.r3,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + h * rk.v3[j][l];
-            rk.v4[j][l] = v[j][l] + h * rk.a3[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + h * rk.v3[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + h * rk.a3[j][l]);
+        rk.ut[j] = x;
+        rk.v4[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
@@ -1130,7 +1119,7 @@ fn stages(
         &mut rk.defl,
         &mut rk.r4,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     switched
 }
 
@@ -1152,11 +1141,18 @@ fn update(
     let sixth = h / 6.0;
     let mut bad = [false; LANES];
     for (j, &bound) in bound.iter().enumerate() {
+        let (uj, vj) = (u[j], v[j]);
+        let un: Lane = std::array::from_fn(|l| {
+            uj[l] + sixth * (vj[l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l])
+        });
+        let vn: Lane = std::array::from_fn(|l| {
+            vj[l] + sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l])
+        });
+        u[j] = un;
+        v[j] = vn;
         for l in 0..LANES {
-            u[j][l] += sixth * (v[j][l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l]);
-            v[j][l] += sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l]);
             // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
-            bad[l] |= !((u[j][l].abs() < bound) & (v[j][l].abs() < DIVERGED_RATE));
+            bad[l] |= !((un[l].abs() < bound) & (vn[l].abs() < DIVERGED_RATE));
         }
     }
     for &e in hydraulic {

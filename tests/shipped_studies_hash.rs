@@ -137,3 +137,54 @@ fn shipped_studies_give_the_stored_variants_csv() {
         mismatched.join("\n")
     );
 }
+
+/// The same bytes from every compiled copy of the CPU integrator's hot loop this machine can
+/// run (AVX-512, AVX2, the baseline): the copies do the same IEEE operations in the same
+/// order, so the choice between them must not show in any result. Each path runs the test
+/// above in a child process of this test binary, with `VALVETOL_CPU_PATH` naming it (the
+/// path is chosen once per process); the path the process is already on is covered by the
+/// test above.
+#[test]
+fn every_simd_path_gives_the_stored_variants_csv() {
+    use valvetol::integrate::cpu::SimdPath;
+    if std::env::var_os("VALVETOL_BLESS").is_some()
+        || std::env::var_os("VALVETOL_CPU_PATH").is_some()
+    {
+        return; // blessing, or already a child of this test
+    }
+    let own = SimdPath::selected();
+    let exe = std::env::current_exe().expect("test binary path");
+    let mut ran = Vec::new();
+    for path in [SimdPath::Avx512, SimdPath::Avx2, SimdPath::Baseline] {
+        if path == own || !path.available() {
+            continue;
+        }
+        let out = std::process::Command::new(&exe)
+            .args([
+                "--exact",
+                "shipped_studies_give_the_stored_variants_csv",
+                "--nocapture",
+                "--test-threads",
+                "1",
+            ])
+            .env("VALVETOL_CPU_PATH", path.name().replace('-', ""))
+            .output()
+            .expect("run the test binary again");
+        assert!(
+            out.status.success(),
+            "the {} path gives other results than the stored hashes:\n{}\n{}",
+            path.name(),
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // The child really ran the test (a filter that matched nothing would also pass).
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("1 passed"),
+            "the {} child ran no test:\n{}",
+            path.name(),
+            String::from_utf8_lossy(&out.stdout)
+        );
+        ran.push(path.name());
+    }
+    eprintln!("also checked on: {ran:?} (this process: {})", own.name());
+}

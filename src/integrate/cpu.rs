@@ -126,6 +126,18 @@ struct Block {
     errors: [CamErrors; LANES],
 }
 
+/// One row of lanes per coordinate, at the largest network's size: fixed-size, so that a
+/// coordinate index masked to `MAX_COORDINATES − 1` needs no bounds check.
+type Rows = [Lane; MAX_COORDINATES];
+const _: () = assert!(MAX_COORDINATES.is_power_of_two());
+
+/// `coordinate` as an index into [`Rows`]: the mask is an identity for every valid
+/// coordinate (checked when the network is built) and lets the compiler drop the check.
+#[inline(always)]
+fn row(coordinate: usize) -> usize {
+    coordinate & (MAX_COORDINATES - 1)
+}
+
 fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
     std::array::from_fn(f)
 }
@@ -335,10 +347,10 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
 fn rhs(
     b: &Block,
     cam: &CamLanes,
-    u: &[Lane],
-    v: &[Lane],
+    u: &Rows,
+    v: &Rows,
     pres: &[Lane],
-    acc: &mut [Lane],
+    acc: &mut Rows,
     force: &mut [Lane],
     defl: &mut [Lane],
     pres_rate: &mut [Lane],
@@ -358,7 +370,7 @@ fn rhs(
         let mut d = sub(&mul(&ex, &cam.lift), &e.gap);
         let mut dd = mul(&ex, &cam.rate);
         for t in &e.terms {
-            let (uj, vj) = (&u[t.coordinate], &v[t.coordinate]);
+            let (uj, vj) = (&u[row(t.coordinate)], &v[row(t.coordinate)]);
             // A projection of 1 is the coefficient itself.
             let c = if t.projection == 0 {
                 t.coefficient
@@ -479,7 +491,7 @@ fn rhs(
             } else {
                 mul(&mul(&t.coefficient, &cam.proj[t.projection]), &f)
             };
-            acc[t.coordinate] = sub(&acc[t.coordinate], &cf);
+            acc[row(t.coordinate)] = sub(&acc[row(t.coordinate)], &cf);
         }
         force[ei] = f;
         defl[ei] = d;
@@ -488,6 +500,113 @@ fn rhs(
         acc[j] = sub(&mul(&acc[j], &b.inv_mass[j]), &mul(&b.kappa[j], &cam.accel));
     }
 }
+
+/// The right-hand side compiled once per instruction path and called, not inlined: the
+/// step loop evaluates it at up to eight sites (four stages, and four more in a step that
+/// takes substeps), and a copy at each made the loop larger than the instruction cache
+/// (callgrind's cache model: a hundred times the instruction-cache misses, and the loop
+/// about a third slower in CPU time for as many instructions).
+trait Kernel {
+    #[allow(clippy::too_many_arguments)]
+    fn rhs(
+        b: &Block,
+        cam: &CamLanes,
+        u: &Rows,
+        v: &Rows,
+        pres: &[Lane],
+        acc: &mut Rows,
+        force: &mut [Lane],
+        defl: &mut [Lane],
+        pres_rate: &mut [Lane],
+    );
+}
+
+/// The target's baseline instructions.
+struct BaselineKernel;
+
+impl Kernel for BaselineKernel {
+    #[inline(always)]
+    fn rhs(
+        b: &Block,
+        cam: &CamLanes,
+        u: &Rows,
+        v: &Rows,
+        pres: &[Lane],
+        acc: &mut Rows,
+        force: &mut [Lane],
+        defl: &mut [Lane],
+        pres_rate: &mut [Lane],
+    ) {
+        rhs_baseline(b, cam, u, v, pres, acc, force, defl, pres_rate)
+    }
+}
+
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_baseline(
+    b: &Block,
+    cam: &CamLanes,
+    u: &Rows,
+    v: &Rows,
+    pres: &[Lane],
+    acc: &mut Rows,
+    force: &mut [Lane],
+    defl: &mut [Lane],
+    pres_rate: &mut [Lane],
+) {
+    rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
+}
+
+/// Defines a [`Kernel`] for an x86-64 target feature; used only by the run function
+/// compiled for the same feature, which is called only where the CPU reports it.
+macro_rules! x86_kernel {
+    ($kernel:ident, $function:ident, $feature:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        struct $kernel;
+
+        #[cfg(target_arch = "x86_64")]
+        impl Kernel for $kernel {
+            #[inline(always)]
+            fn rhs(
+                b: &Block,
+                cam: &CamLanes,
+                u: &Rows,
+                v: &Rows,
+                pres: &[Lane],
+                acc: &mut Rows,
+                force: &mut [Lane],
+                defl: &mut [Lane],
+                pres_rate: &mut [Lane],
+            ) {
+                // SAFETY: this kernel is used only inside the run function compiled for
+                // the same feature, which `run_dispatch` calls only where the CPU reports
+                // it ([`SimdPath::available`]).
+                unsafe { $function(b, cam, u, v, pres, acc, force, defl, pres_rate) }
+            }
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $function(
+            b: &Block,
+            cam: &CamLanes,
+            u: &Rows,
+            v: &Rows,
+            pres: &[Lane],
+            acc: &mut Rows,
+            force: &mut [Lane],
+            defl: &mut [Lane],
+            pres_rate: &mut [Lane],
+        ) {
+            rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
+        }
+    };
+}
+
+x86_kernel!(Avx512Kernel, rhs_avx512, "avx512f");
+x86_kernel!(Avx2Kernel, rhs_avx2, "avx2");
 
 /// Running metric accumulators of one block.
 struct Accumulators {
@@ -1019,14 +1138,14 @@ fn contact_pattern(contacts: &[usize], force: &[Lane]) -> [u32; LANES] {
 /// lanes where a stage's contact pattern differs from it: a contact switched in the step.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn stages(
+fn stages<K: Kernel>(
     b: &Block,
     cams: [&CamLanes; 3],
     h: f64,
-    u: &[Lane],
-    v: &[Lane],
+    u: &Rows,
+    v: &Rows,
     pr: &[Lane],
-    a1: &[Lane],
+    a1: &Rows,
     r1: &[Lane],
     hydraulic: &[usize],
     contacts: &[usize],
@@ -1062,7 +1181,7 @@ fn stages(
             rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[1],
         &rk.ut,
@@ -1085,7 +1204,7 @@ fn stages(
             rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[1],
         &rk.ut,
@@ -1108,7 +1227,7 @@ fn stages(
             rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[2],
         &rk.ut,
@@ -1128,10 +1247,10 @@ fn stages(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn update(
-    u: &mut [Lane],
-    v: &mut [Lane],
+    u: &mut Rows,
+    v: &mut Rows,
     pr: &mut [Lane],
-    a1: &[Lane],
+    a1: &Rows,
     r1: &[Lane],
     hydraulic: &[usize],
     bound: &[f64],
@@ -1164,6 +1283,73 @@ fn update(
     bad
 }
 
+/// The compiled copy of the hot loop a run uses. Every copy performs the same IEEE
+/// operations in the same order (no fused multiply-add), so they give the same bits; the
+/// choice is speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdPath {
+    /// AVX-512F (x86-64).
+    Avx512,
+    /// AVX2 (x86-64).
+    Avx2,
+    /// The target's baseline instructions (SSE2 on x86-64).
+    Baseline,
+}
+
+impl SimdPath {
+    /// Name as printed in the device line and accepted by `VALVETOL_CPU_PATH`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdPath::Avx512 => "AVX-512",
+            SimdPath::Avx2 => "AVX2",
+            SimdPath::Baseline => "baseline",
+        }
+    }
+
+    /// Whether this machine can run the path.
+    pub fn available(self) -> bool {
+        match self {
+            SimdPath::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx2 => std::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The path runs use: the best available one, or the one named by the environment
+    /// variable `VALVETOL_CPU_PATH` (`avx512`, `avx2` or `baseline`; for measuring and for
+    /// the test that the paths agree bit for bit). A named path this machine cannot run,
+    /// or an unknown name, falls back to the best one.
+    pub fn selected() -> SimdPath {
+        static SELECTED: std::sync::OnceLock<SimdPath> = std::sync::OnceLock::new();
+        *SELECTED.get_or_init(|| {
+            let named = std::env::var("VALVETOL_CPU_PATH").ok().and_then(|v| {
+                match v
+                    .trim()
+                    .to_ascii_lowercase()
+                    .replace(['-', '_'], "")
+                    .as_str()
+                {
+                    "avx512" => Some(SimdPath::Avx512),
+                    "avx2" => Some(SimdPath::Avx2),
+                    "baseline" | "scalar" | "sse2" => Some(SimdPath::Baseline),
+                    _ => None,
+                }
+            });
+            match named {
+                Some(p) if p.available() => p,
+                _ => [SimdPath::Avx512, SimdPath::Avx2, SimdPath::Baseline]
+                    .into_iter()
+                    .find(|p| p.available())
+                    .unwrap_or(SimdPath::Baseline),
+            }
+        })
+    }
+}
+
 fn run_dispatch(
     nets: &[&Network],
     errors: &[CamErrors],
@@ -1175,20 +1361,25 @@ fn run_dispatch(
 ) -> Vec<(Status, Vec<f64>)> {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU reports AVX-512F, the only feature the function enables.
-            return unsafe {
-                run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
-            };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU reports AVX2, the only feature the function enables.
-            return unsafe {
-                run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
-            };
+        match SimdPath::selected() {
+            SimdPath::Avx512 => {
+                // SAFETY: selected only where the CPU reports AVX-512F, the only feature
+                // the function enables.
+                return unsafe {
+                    run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                };
+            }
+            SimdPath::Avx2 => {
+                // SAFETY: selected only where the CPU reports AVX2, the only feature the
+                // function enables.
+                return unsafe {
+                    run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                };
+            }
+            SimdPath::Baseline => {}
         }
     }
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<BaselineKernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1203,7 +1394,7 @@ unsafe fn run_avx512(
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx512Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1218,12 +1409,12 @@ unsafe fn run_avx2(
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx2Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_body(
+fn run_body<K: Kernel>(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
@@ -1274,7 +1465,10 @@ fn run_body(
         valve: net.valve,
         valve_lash: lanes(|l| lane_nets[l].valve_lash),
         event_threshold: lanes(|l| crate::integrate::event_threshold(lane_nets[l], exc)),
-        kinematic_lift_max: lanes(|l| crate::integrate::kinematic_lift_max(lane_nets[l], exc)),
+        kinematic_lift_max: {
+            let extremes = crate::integrate::lift_extremes(exc);
+            lanes(|l| crate::integrate::kinematic_lift_max_of(lane_nets[l], extremes))
+        },
         measured_revolutions: f64::from(plan.revolutions - plan.settling_revolutions),
         step: plan.step,
         hertz,
@@ -1372,7 +1566,7 @@ fn run_body(
             lift_prev = c0.lift;
         }
 
-        rhs(
+        K::rhs(
             &block, &c0, &u, &v, &pr, &mut a1, &mut force, &mut defl, &mut r1,
         );
         for (e, mask) in &unstable {
@@ -1464,7 +1658,7 @@ fn run_body(
         // per lane, from the lane's own state only, so results do not depend on the
         // block a variant shares.
         let pattern0 = contact_pattern(&contacts, &force);
-        let switched = stages(
+        let switched = stages::<K>(
             &block,
             [&c0, &c1, &c2],
             h,
@@ -1518,7 +1712,7 @@ fn run_body(
                 };
                 // The first substep starts at the step's start: its stage 1 is the step's.
                 if i > 0 {
-                    rhs(
+                    K::rhs(
                         &block,
                         &d0,
                         &us,
@@ -1531,11 +1725,11 @@ fn run_body(
                     );
                 }
                 let (sa, sr) = if i == 0 {
-                    (&a1[..], &r1[..])
+                    (&a1, &r1[..])
                 } else {
-                    (&sa1[..], &sr1[..])
+                    (&sa1, &sr1[..])
                 };
-                stages(
+                stages::<K>(
                     &block,
                     [&d0, &d1, &d2],
                     hs,

@@ -203,11 +203,30 @@ pub fn event_threshold(net: &Network, exc: &Excitation) -> f64 {
 /// The largest kinematic valve lift `max(0, κ_valve·h − valve_lash)` of `net` over the
 /// nominal lift in `exc`, m.
 pub fn kinematic_lift_max(net: &Network, exc: &Excitation) -> f64 {
-    let kv = net.coordinates[net.valve].kinematic_ratio;
+    kinematic_lift_max_of(net, lift_extremes(exc))
+}
+
+/// The smallest and largest nominal lift in `exc`, m: one pass over the table, for a
+/// block of variants to share ([`kinematic_lift_max_of`]).
+pub fn lift_extremes(exc: &Excitation) -> (f64, f64) {
     exc.points
         .iter()
-        .map(|p| (kv * p.lift - net.valve_lash).max(0.0))
-        .fold(0.0, f64::max)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.lift), hi.max(p.lift))
+        })
+}
+
+/// [`kinematic_lift_max`] from the table's [`lift_extremes`]. The same number: `κ·h − lash`
+/// is monotonic in `h` (and so is its rounding), so its largest value over the table is
+/// at the largest lift for `κ ≥ 0` and at the smallest for `κ < 0`.
+pub fn kinematic_lift_max_of(net: &Network, (lo, hi): (f64, f64)) -> f64 {
+    let kv = net.coordinates[net.valve].kinematic_ratio;
+    let h = if kv >= 0.0 { hi } else { lo };
+    if h.is_finite() {
+        (kv * h - net.valve_lash).max(0.0)
+    } else {
+        0.0
+    }
 }
 
 /// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the

@@ -729,24 +729,7 @@ pub(crate) fn decode_results(
 /// The CPU device in words.
 pub fn cpu_device() -> String {
     let threads = rayon::current_num_threads();
-    let simd = if cfg!(target_arch = "x86_64") {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx512f") {
-                "AVX-512"
-            } else if std::is_x86_feature_detected!("avx2") {
-                "AVX2"
-            } else {
-                "SSE2"
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            "baseline"
-        }
-    } else {
-        "baseline"
-    };
+    let simd = integrate::cpu::SimdPath::selected().name();
     format!(
         "CPU, {threads} threads, f64, {simd}, {} variants per block",
         integrate::cpu::LANES

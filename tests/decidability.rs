@@ -184,6 +184,40 @@ fn implausible_masses_stiffnesses_and_preloads_are_warned_not_refused() {
 }
 
 #[test]
+fn a_free_follower_with_abrupt_contact_damping_is_warned() {
+    // The independent check's plain laws: no hold force, no damping fade-in.
+    let plain = common::stiff_direct_acting("1000", "150", "")
+        .replace("hold_force_n = 2", "hold_force_n = 0")
+        .replace(
+            "[cam_contact]\nstiffness_n_per_mm = 1e6",
+            "[cam_contact]\ndamping_depth_um = 0\nstiffness_n_per_mm = 1e6",
+        );
+    assert!(
+        plain.contains("damping_depth_um = 0"),
+        "the template changed"
+    );
+    let s = common::parse(&plain);
+    let w = preflight(&s, &Model::new(&s).expect("model")).warnings;
+    let free: Vec<&String> = w.iter().filter(|x| x.contains("rattles freely")).collect();
+    assert_eq!(free.len(), 1, "{w:?}");
+    assert!(
+        free[0].starts_with("[tappet] hold_force_n = 0 with [cam_contact] damping_depth_um = 0"),
+        "{}",
+        free[0]
+    );
+    // Either one alone is not warned: a hold force keeps the follower on the stem, a
+    // fade-in depth makes the first touch continuous.
+    for text in [
+        plain.replace("hold_force_n = 0", "hold_force_n = 2"),
+        plain.replace("damping_depth_um = 0", "damping_depth_um = 1"),
+    ] {
+        let s = common::parse(&text);
+        let w = preflight(&s, &Model::new(&s).expect("model")).warnings;
+        assert!(!w.iter().any(|x| x.contains("rattles freely")), "{w:?}");
+    }
+}
+
+#[test]
 fn every_shipped_study_is_plausible_and_has_its_ramps() {
     // The ranges are the seeds' values widened tenfold: the shipped studies, built from
     // those seeds, must give no warning other than "cannot PASS" ones.

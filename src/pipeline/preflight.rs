@@ -147,7 +147,55 @@ pub fn preflight(study: &Study, model: &Model) -> Preflight {
     }
     p.warnings.extend(clearance_on_flank(study, model));
     p.warnings.extend(implausible_values(study));
+    p.warnings.extend(free_follower(study));
     p
+}
+
+/// No hold force on a follower and no fade-in depth on a contact's damping: between
+/// events nothing holds the follower, and the damping force jumps at first touch. Such a
+/// train rattles freely in the lash and is chaotic there: on the 8-degree-of-freedom
+/// reference train (`tests/trust_metrics.rs`, `VALVETOL_ACCURACY_PLAIN=1`) 0.1 nm more
+/// eccentricity moved a peak cam force by 0.08 %, and at the default step forces were off
+/// by up to 2.6 % (3000 rpm) and 5 % (1000 rpm) against a sixteenth of the step, where the
+/// defaults (5 N hold, 1 µm depth) converge to 0.5 %. Legal, but it should be a choice.
+fn free_follower(study: &Study) -> Vec<String> {
+    // A key fixed at zero in every variant (a tolerance around zero still holds some).
+    let zero = |section: &str, key: &str| {
+        study.entry(section, key).is_some_and(|e| {
+            let (lo, hi) = e.param.support();
+            e.param.nominal() == 0.0 && lo == 0.0 && hi == 0.0
+        })
+    };
+    let free: Vec<&str> = study
+        .components
+        .iter()
+        .filter(|(section, _)| zero(section, "hold_force_n"))
+        .map(|(section, _)| section.as_str())
+        .collect();
+    let abrupt: Vec<&str> = study
+        .components
+        .iter()
+        .filter(|(section, _)| zero(section, "damping_depth_um"))
+        .map(|(section, _)| section.as_str())
+        .collect();
+    if free.is_empty() || abrupt.is_empty() {
+        return vec![];
+    }
+    let list = |v: &[&str]| {
+        v.iter()
+            .map(|s| format!("[{s}]"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    vec![format!(
+        "{} hold_force_n = 0 with {} damping_depth_um = 0: nothing holds the follower between \
+         events and the contact damping jumps at first touch, so the follower rattles freely in \
+         the lash; such a train is chaotic there and its forces do not converge with the step \
+         (several per cent at the default step on the reference train, against 0.5 % with the \
+         defaults hold_force_n = 5, damping_depth_um = 1). Set either if the real train has it",
+        list(&free),
+        list(&abrupt)
+    )]
 }
 
 /// A clearance larger than the ramp it should be taken up on: the take-up (opening) or

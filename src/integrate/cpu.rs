@@ -608,6 +608,46 @@ macro_rules! x86_kernel {
 x86_kernel!(Avx512Kernel, rhs_avx512, "avx512f");
 x86_kernel!(Avx2Kernel, rhs_avx2, "avx2");
 
+/// Floating-point operations the kernel performs per variant for one plain step (four
+/// right-hand sides, the stage states, the update and the cam at three table points; no
+/// substeps and no metrics), counted from the network's element table as the code above
+/// evaluates it: a multiply, add, subtract, divide or square root is one, a compare or
+/// select none. The throughput bench divides the machine's FMA peak by this to say what
+/// share of the peak the kernel reaches.
+pub fn flops_per_step(net: &Network) -> u64 {
+    let nc = net.coordinates.len() as u64;
+    let mut rhs = 3 * nc; // acc·(1/m) − κ·ḧ per coordinate
+    for e in &net.elements {
+        let exc = e.kinematic_excitation(&net.coordinates);
+        rhs += if exc[1] != 0.0 || exc[2] != 0.0 { 4 } else { 0 } + 3; // ex, d, ḋ
+        for t in &e.terms {
+            let projected = !matches!(t.projection, Projection::One) as u64;
+            rhs += 4 + projected; // d += c·u, ḋ += c·v (and c·projection)
+            rhs += 2 + projected; // acc −= c·f
+        }
+        rhs += match &e.law {
+            ElementLaw::Spring(_) => 4,
+            ElementLaw::Gas(_) => 1,
+            ElementLaw::Contact(c) => {
+                let shape = if c.quadratic == 0.0 && c.hertz == 0.0 {
+                    1
+                } else if c.hertz_exponent == 1.5 {
+                    8
+                } else {
+                    7
+                };
+                shape + 1 + 4 + 3 // elastic, fade-in depth, smoothstep, damping
+            }
+            ElementLaw::Hydraulic(_) => 17,
+            ElementLaw::Friction(_) => 20,
+        };
+    }
+    let stage_states = 3 * 4 * nc; // u + ½h·v, v + ½h·a for stages 2–4
+    let update = 14 * nc; // u += h/6·(…), v += h/6·(…)
+    let cam = 3 * 24; // the lane's cam at three table points (`LaneCam::at`)
+    4 * rhs + stage_states + update + cam
+}
+
 /// Running metric accumulators of one block.
 struct Accumulators {
     // per monitored contact

@@ -1665,7 +1665,7 @@ fn run_body<K: Kernel>(
             }
             if let Some(r) = rec.as_deref_mut() {
                 let every = r.every.max(1);
-                if (step - settle) % every == 0 {
+                if (step - settle).is_multiple_of(every) {
                     let m = (step - settle) as f64;
                     r.time.push(m * h);
                     r.cam_angle_deg.push(m * step_angle_deg);

@@ -1,13 +1,20 @@
 //! What a trajectory is reduced to (DESIGN §2), shared by every backend.
 //!
-//! Contract: [`MetricLayout::new`] lists, for a network, every metric a variant yields at
-//! one speed — its name (the column in `variants.csv`), unit, kind and meaning. The
-//! integrators fill a `Vec<f64>` in exactly this order; [`Status`] says whether the
-//! numbers mean anything. Names carry their unit as engineers write it.
+//! Contract: the metrics themselves are defined once, in [`registry`]; [`MetricLayout::new`]
+//! expands the registry for a network into its columns — name (the column in
+//! `variants.csv`), unit, kind and meaning — and keeps, per column, the registry row and
+//! the element (or order) it belongs to. Each integrator reduces a variant's measured
+//! steps to a [`Reduced`] record (its accumulators, in SI units, named), and
+//! [`MetricLayout::finish`] turns that record into the metric vector, in column order —
+//! the same finishing for both backends. [`Status`] says whether the numbers mean
+//! anything. Names carry their unit as engineers write it.
+
+pub mod registry;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::network::{Network, Role};
+use crate::model::network::{ElementLaw, Network, Role};
+use registry::{MetricSpec, Quantity, Scope, REGISTRY};
 
 /// How a metric is summarised.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,48 +64,107 @@ impl Status {
     }
 }
 
-/// Indices of the metrics of one monitored contact within a variant's metric vector.
+/// A monitored contact or a hydraulic lash adjuster: an element whose metrics the
+/// integrators accumulate, in the order of [`Reduced::contacts`] / [`Reduced::hydraulics`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ContactSlots {
     /// Element index in the network.
     pub element: usize,
-    /// First metric index: loss, loss duration, loss count, max gap, force max, force min.
-    pub first: usize,
+    /// Which rows of the registry its columns are.
+    pub scope: Scope,
 }
 
-/// The metric columns of a network, and where each group sits.
+/// One column: a registry row for one instance of its scope.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Column {
+    /// The row.
+    pub spec: MetricSpec,
+    /// Which instance of the row's scope: the index into [`MetricLayout::contacts`] or
+    /// [`MetricLayout::hydraulics`], the order minus one, or 0 for a scope of one.
+    pub instance: usize,
+}
+
+/// What the tappet and valve rotation and camshaft-drive metrics (seed 001) read from a
+/// network with a `[rotation]` section; their accumulators are
+/// `crate::integrate::rotation::RotationAccumulators`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RotationSlots {
+    /// Tappet rotation coordinate.
+    pub tappet: usize,
+    /// Valve rotation coordinate.
+    pub valve: usize,
+    /// Cam contact element.
+    pub cam_contact: usize,
+    /// Lift coefficient of the cam contact.
+    pub lift_coefficient: f64,
+    /// Cam friction element.
+    pub cam_friction: usize,
+    /// Every friction element.
+    pub friction: Vec<usize>,
+    /// Each friction element's first coordinate (the cam friction's: the tappet spin).
+    pub spin: Vec<usize>,
+}
+
+impl RotationSlots {
+    /// What `net`'s rotation metrics read, or `None` when `net` has no
+    /// `tappet_rotation` / `valve_rotation` coordinates or no cam friction.
+    pub fn of(net: &Network) -> Option<RotationSlots> {
+        let coord = |name: &str| net.coordinates.iter().position(|c| c.name == name);
+        let tappet = coord("tappet_rotation")?;
+        let valve = coord("valve_rotation")?;
+        let cam_friction = net.find_element("cam_friction")?;
+        let cam_contact = match net.elements[cam_friction].law {
+            ElementLaw::Friction(f) => f.normal_element,
+            _ => return None,
+        };
+        let friction: Vec<usize> = (0..net.elements.len())
+            .filter(|&e| matches!(net.elements[e].law, ElementLaw::Friction(_)))
+            .collect();
+        let spin = friction
+            .iter()
+            .map(|&e| net.elements[e].terms[0].coordinate)
+            .collect();
+        Some(RotationSlots {
+            tappet,
+            valve,
+            cam_contact,
+            lift_coefficient: net.elements[cam_contact].lift_coefficient,
+            cam_friction,
+            friction,
+            spin,
+        })
+    }
+}
+
+/// The columns of a network: the registry expanded for its elements, and what the
+/// integrators read to fill them.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MetricLayout {
     /// All metrics, in column order.
     pub metrics: Vec<MetricDef>,
-    /// Monitored contacts (roles `Contact` and `CamContact`).
+    /// The registry row and instance of each column (same order).
+    pub columns: Vec<Column>,
+    /// Monitored contacts, coil-clash gaps and drive contacts, in element order (scopes
+    /// [`Scope::Contact`], [`Scope::CoilGap`], [`Scope::DriveContact`]).
     pub contacts: Vec<ContactSlots>,
-    /// Hydraulic lash adjusters, in element order (the chambers' order); `first`: force
-    /// max, force min, chamber pressure max, chamber pressure min ([`HYDRAULIC_METRICS`]).
+    /// Hydraulic lash adjusters, in element order (the chambers' order).
     pub hydraulics: Vec<ContactSlots>,
-    /// Cam contact element and the index of its Hertz stress metric.
-    pub hertz: Option<(usize, usize)>,
-    /// Seat element and the index of its first metric: seating velocity, bounce count,
-    /// bounce height, valve bounce (event), seat force max, seating force peak.
-    pub seat: Option<(usize, usize)>,
-    /// Valve spring element and the index of its peak force metric.
-    pub spring: Option<(usize, usize)>,
-    /// First valve metric: accel peak, accel RMS, accel RMS dB, lift deviation max,
-    /// velocity max; then the order amplitudes.
-    pub valve_first: usize,
+    /// The cam contact element whose Hertz stress is reported.
+    pub hertz: Option<usize>,
+    /// The seat element.
+    pub seat: Option<usize>,
+    /// The valve spring element.
+    pub spring: Option<usize>,
     /// Number of camshaft orders of valve acceleration.
     pub orders: usize,
-    /// Index of the spring safety factor (kinematic, computed on the CPU).
+    /// Column of the spring safety factor (kinematic, filled by the pipeline).
     pub safety_factor: usize,
-    /// Index of the `coil_clash` event, followed by `coil_clash_force_max_n`: derived on
-    /// the host from the coil-clash contacts' peak forces ([`MetricLayout::finish_derived`]).
-    pub coil_clash: Option<usize>,
-    /// Index of `valve_spring_shear_stress_max_mpa` and the Wahl-corrected shear stress
-    /// per newton of spring force, Pa/N: derived on the host from the peak spring force.
-    pub spring_shear_stress: Option<(usize, f64)>,
-    /// Tappet and valve rotation and camshaft drive torque (seed 001), with a `[rotation]`
-    /// section only ([`crate::integrate::rotation::RotationSlots`]).
-    pub rotation: Option<crate::integrate::rotation::RotationSlots>,
+    /// The Wahl-corrected shear stress per newton of spring force, Pa/N, where the
+    /// layout has the `valve_spring_shear_stress_max_mpa` column.
+    pub shear_stress_per_newton: Option<f64>,
+    /// Tappet and valve rotation and camshaft drive torque (seed 001), with a
+    /// `[rotation]` section only.
+    pub rotation: Option<RotationSlots>,
 }
 
 /// Cam angle after the first seating impact over which the seat force counts as the
@@ -107,328 +173,201 @@ pub struct MetricLayout {
 /// degrees of cam after an intake valve closes, over a hundred after an exhaust valve).
 pub const SEATING_WINDOW_DEG: f64 = 10.0;
 
-/// Metrics per monitored contact.
-pub const CONTACT_METRICS: usize = 6;
-/// Metrics per hydraulic lash adjuster.
-pub const HYDRAULIC_METRICS: usize = 4;
-/// Metrics of the seat.
-pub const SEAT_METRICS: usize = 6;
-/// Valve metrics before the orders.
-pub const VALVE_METRICS: usize = 7;
-
 /// A valve that lifts less than this share of its kinematic lift did not open: the train
 /// does not follow its cam (a valve mass of 1e300 kg, say, or a spring that holds the valve
 /// shut against the cam).
 pub const OPENED_SHARE: f64 = 0.5;
 
 impl MetricLayout {
-    /// The columns for `network` with `orders` camshaft orders.
+    /// The columns for `network` with `orders` camshaft orders, from [`REGISTRY`].
     pub fn new(network: &Network, orders: usize) -> MetricLayout {
-        let mut m = Vec::new();
-        let mut def = |name: String, unit: &'static str, kind: MetricKind, doc: String| {
-            m.push(MetricDef {
-                name,
-                unit,
-                kind,
-                doc,
-            });
+        MetricLayout::from_registry(network, orders, REGISTRY)
+    }
+
+    /// The columns for `network` with `orders` camshaft orders from the rows of
+    /// `registry`, scope by scope in the order of `variants.csv`: contacts (in element
+    /// order), lash adjusters, cam Hertz stress, seat, valve spring, valve, orders,
+    /// kinematic figures, coil clash, rotation; within a scope, in the rows' order.
+    pub fn from_registry(
+        network: &Network,
+        orders: usize,
+        registry: &[MetricSpec],
+    ) -> MetricLayout {
+        let mut layout = MetricLayout {
+            metrics: Vec::new(),
+            columns: Vec::new(),
+            contacts: Vec::new(),
+            hydraulics: Vec::new(),
+            hertz: None,
+            seat: None,
+            spring: None,
+            orders,
+            safety_factor: usize::MAX,
+            shear_stress_per_newton: None,
+            rotation: None,
         };
-        let mut contacts = Vec::new();
-        let mut hertz = None;
-        let mut seat = None;
-        let mut spring = None;
-        let mut n = 0usize;
         for (i, e) in network.elements.iter().enumerate() {
-            if matches!(e.role, Role::CoilClash | Role::DriveContact) {
-                // Same six accumulators as a monitored contact, named for what they mean
-                // here: these contacts open in normal running, so their opening is no loss.
-                contacts.push(ContactSlots {
-                    element: i,
-                    first: n,
-                });
-                for (name, unit, kind, doc) in open_by_design_metrics(&e.name, e.role) {
-                    def(name, unit, kind, doc);
-                }
-                n += CONTACT_METRICS;
-            } else if matches!(e.role, Role::Contact | Role::CamContact) {
-                let c = &e.name;
-                contacts.push(ContactSlots {
-                    element: i,
-                    first: n,
-                });
-                def(
-                    format!("{c}_loss"),
-                    "-",
-                    MetricKind::Event,
-                    format!("1 if the {c} separated where the rigid train would hold it closed: this variant's own cam lift (eccentricity and profile error included) above its own clearance plus 10 µm and above the ramps"),
-                );
-                def(
-                    format!("{c}_loss_duration_deg"),
-                    "deg",
-                    MetricKind::Continuous,
-                    format!(
-                        "cam angle the {c} spent separated on the event (per revolution, worst)"
-                    ),
-                );
-                def(
-                    format!("{c}_loss_count"),
-                    "-",
-                    MetricKind::Count,
-                    format!("separations of the {c} on the event (per revolution, worst)"),
-                );
-                def(
-                    format!("{c}_max_gap_um"),
-                    "µm",
-                    MetricKind::Continuous,
-                    format!("largest gap at the {c} on the event"),
-                );
-                def(
-                    format!("{c}_force_max_n"),
-                    "N",
-                    MetricKind::Continuous,
-                    format!("peak {c} force"),
-                );
-                def(
-                    format!("{c}_force_min_n"),
-                    "N",
-                    MetricKind::Continuous,
-                    format!("smallest {c} force on the event (the margin against loss)"),
-                );
-                n += CONTACT_METRICS;
-            }
+            let scope = match e.role {
+                Role::Contact | Role::CamContact => Scope::Contact,
+                Role::CoilClash => Scope::CoilGap,
+                Role::DriveContact => Scope::DriveContact,
+                _ => continue,
+            };
+            let instance = layout.contacts.len();
+            layout.contacts.push(ContactSlots { element: i, scope });
+            layout.push_scope(registry, scope, instance, &e.name);
         }
         // Every hydraulic lash adjuster: its force (always at least the plunger spring's,
         // so no loss to watch) and its chamber pressure, over the measured revolutions.
-        let mut hydraulics = Vec::new();
         for (i, e) in network.elements.iter().enumerate() {
-            if !matches!(e.law, crate::model::network::ElementLaw::Hydraulic(_)) {
-                continue;
-            }
-            let c = &e.name;
-            hydraulics.push(ContactSlots {
-                element: i,
-                first: n,
-            });
-            def(
-                format!("{c}_force_max_n"),
-                "N",
-                MetricKind::Continuous,
-                format!("peak {c} force (plunger spring plus chamber pressure)"),
-            );
-            def(
-                format!("{c}_force_min_n"),
-                "N",
-                MetricKind::Continuous,
-                format!("smallest {c} force (never below the plunger spring preload)"),
-            );
-            def(
-                format!("{c}_pressure_max_bar"),
-                "bar",
-                MetricKind::Continuous,
-                format!("peak chamber pressure of the {c}, gauge"),
-            );
-            def(
-                format!("{c}_pressure_min_bar"),
-                "bar",
-                MetricKind::Continuous,
-                format!(
-                    "lowest chamber pressure of the {c}, gauge (below the gallery pressure:                      the check valve refills it; the model does not cavitate)"
-                ),
-            );
-            n += HYDRAULIC_METRICS;
-        }
-        for (i, e) in network.elements.iter().enumerate() {
-            if matches!(e.role, Role::CamContact | Role::DriveContact)
-                && e.hertz.is_some()
-                && hertz.is_none()
-            {
-                hertz = Some((i, n));
-                def(
-                    "cam_hertz_stress_max_mpa".into(),
-                    "MPa",
-                    MetricKind::Continuous,
-                    "peak Hertz line-contact stress at the cam (seed 003, eq 16)".into(),
-                );
-                n += 1;
+            if matches!(e.law, ElementLaw::Hydraulic(_)) {
+                let instance = layout.hydraulics.len();
+                layout.hydraulics.push(ContactSlots {
+                    element: i,
+                    scope: Scope::Hydraulic,
+                });
+                layout.push_scope(registry, Scope::Hydraulic, instance, &e.name);
             }
         }
-        if let Some(i) = network.find_role(Role::Seat) {
-            seat = Some((i, n));
-            def(
-                "seating_velocity_m_s".into(),
-                "m/s",
-                MetricKind::Continuous,
-                "valve velocity at its first impact on the seat after the lift peak, located inside the step where the seat deflection crosses zero and taken from the pre-impact side (worst over the measured revolutions; empty when the valve never returned to its seat)".into(),
-            );
-            def(
-                "bounce_count".into(),
-                "-",
-                MetricKind::Count,
-                "re-openings of the valve by more than 10 µm after its seating impact (per revolution, worst; empty when it never seated)".into(),
-            );
-            def(
-                "bounce_height_um".into(),
-                "µm",
-                MetricKind::Continuous,
-                "largest valve lift after its seating impact (empty when it never seated)".into(),
-            );
-            def(
-                "valve_bounce".into(),
-                "-",
-                MetricKind::Event,
-                "1 if the valve re-opened after seating (empty when it never seated)".into(),
-            );
-            def(
-                "seat_force_max_n".into(),
-                "N",
-                MetricKind::Continuous,
-                "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact; empty when the valve never touched its seat)".into(),
-            );
-            def(
-                "seating_force_peak_n".into(),
-                "N",
-                MetricKind::Continuous,
-                format!("peak seat force within {SEATING_WINDOW_DEG}° of cam after the seating impact: the closing impact and its bounces (seed 004, fig. 22; empty when it never seated)"),
-            );
-            n += SEAT_METRICS;
-        }
-        if let Some(i) = network.find_role(Role::ValveSpring) {
-            spring = Some((i, n));
-            def(
-                "valve_spring_force_max_n".into(),
-                "N",
-                MetricKind::Continuous,
-                "peak valve-spring force".into(),
-            );
-            n += 1;
-        }
-        let valve_first = n;
-        def(
-            "valve_accel_peak_m_s2".into(),
-            "m/s²",
-            MetricKind::Continuous,
-            "peak |valve acceleration|, between the samples where it peaks (parabola through three steps)".into(),
-        );
-        def(
-            "valve_accel_rms_m_s2".into(),
-            "m/s²",
-            MetricKind::Continuous,
-            "RMS valve acceleration over the measured revolutions".into(),
-        );
-        def(
-            "valve_accel_rms_db".into(),
-            "dB",
-            MetricKind::Continuous,
-            "RMS valve acceleration in dB re 1 µm/s²".into(),
-        );
-        def(
-            "lift_deviation_max_mm".into(),
-            "mm",
-            MetricKind::Continuous,
-            "largest |dynamic − kinematic| valve lift".into(),
-        );
-        def(
-            "valve_velocity_max_m_s".into(),
-            "m/s",
-            MetricKind::Continuous,
-            "peak |valve velocity|".into(),
-        );
-        def(
-            "valve_lift_max_mm".into(),
-            "mm",
-            MetricKind::Continuous,
-            "largest valve lift".into(),
-        );
-        def(
-            "valve_not_following_cam".into(),
-            "-",
-            MetricKind::Event,
-            format!(
-                "1 if the valve did not follow its cam in some measured revolution: it lifted less than {:.0} % of its kinematic lift, or did not return to its seat after the lift peak",
-                OPENED_SHARE * 100.0
-            ),
-        );
-        n += VALVE_METRICS;
-        for k in 1..=orders {
-            def(
-                format!("order_{k}_accel_m_s2"),
-                "m/s²",
-                MetricKind::Continuous,
-                format!("amplitude of camshaft order {k} of valve acceleration"),
-            );
-            n += 1;
-        }
-        let safety_factor = n;
-        def("spring_safety_factor".into(), "-", MetricKind::Continuous, "kinematic (spring force + gas force) / (inertia force) at the valve, smallest over the deceleration (seed 003, eq 10)".into());
-        n += 1;
-        let coil_clash = network
+        layout.hertz = network
             .elements
             .iter()
-            .any(|e| e.role == Role::CoilClash)
-            .then(|| {
-                def(
-                    "coil_clash".into(),
-                    "-",
-                    MetricKind::Event,
-                    "1 if any coil gap of the valve spring closed (coil clash)".into(),
-                );
-                def(
-                    "coil_clash_force_max_n".into(),
-                    "N",
-                    MetricKind::Continuous,
-                    "largest force between clashing coils (0: no clash)".into(),
-                );
-                n
-            });
-        let rotation = crate::integrate::rotation::RotationSlots::define(network, n, &mut def);
-        MetricLayout {
-            metrics: m,
-            contacts,
-            hydraulics,
-            hertz,
-            seat,
-            spring,
-            valve_first,
-            orders,
-            safety_factor,
-            coil_clash,
-            spring_shear_stress: None,
-            rotation,
+            .position(|e| matches!(e.role, Role::CamContact | Role::DriveContact) && e.hertz.is_some());
+        if layout.hertz.is_some() {
+            layout.push_scope(registry, Scope::CamHertz, 0, "");
         }
+        layout.seat = network.find_role(Role::Seat);
+        if layout.seat.is_some() {
+            layout.push_scope(registry, Scope::Seat, 0, "");
+        }
+        layout.spring = network.find_role(Role::ValveSpring);
+        if layout.spring.is_some() {
+            layout.push_scope(registry, Scope::ValveSpring, 0, "");
+        }
+        layout.push_scope(registry, Scope::Valve, 0, "");
+        for k in 0..orders {
+            layout.push_scope(registry, Scope::Order, k, "");
+        }
+        layout.push_scope(registry, Scope::Kinematic, 0, "");
+        layout.safety_factor = layout
+            .single(Quantity::SpringSafetyFactor)
+            .unwrap_or(usize::MAX);
+        if network.elements.iter().any(|e| e.role == Role::CoilClash) {
+            layout.push_scope(registry, Scope::CoilClash, 0, "");
+        }
+        layout.rotation = RotationSlots::of(network);
+        if layout.rotation.is_some() {
+            layout.push_scope(registry, Scope::Rotation, 0, "");
+        }
+        layout
     }
 
     /// Adds the `valve_spring_shear_stress_max_mpa` column: the peak spring force times
     /// `pa_per_newton`, the Wahl-corrected shear stress per newton (seed 003, eqs 11–12).
     /// No-op without a valve spring.
     pub fn with_spring_shear_stress(mut self, pa_per_newton: f64) -> MetricLayout {
-        if self.spring.is_some() && self.spring_shear_stress.is_none() {
-            self.spring_shear_stress = Some((self.metrics.len(), pa_per_newton));
-            self.metrics.push(MetricDef {
-                name: "valve_spring_shear_stress_max_mpa".into(),
-                unit: "MPa",
-                kind: MetricKind::Continuous,
-                doc: "peak shear stress in the spring wire, Wahl-corrected, from the peak spring force (seed 003, eqs 11–12)".into(),
-            });
+        if self.spring.is_some() && self.shear_stress_per_newton.is_none() {
+            self.shear_stress_per_newton = Some(pa_per_newton);
+            self.push_scope(REGISTRY, Scope::SpringShear, 0, "");
         }
         self
     }
 
-    /// Fills the metrics derived on the host from the integrated ones (coil clash from the
-    /// clash contacts' peak forces, spring shear stress from the peak spring force), so
-    /// both backends serve them without a shader change. Call on an ok variant's metrics.
-    pub fn finish_derived(&self, metrics: &mut [f64]) {
-        if let Some(i) = self.coil_clash {
-            let peak = self
+    /// Appends the columns of `registry`'s rows of `scope` for instance `instance`
+    /// (element `element`, or order `instance + 1`).
+    fn push_scope(&mut self, registry: &[MetricSpec], scope: Scope, instance: usize, element: &str) {
+        let k = (instance + 1).to_string();
+        let expand = |s: &str| s.replace("{c}", element).replace("{k}", &k);
+        for spec in registry.iter().filter(|s| s.scope == scope) {
+            self.metrics.push(MetricDef {
+                name: expand(spec.name),
+                unit: spec.unit.symbol,
+                kind: spec.kind,
+                doc: expand(spec.doc)
+                    .replace("{seating_window_deg}", &SEATING_WINDOW_DEG.to_string())
+                    .replace("{opened_percent}", &format!("{:.0}", OPENED_SHARE * 100.0))
+                    .replace(
+                        "{rotating_deg_per_rev}",
+                        &crate::model::friction::ROTATING_DEG_PER_REV.to_string(),
+                    ),
+            });
+            self.columns.push(Column {
+                spec: *spec,
+                instance,
+            });
+        }
+    }
+
+    /// The metric vector of an ok variant from its reduced record, in column order:
+    /// each column's quantity, finished as its registry row says. The spring safety
+    /// factor is left NaN (the pipeline computes it from the kinematics).
+    pub fn finish(&self, r: &Reduced) -> Vec<f64> {
+        let seated = r.seat.revolutions_seated > 0.0;
+        self.columns
+            .iter()
+            .map(|c| {
+                c.spec
+                    .finish_value(self.quantity(c.spec.quantity, c.instance, r), seated)
+            })
+            .collect()
+    }
+
+    /// Quantity `q` of instance `i` of a variant, in the record's unit.
+    fn quantity(&self, q: Quantity, i: usize, r: &Reduced) -> f64 {
+        let v = &r.valve;
+        let n = v.samples;
+        let rotation = |f: fn(&RotationRecord) -> f64| r.rotation.as_ref().map_or(f64::NAN, f);
+        match q {
+            Quantity::ContactOpened => r.contacts[i].opened,
+            Quantity::ContactOpenDuration => r.contacts[i].open_duration_deg,
+            Quantity::ContactOpenings => r.contacts[i].openings,
+            Quantity::ContactGapMax => r.contacts[i].gap_max,
+            Quantity::ContactForceMax => r.contacts[i].force_max,
+            Quantity::ContactForceMin => r.contacts[i].force_min,
+            Quantity::HydraulicForceMax => r.hydraulics[i].force_max,
+            Quantity::HydraulicForceMin => r.hydraulics[i].force_min,
+            Quantity::ChamberPressureMax => r.hydraulics[i].pressure_max,
+            Quantity::ChamberPressureMin => r.hydraulics[i].pressure_min,
+            Quantity::HertzStressMax => r.hertz_stress_max,
+            Quantity::SeatingVelocity => r.seat.seating_velocity,
+            Quantity::Bounces => r.seat.bounces,
+            Quantity::BounceHeight => r.seat.bounce_height,
+            Quantity::SeatForceMax => r.seat.seat_force_max,
+            Quantity::SeatingForcePeak => r.seat.seating_force_peak,
+            Quantity::SpringForceMax => r.spring_force_max,
+            Quantity::ValveAccelPeak => v.accel_peak,
+            Quantity::ValveAccelRms => (v.accel_square_sum / n).sqrt(),
+            Quantity::LiftDeviationMax => v.lift_deviation_max,
+            Quantity::ValveVelocityMax => v.velocity_max,
+            Quantity::ValveLiftMax => v.lift_max,
+            Quantity::ValveNotFollowingCam => not_following_cam(
+                v.lift_max,
+                v.kinematic_lift_max,
+                self.seat
+                    .map(|_| (r.seat.revolutions_seated, v.measured_revolutions)),
+            ),
+            // One-sided amplitude of order k over whole revolutions: (2/N)·|Σ a e^{-ikθ}|.
+            Quantity::OrderAmplitude => 2.0 / n * r.orders[i].cos_sum.hypot(r.orders[i].sin_sum),
+            Quantity::SpringSafetyFactor => f64::NAN,
+            Quantity::CoilClashForceMax => self
                 .contacts
                 .iter()
-                .filter(|c| self.metrics[c.first].name.ends_with("_open_on_event"))
-                .map(|c| metrics[c.first + 4])
-                .fold(0.0f64, f64::max);
-            metrics[i] = if peak > 0.0 { 1.0 } else { 0.0 };
-            metrics[i + 1] = peak;
-        }
-        if let (Some((i, pa_per_n)), Some((_, f))) = (self.spring_shear_stress, self.spring) {
-            metrics[i] = metrics[f] * pa_per_n * 1e-6;
+                .zip(&r.contacts)
+                .filter(|(c, _)| c.scope == Scope::CoilGap)
+                .map(|(_, c)| c.force_max)
+                .fold(0.0f64, f64::max),
+            Quantity::SpringShearStress => {
+                r.spring_force_max * self.shear_stress_per_newton.unwrap_or(f64::NAN)
+            }
+            Quantity::TappetRotation => rotation(RotationRecord::tappet_deg_per_rev),
+            Quantity::ValveRotation => rotation(RotationRecord::valve_deg_per_rev),
+            Quantity::TappetSpeed => rotation(|x| x.tappet_deg_per_rev() / 360.0 * x.camshaft_rpm),
+            Quantity::ValveSpeed => rotation(|x| x.valve_deg_per_rev() / 360.0 * x.camshaft_rpm),
+            Quantity::TorqueMax => rotation(|x| x.torque_max),
+            Quantity::TorqueMin => rotation(|x| x.torque_min),
+            Quantity::TorqueMean => rotation(|x| x.torque_sum / x.samples),
+            Quantity::CamFrictionPowerMean => rotation(|x| x.cam_power_sum / x.samples),
+            Quantity::FrictionPowerMean => rotation(|x| x.power_sum / x.samples),
         }
     }
 
@@ -446,66 +385,54 @@ impl MetricLayout {
     pub fn index(&self, name: &str) -> Option<usize> {
         self.metrics.iter().position(|m| m.name == name)
     }
+
+    /// The column of quantity `q` of instance `instance` of its scope (the first, where
+    /// several rows read it): `column(Quantity::ContactForceMax, ci)` is the peak force
+    /// of `contacts[ci]`.
+    pub fn column(&self, q: Quantity, instance: usize) -> Option<usize> {
+        self.columns
+            .iter()
+            .position(|c| c.spec.quantity == q && c.instance == instance)
+    }
+
+    /// The column of quantity `q` of a scope of one (the seat, the valve, …).
+    pub fn single(&self, q: Quantity) -> Option<usize> {
+        self.column(q, 0)
+    }
 }
 
-/// The six columns of a contact that opens by design (a coil-clash gap, a desmodromic
-/// drive contact), in the integrator's slot order: opened, duration open, openings,
-/// largest gap, peak force, smallest force.
-fn open_by_design_metrics(c: &str, role: Role) -> Vec<(String, &'static str, MetricKind, String)> {
-    let (open, why) = if role == Role::CoilClash {
-        ("open_on_event", "normal: the coils are clear of each other")
-    } else {
-        (
-            "separated",
-            "expected: the drive hands over between the opening and the closing cam",
-        )
-    };
-    vec![
-        (
-            format!("{c}_{open}"),
-            "-",
-            MetricKind::Count,
-            format!("1 if the {c} was open at some time on the event ({why})"),
-        ),
-        (
-            format!("{c}_{open}_duration_deg"),
-            "deg",
-            MetricKind::Continuous,
-            format!("cam angle the {c} spent open on the event (per revolution, worst)"),
-        ),
-        (
-            format!("{c}_{open}_count"),
-            "-",
-            MetricKind::Count,
-            format!("openings of the {c} on the event (per revolution, worst)"),
-        ),
-        (
-            format!("{c}_max_gap_um"),
-            "µm",
-            MetricKind::Continuous,
-            format!("largest gap at the {c} on the event"),
-        ),
-        (
-            format!("{c}_force_max_n"),
-            "N",
-            MetricKind::Continuous,
-            if role == Role::CoilClash {
-                format!("peak force across the {c} (> 0: the coils clashed)")
-            } else {
-                format!("peak {c} force")
-            },
-        ),
-        (
-            format!("{c}_force_min_n"),
-            "N",
-            MetricKind::Continuous,
-            format!("smallest {c} force on the event"),
-        ),
-    ]
+/// What a backend accumulated for one monitored contact (or coil gap, or drive contact).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactRecord {
+    /// 1 once it opened on the event.
+    pub opened: f64,
+    /// Worst revolution's cam angle open on the event, deg.
+    pub open_duration_deg: f64,
+    /// Worst revolution's openings on the event.
+    pub openings: f64,
+    /// Largest gap on the event, m.
+    pub gap_max: f64,
+    /// Peak force, N.
+    pub force_max: f64,
+    /// Smallest force on the event, N; infinite where the event was never seen.
+    pub force_min: f64,
+}
+
+/// What a backend accumulated for one hydraulic lash adjuster.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HydraulicRecord {
+    /// Peak force, N.
+    pub force_max: f64,
+    /// Smallest force, N.
+    pub force_min: f64,
+    /// Peak chamber pressure, Pa gauge.
+    pub pressure_max: f64,
+    /// Lowest chamber pressure, Pa gauge.
+    pub pressure_min: f64,
 }
 
 /// What a backend recorded at the seat of one variant, in SI units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SeatRecord {
     /// Measured revolutions in which the seating impact was found.
     pub revolutions_seated: f64,
@@ -521,22 +448,93 @@ pub struct SeatRecord {
     pub seating_force_peak: f64,
 }
 
-/// The [`SEAT_METRICS`] columns from a seat record, for both backends. A valve that never
-/// returned to its seat has no seating velocity, bounce or seating force: those are NaN
-/// (not observed), never 0; a seat never touched has no seat force either.
-pub fn seat_metrics(out: &mut [f64], r: &SeatRecord) {
-    let seated = r.revolutions_seated > 0.0;
-    let observed = |x: f64| if seated { x } else { f64::NAN };
-    out[0] = observed(r.seating_velocity);
-    out[1] = observed(r.bounces);
-    out[2] = observed(r.bounce_height * 1e6);
-    out[3] = observed(if r.bounces > 0.0 { 1.0 } else { 0.0 });
-    out[4] = if r.seat_force_max > 0.0 {
-        r.seat_force_max
-    } else {
-        f64::NAN
-    };
-    out[5] = observed(r.seating_force_peak);
+/// What a backend accumulated at the valve, and what its finish needs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ValveRecord {
+    /// Peak |valve acceleration|, m/s².
+    pub accel_peak: f64,
+    /// Σ a² over the measured steps, (m/s²)².
+    pub accel_square_sum: f64,
+    /// Measured steps (at least 1).
+    pub samples: f64,
+    /// Largest |dynamic − kinematic| lift, m.
+    pub lift_deviation_max: f64,
+    /// Peak |valve velocity|, m/s.
+    pub velocity_max: f64,
+    /// Largest valve lift, m.
+    pub lift_max: f64,
+    /// The variant's largest kinematic valve lift, m.
+    pub kinematic_lift_max: f64,
+    /// Measured revolutions.
+    pub measured_revolutions: f64,
+}
+
+/// One camshaft order's running Fourier sums of valve acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OrderRecord {
+    /// Σ a cos kθ.
+    pub cos_sum: f64,
+    /// Σ a sin kθ.
+    pub sin_sum: f64,
+}
+
+/// What the rotation accumulators (seed 001) reduced the measured revolutions to.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RotationRecord {
+    /// Tappet's rotation over the measured revolutions, rad.
+    pub tappet_angle: f64,
+    /// Valve's rotation over the measured revolutions, rad.
+    pub valve_angle: f64,
+    /// Measured revolutions.
+    pub revolutions: f64,
+    /// Camshaft speed, rev/min.
+    pub camshaft_rpm: f64,
+    /// Peak drive torque, N·m.
+    pub torque_max: f64,
+    /// Smallest drive torque, N·m.
+    pub torque_min: f64,
+    /// Σ torque over the measured steps, N·m.
+    pub torque_sum: f64,
+    /// Σ cam friction power, W.
+    pub cam_power_sum: f64,
+    /// Σ friction power of all friction elements, W.
+    pub power_sum: f64,
+    /// Measured steps (at least 1).
+    pub samples: f64,
+}
+
+impl RotationRecord {
+    /// Tappet rotation per camshaft revolution, deg.
+    pub fn tappet_deg_per_rev(&self) -> f64 {
+        self.tappet_angle.to_degrees() / self.revolutions
+    }
+
+    /// Valve rotation per camshaft revolution, deg.
+    pub fn valve_deg_per_rev(&self) -> f64 {
+        self.valve_angle.to_degrees() / self.revolutions
+    }
+}
+
+/// A variant's measured steps reduced by a backend: everything [`MetricLayout::finish`]
+/// needs, named, in the record's units.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Reduced {
+    /// Per [`MetricLayout::contacts`].
+    pub contacts: Vec<ContactRecord>,
+    /// Per [`MetricLayout::hydraulics`].
+    pub hydraulics: Vec<HydraulicRecord>,
+    /// Peak Hertz stress at the cam, Pa.
+    pub hertz_stress_max: f64,
+    /// The seat (zero without one).
+    pub seat: SeatRecord,
+    /// Peak valve-spring force, N.
+    pub spring_force_max: f64,
+    /// The valve.
+    pub valve: ValveRecord,
+    /// Per camshaft order.
+    pub orders: Vec<OrderRecord>,
+    /// Rotation and camshaft drive, with [`MetricLayout::rotation`] only.
+    pub rotation: Option<RotationRecord>,
 }
 
 /// `valve_not_following_cam`: 1 when the valve's largest lift `lift_max` (m) is below
@@ -629,16 +627,16 @@ pub fn peak_between(y0: f64, y1: f64, y2: f64) -> f64 {
 /// The `status_detail` of an ok variant whose valve did not follow its cam (from its
 /// metrics), or `None`.
 pub fn following_detail(layout: &MetricLayout, metrics: &[f64]) -> Option<String> {
-    let at = |name: &str| layout.index(name).map(|i| metrics[i]);
-    if at("valve_not_following_cam") != Some(1.0) {
+    let at = |q: Quantity| layout.single(q).map(|i| metrics[i]);
+    if at(Quantity::ValveNotFollowingCam) != Some(1.0) {
         return None;
     }
-    let lift = at("valve_lift_max_mm").unwrap_or(f64::NAN);
-    let shortfall = at("lift_deviation_max_mm").unwrap_or(f64::NAN);
+    let lift = at(Quantity::ValveLiftMax).unwrap_or(f64::NAN);
+    let shortfall = at(Quantity::LiftDeviationMax).unwrap_or(f64::NAN);
     // A valve that lifted less than half its kinematic lift falls short of it by more
     // than it lifted: the largest lift deviation exceeds the largest lift.
     let opened = lift >= shortfall;
-    let never_seated = layout.seat.is_some_and(|(_, s)| metrics[s].is_nan());
+    let never_seated = at(Quantity::SeatingVelocity).is_some_and(f64::is_nan);
     Some(if !opened {
         format!(
             "the valve did not follow its cam: it did not open (largest lift {lift:.3} mm, {shortfall:.3} mm short of its kinematic lift)"

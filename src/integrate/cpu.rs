@@ -19,8 +19,8 @@
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam, SUBSTEPS};
 use crate::metrics::{
-    crossing_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS,
-    VALVE_METRICS,
+    crossing_fraction, open_share, peak_between, ContactRecord, HydraulicRecord, MetricLayout,
+    OrderRecord, Reduced, RotationRecord, SeatRecord, Status, ValveRecord,
 };
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
@@ -752,7 +752,7 @@ fn accumulate(
     }
     let valve = m.valve;
     let kappa_v = &b.kappa[valve];
-    if let Some((e, _)) = m.layout.seat {
+    if let Some(e) = m.layout.seat {
         let (f, d) = (&force[e], &defl[e]);
         for l in 0..LANES {
             let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
@@ -803,7 +803,7 @@ fn accumulate(
             acc.valve_a_prev[l] = av;
         }
     }
-    if let Some((e, _)) = m.layout.spring {
+    if let Some(e) = m.layout.spring {
         for l in 0..LANES {
             acc.spring_f_max[l] = acc.spring_f_max[l].max(force[e][l]);
         }
@@ -835,67 +835,63 @@ fn accumulate(
     acc.samples += 1;
 }
 
-fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
+/// Lane `lane`'s metric vector: its accumulators as the record the registry finishes
+/// ([`MetricLayout::finish`]), with the rotation record where the layout has one.
+fn finish(
+    m: &MetricPlan,
+    acc: &Accumulators,
+    lane: usize,
+    rotation: Option<RotationRecord>,
+) -> Vec<f64> {
     let layout = m.layout;
-    let mut out = vec![f64::NAN; layout.len()];
-    for (ci, slots) in layout.contacts.iter().enumerate() {
-        let i = slots.first;
-        out[i] = acc.loss[ci][lane];
-        out[i + 1] = acc.loss_dur_max[ci][lane];
-        out[i + 2] = acc.loss_cnt_max[ci][lane];
-        out[i + 3] = acc.gap_max[ci][lane] * 1e6;
-        out[i + 4] = acc.f_max[ci][lane];
-        let fmin = acc.f_min[ci][lane];
-        out[i + 5] = if fmin.is_finite() { fmin } else { f64::NAN };
-        debug_assert_eq!(CONTACT_METRICS, 6);
-    }
-    for (hi, slots) in layout.hydraulics.iter().enumerate() {
-        let i = slots.first;
-        out[i] = acc.hyd_f_max[hi][lane];
-        out[i + 1] = acc.hyd_f_min[hi][lane];
-        out[i + 2] = acc.hyd_p_max[hi][lane] * 1e-5;
-        out[i + 3] = acc.hyd_p_min[hi][lane] * 1e-5;
-    }
-    if let Some((_, i)) = layout.hertz {
-        out[i] = acc.stress_max[lane] * 1e-6;
-    }
-    if let Some((_, i)) = layout.seat {
-        crate::metrics::seat_metrics(
-            &mut out[i..i + crate::metrics::SEAT_METRICS],
-            &crate::metrics::SeatRecord {
-                revolutions_seated: acc.revs_seated[lane],
-                seating_velocity: acc.seating_velocity[lane],
-                bounces: acc.bounce_max[lane],
-                bounce_height: acc.bounce_height[lane],
-                seat_force_max: acc.seat_f_max[lane],
-                seating_force_peak: acc.seat_impact_max[lane],
-            },
-        );
-    }
-    if let Some((_, i)) = layout.spring {
-        out[i] = acc.spring_f_max[lane];
-    }
-    let i = layout.valve_first;
-    let n = acc.samples.max(1) as f64;
-    let rms = (acc.a_sq[lane] / n).sqrt();
-    out[i] = acc.a_peak[lane];
-    out[i + 1] = rms;
-    out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
-    out[i + 3] = acc.dev_max[lane] * 1e3;
-    out[i + 4] = acc.v_max[lane];
-    out[i + 5] = acc.lift_max[lane] * 1e3;
-    out[i + 6] = crate::metrics::not_following_cam(
-        acc.lift_max[lane],
-        m.kinematic_lift_max[lane],
-        layout
-            .seat
-            .map(|_| (acc.revs_seated[lane], m.measured_revolutions)),
-    );
-    for k in 0..layout.orders {
-        // One-sided amplitude of order k over whole revolutions: (2/N)·|Σ a e^{-ikθ}|.
-        out[i + VALVE_METRICS + k] = 2.0 / n * acc.dft_cos[k][lane].hypot(acc.dft_sin[k][lane]);
-    }
-    out
+    let r = Reduced {
+        contacts: (0..layout.contacts.len())
+            .map(|ci| ContactRecord {
+                opened: acc.loss[ci][lane],
+                open_duration_deg: acc.loss_dur_max[ci][lane],
+                openings: acc.loss_cnt_max[ci][lane],
+                gap_max: acc.gap_max[ci][lane],
+                force_max: acc.f_max[ci][lane],
+                force_min: acc.f_min[ci][lane],
+            })
+            .collect(),
+        hydraulics: (0..layout.hydraulics.len())
+            .map(|hi| HydraulicRecord {
+                force_max: acc.hyd_f_max[hi][lane],
+                force_min: acc.hyd_f_min[hi][lane],
+                pressure_max: acc.hyd_p_max[hi][lane],
+                pressure_min: acc.hyd_p_min[hi][lane],
+            })
+            .collect(),
+        hertz_stress_max: acc.stress_max[lane],
+        seat: SeatRecord {
+            revolutions_seated: acc.revs_seated[lane],
+            seating_velocity: acc.seating_velocity[lane],
+            bounces: acc.bounce_max[lane],
+            bounce_height: acc.bounce_height[lane],
+            seat_force_max: acc.seat_f_max[lane],
+            seating_force_peak: acc.seat_impact_max[lane],
+        },
+        spring_force_max: acc.spring_f_max[lane],
+        valve: ValveRecord {
+            accel_peak: acc.a_peak[lane],
+            accel_square_sum: acc.a_sq[lane],
+            samples: acc.samples.max(1) as f64,
+            lift_deviation_max: acc.dev_max[lane],
+            velocity_max: acc.v_max[lane],
+            lift_max: acc.lift_max[lane],
+            kinematic_lift_max: m.kinematic_lift_max[lane],
+            measured_revolutions: m.measured_revolutions,
+        },
+        orders: (0..layout.orders)
+            .map(|k| OrderRecord {
+                cos_sum: acc.dft_cos[k][lane],
+                sin_sum: acc.dft_sin[k][lane],
+            })
+            .collect(),
+        rotation,
+    };
+    layout.finish(&r)
 }
 
 /// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
@@ -1250,7 +1246,7 @@ fn run_body(
     let ne = block.elements.len();
     let net = lane_nets[0];
 
-    let hertz = layout.hertz.map(|(e, _)| {
+    let hertz = layout.hertz.map(|e| {
         let g = |l: usize| {
             lane_nets[l].elements[e]
                 .hertz
@@ -1623,18 +1619,16 @@ fn run_body(
                     crate::integrate::diverged_metrics(layout.len(), step, state),
                 )
             } else {
-                let mut m = finish(&mplan, &acc, l);
-                if let Some(slots) = &layout.rotation {
+                let rotation = layout.rotation.as_ref().map(|slots| {
                     rotation_acc.finish(
                         slots,
                         &u,
                         l,
                         mplan.measured_revolutions,
                         plan.camshaft_rpm,
-                        &mut m,
-                    );
-                }
-                (Status::Ok, m)
+                    )
+                });
+                (Status::Ok, finish(&mplan, &acc, l, rotation))
             }
         })
         .collect()

@@ -3,9 +3,11 @@
 //! Contract: [`FrictionLanes`] is one friction element's parameters across a block's
 //! lanes; [`FrictionLanes::evaluate`] evaluates the law of
 //! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
-//! [`RotationSlots::define`] lists the metric columns of a network that has a
-//! `[rotation]` section (none otherwise, so a study without it keeps its columns);
-//! [`RotationAccumulators`] reduces the measured revolutions to them:
+//! The rotation metrics' columns are rows of the metric registry
+//! ([`crate::metrics::registry`], scope `Rotation`: a network without a `[rotation]`
+//! section keeps its columns), and what they read is [`RotationSlots`];
+//! [`RotationAccumulators`] reduces the measured revolutions to the quantities they
+//! finish:
 //!
 //! - rotation of the tappet and the valve per camshaft revolution (deg, signed: positive
 //!   in the direction the cam friction turns the tappet for a positive offset), and their
@@ -21,8 +23,9 @@
 //! - mean friction power of the cam contact and of all friction elements,
 //!   `P = N·μ(|S|)·|S|` (W).
 
-use crate::metrics::MetricKind;
-use crate::model::friction::{coefficient_per_slip, ROTATING_DEG_PER_REV};
+pub use crate::metrics::RotationSlots;
+use crate::metrics::RotationRecord;
+use crate::model::friction::coefficient_per_slip;
 use crate::model::network::{ElementLaw, Network};
 
 use super::cpu::LANES;
@@ -177,119 +180,6 @@ impl FrictionLanes {
     }
 }
 
-/// Metrics per rotation block.
-pub const ROTATION_METRICS: usize = 10;
-
-/// Where the rotation metrics sit and what they read.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct RotationSlots {
-    /// First metric index (see [`RotationSlots::define`] for the order).
-    pub first: usize,
-    /// Tappet and valve rotation coordinates.
-    pub tappet: usize,
-    /// Valve rotation coordinate.
-    pub valve: usize,
-    /// Cam contact element and its lift coefficient.
-    pub cam_contact: usize,
-    /// Lift coefficient of the cam contact.
-    pub lift_coefficient: f64,
-    /// Cam friction element.
-    pub cam_friction: usize,
-    /// Every friction element.
-    pub friction: Vec<usize>,
-    /// Each friction element's first coordinate (the cam friction's: the tappet spin).
-    pub spin: Vec<usize>,
-}
-
-impl RotationSlots {
-    /// The rotation metric columns of `net`, appended through `def` from index `n`, or
-    /// `None` when `net` has no `tappet_rotation` / `valve_rotation` coordinates.
-    pub fn define(
-        net: &Network,
-        n: usize,
-        def: &mut dyn FnMut(String, &'static str, MetricKind, String),
-    ) -> Option<RotationSlots> {
-        let coord = |name: &str| net.coordinates.iter().position(|c| c.name == name);
-        let tappet = coord("tappet_rotation")?;
-        let valve = coord("valve_rotation")?;
-        let cam_friction = net.find_element("cam_friction")?;
-        let cam_contact = match net.elements[cam_friction].law {
-            ElementLaw::Friction(f) => f.normal_element,
-            _ => return None,
-        };
-        let friction: Vec<usize> = (0..net.elements.len())
-            .filter(|&e| matches!(net.elements[e].law, ElementLaw::Friction(_)))
-            .collect();
-        let spin = friction
-            .iter()
-            .map(|&e| net.elements[e].terms[0].coordinate)
-            .collect();
-        for (part, who) in [("tappet", "tappet"), ("valve", "valve")] {
-            def(
-                format!("{part}_rotation_deg_per_rev"),
-                "deg",
-                MetricKind::Continuous,
-                format!("rotation of the {who} about its axis per camshaft revolution, mean over the measured revolutions (signed: + is the way the cam friction turns the tappet for a positive offset)"),
-            );
-        }
-        for part in ["tappet", "valve"] {
-            def(
-                format!("{part}_rotation_speed_rpm"),
-                "rev/min",
-                MetricKind::Continuous,
-                format!("mean rotational speed of the {part} about its axis"),
-            );
-        }
-        def(
-            "valve_not_rotating".into(),
-            "-",
-            MetricKind::Event,
-            format!("1 if the valve turned less than {ROTATING_DEG_PER_REV}° per camshaft revolution (either way)"),
-        );
-        def(
-            "camshaft_torque_max_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "peak camshaft drive torque of this lobe: cam contact force × its lever h'(θ) plus cam friction × (r_b + h), sampled".into(),
-        );
-        def(
-            "camshaft_torque_min_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)".into(),
-        );
-        def(
-            "camshaft_torque_mean_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)".into(),
-        );
-        def(
-            "cam_friction_power_mean_w".into(),
-            "W",
-            MetricKind::Continuous,
-            "mean power dissipated by friction at the cam–tappet contact".into(),
-        );
-        def(
-            "friction_power_mean_w".into(),
-            "W",
-            MetricKind::Continuous,
-            "mean power dissipated by all friction elements (cam, bore, stem tip, guide)".into(),
-        );
-        let lift_coefficient = net.elements[cam_contact].lift_coefficient;
-        Some(RotationSlots {
-            first: n,
-            tappet,
-            valve,
-            cam_contact,
-            lift_coefficient,
-            cam_friction,
-            friction,
-            spin,
-        })
-    }
-}
-
 /// Running rotation and drive-torque accumulators of one block.
 pub struct RotationAccumulators {
     start_tappet: Lane,
@@ -385,9 +275,9 @@ impl RotationAccumulators {
         self.samples += 1;
     }
 
-    /// Writes lane `lane`'s [`ROTATION_METRICS`] metrics into `out` (from `slots.first`),
-    /// from the final angles `u` after `revolutions` measured revolutions at
-    /// `camshaft_rpm`.
+    /// Lane `lane`'s record for the rotation metrics, from the final angles `u` after
+    /// `revolutions` measured revolutions at `camshaft_rpm` (the registry finishes it:
+    /// [`crate::metrics::MetricLayout::finish`]).
     pub fn finish(
         &self,
         slots: &RotationSlots,
@@ -395,26 +285,19 @@ impl RotationAccumulators {
         lane: usize,
         revolutions: f64,
         camshaft_rpm: f64,
-        out: &mut [f64],
-    ) {
-        let i = slots.first;
-        let tappet = (u[slots.tappet][lane] - self.start_tappet[lane]).to_degrees() / revolutions;
-        let valve = (u[slots.valve][lane] - self.start_valve[lane]).to_degrees() / revolutions;
-        let n = self.samples.max(1) as f64;
-        out[i] = tappet;
-        out[i + 1] = valve;
-        out[i + 2] = tappet / 360.0 * camshaft_rpm;
-        out[i + 3] = valve / 360.0 * camshaft_rpm;
-        out[i + 4] = if valve.abs() < ROTATING_DEG_PER_REV {
-            1.0
-        } else {
-            0.0
-        };
-        out[i + 5] = self.torque_max[lane];
-        out[i + 6] = self.torque_min[lane];
-        out[i + 7] = self.torque_sum[lane] / n;
-        out[i + 8] = self.cam_power_sum[lane] / n;
-        out[i + 9] = self.power_sum[lane] / n;
+    ) -> RotationRecord {
+        RotationRecord {
+            tappet_angle: u[slots.tappet][lane] - self.start_tappet[lane],
+            valve_angle: u[slots.valve][lane] - self.start_valve[lane],
+            revolutions,
+            camshaft_rpm,
+            torque_max: self.torque_max[lane],
+            torque_min: self.torque_min[lane],
+            torque_sum: self.torque_sum[lane],
+            cam_power_sum: self.cam_power_sum[lane],
+            power_sum: self.power_sum[lane],
+            samples: self.samples.max(1) as f64,
+        }
     }
 }
 

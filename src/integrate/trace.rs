@@ -120,7 +120,6 @@ pub fn trace(
     );
     if status == Status::Ok {
         metrics[model.layout.safety_factor] = integ::spring_safety_factor(&network, &exc);
-        model.layout.finish_derived(&mut metrics);
     }
     Ok(Trace {
         variant,
@@ -142,7 +141,7 @@ pub fn trace(
 pub fn nominal_follows_cam(study: &Study, model: &Model) -> Result<(), String> {
     let layout = &model.layout;
     let flag = layout
-        .index("valve_not_following_cam")
+        .single(crate::metrics::registry::Quantity::ValveNotFollowingCam)
         .ok_or("the metric layout has no valve_not_following_cam")?;
     for &rpm in &study.speeds_camshaft_rpm {
         let t = trace(study, model, None, rpm, usize::MAX)?;

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::analysis::{CriterionAtSpeed, CriterionResult};
 use crate::integrate::{self, PreparedVariant, VariantResult};
+use crate::metrics::registry as metric;
 use crate::metrics::{MetricKind, Status};
 use crate::model::plan::SpeedPlan;
 use crate::pipeline::output::RunOutput;
@@ -136,7 +137,6 @@ fn integrate_at(
     for (v, res) in trains.iter().zip(r.iter_mut()) {
         if res.status == Status::Ok {
             res.metrics[layout.safety_factor] = integrate::spring_safety_factor(&v.network, &exc);
-            layout.finish_derived(&mut res.metrics);
         }
     }
     r
@@ -188,20 +188,18 @@ type Margin = (String, bool);
 /// has the largest lift after seating; the coil clash the peak clash force and the
 /// spring's peak force (the most compressed springs are nearest solid).
 fn margins(event: &str) -> (Option<Margin>, Option<Margin>) {
-    if let Some(c) = event.strip_suffix("_loss") {
+    if let Some(c) = metric::CONTACT_LOSS.element_of(event) {
         (
-            Some((format!("{c}_loss_duration_deg"), true)),
-            Some((format!("{c}_force_min_n"), true)),
+            Some((metric::CONTACT_LOSS_DURATION.of(c), true)),
+            Some((metric::CONTACT_FORCE_MIN.of(c), true)),
         )
-    } else if event == "valve_bounce" {
+    } else if event == metric::VALVE_BOUNCE.named() {
+        let height = metric::BOUNCE_HEIGHT.named().to_string();
+        (Some((height.clone(), true)), Some((height, false)))
+    } else if event == metric::COIL_CLASH.named() {
         (
-            Some(("bounce_height_um".into(), true)),
-            Some(("bounce_height_um".into(), false)),
-        )
-    } else if event == "coil_clash" {
-        (
-            Some(("coil_clash_force_max_n".into(), true)),
-            Some(("valve_spring_force_max_n".into(), false)),
+            Some((metric::COIL_CLASH_FORCE_MAX.named().into(), true)),
+            Some((metric::VALVE_SPRING_FORCE_MAX.named().into(), false)),
         )
     } else {
         (None, None)

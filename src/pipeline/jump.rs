@@ -19,6 +19,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::metrics::registry::Quantity;
 use crate::metrics::Status;
 use crate::model::network::Role;
 use crate::pipeline::output::RunOutput;
@@ -103,11 +104,15 @@ pub struct JumpSummary {
 fn cam_contact(out: &RunOutput) -> Option<(String, usize, usize)> {
     let layout = &out.model.layout;
     let net = &out.model.nominal;
-    layout
+    let ci = layout
         .contacts
         .iter()
-        .find(|c| net.elements[c.element].role == Role::CamContact)
-        .map(|c| (net.elements[c.element].name.clone(), c.first, c.first + 5))
+        .position(|c| net.elements[c.element].role == Role::CamContact)?;
+    Some((
+        net.elements[layout.contacts[ci].element].name.clone(),
+        layout.column(Quantity::ContactOpened, ci)?,
+        layout.column(Quantity::ContactForceMin, ci)?,
+    ))
 }
 
 /// Every variant's jump speed, in variant order (`None` without a cam contact).

@@ -376,7 +376,6 @@ fn integrate_chunk(
             if res.status == Status::Ok {
                 res.metrics[model.layout.safety_factor] =
                     integrate::spring_safety_factor(&v.network, exc);
-                model.layout.finish_derived(&mut res.metrics);
             }
         }
         out.push(r);

@@ -234,7 +234,11 @@ impl SummaryFile {
         let mut v: Vec<String> = self
             .metrics
             .iter()
-            .filter_map(|m| m.name.strip_suffix("_force_min_n").map(str::to_string))
+            .filter_map(|m| {
+                crate::metrics::registry::CONTACT_FORCE_MIN
+                    .element_of(&m.name)
+                    .map(str::to_string)
+            })
             .collect();
         if let Some(i) = v.iter().position(|c| c == "cam_contact") {
             let c = v.remove(i);

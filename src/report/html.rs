@@ -19,6 +19,7 @@ use super::data::{
 };
 use super::traces::{history_charts, rpm_label, Train};
 use crate::analysis::remedy::{ActionKind, Remedy};
+use crate::metrics::registry as metric;
 use crate::metrics::MetricKind;
 use crate::stats::Verdict;
 
@@ -215,14 +216,14 @@ pub fn key_metrics(s: &SummaryFile) -> Vec<String> {
     }
     let cam = s.cam_contact().unwrap_or_default();
     let preferred = [
-        format!("{cam}_force_min_n"),
-        format!("{cam}_force_max_n"),
-        "cam_hertz_stress_max_mpa".into(),
-        "seating_velocity_m_s".into(),
-        "bounce_height_um".into(),
-        "valve_accel_peak_m_s2".into(),
-        "lift_deviation_max_mm".into(),
-        "spring_safety_factor".into(),
+        metric::CONTACT_FORCE_MIN.of(&cam),
+        metric::CONTACT_FORCE_MAX.of(&cam),
+        metric::CAM_HERTZ_STRESS_MAX.named().into(),
+        metric::SEATING_VELOCITY.named().into(),
+        metric::BOUNCE_HEIGHT.named().into(),
+        metric::VALVE_ACCEL_PEAK.named().into(),
+        metric::LIFT_DEVIATION_MAX.named().into(),
+        metric::SPRING_SAFETY_FACTOR.named().into(),
     ];
     for m in preferred {
         if v.len() >= 8 {
@@ -247,11 +248,17 @@ pub fn event_metrics(s: &SummaryFile) -> Vec<String> {
 /// True where a small value is the bad tail (forces' minimum, safety factors, or a
 /// criterion asking to stay above a limit).
 fn low_is_bad(s: &SummaryFile, metric: &str) -> bool {
-    metric.ends_with("_min_n")
-        || metric.ends_with("safety_factor")
+    is_force_min(metric)
+        || metric == metric::SPRING_SAFETY_FACTOR.named()
         || s.criteria
             .iter()
             .any(|c| c.metric_name() == metric && !c.criterion.below)
+}
+
+/// True for an element's smallest force (`{c}_force_min_n`: a contact's, a lash
+/// adjuster's): below 0 N a contact has opened.
+fn is_force_min(metric: &str) -> bool {
+    metric::CONTACT_FORCE_MIN.names(metric) || metric::HYDRAULIC_FORCE_MIN.names(metric)
 }
 
 /// The bound that decides a criterion at its deciding speed, and which side it is: a
@@ -1203,7 +1210,7 @@ impl Page<'_> {
                     continue;
                 }
                 let mut marks = Vec::new();
-                if m.ends_with("_force_min_n") {
+                if is_force_min(&m) {
                     // Below 0 N the contact has opened: the line the margin is read against.
                     marks.push(Mark {
                         at: 0.0,
@@ -1444,7 +1451,7 @@ impl Page<'_> {
                 continue;
             }
             let mut hmarks = limit_marks(s, "quantile", &m);
-            if m.ends_with("_force_min_n") {
+            if is_force_min(&m) {
                 hmarks.push(Mark {
                     at: 0.0,
                     label: "0 N: contact opens".into(),
@@ -1458,7 +1465,7 @@ impl Page<'_> {
                 .iter()
                 .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
                 .fold(f64::NEG_INFINITY, f64::max);
-            let cut = m.ends_with("safety_factor") && top > 4.0;
+            let cut = m == metric::SPRING_SAFETY_FACTOR.named() && top > 4.0;
             let svg = charts::line_plot(&LinePlot {
                 title: format!("{m} against speed"),
                 x_desc: "camshaft speed (rpm); engine = 2 × camshaft".into(),
@@ -1921,11 +1928,11 @@ impl Page<'_> {
                     c.2,
                     esc(&self.train_label(t)),
                     esc(&t.status),
-                    td(g(&format!("{cam}_force_min_n"))),
-                    td(g(&format!("{cam}_force_max_n"))),
-                    td(g("cam_hertz_stress_max_mpa")),
-                    td(g("valve_accel_peak_m_s2")),
-                    td(g("seating_velocity_m_s")),
+                    td(g(&metric::CONTACT_FORCE_MIN.of(&cam))),
+                    td(g(&metric::CONTACT_FORCE_MAX.of(&cam))),
+                    td(g(metric::CAM_HERTZ_STRESS_MAX.named())),
+                    td(g(metric::VALVE_ACCEL_PEAK.named())),
+                    td(g(metric::SEATING_VELOCITY.named())),
                     esc(&t.file)
                 );
             }
@@ -1979,7 +1986,7 @@ impl Page<'_> {
         let mut b = String::new();
         let mut n = 0;
         let orders: Vec<usize> = (1..)
-            .take_while(|k| s.metric(&format!("order_{k}_accel_m_s2")).is_some())
+            .take_while(|k| s.metric(&metric::ORDER_ACCEL.order(*k)).is_some())
             .collect();
         let k_max = orders.len();
         let nat: Vec<f64> = s
@@ -2004,7 +2011,7 @@ impl Page<'_> {
             let Some(sp) = self.speed(rpm) else { continue };
             let q = |k: usize, p: f64| -> f64 {
                 sp.metrics
-                    .get(&format!("order_{k}_accel_m_s2"))
+                    .get(&metric::ORDER_ACCEL.order(k))
                     .and_then(|m: &MetricStats| m.q(p))
                     .unwrap_or(f64::NAN)
             };
@@ -2020,7 +2027,7 @@ impl Page<'_> {
                         .iter()
                         .map(|k| {
                             t.metrics
-                                .get(&format!("order_{k}_accel_m_s2"))
+                                .get(&metric::ORDER_ACCEL.order(*k))
                                 .copied()
                                 .flatten()
                                 .unwrap_or(f64::NAN)

@@ -17,6 +17,7 @@ use super::charts::{self, colour, Line, LinePlot, Mark};
 use super::data::{TraceEntry, TraceIndex, TraceTable};
 use super::write_atomic;
 use crate::integrate::trace::{trace, trace_csv, Trace};
+use crate::metrics::registry as metric;
 use crate::metrics::Status;
 use crate::model::network::Role;
 use crate::model::Model;
@@ -111,8 +112,8 @@ pub fn trace_speeds(out: &RunOutput) -> Vec<usize> {
             .total_cmp(&out.plans[*b].camshaft_rpm)
     });
     let mut v: Vec<usize> = [
-        extreme(&format!("{cam}_force_min_n"), true),
-        extreme(&format!("{cam}_force_max_n"), false),
+        extreme(&metric::CONTACT_FORCE_MIN.of(&cam), true),
+        extreme(&metric::CONTACT_FORCE_MAX.of(&cam), false),
         fastest,
     ]
     .into_iter()
@@ -145,8 +146,8 @@ pub fn write_traces(out: &RunOutput, dir: &Path) -> anyhow::Result<TraceIndex> {
     }
     let model = &out.model;
     let cam = cam_contact_name(model).unwrap_or_default();
-    let i_min = model.layout.index(&format!("{cam}_force_min_n"));
-    let i_max = model.layout.index(&format!("{cam}_force_max_n"));
+    let i_min = model.layout.index(&metric::CONTACT_FORCE_MIN.of(&cam));
+    let i_max = model.layout.index(&metric::CONTACT_FORCE_MAX.of(&cam));
     let mut entries = Vec::new();
     for si in trace_speeds(out) {
         let plan = &out.plans[si];

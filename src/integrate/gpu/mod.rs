@@ -49,7 +49,10 @@ use std::sync::mpsc;
 
 use crate::integrate::plan::Excitation;
 use crate::integrate::{PreparedVariant, VariantResult};
-use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
+use crate::metrics::{
+    ContactRecord, HydraulicRecord, MetricLayout, OrderRecord, Reduced, SeatRecord, Status,
+    ValveRecord,
+};
 use crate::model::network::{ElementLaw, Network, Projection, Role, MAX_TERMS};
 use layout::{
     ContactAcc, CoordParams, CoordState, ElementParams, ElementShape, LaneAcc, LaneParams,
@@ -684,13 +687,13 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             if let Some(ci) = layout.contacts.iter().position(|c| c.element == ei) {
                 s.contact_slot = ci as u32;
             }
-            if layout.hertz.is_some_and(|(h, _)| h == ei) {
+            if layout.hertz == Some(ei) {
                 s.flags |= layout::FLAG_HERTZ;
             }
-            if layout.seat.is_some_and(|(h, _)| h == ei) && e.role == Role::Seat {
+            if layout.seat == Some(ei) && e.role == Role::Seat {
                 s.flags |= layout::FLAG_SEAT;
             }
-            if layout.spring.is_some_and(|(h, _)| h == ei) {
+            if layout.spring == Some(ei) {
                 s.flags |= layout::FLAG_SPRING;
             }
             s
@@ -781,7 +784,7 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
 
 fn lane_params(v: &PreparedVariant, layout: &MetricLayout, exc: &Excitation) -> LaneParams {
     let net = &v.network;
-    let (hertz_k, inv_roller) = match layout.hertz.and_then(|(e, _)| net.elements[e].hertz) {
+    let (hertz_k, inv_roller) = match layout.hertz.and_then(|e| net.elements[e].hertz) {
         Some(g) => (
             g.contact_modulus / (std::f64::consts::PI * g.width),
             if g.roller_radius > 0.0 {
@@ -1132,7 +1135,8 @@ fn run_batch(
         .collect())
 }
 
-/// The final end of revolution and the metric vector of one lane (cpu.rs `finish`).
+/// The final end of revolution, and lane `lane`'s accumulators as the record the registry
+/// finishes into its metric vector ([`MetricLayout::finish`], as the CPU backend does).
 fn finish(
     layout: &MetricLayout,
     a: &LaneAcc,
@@ -1142,69 +1146,69 @@ fn finish(
     (lane, lanes): (usize, usize),
     (samples, measured_revolutions): (f64, f64),
 ) -> Vec<f64> {
-    let mut out = vec![f64::NAN; layout.len()];
-    for (ci, slots) in layout.contacts.iter().enumerate() {
-        let c = &cacc[ci * lanes + lane];
-        let i = slots.first;
-        out[i] = f64::from(c.loss);
-        out[i + 1] = f64::from(c.dur_max.max(c.dur_rev));
-        out[i + 2] = f64::from(c.cnt_max.max(c.cnt_rev));
-        out[i + 3] = f64::from(c.gap_max) * 1e6;
-        out[i + 4] = f64::from(c.f_max);
-        out[i + 5] = if c.f_min < f32::MAX {
-            f64::from(c.f_min)
-        } else {
-            f64::NAN
-        };
-        debug_assert_eq!(CONTACT_METRICS, 6);
-    }
     let nk = layout.contacts.len();
-    for (hi, slots) in layout.hydraulics.iter().enumerate() {
-        let c = &cacc[(nk + hi) * lanes + lane];
-        let i = slots.first;
-        out[i] = f64::from(c.f_max);
-        out[i + 1] = f64::from(c.f_min);
-        out[i + 2] = f64::from(c.p_max) * 1e-5;
-        out[i + 3] = f64::from(c.p_min) * 1e-5;
-    }
-    if let Some((_, i)) = layout.hertz {
-        out[i] = f64::from(a.stress_max) * 1e-6;
-    }
-    // The final end of revolution: this revolution's bounces and seating count too.
-    let revs_seated = f64::from(a.revs_seated + a.seat_seated);
-    if let Some((_, i)) = layout.seat {
-        crate::metrics::seat_metrics(
-            &mut out[i..i + crate::metrics::SEAT_METRICS],
-            &crate::metrics::SeatRecord {
-                revolutions_seated: revs_seated,
-                seating_velocity: f64::from(a.seating_velocity),
-                bounces: f64::from(a.bounce_max.max(a.bounce_rev)),
-                bounce_height: f64::from(a.bounce_height),
-                seat_force_max: f64::from(a.seat_f_max),
-                seating_force_peak: f64::from(a.seat_impact_max),
-            },
-        );
-    }
-    if let Some((_, i)) = layout.spring {
-        out[i] = f64::from(a.spring_f_max);
-    }
-    let i = layout.valve_first;
-    let rms = (f64::from(a.a_sq) / samples).sqrt();
-    out[i] = f64::from(a.a_peak);
-    out[i + 1] = rms;
-    out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
-    out[i + 3] = f64::from(a.dev_max) * 1e3;
-    out[i + 4] = f64::from(a.v_max);
-    out[i + 5] = f64::from(a.lift_max) * 1e3;
-    out[i + 6] = crate::metrics::not_following_cam(
-        f64::from(a.lift_max),
-        f64::from(lp.kinematic_lift_max),
-        layout.seat.map(|_| (revs_seated, measured_revolutions)),
-    );
-    for k in 0..layout.orders {
-        let o = &oacc[k * lanes + lane];
-        out[i + crate::metrics::VALVE_METRICS + k] =
-            2.0 / samples * f64::from(o.c).hypot(f64::from(o.s));
-    }
-    out
+    let r = Reduced {
+        contacts: (0..nk)
+            .map(|ci| {
+                let c = &cacc[ci * lanes + lane];
+                ContactRecord {
+                    opened: f64::from(c.loss),
+                    open_duration_deg: f64::from(c.dur_max.max(c.dur_rev)),
+                    openings: f64::from(c.cnt_max.max(c.cnt_rev)),
+                    gap_max: f64::from(c.gap_max),
+                    force_max: f64::from(c.f_max),
+                    // f32::MAX until the event is seen.
+                    force_min: if c.f_min < f32::MAX {
+                        f64::from(c.f_min)
+                    } else {
+                        f64::INFINITY
+                    },
+                }
+            })
+            .collect(),
+        hydraulics: (0..layout.hydraulics.len())
+            .map(|hi| {
+                let c = &cacc[(nk + hi) * lanes + lane];
+                HydraulicRecord {
+                    force_max: f64::from(c.f_max),
+                    force_min: f64::from(c.f_min),
+                    pressure_max: f64::from(c.p_max),
+                    pressure_min: f64::from(c.p_min),
+                }
+            })
+            .collect(),
+        hertz_stress_max: f64::from(a.stress_max),
+        seat: SeatRecord {
+            // The final end of revolution: this revolution's bounces and seating count too.
+            revolutions_seated: f64::from(a.revs_seated + a.seat_seated),
+            seating_velocity: f64::from(a.seating_velocity),
+            bounces: f64::from(a.bounce_max.max(a.bounce_rev)),
+            bounce_height: f64::from(a.bounce_height),
+            seat_force_max: f64::from(a.seat_f_max),
+            seating_force_peak: f64::from(a.seat_impact_max),
+        },
+        spring_force_max: f64::from(a.spring_f_max),
+        valve: ValveRecord {
+            accel_peak: f64::from(a.a_peak),
+            accel_square_sum: f64::from(a.a_sq),
+            samples,
+            lift_deviation_max: f64::from(a.dev_max),
+            velocity_max: f64::from(a.v_max),
+            lift_max: f64::from(a.lift_max),
+            kinematic_lift_max: f64::from(lp.kinematic_lift_max),
+            measured_revolutions,
+        },
+        orders: (0..layout.orders)
+            .map(|k| {
+                let o = &oacc[k * lanes + lane];
+                OrderRecord {
+                    cos_sum: f64::from(o.c),
+                    sin_sum: f64::from(o.s),
+                }
+            })
+            .collect(),
+        // Refused before the GPU runs: no network with friction reaches this.
+        rotation: None,
+    };
+    layout.finish(&r)
 }

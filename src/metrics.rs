@@ -229,10 +229,9 @@ impl MetricLayout {
                 layout.push_scope(registry, Scope::Hydraulic, instance, &e.name);
             }
         }
-        layout.hertz = network
-            .elements
-            .iter()
-            .position(|e| matches!(e.role, Role::CamContact | Role::DriveContact) && e.hertz.is_some());
+        layout.hertz = network.elements.iter().position(|e| {
+            matches!(e.role, Role::CamContact | Role::DriveContact) && e.hertz.is_some()
+        });
         if layout.hertz.is_some() {
             layout.push_scope(registry, Scope::CamHertz, 0, "");
         }
@@ -275,7 +274,13 @@ impl MetricLayout {
 
     /// Appends the columns of `registry`'s rows of `scope` for instance `instance`
     /// (element `element`, or order `instance + 1`).
-    fn push_scope(&mut self, registry: &[MetricSpec], scope: Scope, instance: usize, element: &str) {
+    fn push_scope(
+        &mut self,
+        registry: &[MetricSpec],
+        scope: Scope,
+        instance: usize,
+        element: &str,
+    ) {
         let k = (instance + 1).to_string();
         let expand = |s: &str| s.replace("{c}", element).replace("{k}", &k);
         for spec in registry.iter().filter(|s| s.scope == scope) {
@@ -393,6 +398,13 @@ impl MetricLayout {
         self.columns
             .iter()
             .position(|c| c.spec.quantity == q && c.instance == instance)
+    }
+
+    /// The column of registry row `spec` for instance `instance` of its scope.
+    pub fn column_of(&self, spec: &MetricSpec, instance: usize) -> Option<usize> {
+        self.columns
+            .iter()
+            .position(|c| c.spec == *spec && c.instance == instance)
     }
 
     /// The column of quantity `q` of a scope of one (the seat, the valve, …).

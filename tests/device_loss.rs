@@ -14,6 +14,7 @@ use std::process::Command;
 use valvetol::integrate::gpu::faults::Fault;
 use valvetol::integrate::gpu::GpuContext;
 use valvetol::integrate::VariantResult;
+use valvetol::metrics::registry::Quantity;
 use valvetol::metrics::{MetricLayout, Status};
 use valvetol::runner::{self, Backend, RunOutput};
 
@@ -68,8 +69,10 @@ fn agrees(layout: &MetricLayout, gpu: &[VariantResult], cpu: &[VariantResult]) {
         if c.status != Status::Ok {
             continue;
         }
-        for slots in &layout.contacts {
-            let i = slots.first + 4;
+        for ci in 0..layout.contacts.len() {
+            let i = layout
+                .column(Quantity::ContactForceMax, ci)
+                .expect("peak force");
             let r = rel(g.metrics[i], c.metrics[i]);
             assert!(
                 r <= TOL_FORCE_MAX,
@@ -79,7 +82,7 @@ fn agrees(layout: &MetricLayout, gpu: &[VariantResult], cpu: &[VariantResult]) {
                 c.metrics[i]
             );
         }
-        let i = layout.valve_first;
+        let i = layout.single(Quantity::ValveAccelPeak).expect("accel peak");
         assert!(
             rel(g.metrics[i], c.metrics[i]) <= TOL_ACCEL_PEAK,
             "variant {vi}: accel"

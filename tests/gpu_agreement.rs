@@ -13,6 +13,7 @@ use std::path::PathBuf;
 use valvetol::integrate::gpu::{self, GpuContext};
 use valvetol::integrate::plan::Excitation;
 use valvetol::integrate::{self, PreparedVariant, VariantResult};
+use valvetol::metrics::registry::{self, Quantity};
 use valvetol::metrics::{MetricLayout, Status};
 use valvetol::model::Model;
 use valvetol::runner;
@@ -158,23 +159,36 @@ fn check(
 ) {
     let rpm = exc.plan.camshaft_rpm;
     let m = |r: &VariantResult, i: usize| r.metrics[i];
+    // Every column these checks read, by what it measures (the registry's quantities).
+    let at = |q: Quantity, instance: usize| {
+        layout
+            .column(q, instance)
+            .unwrap_or_else(|| panic!("{case}: no {q:?} column for instance {instance}"))
+    };
     for (vi, (c, g)) in cpu.iter().zip(gpu).enumerate() {
         assert_eq!(c.status, g.status, "{case} {rpm} rpm variant {vi}: status");
         if c.status != Status::Ok {
             continue;
         }
         let here = format!("{case} at {rpm} rpm, variant {vi}");
-        for slots in &layout.contacts {
-            let i = slots.first;
-            let name = &layout.metrics[i].name;
-            let (fc, fg) = (m(c, i + 4), m(g, i + 4));
+        for ci in 0..layout.contacts.len() {
+            let (opened, gap) = (
+                at(Quantity::ContactOpened, ci),
+                at(Quantity::ContactGapMax, ci),
+            );
+            let (f_max, f_min) = (
+                at(Quantity::ContactForceMax, ci),
+                at(Quantity::ContactForceMin, ci),
+            );
+            let name = &layout.metrics[opened].name;
+            let (fc, fg) = (m(c, f_max), m(g, f_max));
             let r = rel(fg, fc, 1e-9);
             t.see("contact force max", r);
             assert!(
                 r <= TOL_FORCE_MAX,
                 "{here}: {name} peak force cpu {fc} gpu {fg}"
             );
-            let (nc, ng) = (m(c, i + 5), m(g, i + 5));
+            let (nc, ng) = (m(c, f_min), m(g, f_min));
             if !(nc.is_nan() && ng.is_nan()) {
                 let r = (ng - nc).abs() / fc.max(1e-9);
                 t.see("contact force min (of peak)", r);
@@ -183,11 +197,11 @@ fn check(
                     "{here}: {name} min force cpu {nc} gpu {ng} (peak {fc})"
                 );
             }
-            let (lc, lg) = (m(c, i), m(g, i));
+            let (lc, lg) = (m(c, opened), m(g, opened));
             t.flags += 1;
             if lc != lg {
                 let kept = if lc == 0.0 { nc } else { ng };
-                let gap = if lc == 1.0 { m(c, i + 3) } else { m(g, i + 3) };
+                let gap = if lc == 1.0 { m(c, gap) } else { m(g, gap) };
                 let near = kept < LOSS_FORCE_MARGIN * fc || gap < LOSS_GAP_MARGIN_UM;
                 eprintln!(
                     "    borderline: {here}: {name} cpu {lc} gpu {lg} (min force of the \
@@ -197,13 +211,20 @@ fn check(
                 t.borderline += 1;
             }
         }
-        for slots in &layout.hydraulics {
+        for hi in 0..layout.hydraulics.len() {
             // Force extremes as every peak force; the chamber pressure extremes relative
             // to the peak pressure (the lowest is a near-balance of the check valve's and
             // the plunger's flows, its rounding set by the pressures around it).
-            let i = slots.first;
-            let name = &layout.metrics[i].name;
-            for k in [i, i + 1] {
+            let forces = [
+                at(Quantity::HydraulicForceMax, hi),
+                at(Quantity::HydraulicForceMin, hi),
+            ];
+            let pressures = [
+                at(Quantity::ChamberPressureMax, hi),
+                at(Quantity::ChamberPressureMin, hi),
+            ];
+            let name = &layout.metrics[forces[0]].name;
+            for k in forces {
                 let r = rel(m(g, k), m(c, k), 1e-9);
                 t.see("lash adjuster force", r);
                 assert!(
@@ -214,8 +235,8 @@ fn check(
                     m(g, k)
                 );
             }
-            let peak = m(c, i + 2).abs().max(1e-9);
-            for k in [i + 2, i + 3] {
+            let peak = m(c, pressures[0]).abs().max(1e-9);
+            for k in pressures {
                 let r = (m(g, k) - m(c, k)).abs() / peak;
                 t.see("chamber pressure (of peak)", r);
                 assert!(
@@ -227,31 +248,42 @@ fn check(
                 );
             }
         }
-        if let Some((_, i)) = layout.seat {
+        if layout.seat.is_some() {
+            let i = at(Quantity::SeatingVelocity, 0);
             let (vc, vg) = (m(c, i), m(g, i));
-            let one_step = m(c, layout.valve_first) * exc.plan.step;
+            let one_step = m(c, at(Quantity::ValveAccelPeak, 0)) * exc.plan.step;
             let tol = (TOL_SEATING_VELOCITY * vc.abs()).max(one_step);
             t.see("seating velocity", rel(vg, vc, 1e-9));
             assert!(
                 (vg - vc).abs() <= tol,
                 "{here}: seating velocity cpu {vc} gpu {vg}"
             );
-            let (fc, fg) = (m(c, i + 4), m(g, i + 4));
+            let i = at(Quantity::SeatForceMax, 0);
+            let (fc, fg) = (m(c, i), m(g, i));
             t.see("seat force max", rel(fg, fc, 1e-9));
             assert!(
                 rel(fg, fc, 1e-9) <= TOL_FORCE_MAX,
                 "{here}: seat force cpu {fc} gpu {fg}"
             );
-            let (fc, fg) = (m(c, i + 5), m(g, i + 5));
+            let i = at(Quantity::SeatingForcePeak, 0);
+            let (fc, fg) = (m(c, i), m(g, i));
             t.see("seating force peak", rel(fg, fc, 1e-9));
             assert!(
                 rel(fg, fc, 1e-9) <= TOL_FORCE_MAX,
                 "{here}: seating force peak cpu {fc} gpu {fg}"
             );
-            let (bc, bg) = (m(c, i + 3), m(g, i + 3));
+            let flag = layout
+                .column_of(&registry::VALVE_BOUNCE, 0)
+                .expect("valve_bounce");
+            let height = at(Quantity::BounceHeight, 0);
+            let (bc, bg) = (m(c, flag), m(g, flag));
             t.flags += 1;
             if bc != bg {
-                let h = if bc == 1.0 { m(c, i + 2) } else { m(g, i + 2) };
+                let h = if bc == 1.0 {
+                    m(c, height)
+                } else {
+                    m(g, height)
+                };
                 eprintln!(
                     "    borderline: {here}: valve_bounce cpu {bc} gpu {bg} (bounce height {h:.4} µm)"
                 );
@@ -262,12 +294,13 @@ fn check(
                 t.borderline += 1;
             }
         }
-        if let Some((_, i)) = layout.spring {
+        if layout.spring.is_some() {
+            let i = at(Quantity::SpringForceMax, 0);
             let r = rel(m(g, i), m(c, i), 1e-9);
             t.see("spring force max", r);
             assert!(r <= TOL_FORCE_MAX, "{here}: spring force");
         }
-        let i = layout.valve_first;
+        let i = at(Quantity::ValveAccelPeak, 0);
         let r = rel(m(g, i), m(c, i), 1e-9);
         t.see("valve accel peak", r);
         assert!(
@@ -276,13 +309,14 @@ fn check(
             m(c, i),
             m(g, i)
         );
-        let r = rel(m(g, i + 1), m(c, i + 1), 1e-9);
+        let i = at(Quantity::ValveAccelRms, 0);
+        let r = rel(m(g, i), m(c, i), 1e-9);
         t.see("valve accel rms", r);
         assert!(
             r <= TOL_ACCEL_RMS,
             "{here}: accel rms cpu {} gpu {}",
-            m(c, i + 1),
-            m(g, i + 1)
+            m(c, i),
+            m(g, i)
         );
     }
 }
@@ -412,7 +446,11 @@ fn long_integration_is_not_truncated() {
         exc.plan.total_steps()
     );
     let (cpu, gpu) = run_both(&ctx, &c, exc);
-    let i = c.model.layout.valve_first + 1;
+    let i = c
+        .model
+        .layout
+        .single(Quantity::ValveAccelRms)
+        .expect("accel rms");
     for (a, b) in cpu.iter().zip(&gpu) {
         // A truncated run would miss its last steps: the RMS over the measured revolution
         // and the peak forces of its second half would be off.
@@ -442,7 +480,11 @@ fn truncation_is_detected() {
         }
     } else if let Ok(gpu) = r {
         let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.model.layout, &|_| {});
-        let i = c.model.layout.valve_first + 1;
+        let i = c
+            .model
+            .layout
+            .single(Quantity::ValveAccelRms)
+            .expect("accel rms");
         for (a, b) in cpu.iter().zip(&gpu) {
             assert!(rel(b.metrics[i], a.metrics[i], 1e-9) <= TOL_ACCEL_RMS);
         }

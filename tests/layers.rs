@@ -54,13 +54,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 14] = [
-    (
-        "metrics.rs",
-        "crate::integrate::rotation",
-        "the rotation metrics' slots (seed 001) are defined beside their accumulators in \
-         integrate/rotation.rs, until the metric registry takes every slot into metrics",
-    ),
+const EXCEPTIONS: [(&str, &str, &str); 13] = [
     (
         "report/traces.rs",
         "crate::integrate::trace",

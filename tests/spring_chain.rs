@@ -182,7 +182,7 @@ fn lumped_default_is_one_spring_with_a_third_of_its_mass_on_the_valve() {
         .collect();
     assert_eq!(springs.len(), 1);
     assert_eq!(springs[0].role, Role::ValveSpring);
-    assert!(model.layout.coil_clash.is_none());
+    assert!(model.layout.index("coil_clash").is_none());
     assert!(model
         .layout
         .index("valve_spring_shear_stress_max_mpa")

@@ -1620,13 +1620,7 @@ fn run_body(
                 )
             } else {
                 let rotation = layout.rotation.as_ref().map(|slots| {
-                    rotation_acc.finish(
-                        slots,
-                        &u,
-                        l,
-                        mplan.measured_revolutions,
-                        plan.camshaft_rpm,
-                    )
+                    rotation_acc.finish(slots, &u, l, mplan.measured_revolutions, plan.camshaft_rpm)
                 });
                 (Status::Ok, finish(&mplan, &acc, l, rotation))
             }

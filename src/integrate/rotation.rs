@@ -23,8 +23,8 @@
 //! - mean friction power of the cam contact and of all friction elements,
 //!   `P = N·μ(|S|)·|S|` (W).
 
-pub use crate::metrics::RotationSlots;
 use crate::metrics::RotationRecord;
+pub use crate::metrics::RotationSlots;
 use crate::model::friction::coefficient_per_slip;
 use crate::model::network::{ElementLaw, Network};
 

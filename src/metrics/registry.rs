@@ -400,41 +400,124 @@ use Reduce as R;
 pub const CONTACT_LOSS: MetricSpec = row(Scope::Contact, "{c}_loss", Unit::NONE, Event, R::Flag, Q::ContactOpened,
     "1 if the {c} separated where the rigid train would hold it closed: this variant's own cam lift (eccentricity and profile error included) above its own clearance plus 10 µm and above the ramps");
 /// `{c}_loss_duration_deg`.
-pub const CONTACT_LOSS_DURATION: MetricSpec = row(Scope::Contact, "{c}_loss_duration_deg", Unit::DEG, Continuous, R::Duration, Q::ContactOpenDuration,
-    "cam angle the {c} spent separated on the event (per revolution, worst)");
+pub const CONTACT_LOSS_DURATION: MetricSpec = row(
+    Scope::Contact,
+    "{c}_loss_duration_deg",
+    Unit::DEG,
+    Continuous,
+    R::Duration,
+    Q::ContactOpenDuration,
+    "cam angle the {c} spent separated on the event (per revolution, worst)",
+);
 /// `{c}_loss_count`.
-pub const CONTACT_LOSS_COUNT: MetricSpec = row(Scope::Contact, "{c}_loss_count", Unit::NONE, Count, R::Count, Q::ContactOpenings,
-    "separations of the {c} on the event (per revolution, worst)");
+pub const CONTACT_LOSS_COUNT: MetricSpec = row(
+    Scope::Contact,
+    "{c}_loss_count",
+    Unit::NONE,
+    Count,
+    R::Count,
+    Q::ContactOpenings,
+    "separations of the {c} on the event (per revolution, worst)",
+);
 /// `{c}_max_gap_um`.
-pub const CONTACT_GAP_MAX: MetricSpec = row(Scope::Contact, "{c}_max_gap_um", Unit::UM, Continuous, R::Max, Q::ContactGapMax,
-    "largest gap at the {c} on the event");
+pub const CONTACT_GAP_MAX: MetricSpec = row(
+    Scope::Contact,
+    "{c}_max_gap_um",
+    Unit::UM,
+    Continuous,
+    R::Max,
+    Q::ContactGapMax,
+    "largest gap at the {c} on the event",
+);
 /// `{c}_force_max_n`.
-pub const CONTACT_FORCE_MAX: MetricSpec = row(Scope::Contact, "{c}_force_max_n", Unit::N, Continuous, R::Max, Q::ContactForceMax,
-    "peak {c} force");
+pub const CONTACT_FORCE_MAX: MetricSpec = row(
+    Scope::Contact,
+    "{c}_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Max,
+    Q::ContactForceMax,
+    "peak {c} force",
+);
 /// `{c}_force_min_n`: the margin against loss.
-pub const CONTACT_FORCE_MIN: MetricSpec = observed(row(Scope::Contact, "{c}_force_min_n", Unit::N, Continuous, R::Min, Q::ContactForceMin,
-    "smallest {c} force on the event (the margin against loss)"), Observed::Finite);
+pub const CONTACT_FORCE_MIN: MetricSpec = observed(
+    row(
+        Scope::Contact,
+        "{c}_force_min_n",
+        Unit::N,
+        Continuous,
+        R::Min,
+        Q::ContactForceMin,
+        "smallest {c} force on the event (the margin against loss)",
+    ),
+    Observed::Finite,
+);
 
 // --- Coil-clash gaps (open by design) ------------------------------------------------
 
 /// `{c}_open_on_event`.
-pub const COIL_GAP_OPEN: MetricSpec = row(Scope::CoilGap, "{c}_open_on_event", Unit::NONE, Count, R::Flag, Q::ContactOpened,
-    "1 if the {c} was open at some time on the event (normal: the coils are clear of each other)");
+pub const COIL_GAP_OPEN: MetricSpec = row(
+    Scope::CoilGap,
+    "{c}_open_on_event",
+    Unit::NONE,
+    Count,
+    R::Flag,
+    Q::ContactOpened,
+    "1 if the {c} was open at some time on the event (normal: the coils are clear of each other)",
+);
 /// `{c}_open_on_event_duration_deg`.
-pub const COIL_GAP_OPEN_DURATION: MetricSpec = row(Scope::CoilGap, "{c}_open_on_event_duration_deg", Unit::DEG, Continuous, R::Duration, Q::ContactOpenDuration,
-    "cam angle the {c} spent open on the event (per revolution, worst)");
+pub const COIL_GAP_OPEN_DURATION: MetricSpec = row(
+    Scope::CoilGap,
+    "{c}_open_on_event_duration_deg",
+    Unit::DEG,
+    Continuous,
+    R::Duration,
+    Q::ContactOpenDuration,
+    "cam angle the {c} spent open on the event (per revolution, worst)",
+);
 /// `{c}_open_on_event_count`.
-pub const COIL_GAP_OPEN_COUNT: MetricSpec = row(Scope::CoilGap, "{c}_open_on_event_count", Unit::NONE, Count, R::Count, Q::ContactOpenings,
-    "openings of the {c} on the event (per revolution, worst)");
+pub const COIL_GAP_OPEN_COUNT: MetricSpec = row(
+    Scope::CoilGap,
+    "{c}_open_on_event_count",
+    Unit::NONE,
+    Count,
+    R::Count,
+    Q::ContactOpenings,
+    "openings of the {c} on the event (per revolution, worst)",
+);
 /// `{c}_max_gap_um` of a coil gap.
-pub const COIL_GAP_MAX: MetricSpec = row(Scope::CoilGap, "{c}_max_gap_um", Unit::UM, Continuous, R::Max, Q::ContactGapMax,
-    "largest gap at the {c} on the event");
+pub const COIL_GAP_MAX: MetricSpec = row(
+    Scope::CoilGap,
+    "{c}_max_gap_um",
+    Unit::UM,
+    Continuous,
+    R::Max,
+    Q::ContactGapMax,
+    "largest gap at the {c} on the event",
+);
 /// `{c}_force_max_n` of a coil gap.
-pub const COIL_GAP_FORCE_MAX: MetricSpec = row(Scope::CoilGap, "{c}_force_max_n", Unit::N, Continuous, R::Max, Q::ContactForceMax,
-    "peak force across the {c} (> 0: the coils clashed)");
+pub const COIL_GAP_FORCE_MAX: MetricSpec = row(
+    Scope::CoilGap,
+    "{c}_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Max,
+    Q::ContactForceMax,
+    "peak force across the {c} (> 0: the coils clashed)",
+);
 /// `{c}_force_min_n` of a coil gap.
-pub const COIL_GAP_FORCE_MIN: MetricSpec = observed(row(Scope::CoilGap, "{c}_force_min_n", Unit::N, Continuous, R::Min, Q::ContactForceMin,
-    "smallest {c} force on the event"), Observed::Finite);
+pub const COIL_GAP_FORCE_MIN: MetricSpec = observed(
+    row(
+        Scope::CoilGap,
+        "{c}_force_min_n",
+        Unit::N,
+        Continuous,
+        R::Min,
+        Q::ContactForceMin,
+        "smallest {c} force on the event",
+    ),
+    Observed::Finite,
+);
 
 // --- Drive contacts (desmodromic, open by design) ------------------------------------
 
@@ -442,32 +525,91 @@ pub const COIL_GAP_FORCE_MIN: MetricSpec = observed(row(Scope::CoilGap, "{c}_for
 pub const DRIVE_SEPARATED: MetricSpec = row(Scope::DriveContact, "{c}_separated", Unit::NONE, Count, R::Flag, Q::ContactOpened,
     "1 if the {c} was open at some time on the event (expected: the drive hands over between the opening and the closing cam)");
 /// `{c}_separated_duration_deg`.
-pub const DRIVE_SEPARATED_DURATION: MetricSpec = row(Scope::DriveContact, "{c}_separated_duration_deg", Unit::DEG, Continuous, R::Duration, Q::ContactOpenDuration,
-    "cam angle the {c} spent open on the event (per revolution, worst)");
+pub const DRIVE_SEPARATED_DURATION: MetricSpec = row(
+    Scope::DriveContact,
+    "{c}_separated_duration_deg",
+    Unit::DEG,
+    Continuous,
+    R::Duration,
+    Q::ContactOpenDuration,
+    "cam angle the {c} spent open on the event (per revolution, worst)",
+);
 /// `{c}_separated_count`.
-pub const DRIVE_SEPARATED_COUNT: MetricSpec = row(Scope::DriveContact, "{c}_separated_count", Unit::NONE, Count, R::Count, Q::ContactOpenings,
-    "openings of the {c} on the event (per revolution, worst)");
+pub const DRIVE_SEPARATED_COUNT: MetricSpec = row(
+    Scope::DriveContact,
+    "{c}_separated_count",
+    Unit::NONE,
+    Count,
+    R::Count,
+    Q::ContactOpenings,
+    "openings of the {c} on the event (per revolution, worst)",
+);
 /// `{c}_max_gap_um` of a drive contact.
-pub const DRIVE_GAP_MAX: MetricSpec = row(Scope::DriveContact, "{c}_max_gap_um", Unit::UM, Continuous, R::Max, Q::ContactGapMax,
-    "largest gap at the {c} on the event");
+pub const DRIVE_GAP_MAX: MetricSpec = row(
+    Scope::DriveContact,
+    "{c}_max_gap_um",
+    Unit::UM,
+    Continuous,
+    R::Max,
+    Q::ContactGapMax,
+    "largest gap at the {c} on the event",
+);
 /// `{c}_force_max_n` of a drive contact.
-pub const DRIVE_FORCE_MAX: MetricSpec = row(Scope::DriveContact, "{c}_force_max_n", Unit::N, Continuous, R::Max, Q::ContactForceMax,
-    "peak {c} force");
+pub const DRIVE_FORCE_MAX: MetricSpec = row(
+    Scope::DriveContact,
+    "{c}_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Max,
+    Q::ContactForceMax,
+    "peak {c} force",
+);
 /// `{c}_force_min_n` of a drive contact.
-pub const DRIVE_FORCE_MIN: MetricSpec = observed(row(Scope::DriveContact, "{c}_force_min_n", Unit::N, Continuous, R::Min, Q::ContactForceMin,
-    "smallest {c} force on the event"), Observed::Finite);
+pub const DRIVE_FORCE_MIN: MetricSpec = observed(
+    row(
+        Scope::DriveContact,
+        "{c}_force_min_n",
+        Unit::N,
+        Continuous,
+        R::Min,
+        Q::ContactForceMin,
+        "smallest {c} force on the event",
+    ),
+    Observed::Finite,
+);
 
 // --- Hydraulic lash adjusters --------------------------------------------------------
 
 /// `{c}_force_max_n` of a lash adjuster.
-pub const HYDRAULIC_FORCE_MAX: MetricSpec = row(Scope::Hydraulic, "{c}_force_max_n", Unit::N, Continuous, R::Max, Q::HydraulicForceMax,
-    "peak {c} force (plunger spring plus chamber pressure)");
+pub const HYDRAULIC_FORCE_MAX: MetricSpec = row(
+    Scope::Hydraulic,
+    "{c}_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Max,
+    Q::HydraulicForceMax,
+    "peak {c} force (plunger spring plus chamber pressure)",
+);
 /// `{c}_force_min_n` of a lash adjuster.
-pub const HYDRAULIC_FORCE_MIN: MetricSpec = row(Scope::Hydraulic, "{c}_force_min_n", Unit::N, Continuous, R::Min, Q::HydraulicForceMin,
-    "smallest {c} force (never below the plunger spring preload)");
+pub const HYDRAULIC_FORCE_MIN: MetricSpec = row(
+    Scope::Hydraulic,
+    "{c}_force_min_n",
+    Unit::N,
+    Continuous,
+    R::Min,
+    Q::HydraulicForceMin,
+    "smallest {c} force (never below the plunger spring preload)",
+);
 /// `{c}_pressure_max_bar`.
-pub const CHAMBER_PRESSURE_MAX: MetricSpec = row(Scope::Hydraulic, "{c}_pressure_max_bar", Unit::BAR, Continuous, R::Max, Q::ChamberPressureMax,
-    "peak chamber pressure of the {c}, gauge");
+pub const CHAMBER_PRESSURE_MAX: MetricSpec = row(
+    Scope::Hydraulic,
+    "{c}_pressure_max_bar",
+    Unit::BAR,
+    Continuous,
+    R::Max,
+    Q::ChamberPressureMax,
+    "peak chamber pressure of the {c}, gauge",
+);
 /// `{c}_pressure_min_bar`.
 pub const CHAMBER_PRESSURE_MIN: MetricSpec = row(Scope::Hydraulic, "{c}_pressure_min_bar", Unit::BAR, Continuous, R::Min, Q::ChamberPressureMin,
     "lowest chamber pressure of the {c}, gauge (below the gallery pressure: the check valve refills it; the model does not cavitate)");
@@ -475,8 +617,15 @@ pub const CHAMBER_PRESSURE_MIN: MetricSpec = row(Scope::Hydraulic, "{c}_pressure
 // --- Cam ----------------------------------------------------------------------------
 
 /// `cam_hertz_stress_max_mpa`.
-pub const CAM_HERTZ_STRESS_MAX: MetricSpec = row(Scope::CamHertz, "cam_hertz_stress_max_mpa", Unit::MPA, Continuous, R::Max, Q::HertzStressMax,
-    "peak Hertz line-contact stress at the cam (seed 003, eq 16)");
+pub const CAM_HERTZ_STRESS_MAX: MetricSpec = row(
+    Scope::CamHertz,
+    "cam_hertz_stress_max_mpa",
+    Unit::MPA,
+    Continuous,
+    R::Max,
+    Q::HertzStressMax,
+    "peak Hertz line-contact stress at the cam (seed 003, eq 16)",
+);
 
 // --- Seat ---------------------------------------------------------------------------
 
@@ -487,11 +636,34 @@ pub const SEATING_VELOCITY: MetricSpec = observed(row(Scope::Seat, "seating_velo
 pub const BOUNCE_COUNT: MetricSpec = observed(row(Scope::Seat, "bounce_count", Unit::NONE, Count, R::Count, Q::Bounces,
     "re-openings of the valve by more than 10 µm after its seating impact (per revolution, worst; empty when it never seated)"), Observed::Seated);
 /// `bounce_height_um`.
-pub const BOUNCE_HEIGHT: MetricSpec = observed(row(Scope::Seat, "bounce_height_um", Unit::UM, Continuous, R::Max, Q::BounceHeight,
-    "largest valve lift after its seating impact (empty when it never seated)"), Observed::Seated);
+pub const BOUNCE_HEIGHT: MetricSpec = observed(
+    row(
+        Scope::Seat,
+        "bounce_height_um",
+        Unit::UM,
+        Continuous,
+        R::Max,
+        Q::BounceHeight,
+        "largest valve lift after its seating impact (empty when it never seated)",
+    ),
+    Observed::Seated,
+);
 /// `valve_bounce`.
-pub const VALVE_BOUNCE: MetricSpec = observed(finished(row(Scope::Seat, "valve_bounce", Unit::NONE, Event, R::Flag, Q::Bounces,
-    "1 if the valve re-opened after seating (empty when it never seated)"), Finish::Flag), Observed::Seated);
+pub const VALVE_BOUNCE: MetricSpec = observed(
+    finished(
+        row(
+            Scope::Seat,
+            "valve_bounce",
+            Unit::NONE,
+            Event,
+            R::Flag,
+            Q::Bounces,
+            "1 if the valve re-opened after seating (empty when it never seated)",
+        ),
+        Finish::Flag,
+    ),
+    Observed::Seated,
+);
 /// `seat_force_max_n`.
 pub const SEAT_FORCE_MAX: MetricSpec = observed(row(Scope::Seat, "seat_force_max_n", Unit::N, Continuous, R::Max, Q::SeatForceMax,
     "peak seat force over the revolution (with gas force or a stiff spring: the static load, not the impact; empty when the valve never touched its seat)"), Observed::Positive);
@@ -502,29 +674,81 @@ pub const SEATING_FORCE_PEAK: MetricSpec = observed(row(Scope::Seat, "seating_fo
 // --- Valve spring -------------------------------------------------------------------
 
 /// `valve_spring_force_max_n`.
-pub const VALVE_SPRING_FORCE_MAX: MetricSpec = row(Scope::ValveSpring, "valve_spring_force_max_n", Unit::N, Continuous, R::Max, Q::SpringForceMax,
-    "peak valve-spring force");
+pub const VALVE_SPRING_FORCE_MAX: MetricSpec = row(
+    Scope::ValveSpring,
+    "valve_spring_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Max,
+    Q::SpringForceMax,
+    "peak valve-spring force",
+);
 
 // --- Valve --------------------------------------------------------------------------
 
 /// `valve_accel_peak_m_s2`.
-pub const VALVE_ACCEL_PEAK: MetricSpec = row(Scope::Valve, "valve_accel_peak_m_s2", Unit::M_S2, Continuous, R::Max, Q::ValveAccelPeak,
-    "peak |valve acceleration|, between the samples where it peaks (parabola through three steps)");
+pub const VALVE_ACCEL_PEAK: MetricSpec = row(
+    Scope::Valve,
+    "valve_accel_peak_m_s2",
+    Unit::M_S2,
+    Continuous,
+    R::Max,
+    Q::ValveAccelPeak,
+    "peak |valve acceleration|, between the samples where it peaks (parabola through three steps)",
+);
 /// `valve_accel_rms_m_s2`.
-pub const VALVE_ACCEL_RMS: MetricSpec = row(Scope::Valve, "valve_accel_rms_m_s2", Unit::M_S2, Continuous, R::Rms, Q::ValveAccelRms,
-    "RMS valve acceleration over the measured revolutions");
+pub const VALVE_ACCEL_RMS: MetricSpec = row(
+    Scope::Valve,
+    "valve_accel_rms_m_s2",
+    Unit::M_S2,
+    Continuous,
+    R::Rms,
+    Q::ValveAccelRms,
+    "RMS valve acceleration over the measured revolutions",
+);
 /// `valve_accel_rms_db`.
-pub const VALVE_ACCEL_RMS_DB: MetricSpec = finished(row(Scope::Valve, "valve_accel_rms_db", Unit::DB, Continuous, R::Rms, Q::ValveAccelRms,
-    "RMS valve acceleration in dB re 1 µm/s²"), Finish::Decibel { reference: 1e-6 });
+pub const VALVE_ACCEL_RMS_DB: MetricSpec = finished(
+    row(
+        Scope::Valve,
+        "valve_accel_rms_db",
+        Unit::DB,
+        Continuous,
+        R::Rms,
+        Q::ValveAccelRms,
+        "RMS valve acceleration in dB re 1 µm/s²",
+    ),
+    Finish::Decibel { reference: 1e-6 },
+);
 /// `lift_deviation_max_mm`.
-pub const LIFT_DEVIATION_MAX: MetricSpec = row(Scope::Valve, "lift_deviation_max_mm", Unit::MM, Continuous, R::Max, Q::LiftDeviationMax,
-    "largest |dynamic − kinematic| valve lift");
+pub const LIFT_DEVIATION_MAX: MetricSpec = row(
+    Scope::Valve,
+    "lift_deviation_max_mm",
+    Unit::MM,
+    Continuous,
+    R::Max,
+    Q::LiftDeviationMax,
+    "largest |dynamic − kinematic| valve lift",
+);
 /// `valve_velocity_max_m_s`.
-pub const VALVE_VELOCITY_MAX: MetricSpec = row(Scope::Valve, "valve_velocity_max_m_s", Unit::M_S, Continuous, R::Max, Q::ValveVelocityMax,
-    "peak |valve velocity|");
+pub const VALVE_VELOCITY_MAX: MetricSpec = row(
+    Scope::Valve,
+    "valve_velocity_max_m_s",
+    Unit::M_S,
+    Continuous,
+    R::Max,
+    Q::ValveVelocityMax,
+    "peak |valve velocity|",
+);
 /// `valve_lift_max_mm`.
-pub const VALVE_LIFT_MAX: MetricSpec = row(Scope::Valve, "valve_lift_max_mm", Unit::MM, Continuous, R::Max, Q::ValveLiftMax,
-    "largest valve lift");
+pub const VALVE_LIFT_MAX: MetricSpec = row(
+    Scope::Valve,
+    "valve_lift_max_mm",
+    Unit::MM,
+    Continuous,
+    R::Max,
+    Q::ValveLiftMax,
+    "largest valve lift",
+);
 /// `valve_not_following_cam`.
 pub const VALVE_NOT_FOLLOWING_CAM: MetricSpec = row(Scope::Valve, "valve_not_following_cam", Unit::NONE, Event, R::Flag, Q::ValveNotFollowingCam,
     "1 if the valve did not follow its cam in some measured revolution: it lifted less than {opened_percent} % of its kinematic lift, or did not return to its seat after the lift peak");
@@ -532,8 +756,15 @@ pub const VALVE_NOT_FOLLOWING_CAM: MetricSpec = row(Scope::Valve, "valve_not_fol
 // --- Camshaft orders ----------------------------------------------------------------
 
 /// `order_{k}_accel_m_s2`.
-pub const ORDER_ACCEL: MetricSpec = row(Scope::Order, "order_{k}_accel_m_s2", Unit::M_S2, Continuous, R::Amplitude, Q::OrderAmplitude,
-    "amplitude of camshaft order {k} of valve acceleration");
+pub const ORDER_ACCEL: MetricSpec = row(
+    Scope::Order,
+    "order_{k}_accel_m_s2",
+    Unit::M_S2,
+    Continuous,
+    R::Amplitude,
+    Q::OrderAmplitude,
+    "amplitude of camshaft order {k} of valve acceleration",
+);
 
 // --- Kinematic ----------------------------------------------------------------------
 
@@ -544,11 +775,28 @@ pub const SPRING_SAFETY_FACTOR: MetricSpec = row(Scope::Kinematic, "spring_safet
 // --- Coil clash ---------------------------------------------------------------------
 
 /// `coil_clash`.
-pub const COIL_CLASH: MetricSpec = finished(row(Scope::CoilClash, "coil_clash", Unit::NONE, Event, R::Derived, Q::CoilClashForceMax,
-    "1 if any coil gap of the valve spring closed (coil clash)"), Finish::Flag);
+pub const COIL_CLASH: MetricSpec = finished(
+    row(
+        Scope::CoilClash,
+        "coil_clash",
+        Unit::NONE,
+        Event,
+        R::Derived,
+        Q::CoilClashForceMax,
+        "1 if any coil gap of the valve spring closed (coil clash)",
+    ),
+    Finish::Flag,
+);
 /// `coil_clash_force_max_n`.
-pub const COIL_CLASH_FORCE_MAX: MetricSpec = row(Scope::CoilClash, "coil_clash_force_max_n", Unit::N, Continuous, R::Derived, Q::CoilClashForceMax,
-    "largest force between clashing coils (0: no clash)");
+pub const COIL_CLASH_FORCE_MAX: MetricSpec = row(
+    Scope::CoilClash,
+    "coil_clash_force_max_n",
+    Unit::N,
+    Continuous,
+    R::Derived,
+    Q::CoilClashForceMax,
+    "largest force between clashing coils (0: no clash)",
+);
 
 // --- Rotation and camshaft drive (seed 001) -------------------------------------------
 
@@ -559,11 +807,25 @@ pub const TAPPET_ROTATION: MetricSpec = row(Scope::Rotation, "tappet_rotation_de
 pub const VALVE_ROTATION: MetricSpec = row(Scope::Rotation, "valve_rotation_deg_per_rev", Unit::DEG, Continuous, R::PerRevolution, Q::ValveRotation,
     "rotation of the valve about its axis per camshaft revolution, mean over the measured revolutions (signed: + is the way the cam friction turns the tappet for a positive offset)");
 /// `tappet_rotation_speed_rpm`.
-pub const TAPPET_ROTATION_SPEED: MetricSpec = row(Scope::Rotation, "tappet_rotation_speed_rpm", Unit::RPM, Continuous, R::PerRevolution, Q::TappetSpeed,
-    "mean rotational speed of the tappet about its axis");
+pub const TAPPET_ROTATION_SPEED: MetricSpec = row(
+    Scope::Rotation,
+    "tappet_rotation_speed_rpm",
+    Unit::RPM,
+    Continuous,
+    R::PerRevolution,
+    Q::TappetSpeed,
+    "mean rotational speed of the tappet about its axis",
+);
 /// `valve_rotation_speed_rpm`.
-pub const VALVE_ROTATION_SPEED: MetricSpec = row(Scope::Rotation, "valve_rotation_speed_rpm", Unit::RPM, Continuous, R::PerRevolution, Q::ValveSpeed,
-    "mean rotational speed of the valve about its axis");
+pub const VALVE_ROTATION_SPEED: MetricSpec = row(
+    Scope::Rotation,
+    "valve_rotation_speed_rpm",
+    Unit::RPM,
+    Continuous,
+    R::PerRevolution,
+    Q::ValveSpeed,
+    "mean rotational speed of the valve about its axis",
+);
 /// `valve_not_rotating`.
 pub const VALVE_NOT_ROTATING: MetricSpec = finished(row(Scope::Rotation, "valve_not_rotating", Unit::NONE, Event, R::Flag, Q::ValveRotation,
     "1 if the valve turned less than {rotating_deg_per_rev}° per camshaft revolution (either way)"),
@@ -575,14 +837,35 @@ pub const CAMSHAFT_TORQUE_MAX: MetricSpec = row(Scope::Rotation, "camshaft_torqu
 pub const CAMSHAFT_TORQUE_MIN: MetricSpec = row(Scope::Rotation, "camshaft_torque_min_nm", Unit::NM, Continuous, R::Min, Q::TorqueMin,
     "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)");
 /// `camshaft_torque_mean_nm`.
-pub const CAMSHAFT_TORQUE_MEAN: MetricSpec = row(Scope::Rotation, "camshaft_torque_mean_nm", Unit::NM, Continuous, R::Mean, Q::TorqueMean,
-    "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)");
+pub const CAMSHAFT_TORQUE_MEAN: MetricSpec = row(
+    Scope::Rotation,
+    "camshaft_torque_mean_nm",
+    Unit::NM,
+    Continuous,
+    R::Mean,
+    Q::TorqueMean,
+    "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)",
+);
 /// `cam_friction_power_mean_w`.
-pub const CAM_FRICTION_POWER_MEAN: MetricSpec = row(Scope::Rotation, "cam_friction_power_mean_w", Unit::W, Continuous, R::Mean, Q::CamFrictionPowerMean,
-    "mean power dissipated by friction at the cam–tappet contact");
+pub const CAM_FRICTION_POWER_MEAN: MetricSpec = row(
+    Scope::Rotation,
+    "cam_friction_power_mean_w",
+    Unit::W,
+    Continuous,
+    R::Mean,
+    Q::CamFrictionPowerMean,
+    "mean power dissipated by friction at the cam–tappet contact",
+);
 /// `friction_power_mean_w`.
-pub const FRICTION_POWER_MEAN: MetricSpec = row(Scope::Rotation, "friction_power_mean_w", Unit::W, Continuous, R::Mean, Q::FrictionPowerMean,
-    "mean power dissipated by all friction elements (cam, bore, stem tip, guide)");
+pub const FRICTION_POWER_MEAN: MetricSpec = row(
+    Scope::Rotation,
+    "friction_power_mean_w",
+    Unit::W,
+    Continuous,
+    R::Mean,
+    Q::FrictionPowerMean,
+    "mean power dissipated by all friction elements (cam, bore, stem tip, guide)",
+);
 
 // --- Spring wire --------------------------------------------------------------------
 
@@ -647,8 +930,13 @@ pub const REGISTRY: &[MetricSpec] = &[
     SPRING_SHEAR_STRESS_MAX,
 ];
 
-/// The row whose column `column` is, or `None` (the first row that names it: the
-/// element scopes share suffixes such as `_force_min_n`, and agree on their meaning).
+/// The row whose column `column` is, or `None`: a row of its exact name first (so
+/// `valve_spring_force_max_n` is the spring's, not a contact `{c}_force_max_n` named
+/// `valve_spring`), else the first template that names it (the element scopes share
+/// suffixes such as `_force_min_n`, and agree on their meaning).
 pub fn spec_of(column: &str) -> Option<&'static MetricSpec> {
-    REGISTRY.iter().find(|s| s.names(column))
+    REGISTRY
+        .iter()
+        .find(|s| s.name == column)
+        .or_else(|| REGISTRY.iter().find(|s| s.names(column)))
 }

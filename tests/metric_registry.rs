@@ -314,3 +314,106 @@ fn the_report_finds_rows_by_column_name() {
     assert!(!registry::ORDER_ACCEL.names("order_x_accel_m_s2"));
     assert_eq!(registry::spec_of("no_such_metric"), None);
 }
+
+/// Finishing as the rows say, on a record made by hand for a direct-acting network (seed
+/// 003, which has a seat): the unit conversions, the quantities derived at the finish
+/// (RMS, dB, order amplitude, not following the cam) and what is left empty (NaN) when
+/// not observed.
+#[test]
+fn the_finish_converts_units_and_leaves_the_unobserved_empty() {
+    use valvetol::metrics::{ContactRecord, OrderRecord, Reduced, SeatRecord, ValveRecord};
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed003_direct_acting_na.toml");
+    let mut study = Study::load(&path).expect("seed 003 study");
+    study.orders = 2;
+    let model = valvetol::model::Model::new(&study).expect("model");
+    let layout = &model.layout;
+    let names: Vec<&str> = layout.metrics.iter().map(|m| m.name.as_str()).collect();
+    assert!(layout.seat.is_some(), "{names:?}");
+    assert!(layout.orders >= 1, "{names:?}");
+    assert!(layout.hydraulics.is_empty(), "{names:?}");
+    let mut r = Reduced {
+        contacts: vec![
+            ContactRecord {
+                opened: 1.0,
+                open_duration_deg: 2.5,
+                openings: 2.0,
+                gap_max: 12e-6,
+                force_max: 800.0,
+                // The event never seen: no smallest force.
+                force_min: f64::INFINITY,
+            };
+            layout.contacts.len()
+        ],
+        hertz_stress_max: 6.5e8,
+        seat: SeatRecord {
+            revolutions_seated: 0.0,
+            seating_velocity: 0.4,
+            bounces: 1.0,
+            bounce_height: 30e-6,
+            seat_force_max: 0.0,
+            seating_force_peak: 900.0,
+        },
+        spring_force_max: 500.0,
+        valve: ValveRecord {
+            accel_peak: 1e4,
+            accel_square_sum: 8.0,
+            samples: 2.0,
+            lift_deviation_max: 1e-4,
+            velocity_max: 3.0,
+            lift_max: 9e-3,
+            kinematic_lift_max: 9.1e-3,
+            measured_revolutions: 1.0,
+        },
+        orders: vec![
+            OrderRecord {
+                cos_sum: 3.0,
+                sin_sum: 4.0
+            };
+            layout.orders
+        ],
+        ..Default::default()
+    };
+    let get = |m: &[f64], name: &str| m[layout.index(name).unwrap_or_else(|| panic!("{name}"))];
+    // Conversions are one multiplication: exact to a rounding (1e-12 relative).
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
+    let m = layout.finish(&r);
+    assert!(close(get(&m, "cam_contact_max_gap_um"), 12.0));
+    assert_eq!(get(&m, "cam_contact_loss"), 1.0);
+    assert_eq!(get(&m, "cam_contact_loss_duration_deg"), 2.5);
+    assert!(get(&m, "cam_contact_force_min_n").is_nan());
+    assert!(close(get(&m, "cam_hertz_stress_max_mpa"), 650.0));
+    // RMS = sqrt(8 / 2) = 2; in dB re 1 µm/s²: 20·log10(2e6).
+    assert_eq!(get(&m, "valve_accel_rms_m_s2"), 2.0);
+    assert!(close(get(&m, "valve_accel_rms_db"), 20.0 * 2e6f64.log10()));
+    assert!(close(get(&m, "lift_deviation_max_mm"), 0.1));
+    // Order amplitude (2/N)·|Σ a e^{-ikθ}| = (2/2)·5.
+    assert_eq!(get(&m, "order_1_accel_m_s2"), 5.0);
+    // Never seated: no seating velocity, bounce or seating force; the seat never
+    // touched: no seat force; and a valve that never returned did not follow its cam.
+    for name in [
+        "seating_velocity_m_s",
+        "bounce_count",
+        "bounce_height_um",
+        "valve_bounce",
+        "seat_force_max_n",
+        "seating_force_peak_n",
+    ] {
+        assert!(get(&m, name).is_nan(), "{name}");
+    }
+    assert_eq!(get(&m, "valve_not_following_cam"), 1.0);
+    // The kinematic safety factor is the pipeline's to fill.
+    assert!(get(&m, "spring_safety_factor").is_nan());
+
+    r.seat.revolutions_seated = 1.0;
+    r.seat.seat_force_max = 1200.0;
+    let m = layout.finish(&r);
+    assert_eq!(get(&m, "seating_velocity_m_s"), 0.4);
+    assert!(close(get(&m, "bounce_height_um"), 30.0));
+    assert_eq!(get(&m, "valve_bounce"), 1.0);
+    assert_eq!(get(&m, "seat_force_max_n"), 1200.0);
+    assert_eq!(get(&m, "valve_not_following_cam"), 0.0);
+    // Less than half the kinematic lift: it did not open.
+    r.valve.lift_max = 4e-3;
+    assert_eq!(get(&layout.finish(&r), "valve_not_following_cam"), 1.0);
+}

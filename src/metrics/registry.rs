@@ -14,9 +14,17 @@
 //! error there, not a chart silently left out.
 //!
 //! The per-step accumulation (the integrators' hot loops, and the shader's accumulator
-//! structs) is not generated from the table: a row that reads an existing [`Quantity`]
-//! needs nothing else; a new quantity needs its accumulator in both backends and its
-//! field in the record.
+//! structs) is not generated from the table. Adding a metric therefore costs:
+//!
+//! - over a quantity the integrators already reduce (another unit, a flag, a per-element
+//!   column): this file alone — the row's constant and its line in [`REGISTRY`];
+//! - over a new quantity: its [`Quantity`] variant here; its field in the record
+//!   (`src/metrics.rs`, [`crate::metrics::Reduced`]) and its arm in the finish's
+//!   exhaustive match, which the compiler asks for; its accumulator in the CPU backend
+//!   (`src/integrate/cpu.rs`) and in the shader (`shaders/integrate.wgsl` with its
+//!   mirrored struct in `src/integrate/gpu/layout.rs`, checked by reflection); and the
+//!   record's field filled in `src/integrate/gpu/mod.rs` — both backends' record
+//!   literals fail to compile until it is.
 
 use serde::Serialize;
 

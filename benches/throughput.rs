@@ -16,8 +16,8 @@
 //! Beside the CPU figure: the machine's f64 FMA peak (measured here, the same threads),
 //! the floating-point operations the kernel performs per variant-step
 //! ([`valvetol::integrate::cpu::flops_per_step`], counted from the network) and the share
-//! of the peak that makes; with `VALVETOL_BENCH_ONCE=1`, also the figure on 1, 2 and all
-//! threads. `VALVETOL_CPU_PATH=avx2` (or `avx512`, `baseline`) measures another compiled
+//! of the peak that makes; with `VALVETOL_BENCH_ONCE=1 VALVETOL_BENCH_SCALING=1`, also the
+//! figure on 1, 2 and all threads. `VALVETOL_CPU_PATH=avx2` (or `avx512`, `baseline`) measures another compiled
 //! copy of the hot loop.
 //!
 //! The GPU is measured twice: `gpu` with the shader specialised to the network (what
@@ -188,6 +188,7 @@ fn run_gpu(ctx: &GpuContext, w: &Workload) {
 
 fn main() {
     let once = std::env::var("VALVETOL_BENCH_ONCE").is_ok_and(|v| v == "1");
+    let scaling = std::env::var("VALVETOL_BENCH_SCALING").is_ok_and(|v| v == "1");
     let counts: Vec<u64> = match std::env::var("VALVETOL_BENCH_VARIANTS") {
         Ok(s) => s.split(',').filter_map(|x| x.trim().parse().ok()).collect(),
         Err(_) => vec![1024, 16384],
@@ -254,6 +255,9 @@ fn main() {
                 );
                 let mut threads = vec![1, 2, all];
                 threads.dedup();
+                if !scaling {
+                    threads.clear();
+                }
                 for t in threads {
                     println!(
                         "{name} n={n} cpu on {t} thread(s): {:.3e} variant-steps/s",

@@ -476,7 +476,9 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
         return 1;
     }
     let every = args.every.map(|e| e.min(usize::MAX as u64) as usize);
-    match report::traces::write_single_trace(&s, args.variant, rpm, every, &args.out) {
+    let written = crate::pipeline::histories::trace_one(&s, args.variant, rpm, every)
+        .and_then(|t| report::traces::write_single_trace(&s, &t, &args.out));
+    match written {
         Ok(files) => {
             for f in files {
                 eprintln!("wrote {}", f.display());
@@ -957,7 +959,9 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         return finish_shard(&output, spec, &out, &partial, &command);
     }
     let summary = analysis::analyse(&output);
-    if let Err(e) = report::write_run(&output, &summary, &out, &command) {
+    let written = crate::pipeline::histories::record(&output)
+        .and_then(|histories| report::write_run(&output, &summary, &histories, &out, &command));
+    if let Err(e) = written {
         let n = output.variants.len() as u64;
         return crate::outdir::report_write_failed(&e, n, &partial);
     }
@@ -1056,7 +1060,10 @@ fn cmd_merge(shards: &[PathBuf], out: &std::path::Path, strict: bool, force: boo
     let mut extra = serde_json::Map::new();
     extra.insert("shards".into(), merged.shards.clone());
     let _graceful = crate::interrupt::Graceful::enter();
-    if let Err(e) = report::write_run_with(output, &summary, out, &command, extra) {
+    let written = crate::pipeline::histories::record(output).and_then(|histories| {
+        report::write_run_with(output, &summary, &histories, out, &command, extra)
+    });
+    if let Err(e) = written {
         if let Some(signal) = e.downcast_ref::<crate::interrupt::Interrupted>() {
             eprintln!(
                 "{signal} while the merged run was written: {} holds no finished run; run the same merge again",

@@ -104,7 +104,8 @@ fn summary_and_report_name_every_default_in_force() {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("defaults_visible");
     std::fs::remove_dir_all(&dir).ok();
     std::fs::create_dir_all(&dir).unwrap();
-    valvetol::report::write_run(&out, &summary, &dir, "test").expect("write");
+    let histories = valvetol::pipeline::histories::record(&out).expect("histories");
+    valvetol::report::write_run(&out, &summary, &histories, &dir, "test").expect("write");
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let keys: Vec<&str> = json["defaults_in_force"]

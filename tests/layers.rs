@@ -54,18 +54,12 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 14] = [
+const EXCEPTIONS: [(&str, &str, &str); 13] = [
     (
         "metrics.rs",
         "crate::integrate::rotation",
         "the rotation metrics' slots (seed 001) are defined beside their accumulators in \
          integrate/rotation.rs, until the metric registry takes every slot into metrics",
-    ),
-    (
-        "report/traces.rs",
-        "crate::integrate::trace",
-        "the report records trace histories itself; they are to come from the run folder \
-         (src/report/** is being rewritten for the one summary type)",
     ),
     (
         "study/schema.rs",

@@ -390,40 +390,32 @@ fn check_report(study: &Path, dir: &Path) {
     if !s.tolerances.is_empty() {
         assert!(n >= 1 && n <= key.len(), "{ctx}: tornado charts {n}");
     }
-    let trace_speeds: HashSet<u64> = f
-        .traces
-        .traces
-        .iter()
-        .map(|t| t.camshaft_rpm.to_bits())
-        .collect();
-    assert!(!trace_speeds.is_empty(), "{ctx}: traces recorded");
-    assert!(
-        f.traces.traces.iter().any(|t| t.variant.is_none()),
-        "{ctx}: nominal traced"
-    );
-    assert!(
-        f.traces
-            .traces
-            .iter()
-            .any(|t| t.roles.iter().any(|r| r == "min_margin")),
-        "{ctx}"
-    );
-    assert!(
-        f.traces
-            .traces
-            .iter()
-            .any(|t| t.roles.iter().any(|r| r == "peak_force")),
-        "{ctx}"
-    );
-    assert!(
-        f.trace_tables.iter().all(Option::is_some),
-        "{ctx}: trace CSVs readable"
-    );
+    let h = f.histories.as_ref().expect("the run recorded histories");
+    let trace_speeds: HashSet<u64> = h.speeds.iter().map(|t| t.camshaft_rpm.to_bits()).collect();
+    assert!(!trace_speeds.is_empty(), "{ctx}: histories recorded");
+    for sp in &h.speeds {
+        assert!(
+            sp.trains.first().is_some_and(|t| t.variant.is_none()),
+            "{ctx}: nominal first"
+        );
+        // Every criterion that applies at this speed and has a deciding variant names it.
+        for t in sp.trains.iter().skip(1) {
+            assert!(
+                !t.roles.is_empty(),
+                "{ctx}: variant {:?} drawn without a reason",
+                t.variant
+            );
+        }
+        assert!(sp.samples > 100, "{ctx}: samples {}", sp.samples);
+    }
     let (hist, n) = count("time-histories");
+    let per_speed = 5
+        + usize::from(!h.cam_contact.is_empty())
+        + usize::from(h.channels.iter().any(|c| c.id.contains("spring")));
     assert_eq!(
         n,
-        6 * trace_speeds.len(),
-        "{ctx}: lift, deviation, velocity, acceleration, cam force, contact forces"
+        per_speed * trace_speeds.len(),
+        "{ctx}: lift, deviation, velocity, acceleration, cam force, spring margin, contact forces"
     );
     for id in [
         "valve_lift",
@@ -431,6 +423,7 @@ fn check_report(study: &Path, dir: &Path) {
         "valve_velocity",
         "valve_acceleration",
         "cam_contact_force",
+        "spring_margin",
         "contact_forces",
     ] {
         assert!(hist.contains(&format!("id=\"trace-{id}-")), "{ctx}: {id}");
@@ -443,34 +436,26 @@ fn check_report(study: &Path, dir: &Path) {
     );
     assert!(spec.contains("Natural frequencies"), "{ctx}");
 
-    // The worst-margin trace is the variant with the lowest cam-contact force in
-    // variants.csv, and its metrics agree with that row (same integrator, same draws).
-    let cam = &f.traces.cam_contact;
+    // A drawn variant carries the run's own metrics: its row of variants.csv, exactly.
+    let cam = &h.cam_contact;
     let col = f.variants.column(&format!("{cam}_force_min_n")).unwrap();
-    for t in f
-        .traces
-        .traces
-        .iter()
-        .filter(|t| t.roles.iter().any(|r| r == "min_margin"))
-    {
-        let rows: Vec<_> = f
-            .variants
-            .rows
-            .iter()
-            .filter(|r| r.status == "ok" && r.camshaft_rpm == t.camshaft_rpm)
-            .collect();
-        let lowest = rows
-            .iter()
-            .map(|r| r.values[col])
-            .fold(f64::INFINITY, f64::min);
-        let row = rows.iter().find(|r| Some(r.variant) == t.variant).unwrap();
-        assert_eq!(row.values[col], lowest, "{ctx}: min-margin variant");
-        let traced = t.metrics[&format!("{cam}_force_min_n")].unwrap();
-        // The trace replays the run's integration exactly (same code path, f64).
-        assert!(
-            (traced - lowest).abs() <= 1e-9 * lowest.abs(),
-            "{ctx}: trace {traced} vs run {lowest}"
-        );
+    for sp in &h.speeds {
+        for t in sp.trains.iter().filter(|t| t.variant.is_some()) {
+            let row = f
+                .variants
+                .rows
+                .iter()
+                .find(|r| Some(r.variant) == t.variant && r.camshaft_rpm == sp.camshaft_rpm)
+                .unwrap();
+            if row.status == "ok" {
+                assert_eq!(
+                    t.metrics[&format!("{cam}_force_min_n")],
+                    Some(row.values[col]),
+                    "{ctx}: variant {:?}",
+                    t.variant
+                );
+            }
+        }
     }
 
     // Every chart has an axis description with a unit in parentheses.

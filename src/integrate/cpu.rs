@@ -907,7 +907,22 @@ pub fn integrate_block(
     exc: &Excitation,
     layout: &MetricLayout,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_dispatch(nets, errors, initial_u, None, exc, layout, None)
+    run_dispatch(nets, errors, initial_u, None, exc, layout, &mut [])
+}
+
+/// Integrates one block as [`integrate_block`] does and records the history of variant
+/// `l` into `recordings[l]` (fewer recordings than variants: the rest are not recorded).
+/// A variant's results do not depend on the block it shares, so each history is the one
+/// [`integrate_recorded`] would give that variant alone, at one block's cost for all.
+pub fn integrate_block_recorded(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    recordings: &mut [Recording],
+) -> Vec<(Status, Vec<f64>)> {
+    run_dispatch(nets, errors, initial_u, None, exc, layout, recordings)
 }
 
 /// A recorded time history of one variant (lane 0 of a block), every `every` steps of the
@@ -952,7 +967,7 @@ pub fn integrate_recorded(
         None,
         exc,
         layout,
-        Some(recording),
+        std::slice::from_mut(recording),
     );
     r.remove(0)
 }
@@ -976,7 +991,7 @@ pub fn integrate_recorded_from_pressure(
         Some(&[initial_pressure]),
         exc,
         layout,
-        Some(recording),
+        std::slice::from_mut(recording),
     );
     r.remove(0)
 }
@@ -1175,7 +1190,7 @@ fn run_dispatch(
     initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
-    rec: Option<&mut Recording>,
+    rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
     #[cfg(target_arch = "x86_64")]
     {
@@ -1205,7 +1220,7 @@ unsafe fn run_avx512(
     initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
-    rec: Option<&mut Recording>,
+    rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
     run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
@@ -1220,7 +1235,7 @@ unsafe fn run_avx2(
     initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
-    rec: Option<&mut Recording>,
+    rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
     run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
@@ -1234,7 +1249,7 @@ fn run_body(
     initial_pressure: Option<&[&[f64]]>,
     exc: &Excitation,
     layout: &MetricLayout,
-    mut rec: Option<&mut Recording>,
+    rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
     let count = nets.len().min(LANES);
     assert!(
@@ -1433,31 +1448,32 @@ fn run_body(
                     },
                 );
             }
-            if let Some(r) = rec.as_deref_mut() {
+            // Recording `l` follows lane `l` (a lane recorded reads only its own state).
+            for (l, r) in rec.iter_mut().enumerate().take(count) {
                 let every = r.every.max(1);
                 if (step - settle) % every == 0 {
                     let m = (step - settle) as f64;
                     r.time.push(m * h);
                     r.cam_angle_deg.push(m * step_angle_deg);
-                    r.cam_lift.push(c0.lift[0]);
+                    r.cam_lift.push(c0.lift[l]);
                     r.position.push(
                         (0..nc)
-                            .map(|j| u[j][0] + block.kappa[j][0] * c0.lift[0])
+                            .map(|j| u[j][l] + block.kappa[j][l] * c0.lift[l])
                             .collect(),
                     );
                     r.velocity.push(
                         (0..nc)
-                            .map(|j| v[j][0] + block.kappa[j][0] * c0.rate[0])
+                            .map(|j| v[j][l] + block.kappa[j][l] * c0.rate[l])
                             .collect(),
                     );
                     r.acceleration.push(
                         (0..nc)
-                            .map(|j| a1[j][0] + block.kappa[j][0] * c0.accel[0])
+                            .map(|j| a1[j][l] + block.kappa[j][l] * c0.accel[l])
                             .collect(),
                     );
-                    r.force.push(force.iter().map(|f| f[0]).collect());
+                    r.force.push(force.iter().map(|f| f[l]).collect());
                     r.pressure
-                        .push(hydraulic.iter().map(|&e| pr[e][0]).collect());
+                        .push(hydraulic.iter().map(|&e| pr[e][l]).collect());
                 }
             }
         }

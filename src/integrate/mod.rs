@@ -210,48 +210,102 @@ pub fn kinematic_lift_max(net: &Network, exc: &Excitation) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The terms of the kinematic spring safety factor of one network (seed 003, eq 10):
+/// the valve-spring force (plus the gas force on the head) and the train's inertia force,
+/// reduced to the valve, at a point of the cam; [`spring_safety_factor`] is their
+/// smallest ratio over the decelerating part of the event.
+#[derive(Debug, Clone, Copy)]
+pub struct SpringMarginLaw {
+    preload: f64,
+    stiffness: f64,
+    gas_area: f64,
+    kv: f64,
+    valve_lash: f64,
+    m_eff: f64,
+    per_lift: f64,
+}
+
+/// One point of [`SpringMarginLaw`]: kinematic valve lift (m), spring force available
+/// and inertia force demanded (N; positive where the train decelerates, the part of the
+/// event where the spring must hold it on the cam).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpringMarginPoint {
+    /// Kinematic valve lift `max(0, κ_v·h − lash)`, m.
+    pub lift: f64,
+    /// Spring force (plus gas force) at that lift, N.
+    pub spring_force: f64,
+    /// Inertia force `m_eff·(−κ_v·ḧ)`, N.
+    pub inertia_force: f64,
+}
+
+impl SpringMarginLaw {
+    /// The law of `net`'s valve spring; None without a linear valve spring.
+    pub fn of(net: &Network) -> Option<SpringMarginLaw> {
+        let spring = net.find_role(crate::model::network::Role::ValveSpring)?;
+        let (preload, stiffness) = match net.elements[spring].law {
+            crate::model::network::ElementLaw::Spring(s) => (s.preload, s.stiffness),
+            _ => return None,
+        };
+        // Gas force closing the valve, per Pa of the table's pressure difference (seed 003,
+        // eq 10 adds it to the spring force): Σ c_valve·A over the gas elements.
+        let gas_area: f64 = net
+            .elements
+            .iter()
+            .filter_map(|e| match e.law {
+                crate::model::network::ElementLaw::Gas(g) => Some(
+                    e.terms
+                        .iter()
+                        .filter(|t| t.coordinate == net.valve)
+                        .map(|t| t.coefficient * g.area)
+                        .sum::<f64>(),
+                ),
+                _ => None,
+            })
+            .sum();
+        let kv = net.coordinates[net.valve].kinematic_ratio;
+        // The spring element's deflection per metre of valve lift: 1 for one lumped spring,
+        // 1/(N+1) for the valve-end segment of a chain of N coil masses (whose rate is
+        // (N+1)·k), so that the force at a lift is F0 + k·lift either way.
+        let [e_one, _, _] = net.elements[spring].kinematic_excitation(&net.coordinates);
+        Some(SpringMarginLaw {
+            preload,
+            stiffness,
+            gas_area,
+            kv,
+            valve_lash: net.valve_lash,
+            m_eff: net.effective_mass_at_valve(),
+            per_lift: e_one / kv,
+        })
+    }
+
+    /// The law at one point of the cam.
+    pub fn at(&self, p: &plan::ExcitationPoint) -> SpringMarginPoint {
+        let lift = (self.kv * p.lift - self.valve_lash).max(0.0);
+        let decel = -self.kv * p.lift_accel;
+        SpringMarginPoint {
+            lift,
+            spring_force: self.preload
+                + self.stiffness * self.per_lift * lift
+                + self.gas_area * p.gas_pressure,
+            inertia_force: self.m_eff * decel,
+        }
+    }
+}
+
 /// Kinematic spring safety factor of a variant at one speed (seed 003, eq 10): the
 /// smallest ratio of valve-spring force (plus the gas force on the head, where the study
 /// has a `[gas]` section) to the train's inertia force, reduced to the
 /// valve, over the part of the event where the valve decelerates (where the spring must
 /// hold the train on the cam). Infinite when nothing decelerates.
 pub fn spring_safety_factor(net: &Network, exc: &Excitation) -> f64 {
-    let Some(spring) = net.find_role(crate::model::network::Role::ValveSpring) else {
+    let Some(law) = SpringMarginLaw::of(net) else {
         return f64::NAN;
     };
-    let (f0, k) = match net.elements[spring].law {
-        crate::model::network::ElementLaw::Spring(s) => (s.preload, s.stiffness),
-        _ => return f64::NAN,
-    };
-    // Gas force closing the valve, per Pa of the table's pressure difference (seed 003,
-    // eq 10 adds it to the spring force): Σ c_valve·A over the gas elements.
-    let gas_area: f64 = net
-        .elements
-        .iter()
-        .filter_map(|e| match e.law {
-            crate::model::network::ElementLaw::Gas(g) => Some(
-                e.terms
-                    .iter()
-                    .filter(|t| t.coordinate == net.valve)
-                    .map(|t| t.coefficient * g.area)
-                    .sum::<f64>(),
-            ),
-            _ => None,
-        })
-        .sum();
-    let kv = net.coordinates[net.valve].kinematic_ratio;
-    let m_eff = net.effective_mass_at_valve();
-    // The spring element's deflection per metre of valve lift: 1 for one lumped spring,
-    // 1/(N+1) for the valve-end segment of a chain of N coil masses (whose rate is
-    // (N+1)·k), so that the force at a lift is F0 + k·lift either way.
-    let [e_one, _, _] = net.elements[spring].kinematic_excitation(&net.coordinates);
-    let per_lift = e_one / kv;
     let mut sf = f64::INFINITY;
     for p in exc.step_starts().step_by(8) {
-        let lift = (kv * p.lift - net.valve_lash).max(0.0);
-        let decel = -kv * p.lift_accel;
-        if lift > 0.0 && decel > 0.0 {
-            sf = sf.min((f0 + k * per_lift * lift + gas_area * p.gas_pressure) / (m_eff * decel));
+        let m = law.at(p);
+        if m.lift > 0.0 && m.inertia_force > 0.0 {
+            sf = sf.min(m.spring_force / m.inertia_force);
         }
     }
     sf

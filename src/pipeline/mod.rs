@@ -12,6 +12,7 @@
 
 pub mod defaults;
 pub mod discretisation;
+pub mod histories;
 pub mod interrupt;
 pub mod jump;
 pub mod memory;

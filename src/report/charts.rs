@@ -59,6 +59,34 @@ pub struct Line {
     pub dashed: bool,
 }
 
+/// A shaded band between two curves sampled at the same x (an envelope), in pieces.
+#[derive(Debug, Clone)]
+pub struct Band {
+    /// Legend entry.
+    pub label: String,
+    /// Pieces, each (x, lower, upper) in x order.
+    pub segments: Vec<Vec<(f64, f64, f64)>>,
+    /// Colour (drawn translucent).
+    pub colour: RGBColor,
+}
+
+/// Reduces a band to at most about `max_points` points: each bucket keeps its smallest
+/// lower and largest upper edge, so the drawn band never hides an excursion.
+pub fn decimate_band(points: &[(f64, f64, f64)], max_points: usize) -> Vec<(f64, f64, f64)> {
+    if points.len() <= max_points || max_points < 2 {
+        return points.to_vec();
+    }
+    let per = points.len().div_ceil(max_points);
+    points
+        .chunks(per)
+        .map(|c| {
+            let lo = c.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+            let hi = c.iter().map(|p| p.2).fold(f64::NEG_INFINITY, f64::max);
+            (c[0].0, lo, hi)
+        })
+        .collect()
+}
+
 /// A vertical or horizontal reference line with a label.
 #[derive(Debug, Clone)]
 pub struct Mark {
@@ -83,6 +111,8 @@ pub struct LinePlot {
     pub y_desc: String,
     /// Curves.
     pub lines: Vec<Line>,
+    /// Shaded bands, drawn under the curves.
+    pub bands: Vec<Band>,
     /// Vertical marks.
     pub vmarks: Vec<Mark>,
     /// Horizontal marks.
@@ -216,6 +246,11 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
         p.lines
             .iter()
             .flat_map(|l| l.segments.iter().flatten().map(|q| q.1))
+            .chain(
+                p.bands
+                    .iter()
+                    .flat_map(|b| b.segments.iter().flatten().flat_map(|q| [q.1, q.2])),
+            )
             .chain(p.hmarks.iter().map(|m| m.at)),
         0.06,
     );
@@ -226,7 +261,8 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
         None => *q,
     };
     // Headroom for the legend box (upper right), so it does not hide the curves.
-    let legend_rows = p.lines.iter().filter(|l| !l.label.is_empty()).count();
+    let legend_rows = p.lines.iter().filter(|l| !l.label.is_empty()).count()
+        + p.bands.iter().filter(|b| !b.label.is_empty()).count();
     if legend_rows > 0 {
         y1 += (y1 - y0) * (0.08 + 0.075 * legend_rows as f64);
     }
@@ -304,6 +340,33 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                 )))
                 .map_err(err)?;
         }
+        for band in &p.bands {
+            let c = band.colour;
+            let mut first = true;
+            for seg in &band.segments {
+                let clamp = |y: f64| match p.y_range {
+                    Some((lo, hi)) => y.clamp(lo, hi),
+                    None => y,
+                };
+                let poly: Vec<(f64, f64)> = seg
+                    .iter()
+                    .map(|q| (q.0, clamp(q.1)))
+                    .chain(seg.iter().rev().map(|q| (q.0, clamp(q.2))))
+                    .collect();
+                if poly.len() < 3 {
+                    continue;
+                }
+                let anno = chart
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.28).filled())))
+                    .map_err(err)?;
+                if first && !band.label.is_empty() {
+                    anno.label(band.label.clone()).legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 4), (x + 20, y + 4)], c.mix(0.28).filled())
+                    });
+                    first = false;
+                }
+            }
+        }
         for l in &p.lines {
             let c = l.colour;
             let style = c.stroke_width(if l.dashed { 1 } else { 2 });
@@ -337,7 +400,7 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                 }
             }
         }
-        if p.lines.iter().any(|l| !l.label.is_empty()) {
+        if legend_rows > 0 {
             draw_legend(&mut chart)?;
         }
         Ok(())
@@ -447,7 +510,10 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
                     }),
             )
             .map_err(err)?;
-        for (i, m) in h.marks.iter().enumerate() {
+        // Label rows taken so far: the pixel spans of the labels in each row, so a label
+        // that would overprint another (two marks close together) goes a row lower.
+        let mut rows: Vec<Vec<(i32, i32)>> = Vec::new();
+        for m in h.marks.iter() {
             if !m.at.is_finite() {
                 continue;
             }
@@ -473,7 +539,26 @@ pub fn histogram(h: &Histogram) -> anyhow::Result<String> {
             let right_half = at > (x0 + x1) / 2.0;
             let hpos = if right_half { HPos::Right } else { HPos::Left };
             let dx = if right_half { -0.008 } else { 0.008 } * (x1 - x0);
-            let y = ymax * (0.97 - 0.075 * (i % 4) as f64);
+            // Width of the label at 11 px sans-serif, about 6.2 px a character.
+            let width = (label.chars().count() as f64 * 6.2).ceil() as i32;
+            let px = chart.backend_coord(&(at + dx, 0.0)).0;
+            let span = if right_half {
+                (px - width - 4, px + 4)
+            } else {
+                (px - 4, px + width + 4)
+            };
+            let row = match rows
+                .iter()
+                .position(|r| r.iter().all(|(a, b)| span.1 < *a || span.0 > *b))
+            {
+                Some(k) => k,
+                None => {
+                    rows.push(Vec::new());
+                    rows.len() - 1
+                }
+            };
+            rows[row].push(span);
+            let y = ymax * (0.97 - 0.085 * (row % 6) as f64);
             chart
                 .draw_series(std::iter::once(Text::new(
                     label,
@@ -502,8 +587,10 @@ pub struct ProbabilityPoint {
     pub high: f64,
 }
 
-/// Draws an event probability against camshaft speed with its confidence band (a shaded
-/// band between speeds, an error bar at each speed) and the criterion limits.
+/// Draws event probability against speed with interval whiskers and limit lines. Where
+/// every limit is a small probability (≤ [`LOG_AXIS_BELOW`]) the probability axis is
+/// logarithmic, down to a floor a decade and a half under the smallest limit or positive
+/// value; an estimate or bound of 0 is drawn on the floor (the axis says so).
 ///
 /// # Errors
 /// A plotters drawing error.
@@ -519,115 +606,169 @@ pub fn probability_plot(
         x0 = points[0].rpm * 0.9;
         x1 = points[0].rpm * 1.1;
     }
-    let ymax = points
+    let top = points
         .iter()
         .map(|p| p.high)
         .chain(limits.iter().map(|m| m.at))
         .filter(|v| v.is_finite())
         .fold(0.0_f64, f64::max)
-        .max(1e-3)
-        // Headroom for the legend box (upper right) above the highest whisker.
-        * 1.6;
+        .max(1e-3);
+    let log = !limits.is_empty() && limits.iter().all(|m| m.at > 0.0 && m.at <= LOG_AXIS_BELOW);
     svg_of(size, |root| {
-        let mut chart = ChartBuilder::on(root)
+        let mut builder = ChartBuilder::on(root);
+        builder
             .caption(title, (FONT, 14))
             .margin(8)
             .margin_right(14)
             .x_label_area_size(40)
-            .y_label_area_size(58)
-            .build_cartesian_2d(x0..x1, 0.0..ymax)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("camshaft speed (rpm)")
-            .y_desc("probability (-)")
-            .x_labels(6)
-            .x_label_formatter(&|v| tick(*v))
-            .y_label_formatter(&|v| tick(*v))
-            .light_line_style(RGBColor(246, 246, 246))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .label_style((FONT, 11))
-            .axis_desc_style((FONT, 12))
-            .draw()
-            .map_err(err)?;
-        if points.len() > 1 {
-            let mut poly: Vec<(f64, f64)> = points.iter().map(|p| (p.rpm, p.high)).collect();
-            poly.extend(points.iter().rev().map(|p| (p.rpm, p.low)));
+            .y_label_area_size(58);
+        if log {
+            let smallest = points
+                .iter()
+                .flat_map(|p| [p.low, p.estimate, p.high])
+                .chain(limits.iter().map(|m| m.at))
+                .filter(|v| *v > 0.0 && v.is_finite())
+                .fold(f64::INFINITY, f64::min);
+            let floor = (smallest / 30.0).clamp(1e-15, 1e-2);
+            // Headroom for the legend: two decades above the highest whisker, at most 1.
+            let ymax = (top * 100.0).min(1.0).max(floor * 1e3);
+            let mut chart = builder
+                .build_cartesian_2d(x0..x1, (floor..ymax).log_scale())
+                .map_err(err)?;
             chart
-                .draw_series(std::iter::once(Polygon::new(
-                    poly,
-                    colour::BARS.mix(0.35).filled(),
-                )))
-                .map_err(err)?
-                .label(band_label)
-                .legend(|(x, y)| {
-                    Rectangle::new(
-                        [(x, y - 5), (x + 18, y + 5)],
-                        colour::BARS.mix(0.5).filled(),
-                    )
-                });
+                .configure_mesh()
+                .x_desc("camshaft speed (rpm)")
+                .y_desc("probability (-), log axis; 0 on the floor")
+                .x_labels(6)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .light_line_style(RGBColor(246, 246, 246))
+                .bold_line_style(RGBColor(215, 215, 215))
+                .label_style((FONT, 11))
+                .axis_desc_style((FONT, 12))
+                .draw()
+                .map_err(err)?;
+            let lift = |v: f64| if v > floor { v } else { floor };
+            draw_probability(&mut chart, points, limits, band_label, (x0, x1), &lift)?;
+            draw_legend(&mut chart)?;
+        } else {
+            // Headroom for the legend box (upper right) above the highest whisker.
+            let ymax = top * 1.6;
+            let mut chart = builder.build_cartesian_2d(x0..x1, 0.0..ymax).map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("camshaft speed (rpm)")
+                .y_desc("probability (-)")
+                .x_labels(6)
+                .x_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v))
+                .light_line_style(RGBColor(246, 246, 246))
+                .bold_line_style(RGBColor(215, 215, 215))
+                .label_style((FONT, 11))
+                .axis_desc_style((FONT, 12))
+                .draw()
+                .map_err(err)?;
+            draw_probability(&mut chart, points, limits, band_label, (x0, x1), &|v| v)?;
+            draw_legend(&mut chart)?;
         }
-        for p in points {
-            let dx = (x1 - x0) * 0.012;
+        Ok(())
+    })
+}
+
+/// Limits at or below this probability get a logarithmic axis in [`probability_plot`]:
+/// on a linear axis a limit of 1e-3 sits on the floor beside an interval of 1e-2.
+pub const LOG_AXIS_BELOW: f64 = 0.02;
+
+/// The series of [`probability_plot`] on either axis; `y` maps a probability to the
+/// axis (the log axis lifts 0 to its floor).
+fn draw_probability<'a, DB, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, Y>>,
+    points: &[ProbabilityPoint],
+    limits: &[Mark],
+    band_label: &str,
+    (x0, x1): (f64, f64),
+    y: &dyn Fn(f64) -> f64,
+) -> anyhow::Result<()>
+where
+    DB: DrawingBackend + 'a,
+    Y: Ranged<ValueType = f64>,
+{
+    if points.len() > 1 {
+        let mut poly: Vec<(f64, f64)> = points.iter().map(|p| (p.rpm, y(p.high))).collect();
+        poly.extend(points.iter().rev().map(|p| (p.rpm, y(p.low))));
+        chart
+            .draw_series(std::iter::once(Polygon::new(
+                poly,
+                colour::BARS.mix(0.35).filled(),
+            )))
+            .map_err(err)?
+            .label(band_label)
+            .legend(|(x, y)| {
+                Rectangle::new(
+                    [(x, y - 5), (x + 18, y + 5)],
+                    colour::BARS.mix(0.5).filled(),
+                )
+            });
+    }
+    for p in points {
+        let dx = (x1 - x0) * 0.012;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(p.rpm, y(p.low)), (p.rpm, y(p.high))],
+                colour::NOMINAL.stroke_width(2),
+            )))
+            .map_err(err)?;
+        for v in [p.low, p.high] {
             chart
                 .draw_series(std::iter::once(PathElement::new(
-                    vec![(p.rpm, p.low), (p.rpm, p.high)],
+                    vec![(p.rpm - dx, y(v)), (p.rpm + dx, y(v))],
                     colour::NOMINAL.stroke_width(2),
                 )))
                 .map_err(err)?;
-            for y in [p.low, p.high] {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(p.rpm - dx, y), (p.rpm + dx, y)],
-                        colour::NOMINAL.stroke_width(2),
-                    )))
-                    .map_err(err)?;
-            }
         }
-        let anno = chart
-            .draw_series(
-                points
-                    .iter()
-                    .map(|p| Circle::new((p.rpm, p.estimate), 4, colour::NOMINAL.filled())),
-            )
-            .map_err(err)?;
-        anno.label(if points.len() > 1 {
-            "estimate".to_string()
-        } else {
-            format!("estimate, bar: {band_label}")
-        })
-        .legend(|(x, y)| Circle::new((x + 9, y), 4, colour::NOMINAL.filled()));
-        if points.len() > 1 {
-            chart
-                .draw_series(LineSeries::new(
-                    points.iter().map(|p| (p.rpm, p.estimate)),
-                    colour::NOMINAL.stroke_width(1),
-                ))
-                .map_err(err)?;
-        }
-        for m in limits {
-            chart
-                .draw_series(DashedLineSeries::new(
-                    vec![(x0, m.at), (x1, m.at)],
-                    6,
-                    4,
-                    m.colour.stroke_width(2),
-                ))
-                .map_err(err)?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    m.label.clone(),
-                    (x0 + 0.01 * (x1 - x0), m.at),
-                    (FONT, 11)
-                        .into_font()
-                        .color(&m.colour)
-                        .pos(Pos::new(HPos::Left, VPos::Bottom)),
-                )))
-                .map_err(err)?;
-        }
-        draw_legend(&mut chart)?;
-        Ok(())
+    }
+    let anno = chart
+        .draw_series(
+            points
+                .iter()
+                .map(|p| Circle::new((p.rpm, y(p.estimate)), 4, colour::NOMINAL.filled())),
+        )
+        .map_err(err)?;
+    anno.label(if points.len() > 1 {
+        "estimate".to_string()
+    } else {
+        format!("estimate, bar: {band_label}")
     })
+    .legend(|(x, y)| Circle::new((x + 9, y), 4, colour::NOMINAL.filled()));
+    if points.len() > 1 {
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.rpm, y(p.estimate))),
+                colour::NOMINAL.stroke_width(1),
+            ))
+            .map_err(err)?;
+    }
+    for m in limits {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x0, y(m.at)), (x1, y(m.at))],
+                6,
+                4,
+                m.colour.stroke_width(2),
+            ))
+            .map_err(err)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                m.label.clone(),
+                (x0 + 0.01 * (x1 - x0), y(m.at)),
+                (FONT, 11)
+                    .into_font()
+                    .color(&m.colour)
+                    .pos(Pos::new(HPos::Left, VPos::Bottom)),
+            )))
+            .map_err(err)?;
+    }
+    Ok(())
 }
 
 /// One bar of a tornado chart.

@@ -1,15 +1,13 @@
 //! What the rendered reports read back from an output folder: `summary.json`,
-//! `variants.csv` and `traces/` (index plus one CSV per recorded history).
+//! `variants.csv` and `traces/` (the time histories the run recorded, see
+//! [`crate::pipeline::histories`]).
 //!
-//! Contract: [`RunFolder::load`] parses the files written by [`super::write_run`] and
-//! [`super::traces::write_traces`] into plain structs; nothing is recomputed. Numbers that
+//! Contract: [`RunFolder::load`] parses the files written by [`super::write_run`] into
+//! plain structs; nothing is recomputed. Numbers that
 //! `summary.json` writes as `null` (non-finite values) read as `None`. A missing
 //! `traces/` folder is not an error: the report says the histories were not recorded.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-use serde::Deserialize;
 
 pub use crate::analysis::{
     CoordinateInfo, CriterionAtSpeed as CriterionSpeed, CriterionResult as CriterionInfo,
@@ -18,6 +16,7 @@ pub use crate::analysis::{
     SummaryFile, ToleranceInfo,
 };
 use crate::metrics::MetricKind;
+pub use crate::pipeline::histories::{Histories, SpeedHistories, TrainHistory, TrainRole};
 use crate::stats::{QuantileEstimate, Verdict};
 use crate::study::CriterionTarget;
 
@@ -290,73 +289,6 @@ impl VariantsTable {
     }
 }
 
-/// One recorded history listed in `traces/index.json`.
-#[derive(Debug, Clone, Deserialize, serde::Serialize)]
-pub struct TraceEntry {
-    /// CSV file name inside `traces/`.
-    pub file: String,
-    /// Variant index; None for the nominal train.
-    pub variant: Option<u64>,
-    /// Camshaft speed, rpm.
-    pub camshaft_rpm: f64,
-    /// Why it was traced: `nominal`, `min_margin`, `peak_force` (several when one variant
-    /// is both).
-    pub roles: Vec<String>,
-    /// `ok` / `diverged`.
-    pub status: String,
-    /// The trace's metrics, as a run reports them (None where non-finite).
-    pub metrics: BTreeMap<String, Option<f64>>,
-}
-
-/// `traces/index.json`.
-#[derive(Debug, Clone, Default, Deserialize, serde::Serialize)]
-pub struct TraceIndex {
-    /// The valve's coordinate (its `_position_mm` column is the dynamic lift).
-    pub valve_coordinate: String,
-    /// The cam contact.
-    pub cam_contact: String,
-    /// Every monitored contact.
-    pub contacts: Vec<String>,
-    /// Orders of valve acceleration in the metrics.
-    pub orders: usize,
-    /// Histories.
-    pub traces: Vec<TraceEntry>,
-}
-
-/// A trace CSV as columns.
-#[derive(Debug, Clone, Default)]
-pub struct TraceTable {
-    /// Column name → values.
-    pub columns: BTreeMap<String, Vec<f64>>,
-}
-
-impl TraceTable {
-    /// Parses a trace CSV.
-    ///
-    /// # Errors
-    /// Unreadable file or malformed CSV.
-    pub fn load(path: &Path) -> anyhow::Result<TraceTable> {
-        let mut r = csv::Reader::from_path(path)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let header: Vec<String> = r.headers()?.iter().map(str::to_string).collect();
-        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); header.len()];
-        for rec in r.records() {
-            let rec = rec.map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            for (i, f) in rec.iter().enumerate().take(header.len()) {
-                cols[i].push(f.parse().unwrap_or(f64::NAN));
-            }
-        }
-        Ok(TraceTable {
-            columns: header.into_iter().zip(cols).collect(),
-        })
-    }
-
-    /// A column by name.
-    pub fn col(&self, name: &str) -> Option<&[f64]> {
-        self.columns.get(name).map(Vec::as_slice)
-    }
-}
-
 /// Everything in an output folder.
 #[derive(Debug, Clone)]
 pub struct RunFolder {
@@ -366,10 +298,8 @@ pub struct RunFolder {
     pub summary: SummaryFile,
     /// `variants.csv`.
     pub variants: VariantsTable,
-    /// `traces/index.json` (empty when absent).
-    pub traces: TraceIndex,
-    /// The trace CSVs, in index order (None where a file is missing).
-    pub trace_tables: Vec<Option<TraceTable>>,
+    /// The time histories the run recorded (`traces/`; None when the folder holds none).
+    pub histories: Option<Histories>,
     /// When `summary.json` was last written (fallback for the run date).
     pub summary_mtime_utc: Option<String>,
 }
@@ -380,15 +310,20 @@ impl RunFolder {
     /// # Errors
     /// A missing or malformed `summary.json` or `variants.csv`, naming the file.
     pub fn load(dir: &Path) -> anyhow::Result<RunFolder> {
-        Self::load_with_summary(dir, &dir.join("summary.json"))
+        Self::load_with_summary(dir, &dir.join("summary.json"), None)
     }
 
     /// Loads an output folder with its summary read from `sp` (a run renders its reports
-    /// from the summary before it is renamed to `summary.json`: `super::write_run`).
+    /// from the summary before it is renamed to `summary.json`: `super::write_run`) and,
+    /// where given, the histories the run holds in memory (else read from `traces/`).
     ///
     /// # Errors
-    /// As [`RunFolder::load`].
-    pub fn load_with_summary(dir: &Path, sp: &Path) -> anyhow::Result<RunFolder> {
+    /// As [`RunFolder::load`]; malformed or mismatched history files.
+    pub fn load_with_summary(
+        dir: &Path,
+        sp: &Path,
+        histories: Option<Histories>,
+    ) -> anyhow::Result<RunFolder> {
         let sp = sp.to_path_buf();
         let text = std::fs::read_to_string(&sp).map_err(|e| {
             anyhow::anyhow!("cannot read {}: {e} (is this a run folder?)", sp.display())
@@ -429,24 +364,15 @@ impl RunFolder {
                 values,
             });
         }
-        let ip = dir.join("traces").join("index.json");
-        let traces: TraceIndex = match std::fs::read_to_string(&ip) {
-            Ok(t) => {
-                serde_json::from_str(&t).map_err(|e| anyhow::anyhow!("{}: {e}", ip.display()))?
-            }
-            Err(_) => TraceIndex::default(),
+        let histories = match histories {
+            Some(h) => Some(h),
+            None => Histories::read(dir)?,
         };
-        let trace_tables = traces
-            .traces
-            .iter()
-            .map(|t| TraceTable::load(&dir.join("traces").join(&t.file)).ok())
-            .collect();
         Ok(RunFolder {
             dir: dir.to_path_buf(),
             summary,
             variants: VariantsTable { header, rows },
-            traces,
-            trace_tables,
+            histories,
             summary_mtime_utc,
         })
     }

@@ -15,12 +15,13 @@ use super::charts::{
     self, colour, Histogram, Line, LinePlot, Mark, OrderSeries, ProbabilityPoint, TornadoBar,
 };
 use super::data::{
-    fin, verdict_word, CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile, TraceEntry,
+    fin, verdict_word, CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile,
 };
-use super::traces::{history_charts, rpm_label, Train};
+use super::traces::{history_charts, rpm_label, styles};
 use crate::analysis::remedy::{ActionKind, Remedy};
 use crate::metrics::MetricKind;
 use crate::stats::Verdict;
+use crate::study::param::short_number;
 
 /// Escapes text for HTML element content and attribute values.
 pub fn esc(s: &str) -> String {
@@ -797,7 +798,7 @@ impl Page<'_> {
                     label: format!(
                         "{} {}",
                         plevel(c.quantile_level().unwrap_or(f64::NAN)),
-                        charts::tick(e)
+                        num_sig(Some(e), 4)
                     ),
                     colour: colour::TAIL,
                     dashed: true,
@@ -807,7 +808,7 @@ impl Page<'_> {
             if let Some(bd) = bound {
                 marks.push(Mark {
                     at: bd,
-                    label: format!("bound {}", charts::tick(bd)),
+                    label: format!("bound {}", num_sig(Some(bd), 4)),
                     colour: colour::MIN_MARGIN,
                     dashed: true,
                 });
@@ -1111,7 +1112,20 @@ impl Page<'_> {
                     .and_then(|x| x.as_str())
                     .unwrap_or("?");
                 let spread = match kind {
-                    "normal" => format!("sd {}", num(g("sd"))),
+                    // The drawing form (normal truncated at nominal ± tol) as drawn.
+                    "normal" => match (g("mean"), g("sd"), g("lower"), g("upper")) {
+                        (Some(m), Some(sd), Some(l), Some(h))
+                            if h > l && ((m - l) - (h - m)).abs() <= 1e-9 * (h - l) =>
+                        {
+                            let tol = (h - l) / 2.0;
+                            format!(
+                                "± {} (Cp {})",
+                                short_number(tol),
+                                short_number(tol / (3.0 * sd))
+                            )
+                        }
+                        _ => format!("sd {}", g("sd").map_or("—".into(), short_number)),
+                    },
                     "uniform" => format!("{} … {}", num(g("min")), num(g("max"))),
                     "triangular" => format!(
                         "{} … {} … {} (min, mode, max)",
@@ -1147,12 +1161,21 @@ impl Page<'_> {
     }
 
     fn trace_metric(&self, rpm: f64, metric: &str) -> Option<f64> {
-        self.f
-            .traces
-            .traces
+        self.history(rpm)?
+            .trains
             .iter()
-            .find(|t| t.variant.is_none() && same_rpm(t.camshaft_rpm, rpm))
+            .find(|t| t.variant.is_none())
             .and_then(|t| t.metrics.get(metric).copied().flatten())
+    }
+
+    /// The histories recorded at `rpm`.
+    fn history(&self, rpm: f64) -> Option<&super::data::SpeedHistories> {
+        self.f
+            .histories
+            .as_ref()?
+            .speeds
+            .iter()
+            .find(|s| same_rpm(s.camshaft_rpm, rpm))
     }
 
     fn distributions(&mut self) -> anyhow::Result<()> {
@@ -1837,132 +1860,91 @@ impl Page<'_> {
     }
 
     fn trace_speeds(&self) -> Vec<f64> {
-        let mut v: Vec<f64> = Vec::new();
-        for t in &self.f.traces.traces {
-            if !v.iter().any(|r| same_rpm(*r, t.camshaft_rpm)) {
-                v.push(t.camshaft_rpm);
-            }
-        }
-        v
-    }
-
-    fn train_label(&self, t: &TraceEntry) -> String {
-        let cam = &self.f.traces.cam_contact;
-        let why: Vec<String> = t
-            .roles
+        self.f
+            .histories
             .iter()
-            .filter(|r| *r != "nominal")
-            .map(|r| match r.as_str() {
-                "min_margin" => format!("smallest {cam} force"),
-                "peak_force" => format!("peak {cam} force"),
-                o => o.to_string(),
-            })
-            .collect();
-        match t.variant {
-            None => "nominal".into(),
-            Some(i) => format!("variant {i} ({})", why.join(", ")),
-        }
-    }
-
-    fn train_colour(t: &TraceEntry) -> plotters::style::RGBColor {
-        if t.variant.is_none() {
-            colour::NOMINAL
-        } else if t.roles.iter().any(|r| r == "min_margin") {
-            colour::MIN_MARGIN
-        } else {
-            colour::PEAK_FORCE
-        }
+            .flat_map(|h| h.speeds.iter().map(|s| s.camshaft_rpm))
+            .collect()
     }
 
     fn histories(&mut self) -> anyhow::Result<()> {
         let f = self.f;
-        let idx = &f.traces;
         let mut b = String::new();
         let mut n = 0;
-        if idx.traces.is_empty() {
+        let Some(h) = f.histories.as_ref().filter(|h| !h.speeds.is_empty()) else {
             b.push_str("<p class=\"warn\">No time histories were recorded in this folder (<code>traces/index.json</code> is missing). \
                         Re-run the study, or record one train with <code>valvetol trace STUDY --variant I --speed RPM --out DIR</code>.</p>\n");
             self.section("time-histories", "Time histories", 0, &b);
             return Ok(());
-        }
-        let cam = idx.cam_contact.clone();
+        };
+        let cam = h.cam_contact.clone();
         let _ = writeln!(
             b,
-            "<p>Histories over cam angle of the nominal train and of the worst variants at each speed shown: the variant with the \
-             smallest <code>{cam}</code> force on the event (the least margin against contact loss) and the one with the highest \
-             peak <code>{cam}</code> force. Measured revolutions are folded onto 0–360°; each is drawn. The CSV files are in \
-             <code>traces/</code>; <code>valvetol trace</code> records any other variant.</p>",
-            cam = esc(&cam)
+            "<p>Histories over cam angle, recorded by the run: the nominal train, the variant that decides each criterion \
+             (for a quantile, the variant at the judged quantile; for an event, the first variant that has it) and, shaded, the \
+             P1–P99 band per sample over up to {} variants spread evenly over the sample. Dashed: the kinematic reference of \
+             the rigid nominal train. Measured revolutions are folded onto 0–360°; each is drawn. <code>valvetol trace</code> \
+             records any other variant, with a CSV of every coordinate and force.</p>",
+            h.band_variants_asked
         );
-        for rpm in self.trace_speeds() {
-            let entries: Vec<(usize, &TraceEntry)> = idx
-                .traces
-                .iter()
-                .enumerate()
-                .filter(|(_, t)| same_rpm(t.camshaft_rpm, rpm))
-                .collect();
+        for sp in &h.speeds {
+            let rpm = sp.camshaft_rpm;
             let _ = write!(
                 b,
-                "<h3 id=\"histories-{}\">Camshaft {} rpm</h3>\n<table class=\"dense\"><thead><tr><th>Train</th><th>Status</th>\
+                "<h3 id=\"histories-{}\">Camshaft {} rpm (engine {} rpm)</h3>\n<table class=\"dense\"><thead><tr><th>Train</th><th>Why drawn</th><th>Status</th>\
                  <th>min {cam} force (N)</th><th>peak {cam} force (N)</th><th>peak Hertz stress (MPa)</th>\
-                 <th>peak valve accel. (m/s²)</th><th>seating velocity (m/s)</th><th>File</th></tr></thead><tbody>\n",
+                 <th>peak valve accel. (m/s²)</th><th>seating velocity (m/s)</th></tr></thead><tbody>\n",
                 slug(&rpm_label(rpm)),
                 rpm_label(rpm),
+                rpm_label(2.0 * rpm),
                 cam = esc(&cam)
             );
-            for (_, t) in &entries {
-                let c = Self::train_colour(t);
+            let st = styles(sp);
+            for (t, style) in sp.trains.iter().zip(&st) {
+                let c = style.colour;
                 let g = |k: &str| t.metrics.get(k).copied().flatten();
+                let why: Vec<String> = t
+                    .roles
+                    .iter()
+                    .map(|r| match &r.criterion {
+                        Some(c) => format!("decides “{}”: {}", esc(c), esc(&r.why)),
+                        None => esc(&r.why),
+                    })
+                    .collect();
+                let name = match t.variant {
+                    None => "nominal".to_string(),
+                    Some(i) => format!("variant {i}"),
+                };
                 let _ = writeln!(
                     b,
-                    "<tr><td><span class=\"swatch\" style=\"background:rgb({},{},{})\"></span>{}</td><td>{}</td>{}{}{}{}{}<td><code>traces/{}</code></td></tr>",
+                    "<tr><td><span class=\"swatch\" style=\"background:rgb({},{},{})\"></span>{}</td><td>{}</td><td>{}</td>{}{}{}{}{}</tr>",
                     c.0,
                     c.1,
                     c.2,
-                    esc(&self.train_label(t)),
+                    esc(&name),
+                    if why.is_empty() { "reference".to_string() } else { why.join("; ") },
                     esc(&t.status),
                     td(g(&format!("{cam}_force_min_n"))),
                     td(g(&format!("{cam}_force_max_n"))),
                     td(g("cam_hertz_stress_max_mpa")),
                     td(g("valve_accel_peak_m_s2")),
-                    td(g("seating_velocity_m_s")),
-                    esc(&t.file)
+                    td(g("seating_velocity_m_s"))
                 );
             }
             b.push_str("</tbody></table>\n");
-            let trains: Vec<Train> = entries
-                .iter()
-                .filter_map(|(i, t)| {
-                    f.trace_tables[*i].as_ref().map(|table| Train {
-                        label: self.train_label(t),
-                        colour: Self::train_colour(t),
-                        table,
-                    })
-                })
-                .collect();
-            if trains.len() < entries.len() {
-                b.push_str("<p class=\"warn\">Some trace files listed in <code>traces/index.json</code> are missing.</p>\n");
-            }
-            if trains.is_empty() {
+            if sp.trains.is_empty() || sp.samples == 0 {
+                b.push_str("<p class=\"warn\">No train could be recorded at this speed.</p>\n");
                 continue;
             }
-            let detail = if trains.len() > 1 { 1 } else { 0 };
-            let heading = format!("{} rpm", rpm_label(rpm));
-            let charts = history_charts(
-                &trains,
-                &idx.valve_coordinate,
-                &cam,
-                &idx.contacts,
-                detail,
-                &heading,
-            )?;
+            let detail = if sp.trains.len() > 1 { 1 } else { 0 };
+            let charts = history_charts(h, sp, &st, detail)?;
             b.push_str("<div class=\"grid1\">\n");
             for c in charts {
                 b.push_str(&figure(
                     &format!("trace-{}-{}", c.id, slug(&rpm_label(rpm))),
                     &c.svg,
-                    &c.title,
-                    &esc(&c.title),
+                    &c.label,
+                    &esc(&c.caption),
                 ));
                 n += 1;
             }
@@ -1974,8 +1956,6 @@ impl Page<'_> {
 
     fn spectrum(&mut self) -> anyhow::Result<()> {
         let s = self.s;
-        let f = self.f;
-        let idx = &f.traces;
         let mut b = String::new();
         let mut n = 0;
         let orders: Vec<usize> = (1..)
@@ -2010,25 +1990,30 @@ impl Page<'_> {
             };
             let median: Vec<f64> = orders.iter().map(|k| q(*k, 0.5)).collect();
             let tail: Vec<f64> = orders.iter().map(|k| q(*k, 0.99865)).collect();
-            let trains: Vec<OrderSeries> = idx
-                .traces
-                .iter()
-                .filter(|t| same_rpm(t.camshaft_rpm, rpm))
-                .map(|t| OrderSeries {
-                    label: self.train_label(t),
-                    amplitudes: orders
+            let trains: Vec<OrderSeries> = self
+                .history(rpm)
+                .map(|h| {
+                    let st = styles(h);
+                    h.trains
                         .iter()
-                        .map(|k| {
-                            t.metrics
-                                .get(&format!("order_{k}_accel_m_s2"))
-                                .copied()
-                                .flatten()
-                                .unwrap_or(f64::NAN)
+                        .zip(st)
+                        .map(|(t, style)| OrderSeries {
+                            label: style.label,
+                            amplitudes: orders
+                                .iter()
+                                .map(|k| {
+                                    t.metrics
+                                        .get(&format!("order_{k}_accel_m_s2"))
+                                        .copied()
+                                        .flatten()
+                                        .unwrap_or(f64::NAN)
+                                })
+                                .collect(),
+                            colour: style.colour,
                         })
-                        .collect(),
-                    colour: Self::train_colour(t),
+                        .collect()
                 })
-                .collect();
+                .unwrap_or_default();
             let cam_hz = rpm / 60.0;
             let nat_orders: Vec<f64> = nat.iter().map(|f| f / cam_hz).collect();
             // Show the computed orders, stretched to the first natural frequency when it

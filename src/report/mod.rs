@@ -1,10 +1,11 @@
 //! Output files of a run — render, never compute.
 //!
 //! Contract: [`write_run`] writes a finished run into its output folder in an order that
-//! makes `summary.json` the proof that everything is there: `variants.csv`, the
-//! histories the report shows (`traces/`, see [`traces`]), `summary.json` under a
-//! staged name ([`STAGED_SUMMARY`]), the reports rendered from those files
-//! (`report.html`, `summary.md`, `criteria.xml`, by [`write_reports`]), and last the
+//! makes `summary.json` the proof that everything is there: `variants.csv`, the time
+//! histories the run recorded (`traces/`, see [`crate::pipeline::histories`]),
+//! `summary.json` under a staged name ([`STAGED_SUMMARY`]), the reports rendered from
+//! those (`report.html`, `summary.md`, `criteria.xml`, the workbook `results.xlsx`, by
+//! [`write_reports`]; the histories handed over in memory, not read back), and last the
 //! rename of the staged summary to `summary.json`. Each file goes to a temporary name and
 //! is renamed into place; a write that fails (a full disk) removes its temporary. A
 //! folder holding `summary.json` therefore holds a finished run, and a run killed at any
@@ -15,7 +16,9 @@
 //! `variants.csv`. [`write_reports`] — also what `valvetol report DIR` runs — checks them,
 //! and that the overall verdict and each criterion's verdict follow from the per-speed
 //! verdicts recorded, and refuses a folder where they do not (a file cut, edited or taken
-//! from another run), naming the file. A re-render is identical to the first render.
+//! from another run), naming the file. A re-render is identical to the first render
+//! (the workbook's creation time aside). Rendering integrates nothing and computes no
+//! statistic: a folder renders on a machine that could not run its study.
 
 use std::io::Write;
 use std::path::Path;
@@ -32,6 +35,7 @@ pub mod html;
 pub mod junit;
 pub mod markdown;
 pub mod traces;
+pub mod xlsx;
 
 pub use crate::analysis::SUMMARY_FORMAT;
 
@@ -173,20 +177,30 @@ pub fn summary_json(out: &RunOutput, summary: &Summary, command: &str) -> serde_
     serde_json::to_value(&file).unwrap_or_default()
 }
 
-/// Writes a finished run into `dir` (created if missing): `variants.csv`, `traces/`,
-/// the reports and, last, `summary.json` (see the module contract).
+/// Writes a finished run into `dir` (created if missing): `variants.csv`, `traces/` (the
+/// time histories the run recorded, [`crate::pipeline::histories::record`]), the reports
+/// rendered with those histories as they are in memory, and, last, `summary.json` (see
+/// the module contract).
 ///
 /// # Errors
-/// I/O errors, naming the path; a trace that cannot be recorded;
+/// I/O errors, naming the path;
 /// [`crate::interrupt::Interrupted`] when a signal asked the run to stop (checked between
 /// the files).
 pub fn write_run(
     out: &RunOutput,
     summary: &Summary,
+    histories: &crate::pipeline::histories::Histories,
     dir: &Path,
     command: &str,
 ) -> anyhow::Result<()> {
-    write_run_with(out, summary, dir, command, serde_json::Map::new())
+    write_run_with(
+        out,
+        summary,
+        histories,
+        dir,
+        command,
+        serde_json::Map::new(),
+    )
 }
 
 /// [`write_run`] with `extra` top-level fields in `summary.json` (a merge's `shards`).
@@ -196,6 +210,7 @@ pub fn write_run(
 pub fn write_run_with(
     out: &RunOutput,
     summary: &Summary,
+    histories: &crate::pipeline::histories::Histories,
     dir: &Path,
     command: &str,
     extra: serde_json::Map<String, serde_json::Value>,
@@ -208,7 +223,10 @@ pub fn write_run_with(
     let csv = variants_csv(out)?;
     write_atomic(&dir.join("variants.csv"), &csv)?;
     crate::interrupt::check()?;
-    traces::write_traces(out, dir)?;
+    // Histories of an earlier run in this folder (trace CSVs of an older valvetol too)
+    // must not be read as this run's.
+    remove_old_traces(dir)?;
+    histories.write(dir)?;
     crate::interrupt::check()?;
     let mut value = summary_json(out, summary, command);
     for (k, v) in extra {
@@ -219,7 +237,7 @@ pub fn write_run_with(
     let json = serde_json::to_vec_pretty(&value)?;
     let staged = dir.join(STAGED_SUMMARY);
     write_atomic(&staged, &json)?;
-    render_reports(dir, &staged)?;
+    render_reports(dir, &staged, Some(histories.clone()))?;
     crate::interrupt::check()?;
     let done = dir.join("summary.json");
     std::fs::rename(&staged, &done).map_err(|e| {
@@ -230,6 +248,26 @@ pub fn write_run_with(
         )
     })?;
     Ok(())
+}
+
+/// Removes what an earlier run recorded in `dir/traces/`: the histories' two files and
+/// the trace CSVs an older valvetol listed in its `index.json`.
+fn remove_old_traces(dir: &Path) -> anyhow::Result<()> {
+    let tdir = dir.join("traces");
+    let ip = tdir.join("index.json");
+    if let Ok(old) = std::fs::read_to_string(&ip) {
+        if let Ok(v) = serde_json::from_str::<serde_json::Value>(&old) {
+            for t in v["traces"].as_array().into_iter().flatten() {
+                if let Some(f) = t["file"].as_str() {
+                    if !f.contains('/') && !f.contains('\\') && f.ends_with(".csv") {
+                        remove_if_present(&tdir.join(f))?;
+                    }
+                }
+            }
+        }
+    }
+    remove_if_present(&ip)?;
+    remove_if_present(&tdir.join("series.f32"))
 }
 
 fn remove_if_present(p: &Path) -> anyhow::Result<()> {
@@ -289,7 +327,7 @@ pub fn utc_string(t: std::time::SystemTime) -> String {
     )
 }
 
-/// Renders `report.html`, `summary.md` and `criteria.xml` into `dir` from its
+/// Renders `report.html`, `summary.md`, `criteria.xml` and `results.xlsx` into `dir` from its
 /// `summary.json`, `variants.csv` and `traces/` (no re-run); returns the paths written.
 ///
 /// # Errors
@@ -305,20 +343,26 @@ pub fn write_reports(dir: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
             dir.display()
         );
     }
-    render_reports(dir, &sp)
+    render_reports(dir, &sp, None)
 }
 
-fn render_reports(dir: &Path, summary: &Path) -> anyhow::Result<Vec<std::path::PathBuf>> {
+fn render_reports(
+    dir: &Path,
+    summary: &Path,
+    histories: Option<crate::pipeline::histories::Histories>,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
     verify_folder(dir, summary)?;
-    let folder = data::RunFolder::load_with_summary(dir, summary)?;
+    let folder = data::RunFolder::load_with_summary(dir, summary, histories)?;
     let now = utc_string(std::time::SystemTime::now());
     let page = html::render(&folder, &now)?;
     let md = markdown::render(&folder);
     let xml = junit::render(&folder);
+    let book = xlsx::workbook(&folder)?;
     let mut written = Vec::new();
     for (name, bytes) in [
         ("summary.md", md.as_bytes()),
         ("criteria.xml", xml.as_bytes()),
+        ("results.xlsx", book.as_slice()),
         ("report.html", page.as_bytes()),
     ] {
         let p = dir.join(name);

@@ -1,36 +1,24 @@
-//! Time histories for the report and for `valvetol trace`.
+//! Drawing the time histories a run recorded, and `valvetol trace`'s files.
 //!
-//! Contract: [`write_traces`] picks, at the speeds the report shows, the nominal train and
-//! the worst variants — smallest cam-contact force margin (lowest `{cam}_force_min_n` of
-//! the ok variants) and highest peak cam-contact force (`{cam}_force_max_n`) — records each
-//! with [`crate::integrate::trace::trace`] (the run's own integrator and preparation), and
-//! writes `DIR/traces/*.csv` plus `DIR/traces/index.json` (written last: what it lists is
-//! complete). [`write_single_trace`] does the same for one train and adds SVG plots.
-//! [`history_charts`] draws histories read back from trace CSVs; it is shared by both.
+//! Contract: [`history_charts`] draws the histories of one speed
+//! ([`crate::pipeline::histories::SpeedHistories`], recorded by the run and read from its
+//! folder or handed over in memory) — nothing here integrates or computes a statistic;
+//! the only arithmetic is presentational (folding the cam angle onto 0–360°,
+//! decimation). [`write_single_trace`] writes what `valvetol trace` asks for: the trace
+//! CSV and JSON of one train and its charts.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use plotters::style::RGBColor;
 
-use super::charts::{self, colour, Line, LinePlot, Mark};
-use super::data::{TraceEntry, TraceIndex, TraceTable};
+use super::charts::{self, colour, Band, Line, LinePlot, Mark};
 use super::write_atomic;
-use crate::integrate::trace::{trace, trace_csv, Trace};
-use crate::metrics::Status;
-use crate::model::network::Role;
-use crate::model::Model;
-use crate::runner::RunOutput;
+use crate::pipeline::histories::{self, Histories, SpeedHistories, TrainHistory};
 use crate::study::Study;
 
-/// Samples recorded per camshaft revolution (≈ 0.15° of cam angle): fine enough for every
-/// plotted feature at about 2 MB of CSV per revolution; `valvetol trace --every 1`
-/// records every integration step.
-pub const SAMPLES_PER_REVOLUTION: usize = 2400;
-
-/// At most this many speeds get time histories in the report (the critical ones when a
-/// study has more).
-pub const MAX_TRACE_SPEEDS: usize = 3;
+/// Samples recorded per camshaft revolution (see
+/// [`crate::pipeline::histories::SAMPLES_PER_REVOLUTION`]).
+pub const SAMPLES_PER_REVOLUTION: usize = histories::SAMPLES_PER_REVOLUTION;
 
 /// Speed formatted for file names and headings: `800`, `812.5`.
 pub fn rpm_label(rpm: f64) -> String {
@@ -38,212 +26,97 @@ pub fn rpm_label(rpm: f64) -> String {
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
-fn every_for(steps_per_revolution: usize) -> usize {
-    (steps_per_revolution / SAMPLES_PER_REVOLUTION).max(1)
-}
-
-fn cam_contact_name(model: &Model) -> Option<String> {
-    let net = &model.nominal;
-    let contacts: Vec<usize> = model.layout.contacts.iter().map(|c| c.element).collect();
-    contacts
-        .iter()
-        .find(|i| net.elements[**i].role == Role::CamContact)
-        .or(contacts.first())
-        .map(|i| net.elements[*i].name.clone())
-}
-
-fn contact_names(model: &Model) -> Vec<String> {
-    model
-        .layout
-        .contacts
-        .iter()
-        .map(|c| model.nominal.elements[c.element].name.clone())
-        .collect()
-}
-
-fn metrics_map(model: &Model, t: &Trace) -> BTreeMap<String, Option<f64>> {
-    model
-        .layout
-        .metrics
-        .iter()
-        .zip(&t.metrics)
-        .map(|(d, v)| (d.name.clone(), v.is_finite().then_some(*v)))
-        .collect()
-}
-
-/// The speeds (indices into `out.plans`) whose histories the report shows: all when there
-/// are at most [`MAX_TRACE_SPEEDS`], else the one with the smallest cam-contact force, the
-/// one with the highest peak cam-contact force, and the highest speed.
-pub fn trace_speeds(out: &RunOutput) -> Vec<usize> {
-    let n = out.plans.len();
-    if n <= MAX_TRACE_SPEEDS {
-        return (0..n).collect();
-    }
-    let cam = cam_contact_name(&out.model).unwrap_or_default();
-    let extreme = |metric: &str, lowest: bool| -> Option<usize> {
-        let mi = out.model.layout.index(metric)?;
-        (0..n)
-            .filter_map(|si| {
-                let vals = out.results[si]
-                    .iter()
-                    .filter(|r| r.status == Status::Ok)
-                    .map(|r| r.metrics[mi])
-                    .filter(|v| v.is_finite());
-                let v = if lowest {
-                    vals.fold(f64::INFINITY, f64::min)
-                } else {
-                    vals.fold(f64::NEG_INFINITY, f64::max)
-                };
-                v.is_finite().then_some((si, v))
-            })
-            .min_by(|a, b| {
-                if lowest {
-                    a.1.total_cmp(&b.1)
-                } else {
-                    b.1.total_cmp(&a.1)
-                }
-            })
-            .map(|x| x.0)
-    };
-    let fastest = (0..n).max_by(|a, b| {
-        out.plans[*a]
-            .camshaft_rpm
-            .total_cmp(&out.plans[*b].camshaft_rpm)
-    });
-    let mut v: Vec<usize> = [
-        extreme(&format!("{cam}_force_min_n"), true),
-        extreme(&format!("{cam}_force_max_n"), false),
-        fastest,
-    ]
-    .into_iter()
-    .flatten()
-    .collect();
-    v.sort_unstable();
-    v.dedup();
-    v
-}
-
-/// Records the report's histories into `dir/traces/` and returns the index written.
-///
-/// # Errors
-/// I/O errors, or a trace that cannot be set up (named).
-pub fn write_traces(out: &RunOutput, dir: &Path) -> anyhow::Result<TraceIndex> {
-    let tdir = dir.join("traces");
-    std::fs::create_dir_all(&tdir)
-        .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tdir.display()))?;
-    // Remove what a previous run in this folder recorded (only the files it listed).
-    let ip = tdir.join("index.json");
-    if let Ok(old) = std::fs::read_to_string(&ip) {
-        if let Ok(old) = serde_json::from_str::<TraceIndex>(&old) {
-            std::fs::remove_file(&ip).ok();
-            for t in old.traces {
-                if !t.file.contains('/') && !t.file.contains('\\') {
-                    std::fs::remove_file(tdir.join(&t.file)).ok();
-                }
-            }
-        }
-    }
-    let model = &out.model;
-    let cam = cam_contact_name(model).unwrap_or_default();
-    let i_min = model.layout.index(&format!("{cam}_force_min_n"));
-    let i_max = model.layout.index(&format!("{cam}_force_max_n"));
-    let mut entries = Vec::new();
-    for si in trace_speeds(out) {
-        let plan = &out.plans[si];
-        let rpm = plan.camshaft_rpm;
-        let pick = |mi: Option<usize>, lowest: bool| -> Option<u64> {
-            let mi = mi?;
-            out.results[si]
-                .iter()
-                .zip(&out.variants)
-                .filter(|(r, _)| r.status == Status::Ok && r.metrics[mi].is_finite())
-                .min_by(|(a, _), (b, _)| {
-                    if lowest {
-                        a.metrics[mi].total_cmp(&b.metrics[mi])
-                    } else {
-                        b.metrics[mi].total_cmp(&a.metrics[mi])
-                    }
-                })
-                .map(|(_, v)| v.draw.index)
-        };
-        let mut wanted: Vec<(Option<u64>, &str)> = vec![(None, "nominal")];
-        if let Some(v) = pick(i_min, true) {
-            wanted.push((Some(v), "min_margin"));
-        }
-        if let Some(v) = pick(i_max, false) {
-            wanted.push((Some(v), "peak_force"));
-        }
-        let mut merged: Vec<(Option<u64>, Vec<String>)> = Vec::new();
-        for (v, role) in wanted {
-            match merged.iter_mut().find(|(w, _)| *w == v) {
-                Some((_, roles)) => roles.push(role.into()),
-                None => merged.push((v, vec![role.into()])),
-            }
-        }
-        for (variant, roles) in merged {
-            // A signal asked the run to stop: it stops between histories.
-            crate::interrupt::check()?;
-            let t = trace(
-                &out.study,
-                model,
-                variant,
-                rpm,
-                every_for(plan.steps_per_revolution),
-            )
-            .map_err(|e| anyhow::anyhow!("trace at {} rpm: {e}", rpm_label(rpm)))?;
-            let file = match variant {
-                None => format!("{}rpm_nominal.csv", rpm_label(rpm)),
-                Some(i) => format!("{}rpm_variant{i}.csv", rpm_label(rpm)),
-            };
-            write_atomic(&tdir.join(&file), &trace_csv(&t)?)?;
-            entries.push(TraceEntry {
-                file,
-                variant,
-                camshaft_rpm: rpm,
-                roles,
-                status: t.status.as_str().into(),
-                metrics: metrics_map(model, &t),
-            });
-        }
-    }
-    let index = TraceIndex {
-        valve_coordinate: model.nominal.coordinates[model.nominal.valve].name.clone(),
-        cam_contact: cam,
-        contacts: contact_names(model),
-        orders: model.layout.orders,
-        traces: entries,
-    };
-    write_atomic(&ip, &serde_json::to_vec_pretty(&index)?)?;
-    Ok(index)
-}
-
-/// One train of a history chart.
-pub struct Train<'a> {
-    /// Legend entry.
+/// How a drawn train is named and coloured.
+pub struct TrainStyle {
+    /// Legend entry (short).
     pub label: String,
     /// Colour.
     pub colour: RGBColor,
-    /// The recorded history.
-    pub table: &'a TraceTable,
+}
+
+/// The short legend name of a train: `nominal`, `variant 131 (seating velocity)`.
+pub fn train_label(t: &TrainHistory) -> String {
+    match t.variant {
+        None => "nominal".into(),
+        Some(i) => {
+            let why: Vec<String> = t
+                .roles
+                .iter()
+                .map(|r| r.criterion.clone().unwrap_or_else(|| r.why.clone()))
+                .collect();
+            if why.is_empty() {
+                format!("variant {i}")
+            } else {
+                format!("variant {i} ({})", why.join(", "))
+            }
+        }
+    }
+}
+
+/// Colours of the drawn trains, in order: the nominal train, then the deciding variants.
+pub fn train_colour(k: usize, t: &TrainHistory) -> RGBColor {
+    if t.variant.is_none() {
+        return colour::NOMINAL;
+    }
+    const C: [RGBColor; 7] = [
+        colour::MIN_MARGIN,
+        colour::PEAK_FORCE,
+        colour::EXTRA[0],
+        colour::EXTRA[1],
+        colour::EXTRA[2],
+        colour::EXTRA[3],
+        colour::EXTRA[5],
+    ];
+    C[(k.saturating_sub(1)) % C.len()]
 }
 
 /// One drawn history chart.
 pub struct HistoryChart {
     /// Stable identifier (`valve_lift`, …), used for file names and element ids.
     pub id: &'static str,
-    /// Caption.
-    pub title: String,
+    /// Caption (what is drawn; the heading of the speed is not repeated).
+    pub caption: String,
+    /// Accessible label.
+    pub label: String,
     /// SVG document.
     pub svg: String,
 }
 
 /// Splits (angle, value) samples into one polyline per cam revolution, the angle folded
-/// to 0–360°, each decimated for drawing.
-fn per_revolution(angle: &[f64], values: &[f64]) -> Vec<Vec<(f64, f64)>> {
+/// to 0–360°, each decimated for drawing. A non-finite value ends a piece.
+fn per_revolution(angle: &[f32], values: &[f32]) -> Vec<Vec<(f64, f64)>> {
     let mut segs: Vec<Vec<(f64, f64)>> = Vec::new();
     let mut rev = i64::MIN;
+    let mut broken = true;
     for (a, v) in angle.iter().zip(values) {
+        let (a, v) = (f64::from(*a), f64::from(*v));
         if !a.is_finite() || !v.is_finite() {
+            broken = true;
+            continue;
+        }
+        let r = (a / 360.0).floor() as i64;
+        if r != rev || broken {
+            segs.push(Vec::new());
+            rev = r;
+            broken = false;
+        }
+        if let Some(s) = segs.last_mut() {
+            s.push((a - 360.0 * r as f64, v));
+        }
+    }
+    segs.into_iter()
+        .filter(|s| s.len() > 1)
+        .map(|s| charts::decimate(&s, 1800))
+        .collect()
+}
+
+/// [`per_revolution`] for a band's two edges.
+fn band_per_revolution(angle: &[f32], lo: &[f32], hi: &[f32]) -> Vec<Vec<(f64, f64, f64)>> {
+    let mut segs: Vec<Vec<(f64, f64, f64)>> = Vec::new();
+    let mut rev = i64::MIN;
+    for ((a, l), h) in angle.iter().zip(lo).zip(hi) {
+        let (a, l, h) = (f64::from(*a), f64::from(*l), f64::from(*h));
+        if !(a.is_finite() && l.is_finite() && h.is_finite()) {
             continue;
         }
         let r = (a / 360.0).floor() as i64;
@@ -252,262 +125,334 @@ fn per_revolution(angle: &[f64], values: &[f64]) -> Vec<Vec<(f64, f64)>> {
             rev = r;
         }
         if let Some(s) = segs.last_mut() {
-            s.push((a - 360.0 * r as f64, *v));
+            s.push((a - 360.0 * r as f64, l, h));
         }
     }
     segs.into_iter()
-        .map(|s| charts::decimate(&s, 1800))
+        .map(|s| charts::decimate_band(&s, 900))
         .collect()
 }
 
 const ANGLE: &str = "cam angle (deg)";
 
-/// The history charts of `trains` (the first is the reference whose kinematic lift is
-/// drawn): valve lift kinematic vs dynamic, their difference, valve velocity and
-/// acceleration, the cam-contact force of every train, and every monitored contact force
-/// of `detail` (an index into `trains`).
+/// The history charts of one speed (each titled with what it shows and the speed, once): valve lift (with the kinematic reference), its
+/// deviation from the kinematic lift, valve velocity and acceleration (each with the
+/// kinematic reference), the cam-contact force, the spring margin (spring force against
+/// the inertia force, seed 003 eq 10) and every contact force of train `detail`. Each
+/// draws the trains of `speed` in `styles` and, where the run recorded one, the P1–P99
+/// band of its sampled variants.
 ///
 /// # Errors
 /// A plotters drawing error.
 pub fn history_charts(
-    trains: &[Train],
-    valve: &str,
-    cam_contact: &str,
-    contacts: &[String],
+    h: &Histories,
+    speed: &SpeedHistories,
+    styles: &[TrainStyle],
     detail: usize,
-    heading: &str,
 ) -> anyhow::Result<Vec<HistoryChart>> {
+    let heading = format!(
+        "{} rpm camshaft ({} rpm engine)",
+        rpm_label(speed.camshaft_rpm),
+        rpm_label(2.0 * speed.camshaft_rpm)
+    );
+    let titled = |what: &str| format!("{what} — {heading}");
     let mut out = Vec::new();
-    let empty: Vec<f64> = Vec::new();
-    let col = |t: &TraceTable, name: &str| t.col(name).map(<[f64]>::to_vec).unwrap_or_default();
+    let ang = &speed.cam_angle_deg;
     let size = (900, 300);
-    let lines_of = |f: &dyn Fn(&TraceTable) -> Vec<f64>| -> Vec<Line> {
-        trains
+    let xr = Some((0.0, 360.0));
+    let band_label = format!("P1–P99 band over {} sampled variants", speed.band_variants);
+    let band_of = |ch: Option<usize>| -> Vec<Band> {
+        match (ch, speed.band_variants > 0) {
+            (Some(c), true) => speed
+                .band
+                .get(c)
+                .map(|(lo, hi)| Band {
+                    label: band_label.clone(),
+                    segments: band_per_revolution(ang, lo, hi),
+                    colour: colour::BARS,
+                })
+                .into_iter()
+                .collect(),
+            _ => Vec::new(),
+        }
+    };
+    let lines_of = |ch: Option<usize>| -> Vec<Line> {
+        let Some(c) = ch else { return Vec::new() };
+        speed
+            .trains
             .iter()
-            .map(|tr| {
-                let ang = tr.table.col("cam_angle_deg").unwrap_or(&empty);
-                Line {
-                    label: tr.label.clone(),
-                    segments: per_revolution(ang, &f(tr.table)),
-                    colour: tr.colour,
+            .zip(styles)
+            .filter_map(|(t, s)| {
+                t.series.get(c).map(|v| Line {
+                    label: s.label.clone(),
+                    segments: per_revolution(ang, v),
+                    colour: s.colour,
                     dashed: false,
-                }
+                })
             })
             .collect()
     };
-    let xr = Some((0.0, 360.0));
-    // 1. Lift.
-    let mut lift = Vec::new();
-    if let Some(r) = trains.first() {
-        lift.push(Line {
-            label: "kinematic (rigid train)".into(),
-            segments: per_revolution(
-                r.table.col("cam_angle_deg").unwrap_or(&empty),
-                r.table.col("kinematic_valve_lift_mm").unwrap_or(&empty),
-            ),
-            colour: colour::KINEMATIC,
-            dashed: true,
-        });
-    }
-    lift.extend(lines_of(&|t| col(t, &format!("{valve}_position_mm"))));
-    out.push(HistoryChart {
-        id: "valve_lift",
-        title: format!("Valve lift, kinematic vs dynamic — {heading}"),
-        svg: charts::line_plot(&LinePlot {
-            title: format!("Valve lift — {heading}"),
+    let kinematic = |v: &[f32]| Line {
+        label: "kinematic (rigid nominal train)".into(),
+        segments: per_revolution(ang, v),
+        colour: colour::KINEMATIC,
+        dashed: true,
+    };
+    let band_note = if speed.band_variants > 0 {
+        format!(
+            "; shaded: the P1–P99 band per sample over {} variants spread evenly over the sample",
+            speed.band_variants
+        )
+    } else {
+        String::new()
+    };
+    let mut plot = |id: &'static str,
+                    what: &str,
+                    channel: &str,
+                    reference: Option<&[f32]>,
+                    hmarks: Vec<Mark>|
+     -> anyhow::Result<()> {
+        let ch = h.channel(channel);
+        let Some(c) = ch else { return Ok(()) };
+        let mut lines = Vec::new();
+        if let Some(r) = reference {
+            lines.push(kinematic(r));
+        }
+        lines.extend(lines_of(ch));
+        let y_desc = h.channels[c].label.clone();
+        let svg = charts::line_plot(&LinePlot {
+            title: titled(what),
             x_desc: ANGLE.into(),
-            y_desc: "valve lift (mm)".into(),
-            lines: lift,
+            y_desc,
+            lines,
+            bands: band_of(ch),
+            hmarks,
             x_range: xr,
             size,
             ..Default::default()
-        })?,
-    });
-    // 2. Dynamic − kinematic.
-    let dev = lines_of(&|t| {
-        let d = col(t, &format!("{valve}_position_mm"));
-        let k = col(t, "kinematic_valve_lift_mm");
-        d.iter().zip(&k).map(|(d, k)| (d - k) * 1e3).collect()
-    });
-    out.push(HistoryChart {
-        id: "lift_deviation",
-        title: format!("Dynamic minus kinematic valve lift — {heading}"),
-        svg: charts::line_plot(&LinePlot {
-            title: format!("Dynamic − kinematic valve lift — {heading}"),
-            x_desc: ANGLE.into(),
-            y_desc: "lift deviation (µm)".into(),
-            lines: dev,
-            x_range: xr,
-            size,
-            ..Default::default()
-        })?,
-    });
-    // 3. Velocity.
-    out.push(HistoryChart {
-        id: "valve_velocity",
-        title: format!("Valve velocity — {heading}"),
-        svg: charts::line_plot(&LinePlot {
-            title: format!("Valve velocity — {heading}"),
-            x_desc: ANGLE.into(),
-            y_desc: "valve velocity (m/s)".into(),
-            lines: lines_of(&|t| col(t, &format!("{valve}_velocity_m_s"))),
-            x_range: xr,
-            size,
-            ..Default::default()
-        })?,
-    });
-    // 4. Acceleration.
-    out.push(HistoryChart {
-        id: "valve_acceleration",
-        title: format!("Valve acceleration — {heading}"),
-        svg: charts::line_plot(&LinePlot {
-            title: format!("Valve acceleration — {heading}"),
-            x_desc: ANGLE.into(),
-            y_desc: "valve acceleration (m/s²)".into(),
-            lines: lines_of(&|t| col(t, &format!("{valve}_acceleration_m_s2"))),
-            x_range: xr,
-            size,
-            ..Default::default()
-        })?,
-    });
-    // 5. Cam-contact force of every train.
-    if !cam_contact.is_empty() {
+        })?;
         out.push(HistoryChart {
-            id: "cam_contact_force",
-            title: format!("{cam_contact} force — {heading}"),
-            svg: charts::line_plot(&LinePlot {
-                title: format!("{cam_contact} force — {heading}"),
-                x_desc: ANGLE.into(),
-                y_desc: format!("{cam_contact} force (N)"),
-                lines: lines_of(&|t| col(t, &format!("{cam_contact}_force_n"))),
-                hmarks: vec![Mark {
-                    at: 0.0,
-                    label: "0 N: contact lost".into(),
-                    colour: colour::LIMIT,
-                    dashed: true,
-                }],
-                x_range: xr,
-                size,
-                ..Default::default()
-            })?,
+            id,
+            caption: format!(
+                "{what}: the nominal train and the variants deciding the criteria{}{band_note}.",
+                if reference.is_some() {
+                    "; dashed: the kinematic reference of the rigid nominal train"
+                } else {
+                    ""
+                }
+            ),
+            label: what.to_string(),
+            svg,
+        });
+        Ok(())
+    };
+    plot(
+        "valve_lift",
+        "Valve lift",
+        "valve_lift_mm",
+        Some(&speed.kinematic_lift_mm),
+        Vec::new(),
+    )?;
+    plot(
+        "lift_deviation",
+        "Dynamic minus kinematic valve lift",
+        "lift_deviation_um",
+        None,
+        Vec::new(),
+    )?;
+    plot(
+        "valve_velocity",
+        "Valve velocity",
+        "valve_velocity_m_s",
+        Some(&speed.kinematic_velocity_m_s),
+        Vec::new(),
+    )?;
+    plot(
+        "valve_acceleration",
+        "Valve acceleration",
+        "valve_acceleration_m_s2",
+        Some(&speed.kinematic_acceleration_m_s2),
+        Vec::new(),
+    )?;
+    if !h.cam_contact.is_empty() {
+        plot(
+            "cam_contact_force",
+            &format!("{} force", h.cam_contact),
+            &format!("{}_force_n", h.cam_contact),
+            None,
+            vec![Mark {
+                at: 0.0,
+                label: "0 N: contact lost".into(),
+                colour: colour::LIMIT,
+                dashed: true,
+            }],
+        )?;
+    }
+    // Spring margin: the force the spring has against the force the train's inertia
+    // asks of it, where the valve is off its seat.
+    if speed.spring_force_n.iter().any(|v| v.is_finite()) {
+        let sf = speed
+            .trains
+            .first()
+            .and_then(|t| t.metrics.get("spring_safety_factor").copied().flatten());
+        let lines = vec![
+            Line {
+                label: "spring force available (preload + rate × lift, + gas)".into(),
+                segments: per_revolution(ang, &speed.spring_force_n),
+                colour: colour::NOMINAL,
+                dashed: false,
+            },
+            Line {
+                label: "inertia force demanded, m_eff × deceleration".into(),
+                segments: per_revolution(ang, &speed.inertia_force_n),
+                colour: colour::MIN_MARGIN,
+                dashed: false,
+            },
+        ];
+        let what = "Spring force against inertia force (spring margin)";
+        let svg = charts::line_plot(&LinePlot {
+            title: titled(what),
+            x_desc: ANGLE.into(),
+            y_desc: "force reduced to the valve (N)".into(),
+            lines,
+            hmarks: vec![Mark {
+                at: 0.0,
+                label: String::new(),
+                colour: colour::MEDIAN,
+                dashed: true,
+            }],
+            x_range: xr,
+            size,
+            ..Default::default()
+        })?;
+        out.push(HistoryChart {
+            id: "spring_margin",
+            caption: format!(
+                "{what} of the rigid nominal train while the valve is open (seed 003, eq 10): the spring holds the train on \
+                 the cam where its force exceeds the inertia force; the smallest ratio over the decelerating part is the \
+                 kinematic spring safety factor{}.",
+                match sf {
+                    Some(v) => format!(", here {}", super::html::num_sig(Some(v), 3)),
+                    None => String::new(),
+                }
+            ),
+            label: what.into(),
+            svg,
         });
     }
-    // 6. Every monitored contact of one train.
-    if let Some(d) = trains.get(detail) {
-        let ang = d.table.col("cam_angle_deg").unwrap_or(&empty);
-        let lines: Vec<Line> = contacts
+    // Every monitored contact force of one train.
+    if let (Some(t), Some(st)) = (speed.trains.get(detail), styles.get(detail)) {
+        let mut names: Vec<String> = h.contacts.clone();
+        if let Some(spring) = h
+            .channels
             .iter()
-            .chain(["seat".to_string(), "valve_spring".to_string()].iter())
-            .filter_map(|c| d.table.col(&format!("{c}_force_n")).map(|v| (c, v)))
+            .map(|c| c.id.trim_end_matches("_force_n").to_string())
+            .find(|n| n.contains("spring"))
+        {
+            names.push(spring);
+        }
+        let lines: Vec<Line> = names
+            .iter()
+            .filter_map(|n| {
+                let c = h.channel(&format!("{n}_force_n"))?;
+                t.series.get(c).map(|v| (n, v))
+            })
             .enumerate()
-            .map(|(i, (c, v))| Line {
-                label: c.clone(),
+            .map(|(i, (n, v))| Line {
+                label: n.clone(),
                 segments: per_revolution(ang, v),
                 colour: if i == 0 {
-                    d.colour
+                    st.colour
                 } else {
                     colour::EXTRA[(i - 1) % colour::EXTRA.len()]
                 },
-                dashed: c == "valve_spring",
+                dashed: n.contains("spring"),
             })
             .collect();
+        let what = format!("Contact forces of {}", st.label);
+        let svg = charts::line_plot(&LinePlot {
+            title: titled(&what),
+            x_desc: ANGLE.into(),
+            y_desc: "force (N)".into(),
+            lines,
+            hmarks: vec![Mark {
+                at: 0.0,
+                label: String::new(),
+                colour: colour::LIMIT,
+                dashed: true,
+            }],
+            x_range: xr,
+            size,
+            ..Default::default()
+        })?;
         out.push(HistoryChart {
             id: "contact_forces",
-            title: format!("Contact forces of {} — {heading}", d.label),
-            svg: charts::line_plot(&LinePlot {
-                title: format!("Contact forces, {} — {heading}", d.label),
-                x_desc: ANGLE.into(),
-                y_desc: "force (N)".into(),
-                lines,
-                hmarks: vec![Mark {
-                    at: 0.0,
-                    label: String::new(),
-                    colour: colour::LIMIT,
-                    dashed: true,
-                }],
-                x_range: xr,
-                size,
-                ..Default::default()
-            })?,
+            caption: format!("{what}: every monitored contact and the valve spring (dashed)."),
+            label: what,
+            svg,
         });
     }
     Ok(out)
 }
 
-/// `valvetol trace`: records one train (`variant` None: nominal) at `camshaft_rpm` into
+/// The styles of the trains of `speed`, in order.
+pub fn styles(speed: &SpeedHistories) -> Vec<TrainStyle> {
+    speed
+        .trains
+        .iter()
+        .enumerate()
+        .map(|(k, t)| TrainStyle {
+            label: train_label(t),
+            colour: train_colour(k, t),
+        })
+        .collect()
+}
+
+/// `valvetol trace`: writes the train `t` recorded ([`histories::trace_one`]) into
 /// `dir/trace.csv`, `dir/trace.json` (what was traced and its metrics) and one SVG per
-/// history chart; returns the files written. `every` None: [`SAMPLES_PER_REVOLUTION`].
+/// history chart; returns the files written.
 ///
 /// # Errors
-/// An invalid speed or variant, or I/O errors.
+/// I/O errors.
 pub fn write_single_trace(
     study: &Study,
-    variant: Option<u64>,
-    camshaft_rpm: f64,
-    every: Option<usize>,
+    t: &histories::SingleTrace,
     dir: &Path,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let model = Model::new(study).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let every = match every {
-        Some(e) => e,
-        None => {
-            let p = crate::integrate::plan::plan_speed(
-                camshaft_rpm,
-                model.highest_frequency_hz(),
-                study.step,
-                &crate::integrate::plan::StepRule::default(),
-                study.profile_error_order,
-                study.revolutions,
-                study.settling_revolutions,
-                model.theta_start,
-            )
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-            every_for(p.steps_per_revolution)
-        }
-    };
-    let t = trace(study, &model, variant, camshaft_rpm, every).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     let mut files = Vec::new();
     let csv_path = dir.join("trace.csv");
-    write_atomic(&csv_path, &trace_csv(&t)?)?;
-    files.push(csv_path.clone());
-    let cam = cam_contact_name(&model).unwrap_or_default();
-    let contacts = contact_names(&model);
-    let valve = model.nominal.coordinates[model.nominal.valve].name.clone();
+    write_atomic(&csv_path, &t.csv)?;
+    files.push(csv_path);
+    let h = &t.histories;
+    let speed = h
+        .speeds
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("the trace recorded no speed"))?;
+    let train = speed
+        .trains
+        .first()
+        .ok_or_else(|| anyhow::anyhow!("the trace recorded no train"))?;
     let meta = serde_json::json!({
         "study_name": study.name,
         "study_file": study.file.display().to_string(),
         "seed": study.seed,
-        "variant": variant,
-        "camshaft_rpm": camshaft_rpm,
-        "engine_rpm": 2.0 * camshaft_rpm,
-        "record_every_steps": every,
-        "status": t.status.as_str(),
-        "valve_coordinate": valve,
-        "cam_contact": cam,
-        "contacts": contacts,
-        "metrics": metrics_map(&model, &t),
+        "variant": train.variant,
+        "camshaft_rpm": speed.camshaft_rpm,
+        "engine_rpm": 2.0 * speed.camshaft_rpm,
+        "record_every_steps": t.every,
+        "status": t.status,
+        "valve_coordinate": h.valve_coordinate,
+        "cam_contact": h.cam_contact,
+        "contacts": h.contacts,
+        "metrics": train.metrics,
     });
     let jp = dir.join("trace.json");
     write_atomic(&jp, &serde_json::to_vec_pretty(&meta)?)?;
     files.push(jp);
-    let table = TraceTable::load(&csv_path)?;
-    let label = match variant {
-        None => "nominal".to_string(),
-        Some(i) => format!("variant {i}"),
-    };
-    let trains = [Train {
-        label: label.clone(),
-        colour: if variant.is_none() {
-            colour::NOMINAL
-        } else {
-            colour::MIN_MARGIN
-        },
-        table: &table,
-    }];
-    let heading = format!("{label}, {} rpm camshaft", rpm_label(camshaft_rpm));
-    for c in history_charts(&trains, &valve, &cam, &contacts, 0, &heading)? {
+    let st = styles(speed);
+    for c in history_charts(h, speed, &st, 0)? {
         if c.id == "cam_contact_force" {
             continue; // one train: the contact-forces chart already holds it
         }

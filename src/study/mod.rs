@@ -267,6 +267,13 @@ pub struct Study {
     /// Engine speed the jump speed must stay above (`[study] overspeed_engine_rpm`): the
     /// summary gives the probability that a variant's jump speed is at or below it.
     pub overspeed_engine_rpm: Option<f64>,
+    /// Camshaft speeds whose time histories the run records (`[study]
+    /// history_camshaft_rpm` or `history_engine_rpm`, each one of the study's speeds);
+    /// None: the default choice of `crate::pipeline::histories::history_speeds`.
+    pub history_camshaft_rpm: Option<Vec<f64>>,
+    /// Variants in the P1–P99 band of the time histories (`[study]
+    /// history_band_variants`; 0: no band); None: the default.
+    pub history_band_variants: Option<usize>,
     /// Cam law.
     pub cam_law: CamLawChoice,
     /// Profile error harmonic number n (seed 000, eq 11).
@@ -1027,7 +1034,7 @@ fn read_two_column_table(
 }
 
 /// Keys of `[study]`.
-const STUDY_KEYS: [&str; 17] = [
+const STUDY_KEYS: [&str; 20] = [
     "name",
     "samples",
     "max_samples",
@@ -1045,6 +1052,9 @@ const STUDY_KEYS: [&str; 17] = [
     "description",
     "overspeed_engine_rpm",
     "sampling",
+    "history_camshaft_rpm",
+    "history_engine_rpm",
+    "history_band_variants",
 ];
 
 /// Sections every topology may hold besides its own.
@@ -1457,6 +1467,10 @@ struct StudyKeys {
     orders: usize,
     /// `overspeed_engine_rpm`.
     overspeed_engine_rpm: Option<f64>,
+    /// `history_camshaft_rpm` / `history_engine_rpm`, camshaft rpm.
+    history_camshaft_rpm: Option<Vec<f64>>,
+    /// `history_band_variants`.
+    history_band_variants: Option<usize>,
     /// `confidence`.
     confidence: f64,
 }
@@ -1700,6 +1714,18 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         }
         _ => None,
     };
+    let history_camshaft_rpm = read_history_speeds(ctx, study_t, speeds.as_deref());
+    let history_band_variants = ctx
+        .keep(get_integer(
+            ctx,
+            study_t,
+            "study",
+            "history_band_variants",
+            0,
+            4096,
+        ))
+        .flatten()
+        .map(|n| n as usize);
     let confidence = match ctx
         .keep(get_number(ctx, study_t, "study", "confidence"))
         .flatten()
@@ -1741,8 +1767,75 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         step,
         orders,
         overspeed_engine_rpm,
+        history_camshaft_rpm,
+        history_band_variants,
         confidence,
     }
+}
+
+/// `[study] history_camshaft_rpm` or `history_engine_rpm` (= 2 × camshaft): the speeds
+/// whose time histories the run records, each one of the study's `speeds` (camshaft rpm).
+fn read_history_speeds(
+    ctx: &Ctx,
+    study_t: &toml::Table,
+    speeds: Option<&[f64]>,
+) -> Option<Vec<f64>> {
+    let (key, factor, v) = match (
+        study_t.get("history_camshaft_rpm"),
+        study_t.get("history_engine_rpm"),
+    ) {
+        (None, None) => return None,
+        (Some(_), Some(_)) => {
+            ctx.push(ctx.err(
+                "study",
+                "history_engine_rpm",
+                "give either history_camshaft_rpm or history_engine_rpm, not both",
+            ));
+            return None;
+        }
+        (Some(v), None) => ("history_camshaft_rpm", 1.0, v),
+        (None, Some(v)) => ("history_engine_rpm", 0.5, v),
+    };
+    let items: Vec<&toml::Value> = match v {
+        toml::Value::Array(a) => a.iter().collect(),
+        o => vec![o],
+    };
+    let mut out = Vec::new();
+    for (i, x) in items.iter().enumerate() {
+        let Some(r) = value_as_f64(x).filter(|r| r.is_finite()) else {
+            ctx.push(ctx.err(
+                "study",
+                key,
+                format!(
+                    "entry {}: expected a speed in rpm, got {}",
+                    i + 1,
+                    type_name(x)
+                ),
+            ));
+            return None;
+        };
+        let cam = r * factor;
+        if let Some(list) = speeds {
+            if !list.iter().any(|s| (s - cam).abs() < 1e-9) {
+                let shown: Vec<String> = list.iter().map(|s| format!("{}", s / factor)).collect();
+                ctx.push(ctx.err(
+                    "study",
+                    key,
+                    format!(
+                        "entry {}: {r} rpm is not one of the study's speeds ({} rpm {}): histories are recorded at speeds the run integrates",
+                        i + 1,
+                        shown.join(", "),
+                        if factor == 1.0 { "camshaft" } else { "engine" }
+                    ),
+                ));
+                return None;
+            }
+        }
+        if !out.iter().any(|s: &f64| (s - cam).abs() < 1e-9) {
+            out.push(cam);
+        }
+    }
+    Some(out)
 }
 
 /// Reads and checks the `[cam]` section: the lift law, the profile-error order and the
@@ -2038,6 +2131,8 @@ impl Study {
             step,
             orders,
             overspeed_engine_rpm,
+            history_camshaft_rpm,
+            history_band_variants,
             confidence,
         } = read_study_keys(&ctx, study_t);
 
@@ -2090,6 +2185,8 @@ impl Study {
             orders,
             confidence,
             overspeed_engine_rpm,
+            history_camshaft_rpm,
+            history_band_variants,
             cam_law,
             profile_error_order,
             cam,

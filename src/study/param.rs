@@ -222,24 +222,84 @@ impl Param {
         }
     }
 
-    /// Human-readable description in the study's unit, e.g. `N(50, 0.5) g`.
+    /// Human-readable description in the study's unit, as a drawing gives it: a normal
+    /// truncated symmetrically about its mean (the form `{ nominal, tol, cp }`) reads
+    /// `45 ± 0.9 g (normal, Cp 1, truncated at ± tol)`; other forms give their own
+    /// parameters, each to six significant digits at most (`sd 0.133333`, not
+    /// `0.13333333333333333`).
     pub fn describe(&self, unit: &str) -> String {
+        let u = if unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {unit}")
+        };
+        let g = short_number;
+        if let Some((nominal, tol)) = self.drawn_limits() {
+            if let Distribution::Normal { sd, .. } = self.distribution {
+                return format!(
+                    "{} ± {}{u} (normal, Cp {}, truncated at ± tol)",
+                    g(nominal),
+                    g(tol),
+                    g(tol / (3.0 * sd))
+                );
+            }
+        }
         let base = match self.distribution {
-            Distribution::Fixed { value } => format!("{value} {unit}"),
-            Distribution::Normal { mean, sd } => format!("normal(mean {mean}, sd {sd}) {unit}"),
-            Distribution::Uniform { min, max } => format!("uniform({min} … {max}) {unit}"),
+            Distribution::Fixed { value } => format!("{}{u}", g(value)),
+            Distribution::Normal { mean, sd } => {
+                format!("mean {}, sd {}{u} (normal)", g(mean), g(sd))
+            }
+            Distribution::Uniform { min, max } => format!("{} … {}{u} (uniform)", g(min), g(max)),
             Distribution::Triangular { min, mode, max } => {
-                format!("triangular({min}, {mode}, {max}) {unit}")
+                format!("{} … {} … {}{u} (triangular)", g(min), g(mode), g(max))
             }
         };
         match (self.lower, self.upper) {
             (None, None) => base,
-            (l, u) => format!(
+            (l, h) => format!(
                 "{base}, truncated to [{}, {}]",
-                l.map_or("−∞".to_string(), |v| v.to_string()),
-                u.map_or("∞".to_string(), |v| v.to_string())
+                l.map_or("−∞".to_string(), g),
+                h.map_or("∞".to_string(), g)
             ),
         }
+    }
+
+    /// `(nominal, tol)` of a normal truncated symmetrically about its mean, as the
+    /// drawing form `nominal ± tol` writes it; None for any other form.
+    pub fn drawn_limits(&self) -> Option<(f64, f64)> {
+        let Distribution::Normal { mean, sd } = self.distribution else {
+            return None;
+        };
+        let (l, h) = (self.lower?, self.upper?);
+        let tol = (h - l) / 2.0;
+        let centred = ((mean - l) - (h - mean)).abs() <= 1e-9 * tol.abs().max(f64::MIN_POSITIVE);
+        (tol > 0.0 && sd > 0.0 && centred).then_some((mean, tol))
+    }
+}
+
+/// A number to six significant digits at most, trailing zeros dropped: `0.3`, `45`,
+/// `0.133333`, `1.5e-7`.
+pub fn short_number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let mag = x.abs().log10().floor();
+    if !(-4.0..15.0).contains(&mag) {
+        let s = format!("{x:.5e}");
+        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+        let m = if m.contains('.') {
+            m.trim_end_matches('0').trim_end_matches('.')
+        } else {
+            m
+        };
+        return format!("{m}e{e}");
+    }
+    let decimals = (5.0 - mag).max(0.0) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
     }
 }
 

@@ -207,7 +207,7 @@ pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
 }
 
 /// Non-numeric and `[study]` keys, for the reference: (section, key, type, default, meaning).
-pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 35] = [
+pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 38] = [
     ("study", "name", "string", "required", "study title shown in every output"),
     ("study", "description", "string", "none", "free text"),
     ("study", "topology", "string", "required", "`direct_acting`, `rocker_roller`, `pushrod`, `desmodromic` or `finger_follower`"),
@@ -225,6 +225,9 @@ pub const OTHER_KEYS: [(&str, &str, &str, &str, &str); 35] = [
     ("study", "confidence", "number", "0.95", "confidence of reported intervals and default of criteria"),
     ("study", "overspeed_engine_rpm", "number", "none", "engine speed within the study's speeds: the summary gives P(jump speed ≤ it) from each variant's jump speed across the speeds"),
     ("study", "sampling", "string", "random", "`random` (independent draws), `lhs` (Latin hypercube) or `sobol` (Owen-scrambled Sobol): how the variants' uniforms are placed"),
+    ("study", "history_camshaft_rpm", "number or array", "every speed when the study has at most 3, else the speeds with the smallest and the highest peak cam-contact force and the highest speed", "speeds (of the study's) whose time histories the run records for the report; or `history_engine_rpm`"),
+    ("study", "history_engine_rpm", "number or array", "—", "as history_camshaft_rpm, in engine rpm (= 2 × camshaft)"),
+    ("study", "history_band_variants", "integer", "64", "variants, evenly spread over the sample, whose P1–P99 band the time histories draw (0: no band)"),
     ("sensitivity", "method", "string", "none", "`sobol`: first-order and total Sobol indices from a pick-freeze design run beside the Monte-Carlo variants"),
     ("sensitivity", "base_samples", "integer", "256", "rows N of the design: (tolerances + 2) × N extra variants per speed"),
     ("cam", "law", "string", "required", "`cycloidal`, `polynomial_345` or `table`"),

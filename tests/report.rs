@@ -409,9 +409,9 @@ fn check_report(study: &Path, dir: &Path) {
         assert!(sp.samples > 100, "{ctx}: samples {}", sp.samples);
     }
     let (hist, n) = count("time-histories");
-    let per_speed = 5
-        + usize::from(!h.cam_contact.is_empty())
-        + usize::from(h.channels.iter().any(|c| c.id.contains("spring")));
+    // A desmodromic train has no valve spring, so no spring margin.
+    let has_spring = h.channels.iter().any(|c| c.id.contains("spring"));
+    let per_speed = 5 + usize::from(!h.cam_contact.is_empty()) + usize::from(has_spring);
     assert_eq!(
         n,
         per_speed * trace_speeds.len(),
@@ -426,6 +426,9 @@ fn check_report(study: &Path, dir: &Path) {
         "spring_margin",
         "contact_forces",
     ] {
+        if id == "spring_margin" && !has_spring {
+            continue;
+        }
         assert!(hist.contains(&format!("id=\"trace-{id}-")), "{ctx}: {id}");
     }
     let (spec, n) = count("spectrum");

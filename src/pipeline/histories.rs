@@ -117,8 +117,8 @@ pub struct SpeedHistories {
     /// valve is seated (seed 003, eq 10).
     #[serde(skip)]
     pub spring_force_n: Vec<f32>,
-    /// Inertia force of the train reduced to the valve, `m_eff·(−κ_v·ḧ)`, N; NaN where
-    /// the valve is seated.
+    /// Inertia force of the train reduced to the valve, `m_eff·(−κ_v·ḧ)`, N, where the
+    /// train decelerates (where it asks the spring to hold it on the cam); NaN elsewhere.
     #[serde(skip)]
     pub inertia_force_n: Vec<f32>,
     /// Band edges per channel: (P1, P99) over the band variants.
@@ -293,7 +293,7 @@ pub fn cam_contact_of(model: &crate::model::Model) -> Option<String> {
 
 /// The channels recorded for every train of `net`: valve lift, its deviation from the
 /// train's own kinematic lift, valve velocity and acceleration, every monitored contact's
-/// force and the valve spring's force.
+/// force, the seat's and the valve spring's force.
 pub fn channels(out: &RunOutput) -> Vec<Channel> {
     channel_list(&out.model)
 }
@@ -317,9 +317,14 @@ fn channel_list(model: &crate::model::Model) -> Vec<Channel> {
         let name = &net.elements[c.element].name;
         v.push(ch(format!("{name}_force_n"), format!("{name} force (N)")));
     }
-    if let Some(s) = net.find_role(Role::ValveSpring) {
-        let name = &net.elements[s].name;
-        v.push(ch(format!("{name}_force_n"), format!("{name} force (N)")));
+    for role in [Role::Seat, Role::ValveSpring] {
+        if let Some(s) = net.find_role(role) {
+            let name = &net.elements[s].name;
+            let id = format!("{name}_force_n");
+            if !v.iter().any(|c| c.id == id) {
+                v.push(ch(id, format!("{name} force (N)")));
+            }
+        }
     }
     v
 }
@@ -586,8 +591,10 @@ fn kinematic_reference(
         speed
             .kinematic_acceleration_m_s2
             .push(if open { kv * p.lift_accel } else { 0.0 } as f32);
+        // The inertia force asks for spring force only where the train decelerates.
         let (fs, fi) = match law.map(|l| l.at(p)).filter(|x| x.lift > 0.0) {
-            Some(x) => (x.spring_force as f32, x.inertia_force as f32),
+            Some(x) if x.inertia_force > 0.0 => (x.spring_force as f32, x.inertia_force as f32),
+            Some(x) => (x.spring_force as f32, f32::NAN),
             None => (f32::NAN, f32::NAN),
         };
         speed.spring_force_n.push(fs);

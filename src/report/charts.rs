@@ -357,11 +357,11 @@ pub fn line_plot(p: &LinePlot) -> anyhow::Result<String> {
                     continue;
                 }
                 let anno = chart
-                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.28).filled())))
+                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.4).filled())))
                     .map_err(err)?;
                 if first && !band.label.is_empty() {
                     anno.label(band.label.clone()).legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 4), (x + 20, y + 4)], c.mix(0.28).filled())
+                        Rectangle::new([(x, y - 4), (x + 20, y + 4)], c.mix(0.4).filled())
                     });
                     first = false;
                 }
@@ -630,8 +630,9 @@ pub fn probability_plot(
                 .filter(|v| *v > 0.0 && v.is_finite())
                 .fold(f64::INFINITY, f64::min);
             let floor = (smallest / 30.0).clamp(1e-15, 1e-2);
-            // Headroom for the legend: two decades above the highest whisker, at most 1.
-            let ymax = (top * 100.0).min(1.0).max(floor * 1e3);
+            // Headroom for the legend: a decade and a half above the highest whisker (above
+            // a probability of 1 too, where the axis carries no labels).
+            let ymax = (top * 30.0).max(floor * 1e3);
             let mut chart = builder
                 .build_cartesian_2d(x0..x1, (floor..ymax).log_scale())
                 .map_err(err)?;
@@ -641,7 +642,15 @@ pub fn probability_plot(
                 .y_desc("probability (-), log axis; 0 on the floor")
                 .x_labels(6)
                 .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .y_label_formatter(&|v| {
+                    if *v > 1.0 + 1e-9 {
+                        String::new()
+                    } else if *v >= 0.01 {
+                        tick(*v)
+                    } else {
+                        format!("{v:.0e}")
+                    }
+                })
                 .light_line_style(RGBColor(246, 246, 246))
                 .bold_line_style(RGBColor(215, 215, 215))
                 .label_style((FONT, 11))

@@ -1917,7 +1917,7 @@ impl Page<'_> {
                 };
                 let _ = writeln!(
                     b,
-                    "<tr><td><span class=\"swatch\" style=\"background:rgb({},{},{})\"></span>{}</td><td>{}</td><td>{}</td>{}{}{}{}{}</tr>",
+                    "<tr><td style=\"white-space:nowrap\"><span class=\"swatch\" style=\"background:rgb({},{},{})\"></span>{}</td><td>{}</td><td>{}</td>{}{}{}{}{}</tr>",
                     c.0,
                     c.1,
                     c.2,

@@ -34,21 +34,30 @@ pub struct TrainStyle {
     pub colour: RGBColor,
 }
 
-/// The short legend name of a train: `nominal`, `variant 131 (seating velocity)`.
+/// The legend name of a train: `nominal`, `variant 131, deciding “seating velocity”`.
 pub fn train_label(t: &TrainHistory) -> String {
     match t.variant {
         None => "nominal".into(),
         Some(i) => {
-            let why: Vec<String> = t
+            let decides: Vec<String> = t
                 .roles
                 .iter()
-                .map(|r| r.criterion.clone().unwrap_or_else(|| r.why.clone()))
+                .filter_map(|r| r.criterion.as_ref().map(|c| format!("“{c}”")))
                 .collect();
-            if why.is_empty() {
-                format!("variant {i}")
-            } else {
-                format!("variant {i} ({})", why.join(", "))
+            let other: Vec<&str> = t
+                .roles
+                .iter()
+                .filter(|r| r.criterion.is_none())
+                .map(|r| r.why.as_str())
+                .collect();
+            let mut s = format!("variant {i}");
+            if !decides.is_empty() {
+                s += &format!(", deciding {}", decides.join(", "));
             }
+            if !other.is_empty() {
+                s += &format!(" ({})", other.join(", "));
+            }
+            s
         }
     }
 }
@@ -303,7 +312,7 @@ pub fn history_charts(
                 dashed: false,
             },
             Line {
-                label: "inertia force demanded, m_eff × deceleration".into(),
+                label: "inertia force where the train decelerates, m_eff × deceleration".into(),
                 segments: per_revolution(ang, &speed.inertia_force_n),
                 colour: colour::MIN_MARGIN,
                 dashed: false,
@@ -342,15 +351,13 @@ pub fn history_charts(
     }
     // Every monitored contact force of one train.
     if let (Some(t), Some(st)) = (speed.trains.get(detail), styles.get(detail)) {
-        let mut names: Vec<String> = h.contacts.clone();
-        if let Some(spring) = h
+        // Every force channel but the valve's kinematic ones: the monitored contacts, the
+        // seat and the valve spring.
+        let names: Vec<String> = h
             .channels
             .iter()
-            .map(|c| c.id.trim_end_matches("_force_n").to_string())
-            .find(|n| n.contains("spring"))
-        {
-            names.push(spring);
-        }
+            .filter_map(|c| c.id.strip_suffix("_force_n").map(str::to_string))
+            .collect();
         let lines: Vec<Line> = names
             .iter()
             .filter_map(|n| {
@@ -387,7 +394,9 @@ pub fn history_charts(
         })?;
         out.push(HistoryChart {
             id: "contact_forces",
-            caption: format!("{what}: every monitored contact and the valve spring (dashed)."),
+            caption: format!(
+                "{what}: every monitored contact, the seat and the valve spring (dashed)."
+            ),
             label: what,
             svg,
         });

@@ -1,5 +1,6 @@
 //! Interruption at any moment: a run stopped by SIGINT, SIGTERM or SIGKILL at points
-//! spread over its phases — integration, the trace recording, the report rendering —
+//! spread over its phases — integration, the analysis and history recording, the writing
+//! of the outputs —
 //! resumes with `--resume` to the `variants.csv` of an uninterrupted run byte for byte,
 //! with every report and `traces/index.json` written; SIGINT and SIGTERM stop it with
 //! exit 130 / 143 and print the command that resumes it, also where the shell started it
@@ -22,7 +23,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// 48 variants at two speeds in chunks of 8: six chunks of a few tenths of a second each
-/// on two cores, then three histories per speed recorded and the reports rendered.
+/// on two cores, then the histories recorded at both speeds and the reports rendered.
 const SAMPLES: usize = 48;
 const CHUNK: usize = 8;
 
@@ -60,8 +61,8 @@ fn signal(child: &Child, name: &str) {
 }
 
 /// When, from its start, an uninterrupted run reached each phase: its first chunk, the
-/// start of the histories (`variants.csv` written), the start of the reports
-/// (`traces/index.json` written) and its end.
+/// start of the writing (`variants.csv` written, after the analysis and the histories),
+/// the start of the reports (`traces/index.json` written) and its end.
 #[derive(Debug)]
 struct Phases {
     first_chunk: f64,
@@ -140,18 +141,21 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
     }
 
     // Delays derived from the timed run so that each lands inside a phase: mid-way
-    // through the integration, just after the histories began, just after the reports
-    // began. Each phase is hit by a catchable and by an uncatchable signal.
+    // through the integration, in the analysis and the recording of the histories (which
+    // end where variants.csv appears), and spread over the writing of the outputs (from
+    // variants.csv to the end: a short window, so four stops are placed in it). Each phase
+    // is hit by a catchable and by an uncatchable signal.
     let mid_integration = 0.5 * (p.first_chunk + p.traces);
-    let in_traces = p.traces + 0.25 * (p.reports - p.traces);
-    let in_reports = p.reports + 0.3 * (p.end - p.reports);
+    let in_histories = p.traces - 0.15 * (p.traces - p.first_chunk);
+    let writing = |f: f64| p.traces + f * (p.end - p.traces);
     let cases = [
         (mid_integration, "INT"),
         (mid_integration, "KILL"),
-        (in_traces, "TERM"),
-        (in_traces, "KILL"),
-        (in_reports, "INT"),
-        (in_reports, "KILL"),
+        (in_histories, "TERM"),
+        (writing(0.2), "KILL"),
+        (writing(0.4), "INT"),
+        (writing(0.6), "TERM"),
+        (writing(0.8), "KILL"),
     ];
     let mut stopped_in_writing = 0;
     for (k, (delay, sig)) in cases.iter().enumerate() {
@@ -209,7 +213,7 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
         // And the folder is a valid run for `valvetol report`.
         finish(&["report".to_string(), out.display().to_string()]);
     }
-    // At least one stop landed while the outputs were written (the window): the
+    // At least one stop landed while the outputs were written (the window): four
     // delays were placed there from the timed run, so only a machine far slower in one
     // run than in the other could miss all four.
     assert!(

@@ -145,6 +145,11 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
     // end where variants.csv appears), and spread over the writing of the outputs (from
     // variants.csv to the end: a short window, so four stops are placed in it). Each phase
     // is hit by a catchable and by an uncatchable signal.
+    // The folder is written in its order: variants.csv, then traces/, then the rest.
+    assert!(
+        p.first_chunk <= p.traces && p.traces <= p.reports && p.reports <= p.end,
+        "phases out of order: {p:?}"
+    );
     let mid_integration = 0.5 * (p.first_chunk + p.traces);
     let in_histories = p.traces - 0.15 * (p.traces - p.first_chunk);
     let writing = |f: f64| p.traces + f * (p.end - p.traces);

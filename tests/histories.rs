@@ -294,6 +294,21 @@ fn the_report_renders_the_recorded_histories_without_integrating() {
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(page.contains("No time histories were recorded"));
     assert!(!out.join("traces").exists(), "the report recorded nothing");
+    // An older valvetol's trace index (a list of CSV files) renders the same way.
+    std::fs::create_dir_all(out.join("traces")).unwrap();
+    std::fs::write(
+        out.join("traces/index.json"),
+        r#"{"valve_coordinate": "valve", "cam_contact": "cam_contact", "contacts": [], "orders": 12, "traces": []}"#,
+    )
+    .unwrap();
+    let o = Command::new(exe())
+        .arg("report")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(page.contains("written by an older valvetol"));
 }
 
 #[test]

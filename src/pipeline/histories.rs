@@ -213,7 +213,8 @@ impl Histories {
         write_file(&index, &serde_json::to_vec_pretty(self)?)
     }
 
-    /// Reads what [`Histories::write`] wrote; `Ok(None)` when the folder holds none.
+    /// Reads what [`Histories::write`] wrote; `Ok(None)` when the folder holds none (or
+    /// only the trace CSVs of an older valvetol).
     ///
     /// # Errors
     /// A malformed index, or a data file that does not hold what the index lists.
@@ -225,8 +226,15 @@ impl Histories {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => anyhow::bail!("cannot read {}: {e}", ip.display()),
         };
-        let mut h: Histories =
+        let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", ip.display()))?;
+        // An older valvetol listed trace CSVs here, without a format: no histories of
+        // this kind (the report says so rather than refusing the run).
+        if value.get("format").is_none() && value.get("traces").is_some() {
+            return Ok(None);
+        }
+        let mut h: Histories =
+            serde_json::from_value(value).map_err(|e| anyhow::anyhow!("{}: {e}", ip.display()))?;
         if h.format != HISTORIES_FORMAT {
             anyhow::bail!(
                 "{}: format {} where this valvetol reads {HISTORIES_FORMAT}: rerun the study",

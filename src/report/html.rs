@@ -1872,7 +1872,7 @@ impl Page<'_> {
         let mut b = String::new();
         let mut n = 0;
         let Some(h) = f.histories.as_ref().filter(|h| !h.speeds.is_empty()) else {
-            b.push_str("<p class=\"warn\">No time histories were recorded in this folder (<code>traces/index.json</code> is missing). \
+            b.push_str("<p class=\"warn\">No time histories were recorded in this folder (<code>traces/index.json</code> is missing, or was written by an older valvetol). \
                         Re-run the study, or record one train with <code>valvetol trace STUDY --variant I --speed RPM --out DIR</code>.</p>\n");
             self.section("time-histories", "Time histories", 0, &b);
             return Ok(());

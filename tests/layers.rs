@@ -54,13 +54,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 13] = [
-    (
-        "report/traces.rs",
-        "crate::integrate::trace",
-        "the report records trace histories itself; they are to come from the run folder \
-         (src/report/** is being rewritten for the one summary type)",
-    ),
+const EXCEPTIONS: [(&str, &str, &str); 12] = [
     (
         "study/schema.rs",
         "crate::model::topology",

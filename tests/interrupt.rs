@@ -152,22 +152,38 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
     );
     let mid_integration = 0.5 * (p.first_chunk + p.traces);
     let in_histories = p.traces - 0.15 * (p.traces - p.first_chunk);
-    let writing = |f: f64| p.traces + f * (p.end - p.traces);
+    // The writing stops are timed from the moment this run's variants.csv appears, not
+    // from its start: the phases before it vary between runs by more than the whole
+    // writing window on a loaded machine, and a stop timed from the start then missed it.
+    let writing = |f: f64| -(f * (p.end - p.traces)) - 1e-9;
     let cases = [
         (mid_integration, "INT"),
         (mid_integration, "KILL"),
         (in_histories, "TERM"),
-        (writing(0.2), "KILL"),
-        (writing(0.4), "INT"),
-        (writing(0.6), "TERM"),
-        (writing(0.8), "KILL"),
+        (writing(0.0), "KILL"),
+        (writing(0.2), "INT"),
+        (writing(0.4), "TERM"),
+        (writing(0.6), "KILL"),
     ];
     let mut stopped_in_writing = 0;
     for (k, (delay, sig)) in cases.iter().enumerate() {
         let out = dir.join(format!("cut{k}"));
         let args = run_args(&study, &out, &[]);
         let mut child = spawn(&args);
-        std::thread::sleep(Duration::from_secs_f64(*delay));
+        let delay = if *delay >= 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(*delay));
+            *delay
+        } else {
+            // Negative: that long after variants.csv appears (or the run ends first).
+            let t0 = Instant::now();
+            while !out.join("variants.csv").exists() && child.try_wait().expect("wait").is_none() {
+                assert!(t0.elapsed() < Duration::from_secs(300), "the run hangs");
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            std::thread::sleep(Duration::from_secs_f64(-*delay));
+            t0.elapsed().as_secs_f64()
+        };
+        let delay = &delay;
         signal(&child, sig);
         let t = Instant::now();
         let status = child.wait().expect("wait");
@@ -197,11 +213,21 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
             // SIGKILL ends the process at once.
             _ => assert_eq!(status.code(), None, "{ctx}"),
         }
+        // summary.json is the run's last output, renamed into place after every other
+        // file: a stop after that rename (and before partial/ is cleared) leaves a
+        // complete folder, which is a finished run, not a half-written one.
+        if out.join("summary.json").exists() {
+            for f in FINISHED {
+                assert!(out.join(f).exists(), "{ctx}: summary.json but no {f}");
+            }
+            assert!(
+                std::fs::read(out.join("variants.csv")).unwrap() == reference,
+                "{ctx}: a folder with summary.json holds other results"
+            );
+            eprintln!("{ctx}: stopped after the last output was in place");
+            continue;
+        }
         // Stopped: never a folder that looks finished, and the chunks are kept.
-        assert!(
-            !out.join("summary.json").exists(),
-            "{ctx}: summary.json left"
-        );
         assert!(out.join("partial").is_dir(), "{ctx}: partial/ removed");
         if out.join("variants.csv").exists() {
             stopped_in_writing += 1;
@@ -219,8 +245,8 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
         finish(&["report".to_string(), out.display().to_string()]);
     }
     // At least one stop landed while the outputs were written (the window): four
-    // delays were placed there from the timed run, so only a machine far slower in one
-    // run than in the other could miss all four.
+    // stops were placed there, timed from variants.csv's appearance in their own run, so
+    // only a writing phase far shorter than the timed run's could let all four miss it.
     assert!(
         stopped_in_writing >= 1,
         "no stop landed in the writing phase; phases {p:?}"

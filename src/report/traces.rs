@@ -301,10 +301,12 @@ pub fn history_charts(
     // Spring margin: the force the spring has against the force the train's inertia
     // asks of it, where the valve is off its seat.
     if speed.spring_force_n.iter().any(|v| v.is_finite()) {
-        let sf = speed
-            .trains
-            .first()
-            .and_then(|t| t.metrics.get(metric::SPRING_SAFETY_FACTOR.named()).copied().flatten());
+        let sf = speed.trains.first().and_then(|t| {
+            t.metrics
+                .get(metric::SPRING_SAFETY_FACTOR.named())
+                .copied()
+                .flatten()
+        });
         let lines = vec![
             Line {
                 label: "spring force available (preload + rate × lift, + gas)".into(),

@@ -22,11 +22,15 @@
 
 const MAX_COORDINATES: u32 = 16u;
 const MAX_CHAMBERS: u32 = 4u;
+// Element forces kept for the friction laws' normal forces (gpu/layout.rs
+// SHADER_MAX_ELEMENTS; a network with friction or drive metrics has at most this many).
+const MAX_ELEMENTS: u32 = 64u;
 const NONE: u32 = 0xffffffffu;
 
 const LAW_SPRING: u32 = 0u;
 const LAW_GAS: u32 = 2u;
 const LAW_HYDRAULIC: u32 = 3u;
+const LAW_FRICTION: u32 = 4u;
 
 const POWER_ONE: u32 = 0u;
 const POWER_THREE_HALVES: u32 = 1u;
@@ -35,9 +39,16 @@ const POWER_TWO: u32 = 2u;
 const FLAG_HERTZ: u32 = 1u;
 const FLAG_SEAT: u32 = 2u;
 const FLAG_SPRING: u32 = 4u;
+// Friction and camshaft drive (seed 001; gpu/layout.rs FLAG_*): a friction element the
+// cam surface slides under; a contact whose force has a lever about the camshaft (its
+// lift coefficient in k7), with its lift projected by cos α; the lobe contact whose
+// [camshaft_drive] friction the torque counts.
+const FLAG_CAM_FRICTION: u32 = 8u;
+const FLAG_CAM_LEVER: u32 = 16u;
+const FLAG_LIFT_COS: u32 = 32u;
 
-// Same divergence bounds as the CPU reference.
-const DIVERGED_DEVIATION: f32 = 1.0;
+// Same divergence bounds as the CPU reference (the deviation's bound is per coordinate,
+// CoordParams::deviation_bound: a metre, or 1e5 rad for a rotation).
 const DIVERGED_RATE: f32 = 1.0e4;
 const DIVERGED_PRESSURE: f32 = 1.0e9;
 // cpu::BOUNCE_LIFT, m.
@@ -82,8 +93,8 @@ struct ElementShape {
     contact_slot: u32,
     flags: u32,
     chamber: u32,
-    pad1: u32,
-    pad2: u32,
+    source: u32,
+    axial: u32,
 }
 
 // Spring: k0 preload, k1 stiffness, k2 damping.
@@ -93,6 +104,9 @@ struct ElementShape {
 // Hydraulic: k0 plunger spring preload, k1 plunger area, k2 chamber volume V0, k3 bulk
 //          modulus, k4 supply pressure, k5 check-valve coefficient C_d·S·sqrt(2/ρ),
 //          k6 laminar-transition pressure, k7 leakage conductance.
+// Friction (seed 001): k0 normal force per newton of element `source`'s force, k1 μ_s,
+//          k2 μ_d, k3 static transition slip v_s, k4 cam base radius (FLAG_CAM_FRICTION),
+//          k5 b²/12 of the cam width. Contact with FLAG_CAM_LEVER: k7 lift coefficient.
 struct ElementParams {
     c0: f32,
     c1: f32,
@@ -115,6 +129,7 @@ struct ElementParams {
 struct CoordParams {
     inv_mass: f32,
     kappa: f32,
+    deviation_bound: f32,
 }
 
 struct LaneParams {
@@ -212,6 +227,31 @@ struct OrderAcc {
     s: f32,
 }
 
+// One lane's rotation and camshaft-drive block (gpu/layout.rs RotationAcc): the host
+// writes the first seven members, the shader the accumulators.
+struct RotationAcc {
+    enabled: u32,
+    tappet: u32,
+    valve: u32,
+    cam_contact: u32,
+    drive_friction: f32,
+    base_radius: f32,
+    roller_radius: f32,
+    started: f32,
+    tappet_start: f32,
+    valve_start: f32,
+    tappet_end: f32,
+    valve_end: f32,
+    torque_max: f32,
+    torque_min: f32,
+    torque_sum: f32,
+    torque_lo: f32,
+    cam_power_sum: f32,
+    cam_power_lo: f32,
+    power_sum: f32,
+    power_lo: f32,
+}
+
 @group(0) @binding(0) var<uniform> params: Params;
 @group(0) @binding(1) var<storage, read> shapes: array<ElementShape>;
 @group(0) @binding(2) var<storage, read> excitation: array<ExcitationPoint>;
@@ -222,6 +262,7 @@ struct OrderAcc {
 @group(0) @binding(7) var<storage, read_write> lane_acc: array<LaneAcc>;
 @group(0) @binding(8) var<storage, read_write> contact_acc: array<ContactAcc>;
 @group(0) @binding(9) var<storage, read_write> order_acc: array<OrderAcc>;
+@group(0) @binding(10) var<storage, read_write> rotation_acc: array<RotationAcc>;
 
 // Per-invocation working state.
 var<private> u: array<f32, MAX_COORDINATES>;   // deviation at the step start
@@ -235,6 +276,7 @@ var<private> su: array<f32, MAX_COORDINATES>;  // RK4 weighted sums
 var<private> sv: array<f32, MAX_COORDINATES>;
 var<private> inv_mass: array<f32, MAX_COORDINATES>;
 var<private> kappa: array<f32, MAX_COORDINATES>;
+var<private> deviation_bound: array<f32, MAX_COORDINATES>;
 // Chamber pressures of the hydraulic elements (Pa, gauge), a first-order state each:
 // at the step start, its compensation, stage input, stage rate, RK4 weighted sum.
 var<private> pr: array<f32, MAX_CHAMBERS>;
@@ -261,6 +303,13 @@ var<private> was_on_event: bool;
 // A contact marked beyond the step's stability limit (k6) carried force in `rhs`.
 var<private> unstable_contact: bool;
 var<private> window_fraction: f32;
+// Element forces of the latest `rhs` (friction normal forces), and the lane's rotation
+// block with the measured stage's torque and friction powers.
+var<private> ef: array<f32, MAX_ELEMENTS>;
+var<private> rot: RotationAcc;
+var<private> rot_torque: f32;
+var<private> rot_power: f32;
+var<private> rot_cam_power: f32;
 
 struct Cam {
     lift: f32,
@@ -475,6 +524,137 @@ fn force_hydraulic(p: ElementParams, d: f32, dd: f32, ch: u32) -> f32 {
     return p.k0 + p.k1 * max(pc, 0.0);
 }
 
+// ---- specialize-free section: friction and rotation (seed 001), the twin of
+// src/integrate/rotation.rs. Kept apart from the metric code above so each can change
+// alone.
+
+// model/friction.rs `coefficient_per_slip`: μ(x)/x of the regularised Coulomb law, finite
+// at x = 0.
+fn friction_per_slip(x: f32, mu_s: f32, mu_d: f32, v_s: f32) -> f32 {
+    let v_d = 2.0 * v_s;
+    if x <= v_s {
+        let y = x / v_s;
+        return mu_s * (3.0 - y * y) / (2.0 * v_s);
+    }
+    if x < v_d {
+        let t = (x - v_s) / (v_d - v_s);
+        return (mu_s + (mu_d - mu_s) * t * t * (3.0 - 2.0 * t)) / x;
+    }
+    return mu_d / x;
+}
+
+// rotation.rs `FrictionLanes::evaluate`: the force along the slip `dd` (+ the cam
+// surface's ω(r_b + h) under FLAG_CAM_FRICTION), pressed by element `source`'s force; the
+// slip across it is the axial coordinate's absolute speed, or for the cam contact the
+// spin's ρ·φ̇ whose moment −ρ·N·g·w goes to the spin coordinate here. With `measure`, the
+// dissipated power N·g·|S|² and the cam friction's moment F·(r_b + h) go to the drive.
+fn force_friction(p: ElementParams, source: u32, axial: u32, flags: u32, dd: f32, spin: u32,
+                  cam: Cam, measure: bool) -> f32 {
+    let n = p.k0 * abs(ef[source]);
+    var sl = dd;
+    var w = 0.0;
+    if axial != NONE {
+        w = vt[axial] + kappa[axial] * cam.rate;
+    }
+    let on_cam = (flags & FLAG_CAM_FRICTION) != 0u;
+    var rho = 0.0;
+    if on_cam {
+        sl += params.omega * (p.k4 + cam.lift);
+        let xc = cam.rate / params.omega;
+        rho = sqrt(xc * xc + p.k5);
+        w = rho * vt[spin];
+    }
+    let x2 = sl * sl + w * w;
+    let ng = n * friction_per_slip(sqrt(x2), p.k1, p.k2, p.k3);
+    if on_cam {
+        a[spin] -= rho * ng * w;
+    }
+    let f = ng * sl;
+    if measure {
+        let power = ng * x2;
+        rot_power += power;
+        if on_cam {
+            rot_cam_power += power;
+            rot_torque += f * (p.k4 + cam.lift);
+        }
+    }
+    return f;
+}
+
+// A cam contact's part of the drive torque (rotation.rs `cam_torque`): F·s_h·P(α)·h'.
+fn drive_lever_metrics(p: ElementParams, flags: u32, f: f32, cam: Cam) {
+    var lever = p.k7 * cam.rate / params.omega;
+    if (flags & FLAG_LIFT_COS) != 0u {
+        lever = p.k7 * cam.cos_p * cam.rate / params.omega;
+    }
+    rot_torque += f * lever;
+}
+
+// Kahan sum into (sum, lo) of a [`RotationAcc`]: t = x + (dx − lo), lo = (t − x) − (dx − lo).
+fn kahan(sum: ptr<function, f32>, lo: ptr<function, f32>, dx: f32) {
+    let y = dx - *lo;
+    let t = *sum + y;
+    *lo = (t - *sum) - y;
+    *sum = t;
+}
+
+// rotation.rs `RotationAccumulators::sample`, at the end of a measured `rhs` (the
+// step-start state): start angles at the first sample, torque extremes and sums.
+fn rotation_sample(cam: Cam) {
+    if rot.enabled == 0u {
+        return;
+    }
+    if rot.started == 0.0 && rot.tappet != NONE {
+        rot.tappet_start = u[rot.tappet] - u_lo[rot.tappet];
+        rot.valve_start = u[rot.valve] - u_lo[rot.valve];
+    }
+    rot.started = 1.0;
+    var t = rot_torque;
+    var cam_power = rot_cam_power;
+    if rot.tappet == NONE {
+        // [camshaft_drive]: μ·|F_n| at the lever (r_b + r_r + h)·cos α − r_r, power T_f·ω.
+        let lever = (rot.base_radius + rot.roller_radius + cam.lift) * cam.cos_p
+            - rot.roller_radius;
+        let tf = rot.drive_friction * abs(ef[rot.cam_contact]) * lever;
+        t += tf;
+        cam_power = tf * params.omega;
+    }
+    rot.torque_max = max(rot.torque_max, t);
+    rot.torque_min = min(rot.torque_min, t);
+    var sum = rot.torque_sum;
+    var lo = rot.torque_lo;
+    kahan(&sum, &lo, t);
+    rot.torque_sum = sum;
+    rot.torque_lo = lo;
+    sum = rot.cam_power_sum;
+    lo = rot.cam_power_lo;
+    kahan(&sum, &lo, cam_power);
+    rot.cam_power_sum = sum;
+    rot.cam_power_lo = lo;
+    sum = rot.power_sum;
+    lo = rot.power_lo;
+    kahan(&sum, &lo, rot_power);
+    rot.power_sum = sum;
+    rot.power_lo = lo;
+}
+
+// The measured stage's torque and powers start from zero.
+fn rotation_stage_start() {
+    rot_torque = 0.0;
+    rot_power = 0.0;
+    rot_cam_power = 0.0;
+}
+
+// The angles reached at the end of a dispatch (compensated: u − u_lo).
+fn rotation_chunk_end() {
+    if rot.enabled != 0u && rot.tappet != NONE {
+        rot.tappet_end = u[rot.tappet] - u_lo[rot.tappet];
+        rot.valve_end = u[rot.valve] - u_lo[rot.valve];
+    }
+}
+
+// ---- end of the friction and rotation section.
+
 // One-sided contact: elastic part plus damping faded in over the damping depth, never
 // pulling.
 fn force_contact(p: ElementParams, d: f32, dd: f32, power: u32, exponent: f32) -> f32 {
@@ -551,6 +731,9 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         a[j] = 0.0;
     }
     pattern = 0u;
+    if measure {
+        rotation_stage_start();
+    }
     let ne = params.elements;
     for (var e = 0u; e < ne; e++) {
         let s = shapes[e];
@@ -578,6 +761,8 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
             f = force_gas(p, cam);
         } else if s.law == LAW_HYDRAULIC {
             f = force_hydraulic(p, d, dd, s.chamber);
+        } else if s.law == LAW_FRICTION {
+            f = force_friction(p, s.source, s.axial, s.flags, dd, s.coord0, cam, measure);
         } else {
             f = force_contact(p, d, dd, s.power, s.exponent);
             pattern |= select(0u, 1u << (e % 32u), f > 0.0);
@@ -587,12 +772,19 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         a[s.coord1] -= pc1 * f;
         a[s.coord2] -= pc2 * f;
         a[s.coord3] -= pc3 * f;
+        ef[min(e, MAX_ELEMENTS - 1u)] = f;
         if measure {
             element_metrics(s.contact_slot, s.flags, f, d, on_event, cam);
             if s.law == LAW_HYDRAULIC {
                 chamber_metrics(s.chamber, f);
             }
+            if (s.flags & FLAG_CAM_LEVER) != 0u {
+                drive_lever_metrics(p, s.flags, f, cam);
+            }
         }
+    }
+    if measure {
+        rotation_sample(cam);
     }
     for (var j = 0u; j < nc; j++) {
         a[j] = a[j] * inv_mass[j] - kappa[j] * cam.accel;
@@ -688,6 +880,7 @@ fn load_coordinate(j: u32, at: u32) {
     let cp = coord_params[at];
     inv_mass[j] = cp.inv_mass;
     kappa[j] = cp.kappa;
+    deviation_bound[j] = cp.deviation_bound;
 }
 
 fn load_chamber(i: u32, at: u32) {
@@ -821,7 +1014,7 @@ fn update_coordinate(j: u32, h6: f32) -> bool {
         u[j] += du;
         v[j] += dv;
     }
-    return is_finite(u[j]) && is_finite(v[j]) && abs(u[j]) < DIVERGED_DEVIATION
+    return is_finite(u[j]) && is_finite(v[j]) && abs(u[j]) < deviation_bound[j]
         && abs(v[j]) < DIVERGED_RATE;
 }
 
@@ -851,6 +1044,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     lp = lane_params[lane];
+    rot = rotation_acc[lane];
     load_state();
     let spr = params.steps_per_rev;
     let settle = params.settle_steps;
@@ -949,5 +1143,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     acc.a_sq += a_sq_chunk;
     acc.step = step;
     lane_acc[lane] = acc;
+    rotation_chunk_end();
+    rotation_acc[lane] = rot;
     store_state();
 }

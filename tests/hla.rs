@@ -92,6 +92,7 @@ fn bench(load: f64) -> Network {
         valve: 0,
         valve_lash: 0.0,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     }
 }
 

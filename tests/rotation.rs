@@ -112,6 +112,7 @@ fn tappet(n_cam: f64, e: f64, brake: Option<(f64, f64)>) -> Network {
         valve: 0,
         valve_lash: 0.0,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     }
 }
 
@@ -268,6 +269,7 @@ fn rotation_does_not_feed_back_into_axial_motion() {
         valve: 0,
         valve_lash: 0.0,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     };
     let mut rotating = axial.clone();
     rotating
@@ -345,6 +347,7 @@ fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
         valve: 0,
         valve_lash: 0.0,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     };
     net.check().expect("well formed");
     let steps = 20_000;

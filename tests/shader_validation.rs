@@ -140,6 +140,11 @@ fn shader_constants_match_the_host() {
         format!("const LAW_GAS: u32 = {}u;", layout::LAW_GAS),
         format!("const LAW_HYDRAULIC: u32 = {}u;", layout::LAW_HYDRAULIC),
         format!("const LAW_SPRING: u32 = {}u;", layout::LAW_SPRING),
+        format!("const LAW_FRICTION: u32 = {}u;", layout::LAW_FRICTION),
+        format!(
+            "const MAX_ELEMENTS: u32 = {}u;",
+            layout::SHADER_MAX_ELEMENTS
+        ),
         format!("const POWER_ONE: u32 = {}u;", layout::POWER_ONE),
         format!(
             "const POWER_THREE_HALVES: u32 = {}u;",
@@ -149,6 +154,12 @@ fn shader_constants_match_the_host() {
         format!("const FLAG_HERTZ: u32 = {}u;", layout::FLAG_HERTZ),
         format!("const FLAG_SEAT: u32 = {}u;", layout::FLAG_SEAT),
         format!("const FLAG_SPRING: u32 = {}u;", layout::FLAG_SPRING),
+        format!(
+            "const FLAG_CAM_FRICTION: u32 = {}u;",
+            layout::FLAG_CAM_FRICTION
+        ),
+        format!("const FLAG_CAM_LEVER: u32 = {}u;", layout::FLAG_CAM_LEVER),
+        format!("const FLAG_LIFT_COS: u32 = {}u;", layout::FLAG_LIFT_COS),
         format!("@workgroup_size({})", layout::WORKGROUP_SIZE),
         format!(
             "const BOUNCE_LIFT: f32 = {}e-6;",

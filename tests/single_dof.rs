@@ -75,6 +75,7 @@ fn network(contact: Option<ContactLaw>) -> Network {
         valve: 0,
         valve_lash: 0.0,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     };
     net.elements.extend(holding);
     net

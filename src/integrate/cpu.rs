@@ -267,6 +267,15 @@ impl Block {
     }
 }
 
+/// Largest |deviation| of a coordinate before its lane counts as diverged: a metre for a
+/// translation; a rotation about its axis may turn freely (the GPU uses the same bound).
+pub fn deviation_bound(kind: crate::model::network::CoordinateKind) -> f64 {
+    match kind {
+        crate::model::network::CoordinateKind::Translation => DIVERGED_DEVIATION,
+        crate::model::network::CoordinateKind::Rotation => DIVERGED_ROTATION,
+    }
+}
+
 /// Cam state of every lane at one table point.
 #[derive(Clone, Copy)]
 struct CamLanes {
@@ -1353,8 +1362,8 @@ fn run_body(
     let mut orders_cs = vec![(0.0, 0.0); layout.orders];
     // Every lane's own cam lift at the previous sample (event-window crossings).
     let mut lift_prev = ZERO;
-    // Seed 001: rotation and camshaft-drive metrics, with a [rotation] section only.
-    let mut rotation_acc = crate::integrate::rotation::RotationAccumulators::new();
+    // Seed 001: rotation and camshaft-drive metrics ([rotation] or [camshaft_drive]).
+    let mut rotation_acc = crate::integrate::rotation::RotationAccumulators::for_lanes(&lane_nets);
     let rotation_lanes: Vec<&crate::integrate::rotation::FrictionLanes> = layout
         .rotation
         .iter()
@@ -1429,6 +1438,7 @@ fn run_body(
                         force: &force,
                         lift: &c0.lift,
                         rate: &c0.rate,
+                        cos_pressure: &c0.proj[1],
                         omega,
                     },
                 );

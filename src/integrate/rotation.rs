@@ -23,7 +23,7 @@
 
 use crate::metrics::MetricKind;
 use crate::model::friction::{coefficient_per_slip, ROTATING_DEG_PER_REV};
-use crate::model::network::{ElementLaw, Network};
+use crate::model::network::{ElementLaw, FollowerGeometry, Network, Projection};
 
 use super::cpu::LANES;
 type Lane = [f64; LANES];
@@ -177,24 +177,43 @@ impl FrictionLanes {
     }
 }
 
-/// Metrics per rotation block.
+/// Metrics per rotation block (a `[rotation]` section).
 pub const ROTATION_METRICS: usize = 10;
+/// Metrics of the camshaft drive alone (a `[camshaft_drive]` section without
+/// `[rotation]`): torque peak, minimum and mean, and the cam friction power.
+pub const DRIVE_METRICS: usize = 4;
+
+/// An element whose deflection holds the cam lift (a cam contact): its force's lever
+/// about the camshaft is `∂d/∂θ = s_h·P(α)·h'(θ)`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CamLever {
+    /// The element.
+    pub element: usize,
+    /// Its lift coefficient `s_h`.
+    pub lift_coefficient: f64,
+    /// Whether the lift is projected by `cos α` (else by 1).
+    pub cos_projection: bool,
+}
 
 /// Where the rotation metrics sit and what they read.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RotationSlots {
     /// First metric index (see [`RotationSlots::define`] for the order).
     pub first: usize,
-    /// Tappet and valve rotation coordinates.
-    pub tappet: usize,
+    /// Tappet rotation coordinate (`None`: the camshaft drive alone, [`DRIVE_METRICS`]).
+    pub tappet: Option<usize>,
     /// Valve rotation coordinate.
-    pub valve: usize,
-    /// Cam contact element and its lift coefficient.
+    pub valve: Option<usize>,
+    /// The lobe's contact: the one the lift table describes (its Hertz contact), whose
+    /// friction the drive torque counts.
     pub cam_contact: usize,
-    /// Lift coefficient of the cam contact.
-    pub lift_coefficient: f64,
-    /// Cam friction element.
-    pub cam_friction: usize,
+    /// Every element with a lift coefficient (a desmodromic train has two cams).
+    pub cams: Vec<CamLever>,
+    /// Cam friction element (`[rotation]`).
+    pub cam_friction: Option<usize>,
+    /// Roller radius of the follower (0 flat), m: the friction lever
+    /// `(r_b + r_r + h)·cos α − r_r` of the `[camshaft_drive]` friction.
+    pub roller_radius: f64,
     /// Every friction element.
     pub friction: Vec<usize>,
     /// Each friction element's first coordinate (the cam friction's: the tappet spin).
@@ -202,20 +221,63 @@ pub struct RotationSlots {
 }
 
 impl RotationSlots {
-    /// The rotation metric columns of `net`, appended through `def` from index `n`, or
-    /// `None` when `net` has no `tappet_rotation` / `valve_rotation` coordinates.
+    /// The rotation metric columns of `net`, appended through `def` from index `n`: the
+    /// [`ROTATION_METRICS`] of a `[rotation]` section (`tappet_rotation` /
+    /// `valve_rotation` coordinates), else the [`DRIVE_METRICS`] of a `[camshaft_drive]`
+    /// section, else `None` (a study with neither keeps its columns).
     pub fn define(
         net: &Network,
         n: usize,
         def: &mut dyn FnMut(String, &'static str, MetricKind, String),
     ) -> Option<RotationSlots> {
         let coord = |name: &str| net.coordinates.iter().position(|c| c.name == name);
-        let tappet = coord("tappet_rotation")?;
-        let valve = coord("valve_rotation")?;
-        let cam_friction = net.find_element("cam_friction")?;
-        let cam_contact = match net.elements[cam_friction].law {
-            ElementLaw::Friction(f) => f.normal_element,
-            _ => return None,
+        let rotation = match (
+            coord("tappet_rotation"),
+            coord("valve_rotation"),
+            net.find_element("cam_friction"),
+        ) {
+            (Some(t), Some(v), Some(f)) => match net.elements[f].law {
+                ElementLaw::Friction(law) => Some((t, v, f, law.normal_element)),
+                _ => None,
+            },
+            _ => None,
+        };
+        let cams: Vec<CamLever> = net
+            .elements
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.lift_coefficient != 0.0 && e.is_contact())
+            .map(|(element, e)| CamLever {
+                element,
+                lift_coefficient: e.lift_coefficient,
+                cos_projection: e.lift_projection == Projection::CosPressureAngle,
+            })
+            .collect();
+        let roller_radius = match net.follower {
+            FollowerGeometry::Flat => 0.0,
+            FollowerGeometry::Roller { radius } => radius,
+        };
+        let Some((tappet, valve, cam_friction, cam_contact)) = rotation else {
+            // The camshaft drive alone: the lobe's contact is the one with the Hertz
+            // geometry (the lift table's), else the first cam.
+            net.cam_drive?;
+            let cam_contact = net
+                .elements
+                .iter()
+                .position(|e| e.hertz.is_some() && e.lift_coefficient != 0.0)
+                .or_else(|| cams.first().map(|c| c.element))?;
+            define_drive(def);
+            return Some(RotationSlots {
+                first: n,
+                tappet: None,
+                valve: None,
+                cam_contact,
+                cams,
+                cam_friction: None,
+                roller_radius,
+                friction: Vec::new(),
+                spin: Vec::new(),
+            });
         };
         let friction: Vec<usize> = (0..net.elements.len())
             .filter(|&e| matches!(net.elements[e].law, ElementLaw::Friction(_)))
@@ -276,18 +338,60 @@ impl RotationSlots {
             MetricKind::Continuous,
             "mean power dissipated by all friction elements (cam, bore, stem tip, guide)".into(),
         );
-        let lift_coefficient = net.elements[cam_contact].lift_coefficient;
         Some(RotationSlots {
             first: n,
-            tappet,
-            valve,
+            tappet: Some(tappet),
+            valve: Some(valve),
             cam_contact,
-            lift_coefficient,
-            cam_friction,
+            cams,
+            cam_friction: Some(cam_friction),
+            roller_radius,
             friction,
             spin,
         })
     }
+
+    /// Metric columns this block writes.
+    pub fn len(&self) -> usize {
+        if self.tappet.is_some() {
+            ROTATION_METRICS
+        } else {
+            DRIVE_METRICS
+        }
+    }
+
+    /// Always false: a block has its columns (clippy's companion of `len`).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+}
+
+/// The [`DRIVE_METRICS`] columns of a `[camshaft_drive]` section.
+fn define_drive(def: &mut dyn FnMut(String, &'static str, MetricKind, String)) {
+    def(
+        "camshaft_torque_max_nm".into(),
+        "N·m",
+        MetricKind::Continuous,
+        "peak camshaft drive torque of this lobe: each cam contact's force × its lever ∂d/∂θ (flat follower: h'; roller: (r_b + r_r + h)·sin α) plus the cam friction's moment, sampled".into(),
+    );
+    def(
+        "camshaft_torque_min_nm".into(),
+        "N·m",
+        MetricKind::Continuous,
+        "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)".into(),
+    );
+    def(
+        "camshaft_torque_mean_nm".into(),
+        "N·m",
+        MetricKind::Continuous,
+        "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)".into(),
+    );
+    def(
+        "cam_friction_power_mean_w".into(),
+        "W",
+        MetricKind::Continuous,
+        "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft".into(),
+    );
 }
 
 /// Running rotation and drive-torque accumulators of one block.
@@ -299,6 +403,9 @@ pub struct RotationAccumulators {
     torque_sum: Lane,
     cam_power_sum: Lane,
     power_sum: Lane,
+    /// `[camshaft_drive]` friction coefficient and base radius per lane (0 without).
+    drive_mu: Lane,
+    drive_base_radius: Lane,
     samples: usize,
 }
 
@@ -316,8 +423,21 @@ pub struct RotationSample<'a> {
     pub lift: &'a Lane,
     /// Cam lift rate ḣ per lane, m/s.
     pub rate: &'a Lane,
+    /// cos α of the pressure angle per lane.
+    pub cos_pressure: &'a Lane,
     /// Camshaft speed, rad/s.
     pub omega: f64,
+}
+
+/// The friction lever of the `[camshaft_drive]` friction about the camshaft, m: the
+/// contact point's distance from the camshaft axis along the contact normal,
+/// `(r_b + r_r + h)·cos α − r_r` (an in-line roller of radius `r_r`; `r_b + h` for a flat
+/// follower, whose pressure angle is 0). The normal force's own lever is
+/// `(r_b + r_r + h)·sin α = h'·cos α` (`tan α = h'/(r_b + r_r + h)`, cam.rs
+/// `roller_pressure_angle`), the `∂d/∂θ` of [`CamLever`].
+#[inline(always)]
+pub fn drive_friction_lever(base_radius: f64, roller_radius: f64, lift: f64, cos_p: f64) -> f64 {
+    (base_radius + roller_radius + lift) * cos_p - roller_radius
 }
 
 impl RotationAccumulators {
@@ -331,7 +451,19 @@ impl RotationAccumulators {
             torque_sum: [0.0; LANES],
             cam_power_sum: [0.0; LANES],
             power_sum: [0.0; LANES],
+            drive_mu: [0.0; LANES],
+            drive_base_radius: [0.0; LANES],
             samples: 0,
+        }
+    }
+
+    /// Empty accumulators for the block of `nets` (their `[camshaft_drive]` friction).
+    pub fn for_lanes(nets: &[&Network; LANES]) -> RotationAccumulators {
+        let drive = |l: usize| nets[l].cam_drive;
+        RotationAccumulators {
+            drive_mu: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.friction_coefficient)),
+            drive_base_radius: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.base_radius)),
+            ..Self::new()
         }
     }
 
@@ -346,8 +478,10 @@ impl RotationAccumulators {
         s: &RotationSample,
     ) {
         if self.samples == 0 {
-            self.start_tappet = s.u[slots.tappet];
-            self.start_valve = s.u[slots.valve];
+            if let (Some(t), Some(v)) = (slots.tappet, slots.valve) {
+                self.start_tappet = s.u[t];
+                self.start_valve = s.u[v];
+            }
         }
         let mut power = [0.0; LANES];
         for (k, &e) in slots.friction.iter().enumerate() {
@@ -365,18 +499,30 @@ impl RotationAccumulators {
             let p = fr.power(&n, &sl, &w);
             for l in 0..LANES {
                 power[l] += p[l];
-                if e == slots.cam_friction {
+                if Some(e) == slots.cam_friction {
                     self.cam_power_sum[l] += p[l];
                 }
             }
         }
-        let ki = slots.friction.iter().position(|&e| e == slots.cam_friction);
+        let ki = slots.friction.iter().position(|&e| Some(e) == slots.cam_friction);
         let radius = ki.and_then(|k| friction[k].drive_radius);
         for l in 0..LANES {
-            let normal = s.force[slots.cam_contact][l];
-            let lever = slots.lift_coefficient * s.rate[l] / s.omega;
-            let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
-            let t = normal * lever + s.force[slots.cam_friction][l] * r;
+            let mut t = cam_torque(slots, s, l);
+            if let Some(cf) = slots.cam_friction {
+                let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
+                t += s.force[cf][l] * r;
+            } else {
+                // [camshaft_drive]: μ·F_n at the friction lever, the power T_f·ω.
+                let lever = drive_friction_lever(
+                    self.drive_base_radius[l],
+                    slots.roller_radius,
+                    s.lift[l],
+                    s.cos_pressure[l],
+                );
+                let tf = self.drive_mu[l] * s.force[slots.cam_contact][l].abs() * lever;
+                t += tf;
+                self.cam_power_sum[l] += tf * s.omega;
+            }
             self.torque_max[l] = self.torque_max[l].max(t);
             self.torque_min[l] = self.torque_min[l].min(t);
             self.torque_sum[l] += t;
@@ -385,9 +531,9 @@ impl RotationAccumulators {
         self.samples += 1;
     }
 
-    /// Writes lane `lane`'s [`ROTATION_METRICS`] metrics into `out` (from `slots.first`),
-    /// from the final angles `u` after `revolutions` measured revolutions at
-    /// `camshaft_rpm`.
+    /// Writes lane `lane`'s metrics ([`RotationSlots::len`]) into `out` (from
+    /// `slots.first`), from the final angles `u` after `revolutions` measured revolutions
+    /// at `camshaft_rpm`.
     pub fn finish(
         &self,
         slots: &RotationSlots,
@@ -398,9 +544,16 @@ impl RotationAccumulators {
         out: &mut [f64],
     ) {
         let i = slots.first;
-        let tappet = (u[slots.tappet][lane] - self.start_tappet[lane]).to_degrees() / revolutions;
-        let valve = (u[slots.valve][lane] - self.start_valve[lane]).to_degrees() / revolutions;
         let n = self.samples.max(1) as f64;
+        let (Some(tr), Some(vr)) = (slots.tappet, slots.valve) else {
+            out[i] = self.torque_max[lane];
+            out[i + 1] = self.torque_min[lane];
+            out[i + 2] = self.torque_sum[lane] / n;
+            out[i + 3] = self.cam_power_sum[lane] / n;
+            return;
+        };
+        let tappet = (u[tr][lane] - self.start_tappet[lane]).to_degrees() / revolutions;
+        let valve = (u[vr][lane] - self.start_valve[lane]).to_degrees() / revolutions;
         out[i] = tappet;
         out[i + 1] = valve;
         out[i + 2] = tappet / 360.0 * camshaft_rpm;
@@ -416,6 +569,25 @@ impl RotationAccumulators {
         out[i + 8] = self.cam_power_sum[lane] / n;
         out[i + 9] = self.power_sum[lane] / n;
     }
+}
+
+/// The cam contacts' part of the drive torque in lane `l`, N·m: `Σ F·s_h·P(α)·h'` with
+/// `h' = ḣ/ω` (the power balance `T·ω = Σ F·ḋ_cam`: each contact's force times the rate
+/// at which the cam alone closes it).
+#[inline(always)]
+fn cam_torque(slots: &RotationSlots, s: &RotationSample, l: usize) -> f64 {
+    let mut t = 0.0;
+    for (k, c) in slots.cams.iter().enumerate() {
+        let lever = if c.cos_projection {
+            c.lift_coefficient * s.cos_pressure[l] * s.rate[l] / s.omega
+        } else {
+            c.lift_coefficient * s.rate[l] / s.omega
+        };
+        let part = s.force[c.element][l] * lever;
+        // The first term alone, not 0 + it: the same bits as a single-cam sum.
+        t = if k == 0 { part } else { t + part };
+    }
+    t
 }
 
 impl Default for RotationAccumulators {

@@ -427,14 +427,52 @@ pub fn step_rate_hz(study: &crate::study::Study, cam: &super::cam::CamProfile) -
     fastest_rate(&net, normal_bound) / (2.0 * std::f64::consts::PI)
 }
 
-/// The backend a study runs on: its own choice, except that `auto` means the CPU for a
-/// study with `[rotation]` (the shader has no friction law; an explicit `gpu` is refused
-/// with a message naming the friction elements).
+/// The backend a study runs on: its own choice. The shader integrates the friction law
+/// and the rotation metrics from the same element table as the CPU
+/// (`shaders/integrate.wgsl`, section "friction and rotation"), so `auto` no longer
+/// forces the CPU for a `[rotation]` study.
 pub fn backend_choice(study: &crate::study::Study) -> crate::study::BackendChoice {
-    match study.backend {
-        crate::study::BackendChoice::Auto if study.components.contains_key("rotation") => {
-            crate::study::BackendChoice::Cpu
-        }
-        other => other,
+    study.backend
+}
+
+/// The friction of the camshaft drive torque at the cam contact (`[camshaft_drive]`, any
+/// topology): a Coulomb coefficient on the contact's normal force at the friction lever
+/// of the cam geometry ([`crate::integrate::rotation`] has the formulas).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CamDrive {
+    /// Friction coefficient at the cam contact (sliding for a flat follower, the
+    /// equivalent rolling and roller-bearing coefficient for a roller).
+    pub friction_coefficient: f64,
+    /// Cam base-circle radius r_b, m.
+    pub base_radius: f64,
+}
+
+/// The optional `[camshaft_drive]` section of every topology: the camshaft drive torque
+/// and the cam friction power reported per variant.
+pub fn drive_section() -> SectionSpec {
+    SectionSpec {
+        name: "camshaft_drive",
+        doc: "camshaft drive torque and friction power of the lobe (any topology with a cam contact): the contact force's moment about the camshaft plus the cam friction's",
+        optional: true,
+        params: vec![key(
+            "cam_friction",
+            "—",
+            1.0,
+            Rule::Range(0.0, 1.0),
+            0.0,
+            true,
+            "Coulomb friction coefficient at the cam contact, on the contact force; default 0 (the loss-free torque of the normal force alone), because a typical value depends on the follower: about 0.05–0.1 sliding on a flat follower (seed 001 §3.2, full film to boundary lubrication), an order of magnitude less rolling on a roller",
+        )],
     }
+}
+
+/// The `[camshaft_drive]` values of one variant.
+///
+/// # Errors
+/// When `[cam]` lacks its base radius (never for a parsed study).
+pub fn cam_drive(v: &Values) -> Result<CamDrive, MissingValue> {
+    Ok(CamDrive {
+        friction_coefficient: v.si("camshaft_drive", "cam_friction")?,
+        base_radius: v.si("cam", "base_radius_mm")?,
+    })
 }

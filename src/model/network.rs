@@ -337,6 +337,10 @@ pub struct Network {
     pub valve_lash: f64,
     /// Follower geometry at the cam.
     pub follower: FollowerGeometry,
+    /// The camshaft drive torque's friction at the cam (a `[camshaft_drive]` section;
+    /// [`super::friction::CamDrive`]), `None` without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cam_drive: Option<super::friction::CamDrive>,
 }
 
 impl Element {

@@ -21,6 +21,8 @@ pub const LAW_CONTACT: u32 = 1;
 pub const LAW_GAS: u32 = 2;
 /// Hydraulic lash adjuster: force from its chamber pressure, a state of its own.
 pub const LAW_HYDRAULIC: u32 = 3;
+/// Regularised Coulomb friction pressed by element `source`'s force (seed 001).
+pub const LAW_FRICTION: u32 = 4;
 /// Hertz exponent codes (`ElementShape::power`): exact fast paths, then `pow`.
 pub const POWER_ONE: u32 = 0;
 /// δ^1.5 as δ·sqrt(δ).
@@ -35,6 +37,15 @@ pub const FLAG_HERTZ: u32 = 1;
 pub const FLAG_SEAT: u32 = 2;
 /// The valve spring.
 pub const FLAG_SPRING: u32 = 4;
+/// A friction element the cam surface slides under (`cam_friction`).
+pub const FLAG_CAM_FRICTION: u32 = 8;
+/// A contact whose force has a lever about the camshaft (its lift coefficient in `k7`).
+pub const FLAG_CAM_LEVER: u32 = 16;
+/// With [`FLAG_CAM_LEVER`]: the lift is projected by cos α.
+pub const FLAG_LIFT_COS: u32 = 32;
+/// Element forces the shader keeps per invocation (`ef`, the friction normal forces): a
+/// network with friction or drive metrics has at most this many elements on the GPU.
+pub const SHADER_MAX_ELEMENTS: usize = 64;
 /// Size of the shader's per-invocation coordinate arrays.
 pub const SHADER_MAX_COORDINATES: usize = 16;
 // The shader must hold every network the model allows.
@@ -116,10 +127,11 @@ pub struct ElementShape {
     pub flags: u32,
     /// Index of its chamber-pressure state ([`LAW_HYDRAULIC`]), or [`NONE`].
     pub chamber: u32,
-    /// Padding.
-    pub pad1: u32,
-    /// Padding.
-    pub pad2: u32,
+    /// [`LAW_FRICTION`]: the element whose force is the normal force (0 otherwise).
+    pub source: u32,
+    /// [`LAW_FRICTION`]: the coordinate whose absolute speed is the cross slip, or
+    /// [`NONE`].
+    pub axial: u32,
 }
 
 /// The numbers of one element for one lane.
@@ -171,6 +183,9 @@ pub struct CoordParams {
     pub inv_mass: f32,
     /// Kinematic ratio κ.
     pub kappa: f32,
+    /// Largest |deviation| before the lane counts as diverged (cpu.rs: a metre, or
+    /// 1e5 rad for a rotation, which may turn freely about its axis).
+    pub deviation_bound: f32,
 }
 
 /// Per-lane numbers that are not per element.
@@ -383,6 +398,55 @@ pub struct OrderAcc {
     pub s: f32,
 }
 
+/// One lane's rotation and camshaft-drive block (seed 001): what the host sets (the
+/// first seven members) and what the shader accumulates over the measured steps
+/// (`shaders/integrate.wgsl`, section "friction and rotation"; the CPU twin is
+/// [`crate::integrate::rotation::RotationAccumulators`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Pod, Zeroable)]
+pub struct RotationAcc {
+    /// 1: the network has rotation or drive metrics.
+    pub enabled: u32,
+    /// Tappet rotation coordinate, or [`NONE`] (the drive alone).
+    pub tappet: u32,
+    /// Valve rotation coordinate, or [`NONE`].
+    pub valve: u32,
+    /// The lobe's contact element ([`crate::integrate::rotation::RotationSlots::cam_contact`]).
+    pub cam_contact: u32,
+    /// `[camshaft_drive]` friction coefficient (0 with `[rotation]`).
+    pub drive_friction: f32,
+    /// Cam base radius r_b, m.
+    pub base_radius: f32,
+    /// Roller radius r_r (0 flat), m.
+    pub roller_radius: f32,
+    /// 1 once the first measured sample was taken.
+    pub started: f32,
+    /// Tappet angle at the first measured sample, rad.
+    pub tappet_start: f32,
+    /// Valve angle at the first measured sample, rad.
+    pub valve_start: f32,
+    /// Tappet angle at the end of the latest dispatch, rad.
+    pub tappet_end: f32,
+    /// Valve angle at the end of the latest dispatch, rad.
+    pub valve_end: f32,
+    /// Peak drive torque, N·m.
+    pub torque_max: f32,
+    /// Smallest drive torque, N·m.
+    pub torque_min: f32,
+    /// Σ torque (compensated).
+    pub torque_sum: f32,
+    /// Its Kahan compensation.
+    pub torque_lo: f32,
+    /// Σ cam friction power.
+    pub cam_power_sum: f32,
+    /// Its Kahan compensation.
+    pub cam_power_lo: f32,
+    /// Σ friction power of every friction element.
+    pub power_sum: f32,
+    /// Its Kahan compensation.
+    pub power_lo: f32,
+}
+
 /// Name, size and `(member, offset)` list of a mirrored struct.
 pub type StructLayout = (&'static str, usize, Vec<(&'static str, usize)>);
 
@@ -433,8 +497,8 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             contact_slot,
             flags,
             chamber,
-            pad1,
-            pad2
+            source,
+            axial
         }),
         layout_of!(ElementParams {
             c0,
@@ -454,7 +518,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             k6,
             k7
         }),
-        layout_of!(CoordParams { inv_mass, kappa }),
+        layout_of!(CoordParams {
+            inv_mass,
+            kappa,
+            deviation_bound
+        }),
         layout_of!(LaneParams {
             ecc_sin,
             ecc_cos,
@@ -534,5 +602,27 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             pad1
         }),
         layout_of!(OrderAcc { c, s }),
+        layout_of!(RotationAcc {
+            enabled,
+            tappet,
+            valve,
+            cam_contact,
+            drive_friction,
+            base_radius,
+            roller_radius,
+            started,
+            tappet_start,
+            valve_start,
+            tappet_end,
+            valve_end,
+            torque_max,
+            torque_min,
+            torque_sum,
+            torque_lo,
+            cam_power_sum,
+            cam_power_lo,
+            power_sum,
+            power_lo
+        }),
     ]
 }

@@ -53,7 +53,7 @@ use crate::metrics::{MetricLayout, Status, CONTACT_METRICS};
 use crate::model::network::{ElementLaw, Network, Projection, Role, MAX_TERMS};
 use layout::{
     ContactAcc, CoordParams, CoordState, ElementParams, ElementShape, LaneAcc, LaneParams,
-    OrderAcc, Params,
+    OrderAcc, Params, RotationAcc,
 };
 
 /// The integrator shader, WGSL.
@@ -68,7 +68,7 @@ pub const MAX_CHUNK_STEPS: u32 = 2_000;
 /// Dispatches encoded per queue submission.
 const DISPATCHES_PER_SUBMIT: usize = 8;
 /// Storage buffers the shader binds.
-const STORAGE_BUFFERS: u32 = 9;
+const STORAGE_BUFFERS: u32 = 10;
 // The element table has four term slots per element (coord0..3, proj0..3, c0..3).
 const _: () = assert!(MAX_TERMS == 4);
 
@@ -501,7 +501,7 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     let write = wgpu::BufferBindingType::Storage { read_only: false };
     let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
     entries.extend((1..=5).map(|b| entry(b, read)));
-    entries.extend((6..=9).map(|b| entry(b, write)));
+    entries.extend((6..=10).map(|b| entry(b, write)));
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("integrate"),
         entries: &entries,
@@ -613,12 +613,16 @@ fn projection_code(p: Projection) -> u32 {
 
 fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError> {
     let nc = net.coordinates.len();
-    // Seed 001's friction elements ([rotation]) have no shader law yet.
-    if crate::model::friction::has_friction(net) {
-        return Err(GpuError::Unsupported(
-            "friction elements (the [rotation] section) are integrated by the cpu backend only"
-                .into(),
-        ));
+    // Friction normal forces and the drive torque read element forces the shader keeps
+    // in a fixed-size per-invocation array.
+    if (crate::model::friction::has_friction(net) || layout.rotation.is_some())
+        && net.elements.len() > layout::SHADER_MAX_ELEMENTS
+    {
+        return Err(GpuError::Unsupported(format!(
+            "{} elements with friction or camshaft-drive metrics; the shader keeps at most {} element forces",
+            net.elements.len(),
+            layout::SHADER_MAX_ELEMENTS
+        )));
     }
     if nc > layout::SHADER_MAX_COORDINATES {
         return Err(GpuError::Unsupported(format!(
@@ -664,8 +668,14 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 }
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
                 ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
-                // Refused above: no network with friction reaches this.
-                ElementLaw::Friction(_) => {}
+                ElementLaw::Friction(f) => {
+                    s.law = layout::LAW_FRICTION;
+                    s.source = f.normal_element as u32;
+                    s.axial = f.axial.map_or(layout::NONE, |a| a as u32);
+                    if f.cam_drive_radius.is_some() {
+                        s.flags |= layout::FLAG_CAM_FRICTION;
+                    }
+                }
                 ElementLaw::Contact(c) => {
                     s.law = layout::LAW_CONTACT;
                     let p = c.hertz_exponent;
@@ -693,11 +703,28 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             if layout.spring.is_some_and(|(h, _)| h == ei) {
                 s.flags |= layout::FLAG_SPRING;
             }
+            if let Some(c) = layout
+                .rotation
+                .as_ref()
+                .and_then(|r| r.cams.iter().find(|c| c.element == ei))
+            {
+                s.flags |= layout::FLAG_CAM_LEVER;
+                if c.cos_projection {
+                    s.flags |= layout::FLAG_LIFT_COS;
+                }
+            }
             s
         })
         .collect();
     let terms: Vec<usize> = net.elements.iter().map(|e| e.terms.len()).collect();
-    let code = specialize::NetworkCode::new(
+    // The forces a friction law or the drive torque reads back (`ef` in the shader).
+    let mut read_forces: Vec<usize> = shapes
+        .iter()
+        .filter(|s| s.law == layout::LAW_FRICTION)
+        .map(|s| s.source as usize)
+        .collect();
+    read_forces.extend(layout.rotation.as_ref().map(|r| r.cam_contact));
+    let mut code = specialize::NetworkCode::new(
         &shapes,
         &terms,
         nc,
@@ -705,6 +732,10 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         layout.contacts.len(),
         net.valve,
     );
+    code.rotation = layout.rotation.is_some();
+    for e in read_forces {
+        code.elements[e].store_force = true;
+    }
     Ok(Structure {
         shapes,
         nc,
@@ -746,8 +777,14 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
         ElementLaw::Gas(g) => {
             p.k0 = g.area as f32;
         }
-        // Refused by `structure` before any parameter is written.
-        ElementLaw::Friction(_) => {}
+        ElementLaw::Friction(f) => {
+            p.k0 = f.normal_ratio as f32;
+            p.k1 = f.static_coefficient as f32;
+            p.k2 = f.dynamic_coefficient as f32;
+            p.k3 = f.static_velocity as f32;
+            p.k4 = f.cam_drive_radius.unwrap_or(0.0) as f32;
+            p.k5 = (f.cam_width * f.cam_width / 12.0) as f32;
+        }
         ElementLaw::Spring(s) => {
             p.k0 = s.preload as f32;
             p.k1 = s.stiffness as f32;
@@ -774,6 +811,8 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
             } else {
                 0.0
             };
+            // The drive torque's lever ∂d/∂θ = s_h·P(α)·h' (FLAG_CAM_LEVER).
+            p.k7 = e.lift_coefficient as f32;
         }
     }
     p
@@ -849,6 +888,7 @@ pub fn run_speed_gpu(
                 * std::mem::size_of::<ContactAcc>()),
             sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
             sz(std::mem::size_of::<LaneAcc>()),
+            sz(std::mem::size_of::<RotationAcc>()),
         ];
         let mut at = 0;
         while at < ok.len() {
@@ -948,6 +988,7 @@ fn run_batch(
             cparams[j * n + lane] = CoordParams {
                 inv_mass: (1.0 / c.mass) as f32,
                 kappa: c.kinematic_ratio as f32,
+                deviation_bound: crate::integrate::cpu::deviation_bound(c.kind) as f32,
             };
             cstate[j * n + lane].u = v.initial_u.get(j).copied().unwrap_or(0.0) as f32;
             cstate[j * n + lane].v = (-c.kinematic_ratio * start_rate) as f32;
@@ -983,6 +1024,10 @@ fn run_batch(
         slot.p_min = f32::MAX;
     }
     let oacc = vec![OrderAcc::default(); orders.max(1) * n];
+    let racc: Vec<RotationAcc> = batch
+        .iter()
+        .map(|&vi| rotation_block(layout, &variants[vi].network))
+        .collect();
 
     let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
         faults::upload(ctx, label, contents, usage)
@@ -997,6 +1042,7 @@ fn run_batch(
     let b_lacc = init("lane_acc", bytemuck::cast_slice(&lacc), rw);
     let b_cacc = init("contact_acc", bytemuck::cast_slice(&cacc), rw);
     let b_oacc = init("order_acc", bytemuck::cast_slice(&oacc), rw);
+    let b_racc = init("rotation_acc", bytemuck::cast_slice(&racc), rw);
     fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
         wgpu::BindGroupEntry {
             binding,
@@ -1017,6 +1063,7 @@ fn run_batch(
             entry(7, &b_lacc),
             entry(8, &b_cacc),
             entry(9, &b_oacc),
+            entry(10, &b_racc),
         ],
     });
 
@@ -1026,6 +1073,7 @@ fn run_batch(
         (std::mem::size_of_val(lacc.as_slice())) as u64,
         (std::mem::size_of_val(cacc.as_slice())) as u64,
         (std::mem::size_of_val(oacc.as_slice())) as u64,
+        (std::mem::size_of_val(racc.as_slice())) as u64,
     ];
     let staging = dev.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
@@ -1053,7 +1101,10 @@ fn run_batch(
         done += k;
         if done == dispatches {
             let mut off = 0;
-            for (b, s) in [&b_lacc, &b_cacc, &b_oacc].into_iter().zip(sizes) {
+            for (b, s) in [&b_lacc, &b_cacc, &b_oacc, &b_racc]
+                .into_iter()
+                .zip(sizes)
+            {
                 enc.copy_buffer_to_buffer(b, 0, &staging, off, s);
                 off += s;
             }
@@ -1070,17 +1121,19 @@ fn run_batch(
     rx.recv()
         .map_err(|e| GpuError::Readback(e.to_string()))?
         .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let (lacc, cacc, oacc) = {
+    let (lacc, cacc, oacc, racc) = {
         let view = staging
             .get_mapped_range(..)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
         let bytes: &[u8] = &view;
         let (a, rest) = bytes.split_at(sizes[0] as usize);
-        let (b, c) = rest.split_at(sizes[1] as usize);
+        let (b, rest) = rest.split_at(sizes[1] as usize);
+        let (c, d) = rest.split_at(sizes[2] as usize);
         (
             bytemuck::pod_collect_to_vec::<u8, LaneAcc>(a),
             bytemuck::pod_collect_to_vec::<u8, ContactAcc>(b),
             bytemuck::pod_collect_to_vec::<u8, OrderAcc>(c),
+            bytemuck::pod_collect_to_vec::<u8, RotationAcc>(d),
         )
     };
     staging.unmap();
@@ -1115,21 +1168,92 @@ fn run_batch(
                     ),
                 }
             } else {
+                let mut metrics = finish(
+                    layout,
+                    &lacc[lane],
+                    &lparams[lane],
+                    &cacc,
+                    &oacc,
+                    (lane, n),
+                    (samples, measured_revolutions),
+                );
+                if let Some(slots) = &layout.rotation {
+                    rotation_finish(
+                        slots,
+                        &racc[lane],
+                        (samples, measured_revolutions),
+                        plan.camshaft_rpm,
+                        &mut metrics,
+                    );
+                }
                 VariantResult {
                     status: Status::Ok,
-                    metrics: finish(
-                        layout,
-                        &lacc[lane],
-                        &lparams[lane],
-                        &cacc,
-                        &oacc,
-                        (lane, n),
-                        (samples, measured_revolutions),
-                    ),
+                    metrics,
                 }
             }
         })
         .collect())
+}
+
+/// One lane's rotation block as the host sets it (disabled without rotation metrics).
+fn rotation_block(layout: &MetricLayout, net: &Network) -> RotationAcc {
+    let Some(slots) = &layout.rotation else {
+        return RotationAcc::default();
+    };
+    let coord = |c: Option<usize>| c.map_or(layout::NONE, |c| c as u32);
+    let drive = net.cam_drive;
+    RotationAcc {
+        enabled: 1,
+        tappet: coord(slots.tappet),
+        valve: coord(slots.valve),
+        cam_contact: slots.cam_contact as u32,
+        drive_friction: drive.map_or(0.0, |d| d.friction_coefficient) as f32,
+        base_radius: drive.map_or(0.0, |d| d.base_radius) as f32,
+        roller_radius: slots.roller_radius as f32,
+        torque_max: -f32::MAX,
+        torque_min: f32::MAX,
+        ..Default::default()
+    }
+}
+
+/// The rotation and drive metrics of one lane (rotation.rs `RotationAccumulators::finish`).
+fn rotation_finish(
+    slots: &crate::integrate::rotation::RotationSlots,
+    r: &RotationAcc,
+    (samples, revolutions): (f64, f64),
+    camshaft_rpm: f64,
+    out: &mut [f64],
+) {
+    let i = slots.first;
+    let mean = |sum: f32, lo: f32| (f64::from(sum) - f64::from(lo)) / samples;
+    let (torque, cam_power) = (
+        mean(r.torque_sum, r.torque_lo),
+        mean(r.cam_power_sum, r.cam_power_lo),
+    );
+    if slots.tappet.is_none() {
+        out[i] = f64::from(r.torque_max);
+        out[i + 1] = f64::from(r.torque_min);
+        out[i + 2] = torque;
+        out[i + 3] = cam_power;
+        return;
+    }
+    let turned = |end: f32, start: f32| (f64::from(end) - f64::from(start)).to_degrees() / revolutions;
+    let tappet = turned(r.tappet_end, r.tappet_start);
+    let valve = turned(r.valve_end, r.valve_start);
+    out[i] = tappet;
+    out[i + 1] = valve;
+    out[i + 2] = tappet / 360.0 * camshaft_rpm;
+    out[i + 3] = valve / 360.0 * camshaft_rpm;
+    out[i + 4] = if valve.abs() < crate::model::friction::ROTATING_DEG_PER_REV {
+        1.0
+    } else {
+        0.0
+    };
+    out[i + 5] = f64::from(r.torque_max);
+    out[i + 6] = f64::from(r.torque_min);
+    out[i + 7] = torque;
+    out[i + 8] = cam_power;
+    out[i + 9] = mean(r.power_sum, r.power_lo);
 }
 
 /// The final end of revolution and the metric vector of one lane (cpu.rs `finish`).

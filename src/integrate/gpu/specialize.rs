@@ -37,6 +37,13 @@ pub struct ElementCode {
     pub flags: u32,
     /// (coordinate, projection code) of each term, in term order.
     pub terms: Vec<(u32, u32)>,
+    /// [`layout::LAW_FRICTION`]: the normal force's element and the cross-slip
+    /// coordinate (or `NONE`).
+    pub source: u32,
+    /// Cross-slip coordinate of a friction element, or `NONE`.
+    pub axial: u32,
+    /// Whether a friction law or the drive torque reads this element's force back.
+    pub store_force: bool,
 }
 
 /// The structure of one network, everything the generated code fixes.
@@ -52,6 +59,8 @@ pub struct NetworkCode {
     pub valve: u32,
     /// Elements, in element order.
     pub elements: Vec<ElementCode>,
+    /// Whether the network has rotation or camshaft-drive metrics (`rotation_sample`).
+    pub rotation: bool,
 }
 
 impl NetworkCode {
@@ -82,6 +91,9 @@ impl NetworkCode {
                     contact_slot: s.contact_slot,
                     flags: s.flags,
                     terms: all[..n.min(all.len())].to_vec(),
+                    source: s.source,
+                    axial: s.axial,
+                    store_force: false,
                 }
             })
             .collect();
@@ -91,6 +103,7 @@ impl NetworkCode {
             contacts: contacts as u32,
             valve: valve as u32,
             elements,
+            rotation: false,
         }
     }
 }
@@ -250,6 +263,9 @@ fn rhs(net: &NetworkCode) -> String {
         let _ = writeln!(s, "    a[{j}] = 0.0;");
     }
     s.push_str("    pattern = 0u;\n");
+    if net.rotation {
+        s.push_str("    if measure {\n        rotation_stage_start();\n    }\n");
+    }
     for (e, el) in net.elements.iter().enumerate() {
         let _ = writeln!(s, "    {{");
         let _ = writeln!(
@@ -274,6 +290,13 @@ fn rhs(net: &NetworkCode) -> String {
             layout::LAW_SPRING => "force_spring(p, d, dd)".to_string(),
             layout::LAW_GAS => "force_gas(p, cam)".to_string(),
             layout::LAW_HYDRAULIC => format!("force_hydraulic(p, d, dd, {}u)", el.chamber),
+            layout::LAW_FRICTION => format!(
+                "force_friction(p, {}u, {:#x}u, {}u, dd, {}u, cam, measure)",
+                el.source,
+                el.axial,
+                el.flags,
+                el.terms.first().map_or(0, |t| t.0)
+            ),
             _ => format!(
                 "force_contact(p, d, dd, {}u, bitcast<f32>({:#010x}u))",
                 el.power,
@@ -283,7 +306,7 @@ fn rhs(net: &NetworkCode) -> String {
         let _ = writeln!(s, "        let f = {force};");
         if !matches!(
             el.law,
-            layout::LAW_SPRING | layout::LAW_GAS | layout::LAW_HYDRAULIC
+            layout::LAW_SPRING | layout::LAW_GAS | layout::LAW_HYDRAULIC | layout::LAW_FRICTION
         ) {
             let _ = writeln!(
                 s,
@@ -293,6 +316,16 @@ fn rhs(net: &NetworkCode) -> String {
         }
         for (t, &(c, _)) in el.terms.iter().enumerate() {
             let _ = writeln!(s, "        a[{c}] -= pc{t} * f;");
+        }
+        if el.store_force {
+            let _ = writeln!(s, "        ef[{e}] = f;");
+        }
+        if el.flags & layout::FLAG_CAM_LEVER != 0 {
+            let _ = writeln!(
+                s,
+                "        if measure {{\n            drive_lever_metrics(p, {}u, f, cam);\n        }}",
+                el.flags
+            );
         }
         if el.contact_slot != layout::NONE || el.flags != 0 {
             let _ = writeln!(
@@ -309,6 +342,9 @@ fn rhs(net: &NetworkCode) -> String {
             );
         }
         let _ = writeln!(s, "    }}");
+    }
+    if net.rotation {
+        s.push_str("    if measure {\n        rotation_sample(cam);\n    }\n");
     }
     for j in 0..net.coordinates {
         let _ = writeln!(
@@ -333,6 +369,9 @@ mod tests {
             contact_slot: layout::NONE,
             flags: layout::FLAG_SPRING,
             terms: vec![(coordinate, 0)],
+            source: 0,
+            axial: layout::NONE,
+            store_force: false,
         }
     }
 
@@ -344,6 +383,7 @@ mod tests {
             contacts: 1,
             valve: 1,
             elements: vec![spring_on(1)],
+            rotation: false,
         };
         let src = shader_for(&net);
         assert!(!src.contains("// specialize:begin"), "a block was left");

@@ -269,5 +269,6 @@ pub fn build(p: &Params) -> Network {
         valve,
         valve_lash: 0.0,
         follower: FollowerGeometry::Roller { radius: pad },
+        cam_drive: None,
     }
 }

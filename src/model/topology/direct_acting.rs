@@ -186,5 +186,6 @@ pub fn build(p: &Params) -> Network {
         valve,
         valve_lash: lash,
         follower: FollowerGeometry::Flat,
+        cam_drive: None,
     }
 }

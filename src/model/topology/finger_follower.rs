@@ -238,6 +238,7 @@ pub fn build(p: &Params) -> Network {
         follower: FollowerGeometry::Roller {
             radius: roller_radius,
         },
+        cam_drive: None,
     }
 }
 

@@ -70,13 +70,16 @@ impl Topology {
 
     /// Its component sections (the `[cam]`, `[gas]` and `[study]` keys are common).
     pub fn sections(self) -> Vec<SectionSpec> {
-        match self {
+        let mut sections = match self {
             Topology::DirectActing => direct_acting::sections(),
             Topology::RockerRoller => rocker_roller::sections(),
             Topology::Pushrod => pushrod::sections(),
             Topology::Desmodromic => desmodromic::sections(),
             Topology::FingerFollower => finger_follower::sections(),
-        }
+        };
+        // Seed 001: the camshaft drive torque, offered wherever a cam contact exists.
+        sections.push(super::friction::drive_section());
+        sections
     }
 
     /// Builds its network from one variant's values, with the `[gas]` force when the
@@ -101,6 +104,9 @@ impl Topology {
         };
         if v.has("gas") {
             parts::add_gas_force(&mut net, v)?;
+        }
+        if v.has("camshaft_drive") {
+            net.cam_drive = Some(super::friction::cam_drive(v)?);
         }
         Ok(net)
     }

@@ -247,5 +247,6 @@ pub fn build(p: &Params) -> Network {
         } else {
             FollowerGeometry::Flat
         },
+        cam_drive: None,
     }
 }

@@ -305,5 +305,6 @@ pub fn build(p: &Params) -> Network {
         follower: FollowerGeometry::Roller {
             radius: roller_radius,
         },
+        cam_drive: None,
     }
 }

@@ -294,17 +294,13 @@ fn gpu_matches_cpu_on_every_study() {
     for path in studies() {
         // Small samples; two revolutions, one of them settling, keep CI time low.
         let c = case(&path, 24, 2, 1);
-        if valvetol::model::friction::has_friction(&c.model.nominal) {
-            // The shader has no friction law: a [rotation] study runs on the CPU only.
-            eprintln!("  {}: friction elements, CPU only (skipped)", c.name);
-            continue;
-        }
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
             if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {
                 report_all(&c.model.layout, &cpu, &gpu);
             }
             check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+            check_rotation(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
         }
     }
     eprintln!(
@@ -318,6 +314,137 @@ fn gpu_matches_cpu_on_every_study() {
         "  flags compared: {}, differing within the threshold margins: {}",
         tally.flags, tally.borderline
     );
+}
+
+/// Drive torque extremes and mean, relative to the peak |torque|: the torque is a contact
+/// force times its lever, so it carries the peak forces' rounding (TOL_FORCE_MAX); the
+/// mean is a near-cancellation of the opening and closing flanks (the losses, a few % of
+/// the peak), so its rounding scales with the peak, not with the small mean.
+const TOL_TORQUE_OF_PEAK: f64 = 2e-3;
+/// Mean friction powers: sums over every measured step of N·μ·|S|² (the normal force
+/// carries the contact forces' rounding); 0.5 %.
+const TOL_FRICTION_POWER: f64 = 5e-3;
+/// Rotation per revolution (deg): the angle integrates the friction's slip rate over some
+/// 10⁴ steps; 1 % or 0.05°, whichever is larger (the f32 state carries the angle to
+/// ~1e-7 rad with its compensated sum, far below that).
+const TOL_ROTATION: f64 = 1e-2;
+const TOL_ROTATION_DEG: f64 = 0.05;
+
+/// The rotation and camshaft-drive metrics (`[rotation]` or `[camshaft_drive]`).
+fn check_rotation(
+    case: &str,
+    exc: &Excitation,
+    layout: &MetricLayout,
+    cpu: &[VariantResult],
+    gpu: &[VariantResult],
+    t: &mut Tally,
+) {
+    let Some(slots) = &layout.rotation else {
+        return;
+    };
+    let rpm = exc.plan.camshaft_rpm;
+    let i = slots.first;
+    let (torque, power) = if slots.tappet.is_some() {
+        (i + 5, vec![i + 8, i + 9])
+    } else {
+        (i, vec![i + 3])
+    };
+    for (vi, (c, g)) in cpu.iter().zip(gpu).enumerate() {
+        if c.status != Status::Ok {
+            continue;
+        }
+        let here = format!("{case} at {rpm} rpm, variant {vi}");
+        let m = |r: &VariantResult, k: usize| r.metrics[k];
+        let peak = m(c, torque).abs().max(m(c, torque + 1).abs()).max(1e-9);
+        for k in torque..torque + 3 {
+            let r = (m(g, k) - m(c, k)).abs() / peak;
+            t.see("drive torque (of peak)", r);
+            assert!(
+                r <= TOL_TORQUE_OF_PEAK,
+                "{here}: {} cpu {} gpu {}",
+                layout.metrics[k].name,
+                m(c, k),
+                m(g, k)
+            );
+        }
+        for &k in &power {
+            let r = rel(m(g, k), m(c, k), 1e-9);
+            t.see("friction power", r);
+            assert!(
+                r <= TOL_FRICTION_POWER || (m(g, k) - m(c, k)).abs() < 1e-9,
+                "{here}: {} cpu {} gpu {}",
+                layout.metrics[k].name,
+                m(c, k),
+                m(g, k)
+            );
+        }
+        if slots.tappet.is_some() {
+            for k in [i, i + 1] {
+                let (a, b) = (m(c, k), m(g, k));
+                t.see("rotation per revolution", rel(b, a, 1e-9));
+                assert!(
+                    (b - a).abs() <= (TOL_ROTATION * a.abs()).max(TOL_ROTATION_DEG),
+                    "{here}: {} cpu {a} gpu {b}",
+                    layout.metrics[k].name
+                );
+            }
+            assert_eq!(m(c, i + 4), m(g, i + 4), "{here}: valve_not_rotating");
+        }
+    }
+}
+
+/// Seed 001's rotation study (friction elements pressed by the cam and stem contacts,
+/// the tappet and valve rotations) at its lowest and highest speed, with the specialised
+/// and the generic shader: the rotation, drive-torque and friction-power metrics, and
+/// every other metric, within the tolerances of every study. The valve does turn (a
+/// shader that lost the friction would give 0° per revolution).
+#[test]
+fn gpu_matches_cpu_on_the_rotation_study() {
+    let Some(mut ctx) = context() else { return };
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed001_rotation.toml");
+    let mut c = case(&path, 8, 2, 1);
+    let n = c.excitations.len();
+    c.excitations = vec![c.excitations[0].clone(), c.excitations[n - 1].clone()];
+    let layout = &c.model.layout;
+    let mut tally = Tally::default();
+    for specialize in [true, false] {
+        ctx.options.specialize = specialize;
+        for exc in &c.excitations {
+            let (cpu, gpu) = run_both(&ctx, &c, exc);
+            report_all(layout, &cpu, &gpu);
+            check(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+            check_rotation(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+            let v = layout.index("valve_rotation_deg_per_rev").unwrap();
+            assert!(cpu[0].metrics[v].abs() > 0.5, "{}", cpu[0].metrics[v]);
+        }
+    }
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
+}
+
+/// The camshaft drive of a roller train (seed 000's rocker-roller study with a
+/// `[camshaft_drive]` section and a rolling friction coefficient): torque and friction
+/// power on both backends.
+#[test]
+fn gpu_matches_cpu_on_the_camshaft_drive_of_a_roller_train() {
+    let Some(ctx) = context() else { return };
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
+    let text = std::fs::read_to_string(&path).unwrap() + "\n[camshaft_drive]\ncam_friction = 0.005\n";
+    let study = Study::parse(&text, &path).unwrap();
+    let c = case_of(study, "seed000 with camshaft drive".into(), 8, 2, 1);
+    let layout = &c.model.layout;
+    let mut tally = Tally::default();
+    let exc = &c.excitations[0];
+    let (cpu, gpu) = run_both(&ctx, &c, exc);
+    report_all(layout, &cpu, &gpu);
+    check(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+    check_rotation(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+    let p = layout.index("cam_friction_power_mean_w").unwrap();
+    assert!(cpu[0].metrics[p] > 0.0, "{}", cpu[0].metrics[p]);
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
 }
 
 /// A tiny train on a hydraulic tappet (the `[lash_adjuster]` defaults: 22.6 N/µm oil

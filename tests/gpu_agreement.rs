@@ -430,7 +430,8 @@ fn gpu_matches_cpu_on_the_rotation_study() {
 fn gpu_matches_cpu_on_the_camshaft_drive_of_a_roller_train() {
     let Some(ctx) = context() else { return };
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
-    let text = std::fs::read_to_string(&path).unwrap() + "\n[camshaft_drive]\ncam_friction = 0.005\n";
+    let text =
+        std::fs::read_to_string(&path).unwrap() + "\n[camshaft_drive]\ncam_friction = 0.005\n";
     let study = Study::parse(&text, &path).unwrap();
     let c = case_of(study, "seed000 with camshaft drive".into(), 8, 2, 1);
     let layout = &c.model.layout;

@@ -434,3 +434,125 @@ fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
         "no offset, no rotation"
     );
 }
+
+/// Camshaft drive torque of a roller train (seed 000's rocker-roller study, the
+/// `[camshaft_drive]` section) against the quasi-static power balance. At 50 rpm camshaft
+/// the train's inertia and damping forces are negligible, so the torque is the rate at
+/// which the train stores elastic energy, `T = dV/dθ = Σ_e F_e·dδ_e/dθ`, with every
+/// element's force and deflection from the static equilibrium at each cam angle
+/// (`model::statics`, central differences over 0.05°) — for a rigid train
+/// `F_s·dL/dθ`, the valve-spring force times the valve lift's slope. This path never
+/// uses the lever `(r_b + r_r + h)·sin α = s_h·cos α·h'` the metric is computed with,
+/// so the pressure angle's projection and the roller geometry are what is tested. (The
+/// rigid-train form alone is 1.9 % off here: the Hertz contact and the rocker chain,
+/// seen at the valve through the 2.5 ratio, give some 5 N/µm against the 94 N/mm
+/// spring, and the chain's elastic energy is part of the balance.) The cam friction adds
+/// `μ·F_n·((r_b + r_r + h)·cos α − r_r)`, `F_n` the static cam-contact force; over a
+/// revolution the elastic part averages to 0, so the mean torque is the friction's
+/// alone and the friction power is that mean times ω.
+///
+/// Tolerances: peak and lowest torque to 0.5 %. Measured: both 0.23 % below the power
+/// balance at 50 rpm and 0.20 % at 25 rpm, so the inertia's share (the valve's
+/// 1.4 kg × 2.5·h''·ω², a few N against 1.6 kN) is 0.03 %; the rest is static: the
+/// energy balance also counts the pressure angle turning the contact's projected terms
+/// (`∂P(α)/∂θ·Σ c·u` with the chain's 0.2 mm static compression at the roller), which
+/// the model's deflection rate, and so the lever `s_h·P(α)·h'`, leave out (a second-order
+/// term, ±0.2 % out of phase with the torque on either flank); the sampled peaks differ
+/// by less than 1e-5. Mean torque and
+/// friction power to 1 % of the mean: the elastic part cancels over the revolution to
+/// the damping's hysteresis, and the mean is a 1 % share of the peak, so 1e-4 of the
+/// peak is 1 % of the mean.
+#[test]
+fn camshaft_drive_torque_of_a_roller_train_matches_the_power_balance() {
+    use valvetol::integrate;
+    use valvetol::model::statics::{equilibrium, CamState};
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
+    let mu = 0.01;
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("camshaft_rpm = 800", "camshaft_rpm = 50")
+        + &format!("\n[camshaft_drive]\ncam_friction = {mu}\n");
+    let mut study = valvetol::study::Study::parse(&text, &path).unwrap();
+    study.samples = 1;
+    study.revolutions = 2;
+    study.settling_revolutions = 1;
+    let model = valvetol::model::Model::new(&study).unwrap();
+    let plans = valvetol::runner::plans(&study, &model).unwrap();
+    let exc = model.excitation(&plans[0], study.profile_error_order);
+    let tol = study.tolerances();
+    let variants = integrate::prepare(&study, &model, &tol, 0..1);
+    let layout = &model.layout;
+    let r = integrate::run_speed_cpu(&variants, &exc, layout, &|_| {});
+    assert_eq!(r[0].status, Status::Ok);
+    let at = |name: &str| r[0].metrics[layout.index(name).expect(name)];
+
+    // The variant's own network (its tolerances are drawn); seed 000's cam: base radius
+    // 9 mm, roller 4 mm.
+    let net = &variants[0].network;
+    assert_eq!(net.follower, FollowerGeometry::Roller { radius: 4e-3 });
+    let (rb, rr) = (9e-3, 4e-3);
+    let cam = net.find_element("cam_contact").unwrap();
+    let n = 7200;
+    let dtheta = 2.0 * PI / n as f64;
+    let states: Vec<_> = (0..n)
+        .map(|i| {
+            let p = model.cam.evaluate(i as f64 * dtheta);
+            let a = (p.d1 / (rb + rr + p.lift)).atan();
+            let st = equilibrium(
+                net,
+                &CamState {
+                    lift: p.lift,
+                    cos_pressure: a.cos(),
+                    sin_pressure: a.sin(),
+                    gas_pressure: 0.0,
+                },
+            )
+            .expect("static equilibrium");
+            (p.lift, a.cos(), st)
+        })
+        .collect();
+    let (mut t_max, mut t_min, mut tf_sum) = (f64::NEG_INFINITY, f64::INFINITY, 0.0);
+    for i in 0..n {
+        let (lift, cos_a, st) = &states[i];
+        let (before, after) = (&states[(i + n - 1) % n].2, &states[(i + 1) % n].2);
+        let elastic: f64 = (0..net.elements.len())
+            .map(|e| st.forces[e] * (after.deflections[e] - before.deflections[e]) / (2.0 * dtheta))
+            .sum();
+        let friction = mu * st.forces[cam].abs() * ((rb + rr + lift) * cos_a - rr);
+        let t = elastic + friction;
+        t_max = t_max.max(t);
+        t_min = t_min.min(t);
+        tf_sum += friction;
+    }
+    let tf_mean = tf_sum / n as f64;
+    eprintln!(
+        "power balance: T max {t_max:.5} min {t_min:.5} mean {tf_mean:.6} N·m; metrics: {:.5} {:.5} {:.6}, power {:.6} W",
+        at("camshaft_torque_max_nm"),
+        at("camshaft_torque_min_nm"),
+        at("camshaft_torque_mean_nm"),
+        at("cam_friction_power_mean_w")
+    );
+    for (name, want) in [
+        ("camshaft_torque_max_nm", t_max),
+        ("camshaft_torque_min_nm", t_min),
+    ] {
+        let got = at(name);
+        assert!(
+            ((got - want) / want).abs() < 5e-3,
+            "{name}: {got} N·m, quasi-static power balance {want} N·m"
+        );
+    }
+    let mean = at("camshaft_torque_mean_nm");
+    assert!(
+        ((mean - tf_mean) / tf_mean).abs() < 1e-2,
+        "mean torque {mean} N·m, the friction's {tf_mean} N·m"
+    );
+    let omega = exc.plan.omega;
+    let p = at("cam_friction_power_mean_w");
+    assert!(
+        ((p - tf_mean * omega) / (tf_mean * omega)).abs() < 1e-2,
+        "friction power {p} W, closed form {} W",
+        tf_mean * omega
+    );
+}

@@ -183,8 +183,8 @@ pub const ROTATION_METRICS: usize = 10;
 /// `[rotation]`): torque peak, minimum and mean, and the cam friction power.
 pub const DRIVE_METRICS: usize = 4;
 
-/// An element whose deflection holds the cam lift (a cam contact): its force's lever
-/// about the camshaft is `∂d/∂θ = s_h·P(α)·h'(θ)`.
+/// An element whose deflection holds the cam lift (a cam contact, or a spring standing
+/// for one): its force's lever about the camshaft is `∂d/∂θ = s_h·P(α)·h'(θ)`.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct CamLever {
     /// The element.
@@ -246,7 +246,10 @@ impl RotationSlots {
             .elements
             .iter()
             .enumerate()
-            .filter(|(_, e)| e.lift_coefficient != 0.0 && e.is_contact())
+            .filter(|(_, e)| {
+                e.lift_coefficient != 0.0
+                    && matches!(e.law, ElementLaw::Contact(_) | ElementLaw::Spring(_))
+            })
             .map(|(element, e)| CamLever {
                 element,
                 lift_coefficient: e.lift_coefficient,
@@ -390,7 +393,8 @@ fn define_drive(def: &mut dyn FnMut(String, &'static str, MetricKind, String)) {
         "cam_friction_power_mean_w".into(),
         "W",
         MetricKind::Continuous,
-        "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft".into(),
+        "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft"
+            .into(),
     );
 }
 
@@ -504,7 +508,10 @@ impl RotationAccumulators {
                 }
             }
         }
-        let ki = slots.friction.iter().position(|&e| Some(e) == slots.cam_friction);
+        let ki = slots
+            .friction
+            .iter()
+            .position(|&e| Some(e) == slots.cam_friction);
         let radius = ki.and_then(|k| friction[k].drive_radius);
         for l in 0..LANES {
             let mut t = cam_torque(slots, s, l);

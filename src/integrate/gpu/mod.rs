@@ -789,6 +789,8 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
             p.k0 = s.preload as f32;
             p.k1 = s.stiffness as f32;
             p.k2 = s.damping as f32;
+            // The drive torque's lever ∂d/∂θ = s_h·P(α)·h' (FLAG_CAM_LEVER).
+            p.k7 = e.lift_coefficient as f32;
         }
         ElementLaw::Contact(c) => {
             p.k0 = c.linear as f32;
@@ -1101,10 +1103,7 @@ fn run_batch(
         done += k;
         if done == dispatches {
             let mut off = 0;
-            for (b, s) in [&b_lacc, &b_cacc, &b_oacc, &b_racc]
-                .into_iter()
-                .zip(sizes)
-            {
+            for (b, s) in [&b_lacc, &b_cacc, &b_oacc, &b_racc].into_iter().zip(sizes) {
                 enc.copy_buffer_to_buffer(b, 0, &staging, off, s);
                 off += s;
             }
@@ -1237,7 +1236,8 @@ fn rotation_finish(
         out[i + 3] = cam_power;
         return;
     }
-    let turned = |end: f32, start: f32| (f64::from(end) - f64::from(start)).to_degrees() / revolutions;
+    let turned =
+        |end: f32, start: f32| (f64::from(end) - f64::from(start)).to_degrees() / revolutions;
     let tappet = turned(r.tappet_end, r.tappet_start);
     let valve = turned(r.valve_end, r.valve_start);
     out[i] = tappet;

@@ -8,6 +8,8 @@
 //! (`tappet_rotation`, `valve_rotation`) and four friction elements (`cam_friction`,
 //! `bore_friction`, `tip_friction`, `guide_friction`), after every other coordinate and
 //! element, so a study without the section builds exactly the network it built before.
+//! [`drive_section`] is the optional `[camshaft_drive]` section of every topology, its
+//! values a network's [`CamDrive`] (the camshaft drive torque's cam friction).
 //!
 //! A friction element's "deflection rate" is a slip speed along the direction its force
 //! turns a coordinate: `s = Σ c_m·q̇_m + ω·(r_b + h)·[cam drive]` (the lever arm `c_m`, in

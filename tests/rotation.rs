@@ -453,12 +453,13 @@ fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
 ///
 /// Tolerances: peak and lowest torque to 0.5 %. Measured: both 0.23 % below the power
 /// balance at 50 rpm and 0.20 % at 25 rpm, so the inertia's share (the valve's
-/// 1.4 kg × 2.5·h''·ω², a few N against 1.6 kN) is 0.03 %; the rest is static: the
-/// energy balance also counts the pressure angle turning the contact's projected terms
-/// (`∂P(α)/∂θ·Σ c·u` with the chain's 0.2 mm static compression at the roller), which
-/// the model's deflection rate, and so the lever `s_h·P(α)·h'`, leave out (a second-order
-/// term, ±0.2 % out of phase with the torque on either flank); the sampled peaks differ
-/// by less than 1e-5. Mean torque and
+/// 1.4 kg × 2.5·h''·ω², a few N against 1.6 kN) is 0.03 %; the rest is static. The
+/// balance equals `Σ F_e·∂δ_e/∂θ` at fixed absolute coordinates (checked numerically
+/// to 1e-6 while writing this test), and that differs from the lever form
+/// `s_h·P(α)·h'` only by the cam contact's `∂P(α)/∂θ` terms — the pressure angle turning
+/// the contact's projected coordinate terms — which the model's deflection rate, and so
+/// the lever, leave out (±0.2 %, out of phase with the torque on either flank); the
+/// sampled peaks differ by less than 1e-5. Mean torque and
 /// friction power to 1 % of the mean: the elastic part cancels over the revolution to
 /// the damping's hysteresis, and the mean is a 1 % share of the peak, so 1e-4 of the
 /// peak is 1 % of the mean.

@@ -353,20 +353,6 @@ impl RotationSlots {
             spin,
         })
     }
-
-    /// Metric columns this block writes.
-    pub fn len(&self) -> usize {
-        if self.tappet.is_some() {
-            ROTATION_METRICS
-        } else {
-            DRIVE_METRICS
-        }
-    }
-
-    /// Always false: a block has its columns (clippy's companion of `len`).
-    pub fn is_empty(&self) -> bool {
-        false
-    }
 }
 
 /// The [`DRIVE_METRICS`] columns of a `[camshaft_drive]` section.
@@ -538,7 +524,7 @@ impl RotationAccumulators {
         self.samples += 1;
     }
 
-    /// Writes lane `lane`'s metrics ([`RotationSlots::len`]) into `out` (from
+    /// Writes lane `lane`'s metrics ([`ROTATION_METRICS`] or [`DRIVE_METRICS`]) into `out` (from
     /// `slots.first`), from the final angles `u` after `revolutions` measured revolutions
     /// at `camshaft_rpm`.
     pub fn finish(

@@ -23,6 +23,11 @@
 //! - a hydraulic lash adjuster's chamber pressure is a first-order state of its own,
 //!   integrated in the same RK4 stages and compensated the same way; its state slots
 //!   follow the coordinates' in the `coord_state` buffer, so no binding is added;
+//! - seed 001's friction elements are a law of the element table like any other (the
+//!   normal force read back from an earlier element's force), and the rotation and
+//!   camshaft-drive metrics accumulate in a per-lane block of their own
+//!   ([`layout::RotationAcc`], binding 10), in a section of the shader apart from the
+//!   other metrics; neither adds a loop, so the loop budget per step is unchanged;
 //! - batches are sized to the adapter's storage-binding and workgroup limits; each batch
 //!   is integrated by many short dispatches, the state kept in storage buffers between
 //!   them, because lavapipe silently ends an invocation's loops after 65 535 iterations in

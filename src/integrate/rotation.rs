@@ -4,7 +4,9 @@
 //! lanes; [`FrictionLanes::evaluate`] evaluates the law of
 //! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
 //! [`RotationSlots::define`] lists the metric columns of a network that has a
-//! `[rotation]` section (none otherwise, so a study without it keeps its columns);
+//! `[rotation]` section, or only the drive torque's ([`DRIVE_METRICS`], the lever of every
+//! topology's cam contacts and [`drive_friction_lever`]) for a `[camshaft_drive]` section
+//! (none otherwise, so a study with neither keeps its columns);
 //! [`RotationAccumulators`] reduces the measured revolutions to them:
 //!
 //! - rotation of the tappet and the valve per camshaft revolution (deg, signed: positive

@@ -484,6 +484,26 @@ fn camshaft_drive_torque_of_a_roller_train_matches_the_power_balance() {
     let tol = study.tolerances();
     let variants = integrate::prepare(&study, &model, &tol, 0..1);
     let layout = &model.layout;
+    // The drive alone lays out its four columns together, in this order, and none of
+    // the [rotation] section's.
+    let first = layout
+        .index("camshaft_torque_max_nm")
+        .expect("drive torque column");
+    let names: Vec<&str> = layout.metrics[first..first + 4]
+        .iter()
+        .map(|m| m.name.as_str())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "camshaft_torque_max_nm",
+            "camshaft_torque_min_nm",
+            "camshaft_torque_mean_nm",
+            "cam_friction_power_mean_w"
+        ]
+    );
+    assert_eq!(layout.index("friction_power_mean_w"), None);
+    assert_eq!(layout.index("valve_rotation_deg_per_rev"), None);
     let r = integrate::run_speed_cpu(&variants, &exc, layout, &|_| {});
     assert_eq!(r[0].status, Status::Ok);
     let at = |name: &str| r[0].metrics[layout.index(name).expect(name)];

@@ -19,8 +19,8 @@
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam, SUBSTEPS};
 use crate::metrics::{
-    crossing_fraction, open_share, peak_between, MetricLayout, Status, CONTACT_METRICS,
-    VALVE_METRICS,
+    crossing_fraction, open_share, peak_between, ContactRecord, HydraulicRecord, MetricLayout,
+    OrderRecord, Reduced, RotationRecord, SeatRecord, Status, ValveRecord,
 };
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
@@ -126,8 +126,43 @@ struct Block {
     errors: [CamErrors; LANES],
 }
 
+/// One row of lanes per coordinate, at the largest network's size: fixed-size, so that a
+/// coordinate index masked to `MAX_COORDINATES − 1` needs no bounds check.
+type Rows = [Lane; MAX_COORDINATES];
+const _: () = assert!(MAX_COORDINATES.is_power_of_two());
+
+/// `coordinate` as an index into [`Rows`]: the mask is an identity for every valid
+/// coordinate (checked when the network is built) and lets the compiler drop the check.
+#[inline(always)]
+fn row(coordinate: usize) -> usize {
+    coordinate & (MAX_COORDINATES - 1)
+}
+
 fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
     std::array::from_fn(f)
+}
+
+// Lane arithmetic by value. Written as whole-lane values (not updates through references
+// into the block's arrays), the compiler keeps each lane group in vector registers: it
+// cannot prove that a `&mut` row and the block's coefficients never overlap once
+// everything is inlined, and otherwise falls back to one lane at a time. Each is exactly
+// the IEEE operation per lane, in the order written, so results do not change.
+#[inline(always)]
+fn mul(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] * b[l])
+}
+#[inline(always)]
+fn add(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] + b[l])
+}
+#[inline(always)]
+fn sub(a: &Lane, b: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] - b[l])
+}
+/// `a + b·c`, rounded after the product (no fused multiply-add).
+#[inline(always)]
+fn add_mul(a: &Lane, b: &Lane, c: &Lane) -> Lane {
+    std::array::from_fn(|l| a[l] + b[l] * c[l])
 }
 
 impl Block {
@@ -321,10 +356,10 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
 fn rhs(
     b: &Block,
     cam: &CamLanes,
-    u: &[Lane],
-    v: &[Lane],
+    u: &Rows,
+    v: &Rows,
     pres: &[Lane],
-    acc: &mut [Lane],
+    acc: &mut Rows,
     force: &mut [Lane],
     defl: &mut [Lane],
     pres_rate: &mut [Lane],
@@ -333,40 +368,26 @@ fn rhs(
         *a = ZERO;
     }
     for (ei, e) in b.elements.iter().enumerate() {
-        let mut d = ZERO;
-        let mut dd = ZERO;
-        if e.projected_excitation {
-            for l in 0..LANES {
-                let ex = e.excitation[0][l]
-                    + e.excitation[1][l] * cam.proj[1][l]
-                    + e.excitation[2][l] * cam.proj[2][l];
-                d[l] = ex * cam.lift[l] - e.gap[l];
-                dd[l] = ex * cam.rate[l];
-            }
+        let ex = if e.projected_excitation {
+            add(
+                &add(&e.excitation[0], &mul(&e.excitation[1], &cam.proj[1])),
+                &mul(&e.excitation[2], &cam.proj[2]),
+            )
         } else {
-            for l in 0..LANES {
-                let ex = e.excitation[0][l];
-                d[l] = ex * cam.lift[l] - e.gap[l];
-                dd[l] = ex * cam.rate[l];
-            }
-        }
+            e.excitation[0]
+        };
+        let mut d = sub(&mul(&ex, &cam.lift), &e.gap);
+        let mut dd = mul(&ex, &cam.rate);
         for t in &e.terms {
-            let (uj, vj) = (&u[t.coordinate], &v[t.coordinate]);
-            if t.projection == 0 {
-                // The projection is 1: the coefficient itself.
-                for l in 0..LANES {
-                    let c = t.coefficient[l];
-                    d[l] += c * uj[l];
-                    dd[l] += c * vj[l];
-                }
+            let (uj, vj) = (&u[row(t.coordinate)], &v[row(t.coordinate)]);
+            // A projection of 1 is the coefficient itself.
+            let c = if t.projection == 0 {
+                t.coefficient
             } else {
-                let pv = &cam.proj[t.projection];
-                for l in 0..LANES {
-                    let c = t.coefficient[l] * pv[l];
-                    d[l] += c * uj[l];
-                    dd[l] += c * vj[l];
-                }
-            }
+                mul(&t.coefficient, &cam.proj[t.projection])
+            };
+            d = add_mul(&d, &c, uj);
+            dd = add_mul(&dd, &c, vj);
         }
         let mut f = ZERO;
         match &e.law {
@@ -384,9 +405,7 @@ fn rhs(
                 stiffness,
                 damping,
             } => {
-                for l in 0..LANES {
-                    f[l] = preload[l] + stiffness[l] * d[l] + damping[l] * dd[l];
-                }
+                f = add_mul(&add_mul(preload, stiffness, &d), damping, &dd);
             }
             BlockLaw::Gas { area } => {
                 for l in 0..LANES {
@@ -445,76 +464,197 @@ fn rhs(
                 // Plain compare-and-select instead of f64::max/min (which also handle
                 // NaN and so cost several instructions per lane), and the Hertz power
                 // chosen once per element, outside the lane loop, so the loop vectorises.
-                let mut x = ZERO;
-                for l in 0..LANES {
-                    x[l] = if d[l] > 0.0 { d[l] } else { 0.0 };
-                }
-                let mut elastic = ZERO;
-                if *linear_only {
-                    for l in 0..LANES {
-                        elastic[l] = linear[l] * x[l];
-                    }
+                let x: Lane = std::array::from_fn(|l| if d[l] > 0.0 { d[l] } else { 0.0 });
+                let elastic = if *linear_only {
+                    mul(linear, &x)
                 } else {
-                    let mut xp = ZERO;
-                    match power {
-                        Power::One => xp = x,
-                        Power::ThreeHalves => {
-                            for l in 0..LANES {
-                                xp[l] = x[l] * x[l].sqrt();
-                            }
-                        }
-                        Power::Two => {
-                            for l in 0..LANES {
-                                xp[l] = x[l] * x[l];
-                            }
-                        }
-                        Power::General(p) => {
-                            for l in 0..LANES {
-                                xp[l] = x[l].powf(*p);
-                            }
-                        }
-                    }
-                    for l in 0..LANES {
-                        elastic[l] =
-                            linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l];
-                    }
-                }
-                for l in 0..LANES {
-                    let elastic = elastic[l];
-                    let s0 = x[l] * inv_depth[l];
-                    let s = if s0 < 1.0 { s0 } else { 1.0 };
-                    let step = s * s * (3.0 - 2.0 * s);
-                    let c = if dd[l] > 0.0 { pen[l] } else { sep[l] };
-                    let total = elastic + c * step * dd[l];
-                    f[l] = if d[l] > 0.0 && total > 0.0 {
-                        total
+                    let xp: Lane = match power {
+                        Power::One => x,
+                        Power::ThreeHalves => std::array::from_fn(|l| x[l] * x[l].sqrt()),
+                        Power::Two => mul(&x, &x),
+                        Power::General(p) => std::array::from_fn(|l| x[l].powf(*p)),
+                    };
+                    std::array::from_fn(|l| {
+                        linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l]
+                    })
+                };
+                // Copies, so that both are loaded whole and the choice is a blend.
+                let (pen, sep) = (*pen, *sep);
+                let s0 = mul(&x, inv_depth);
+                let s: Lane = std::array::from_fn(|l| if s0[l] < 1.0 { s0[l] } else { 1.0 });
+                let step: Lane = std::array::from_fn(|l| s[l] * s[l] * (3.0 - 2.0 * s[l]));
+                let c: Lane = std::array::from_fn(|l| if dd[l] > 0.0 { pen[l] } else { sep[l] });
+                let total: Lane = std::array::from_fn(|l| elastic[l] + c[l] * step[l] * dd[l]);
+                f = std::array::from_fn(|l| {
+                    if d[l] > 0.0 && total[l] > 0.0 {
+                        total[l]
                     } else {
                         0.0
-                    };
-                }
+                    }
+                });
             }
         }
         for t in &e.terms {
-            let a = &mut acc[t.coordinate];
-            if t.projection == 0 {
-                for l in 0..LANES {
-                    a[l] -= t.coefficient[l] * f[l];
-                }
+            let cf = if t.projection == 0 {
+                mul(&t.coefficient, &f)
             } else {
-                let pv = &cam.proj[t.projection];
-                for l in 0..LANES {
-                    a[l] -= t.coefficient[l] * pv[l] * f[l];
-                }
-            }
+                mul(&mul(&t.coefficient, &cam.proj[t.projection]), &f)
+            };
+            acc[row(t.coordinate)] = sub(&acc[row(t.coordinate)], &cf);
         }
         force[ei] = f;
         defl[ei] = d;
     }
     for j in 0..b.coordinates {
-        for l in 0..LANES {
-            acc[j][l] = acc[j][l] * b.inv_mass[j][l] - b.kappa[j][l] * cam.accel[l];
-        }
+        acc[j] = sub(&mul(&acc[j], &b.inv_mass[j]), &mul(&b.kappa[j], &cam.accel));
     }
+}
+
+/// The right-hand side compiled once per instruction path and called, not inlined: the
+/// step loop evaluates it at up to eight sites (four stages, and four more in a step that
+/// takes substeps), and a copy at each made the loop larger than the instruction cache
+/// (callgrind's cache model: a hundred times the instruction-cache misses, and the loop
+/// about a third slower in CPU time for as many instructions).
+trait Kernel {
+    #[allow(clippy::too_many_arguments)]
+    fn rhs(
+        b: &Block,
+        cam: &CamLanes,
+        u: &Rows,
+        v: &Rows,
+        pres: &[Lane],
+        acc: &mut Rows,
+        force: &mut [Lane],
+        defl: &mut [Lane],
+        pres_rate: &mut [Lane],
+    );
+}
+
+/// The target's baseline instructions.
+struct BaselineKernel;
+
+impl Kernel for BaselineKernel {
+    #[inline(always)]
+    fn rhs(
+        b: &Block,
+        cam: &CamLanes,
+        u: &Rows,
+        v: &Rows,
+        pres: &[Lane],
+        acc: &mut Rows,
+        force: &mut [Lane],
+        defl: &mut [Lane],
+        pres_rate: &mut [Lane],
+    ) {
+        rhs_baseline(b, cam, u, v, pres, acc, force, defl, pres_rate)
+    }
+}
+
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_baseline(
+    b: &Block,
+    cam: &CamLanes,
+    u: &Rows,
+    v: &Rows,
+    pres: &[Lane],
+    acc: &mut Rows,
+    force: &mut [Lane],
+    defl: &mut [Lane],
+    pres_rate: &mut [Lane],
+) {
+    rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
+}
+
+/// Defines a [`Kernel`] for an x86-64 target feature; used only by the run function
+/// compiled for the same feature, which is called only where the CPU reports it.
+macro_rules! x86_kernel {
+    ($kernel:ident, $function:ident, $feature:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        struct $kernel;
+
+        #[cfg(target_arch = "x86_64")]
+        impl Kernel for $kernel {
+            #[inline(always)]
+            fn rhs(
+                b: &Block,
+                cam: &CamLanes,
+                u: &Rows,
+                v: &Rows,
+                pres: &[Lane],
+                acc: &mut Rows,
+                force: &mut [Lane],
+                defl: &mut [Lane],
+                pres_rate: &mut [Lane],
+            ) {
+                // SAFETY: this kernel is used only inside the run function compiled for
+                // the same feature, which `run_dispatch` calls only where the CPU reports
+                // it ([`SimdPath::available`]).
+                unsafe { $function(b, cam, u, v, pres, acc, force, defl, pres_rate) }
+            }
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline(never)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $function(
+            b: &Block,
+            cam: &CamLanes,
+            u: &Rows,
+            v: &Rows,
+            pres: &[Lane],
+            acc: &mut Rows,
+            force: &mut [Lane],
+            defl: &mut [Lane],
+            pres_rate: &mut [Lane],
+        ) {
+            rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
+        }
+    };
+}
+
+x86_kernel!(Avx512Kernel, rhs_avx512, "avx512f");
+x86_kernel!(Avx2Kernel, rhs_avx2, "avx2");
+
+/// Floating-point operations the kernel performs per variant for one plain step (four
+/// right-hand sides, the stage states, the update and the cam at three table points; no
+/// substeps and no metrics), counted from the network's element table as the code above
+/// evaluates it: a multiply, add, subtract, divide or square root is one, a compare or
+/// select none. The throughput bench divides the machine's FMA peak by this to say what
+/// share of the peak the kernel reaches.
+pub fn flops_per_step(net: &Network) -> u64 {
+    let nc = net.coordinates.len() as u64;
+    let mut rhs = 3 * nc; // acc·(1/m) − κ·ḧ per coordinate
+    for e in &net.elements {
+        let exc = e.kinematic_excitation(&net.coordinates);
+        rhs += if exc[1] != 0.0 || exc[2] != 0.0 { 4 } else { 0 } + 3; // ex, d, ḋ
+        for t in &e.terms {
+            let projected = !matches!(t.projection, Projection::One) as u64;
+            rhs += 4 + projected; // d += c·u, ḋ += c·v (and c·projection)
+            rhs += 2 + projected; // acc −= c·f
+        }
+        rhs += match &e.law {
+            ElementLaw::Spring(_) => 4,
+            ElementLaw::Gas(_) => 1,
+            ElementLaw::Contact(c) => {
+                let shape = if c.quadratic == 0.0 && c.hertz == 0.0 {
+                    1
+                } else if c.hertz_exponent == 1.5 {
+                    8
+                } else {
+                    7
+                };
+                shape + 1 + 4 + 3 // elastic, fade-in depth, smoothstep, damping
+            }
+            ElementLaw::Hydraulic(_) => 17,
+            ElementLaw::Friction(_) => 20,
+        };
+    }
+    let stage_states = 3 * 4 * nc; // u + ½h·v, v + ½h·a for stages 2–4
+    let update = 14 * nc; // u += h/6·(…), v += h/6·(…)
+    let cam = 3 * 24; // the lane's cam at three table points (`LaneCam::at`)
+    4 * rhs + stage_states + update + cam
 }
 
 /// Running metric accumulators of one block.
@@ -761,7 +901,7 @@ fn accumulate(
     }
     let valve = m.valve;
     let kappa_v = &b.kappa[valve];
-    if let Some((e, _)) = m.layout.seat {
+    if let Some(e) = m.layout.seat {
         let (f, d) = (&force[e], &defl[e]);
         for l in 0..LANES {
             let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
@@ -812,7 +952,7 @@ fn accumulate(
             acc.valve_a_prev[l] = av;
         }
     }
-    if let Some((e, _)) = m.layout.spring {
+    if let Some(e) = m.layout.spring {
         for l in 0..LANES {
             acc.spring_f_max[l] = acc.spring_f_max[l].max(force[e][l]);
         }
@@ -844,67 +984,63 @@ fn accumulate(
     acc.samples += 1;
 }
 
-fn finish(m: &MetricPlan, acc: &Accumulators, lane: usize) -> Vec<f64> {
+/// Lane `lane`'s metric vector: its accumulators as the record the registry finishes
+/// ([`MetricLayout::finish`]), with the rotation record where the layout has one.
+fn finish(
+    m: &MetricPlan,
+    acc: &Accumulators,
+    lane: usize,
+    rotation: Option<RotationRecord>,
+) -> Vec<f64> {
     let layout = m.layout;
-    let mut out = vec![f64::NAN; layout.len()];
-    for (ci, slots) in layout.contacts.iter().enumerate() {
-        let i = slots.first;
-        out[i] = acc.loss[ci][lane];
-        out[i + 1] = acc.loss_dur_max[ci][lane];
-        out[i + 2] = acc.loss_cnt_max[ci][lane];
-        out[i + 3] = acc.gap_max[ci][lane] * 1e6;
-        out[i + 4] = acc.f_max[ci][lane];
-        let fmin = acc.f_min[ci][lane];
-        out[i + 5] = if fmin.is_finite() { fmin } else { f64::NAN };
-        debug_assert_eq!(CONTACT_METRICS, 6);
-    }
-    for (hi, slots) in layout.hydraulics.iter().enumerate() {
-        let i = slots.first;
-        out[i] = acc.hyd_f_max[hi][lane];
-        out[i + 1] = acc.hyd_f_min[hi][lane];
-        out[i + 2] = acc.hyd_p_max[hi][lane] * 1e-5;
-        out[i + 3] = acc.hyd_p_min[hi][lane] * 1e-5;
-    }
-    if let Some((_, i)) = layout.hertz {
-        out[i] = acc.stress_max[lane] * 1e-6;
-    }
-    if let Some((_, i)) = layout.seat {
-        crate::metrics::seat_metrics(
-            &mut out[i..i + crate::metrics::SEAT_METRICS],
-            &crate::metrics::SeatRecord {
-                revolutions_seated: acc.revs_seated[lane],
-                seating_velocity: acc.seating_velocity[lane],
-                bounces: acc.bounce_max[lane],
-                bounce_height: acc.bounce_height[lane],
-                seat_force_max: acc.seat_f_max[lane],
-                seating_force_peak: acc.seat_impact_max[lane],
-            },
-        );
-    }
-    if let Some((_, i)) = layout.spring {
-        out[i] = acc.spring_f_max[lane];
-    }
-    let i = layout.valve_first;
-    let n = acc.samples.max(1) as f64;
-    let rms = (acc.a_sq[lane] / n).sqrt();
-    out[i] = acc.a_peak[lane];
-    out[i + 1] = rms;
-    out[i + 2] = 20.0 * (rms / 1e-6).max(1e-30).log10();
-    out[i + 3] = acc.dev_max[lane] * 1e3;
-    out[i + 4] = acc.v_max[lane];
-    out[i + 5] = acc.lift_max[lane] * 1e3;
-    out[i + 6] = crate::metrics::not_following_cam(
-        acc.lift_max[lane],
-        m.kinematic_lift_max[lane],
-        layout
-            .seat
-            .map(|_| (acc.revs_seated[lane], m.measured_revolutions)),
-    );
-    for k in 0..layout.orders {
-        // One-sided amplitude of order k over whole revolutions: (2/N)·|Σ a e^{-ikθ}|.
-        out[i + VALVE_METRICS + k] = 2.0 / n * acc.dft_cos[k][lane].hypot(acc.dft_sin[k][lane]);
-    }
-    out
+    let r = Reduced {
+        contacts: (0..layout.contacts.len())
+            .map(|ci| ContactRecord {
+                opened: acc.loss[ci][lane],
+                open_duration_deg: acc.loss_dur_max[ci][lane],
+                openings: acc.loss_cnt_max[ci][lane],
+                gap_max: acc.gap_max[ci][lane],
+                force_max: acc.f_max[ci][lane],
+                force_min: acc.f_min[ci][lane],
+            })
+            .collect(),
+        hydraulics: (0..layout.hydraulics.len())
+            .map(|hi| HydraulicRecord {
+                force_max: acc.hyd_f_max[hi][lane],
+                force_min: acc.hyd_f_min[hi][lane],
+                pressure_max: acc.hyd_p_max[hi][lane],
+                pressure_min: acc.hyd_p_min[hi][lane],
+            })
+            .collect(),
+        hertz_stress_max: acc.stress_max[lane],
+        seat: SeatRecord {
+            revolutions_seated: acc.revs_seated[lane],
+            seating_velocity: acc.seating_velocity[lane],
+            bounces: acc.bounce_max[lane],
+            bounce_height: acc.bounce_height[lane],
+            seat_force_max: acc.seat_f_max[lane],
+            seating_force_peak: acc.seat_impact_max[lane],
+        },
+        spring_force_max: acc.spring_f_max[lane],
+        valve: ValveRecord {
+            accel_peak: acc.a_peak[lane],
+            accel_square_sum: acc.a_sq[lane],
+            samples: acc.samples.max(1) as f64,
+            lift_deviation_max: acc.dev_max[lane],
+            velocity_max: acc.v_max[lane],
+            lift_max: acc.lift_max[lane],
+            kinematic_lift_max: m.kinematic_lift_max[lane],
+            measured_revolutions: m.measured_revolutions,
+        },
+        orders: (0..layout.orders)
+            .map(|k| OrderRecord {
+                cos_sum: acc.dft_cos[k][lane],
+                sin_sum: acc.dft_sin[k][lane],
+            })
+            .collect(),
+        rotation,
+    };
+    layout.finish(&r)
 }
 
 /// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
@@ -1047,14 +1183,14 @@ fn contact_pattern(contacts: &[usize], force: &[Lane]) -> [u32; LANES] {
 /// lanes where a stage's contact pattern differs from it: a contact switched in the step.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn stages(
+fn stages<K: Kernel>(
     b: &Block,
     cams: [&CamLanes; 3],
     h: f64,
-    u: &[Lane],
-    v: &[Lane],
+    u: &Rows,
+    v: &Rows,
     pr: &[Lane],
-    a1: &[Lane],
+    a1: &Rows,
     r1: &[Lane],
     hydraulic: &[usize],
     contacts: &[usize],
@@ -1063,26 +1199,34 @@ fn stages(
 ) -> [bool; LANES] {
     let nc = b.coordinates;
     let mut switched = [false; LANES];
-    let compare = |rk: &Stages, switched: &mut [bool; LANES]| {
+    // A plain function, not a closure: a closure does not inherit the caller's target
+    // features and would be called, not inlined, three times a step.
+    #[inline(always)]
+    fn compare(
+        pattern0: Option<&[u32; LANES]>,
+        contacts: &[usize],
+        rk: &Stages,
+        switched: &mut [bool; LANES],
+    ) {
         if let Some(p0) = pattern0 {
             let p = contact_pattern(contacts, &rk.force);
             for l in 0..LANES {
                 switched[l] |= p[l] != p0[l];
             }
         }
-    };
+    }
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + 0.5 * h * v[j][l];
-            rk.v2[j][l] = v[j][l] + 0.5 * h * a1[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * v[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * a1[j][l]);
+        rk.ut[j] = x;
+        rk.v2[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[1],
         &rk.ut,
@@ -1093,19 +1237,19 @@ fn stages(
         &mut rk.defl,
         &mut rk.r2,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + 0.5 * h * rk.v2[j][l];
-            rk.v3[j][l] = v[j][l] + 0.5 * h * rk.a2[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * rk.v2[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * rk.a2[j][l]);
+        rk.ut[j] = x;
+        rk.v3[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[1],
         &rk.ut,
@@ -1116,19 +1260,19 @@ fn stages(
         &mut rk.defl,
         &mut rk.r3,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     for j in 0..nc {
-        for l in 0..LANES {
-            rk.ut[j][l] = u[j][l] + h * rk.v3[j][l];
-            rk.v4[j][l] = v[j][l] + h * rk.a3[j][l];
-        }
+        let x: Lane = std::array::from_fn(|l| u[j][l] + h * rk.v3[j][l]);
+        let y: Lane = std::array::from_fn(|l| v[j][l] + h * rk.a3[j][l]);
+        rk.ut[j] = x;
+        rk.v4[j] = y;
     }
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
         }
     }
-    rhs(
+    K::rhs(
         b,
         cams[2],
         &rk.ut,
@@ -1139,7 +1283,7 @@ fn stages(
         &mut rk.defl,
         &mut rk.r4,
     );
-    compare(rk, &mut switched);
+    compare(pattern0, contacts, rk, &mut switched);
     switched
 }
 
@@ -1148,10 +1292,10 @@ fn stages(
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn update(
-    u: &mut [Lane],
-    v: &mut [Lane],
+    u: &mut Rows,
+    v: &mut Rows,
     pr: &mut [Lane],
-    a1: &[Lane],
+    a1: &Rows,
     r1: &[Lane],
     hydraulic: &[usize],
     bound: &[f64],
@@ -1161,11 +1305,18 @@ fn update(
     let sixth = h / 6.0;
     let mut bad = [false; LANES];
     for (j, &bound) in bound.iter().enumerate() {
+        let (uj, vj) = (u[j], v[j]);
+        let un: Lane = std::array::from_fn(|l| {
+            uj[l] + sixth * (vj[l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l])
+        });
+        let vn: Lane = std::array::from_fn(|l| {
+            vj[l] + sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l])
+        });
+        u[j] = un;
+        v[j] = vn;
         for l in 0..LANES {
-            u[j][l] += sixth * (v[j][l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l]);
-            v[j][l] += sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l]);
             // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
-            bad[l] |= !((u[j][l].abs() < bound) & (v[j][l].abs() < DIVERGED_RATE));
+            bad[l] |= !((un[l].abs() < bound) & (vn[l].abs() < DIVERGED_RATE));
         }
     }
     for &e in hydraulic {
@@ -1175,6 +1326,73 @@ fn update(
         }
     }
     bad
+}
+
+/// The compiled copy of the hot loop a run uses. Every copy performs the same IEEE
+/// operations in the same order (no fused multiply-add), so they give the same bits; the
+/// choice is speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdPath {
+    /// AVX-512F (x86-64).
+    Avx512,
+    /// AVX2 (x86-64).
+    Avx2,
+    /// The target's baseline instructions (SSE2 on x86-64).
+    Baseline,
+}
+
+impl SimdPath {
+    /// Name as printed in the device line and accepted by `VALVETOL_CPU_PATH`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdPath::Avx512 => "AVX-512",
+            SimdPath::Avx2 => "AVX2",
+            SimdPath::Baseline => "baseline",
+        }
+    }
+
+    /// Whether this machine can run the path.
+    pub fn available(self) -> bool {
+        match self {
+            SimdPath::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx2 => std::is_x86_feature_detected!("avx2"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The path runs use: the best available one, or the one named by the environment
+    /// variable `VALVETOL_CPU_PATH` (`avx512`, `avx2` or `baseline`; for measuring and for
+    /// the test that the paths agree bit for bit). A named path this machine cannot run,
+    /// or an unknown name, falls back to the best one.
+    pub fn selected() -> SimdPath {
+        static SELECTED: std::sync::OnceLock<SimdPath> = std::sync::OnceLock::new();
+        *SELECTED.get_or_init(|| {
+            let named = std::env::var("VALVETOL_CPU_PATH").ok().and_then(|v| {
+                match v
+                    .trim()
+                    .to_ascii_lowercase()
+                    .replace(['-', '_'], "")
+                    .as_str()
+                {
+                    "avx512" => Some(SimdPath::Avx512),
+                    "avx2" => Some(SimdPath::Avx2),
+                    "baseline" | "scalar" | "sse2" => Some(SimdPath::Baseline),
+                    _ => None,
+                }
+            });
+            match named {
+                Some(p) if p.available() => p,
+                _ => [SimdPath::Avx512, SimdPath::Avx2, SimdPath::Baseline]
+                    .into_iter()
+                    .find(|p| p.available())
+                    .unwrap_or(SimdPath::Baseline),
+            }
+        })
+    }
 }
 
 fn run_dispatch(
@@ -1188,20 +1406,25 @@ fn run_dispatch(
 ) -> Vec<(Status, Vec<f64>)> {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU reports AVX-512F, the only feature the function enables.
-            return unsafe {
-                run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
-            };
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU reports AVX2, the only feature the function enables.
-            return unsafe {
-                run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
-            };
+        match SimdPath::selected() {
+            SimdPath::Avx512 => {
+                // SAFETY: selected only where the CPU reports AVX-512F, the only feature
+                // the function enables.
+                return unsafe {
+                    run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                };
+            }
+            SimdPath::Avx2 => {
+                // SAFETY: selected only where the CPU reports AVX2, the only feature the
+                // function enables.
+                return unsafe {
+                    run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                };
+            }
+            SimdPath::Baseline => {}
         }
     }
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<BaselineKernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1216,7 +1439,7 @@ unsafe fn run_avx512(
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx512Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -1231,12 +1454,12 @@ unsafe fn run_avx2(
     layout: &MetricLayout,
     rec: Option<&mut Recording>,
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx2Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_body(
+fn run_body<K: Kernel>(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
@@ -1259,7 +1482,7 @@ fn run_body(
     let ne = block.elements.len();
     let net = lane_nets[0];
 
-    let hertz = layout.hertz.map(|(e, _)| {
+    let hertz = layout.hertz.map(|e| {
         let g = |l: usize| {
             lane_nets[l].elements[e]
                 .hertz
@@ -1287,7 +1510,10 @@ fn run_body(
         valve: net.valve,
         valve_lash: lanes(|l| lane_nets[l].valve_lash),
         event_threshold: lanes(|l| crate::integrate::event_threshold(lane_nets[l], exc)),
-        kinematic_lift_max: lanes(|l| crate::integrate::kinematic_lift_max(lane_nets[l], exc)),
+        kinematic_lift_max: {
+            let extremes = crate::integrate::lift_extremes(exc);
+            lanes(|l| crate::integrate::kinematic_lift_max_of(lane_nets[l], extremes))
+        },
         measured_revolutions: f64::from(plan.revolutions - plan.settling_revolutions),
         step: plan.step,
         hertz,
@@ -1385,7 +1611,7 @@ fn run_body(
             lift_prev = c0.lift;
         }
 
-        rhs(
+        K::rhs(
             &block, &c0, &u, &v, &pr, &mut a1, &mut force, &mut defl, &mut r1,
         );
         for (e, mask) in &unstable {
@@ -1445,7 +1671,7 @@ fn run_body(
             }
             if let Some(r) = rec.as_deref_mut() {
                 let every = r.every.max(1);
-                if (step - settle) % every == 0 {
+                if (step - settle).is_multiple_of(every) {
                     let m = (step - settle) as f64;
                     r.time.push(m * h);
                     r.cam_angle_deg.push(m * step_angle_deg);
@@ -1478,7 +1704,7 @@ fn run_body(
         // per lane, from the lane's own state only, so results do not depend on the
         // block a variant shares.
         let pattern0 = contact_pattern(&contacts, &force);
-        let switched = stages(
+        let switched = stages::<K>(
             &block,
             [&c0, &c1, &c2],
             h,
@@ -1532,7 +1758,7 @@ fn run_body(
                 };
                 // The first substep starts at the step's start: its stage 1 is the step's.
                 if i > 0 {
-                    rhs(
+                    K::rhs(
                         &block,
                         &d0,
                         &us,
@@ -1545,11 +1771,11 @@ fn run_body(
                     );
                 }
                 let (sa, sr) = if i == 0 {
-                    (&a1[..], &r1[..])
+                    (&a1, &r1[..])
                 } else {
-                    (&sa1[..], &sr1[..])
+                    (&sa1, &sr1[..])
                 };
-                stages(
+                stages::<K>(
                     &block,
                     [&d0, &d1, &d2],
                     hs,
@@ -1633,18 +1859,10 @@ fn run_body(
                     crate::integrate::diverged_metrics(layout.len(), step, state),
                 )
             } else {
-                let mut m = finish(&mplan, &acc, l);
-                if let Some(slots) = &layout.rotation {
-                    rotation_acc.finish(
-                        slots,
-                        &u,
-                        l,
-                        mplan.measured_revolutions,
-                        plan.camshaft_rpm,
-                        &mut m,
-                    );
-                }
-                (Status::Ok, m)
+                let rotation = layout.rotation.as_ref().map(|slots| {
+                    rotation_acc.finish(slots, &u, l, mplan.measured_revolutions, plan.camshaft_rpm)
+                });
+                (Status::Ok, finish(&mplan, &acc, l, rotation))
             }
         })
         .collect()

@@ -3,11 +3,13 @@
 //! Contract: [`FrictionLanes`] is one friction element's parameters across a block's
 //! lanes; [`FrictionLanes::evaluate`] evaluates the law of
 //! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
-//! [`RotationSlots::define`] lists the metric columns of a network that has a
-//! `[rotation]` section, or only the drive torque's ([`DRIVE_METRICS`], the lever of every
-//! topology's cam contacts and [`drive_friction_lever`]) for a `[camshaft_drive]` section
-//! (none otherwise, so a study with neither keeps its columns);
-//! [`RotationAccumulators`] reduces the measured revolutions to them:
+//! The rotation metrics' columns are rows of the metric registry
+//! ([`crate::metrics::registry`], scope `Rotation` for a `[rotation]` section, or scope
+//! `CamshaftDrive` for the drive torque alone of a `[camshaft_drive]` section: the lever
+//! of every topology's cam contacts and [`drive_friction_lever`]; a network with neither
+//! keeps its columns), and what they read is [`RotationSlots`];
+//! [`RotationAccumulators`] reduces the measured revolutions to the quantities they
+//! finish:
 //!
 //! - rotation of the tappet and the valve per camshaft revolution (deg, signed: positive
 //!   in the direction the cam friction turns the tappet for a positive offset), and their
@@ -23,9 +25,10 @@
 //! - mean friction power of the cam contact and of all friction elements,
 //!   `P = N·μ(|S|)·|S|` (W).
 
-use crate::metrics::MetricKind;
-use crate::model::friction::{coefficient_per_slip, ROTATING_DEG_PER_REV};
-use crate::model::network::{ElementLaw, FollowerGeometry, Network, Projection};
+use crate::metrics::RotationRecord;
+pub use crate::metrics::{CamLever, RotationSlots};
+use crate::model::friction::coefficient_per_slip;
+use crate::model::network::{ElementLaw, Network};
 
 use super::cpu::LANES;
 type Lane = [f64; LANES];
@@ -179,213 +182,6 @@ impl FrictionLanes {
     }
 }
 
-/// Metrics per rotation block (a `[rotation]` section).
-pub const ROTATION_METRICS: usize = 10;
-/// Metrics of the camshaft drive alone (a `[camshaft_drive]` section without
-/// `[rotation]`): torque peak, minimum and mean, and the cam friction power.
-pub const DRIVE_METRICS: usize = 4;
-
-/// An element whose deflection holds the cam lift (a cam contact, or a spring standing
-/// for one): its force's lever about the camshaft is `∂d/∂θ = s_h·P(α)·h'(θ)`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct CamLever {
-    /// The element.
-    pub element: usize,
-    /// Its lift coefficient `s_h`.
-    pub lift_coefficient: f64,
-    /// Whether the lift is projected by `cos α` (else by 1).
-    pub cos_projection: bool,
-}
-
-/// Where the rotation metrics sit and what they read.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct RotationSlots {
-    /// First metric index (see [`RotationSlots::define`] for the order).
-    pub first: usize,
-    /// Tappet rotation coordinate (`None`: the camshaft drive alone, [`DRIVE_METRICS`]).
-    pub tappet: Option<usize>,
-    /// Valve rotation coordinate.
-    pub valve: Option<usize>,
-    /// The lobe's contact: the one the lift table describes (its Hertz contact), whose
-    /// friction the drive torque counts.
-    pub cam_contact: usize,
-    /// Every element with a lift coefficient (a desmodromic train has two cams).
-    pub cams: Vec<CamLever>,
-    /// Cam friction element (`[rotation]`).
-    pub cam_friction: Option<usize>,
-    /// Roller radius of the follower (0 flat), m: the friction lever
-    /// `(r_b + r_r + h)·cos α − r_r` of the `[camshaft_drive]` friction.
-    pub roller_radius: f64,
-    /// Every friction element.
-    pub friction: Vec<usize>,
-    /// Each friction element's first coordinate (the cam friction's: the tappet spin).
-    pub spin: Vec<usize>,
-}
-
-impl RotationSlots {
-    /// The rotation metric columns of `net`, appended through `def` from index `n`: the
-    /// [`ROTATION_METRICS`] of a `[rotation]` section (`tappet_rotation` /
-    /// `valve_rotation` coordinates), else the [`DRIVE_METRICS`] of a `[camshaft_drive]`
-    /// section, else `None` (a study with neither keeps its columns).
-    pub fn define(
-        net: &Network,
-        n: usize,
-        def: &mut dyn FnMut(String, &'static str, MetricKind, String),
-    ) -> Option<RotationSlots> {
-        let coord = |name: &str| net.coordinates.iter().position(|c| c.name == name);
-        let rotation = match (
-            coord("tappet_rotation"),
-            coord("valve_rotation"),
-            net.find_element("cam_friction"),
-        ) {
-            (Some(t), Some(v), Some(f)) => match net.elements[f].law {
-                ElementLaw::Friction(law) => Some((t, v, f, law.normal_element)),
-                _ => None,
-            },
-            _ => None,
-        };
-        let cams: Vec<CamLever> = net
-            .elements
-            .iter()
-            .enumerate()
-            .filter(|(_, e)| {
-                e.lift_coefficient != 0.0
-                    && matches!(e.law, ElementLaw::Contact(_) | ElementLaw::Spring(_))
-            })
-            .map(|(element, e)| CamLever {
-                element,
-                lift_coefficient: e.lift_coefficient,
-                cos_projection: e.lift_projection == Projection::CosPressureAngle,
-            })
-            .collect();
-        let roller_radius = match net.follower {
-            FollowerGeometry::Flat => 0.0,
-            FollowerGeometry::Roller { radius } => radius,
-        };
-        let Some((tappet, valve, cam_friction, cam_contact)) = rotation else {
-            // The camshaft drive alone: the lobe's contact is the one with the Hertz
-            // geometry (the lift table's), else the first cam.
-            net.cam_drive?;
-            let cam_contact = net
-                .elements
-                .iter()
-                .position(|e| e.hertz.is_some() && e.lift_coefficient != 0.0)
-                .or_else(|| cams.first().map(|c| c.element))?;
-            define_drive(def);
-            return Some(RotationSlots {
-                first: n,
-                tappet: None,
-                valve: None,
-                cam_contact,
-                cams,
-                cam_friction: None,
-                roller_radius,
-                friction: Vec::new(),
-                spin: Vec::new(),
-            });
-        };
-        let friction: Vec<usize> = (0..net.elements.len())
-            .filter(|&e| matches!(net.elements[e].law, ElementLaw::Friction(_)))
-            .collect();
-        let spin = friction
-            .iter()
-            .map(|&e| net.elements[e].terms[0].coordinate)
-            .collect();
-        for (part, who) in [("tappet", "tappet"), ("valve", "valve")] {
-            def(
-                format!("{part}_rotation_deg_per_rev"),
-                "deg",
-                MetricKind::Continuous,
-                format!("rotation of the {who} about its axis per camshaft revolution, mean over the measured revolutions (signed: + is the way the cam friction turns the tappet for a positive offset)"),
-            );
-        }
-        for part in ["tappet", "valve"] {
-            def(
-                format!("{part}_rotation_speed_rpm"),
-                "rev/min",
-                MetricKind::Continuous,
-                format!("mean rotational speed of the {part} about its axis"),
-            );
-        }
-        def(
-            "valve_not_rotating".into(),
-            "-",
-            MetricKind::Event,
-            format!("1 if the valve turned less than {ROTATING_DEG_PER_REV}° per camshaft revolution (either way)"),
-        );
-        def(
-            "camshaft_torque_max_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "peak camshaft drive torque of this lobe: cam contact force × its lever h'(θ) plus cam friction × (r_b + h), sampled".into(),
-        );
-        def(
-            "camshaft_torque_min_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)".into(),
-        );
-        def(
-            "camshaft_torque_mean_nm".into(),
-            "N·m",
-            MetricKind::Continuous,
-            "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)".into(),
-        );
-        def(
-            "cam_friction_power_mean_w".into(),
-            "W",
-            MetricKind::Continuous,
-            "mean power dissipated by friction at the cam–tappet contact".into(),
-        );
-        def(
-            "friction_power_mean_w".into(),
-            "W",
-            MetricKind::Continuous,
-            "mean power dissipated by all friction elements (cam, bore, stem tip, guide)".into(),
-        );
-        Some(RotationSlots {
-            first: n,
-            tappet: Some(tappet),
-            valve: Some(valve),
-            cam_contact,
-            cams,
-            cam_friction: Some(cam_friction),
-            roller_radius,
-            friction,
-            spin,
-        })
-    }
-}
-
-/// The [`DRIVE_METRICS`] columns of a `[camshaft_drive]` section.
-fn define_drive(def: &mut dyn FnMut(String, &'static str, MetricKind, String)) {
-    def(
-        "camshaft_torque_max_nm".into(),
-        "N·m",
-        MetricKind::Continuous,
-        "peak camshaft drive torque of this lobe: each cam contact's force × its lever ∂d/∂θ (flat follower: h'; roller: (r_b + r_r + h)·sin α) plus the cam friction's moment, sampled".into(),
-    );
-    def(
-        "camshaft_torque_min_nm".into(),
-        "N·m",
-        MetricKind::Continuous,
-        "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)".into(),
-    );
-    def(
-        "camshaft_torque_mean_nm".into(),
-        "N·m",
-        MetricKind::Continuous,
-        "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)".into(),
-    );
-    def(
-        "cam_friction_power_mean_w".into(),
-        "W",
-        MetricKind::Continuous,
-        "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft"
-            .into(),
-    );
-}
-
 /// Running rotation and drive-torque accumulators of one block.
 pub struct RotationAccumulators {
     start_tappet: Lane,
@@ -526,9 +322,9 @@ impl RotationAccumulators {
         self.samples += 1;
     }
 
-    /// Writes lane `lane`'s metrics ([`ROTATION_METRICS`] or [`DRIVE_METRICS`]) into `out` (from
-    /// `slots.first`), from the final angles `u` after `revolutions` measured revolutions
-    /// at `camshaft_rpm`.
+    /// Lane `lane`'s record for the rotation or drive metrics, from the final angles `u`
+    /// after `revolutions` measured revolutions at `camshaft_rpm` (the registry finishes
+    /// it: [`crate::metrics::MetricLayout::finish`]; no angles for the drive alone).
     pub fn finish(
         &self,
         slots: &RotationSlots,
@@ -536,33 +332,19 @@ impl RotationAccumulators {
         lane: usize,
         revolutions: f64,
         camshaft_rpm: f64,
-        out: &mut [f64],
-    ) {
-        let i = slots.first;
-        let n = self.samples.max(1) as f64;
-        let (Some(tr), Some(vr)) = (slots.tappet, slots.valve) else {
-            out[i] = self.torque_max[lane];
-            out[i + 1] = self.torque_min[lane];
-            out[i + 2] = self.torque_sum[lane] / n;
-            out[i + 3] = self.cam_power_sum[lane] / n;
-            return;
-        };
-        let tappet = (u[tr][lane] - self.start_tappet[lane]).to_degrees() / revolutions;
-        let valve = (u[vr][lane] - self.start_valve[lane]).to_degrees() / revolutions;
-        out[i] = tappet;
-        out[i + 1] = valve;
-        out[i + 2] = tappet / 360.0 * camshaft_rpm;
-        out[i + 3] = valve / 360.0 * camshaft_rpm;
-        out[i + 4] = if valve.abs() < ROTATING_DEG_PER_REV {
-            1.0
-        } else {
-            0.0
-        };
-        out[i + 5] = self.torque_max[lane];
-        out[i + 6] = self.torque_min[lane];
-        out[i + 7] = self.torque_sum[lane] / n;
-        out[i + 8] = self.cam_power_sum[lane] / n;
-        out[i + 9] = self.power_sum[lane] / n;
+    ) -> RotationRecord {
+        RotationRecord {
+            tappet_angle: slots.tappet.map(|t| u[t][lane] - self.start_tappet[lane]),
+            valve_angle: slots.valve.map(|v| u[v][lane] - self.start_valve[lane]),
+            revolutions,
+            camshaft_rpm,
+            torque_max: self.torque_max[lane],
+            torque_min: self.torque_min[lane],
+            torque_sum: self.torque_sum[lane],
+            cam_power_sum: self.cam_power_sum[lane],
+            power_sum: self.power_sum[lane],
+            samples: self.samples.max(1) as f64,
+        }
     }
 }
 

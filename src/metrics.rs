@@ -13,7 +13,7 @@ pub mod registry;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::network::{ElementLaw, Network, Role};
+use crate::model::network::{ElementLaw, FollowerGeometry, Network, Projection, Role};
 use registry::{MetricSpec, Quantity, Scope, REGISTRY};
 
 /// How a metric is summarised.
@@ -84,21 +84,39 @@ pub struct Column {
     pub instance: usize,
 }
 
+/// An element whose deflection holds the cam lift (a cam contact, or a spring standing
+/// for one): its force's lever about the camshaft is `∂d/∂θ = s_h·P(α)·h'(θ)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CamLever {
+    /// The element.
+    pub element: usize,
+    /// Its lift coefficient `s_h`.
+    pub lift_coefficient: f64,
+    /// Whether the lift is projected by `cos α` (else by 1).
+    pub cos_projection: bool,
+}
+
 /// What the tappet and valve rotation and camshaft-drive metrics (seed 001) read from a
-/// network with a `[rotation]` section; their accumulators are
+/// network with a `[rotation]` section, or the camshaft drive's alone from one with a
+/// `[camshaft_drive]` section; their accumulators are
 /// `crate::integrate::rotation::RotationAccumulators`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RotationSlots {
-    /// Tappet rotation coordinate.
-    pub tappet: usize,
+    /// Tappet rotation coordinate (`None`: the camshaft drive alone, scope
+    /// [`Scope::CamshaftDrive`]).
+    pub tappet: Option<usize>,
     /// Valve rotation coordinate.
-    pub valve: usize,
-    /// Cam contact element.
+    pub valve: Option<usize>,
+    /// The lobe's contact: the one the lift table describes (its Hertz contact), whose
+    /// friction the drive torque counts.
     pub cam_contact: usize,
-    /// Lift coefficient of the cam contact.
-    pub lift_coefficient: f64,
-    /// Cam friction element.
-    pub cam_friction: usize,
+    /// Every element with a lift coefficient (a desmodromic train has two cams).
+    pub cams: Vec<CamLever>,
+    /// Cam friction element (`[rotation]`).
+    pub cam_friction: Option<usize>,
+    /// Roller radius of the follower (0 flat), m: the friction lever
+    /// `(r_b + r_r + h)·cos α − r_r` of the `[camshaft_drive]` friction.
+    pub roller_radius: f64,
     /// Every friction element.
     pub friction: Vec<usize>,
     /// Each friction element's first coordinate (the cam friction's: the tappet spin).
@@ -106,16 +124,60 @@ pub struct RotationSlots {
 }
 
 impl RotationSlots {
-    /// What `net`'s rotation metrics read, or `None` when `net` has no
-    /// `tappet_rotation` / `valve_rotation` coordinates or no cam friction.
+    /// What `net`'s rotation metrics read: those of a `[rotation]` section
+    /// (`tappet_rotation` / `valve_rotation` coordinates and a cam friction), else the
+    /// camshaft drive's alone of a `[camshaft_drive]` section, else `None` (a study with
+    /// neither keeps its columns).
     pub fn of(net: &Network) -> Option<RotationSlots> {
         let coord = |name: &str| net.coordinates.iter().position(|c| c.name == name);
-        let tappet = coord("tappet_rotation")?;
-        let valve = coord("valve_rotation")?;
-        let cam_friction = net.find_element("cam_friction")?;
-        let cam_contact = match net.elements[cam_friction].law {
-            ElementLaw::Friction(f) => f.normal_element,
-            _ => return None,
+        let rotation = match (
+            coord("tappet_rotation"),
+            coord("valve_rotation"),
+            net.find_element("cam_friction"),
+        ) {
+            (Some(t), Some(v), Some(f)) => match net.elements[f].law {
+                ElementLaw::Friction(law) => Some((t, v, f, law.normal_element)),
+                _ => None,
+            },
+            _ => None,
+        };
+        let cams: Vec<CamLever> = net
+            .elements
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| {
+                e.lift_coefficient != 0.0
+                    && matches!(e.law, ElementLaw::Contact(_) | ElementLaw::Spring(_))
+            })
+            .map(|(element, e)| CamLever {
+                element,
+                lift_coefficient: e.lift_coefficient,
+                cos_projection: e.lift_projection == Projection::CosPressureAngle,
+            })
+            .collect();
+        let roller_radius = match net.follower {
+            FollowerGeometry::Flat => 0.0,
+            FollowerGeometry::Roller { radius } => radius,
+        };
+        let Some((tappet, valve, cam_friction, cam_contact)) = rotation else {
+            // The camshaft drive alone: the lobe's contact is the one with the Hertz
+            // geometry (the lift table's), else the first cam.
+            net.cam_drive?;
+            let cam_contact = net
+                .elements
+                .iter()
+                .position(|e| e.hertz.is_some() && e.lift_coefficient != 0.0)
+                .or_else(|| cams.first().map(|c| c.element))?;
+            return Some(RotationSlots {
+                tappet: None,
+                valve: None,
+                cam_contact,
+                cams,
+                cam_friction: None,
+                roller_radius,
+                friction: Vec::new(),
+                spin: Vec::new(),
+            });
         };
         let friction: Vec<usize> = (0..net.elements.len())
             .filter(|&e| matches!(net.elements[e].law, ElementLaw::Friction(_)))
@@ -125,14 +187,25 @@ impl RotationSlots {
             .map(|&e| net.elements[e].terms[0].coordinate)
             .collect();
         Some(RotationSlots {
-            tappet,
-            valve,
+            tappet: Some(tappet),
+            valve: Some(valve),
             cam_contact,
-            lift_coefficient: net.elements[cam_contact].lift_coefficient,
-            cam_friction,
+            cams,
+            cam_friction: Some(cam_friction),
+            roller_radius,
             friction,
             spin,
         })
+    }
+
+    /// The registry scope of these metrics: [`Scope::Rotation`] with a `[rotation]`
+    /// section, [`Scope::CamshaftDrive`] for the camshaft drive alone.
+    pub fn scope(&self) -> Scope {
+        if self.tappet.is_some() {
+            Scope::Rotation
+        } else {
+            Scope::CamshaftDrive
+        }
     }
 }
 
@@ -163,7 +236,7 @@ pub struct MetricLayout {
     /// layout has the `valve_spring_shear_stress_max_mpa` column.
     pub shear_stress_per_newton: Option<f64>,
     /// Tappet and valve rotation and camshaft drive torque (seed 001), with a
-    /// `[rotation]` section only.
+    /// `[rotation]` section, or the camshaft drive alone with a `[camshaft_drive]` section.
     pub rotation: Option<RotationSlots>,
 }
 
@@ -187,7 +260,7 @@ impl MetricLayout {
     /// The columns for `network` with `orders` camshaft orders from the rows of
     /// `registry`, scope by scope in the order of `variants.csv`: contacts (in element
     /// order), lash adjusters, cam Hertz stress, seat, valve spring, valve, orders,
-    /// kinematic figures, coil clash, rotation; within a scope, in the rows' order.
+    /// kinematic figures, coil clash, rotation (or the camshaft drive); within a scope, in the rows' order.
     pub fn from_registry(
         network: &Network,
         orders: usize,
@@ -255,8 +328,8 @@ impl MetricLayout {
             layout.push_scope(registry, Scope::CoilClash, 0, "");
         }
         layout.rotation = RotationSlots::of(network);
-        if layout.rotation.is_some() {
-            layout.push_scope(registry, Scope::Rotation, 0, "");
+        if let Some(scope) = layout.rotation.as_ref().map(RotationSlots::scope) {
+            layout.push_scope(registry, scope, 0, "");
         }
         layout
     }
@@ -493,10 +566,11 @@ pub struct OrderRecord {
 /// What the rotation accumulators (seed 001) reduced the measured revolutions to.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RotationRecord {
-    /// Tappet's rotation over the measured revolutions, rad.
-    pub tappet_angle: f64,
+    /// Tappet's rotation over the measured revolutions, rad (`None`: the camshaft drive
+    /// alone).
+    pub tappet_angle: Option<f64>,
     /// Valve's rotation over the measured revolutions, rad.
-    pub valve_angle: f64,
+    pub valve_angle: Option<f64>,
     /// Measured revolutions.
     pub revolutions: f64,
     /// Camshaft speed, rev/min.
@@ -518,12 +592,14 @@ pub struct RotationRecord {
 impl RotationRecord {
     /// Tappet rotation per camshaft revolution, deg.
     pub fn tappet_deg_per_rev(&self) -> f64 {
-        self.tappet_angle.to_degrees() / self.revolutions
+        self.tappet_angle
+            .map_or(f64::NAN, |a| a.to_degrees() / self.revolutions)
     }
 
     /// Valve rotation per camshaft revolution, deg.
     pub fn valve_deg_per_rev(&self) -> f64 {
-        self.valve_angle.to_degrees() / self.revolutions
+        self.valve_angle
+            .map_or(f64::NAN, |a| a.to_degrees() / self.revolutions)
     }
 }
 
@@ -545,7 +621,8 @@ pub struct Reduced {
     pub valve: ValveRecord,
     /// Per camshaft order.
     pub orders: Vec<OrderRecord>,
-    /// Rotation and camshaft drive, with [`MetricLayout::rotation`] only.
+    /// Rotation and camshaft drive (or the drive alone), with [`MetricLayout::rotation`]
+    /// only.
     pub rotation: Option<RotationRecord>,
 }
 

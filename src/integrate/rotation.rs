@@ -4,8 +4,10 @@
 //! lanes; [`FrictionLanes::evaluate`] evaluates the law of
 //! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
 //! The rotation metrics' columns are rows of the metric registry
-//! ([`crate::metrics::registry`], scope `Rotation`: a network without a `[rotation]`
-//! section keeps its columns), and what they read is [`RotationSlots`];
+//! ([`crate::metrics::registry`], scope `Rotation` for a `[rotation]` section, or scope
+//! `CamshaftDrive` for the drive torque alone of a `[camshaft_drive]` section: the lever
+//! of every topology's cam contacts and [`drive_friction_lever`]; a network with neither
+//! keeps its columns), and what they read is [`RotationSlots`];
 //! [`RotationAccumulators`] reduces the measured revolutions to the quantities they
 //! finish:
 //!
@@ -24,7 +26,7 @@
 //!   `P = N·μ(|S|)·|S|` (W).
 
 use crate::metrics::RotationRecord;
-pub use crate::metrics::RotationSlots;
+pub use crate::metrics::{CamLever, RotationSlots};
 use crate::model::friction::coefficient_per_slip;
 use crate::model::network::{ElementLaw, Network};
 
@@ -189,6 +191,9 @@ pub struct RotationAccumulators {
     torque_sum: Lane,
     cam_power_sum: Lane,
     power_sum: Lane,
+    /// `[camshaft_drive]` friction coefficient and base radius per lane (0 without).
+    drive_mu: Lane,
+    drive_base_radius: Lane,
     samples: usize,
 }
 
@@ -206,8 +211,21 @@ pub struct RotationSample<'a> {
     pub lift: &'a Lane,
     /// Cam lift rate ḣ per lane, m/s.
     pub rate: &'a Lane,
+    /// cos α of the pressure angle per lane.
+    pub cos_pressure: &'a Lane,
     /// Camshaft speed, rad/s.
     pub omega: f64,
+}
+
+/// The friction lever of the `[camshaft_drive]` friction about the camshaft, m: the
+/// contact point's distance from the camshaft axis along the contact normal,
+/// `(r_b + r_r + h)·cos α − r_r` (an in-line roller of radius `r_r`; `r_b + h` for a flat
+/// follower, whose pressure angle is 0). The normal force's own lever is
+/// `(r_b + r_r + h)·sin α = h'·cos α` (`tan α = h'/(r_b + r_r + h)`, cam.rs
+/// `roller_pressure_angle`), the `∂d/∂θ` of [`CamLever`].
+#[inline(always)]
+pub fn drive_friction_lever(base_radius: f64, roller_radius: f64, lift: f64, cos_p: f64) -> f64 {
+    (base_radius + roller_radius + lift) * cos_p - roller_radius
 }
 
 impl RotationAccumulators {
@@ -221,7 +239,19 @@ impl RotationAccumulators {
             torque_sum: [0.0; LANES],
             cam_power_sum: [0.0; LANES],
             power_sum: [0.0; LANES],
+            drive_mu: [0.0; LANES],
+            drive_base_radius: [0.0; LANES],
             samples: 0,
+        }
+    }
+
+    /// Empty accumulators for the block of `nets` (their `[camshaft_drive]` friction).
+    pub fn for_lanes(nets: &[&Network; LANES]) -> RotationAccumulators {
+        let drive = |l: usize| nets[l].cam_drive;
+        RotationAccumulators {
+            drive_mu: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.friction_coefficient)),
+            drive_base_radius: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.base_radius)),
+            ..Self::new()
         }
     }
 
@@ -236,8 +266,10 @@ impl RotationAccumulators {
         s: &RotationSample,
     ) {
         if self.samples == 0 {
-            self.start_tappet = s.u[slots.tappet];
-            self.start_valve = s.u[slots.valve];
+            if let (Some(t), Some(v)) = (slots.tappet, slots.valve) {
+                self.start_tappet = s.u[t];
+                self.start_valve = s.u[v];
+            }
         }
         let mut power = [0.0; LANES];
         for (k, &e) in slots.friction.iter().enumerate() {
@@ -255,18 +287,33 @@ impl RotationAccumulators {
             let p = fr.power(&n, &sl, &w);
             for l in 0..LANES {
                 power[l] += p[l];
-                if e == slots.cam_friction {
+                if Some(e) == slots.cam_friction {
                     self.cam_power_sum[l] += p[l];
                 }
             }
         }
-        let ki = slots.friction.iter().position(|&e| e == slots.cam_friction);
+        let ki = slots
+            .friction
+            .iter()
+            .position(|&e| Some(e) == slots.cam_friction);
         let radius = ki.and_then(|k| friction[k].drive_radius);
         for l in 0..LANES {
-            let normal = s.force[slots.cam_contact][l];
-            let lever = slots.lift_coefficient * s.rate[l] / s.omega;
-            let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
-            let t = normal * lever + s.force[slots.cam_friction][l] * r;
+            let mut t = cam_torque(slots, s, l);
+            if let Some(cf) = slots.cam_friction {
+                let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
+                t += s.force[cf][l] * r;
+            } else {
+                // [camshaft_drive]: μ·F_n at the friction lever, the power T_f·ω.
+                let lever = drive_friction_lever(
+                    self.drive_base_radius[l],
+                    slots.roller_radius,
+                    s.lift[l],
+                    s.cos_pressure[l],
+                );
+                let tf = self.drive_mu[l] * s.force[slots.cam_contact][l].abs() * lever;
+                t += tf;
+                self.cam_power_sum[l] += tf * s.omega;
+            }
             self.torque_max[l] = self.torque_max[l].max(t);
             self.torque_min[l] = self.torque_min[l].min(t);
             self.torque_sum[l] += t;
@@ -275,9 +322,9 @@ impl RotationAccumulators {
         self.samples += 1;
     }
 
-    /// Lane `lane`'s record for the rotation metrics, from the final angles `u` after
-    /// `revolutions` measured revolutions at `camshaft_rpm` (the registry finishes it:
-    /// [`crate::metrics::MetricLayout::finish`]).
+    /// Lane `lane`'s record for the rotation or drive metrics, from the final angles `u`
+    /// after `revolutions` measured revolutions at `camshaft_rpm` (the registry finishes
+    /// it: [`crate::metrics::MetricLayout::finish`]; no angles for the drive alone).
     pub fn finish(
         &self,
         slots: &RotationSlots,
@@ -287,8 +334,8 @@ impl RotationAccumulators {
         camshaft_rpm: f64,
     ) -> RotationRecord {
         RotationRecord {
-            tappet_angle: u[slots.tappet][lane] - self.start_tappet[lane],
-            valve_angle: u[slots.valve][lane] - self.start_valve[lane],
+            tappet_angle: slots.tappet.map(|t| u[t][lane] - self.start_tappet[lane]),
+            valve_angle: slots.valve.map(|v| u[v][lane] - self.start_valve[lane]),
             revolutions,
             camshaft_rpm,
             torque_max: self.torque_max[lane],
@@ -299,6 +346,25 @@ impl RotationAccumulators {
             samples: self.samples.max(1) as f64,
         }
     }
+}
+
+/// The cam contacts' part of the drive torque in lane `l`, N·m: `Σ F·s_h·P(α)·h'` with
+/// `h' = ḣ/ω` (the power balance `T·ω = Σ F·ḋ_cam`: each contact's force times the rate
+/// at which the cam alone closes it).
+#[inline(always)]
+fn cam_torque(slots: &RotationSlots, s: &RotationSample, l: usize) -> f64 {
+    let mut t = 0.0;
+    for (k, c) in slots.cams.iter().enumerate() {
+        let lever = if c.cos_projection {
+            c.lift_coefficient * s.cos_pressure[l] * s.rate[l] / s.omega
+        } else {
+            c.lift_coefficient * s.rate[l] / s.omega
+        };
+        let part = s.force[c.element][l] * lever;
+        // The first term alone, not 0 + it: the same bits as a single-cam sum.
+        t = if k == 0 { part } else { t + part };
+    }
+    t
 }
 
 impl Default for RotationAccumulators {

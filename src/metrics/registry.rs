@@ -120,6 +120,9 @@ pub enum Scope {
     /// Tappet and valve rotation and camshaft drive (seed 001), with a `[rotation]`
     /// section only.
     Rotation,
+    /// The camshaft drive torque alone, with a `[camshaft_drive]` section and no
+    /// `[rotation]` (any topology).
+    CamshaftDrive,
     /// The spring wire's shear stress, where the spring's wire is given.
     SpringShear,
 }
@@ -875,6 +878,35 @@ pub const FRICTION_POWER_MEAN: MetricSpec = row(
     "mean power dissipated by all friction elements (cam, bore, stem tip, guide)",
 );
 
+// --- Camshaft drive alone ([camshaft_drive], any topology) ---------------------------
+
+/// `camshaft_torque_max_nm` of the camshaft drive alone.
+pub const DRIVE_TORQUE_MAX: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_max_nm", Unit::NM, Continuous, R::Max, Q::TorqueMax,
+    "peak camshaft drive torque of this lobe: each cam contact's force × its lever ∂d/∂θ (flat follower: h'; roller: (r_b + r_r + h)·sin α) plus the cam friction's moment, sampled");
+/// `camshaft_torque_min_nm` of the camshaft drive alone.
+pub const DRIVE_TORQUE_MIN: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_min_nm", Unit::NM, Continuous, R::Min, Q::TorqueMin,
+    "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)");
+/// `camshaft_torque_mean_nm` of the camshaft drive alone.
+pub const DRIVE_TORQUE_MEAN: MetricSpec = row(
+    Scope::CamshaftDrive,
+    "camshaft_torque_mean_nm",
+    Unit::NM,
+    Continuous,
+    R::Mean,
+    Q::TorqueMean,
+    "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)",
+);
+/// `cam_friction_power_mean_w` of the camshaft drive alone.
+pub const DRIVE_CAM_FRICTION_POWER_MEAN: MetricSpec = row(
+    Scope::CamshaftDrive,
+    "cam_friction_power_mean_w",
+    Unit::W,
+    Continuous,
+    R::Mean,
+    Q::CamFrictionPowerMean,
+    "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft",
+);
+
 // --- Spring wire --------------------------------------------------------------------
 
 /// `valve_spring_shear_stress_max_mpa`.
@@ -935,6 +967,10 @@ pub const REGISTRY: &[MetricSpec] = &[
     CAMSHAFT_TORQUE_MEAN,
     CAM_FRICTION_POWER_MEAN,
     FRICTION_POWER_MEAN,
+    DRIVE_TORQUE_MAX,
+    DRIVE_TORQUE_MIN,
+    DRIVE_TORQUE_MEAN,
+    DRIVE_CAM_FRICTION_POWER_MEAN,
     SPRING_SHEAR_STRESS_MAX,
 ];
 

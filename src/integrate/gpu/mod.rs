@@ -23,6 +23,11 @@
 //! - a hydraulic lash adjuster's chamber pressure is a first-order state of its own,
 //!   integrated in the same RK4 stages and compensated the same way; its state slots
 //!   follow the coordinates' in the `coord_state` buffer, so no binding is added;
+//! - seed 001's friction elements are a law of the element table like any other (the
+//!   normal force read back from an earlier element's force), and the rotation and
+//!   camshaft-drive metrics accumulate in a per-lane block of their own
+//!   ([`layout::RotationAcc`], binding 10), in a section of the shader apart from the
+//!   other metrics; neither adds a loop, so the loop budget per step is unchanged;
 //! - batches are sized to the adapter's storage-binding and workgroup limits; each batch
 //!   is integrated by many short dispatches, the state kept in storage buffers between
 //!   them, because lavapipe silently ends an invocation's loops after 65 535 iterations in
@@ -50,13 +55,13 @@ use std::sync::mpsc;
 use crate::integrate::plan::Excitation;
 use crate::integrate::{PreparedVariant, VariantResult};
 use crate::metrics::{
-    ContactRecord, HydraulicRecord, MetricLayout, OrderRecord, Reduced, SeatRecord, Status,
-    ValveRecord,
+    ContactRecord, HydraulicRecord, MetricLayout, OrderRecord, Reduced, RotationRecord, SeatRecord,
+    Status, ValveRecord,
 };
 use crate::model::network::{ElementLaw, Network, Projection, Role, MAX_TERMS};
 use layout::{
     ContactAcc, CoordParams, CoordState, ElementParams, ElementShape, LaneAcc, LaneParams,
-    OrderAcc, Params,
+    OrderAcc, Params, RotationAcc,
 };
 
 /// The integrator shader, WGSL.
@@ -71,7 +76,7 @@ pub const MAX_CHUNK_STEPS: u32 = 2_000;
 /// Dispatches encoded per queue submission.
 const DISPATCHES_PER_SUBMIT: usize = 8;
 /// Storage buffers the shader binds.
-const STORAGE_BUFFERS: u32 = 9;
+const STORAGE_BUFFERS: u32 = 10;
 // The element table has four term slots per element (coord0..3, proj0..3, c0..3).
 const _: () = assert!(MAX_TERMS == 4);
 
@@ -504,7 +509,7 @@ fn bind_group_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     let write = wgpu::BufferBindingType::Storage { read_only: false };
     let mut entries = vec![entry(0, wgpu::BufferBindingType::Uniform)];
     entries.extend((1..=5).map(|b| entry(b, read)));
-    entries.extend((6..=9).map(|b| entry(b, write)));
+    entries.extend((6..=10).map(|b| entry(b, write)));
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("integrate"),
         entries: &entries,
@@ -616,12 +621,16 @@ fn projection_code(p: Projection) -> u32 {
 
 fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError> {
     let nc = net.coordinates.len();
-    // Seed 001's friction elements ([rotation]) have no shader law yet.
-    if crate::model::friction::has_friction(net) {
-        return Err(GpuError::Unsupported(
-            "friction elements (the [rotation] section) are integrated by the cpu backend only"
-                .into(),
-        ));
+    // Friction normal forces and the drive torque read element forces the shader keeps
+    // in a fixed-size per-invocation array.
+    if (crate::model::friction::has_friction(net) || layout.rotation.is_some())
+        && net.elements.len() > layout::SHADER_MAX_ELEMENTS
+    {
+        return Err(GpuError::Unsupported(format!(
+            "{} elements with friction or camshaft-drive metrics; the shader keeps at most {} element forces",
+            net.elements.len(),
+            layout::SHADER_MAX_ELEMENTS
+        )));
     }
     if nc > layout::SHADER_MAX_COORDINATES {
         return Err(GpuError::Unsupported(format!(
@@ -667,8 +676,14 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 }
                 ElementLaw::Spring(_) => s.law = layout::LAW_SPRING,
                 ElementLaw::Gas(_) => s.law = layout::LAW_GAS,
-                // Refused above: no network with friction reaches this.
-                ElementLaw::Friction(_) => {}
+                ElementLaw::Friction(f) => {
+                    s.law = layout::LAW_FRICTION;
+                    s.source = f.normal_element as u32;
+                    s.axial = f.axial.map_or(layout::NONE, |a| a as u32);
+                    if f.cam_drive_radius.is_some() {
+                        s.flags |= layout::FLAG_CAM_FRICTION;
+                    }
+                }
                 ElementLaw::Contact(c) => {
                     s.law = layout::LAW_CONTACT;
                     let p = c.hertz_exponent;
@@ -696,11 +711,28 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
             if layout.spring == Some(ei) {
                 s.flags |= layout::FLAG_SPRING;
             }
+            if let Some(c) = layout
+                .rotation
+                .as_ref()
+                .and_then(|r| r.cams.iter().find(|c| c.element == ei))
+            {
+                s.flags |= layout::FLAG_CAM_LEVER;
+                if c.cos_projection {
+                    s.flags |= layout::FLAG_LIFT_COS;
+                }
+            }
             s
         })
         .collect();
     let terms: Vec<usize> = net.elements.iter().map(|e| e.terms.len()).collect();
-    let code = specialize::NetworkCode::new(
+    // The forces a friction law or the drive torque reads back (`ef` in the shader).
+    let mut read_forces: Vec<usize> = shapes
+        .iter()
+        .filter(|s| s.law == layout::LAW_FRICTION)
+        .map(|s| s.source as usize)
+        .collect();
+    read_forces.extend(layout.rotation.as_ref().map(|r| r.cam_contact));
+    let mut code = specialize::NetworkCode::new(
         &shapes,
         &terms,
         nc,
@@ -708,6 +740,10 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         layout.contacts.len(),
         net.valve,
     );
+    code.rotation = layout.rotation.is_some();
+    for e in read_forces {
+        code.elements[e].store_force = true;
+    }
     Ok(Structure {
         shapes,
         nc,
@@ -749,12 +785,20 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
         ElementLaw::Gas(g) => {
             p.k0 = g.area as f32;
         }
-        // Refused by `structure` before any parameter is written.
-        ElementLaw::Friction(_) => {}
+        ElementLaw::Friction(f) => {
+            p.k0 = f.normal_ratio as f32;
+            p.k1 = f.static_coefficient as f32;
+            p.k2 = f.dynamic_coefficient as f32;
+            p.k3 = f.static_velocity as f32;
+            p.k4 = f.cam_drive_radius.unwrap_or(0.0) as f32;
+            p.k5 = (f.cam_width * f.cam_width / 12.0) as f32;
+        }
         ElementLaw::Spring(s) => {
             p.k0 = s.preload as f32;
             p.k1 = s.stiffness as f32;
             p.k2 = s.damping as f32;
+            // The drive torque's lever ∂d/∂θ = s_h·P(α)·h' (FLAG_CAM_LEVER).
+            p.k7 = e.lift_coefficient as f32;
         }
         ElementLaw::Contact(c) => {
             p.k0 = c.linear as f32;
@@ -777,6 +821,8 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
             } else {
                 0.0
             };
+            // The drive torque's lever ∂d/∂θ = s_h·P(α)·h' (FLAG_CAM_LEVER).
+            p.k7 = e.lift_coefficient as f32;
         }
     }
     p
@@ -852,6 +898,7 @@ pub fn run_speed_gpu(
                 * std::mem::size_of::<ContactAcc>()),
             sz(layout.orders.max(1) * std::mem::size_of::<OrderAcc>()),
             sz(std::mem::size_of::<LaneAcc>()),
+            sz(std::mem::size_of::<RotationAcc>()),
         ];
         let mut at = 0;
         while at < ok.len() {
@@ -951,6 +998,7 @@ fn run_batch(
             cparams[j * n + lane] = CoordParams {
                 inv_mass: (1.0 / c.mass) as f32,
                 kappa: c.kinematic_ratio as f32,
+                deviation_bound: crate::integrate::cpu::deviation_bound(c.kind) as f32,
             };
             cstate[j * n + lane].u = v.initial_u.get(j).copied().unwrap_or(0.0) as f32;
             cstate[j * n + lane].v = (-c.kinematic_ratio * start_rate) as f32;
@@ -986,6 +1034,10 @@ fn run_batch(
         slot.p_min = f32::MAX;
     }
     let oacc = vec![OrderAcc::default(); orders.max(1) * n];
+    let racc: Vec<RotationAcc> = batch
+        .iter()
+        .map(|&vi| rotation_block(layout, &variants[vi].network))
+        .collect();
 
     let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
         faults::upload(ctx, label, contents, usage)
@@ -1000,6 +1052,7 @@ fn run_batch(
     let b_lacc = init("lane_acc", bytemuck::cast_slice(&lacc), rw);
     let b_cacc = init("contact_acc", bytemuck::cast_slice(&cacc), rw);
     let b_oacc = init("order_acc", bytemuck::cast_slice(&oacc), rw);
+    let b_racc = init("rotation_acc", bytemuck::cast_slice(&racc), rw);
     fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
         wgpu::BindGroupEntry {
             binding,
@@ -1020,6 +1073,7 @@ fn run_batch(
             entry(7, &b_lacc),
             entry(8, &b_cacc),
             entry(9, &b_oacc),
+            entry(10, &b_racc),
         ],
     });
 
@@ -1029,6 +1083,7 @@ fn run_batch(
         (std::mem::size_of_val(lacc.as_slice())) as u64,
         (std::mem::size_of_val(cacc.as_slice())) as u64,
         (std::mem::size_of_val(oacc.as_slice())) as u64,
+        (std::mem::size_of_val(racc.as_slice())) as u64,
     ];
     let staging = dev.create_buffer(&wgpu::BufferDescriptor {
         label: Some("readback"),
@@ -1056,7 +1111,7 @@ fn run_batch(
         done += k;
         if done == dispatches {
             let mut off = 0;
-            for (b, s) in [&b_lacc, &b_cacc, &b_oacc].into_iter().zip(sizes) {
+            for (b, s) in [&b_lacc, &b_cacc, &b_oacc, &b_racc].into_iter().zip(sizes) {
                 enc.copy_buffer_to_buffer(b, 0, &staging, off, s);
                 off += s;
             }
@@ -1073,17 +1128,19 @@ fn run_batch(
     rx.recv()
         .map_err(|e| GpuError::Readback(e.to_string()))?
         .map_err(|e| GpuError::Readback(e.to_string()))?;
-    let (lacc, cacc, oacc) = {
+    let (lacc, cacc, oacc, racc) = {
         let view = staging
             .get_mapped_range(..)
             .map_err(|e| GpuError::Readback(e.to_string()))?;
         let bytes: &[u8] = &view;
         let (a, rest) = bytes.split_at(sizes[0] as usize);
-        let (b, c) = rest.split_at(sizes[1] as usize);
+        let (b, rest) = rest.split_at(sizes[1] as usize);
+        let (c, d) = rest.split_at(sizes[2] as usize);
         (
             bytemuck::pod_collect_to_vec::<u8, LaneAcc>(a),
             bytemuck::pod_collect_to_vec::<u8, ContactAcc>(b),
             bytemuck::pod_collect_to_vec::<u8, OrderAcc>(c),
+            bytemuck::pod_collect_to_vec::<u8, RotationAcc>(d),
         )
     };
     staging.unmap();
@@ -1118,33 +1175,89 @@ fn run_batch(
                     ),
                 }
             } else {
+                let rotation = layout.rotation.as_ref().map(|slots| {
+                    rotation_record(
+                        slots,
+                        &racc[lane],
+                        (samples, measured_revolutions),
+                        plan.camshaft_rpm,
+                    )
+                });
+                let metrics = finish(
+                    layout,
+                    &lacc[lane],
+                    &lparams[lane],
+                    (&cacc, &oacc),
+                    (lane, n),
+                    (samples, measured_revolutions),
+                    rotation,
+                );
                 VariantResult {
                     status: Status::Ok,
-                    metrics: finish(
-                        layout,
-                        &lacc[lane],
-                        &lparams[lane],
-                        &cacc,
-                        &oacc,
-                        (lane, n),
-                        (samples, measured_revolutions),
-                    ),
+                    metrics,
                 }
             }
         })
         .collect())
 }
 
-/// The final end of revolution, and lane `lane`'s accumulators as the record the registry
-/// finishes into its metric vector ([`MetricLayout::finish`], as the CPU backend does).
+/// One lane's rotation block as the host sets it (disabled without rotation metrics).
+fn rotation_block(layout: &MetricLayout, net: &Network) -> RotationAcc {
+    let Some(slots) = &layout.rotation else {
+        return RotationAcc::default();
+    };
+    let coord = |c: Option<usize>| c.map_or(layout::NONE, |c| c as u32);
+    let drive = net.cam_drive;
+    RotationAcc {
+        enabled: 1,
+        tappet: coord(slots.tappet),
+        valve: coord(slots.valve),
+        cam_contact: slots.cam_contact as u32,
+        drive_friction: drive.map_or(0.0, |d| d.friction_coefficient) as f32,
+        base_radius: drive.map_or(0.0, |d| d.base_radius) as f32,
+        roller_radius: slots.roller_radius as f32,
+        torque_max: -f32::MAX,
+        torque_min: f32::MAX,
+        ..Default::default()
+    }
+}
+
+/// One lane's rotation record (rotation.rs `RotationAccumulators::finish`): the sums
+/// kept compensated in f32 as `sum − lo`, taken to f64 before the difference.
+fn rotation_record(
+    slots: &crate::integrate::rotation::RotationSlots,
+    r: &RotationAcc,
+    (samples, revolutions): (f64, f64),
+    camshaft_rpm: f64,
+) -> RotationRecord {
+    let sum = |sum: f32, lo: f32| f64::from(sum) - f64::from(lo);
+    let turned = |end: f32, start: f32| f64::from(end) - f64::from(start);
+    let rotating = slots.tappet.is_some();
+    RotationRecord {
+        tappet_angle: rotating.then(|| turned(r.tappet_end, r.tappet_start)),
+        valve_angle: rotating.then(|| turned(r.valve_end, r.valve_start)),
+        revolutions,
+        camshaft_rpm,
+        torque_max: f64::from(r.torque_max),
+        torque_min: f64::from(r.torque_min),
+        torque_sum: sum(r.torque_sum, r.torque_lo),
+        cam_power_sum: sum(r.cam_power_sum, r.cam_power_lo),
+        power_sum: sum(r.power_sum, r.power_lo),
+        samples,
+    }
+}
+
+/// The final end of revolution, and lane `lane`'s accumulators (with its rotation
+/// record, where the layout has one) as the record the registry finishes into its metric
+/// vector ([`MetricLayout::finish`], as the CPU backend does).
 fn finish(
     layout: &MetricLayout,
     a: &LaneAcc,
     lp: &LaneParams,
-    cacc: &[ContactAcc],
-    oacc: &[OrderAcc],
+    (cacc, oacc): (&[ContactAcc], &[OrderAcc]),
     (lane, lanes): (usize, usize),
     (samples, measured_revolutions): (f64, f64),
+    rotation: Option<RotationRecord>,
 ) -> Vec<f64> {
     let nk = layout.contacts.len();
     let r = Reduced {
@@ -1207,8 +1320,7 @@ fn finish(
                 }
             })
             .collect(),
-        // Refused before the GPU runs: no network with friction reaches this.
-        rotation: None,
+        rotation,
     };
     layout.finish(&r)
 }

@@ -1883,3 +1883,161 @@ fn run_body<K: Kernel>(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod law_agreement {
+    //! The element laws are written twice on the CPU: once per element in
+    //! `model::network` (the scalar copy the statics and the tests use) and once across
+    //! lanes in [`rhs`] (the copy the integration uses). This checks the lane copy against
+    //! the scalar one on every shipped study's networks, at states that open and close
+    //! their contacts: deflections, deflection rates, forces and chamber-pressure rates.
+    //!
+    //! Tolerance: 1e-12 of the force's own scale. The two copies differ only in rounding:
+    //! the lane copy multiplies by a precomputed `1/depth` and writes `x·√x` for a 3/2
+    //! power, the scalar one divides and calls `powf`; each is a few ulps (1e-16
+    //! relative) of the terms it forms, so anything beyond 1e-12 is a different law.
+
+    use super::*;
+    use crate::model::network::ElementLaw;
+    use crate::model::statics::{deflection, CamState};
+    use crate::model::Model;
+    use crate::study::Study;
+
+    fn close(a: f64, b: f64, scale: f64) -> bool {
+        (a - b).abs() <= 1e-12 * scale.abs().max(1e-9)
+    }
+
+    #[test]
+    fn the_lane_laws_equal_the_scalar_laws_on_every_shipped_study() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .expect("studies/")
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        let (mut closed, mut open, mut hydraulic, mut checked) = (0, 0, 0, 0);
+        for path in &files {
+            let study = Study::load(path).expect("shipped study");
+            let model = Model::new(&study).expect("model");
+            let rpm = study.speeds_camshaft_rpm[0];
+            let plan = crate::integrate::plan::plan_for_study(&study, &model, rpm).expect("plan");
+            let exc = Excitation::new(
+                &plan,
+                &model.cam,
+                &model.geometry,
+                study.profile_error_order,
+            );
+            let variants =
+                crate::integrate::prepare(&study, &model, &study.tolerances(), 0..LANES as u64);
+            let nets: [&Network; LANES] = std::array::from_fn(|l| &variants[l].network);
+            let errors: [CamErrors; LANES] = std::array::from_fn(|l| variants[l].errors);
+            let block = Block::new(&nets, errors);
+            let (nc, ne) = (block.coordinates, block.elements.len());
+            let points = exc.points.len();
+            for k in 0..40 {
+                let p = &exc.points[(k * 7919) % points];
+                let cam = cam_lanes(p, &block.errors, plan.omega, exc.profile_order);
+                // Deviations about each variant's equilibrium, tens of µm and up to a
+                // metre a second: enough to open and close every contact.
+                let mut u = [ZERO; MAX_COORDINATES];
+                let mut v = [ZERO; MAX_COORDINATES];
+                for j in 0..nc {
+                    for l in 0..LANES {
+                        let phase = (k * 31 + j * 7 + l * 3) as f64;
+                        u[j][l] = variants[l].initial_u.get(j).copied().unwrap_or(0.0)
+                            + 30e-6 * phase.sin();
+                        v[j][l] = 0.8 * (1.3 * phase).cos();
+                    }
+                }
+                let mut pres = vec![ZERO; ne];
+                for (e, el) in nets[0].elements.iter().enumerate() {
+                    if let ElementLaw::Hydraulic(h) = el.law {
+                        for l in 0..LANES {
+                            pres[e][l] = h.supply_pressure * (1.0 + 1.5 * ((k + l) as f64).sin());
+                        }
+                    }
+                }
+                let (mut acc, mut force, mut defl, mut rate) = (
+                    [ZERO; MAX_COORDINATES],
+                    vec![ZERO; ne],
+                    vec![ZERO; ne],
+                    vec![ZERO; ne],
+                );
+                rhs(
+                    &block, &cam, &u, &v, &pres, &mut acc, &mut force, &mut defl, &mut rate,
+                );
+                for l in 0..LANES {
+                    let net = nets[l];
+                    let ul: Vec<f64> = (0..nc).map(|j| u[j][l]).collect();
+                    let vl: Vec<f64> = (0..nc).map(|j| v[j][l]).collect();
+                    let at = CamState {
+                        lift: cam.lift[l],
+                        cos_pressure: cam.proj[1][l],
+                        sin_pressure: cam.proj[2][l],
+                        gas_pressure: cam.gas,
+                    };
+                    let rate_state = CamState {
+                        lift: cam.rate[l],
+                        ..at
+                    };
+                    for (e, el) in net.elements.iter().enumerate() {
+                        if matches!(el.law, ElementLaw::Friction(_)) {
+                            continue; // its "deflection" is a slip speed; tests/rotation.rs
+                        }
+                        let d = deflection(net, e, &ul, &at);
+                        let dd = deflection(net, e, &vl, &rate_state) + el.gap;
+                        let what =
+                            format!("{}: element {} lane {l} point {k}", path.display(), el.name);
+                        assert!(
+                            close(defl[e][l], d, d.abs() + el.gap.abs() + 1e-6),
+                            "{what}: deflection {} against {d}",
+                            defl[e][l]
+                        );
+                        let (f, scale) = match el.law {
+                            ElementLaw::Spring(s) => (
+                                s.preload + s.stiffness * d + s.damping * dd,
+                                s.preload.abs() + (s.stiffness * d).abs() + (s.damping * dd).abs(),
+                            ),
+                            ElementLaw::Contact(c) => {
+                                if d > 0.0 {
+                                    closed += 1
+                                } else {
+                                    open += 1
+                                }
+                                let damping =
+                                    c.penetration_damping.max(c.separation_damping) * dd.abs();
+                                (c.force(d, dd), c.elastic_force(d.max(0.0)) + damping)
+                            }
+                            ElementLaw::Gas(g) => {
+                                (g.area * at.gas_pressure, (g.area * at.gas_pressure).abs())
+                            }
+                            ElementLaw::Hydraulic(h) => {
+                                hydraulic += 1;
+                                let pr = pres[e][l];
+                                let expected = h.pressure_rate(pr, d, dd);
+                                assert!(
+                                    close(rate[e][l], expected, expected),
+                                    "{what}: pressure rate {} against {expected}",
+                                    rate[e][l]
+                                );
+                                (h.force(pr), h.force(pr))
+                            }
+                            ElementLaw::Friction(_) => unreachable!(),
+                        };
+                        assert!(
+                            close(force[e][l], f, scale),
+                            "{what}: force {} against {f}",
+                            force[e][l]
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        // The states really exercised both sides of the contacts and the chambers.
+        assert!(closed > 100 && open > 100, "closed {closed}, open {open}");
+        assert!(hydraulic > 0, "no hydraulic element checked");
+        assert!(checked > 10_000, "only {checked} element states checked");
+    }
+}

@@ -534,7 +534,7 @@ trait Kernel {
 struct BaselineKernel;
 
 impl Kernel for BaselineKernel {
-    #[inline(always)]
+    #[inline(never)]
     fn rhs(
         b: &Block,
         cam: &CamLanes,
@@ -546,24 +546,8 @@ impl Kernel for BaselineKernel {
         defl: &mut [Lane],
         pres_rate: &mut [Lane],
     ) {
-        rhs_baseline(b, cam, u, v, pres, acc, force, defl, pres_rate)
+        rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
     }
-}
-
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn rhs_baseline(
-    b: &Block,
-    cam: &CamLanes,
-    u: &Rows,
-    v: &Rows,
-    pres: &[Lane],
-    acc: &mut Rows,
-    force: &mut [Lane],
-    defl: &mut [Lane],
-    pres_rate: &mut [Lane],
-) {
-    rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
 }
 
 /// Defines a [`Kernel`] for an x86-64 target feature; used only by the run function

@@ -18,11 +18,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam, SUBSTEPS};
-use crate::metrics::{
-    crossing_fraction, open_share, peak_between, ContactRecord, HydraulicRecord, MetricLayout,
-    OrderRecord, Reduced, RotationRecord, SeatRecord, Status, ValveRecord,
-};
+use crate::metrics::{MetricLayout, Status};
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
+
+mod measure;
 
 /// Variants integrated together.
 pub const LANES: usize = 8;
@@ -123,7 +122,39 @@ struct Block {
     inv_mass: Vec<Lane>,
     kappa: Vec<Lane>,
     elements: Vec<BlockElement>,
-    errors: [CamErrors; LANES],
+    /// Every lane's cam errors, one row per component (read whole, never lane by lane).
+    errors: CamErrorLanes,
+}
+
+/// The cam errors of a block's lanes in structure-of-arrays form: the cam of all lanes
+/// is then whole-lane arithmetic (an array of [`CamErrors`] made it gathers).
+#[derive(Clone, Copy)]
+struct CamErrorLanes {
+    ecc_sin: Lane,
+    ecc_cos: Lane,
+    prof_sin: Lane,
+    prof_cos: Lane,
+}
+
+impl CamErrorLanes {
+    fn new(errors: &[CamErrors; LANES]) -> CamErrorLanes {
+        CamErrorLanes {
+            ecc_sin: lanes(|l| errors[l].ecc_sin),
+            ecc_cos: lanes(|l| errors[l].ecc_cos),
+            prof_sin: lanes(|l| errors[l].prof_sin),
+            prof_cos: lanes(|l| errors[l].prof_cos),
+        }
+    }
+
+    #[inline(always)]
+    fn lane(&self, l: usize) -> CamErrors {
+        CamErrors {
+            ecc_sin: self.ecc_sin[l],
+            ecc_cos: self.ecc_cos[l],
+            prof_sin: self.prof_sin[l],
+            prof_cos: self.prof_cos[l],
+        }
+    }
 }
 
 /// One row of lanes per coordinate, at the largest network's size: fixed-size, so that a
@@ -297,7 +328,7 @@ impl Block {
                 .map(|j| lanes(|l| nets[l].coordinates[j].kinematic_ratio))
                 .collect(),
             elements,
-            errors,
+            errors: CamErrorLanes::new(&errors),
         }
     }
 }
@@ -326,7 +357,7 @@ struct CamLanes {
 }
 
 #[inline(always)]
-fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f64) -> CamLanes {
+fn cam_lanes(p: &ExcitationPoint, errors: &CamErrorLanes, omega: f64, n: f64) -> CamLanes {
     let mut c = CamLanes {
         lift: ZERO,
         rate: ZERO,
@@ -337,7 +368,8 @@ fn cam_lanes(p: &ExcitationPoint, errors: &[CamErrors; LANES], omega: f64, n: f6
         omega,
     };
     for l in 0..LANES {
-        let s = LaneCam::at(p, &errors[l], omega, n);
+        // The one cam law, per lane from the error rows: the loop vectorises.
+        let s = LaneCam::at(p, &errors.lane(l), omega, n);
         c.lift[l] = s.lift;
         c.rate[l] = s.lift_rate;
         c.accel[l] = s.lift_accel;
@@ -639,392 +671,6 @@ pub fn flops_per_step(net: &Network) -> u64 {
     let update = 14 * nc; // u += h/6·(…), v += h/6·(…)
     let cam = 3 * 24; // the lane's cam at three table points (`LaneCam::at`)
     4 * rhs + stage_states + update + cam
-}
-
-/// Running metric accumulators of one block.
-struct Accumulators {
-    // per monitored contact
-    loss: Vec<Lane>,
-    loss_dur_rev: Vec<Lane>,
-    loss_dur_max: Vec<Lane>,
-    loss_cnt_rev: Vec<Lane>,
-    loss_cnt_max: Vec<Lane>,
-    in_loss: Vec<Lane>,
-    /// Deflection at the previous measured sample (locates an opening or closing).
-    d_prev: Vec<Lane>,
-    gap_max: Vec<Lane>,
-    f_max: Vec<Lane>,
-    /// Force at the two previous measured samples (the peak between them).
-    f_prev: Vec<Lane>,
-    f_prev2: Vec<Lane>,
-    f_min: Vec<Lane>,
-    // per hydraulic lash adjuster: force and chamber pressure extremes
-    hyd_f_max: Vec<Lane>,
-    hyd_f_min: Vec<Lane>,
-    hyd_p_max: Vec<Lane>,
-    hyd_p_min: Vec<Lane>,
-    // cam
-    stress_max: Lane,
-    // seat
-    /// Measured revolutions in which the valve returned to its seat after the lift peak.
-    revs_seated: Lane,
-    /// 1 once this revolution's first seating impact has been found.
-    seat_seated: Lane,
-    /// Seat deflection, valve velocity and acceleration at the previous measured sample:
-    /// the pre-impact side of a seating impact.
-    seat_d_prev: Lane,
-    valve_v_prev: Lane,
-    valve_a_prev: Lane,
-    seat_closed_prev: Lane,
-    seating_velocity: Lane,
-    bounce_rev: Lane,
-    bounce_max: Lane,
-    bounce_height: Lane,
-    seat_f_max: Lane,
-    /// Seat force at the two previous measured samples.
-    seat_f_prev: Lane,
-    seat_f_prev2: Lane,
-    seat_impact_max: Lane,
-    since_seated_deg: Lane,
-    // spring
-    spring_f_max: Lane,
-    // valve
-    a_peak: Lane,
-    /// Valve acceleration at the two previous measured samples (the peak between them).
-    a_prev: Lane,
-    a_prev2: Lane,
-    a_sq: Lane,
-    dev_max: Lane,
-    v_max: Lane,
-    lift_max: Lane,
-    dft_cos: Vec<Lane>,
-    dft_sin: Vec<Lane>,
-    samples: usize,
-}
-
-impl Accumulators {
-    fn new(contacts: usize, hydraulics: usize, orders: usize) -> Self {
-        let v = |n: usize, x: f64| vec![[x; LANES]; n];
-        Accumulators {
-            hyd_f_max: v(hydraulics, f64::NEG_INFINITY),
-            hyd_f_min: v(hydraulics, f64::INFINITY),
-            hyd_p_max: v(hydraulics, f64::NEG_INFINITY),
-            hyd_p_min: v(hydraulics, f64::INFINITY),
-            loss: v(contacts, 0.0),
-            loss_dur_rev: v(contacts, 0.0),
-            loss_dur_max: v(contacts, 0.0),
-            loss_cnt_rev: v(contacts, 0.0),
-            loss_cnt_max: v(contacts, 0.0),
-            in_loss: v(contacts, 0.0),
-            d_prev: v(contacts, 0.0),
-            gap_max: v(contacts, 0.0),
-            f_max: v(contacts, 0.0),
-            f_prev: v(contacts, 0.0),
-            f_prev2: v(contacts, 0.0),
-            f_min: v(contacts, f64::INFINITY),
-            stress_max: ZERO,
-            revs_seated: ZERO,
-            seat_seated: ZERO,
-            // Closed: the measured part starts on the base circle, with the valve seated.
-            seat_d_prev: [1.0; LANES],
-            valve_v_prev: ZERO,
-            valve_a_prev: ZERO,
-            seat_closed_prev: [1.0; LANES],
-            seating_velocity: ZERO,
-            bounce_rev: ZERO,
-            bounce_max: ZERO,
-            bounce_height: ZERO,
-            seat_f_max: ZERO,
-            seat_f_prev: ZERO,
-            seat_f_prev2: ZERO,
-            seat_impact_max: ZERO,
-            since_seated_deg: ZERO,
-            spring_f_max: ZERO,
-            a_peak: ZERO,
-            a_prev: ZERO,
-            a_prev2: ZERO,
-            a_sq: ZERO,
-            dev_max: ZERO,
-            v_max: ZERO,
-            lift_max: [f64::NEG_INFINITY; LANES],
-            dft_cos: v(orders, 0.0),
-            dft_sin: v(orders, 0.0),
-            samples: 0,
-        }
-    }
-
-    /// Closes a measured revolution: per-revolution counts become worst-case figures.
-    fn end_revolution(&mut self) {
-        for c in 0..self.loss.len() {
-            for l in 0..LANES {
-                self.loss_dur_max[c][l] = self.loss_dur_max[c][l].max(self.loss_dur_rev[c][l]);
-                self.loss_cnt_max[c][l] = self.loss_cnt_max[c][l].max(self.loss_cnt_rev[c][l]);
-            }
-            self.loss_dur_rev[c] = ZERO;
-            self.loss_cnt_rev[c] = ZERO;
-        }
-        for l in 0..LANES {
-            self.bounce_max[l] = self.bounce_max[l].max(self.bounce_rev[l]);
-            self.revs_seated[l] += self.seat_seated[l];
-        }
-        self.bounce_rev = ZERO;
-        self.seat_seated = ZERO;
-    }
-}
-
-/// What the metrics read from the network.
-struct MetricPlan<'a> {
-    layout: &'a MetricLayout,
-    valve: usize,
-    valve_lash: Lane,
-    /// Cam lift above which the lane's follower is on the event: its own clearance
-    /// referred to the cam plus the engagement margin, or the ramp height if higher.
-    event_threshold: Lane,
-    /// The lane's largest kinematic valve lift, m (half of it: the valve opened).
-    kinematic_lift_max: Lane,
-    /// Measured revolutions.
-    measured_revolutions: f64,
-    /// Step, s.
-    step: f64,
-    hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn accumulate(
-    m: &MetricPlan,
-    acc: &mut Accumulators,
-    b: &Block,
-    point: &ExcitationPoint,
-    cam: &CamLanes,
-    u: &[Lane],
-    v: &[Lane],
-    a: &[Lane],
-    force: &[Lane],
-    defl: &[Lane],
-    pres: &[Lane],
-    step_angle_deg: f64,
-    orders_cs: &[(f64, f64)],
-    lift_prev: &Lane,
-) {
-    let after_peak = point.after_peak > 0.5;
-    let mut on_event = [false; LANES];
-    for l in 0..LANES {
-        on_event[l] = cam.lift[l] > m.event_threshold[l];
-    }
-    for (hi, slots) in m.layout.hydraulics.iter().enumerate() {
-        let (f, p) = (&force[slots.element], &pres[slots.element]);
-        for l in 0..LANES {
-            acc.hyd_f_max[hi][l] = acc.hyd_f_max[hi][l].max(f[l]);
-            acc.hyd_f_min[hi][l] = acc.hyd_f_min[hi][l].min(f[l]);
-            acc.hyd_p_max[hi][l] = acc.hyd_p_max[hi][l].max(p[l]);
-            acc.hyd_p_min[hi][l] = acc.hyd_p_min[hi][l].min(p[l]);
-        }
-    }
-    // Where the lane's own lift crossed its event threshold inside the step since the
-    // previous sample, as the fraction of the step: a loss in progress there starts or
-    // ends at the crossing, not at a sample.
-    let mut was_on_event = [false; LANES];
-    let mut window = [0.0; LANES];
-    for l in 0..LANES {
-        was_on_event[l] = lift_prev[l] > m.event_threshold[l];
-        window[l] = crossing_fraction(
-            lift_prev[l] - m.event_threshold[l],
-            cam.lift[l] - m.event_threshold[l],
-        );
-    }
-    for (ci, slots) in m.layout.contacts.iter().enumerate() {
-        let (f, d) = (&force[slots.element], &defl[slots.element]);
-        let interpolate = acc.samples >= 2;
-        for l in 0..LANES {
-            let (f_before, f0) = (acc.f_prev2[ci][l], acc.f_prev[ci][l]);
-            acc.f_max[ci][l] = acc.f_max[ci][l].max(f[l]);
-            if interpolate {
-                acc.f_max[ci][l] = acc.f_max[ci][l].max(peak_between(f_before, f0, f[l]));
-            }
-            acc.f_prev2[ci][l] = f0;
-            acc.f_prev[ci][l] = f[l];
-            if on_event[l] {
-                let open = f[l] <= 0.0;
-                let was_open = acc.in_loss[ci][l] == 1.0;
-                acc.f_min[ci][l] = acc.f_min[ci][l].min(f[l]);
-                let share = if was_on_event[l] {
-                    open_share(was_open, open, acc.d_prev[ci][l], d[l], f_before, f0)
-                } else if open {
-                    1.0 - window[l]
-                } else {
-                    0.0
-                };
-                acc.loss_dur_rev[ci][l] += share * step_angle_deg;
-                if open {
-                    acc.loss[ci][l] = 1.0;
-                    if !was_open {
-                        acc.loss_cnt_rev[ci][l] += 1.0;
-                    }
-                    acc.gap_max[ci][l] = acc.gap_max[ci][l].max(-d[l]);
-                }
-                acc.in_loss[ci][l] = if open { 1.0 } else { 0.0 };
-            } else {
-                if acc.in_loss[ci][l] == 1.0 {
-                    // Open when the lift left the event: open up to the crossing.
-                    acc.loss_dur_rev[ci][l] += window[l] * step_angle_deg;
-                }
-                acc.in_loss[ci][l] = 0.0;
-            }
-            acc.d_prev[ci][l] = d[l];
-        }
-    }
-    if let Some((e, k, inv_roller)) = &m.hertz {
-        let f = &force[*e];
-        for l in 0..LANES {
-            // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
-            let curvature = (1.0 / cam.radius[l] + inv_roller[l]).max(0.0);
-            let s = (k[l] * f[l] * curvature).max(0.0).sqrt();
-            acc.stress_max[l] = acc.stress_max[l].max(s);
-        }
-    }
-    let valve = m.valve;
-    let kappa_v = &b.kappa[valve];
-    if let Some(e) = m.layout.seat {
-        let (f, d) = (&force[e], &defl[e]);
-        for l in 0..LANES {
-            let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
-            let av = a[valve][l] + kappa_v[l] * cam.accel[l];
-            // The seat force peaks between samples in the impact's ringing: interpolated.
-            let f_peak = if acc.samples >= 2 {
-                f[l].max(peak_between(acc.seat_f_prev2[l], acc.seat_f_prev[l], f[l]))
-            } else {
-                f[l]
-            };
-            acc.seat_f_prev2[l] = acc.seat_f_prev[l];
-            acc.seat_f_prev[l] = f[l];
-            acc.seat_f_max[l] = acc.seat_f_max[l].max(f_peak);
-            let closed = d[l] > 0.0;
-            let lift_above_seat = -d[l];
-            if acc.seat_seated[l] == 0.0 {
-                if after_peak && closed && acc.seat_d_prev[l] <= 0.0 {
-                    // The first seat contact after the lift peak: the impact lies inside
-                    // the step just ended, where the seat deflection crosses zero. The
-                    // speed there is extrapolated from the pre-impact sample (no seat
-                    // force acts before the crossing), not read inside the contact.
-                    let s = crossing_fraction(acc.seat_d_prev[l], d[l]);
-                    let vel_impact = acc.valve_v_prev[l] + acc.valve_a_prev[l] * (s * m.step);
-                    acc.seating_velocity[l] = acc.seating_velocity[l].max(vel_impact.abs());
-                    acc.seat_seated[l] = 1.0;
-                    acc.seat_closed_prev[l] = 1.0;
-                    acc.since_seated_deg[l] = (1.0 - s) * step_angle_deg;
-                }
-            } else {
-                // A bounce is a re-opening by more than BOUNCE_LIFT after the impact; the
-                // count re-arms once the valve is back on its seat.
-                if lift_above_seat > BOUNCE_LIFT && acc.seat_closed_prev[l] == 1.0 {
-                    acc.bounce_rev[l] += 1.0;
-                    acc.seat_closed_prev[l] = 0.0;
-                }
-                if closed {
-                    acc.seat_closed_prev[l] = 1.0;
-                }
-                acc.bounce_height[l] = acc.bounce_height[l].max(lift_above_seat);
-            }
-            if acc.seat_seated[l] == 1.0 && acc.since_seated_deg[l] <= SEATING_WINDOW_DEG {
-                // The seating force: the seat force in the window after the impact.
-                acc.seat_impact_max[l] = acc.seat_impact_max[l].max(f_peak);
-                acc.since_seated_deg[l] += step_angle_deg;
-            }
-            acc.seat_d_prev[l] = d[l];
-            acc.valve_v_prev[l] = vel;
-            acc.valve_a_prev[l] = av;
-        }
-    }
-    if let Some(e) = m.layout.spring {
-        for l in 0..LANES {
-            acc.spring_f_max[l] = acc.spring_f_max[l].max(force[e][l]);
-        }
-    }
-    let mut accel = ZERO;
-    for l in 0..LANES {
-        let av = a[valve][l] + kappa_v[l] * cam.accel[l];
-        accel[l] = av;
-        acc.a_peak[l] = acc.a_peak[l].max(av.abs());
-        if acc.samples >= 2 {
-            acc.a_peak[l] = acc.a_peak[l].max(peak_between(acc.a_prev2[l], acc.a_prev[l], av));
-        }
-        acc.a_prev2[l] = acc.a_prev[l];
-        acc.a_prev[l] = av;
-        acc.a_sq[l] += av * av;
-        let q = u[valve][l] + kappa_v[l] * cam.lift[l];
-        let kin = (kappa_v[l] * cam.lift[l] - m.valve_lash[l]).max(0.0);
-        acc.dev_max[l] = acc.dev_max[l].max((q - kin).abs());
-        acc.lift_max[l] = acc.lift_max[l].max(q);
-        let vel = v[valve][l] + kappa_v[l] * cam.rate[l];
-        acc.v_max[l] = acc.v_max[l].max(vel.abs());
-    }
-    for (k, (c, s)) in orders_cs.iter().enumerate() {
-        for l in 0..LANES {
-            acc.dft_cos[k][l] += accel[l] * c;
-            acc.dft_sin[k][l] += accel[l] * s;
-        }
-    }
-    acc.samples += 1;
-}
-
-/// Lane `lane`'s metric vector: its accumulators as the record the registry finishes
-/// ([`MetricLayout::finish`]), with the rotation record where the layout has one.
-fn finish(
-    m: &MetricPlan,
-    acc: &Accumulators,
-    lane: usize,
-    rotation: Option<RotationRecord>,
-) -> Vec<f64> {
-    let layout = m.layout;
-    let r = Reduced {
-        contacts: (0..layout.contacts.len())
-            .map(|ci| ContactRecord {
-                opened: acc.loss[ci][lane],
-                open_duration_deg: acc.loss_dur_max[ci][lane],
-                openings: acc.loss_cnt_max[ci][lane],
-                gap_max: acc.gap_max[ci][lane],
-                force_max: acc.f_max[ci][lane],
-                force_min: acc.f_min[ci][lane],
-            })
-            .collect(),
-        hydraulics: (0..layout.hydraulics.len())
-            .map(|hi| HydraulicRecord {
-                force_max: acc.hyd_f_max[hi][lane],
-                force_min: acc.hyd_f_min[hi][lane],
-                pressure_max: acc.hyd_p_max[hi][lane],
-                pressure_min: acc.hyd_p_min[hi][lane],
-            })
-            .collect(),
-        hertz_stress_max: acc.stress_max[lane],
-        seat: SeatRecord {
-            revolutions_seated: acc.revs_seated[lane],
-            seating_velocity: acc.seating_velocity[lane],
-            bounces: acc.bounce_max[lane],
-            bounce_height: acc.bounce_height[lane],
-            seat_force_max: acc.seat_f_max[lane],
-            seating_force_peak: acc.seat_impact_max[lane],
-        },
-        spring_force_max: acc.spring_f_max[lane],
-        valve: ValveRecord {
-            accel_peak: acc.a_peak[lane],
-            accel_square_sum: acc.a_sq[lane],
-            samples: acc.samples.max(1) as f64,
-            lift_deviation_max: acc.dev_max[lane],
-            velocity_max: acc.v_max[lane],
-            lift_max: acc.lift_max[lane],
-            kinematic_lift_max: m.kinematic_lift_max[lane],
-            measured_revolutions: m.measured_revolutions,
-        },
-        orders: (0..layout.orders)
-            .map(|k| OrderRecord {
-                cos_sum: acc.dft_cos[k][lane],
-                sin_sum: acc.dft_sin[k][lane],
-            })
-            .collect(),
-        rotation,
-    };
-    layout.finish(&r)
 }
 
 /// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
@@ -1456,6 +1102,351 @@ unsafe fn run_avx2(
     run_body::<Avx2Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
+/// The stepping half of a block's integration: fixed-step RK4 from every lane's static
+/// equilibrium, a lane's step taken again as [`SUBSTEPS`] substeps where a contact
+/// switched inside it, and divergence parked per lane. It knows nothing of metrics: the
+/// [`measure::Measurer`] reads its state between [`Stepper::begin`] and
+/// [`Stepper::advance`].
+struct Stepper<'a> {
+    block: &'a Block,
+    exc: &'a Excitation,
+    /// Variants in the block (the rest of the lanes are padding).
+    count: usize,
+    omega: f64,
+    profile_order: f64,
+    /// Deviations, their rates and the chamber pressures at the step start.
+    u: Rows,
+    v: Rows,
+    pr: Vec<Lane>,
+    /// The step start's accelerations, pressure rates, forces and deflections (stage 1 of
+    /// RK4), once [`Stepper::begin`] has run.
+    a1: Rows,
+    r1: Vec<Lane>,
+    force: Vec<Lane>,
+    defl: Vec<Lane>,
+    /// The cam of every lane at the step's start, midpoint and end.
+    cam: [CamLanes; 3],
+    rk: Stages,
+    // Substep scratch: state, stage-1 rates.
+    us: Rows,
+    vs: Rows,
+    ps: Vec<Lane>,
+    sa1: Rows,
+    sr1: Vec<Lane>,
+    /// The hydraulic elements (their chamber pressures are states).
+    hydraulic: Vec<usize>,
+    /// The contact elements whose switching makes a step take substeps.
+    contacts: Vec<usize>,
+    /// Contacts that some lane cannot integrate stably at this step once closed
+    /// ([`crate::integrate::closed_contact_omega_step`]), with those lanes.
+    unstable: Vec<(usize, [bool; LANES])>,
+    diverged: [bool; LANES],
+    /// Where each diverged lane left its bounds: step and state.
+    divergence: [(usize, Option<usize>); LANES],
+}
+
+impl<'a> Stepper<'a> {
+    fn new(
+        block: &'a Block,
+        lane_nets: &[&Network; LANES],
+        count: usize,
+        initial_u: &[&[f64]],
+        initial_pressure: Option<&[&[f64]]>,
+        exc: &'a Excitation,
+    ) -> Stepper<'a> {
+        let pick = |l: usize| l.min(count - 1);
+        let (omega, n) = (exc.plan.omega, exc.profile_order);
+        let (nc, ne) = (block.coordinates, block.elements.len());
+        let mut u = [ZERO; MAX_COORDINATES];
+        let mut v = [ZERO; MAX_COORDINATES];
+        // Every variant starts at rest in its static equilibrium: absolute velocities
+        // q̇ = v + κ·ḣ are zero, so the deviation velocities are −κ·ḣ of the lane's own
+        // cam (its eccentricity and profile error move the lift on the base circle too).
+        let start = cam_lanes(&exc.points[0], &block.errors, omega, n);
+        for l in 0..LANES {
+            for j in 0..nc {
+                u[j][l] = initial_u[pick(l)].get(j).copied().unwrap_or(0.0);
+                v[j][l] = -block.kappa[j][l] * start.rate[l];
+            }
+        }
+        // Hydraulic chamber pressures (Pa), one slot per element, used only at the
+        // hydraulic elements; they start at their static value, the supply pressure,
+        // unless given.
+        let hydraulic: Vec<usize> = (0..ne)
+            .filter(|&e| matches!(block.elements[e].law, BlockLaw::Hydraulic { .. }))
+            .collect();
+        let mut pr = vec![ZERO; ne];
+        for (k, &e) in hydraulic.iter().enumerate() {
+            if let BlockLaw::Hydraulic { supply, .. } = &block.elements[e].law {
+                for l in 0..LANES {
+                    pr[e][l] = match initial_pressure {
+                        Some(p) => p[pick(l)].get(k).copied().unwrap_or(supply[l]),
+                        None => supply[l],
+                    };
+                }
+            }
+        }
+        let h = exc.plan.step;
+        let unstable = (0..ne)
+            .filter_map(|e| {
+                let mask = std::array::from_fn(|l| {
+                    crate::integrate::closed_contact_omega_step(lane_nets[l], e, h)
+                        > crate::integrate::RK4_STABILITY_LIMIT
+                });
+                mask.iter().any(|m| *m).then_some((e, mask))
+            })
+            .collect();
+        let contacts = (0..ne)
+            .filter(|&e| matches!(block.elements[e].law, BlockLaw::Contact { .. }))
+            .collect();
+        Stepper {
+            block,
+            exc,
+            count,
+            omega,
+            profile_order: n,
+            u,
+            v,
+            pr,
+            a1: [ZERO; MAX_COORDINATES],
+            r1: vec![ZERO; ne],
+            force: vec![ZERO; ne],
+            defl: vec![ZERO; ne],
+            cam: [start; 3],
+            rk: Stages::new(ne),
+            us: [ZERO; MAX_COORDINATES],
+            vs: [ZERO; MAX_COORDINATES],
+            ps: vec![ZERO; ne],
+            sa1: [ZERO; MAX_COORDINATES],
+            sr1: vec![ZERO; ne],
+            hydraulic,
+            contacts,
+            unstable,
+            diverged: [false; LANES],
+            divergence: [(0, None); LANES],
+        }
+    }
+
+    /// The cam of every lane at a table point.
+    #[inline(always)]
+    fn cam_at(&self, p: &ExcitationPoint) -> CamLanes {
+        cam_lanes(p, &self.block.errors, self.omega, self.profile_order)
+    }
+
+    /// The start of step `step`: the cam at its three table points and the right-hand
+    /// side at its start (stage 1), which is also what the metrics read.
+    #[inline(always)]
+    fn begin<K: Kernel>(&mut self, step: usize) {
+        let [p0, p1, p2] = self.exc.step_points(step);
+        // The previous step's end is this one's start, the same table point, unless the
+        // table wrapped round to the revolution's first point.
+        self.cam[0] = if step > 0 && !step.is_multiple_of(self.exc.plan.steps_per_revolution) {
+            self.cam[2]
+        } else {
+            self.cam_at(p0)
+        };
+        self.cam[1] = self.cam_at(p1);
+        self.cam[2] = self.cam_at(p2);
+        K::rhs(
+            self.block,
+            &self.cam[0],
+            &self.u,
+            &self.v,
+            &self.pr,
+            &mut self.a1,
+            &mut self.force,
+            &mut self.defl,
+            &mut self.r1,
+        );
+        for (e, mask) in &self.unstable {
+            for l in 0..LANES {
+                if mask[l] && !self.diverged[l] && self.force[*e][l] > 0.0 {
+                    self.diverged[l] = true;
+                    self.divergence[l] =
+                        (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
+                }
+            }
+        }
+    }
+
+    /// Takes step `step` from the state [`Stepper::begin`] evaluated.
+    #[inline(always)]
+    fn advance<K: Kernel>(&mut self, step: usize) {
+        let b = self.block;
+        let nc = b.coordinates;
+        let h = self.exc.plan.step;
+        // RK4 over the step; where a contact switched inside it (the contact pattern of
+        // the stages differs from the step start's), that lane's step is integrated again
+        // as SUBSTEPS substeps from the same start ([`plan::SUBSTEPS`]). The choice is
+        // per lane, from the lane's own state only, so results do not depend on the
+        // block a variant shares.
+        let pattern0 = contact_pattern(&self.contacts, &self.force);
+        let switched = stages::<K>(
+            b,
+            [&self.cam[0], &self.cam[1], &self.cam[2]],
+            h,
+            &self.u,
+            &self.v,
+            &self.pr,
+            &self.a1,
+            &self.r1,
+            &self.hydraulic,
+            &self.contacts,
+            Some(&pattern0),
+            &mut self.rk,
+        );
+        let refine = switched.iter().any(|s| *s);
+        if refine {
+            self.us[..nc].copy_from_slice(&self.u[..nc]);
+            self.vs[..nc].copy_from_slice(&self.v[..nc]);
+            for &e in &self.hydraulic {
+                self.ps[e] = self.pr[e];
+            }
+        }
+        let mut bad = update(
+            &mut self.u,
+            &mut self.v,
+            &mut self.pr,
+            &self.a1,
+            &self.r1,
+            &self.hydraulic,
+            &b.deviation_bound,
+            h,
+            &self.rk,
+        );
+        if refine {
+            // A lane that takes the substeps is judged by their states, not the trial's.
+            for l in 0..LANES {
+                bad[l] &= !switched[l];
+            }
+            let sub_bad = self.substeps::<K>(step);
+            for l in 0..LANES {
+                bad[l] |= switched[l] & sub_bad[l];
+                if switched[l] {
+                    for j in 0..nc {
+                        self.u[j][l] = self.us[j][l];
+                        self.v[j][l] = self.vs[j][l];
+                    }
+                    for &e in &self.hydraulic {
+                        self.pr[e][l] = self.ps[e][l];
+                    }
+                }
+            }
+        }
+        if bad.iter().any(|b| *b) {
+            self.park(step, &bad);
+        }
+    }
+
+    /// Step `step` as [`SUBSTEPS`] RK4 substeps of the substep state (`us`, `vs`, `ps`,
+    /// set to the step start); returns the lanes whose state left its bounds in any.
+    #[inline(always)]
+    fn substeps<K: Kernel>(&mut self, step: usize) -> [bool; LANES] {
+        let b = self.block;
+        let hs = self.exc.plan.step / SUBSTEPS as f64;
+        let mut bad = [false; LANES];
+        for i in 0..SUBSTEPS {
+            let q = self.exc.substep_points(step, i);
+            let d0 = if i == 0 { self.cam[0] } else { self.cam_at(q[0]) };
+            let d1 = self.cam_at(q[1]);
+            let d2 = if i + 1 == SUBSTEPS {
+                self.cam[2]
+            } else {
+                self.cam_at(q[2])
+            };
+            // The first substep starts at the step's start: its stage 1 is the step's.
+            if i > 0 {
+                K::rhs(
+                    b,
+                    &d0,
+                    &self.us,
+                    &self.vs,
+                    &self.ps,
+                    &mut self.sa1,
+                    &mut self.rk.force,
+                    &mut self.rk.defl,
+                    &mut self.sr1,
+                );
+            }
+            let (sa, sr) = if i == 0 {
+                (&self.a1, &self.r1[..])
+            } else {
+                (&self.sa1, &self.sr1[..])
+            };
+            stages::<K>(
+                b,
+                [&d0, &d1, &d2],
+                hs,
+                &self.us,
+                &self.vs,
+                &self.ps,
+                sa,
+                sr,
+                &self.hydraulic,
+                &self.contacts,
+                None,
+                &mut self.rk,
+            );
+            let sub_bad = update(
+                &mut self.us,
+                &mut self.vs,
+                &mut self.ps,
+                sa,
+                sr,
+                &self.hydraulic,
+                &b.deviation_bound,
+                hs,
+                &self.rk,
+            );
+            for l in 0..LANES {
+                bad[l] |= sub_bad[l];
+            }
+        }
+        bad
+    }
+
+    /// Marks the `bad` lanes diverged at `step` (recording which state left its bounds
+    /// first, for the row's status_detail) and parks them at rest, so that they cost
+    /// nothing and poison nothing.
+    #[cold]
+    fn park(&mut self, step: usize, bad: &[bool; LANES]) {
+        let b = self.block;
+        let nc = b.coordinates;
+        for l in 0..LANES {
+            if !bad[l] {
+                continue;
+            }
+            if !self.diverged[l] {
+                let (u, v, pr) = (&self.u, &self.v, &self.pr);
+                let state = (0..nc)
+                    .find(|&j| {
+                        !((u[j][l].abs() < b.deviation_bound[j])
+                            & (v[j][l].abs() < DIVERGED_RATE))
+                    })
+                    .or_else(|| {
+                        self.hydraulic
+                            .iter()
+                            .position(|&e| {
+                                pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE)
+                            })
+                            .map(|k| nc + k)
+                    });
+                self.divergence[l] = (step, state);
+            }
+            self.diverged[l] = true;
+            for j in 0..nc {
+                self.u[j][l] = 0.0;
+                self.v[j][l] = 0.0;
+            }
+            for &e in &self.hydraulic {
+                self.pr[e][l] = 0.0;
+            }
+        }
+    }
+}
+
+/// One block's integration: the stepper takes the steps, the measurer reads each step's
+/// start; recordings `rec[l]` follow lane `l`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn run_body<K: Kernel>(
@@ -1477,395 +1468,14 @@ fn run_body<K: Kernel>(
     let lane_nets: [&Network; LANES] = std::array::from_fn(|l| nets[pick(l)]);
     let lane_errors: [CamErrors; LANES] = std::array::from_fn(|l| errors[pick(l)]);
     let block = Block::new(&lane_nets, lane_errors);
-    let nc = block.coordinates;
-    let ne = block.elements.len();
-    let net = lane_nets[0];
-
-    let hertz = layout.hertz.map(|e| {
-        let g = |l: usize| {
-            lane_nets[l].elements[e]
-                .hertz
-                .unwrap_or(crate::model::network::HertzGeometry {
-                    width: 1.0,
-                    contact_modulus: 0.0,
-                    roller_radius: 0.0,
-                })
-        };
-        (
-            e,
-            lanes(|l| g(l).contact_modulus / (std::f64::consts::PI * g(l).width)),
-            lanes(|l| {
-                if g(l).roller_radius > 0.0 {
-                    1.0 / g(l).roller_radius
-                } else {
-                    0.0
-                }
-            }),
-        )
-    });
-    let plan = &exc.plan;
-    let mplan = MetricPlan {
-        layout,
-        valve: net.valve,
-        valve_lash: lanes(|l| lane_nets[l].valve_lash),
-        event_threshold: lanes(|l| crate::integrate::event_threshold(lane_nets[l], exc)),
-        kinematic_lift_max: {
-            let extremes = crate::integrate::lift_extremes(exc);
-            lanes(|l| crate::integrate::kinematic_lift_max_of(lane_nets[l], extremes))
-        },
-        measured_revolutions: f64::from(plan.revolutions - plan.settling_revolutions),
-        step: plan.step,
-        hertz,
-    };
-
-    let (omega, n) = (plan.omega, exc.profile_order);
-    let h = plan.step;
-    let spr = plan.steps_per_revolution;
-    let step_angle = plan.step_angle();
-    let step_angle_deg = step_angle.to_degrees();
-
-    let mut u = [ZERO; MAX_COORDINATES];
-    let mut v = [ZERO; MAX_COORDINATES];
-    // Every variant starts at rest in its static equilibrium: absolute velocities
-    // q̇ = v + κ·ḣ are zero, so the deviation velocities are −κ·ḣ of the lane's own cam
-    // (its eccentricity and profile error move the lift on the base circle too).
-    let start = cam_lanes(&exc.points[0], &block.errors, omega, n);
-    for l in 0..LANES {
-        for j in 0..nc {
-            u[j][l] = initial_u[pick(l)].get(j).copied().unwrap_or(0.0);
-            v[j][l] = -block.kappa[j][l] * start.rate[l];
-        }
+    let mut stepper = Stepper::new(&block, &lane_nets, count, initial_u, initial_pressure, exc);
+    let mut measurer = measure::Measurer::new(&lane_nets, exc, layout, &stepper);
+    for step in 0..exc.plan.total_steps() {
+        stepper.begin::<K>(step);
+        measurer.sample(step, &stepper, rec);
+        stepper.advance::<K>(step);
     }
-    let mut a1 = [ZERO; MAX_COORDINATES];
-    let mut rk = Stages::new(ne);
-    let mut us = [ZERO; MAX_COORDINATES];
-    let mut vs = [ZERO; MAX_COORDINATES];
-    let mut sa1 = [ZERO; MAX_COORDINATES];
-    let mut force = vec![ZERO; ne];
-    let mut defl = vec![ZERO; ne];
-    let mut diverged = [false; LANES];
-    let mut divergence: [(usize, Option<usize>); LANES] = [(0, None); LANES];
-    // Hydraulic chamber pressures (Pa), one slot per element, used only at the hydraulic
-    // elements; they start at their static value, the supply pressure, unless given.
-    let hydraulic: Vec<usize> = (0..ne)
-        .filter(|&e| matches!(block.elements[e].law, BlockLaw::Hydraulic { .. }))
-        .collect();
-    let mut pr = vec![ZERO; ne];
-    for (k, &e) in hydraulic.iter().enumerate() {
-        if let BlockLaw::Hydraulic { supply, .. } = &block.elements[e].law {
-            for l in 0..LANES {
-                pr[e][l] = match initial_pressure {
-                    Some(p) => p[pick(l)].get(k).copied().unwrap_or(supply[l]),
-                    None => supply[l],
-                };
-            }
-        }
-    }
-    let mut r1 = vec![ZERO; ne];
-    let mut ps = vec![ZERO; ne];
-    let mut sr1 = vec![ZERO; ne];
-    // Contacts that some lane cannot integrate stably at this step once closed
-    // ([`crate::integrate::closed_contact_omega_step`]), with those lanes.
-    let unstable: Vec<(usize, [bool; LANES])> = (0..ne)
-        .filter_map(|e| {
-            let mask = std::array::from_fn(|l| {
-                crate::integrate::closed_contact_omega_step(lane_nets[l], e, h)
-                    > crate::integrate::RK4_STABILITY_LIMIT
-            });
-            mask.iter().any(|m| *m).then_some((e, mask))
-        })
-        .collect();
-    // The contact elements whose switching makes a step take substeps.
-    let contacts: Vec<usize> = (0..ne)
-        .filter(|&e| matches!(block.elements[e].law, BlockLaw::Contact { .. }))
-        .collect();
-    let mut acc = Accumulators::new(
-        layout.contacts.len(),
-        layout.hydraulics.len(),
-        layout.orders,
-    );
-    let mut orders_cs = vec![(0.0, 0.0); layout.orders];
-    // Every lane's own cam lift at the previous sample (event-window crossings).
-    let mut lift_prev = ZERO;
-    // Seed 001: rotation and camshaft-drive metrics ([rotation] or [camshaft_drive]).
-    let mut rotation_acc = crate::integrate::rotation::RotationAccumulators::for_lanes(&lane_nets);
-    let rotation_lanes: Vec<&crate::integrate::rotation::FrictionLanes> = layout
-        .rotation
-        .iter()
-        .flat_map(|r| r.friction.iter())
-        .filter_map(|&e| match &block.elements[e].law {
-            BlockLaw::Friction(fr) => Some(fr),
-            _ => None,
-        })
-        .collect();
-
-    let total = plan.total_steps();
-    let settle = plan.settling_steps();
-    for step in 0..total {
-        let [p0, p1, p2] = exc.step_points(step);
-        let c0 = cam_lanes(p0, &block.errors, omega, n);
-        let c1 = cam_lanes(p1, &block.errors, omega, n);
-        let c2 = cam_lanes(p2, &block.errors, omega, n);
-        if step == 0 {
-            lift_prev = c0.lift;
-        }
-
-        K::rhs(
-            &block, &c0, &u, &v, &pr, &mut a1, &mut force, &mut defl, &mut r1,
-        );
-        for (e, mask) in &unstable {
-            for l in 0..LANES {
-                if mask[l] && !diverged[l] && force[*e][l] > 0.0 {
-                    diverged[l] = true;
-                    divergence[l] = (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
-                }
-            }
-        }
-        if step >= settle {
-            if step > settle && step % spr == 0 {
-                acc.end_revolution();
-            }
-            // Orders k = 1..K of the cam angle, by recurrence from cos θ, sin θ (shared by all lanes).
-            let (c, s) = (p0.cos_theta, p0.sin_theta);
-            let (mut ck, mut sk) = (1.0f64, 0.0f64);
-            for o in orders_cs.iter_mut() {
-                let next_c = ck * c - sk * s;
-                let next_s = sk * c + ck * s;
-                ck = next_c;
-                sk = next_s;
-                *o = (ck, sk);
-            }
-            accumulate(
-                &mplan,
-                &mut acc,
-                &block,
-                p0,
-                &c0,
-                &u,
-                &v,
-                &a1,
-                &force,
-                &defl,
-                &pr,
-                step_angle_deg,
-                &orders_cs,
-                &lift_prev,
-            );
-            if let Some(slots) = &layout.rotation {
-                rotation_acc.sample(
-                    slots,
-                    &rotation_lanes,
-                    &defl,
-                    &crate::integrate::rotation::RotationSample {
-                        u: &u,
-                        v: &v,
-                        kappa: &block.kappa,
-                        force: &force,
-                        lift: &c0.lift,
-                        rate: &c0.rate,
-                        cos_pressure: &c0.proj[1],
-                        omega,
-                    },
-                );
-            }
-            // Recording `l` follows lane `l` (a lane recorded reads only its own state).
-            for (l, r) in rec.iter_mut().enumerate().take(count) {
-                let every = r.every.max(1);
-                if (step - settle).is_multiple_of(every) {
-                    let m = (step - settle) as f64;
-                    r.time.push(m * h);
-                    r.cam_angle_deg.push(m * step_angle_deg);
-                    r.cam_lift.push(c0.lift[l]);
-                    r.position.push(
-                        (0..nc)
-                            .map(|j| u[j][l] + block.kappa[j][l] * c0.lift[l])
-                            .collect(),
-                    );
-                    r.velocity.push(
-                        (0..nc)
-                            .map(|j| v[j][l] + block.kappa[j][l] * c0.rate[l])
-                            .collect(),
-                    );
-                    r.acceleration.push(
-                        (0..nc)
-                            .map(|j| a1[j][l] + block.kappa[j][l] * c0.accel[l])
-                            .collect(),
-                    );
-                    r.force.push(force.iter().map(|f| f[l]).collect());
-                    r.pressure
-                        .push(hydraulic.iter().map(|&e| pr[e][l]).collect());
-                }
-            }
-        }
-        lift_prev = c0.lift;
-        // RK4 over the step; where a contact switched inside it (the contact pattern of
-        // the stages differs from the step start's), that lane's step is integrated again
-        // as SUBSTEPS substeps from the same start ([`plan::SUBSTEPS`]). The choice is
-        // per lane, from the lane's own state only, so results do not depend on the
-        // block a variant shares.
-        let pattern0 = contact_pattern(&contacts, &force);
-        let switched = stages::<K>(
-            &block,
-            [&c0, &c1, &c2],
-            h,
-            &u,
-            &v,
-            &pr,
-            &a1,
-            &r1,
-            &hydraulic,
-            &contacts,
-            Some(&pattern0),
-            &mut rk,
-        );
-        let refine = switched.iter().any(|s| *s);
-        if refine {
-            us[..nc].copy_from_slice(&u[..nc]);
-            vs[..nc].copy_from_slice(&v[..nc]);
-            for &e in &hydraulic {
-                ps[e] = pr[e];
-            }
-        }
-        let mut bad = update(
-            &mut u,
-            &mut v,
-            &mut pr,
-            &a1,
-            &r1,
-            &hydraulic,
-            &block.deviation_bound,
-            h,
-            &rk,
-        );
-        if refine {
-            // A lane that takes the substeps is judged by their states, not the trial's.
-            for l in 0..LANES {
-                bad[l] &= !switched[l];
-            }
-            let hs = h / SUBSTEPS as f64;
-            for i in 0..SUBSTEPS {
-                let q = exc.substep_points(step, i);
-                let d0 = if i == 0 {
-                    c0
-                } else {
-                    cam_lanes(q[0], &block.errors, omega, n)
-                };
-                let d1 = cam_lanes(q[1], &block.errors, omega, n);
-                let d2 = if i + 1 == SUBSTEPS {
-                    c2
-                } else {
-                    cam_lanes(q[2], &block.errors, omega, n)
-                };
-                // The first substep starts at the step's start: its stage 1 is the step's.
-                if i > 0 {
-                    K::rhs(
-                        &block,
-                        &d0,
-                        &us,
-                        &vs,
-                        &ps,
-                        &mut sa1,
-                        &mut rk.force,
-                        &mut rk.defl,
-                        &mut sr1,
-                    );
-                }
-                let (sa, sr) = if i == 0 {
-                    (&a1, &r1[..])
-                } else {
-                    (&sa1, &sr1[..])
-                };
-                stages::<K>(
-                    &block,
-                    [&d0, &d1, &d2],
-                    hs,
-                    &us,
-                    &vs,
-                    &ps,
-                    sa,
-                    sr,
-                    &hydraulic,
-                    &contacts,
-                    None,
-                    &mut rk,
-                );
-                let sub_bad = update(
-                    &mut us,
-                    &mut vs,
-                    &mut ps,
-                    sa,
-                    sr,
-                    &hydraulic,
-                    &block.deviation_bound,
-                    hs,
-                    &rk,
-                );
-                for l in 0..LANES {
-                    bad[l] |= switched[l] & sub_bad[l];
-                }
-            }
-            for l in 0..LANES {
-                if switched[l] {
-                    for j in 0..nc {
-                        u[j][l] = us[j][l];
-                        v[j][l] = vs[j][l];
-                    }
-                    for &e in &hydraulic {
-                        pr[e][l] = ps[e][l];
-                    }
-                }
-            }
-        }
-        if bad.iter().any(|b| *b) {
-            for l in 0..LANES {
-                if bad[l] {
-                    if !diverged[l] {
-                        // Which state left its bounds first, for the row's status_detail.
-                        let state = (0..nc)
-                            .find(|&j| {
-                                !((u[j][l].abs() < block.deviation_bound[j])
-                                    & (v[j][l].abs() < DIVERGED_RATE))
-                            })
-                            .or_else(|| {
-                                hydraulic
-                                    .iter()
-                                    .position(|&e| {
-                                        pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE)
-                                    })
-                                    .map(|k| nc + k)
-                            });
-                        divergence[l] = (step, state);
-                    }
-                    diverged[l] = true;
-                    // Park the lane at rest so it costs nothing and poisons nothing.
-                    for j in 0..nc {
-                        u[j][l] = 0.0;
-                        v[j][l] = 0.0;
-                    }
-                    for &e in &hydraulic {
-                        pr[e][l] = 0.0;
-                    }
-                }
-            }
-        }
-    }
-    acc.end_revolution();
-    (0..count)
-        .map(|l| {
-            if diverged[l] {
-                let (step, state) = divergence[l];
-                (
-                    Status::Diverged,
-                    crate::integrate::diverged_metrics(layout.len(), step, state),
-                )
-            } else {
-                let rotation = layout.rotation.as_ref().map(|slots| {
-                    rotation_acc.finish(slots, &u, l, mplan.measured_revolutions, plan.camshaft_rpm)
-                });
-                (Status::Ok, finish(&mplan, &acc, l, rotation))
-            }
-        })
-        .collect()
+    measurer.finish(&stepper)
 }
 
 #[cfg(test)]

@@ -951,12 +951,13 @@ fn update(
     let mut bad = [false; LANES];
     for (j, &bound) in bound.iter().enumerate() {
         let (uj, vj) = (u[j], v[j]);
-        let un: Lane = std::array::from_fn(|l| {
-            uj[l] + sixth * (vj[l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l])
-        });
-        let vn: Lane = std::array::from_fn(|l| {
-            vj[l] + sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l])
-        });
+        // Plain lane loops, not `array::from_fn`: a closure there was left as a call to a
+        // copy compiled without the caller's target features (callgrind).
+        let (mut un, mut vn) = (ZERO, ZERO);
+        for l in 0..LANES {
+            un[l] = uj[l] + sixth * (vj[l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l]);
+            vn[l] = vj[l] + sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l]);
+        }
         u[j] = un;
         v[j] = vn;
         for l in 0..LANES {

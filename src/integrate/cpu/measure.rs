@@ -8,7 +8,9 @@
 //! the metric registry ([`MetricLayout::finish`]). Every reduction is per lane, in the
 //! order the steps come, so a lane's metrics depend on its own trajectory alone.
 
-use super::{CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO};
+use super::{
+    add_mul, CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO,
+};
 use crate::integrate::plan::{Excitation, ExcitationPoint};
 use crate::integrate::rotation::{FrictionLanes, RotationAccumulators, RotationSample};
 use crate::metrics::{
@@ -366,11 +368,10 @@ fn accumulate(
         let vel = vv[l] + kappa_v[l] * cam.rate[l];
         acc.v_max[l] = acc.v_max[l].max(vel.abs());
     }
-    for ((c, s), (dc, ds)) in orders_cs.iter().zip(acc.dft.iter_mut()) {
-        for l in 0..LANES {
-            dc[l] += accel[l] * c;
-            ds[l] += accel[l] * s;
-        }
+    for (&(c, s), (dc, ds)) in orders_cs.iter().zip(acc.dft.iter_mut()) {
+        // Whole-lane values: as updates through the references the loop stayed scalar.
+        *dc = add_mul(dc, &accel, &[c; LANES]);
+        *ds = add_mul(ds, &accel, &[s; LANES]);
     }
     acc.samples += 1;
 }

@@ -119,6 +119,9 @@ struct Block {
     /// Largest |deviation| per coordinate before the lane counts as diverged: a metre
     /// for a translation; a rotation about its axis may turn freely.
     deviation_bound: Vec<f64>,
+    /// The same bounds lane by lane, row `j` all `deviation_bound[j]`: the update's flat
+    /// loop over the rows' lanes checks them with unit stride.
+    bound_lanes: Rows,
     inv_mass: Vec<Lane>,
     kappa: Vec<Lane>,
     elements: Vec<BlockElement>,
@@ -321,6 +324,11 @@ impl Block {
                     crate::model::network::CoordinateKind::Rotation => DIVERGED_ROTATION,
                 })
                 .collect(),
+            bound_lanes: std::array::from_fn(|j| {
+                [n0.coordinates
+                    .get(j)
+                    .map_or(f64::INFINITY, |c| deviation_bound(c.kind)); LANES]
+            }),
             inv_mass: (0..nc)
                 .map(|j| lanes(|l| 1.0 / nets[l].coordinates[j].mass))
                 .collect(),
@@ -860,12 +868,8 @@ fn stages<K: Kernel>(
             }
         }
     }
-    for j in 0..nc {
-        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * v[j][l]);
-        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * a1[j][l]);
-        rk.ut[j] = x;
-        rk.v2[j] = y;
-    }
+    stage_state(&mut rk.ut, u, 0.5 * h, v, nc);
+    stage_state(&mut rk.v2, v, 0.5 * h, a1, nc);
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
@@ -883,12 +887,8 @@ fn stages<K: Kernel>(
         &mut rk.r2,
     );
     compare(pattern0, contacts, rk, &mut switched);
-    for j in 0..nc {
-        let x: Lane = std::array::from_fn(|l| u[j][l] + 0.5 * h * rk.v2[j][l]);
-        let y: Lane = std::array::from_fn(|l| v[j][l] + 0.5 * h * rk.a2[j][l]);
-        rk.ut[j] = x;
-        rk.v3[j] = y;
-    }
+    stage_state(&mut rk.ut, u, 0.5 * h, &rk.v2, nc);
+    stage_state(&mut rk.v3, v, 0.5 * h, &rk.a2, nc);
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
@@ -906,12 +906,8 @@ fn stages<K: Kernel>(
         &mut rk.r3,
     );
     compare(pattern0, contacts, rk, &mut switched);
-    for j in 0..nc {
-        let x: Lane = std::array::from_fn(|l| u[j][l] + h * rk.v3[j][l]);
-        let y: Lane = std::array::from_fn(|l| v[j][l] + h * rk.a3[j][l]);
-        rk.ut[j] = x;
-        rk.v4[j] = y;
-    }
+    stage_state(&mut rk.ut, u, h, &rk.v3, nc);
+    stage_state(&mut rk.v4, v, h, &rk.a3, nc);
     for &e in hydraulic {
         for l in 0..LANES {
             rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
@@ -932,6 +928,36 @@ fn stages<K: Kernel>(
     switched
 }
 
+/// The lanes whose deviation or rate is outside its bound in some row (`bound` per
+/// row); called only once some is, so it is kept out of the step loop.
+#[cold]
+#[inline(never)]
+fn lanes_outside(u: &Rows, v: &Rows, bound: &[f64]) -> [bool; LANES] {
+    let mut bad = [false; LANES];
+    for (j, &bound) in bound.iter().enumerate() {
+        for l in 0..LANES {
+            bad[l] |= !((u[j][l].abs() < bound) & (v[j][l].abs() < DIVERGED_RATE));
+        }
+    }
+    bad
+}
+
+/// `out = x + c·r` over the first `rows` rows, as one loop over their contiguous lanes.
+///
+/// Why flat: written per row with a lane loop inside, the AVX-512 copy was vectorised
+/// across the rows (one coordinate per vector lane, loaded with gathers) instead of
+/// across the variants; over the flattened rows the only stride is 1. Each element is
+/// the same IEEE operations, so the bits do not change.
+#[inline(always)]
+fn stage_state(out: &mut Rows, x: &Rows, c: f64, r: &Rows, rows: usize) {
+    let n = rows * LANES;
+    let out = &mut out.as_flattened_mut()[..n];
+    let (x, r) = (&x.as_flattened()[..n], &r.as_flattened()[..n]);
+    for i in 0..n {
+        out[i] = x[i] + c * r[i];
+    }
+}
+
 /// The RK4 update of (u, v, pr) from the stages in `rk`; returns the lanes whose state
 /// left its bounds.
 #[inline(always)]
@@ -944,27 +970,51 @@ fn update(
     r1: &[Lane],
     hydraulic: &[usize],
     bound: &[f64],
+    bound_lanes: &Rows,
     h: f64,
     rk: &Stages,
 ) -> [bool; LANES] {
     let sixth = h / 6.0;
-    let mut bad = [false; LANES];
-    for (j, &bound) in bound.iter().enumerate() {
-        let (uj, vj) = (u[j], v[j]);
-        // Plain lane loops, not `array::from_fn`: a closure there was left as a call to a
-        // copy compiled without the caller's target features (callgrind).
-        let (mut un, mut vn) = (ZERO, ZERO);
-        for l in 0..LANES {
-            un[l] = uj[l] + sixth * (vj[l] + 2.0 * rk.v2[j][l] + 2.0 * rk.v3[j][l] + rk.v4[j][l]);
-            vn[l] = vj[l] + sixth * (a1[j][l] + 2.0 * rk.a2[j][l] + 2.0 * rk.a3[j][l] + rk.a4[j][l]);
-        }
-        u[j] = un;
-        v[j] = vn;
-        for l in 0..LANES {
-            // `&`, not `&&`: no branch, so the loop stays vectorised (NaN compares false).
-            bad[l] |= !((un[l].abs() < bound) & (vn[l].abs() < DIVERGED_RATE));
+    let n = bound.len() * LANES;
+    let mut any_outside = false;
+    // One flat loop over the rows' contiguous lanes (see [`stage_state`] for why), not a
+    // lane loop per row; `array::from_fn` closures here were also left as calls to a copy
+    // compiled without the caller's target features (callgrind).
+    {
+        let (uf, vf) = (
+            &mut u.as_flattened_mut()[..n],
+            &mut v.as_flattened_mut()[..n],
+        );
+        let (v2, v3, v4) = (
+            rk.v2.as_flattened(),
+            rk.v3.as_flattened(),
+            rk.v4.as_flattened(),
+        );
+        let (a1, a2, a3, a4) = (
+            a1.as_flattened(),
+            rk.a2.as_flattened(),
+            rk.a3.as_flattened(),
+            rk.a4.as_flattened(),
+        );
+        let bounds = &bound_lanes.as_flattened()[..n];
+        for i in 0..n {
+            let (ui, vi) = (uf[i], vf[i]);
+            let (un, vn) = (
+                ui + sixth * (vi + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]),
+                vi + sixth * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]),
+            );
+            uf[i] = un;
+            vf[i] = vn;
+            // `&`, not `&&`: no branch; NaN compares false, so counts as outside.
+            any_outside |= !((un.abs() < bounds[i]) & (vn.abs() < DIVERGED_RATE));
         }
     }
+    // Which lanes, only where some state left its bounds (rare: a diverged lane).
+    let mut bad = if any_outside {
+        lanes_outside(u, v, bound)
+    } else {
+        [false; LANES]
+    };
     for &e in hydraulic {
         for l in 0..LANES {
             pr[e][l] += sixth * (r1[e][l] + 2.0 * rk.r2[e][l] + 2.0 * rk.r3[e][l] + rk.r4[e][l]);
@@ -1263,8 +1313,7 @@ impl<'a> Stepper<'a> {
             for l in 0..LANES {
                 if mask[l] && !self.diverged[l] && self.force[*e][l] > 0.0 {
                     self.diverged[l] = true;
-                    self.divergence[l] =
-                        (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
+                    self.divergence[l] = (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
                 }
             }
         }
@@ -1312,6 +1361,7 @@ impl<'a> Stepper<'a> {
             &self.r1,
             &self.hydraulic,
             &b.deviation_bound,
+            &b.bound_lanes,
             h,
             &self.rk,
         );
@@ -1348,7 +1398,11 @@ impl<'a> Stepper<'a> {
         let mut bad = [false; LANES];
         for i in 0..SUBSTEPS {
             let q = self.exc.substep_points(step, i);
-            let d0 = if i == 0 { self.cam[0] } else { self.cam_at(q[0]) };
+            let d0 = if i == 0 {
+                self.cam[0]
+            } else {
+                self.cam_at(q[0])
+            };
             let d1 = self.cam_at(q[1]);
             let d2 = if i + 1 == SUBSTEPS {
                 self.cam[2]
@@ -1396,6 +1450,7 @@ impl<'a> Stepper<'a> {
                 sr,
                 &self.hydraulic,
                 &b.deviation_bound,
+                &b.bound_lanes,
                 hs,
                 &self.rk,
             );
@@ -1421,8 +1476,7 @@ impl<'a> Stepper<'a> {
                 let (u, v, pr) = (&self.u, &self.v, &self.pr);
                 let state = (0..nc)
                     .find(|&j| {
-                        !((u[j][l].abs() < b.deviation_bound[j])
-                            & (v[j][l].abs() < DIVERGED_RATE))
+                        !((u[j][l].abs() < b.deviation_bound[j]) & (v[j][l].abs() < DIVERGED_RATE))
                     })
                     .or_else(|| {
                         self.hydraulic

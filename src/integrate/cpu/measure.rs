@@ -8,9 +8,7 @@
 //! the metric registry ([`MetricLayout::finish`]). Every reduction is per lane, in the
 //! order the steps come, so a lane's metrics depend on its own trajectory alone.
 
-use super::{
-    add_mul, CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO,
-};
+use super::{CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO};
 use crate::integrate::plan::{Excitation, ExcitationPoint};
 use crate::integrate::rotation::{FrictionLanes, RotationAccumulators, RotationSample};
 use crate::metrics::{
@@ -108,8 +106,12 @@ struct Accumulators {
     dev_max: Lane,
     v_max: Lane,
     lift_max: Lane,
-    /// Running Fourier sums of the valve acceleration, one (cos, sin) pair per order.
-    dft: Vec<(Lane, Lane)>,
+    /// Running Fourier sums of the valve acceleration, lane by lane: `dft_cos[l·K + k]`
+    /// for order k + 1 of lane l (orders contiguous, so the sums over orders vectorise
+    /// with unit stride; with the lanes innermost the AVX-512 copy gathered them).
+    dft_cos: Vec<f64>,
+    dft_sin: Vec<f64>,
+    orders: usize,
     samples: usize,
 }
 
@@ -151,7 +153,9 @@ impl Accumulators {
             dev_max: ZERO,
             v_max: ZERO,
             lift_max: [f64::NEG_INFINITY; LANES],
-            dft: vec![(ZERO, ZERO); orders],
+            dft_cos: vec![0.0; orders * LANES],
+            dft_sin: vec![0.0; orders * LANES],
+            orders,
             samples: 0,
         }
     }
@@ -192,6 +196,12 @@ struct MetricPlan<'a> {
     hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
 }
 
+/// cos kθ and sin kθ, k = 1..K, of one sample's cam angle θ.
+struct Orders {
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+}
+
 /// The step start's state as the metrics read it.
 struct Sample<'s> {
     point: &'s ExcitationPoint,
@@ -211,7 +221,7 @@ fn accumulate(
     acc: &mut Accumulators,
     s: &Sample,
     step_angle_deg: f64,
-    orders_cs: &[(f64, f64)],
+    orders_cs: &Orders,
     lift_prev: &Lane,
 ) {
     let (cam, force, defl) = (s.cam, s.force, s.defl);
@@ -368,10 +378,19 @@ fn accumulate(
         let vel = vv[l] + kappa_v[l] * cam.rate[l];
         acc.v_max[l] = acc.v_max[l].max(vel.abs());
     }
-    for (&(c, s), (dc, ds)) in orders_cs.iter().zip(acc.dft.iter_mut()) {
-        // Whole-lane values: as updates through the references the loop stayed scalar.
-        *dc = add_mul(dc, &accel, &[c; LANES]);
-        *ds = add_mul(ds, &accel, &[s; LANES]);
+    let k = acc.orders;
+    if k > 0 {
+        let (oc, os) = (&orders_cs.cos[..k], &orders_cs.sin[..k]);
+        let rows = acc
+            .dft_cos
+            .chunks_exact_mut(k)
+            .zip(acc.dft_sin.chunks_exact_mut(k));
+        for (&a, (dc, ds)) in accel.iter().zip(rows) {
+            for i in 0..k {
+                dc[i] += a * oc[i];
+                ds[i] += a * os[i];
+            }
+        }
     }
     acc.samples += 1;
 }
@@ -381,7 +400,7 @@ pub(super) struct Measurer<'a> {
     plan: MetricPlan<'a>,
     acc: Accumulators,
     /// cos kθ, sin kθ of the current sample, k = 1..K (shared by all lanes).
-    orders_cs: Vec<(f64, f64)>,
+    orders_cs: Orders,
     /// Every lane's own cam lift at the previous step start (event-window crossings).
     lift_prev: Lane,
     /// Seed 001: rotation and camshaft-drive metrics ([rotation] or [camshaft_drive]).
@@ -445,7 +464,10 @@ impl<'a> Measurer<'a> {
                 layout.hydraulics.len(),
                 layout.orders,
             ),
-            orders_cs: vec![(0.0, 0.0); layout.orders],
+            orders_cs: Orders {
+                cos: vec![0.0; layout.orders],
+                sin: vec![0.0; layout.orders],
+            },
             lift_prev: ZERO,
             rotation: RotationAccumulators::for_lanes(lane_nets),
             rotation_lanes: layout
@@ -489,12 +511,13 @@ impl<'a> Measurer<'a> {
         // Orders k = 1..K of the cam angle, by recurrence from cos θ, sin θ (shared by all lanes).
         let (c, sn) = (p0.cos_theta, p0.sin_theta);
         let (mut ck, mut sk) = (1.0f64, 0.0f64);
-        for o in self.orders_cs.iter_mut() {
+        let o = &mut self.orders_cs;
+        for (oc, os) in o.cos.iter_mut().zip(o.sin.iter_mut()) {
             let next_c = ck * c - sk * sn;
             let next_s = sk * c + ck * sn;
             ck = next_c;
             sk = next_s;
-            *o = (ck, sk);
+            (*oc, *os) = (ck, sk);
         }
         let sample = Sample {
             point: p0,
@@ -632,12 +655,10 @@ impl<'a> Measurer<'a> {
                 kinematic_lift_max: m.kinematic_lift_max[lane],
                 measured_revolutions: m.measured_revolutions,
             },
-            orders: acc
-                .dft
-                .iter()
-                .map(|(c, s)| OrderRecord {
-                    cos_sum: c[lane],
-                    sin_sum: s[lane],
+            orders: (0..acc.orders)
+                .map(|k| OrderRecord {
+                    cos_sum: acc.dft_cos[lane * acc.orders + k],
+                    sin_sum: acc.dft_sin[lane * acc.orders + k],
                 })
                 .collect(),
             rotation,

@@ -8,7 +8,9 @@
 //! the metric registry ([`MetricLayout::finish`]). Every reduction is per lane, in the
 //! order the steps come, so a lane's metrics depend on its own trajectory alone.
 
-use super::{CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO};
+use super::{
+    add_mul, CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO,
+};
 use crate::integrate::plan::{Excitation, ExcitationPoint};
 use crate::integrate::rotation::{FrictionLanes, RotationAccumulators, RotationSample};
 use crate::metrics::{
@@ -106,12 +108,8 @@ struct Accumulators {
     dev_max: Lane,
     v_max: Lane,
     lift_max: Lane,
-    /// Running Fourier sums of the valve acceleration, lane by lane: `dft_cos[l·K + k]`
-    /// for order k + 1 of lane l (orders contiguous, so the sums over orders vectorise
-    /// with unit stride; with the lanes innermost the AVX-512 copy gathered them).
-    dft_cos: Vec<f64>,
-    dft_sin: Vec<f64>,
-    orders: usize,
+    /// Running Fourier sums of the valve acceleration, one (cos, sin) pair per order.
+    dft: Vec<(Lane, Lane)>,
     samples: usize,
 }
 
@@ -153,9 +151,7 @@ impl Accumulators {
             dev_max: ZERO,
             v_max: ZERO,
             lift_max: [f64::NEG_INFINITY; LANES],
-            dft_cos: vec![0.0; orders * LANES],
-            dft_sin: vec![0.0; orders * LANES],
-            orders,
+            dft: vec![(ZERO, ZERO); orders],
             samples: 0,
         }
     }
@@ -196,12 +192,6 @@ struct MetricPlan<'a> {
     hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
 }
 
-/// cos kθ and sin kθ, k = 1..K, of one sample's cam angle θ.
-struct Orders {
-    cos: Vec<f64>,
-    sin: Vec<f64>,
-}
-
 /// The step start's state as the metrics read it.
 struct Sample<'s> {
     point: &'s ExcitationPoint,
@@ -221,7 +211,6 @@ fn accumulate(
     acc: &mut Accumulators,
     s: &Sample,
     step_angle_deg: f64,
-    orders_cs: &Orders,
     lift_prev: &Lane,
 ) {
     let (cam, force, defl) = (s.cam, s.force, s.defl);
@@ -378,19 +367,19 @@ fn accumulate(
         let vel = vv[l] + kappa_v[l] * cam.rate[l];
         acc.v_max[l] = acc.v_max[l].max(vel.abs());
     }
-    let k = acc.orders;
-    if k > 0 {
-        let (oc, os) = (&orders_cs.cos[..k], &orders_cs.sin[..k]);
-        let rows = acc
-            .dft_cos
-            .chunks_exact_mut(k)
-            .zip(acc.dft_sin.chunks_exact_mut(k));
-        for (&a, (dc, ds)) in accel.iter().zip(rows) {
-            for i in 0..k {
-                dc[i] += a * oc[i];
-                ds[i] += a * os[i];
-            }
-        }
+    // Orders k = 1..K of the cam angle θ, cos kθ and sin kθ by recurrence from cos θ,
+    // sin θ (shared by all lanes), in the loop that sums them: the recurrence keeps the
+    // loop over orders serial, so each sum is one whole-lane operation (vectorised across
+    // the orders instead, the AVX-512 copy gathered the lanes).
+    let (c, sn) = (s.point.cos_theta, s.point.sin_theta);
+    let (mut ck, mut sk) = (1.0f64, 0.0f64);
+    for (dc, ds) in acc.dft.iter_mut() {
+        let next_c = ck * c - sk * sn;
+        let next_s = sk * c + ck * sn;
+        ck = next_c;
+        sk = next_s;
+        *dc = add_mul(dc, &accel, &[ck; LANES]);
+        *ds = add_mul(ds, &accel, &[sk; LANES]);
     }
     acc.samples += 1;
 }
@@ -399,8 +388,6 @@ fn accumulate(
 pub(super) struct Measurer<'a> {
     plan: MetricPlan<'a>,
     acc: Accumulators,
-    /// cos kθ, sin kθ of the current sample, k = 1..K (shared by all lanes).
-    orders_cs: Orders,
     /// Every lane's own cam lift at the previous step start (event-window crossings).
     lift_prev: Lane,
     /// Seed 001: rotation and camshaft-drive metrics ([rotation] or [camshaft_drive]).
@@ -464,10 +451,6 @@ impl<'a> Measurer<'a> {
                 layout.hydraulics.len(),
                 layout.orders,
             ),
-            orders_cs: Orders {
-                cos: vec![0.0; layout.orders],
-                sin: vec![0.0; layout.orders],
-            },
             lift_prev: ZERO,
             rotation: RotationAccumulators::for_lanes(lane_nets),
             rotation_lanes: layout
@@ -508,17 +491,6 @@ impl<'a> Measurer<'a> {
         if step > self.settle && step.is_multiple_of(self.steps_per_revolution) {
             self.acc.end_revolution();
         }
-        // Orders k = 1..K of the cam angle, by recurrence from cos θ, sin θ (shared by all lanes).
-        let (c, sn) = (p0.cos_theta, p0.sin_theta);
-        let (mut ck, mut sk) = (1.0f64, 0.0f64);
-        let o = &mut self.orders_cs;
-        for (oc, os) in o.cos.iter_mut().zip(o.sin.iter_mut()) {
-            let next_c = ck * c - sk * sn;
-            let next_s = sk * c + ck * sn;
-            ck = next_c;
-            sk = next_s;
-            (*oc, *os) = (ck, sk);
-        }
         let sample = Sample {
             point: p0,
             cam: c0,
@@ -535,7 +507,6 @@ impl<'a> Measurer<'a> {
             &mut self.acc,
             &sample,
             self.step_angle_deg,
-            &self.orders_cs,
             &self.lift_prev,
         );
         if let Some(slots) = &self.plan.layout.rotation {
@@ -655,10 +626,12 @@ impl<'a> Measurer<'a> {
                 kinematic_lift_max: m.kinematic_lift_max[lane],
                 measured_revolutions: m.measured_revolutions,
             },
-            orders: (0..acc.orders)
-                .map(|k| OrderRecord {
-                    cos_sum: acc.dft_cos[lane * acc.orders + k],
-                    sin_sum: acc.dft_sin[lane * acc.orders + k],
+            orders: acc
+                .dft
+                .iter()
+                .map(|(c, s)| OrderRecord {
+                    cos_sum: c[lane],
+                    sin_sum: s[lane],
                 })
                 .collect(),
             rotation,

@@ -22,6 +22,7 @@ use crate::metrics::{
     crossing_fraction, open_share, peak_between, ContactRecord, HydraulicRecord, MetricLayout,
     OrderRecord, Reduced, RotationRecord, SeatRecord, Status, ValveRecord,
 };
+use crate::model::law::{self, Lanes};
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
 /// Variants integrated together.
@@ -46,14 +47,6 @@ pub const BOUNCE_LIFT: f64 = 10e-6;
 
 pub use crate::metrics::SEATING_WINDOW_DEG;
 
-#[derive(Clone, Copy)]
-enum Power {
-    One,
-    ThreeHalves,
-    Two,
-    General(f64),
-}
-
 #[derive(Clone)]
 struct BlockTerm {
     coordinate: usize,
@@ -61,44 +54,17 @@ struct BlockTerm {
     coefficient: Lane,
 }
 
+/// An element law's coefficients, one lane per variant: the laws of [`crate::model::law`]
+/// evaluated on [`Lanes`].
 #[derive(Clone)]
 #[allow(clippy::large_enum_variant)] // a block holds a handful of these, by value on purpose
 enum BlockLaw {
-    Spring {
-        preload: Lane,
-        stiffness: Lane,
-        damping: Lane,
-    },
-    Contact {
-        /// No quadratic or Hertz part in any lane: the elastic force is `linear·x`, and
-        /// the power of `x` (a square root for 3/2) is not evaluated.
-        linear_only: bool,
-        linear: Lane,
-        quadratic: Lane,
-        hertz: Lane,
-        power: Power,
-        pen: Lane,
-        sep: Lane,
-        inv_depth: Lane,
-    },
+    Spring(law::Spring<Lanes<LANES>>),
+    Contact(law::Contact<Lanes<LANES>>),
     /// External gas force `area·Δp(θ)`.
-    Gas { area: Lane },
+    Gas(law::Gas<Lanes<LANES>>),
     /// Hydraulic lash adjuster; its chamber pressure is a state of its own.
-    Hydraulic {
-        area: Lane,
-        volume: Lane,
-        min_volume: Lane,
-        bulk_modulus: Lane,
-        supply: Lane,
-        preload: Lane,
-        /// Check-valve orifice coefficient `C_d·S·sqrt(2/ρ)`.
-        orifice: Lane,
-        laminar_pressure: Lane,
-        inv_laminar_pressure: Lane,
-        /// Check-valve flow at the laminar transition, `orifice·sqrt(Δp_t)`.
-        transition_flow: Lane,
-        leakage: Lane,
-    },
+    Hydraulic(law::Hydraulic<Lanes<LANES>>),
     /// Regularised Coulomb friction pressed by another element's force (seed 001).
     Friction(crate::integrate::rotation::FrictionLanes),
 }
@@ -196,76 +162,33 @@ impl Block {
                         BlockLaw::Friction(crate::integrate::rotation::FrictionLanes::new(nets, ei))
                     }
                     ElementLaw::Hydraulic(_) => {
-                        let hl = |l: usize| match nets[l].elements[ei].law {
-                            ElementLaw::Hydraulic(h) => h,
-                            _ => unreachable!("structure checked by signature"),
-                        };
-                        BlockLaw::Hydraulic {
-                            area: lanes(|l| hl(l).area),
-                            volume: lanes(|l| hl(l).volume),
-                            min_volume: lanes(|l| 0.01 * hl(l).volume),
-                            bulk_modulus: lanes(|l| hl(l).bulk_modulus),
-                            supply: lanes(|l| hl(l).supply_pressure),
-                            preload: lanes(|l| hl(l).spring_preload),
-                            orifice: lanes(|l| hl(l).check_valve_coefficient),
-                            laminar_pressure: lanes(|l| hl(l).laminar_pressure),
-                            inv_laminar_pressure: lanes(|l| 1.0 / hl(l).laminar_pressure),
-                            transition_flow: lanes(|l| {
-                                hl(l).check_valve_coefficient * hl(l).laminar_pressure.sqrt()
-                            }),
-                            leakage: lanes(|l| hl(l).leakage_conductance),
-                        }
+                        BlockLaw::Hydraulic(law::Hydraulic::lanes(&std::array::from_fn(|l| {
+                            match &nets[l].elements[ei].law {
+                                ElementLaw::Hydraulic(h) => law::Hydraulic::of(h),
+                                _ => unreachable!("structure checked by signature"),
+                            }
+                        })))
                     }
-                    ElementLaw::Gas(_) => BlockLaw::Gas {
-                        area: lanes(|l| match nets[l].elements[ei].law {
-                            ElementLaw::Gas(g) => g.area,
+                    ElementLaw::Gas(_) => {
+                        BlockLaw::Gas(law::Gas::lanes(&std::array::from_fn(|l| {
+                            match &nets[l].elements[ei].law {
+                                ElementLaw::Gas(g) => law::Gas::of(g),
+                                _ => unreachable!("structure checked by signature"),
+                            }
+                        })))
+                    }
+                    ElementLaw::Spring(_) => BlockLaw::Spring(law::Spring::lanes(
+                        &std::array::from_fn(|l| match &nets[l].elements[ei].law {
+                            ElementLaw::Spring(s) => law::Spring::of(s),
                             _ => unreachable!("structure checked by signature"),
                         }),
-                    },
-                    ElementLaw::Spring(_) => {
-                        let s = |l: usize| match nets[l].elements[ei].law {
-                            ElementLaw::Spring(s) => s,
+                    )),
+                    ElementLaw::Contact(_) => BlockLaw::Contact(law::Contact::lanes(
+                        &std::array::from_fn(|l| match &nets[l].elements[ei].law {
+                            ElementLaw::Contact(c) => law::Contact::of(c),
                             _ => unreachable!("structure checked by signature"),
-                        };
-                        BlockLaw::Spring {
-                            preload: lanes(|l| s(l).preload),
-                            stiffness: lanes(|l| s(l).stiffness),
-                            damping: lanes(|l| s(l).damping),
-                        }
-                    }
-                    ElementLaw::Contact(c0) => {
-                        let c = |l: usize| match nets[l].elements[ei].law {
-                            ElementLaw::Contact(c) => c,
-                            _ => unreachable!("structure checked by signature"),
-                        };
-                        let p = c0.hertz_exponent;
-                        BlockLaw::Contact {
-                            linear_only: (0..LANES)
-                                .all(|l| c(l).quadratic == 0.0 && c(l).hertz == 0.0),
-                            linear: lanes(|l| c(l).linear),
-                            quadratic: lanes(|l| c(l).quadratic),
-                            hertz: lanes(|l| c(l).hertz),
-                            power: if p == 1.0 {
-                                Power::One
-                            } else if p == 1.5 {
-                                Power::ThreeHalves
-                            } else if p == 2.0 {
-                                Power::Two
-                            } else {
-                                Power::General(p)
-                            },
-                            pen: lanes(|l| c(l).penetration_damping),
-                            sep: lanes(|l| c(l).separation_damping),
-                            inv_depth: lanes(|l| {
-                                let d = c(l).damping_depth;
-                                if d > 0.0 {
-                                    1.0 / d
-                                } else {
-                                    f64::INFINITY
-                                }
-                            }),
-                        }
-                    }
+                        }),
+                    )),
                 };
                 BlockElement {
                     terms,
@@ -389,7 +312,7 @@ fn rhs(
             d = add_mul(&d, &c, uj);
             dd = add_mul(&dd, &c, vj);
         }
-        let mut f = ZERO;
+        let f: Lane;
         match &e.law {
             BlockLaw::Friction(fr) => {
                 // Seed 001: the normal force is an earlier element's, already in `force`.
@@ -400,99 +323,18 @@ fn rhs(
                 // A friction element's "deflection" is its slip from the coordinates.
                 d = dd;
             }
-            BlockLaw::Spring {
-                preload,
-                stiffness,
-                damping,
-            } => {
-                f = add_mul(&add_mul(preload, stiffness, &d), damping, &dd);
+            // The laws of `model::law`, all lanes at once: compare-and-select rather than
+            // `f64::max`/`min` (which also order NaN, several instructions a lane), the
+            // Hertz power chosen once per element outside the lane operations, and
+            // whole-lane values, so each operation is one vector instruction.
+            BlockLaw::Spring(s) => f = s.force(Lanes(d), Lanes(dd)).0,
+            BlockLaw::Gas(g) => f = g.force(cam.gas).0,
+            BlockLaw::Hydraulic(h) => {
+                let p = Lanes(pres[ei]);
+                f = h.force(p).0;
+                pres_rate[ei] = h.pressure_rate(p, Lanes(d), Lanes(dd)).0;
             }
-            BlockLaw::Gas { area } => {
-                for l in 0..LANES {
-                    f[l] = area[l] * cam.gas;
-                }
-            }
-            BlockLaw::Hydraulic {
-                area,
-                volume,
-                min_volume,
-                bulk_modulus,
-                supply,
-                preload,
-                orifice,
-                laminar_pressure,
-                inv_laminar_pressure,
-                transition_flow,
-                leakage,
-            } => {
-                // The same law as `HydraulicLaw` (seed 004, eqs 14–16), lane by lane.
-                let p = &pres[ei];
-                let mut rate = ZERO;
-                for l in 0..LANES {
-                    let gauge = if p[l] > 0.0 { p[l] } else { 0.0 };
-                    f[l] = preload[l] + area[l] * gauge;
-                    let dp = supply[l] - p[l];
-                    let q_cv = if dp <= 0.0 {
-                        0.0
-                    } else if dp >= laminar_pressure[l] {
-                        orifice[l] * dp.sqrt()
-                    } else {
-                        let s = dp * inv_laminar_pressure[l];
-                        transition_flow[l] * s * s * (5.0 - 3.0 * s) / 2.0
-                    };
-                    let q = area[l] * dd[l] + q_cv + leakage[l] * dp;
-                    let v0 = volume[l] - area[l] * d[l];
-                    let vol = if v0 > min_volume[l] {
-                        v0
-                    } else {
-                        min_volume[l]
-                    };
-                    rate[l] = bulk_modulus[l] / vol * q;
-                }
-                pres_rate[ei] = rate;
-            }
-            BlockLaw::Contact {
-                linear_only,
-                linear,
-                quadratic,
-                hertz,
-                power,
-                pen,
-                sep,
-                inv_depth,
-            } => {
-                // Plain compare-and-select instead of f64::max/min (which also handle
-                // NaN and so cost several instructions per lane), and the Hertz power
-                // chosen once per element, outside the lane loop, so the loop vectorises.
-                let x: Lane = std::array::from_fn(|l| if d[l] > 0.0 { d[l] } else { 0.0 });
-                let elastic = if *linear_only {
-                    mul(linear, &x)
-                } else {
-                    let xp: Lane = match power {
-                        Power::One => x,
-                        Power::ThreeHalves => std::array::from_fn(|l| x[l] * x[l].sqrt()),
-                        Power::Two => mul(&x, &x),
-                        Power::General(p) => std::array::from_fn(|l| x[l].powf(*p)),
-                    };
-                    std::array::from_fn(|l| {
-                        linear[l] * x[l] + quadratic[l] * x[l] * x[l] + hertz[l] * xp[l]
-                    })
-                };
-                // Copies, so that both are loaded whole and the choice is a blend.
-                let (pen, sep) = (*pen, *sep);
-                let s0 = mul(&x, inv_depth);
-                let s: Lane = std::array::from_fn(|l| if s0[l] < 1.0 { s0[l] } else { 1.0 });
-                let step: Lane = std::array::from_fn(|l| s[l] * s[l] * (3.0 - 2.0 * s[l]));
-                let c: Lane = std::array::from_fn(|l| if dd[l] > 0.0 { pen[l] } else { sep[l] });
-                let total: Lane = std::array::from_fn(|l| elastic[l] + c[l] * step[l] * dd[l]);
-                f = std::array::from_fn(|l| {
-                    if d[l] > 0.0 && total[l] > 0.0 {
-                        total[l]
-                    } else {
-                        0.0
-                    }
-                });
-            }
+            BlockLaw::Contact(c) => f = c.force(Lanes(d), Lanes(dd)).0,
         }
         for t in &e.terms {
             let cf = if t.projection == 0 {
@@ -1552,7 +1394,11 @@ fn run_body<K: Kernel>(
         .collect();
     let mut pr = vec![ZERO; ne];
     for (k, &e) in hydraulic.iter().enumerate() {
-        if let BlockLaw::Hydraulic { supply, .. } = &block.elements[e].law {
+        if let BlockLaw::Hydraulic(law::Hydraulic {
+            supply_pressure: Lanes(supply),
+            ..
+        }) = &block.elements[e].law
+        {
             for l in 0..LANES {
                 pr[e][l] = match initial_pressure {
                     Some(p) => p[pick(l)].get(k).copied().unwrap_or(supply[l]),
@@ -1866,162 +1712,4 @@ fn run_body<K: Kernel>(
             }
         })
         .collect()
-}
-
-#[cfg(test)]
-mod law_agreement {
-    //! The element laws are written twice on the CPU: once per element in
-    //! `model::network` (the scalar copy the statics and the tests use) and once across
-    //! lanes in [`rhs`] (the copy the integration uses). This checks the lane copy against
-    //! the scalar one on every shipped study's networks, at states that open and close
-    //! their contacts: deflections, deflection rates, forces and chamber-pressure rates.
-    //!
-    //! Tolerance: 1e-12 of the force's own scale. The two copies differ only in rounding:
-    //! the lane copy multiplies by a precomputed `1/depth` and writes `x·√x` for a 3/2
-    //! power, the scalar one divides and calls `powf`; each is a few ulps (1e-16
-    //! relative) of the terms it forms, so anything beyond 1e-12 is a different law.
-
-    use super::*;
-    use crate::model::network::ElementLaw;
-    use crate::model::statics::{deflection, CamState};
-    use crate::model::Model;
-    use crate::study::Study;
-
-    fn close(a: f64, b: f64, scale: f64) -> bool {
-        (a - b).abs() <= 1e-12 * scale.abs().max(1e-9)
-    }
-
-    #[test]
-    fn the_lane_laws_equal_the_scalar_laws_on_every_shipped_study() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies");
-        let mut files: Vec<_> = std::fs::read_dir(&dir)
-            .expect("studies/")
-            .map(|e| e.expect("entry").path())
-            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
-            .collect();
-        files.sort();
-        let (mut closed, mut open, mut hydraulic, mut checked) = (0, 0, 0, 0);
-        for path in &files {
-            let study = Study::load(path).expect("shipped study");
-            let model = Model::new(&study).expect("model");
-            let rpm = study.speeds_camshaft_rpm[0];
-            let plan = crate::integrate::plan::plan_for_study(&study, &model, rpm).expect("plan");
-            let exc = Excitation::new(
-                &plan,
-                &model.cam,
-                &model.geometry,
-                study.profile_error_order,
-            );
-            let variants =
-                crate::integrate::prepare(&study, &model, &study.tolerances(), 0..LANES as u64);
-            let nets: [&Network; LANES] = std::array::from_fn(|l| &variants[l].network);
-            let errors: [CamErrors; LANES] = std::array::from_fn(|l| variants[l].errors);
-            let block = Block::new(&nets, errors);
-            let (nc, ne) = (block.coordinates, block.elements.len());
-            let points = exc.points.len();
-            for k in 0..40 {
-                let p = &exc.points[(k * 7919) % points];
-                let cam = cam_lanes(p, &block.errors, plan.omega, exc.profile_order);
-                // Deviations about each variant's equilibrium, tens of µm and up to a
-                // metre a second: enough to open and close every contact.
-                let mut u = [ZERO; MAX_COORDINATES];
-                let mut v = [ZERO; MAX_COORDINATES];
-                for j in 0..nc {
-                    for l in 0..LANES {
-                        let phase = (k * 31 + j * 7 + l * 3) as f64;
-                        u[j][l] = variants[l].initial_u.get(j).copied().unwrap_or(0.0)
-                            + 30e-6 * phase.sin();
-                        v[j][l] = 0.8 * (1.3 * phase).cos();
-                    }
-                }
-                let mut pres = vec![ZERO; ne];
-                for (e, el) in nets[0].elements.iter().enumerate() {
-                    if let ElementLaw::Hydraulic(h) = el.law {
-                        for l in 0..LANES {
-                            pres[e][l] = h.supply_pressure * (1.0 + 1.5 * ((k + l) as f64).sin());
-                        }
-                    }
-                }
-                let (mut acc, mut force, mut defl, mut rate) = (
-                    [ZERO; MAX_COORDINATES],
-                    vec![ZERO; ne],
-                    vec![ZERO; ne],
-                    vec![ZERO; ne],
-                );
-                rhs(
-                    &block, &cam, &u, &v, &pres, &mut acc, &mut force, &mut defl, &mut rate,
-                );
-                for l in 0..LANES {
-                    let net = nets[l];
-                    let ul: Vec<f64> = (0..nc).map(|j| u[j][l]).collect();
-                    let vl: Vec<f64> = (0..nc).map(|j| v[j][l]).collect();
-                    let at = CamState {
-                        lift: cam.lift[l],
-                        cos_pressure: cam.proj[1][l],
-                        sin_pressure: cam.proj[2][l],
-                        gas_pressure: cam.gas,
-                    };
-                    let rate_state = CamState {
-                        lift: cam.rate[l],
-                        ..at
-                    };
-                    for (e, el) in net.elements.iter().enumerate() {
-                        if matches!(el.law, ElementLaw::Friction(_)) {
-                            continue; // its "deflection" is a slip speed; tests/rotation.rs
-                        }
-                        let d = deflection(net, e, &ul, &at);
-                        let dd = deflection(net, e, &vl, &rate_state) + el.gap;
-                        let what =
-                            format!("{}: element {} lane {l} point {k}", path.display(), el.name);
-                        assert!(
-                            close(defl[e][l], d, d.abs() + el.gap.abs() + 1e-6),
-                            "{what}: deflection {} against {d}",
-                            defl[e][l]
-                        );
-                        let (f, scale) = match el.law {
-                            ElementLaw::Spring(s) => (
-                                s.preload + s.stiffness * d + s.damping * dd,
-                                s.preload.abs() + (s.stiffness * d).abs() + (s.damping * dd).abs(),
-                            ),
-                            ElementLaw::Contact(c) => {
-                                if d > 0.0 {
-                                    closed += 1
-                                } else {
-                                    open += 1
-                                }
-                                let damping =
-                                    c.penetration_damping.max(c.separation_damping) * dd.abs();
-                                (c.force(d, dd), c.elastic_force(d.max(0.0)) + damping)
-                            }
-                            ElementLaw::Gas(g) => {
-                                (g.area * at.gas_pressure, (g.area * at.gas_pressure).abs())
-                            }
-                            ElementLaw::Hydraulic(h) => {
-                                hydraulic += 1;
-                                let pr = pres[e][l];
-                                let expected = h.pressure_rate(pr, d, dd);
-                                assert!(
-                                    close(rate[e][l], expected, expected),
-                                    "{what}: pressure rate {} against {expected}",
-                                    rate[e][l]
-                                );
-                                (h.force(pr), h.force(pr))
-                            }
-                            ElementLaw::Friction(_) => unreachable!(),
-                        };
-                        assert!(
-                            close(force[e][l], f, scale),
-                            "{what}: force {} against {f}",
-                            force[e][l]
-                        );
-                        checked += 1;
-                    }
-                }
-            }
-        }
-        // The states really exercised both sides of the contacts and the chambers.
-        assert!(closed > 100 && open > 100, "closed {closed}, open {open}");
-        assert!(hydraulic > 0, "no hydraulic element checked");
-        assert!(checked > 10_000, "only {checked} element states checked");
-    }
 }

@@ -10,6 +10,7 @@
 pub mod cam;
 pub mod friction;
 pub mod gas;
+pub mod law;
 pub mod network;
 pub mod plan;
 pub mod spring;

@@ -23,6 +23,8 @@
 
 use serde::Serialize;
 
+use super::law::{Contact, Hydraulic};
+
 /// Most coordinates a network may have (keeps per-lane state in fixed arrays).
 pub const MAX_COORDINATES: usize = 16;
 /// Most coordinate terms in one element's deflection.
@@ -173,41 +175,29 @@ impl HydraulicLaw {
     /// with `dp` from zero, so the flow starts with zero slope rather than with a kink
     /// (a kink would also cost RK4 its order at every opening).
     pub fn check_valve_flow(&self, dp: f64) -> f64 {
-        if dp <= 0.0 {
-            return 0.0;
-        }
-        let qt = self.check_valve_coefficient * self.laminar_pressure.sqrt();
-        if dp >= self.laminar_pressure {
-            self.check_valve_coefficient * dp.sqrt()
-        } else {
-            let s = dp / self.laminar_pressure;
-            qt * s * s * (5.0 - 3.0 * s) / 2.0
-        }
+        Hydraulic::of(self).check_valve_flow(dp)
     }
 
     /// Leakage flow into the chamber at chamber pressure `p` (m³/s; negative while
     /// `p > p_s`).
     pub fn leakage_flow(&self, p: f64) -> f64 {
-        self.leakage_conductance * (self.supply_pressure - p)
+        Hydraulic::of(self).leakage_flow(self.supply_pressure - p)
     }
 
     /// Chamber volume at compression `x`, m³ (floored at 1 % of `V0`: a chamber squeezed
     /// empty is a diverged integration that the pressure bound then reports).
     pub fn chamber_volume(&self, x: f64) -> f64 {
-        (self.volume - self.area * x).max(0.01 * self.volume)
+        Hydraulic::of(self).chamber_volume(x)
     }
 
     /// `dP/dt` (Pa/s) at pressure `p`, compression `x` and compression rate `x_rate`.
     pub fn pressure_rate(&self, p: f64, x: f64, x_rate: f64) -> f64 {
-        let q = self.area * x_rate
-            + self.check_valve_flow(self.supply_pressure - p)
-            + self.leakage_flow(p);
-        self.bulk_modulus / self.chamber_volume(x) * q
+        Hydraulic::of(self).pressure_rate(p, x, x_rate)
     }
 
     /// Element force at chamber pressure `p`, N.
     pub fn force(&self, p: f64) -> f64 {
-        self.spring_preload + self.area * p.max(0.0)
+        Hydraulic::of(self).force(p)
     }
 
     /// The pressure at rest: no motion, so check-valve and leakage flows must balance,
@@ -373,38 +363,19 @@ impl Element {
 }
 
 impl ContactLaw {
-    /// Elastic part of the contact force for a penetration `delta > 0` (N).
+    /// Elastic part of the contact force at deflection `delta` (N; 0 while open).
     pub fn elastic_force(&self, delta: f64) -> f64 {
-        if delta <= 0.0 {
-            return 0.0;
-        }
-        self.linear * delta
-            + self.quadratic * delta * delta
-            + self.hertz * delta.powf(self.hertz_exponent)
+        Contact::of(self).elastic_force(delta)
     }
 
-    /// Tangent stiffness of the elastic part at `delta` (N/m).
+    /// Tangent stiffness of the elastic part at `delta` (N/m; 0 while open).
     pub fn tangent_stiffness(&self, delta: f64) -> f64 {
-        if delta <= 0.0 {
-            return 0.0;
-        }
-        self.linear
-            + 2.0 * self.quadratic * delta
-            + self.hertz * self.hertz_exponent * delta.powf(self.hertz_exponent - 1.0)
+        Contact::of(self).tangent_stiffness(delta)
     }
 
     /// Full contact force, damping included (N); never negative.
     pub fn force(&self, delta: f64, delta_rate: f64) -> f64 {
-        if delta <= 0.0 {
-            return 0.0;
-        }
-        let c = if delta_rate > 0.0 {
-            self.penetration_damping
-        } else {
-            self.separation_damping
-        };
-        (self.elastic_force(delta) + c * damping_step(delta, self.damping_depth) * delta_rate)
-            .max(0.0)
+        Contact::of(self).force(delta, delta_rate)
     }
 
     /// The penetration at which the elastic force equals `force` (N), by bisection.
@@ -412,14 +383,15 @@ impl ContactLaw {
         if force <= 0.0 {
             return 0.0;
         }
+        let law = Contact::of(self);
         let mut hi = 1e-9;
-        while self.elastic_force(hi) < force && hi < 1.0 {
+        while law.elastic_force(hi) < force && hi < 1.0 {
             hi *= 2.0;
         }
         let mut lo = 0.0;
         for _ in 0..200 {
             let mid = 0.5 * (lo + hi);
-            if self.elastic_force(mid) < force {
+            if law.elastic_force(mid) < force {
                 lo = mid;
             } else {
                 hi = mid;
@@ -427,18 +399,6 @@ impl ContactLaw {
         }
         0.5 * (lo + hi)
     }
-}
-
-/// Cubic step from 0 at `x = 0` to 1 at `x = depth` (C¹), 1 beyond; 1 when `depth <= 0`.
-pub fn damping_step(x: f64, depth: f64) -> f64 {
-    if depth <= 0.0 || x >= depth {
-        return 1.0;
-    }
-    if x <= 0.0 {
-        return 0.0;
-    }
-    let s = x / depth;
-    s * s * (3.0 - 2.0 * s)
 }
 
 /// Error in the structure of a network (a builder's defect, not a user's).

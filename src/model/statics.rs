@@ -5,10 +5,13 @@
 //! backtracking line search, contacts one-sided); [`modes`] linearises the network about
 //! that state with every contact closed (DESIGN §1, modal analysis) and returns the
 //! natural frequencies from `M^-1/2 K M^-1/2` with the dominant coordinates of each mode.
+//! The forces and tangent stiffnesses are the element laws of [`super::law`], the ones
+//! the integrators step.
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::Serialize;
 
+use super::law::{Contact, Gas, Spring};
 use super::network::{ElementLaw, Network, Projection, Role};
 
 /// The cam state an element deflection is evaluated at.
@@ -55,10 +58,14 @@ pub fn deflection(net: &Network, element: usize, u: &[f64], cam: &CamState) -> f
 
 fn static_force(net: &Network, element: usize, delta: f64, cam: &CamState) -> (f64, f64) {
     match net.elements[element].law {
-        ElementLaw::Spring(s) => (s.preload + s.stiffness * delta, s.stiffness),
-        ElementLaw::Contact(c) => (c.elastic_force(delta), c.tangent_stiffness(delta)),
+        // At rest: no deflection rate, so no damping force.
+        ElementLaw::Spring(s) => (Spring::of(&s).elastic_force(delta), s.stiffness),
+        ElementLaw::Contact(c) => {
+            let c = Contact::of(&c);
+            (c.elastic_force(delta), c.tangent_stiffness(delta))
+        }
         // An external load: force from the cam state, no stiffness.
-        ElementLaw::Gas(g) => (g.area * cam.gas_pressure, 0.0),
+        ElementLaw::Gas(g) => (Gas::of(&g).force(cam.gas_pressure), 0.0),
         // At rest the chamber sits at its flow balance, the supply pressure
         // (`HydraulicLaw::static_pressure`); its force does not depend on the position
         // (the plunger takes up whatever length the train leaves it), so no stiffness.

@@ -494,7 +494,10 @@ fn seat_metrics(cam: Cam, after_peak: bool) {
 }
 
 // ---- Element laws: one function each, called by the generic element loop below and by
-// the element code the host generates for one network (gpu/specialize.rs).
+// the element code the host generates for one network (gpu/specialize.rs). They are the
+// f32 twins of the laws in src/model/law.rs (the f64 reference both CPU paths evaluate);
+// integrate::gpu::law_probe runs these very functions over a grid of states that open
+// and close contacts and check valves and compares them with that reference.
 
 fn force_spring(p: ElementParams, d: f32, dd: f32) -> f32 {
     return p.k0 + p.k1 * d + p.k2 * dd;
@@ -504,7 +507,28 @@ fn force_gas(p: ElementParams, cam: Cam) -> f32 {
     return p.k0 * cam.gas;
 }
 
-// cpu.rs BlockLaw::Hydraulic (seed 004, eqs 14–16): the plunger pushes with its spring
+// One-sided contact: elastic part plus damping faded in over the damping depth, never
+// pulling.
+fn force_contact(p: ElementParams, d: f32, dd: f32, power: u32, exponent: f32) -> f32 {
+    let x = max(d, 0.0);
+    var xp: f32;
+    if power == POWER_ONE {
+        xp = x;
+    } else if power == POWER_THREE_HALVES {
+        xp = x * sqrt(x);
+    } else if power == POWER_TWO {
+        xp = x * x;
+    } else {
+        xp = select(0.0, pow(x, exponent), x > 0.0);
+    }
+    let elastic = p.k0 * x + p.k1 * x * x + p.k2 * xp;
+    let st = min(x * p.k5, 1.0);
+    let fade = st * st * (3.0 - 2.0 * st);
+    let c = select(p.k4, p.k3, dd > 0.0);
+    return select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
+}
+
+// model/law.rs Hydraulic (seed 004, eqs 14–16): the plunger pushes with its spring
 // and the chamber's gauge pressure; the pressure rate, written to prate[ch], is
 // β/V · (A·dδ/dt + Q_cv + Q_leak), V = V0 − A·δ held above 1 % of V0.
 fn force_hydraulic(p: ElementParams, d: f32, dd: f32, ch: u32) -> f32 {
@@ -654,27 +678,6 @@ fn rotation_chunk_end() {
 }
 
 // ---- end of the friction and rotation section.
-
-// One-sided contact: elastic part plus damping faded in over the damping depth, never
-// pulling.
-fn force_contact(p: ElementParams, d: f32, dd: f32, power: u32, exponent: f32) -> f32 {
-    let x = max(d, 0.0);
-    var xp: f32;
-    if power == POWER_ONE {
-        xp = x;
-    } else if power == POWER_THREE_HALVES {
-        xp = x * sqrt(x);
-    } else if power == POWER_TWO {
-        xp = x * x;
-    } else {
-        xp = select(0.0, pow(x, exponent), x > 0.0);
-    }
-    let elastic = p.k0 * x + p.k1 * x * x + p.k2 * xp;
-    let st = min(x * p.k5, 1.0);
-    let fade = st * st * (3.0 - 2.0 * st);
-    let c = select(p.k4, p.k3, dd > 0.0);
-    return select(0.0, max(elastic + c * fade * dd, 0.0), d > 0.0);
-}
 
 // Hydraulic chamber metrics: the force and the chamber pressure of the step-start state,
 // in the ContactAcc slot after the monitored contacts' (cpu.rs `accumulate`).

@@ -47,6 +47,8 @@
 //! (that is how CI tests the shader).
 
 pub mod faults;
+#[cfg(test)]
+mod law_probe;
 pub mod layout;
 pub mod specialize;
 
@@ -58,6 +60,7 @@ use crate::metrics::{
     ContactRecord, HydraulicRecord, MetricLayout, OrderRecord, Reduced, RotationRecord, SeatRecord,
     Status, ValveRecord,
 };
+use crate::model::law::HertzPower;
 use crate::model::network::{ElementLaw, Network, Projection, Role, MAX_TERMS};
 use layout::{
     ContactAcc, CoordParams, CoordState, ElementParams, ElementShape, LaneAcc, LaneParams,
@@ -686,17 +689,8 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
                 }
                 ElementLaw::Contact(c) => {
                     s.law = layout::LAW_CONTACT;
-                    let p = c.hertz_exponent;
-                    s.exponent = p as f32;
-                    s.power = if p == 1.0 {
-                        layout::POWER_ONE
-                    } else if p == 1.5 {
-                        layout::POWER_THREE_HALVES
-                    } else if p == 2.0 {
-                        layout::POWER_TWO
-                    } else {
-                        layout::POWER_GENERAL
-                    };
+                    s.exponent = c.hertz_exponent as f32;
+                    s.power = power_code(c.hertz_exponent);
                 }
             }
             if let Some(ci) = layout.contacts.iter().position(|c| c.element == ei) {
@@ -751,6 +745,17 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         chambers,
         code,
     })
+}
+
+/// The shader's `POWER_*` code of a contact's Hertz exponent: the same choice of form as
+/// the CPU's ([`HertzPower`]).
+fn power_code(exponent: f64) -> u32 {
+    match HertzPower::of(exponent) {
+        HertzPower::One => layout::POWER_ONE,
+        HertzPower::ThreeHalves => layout::POWER_THREE_HALVES,
+        HertzPower::Two => layout::POWER_TWO,
+        HertzPower::General(_) => layout::POWER_GENERAL,
+    }
 }
 
 fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {

@@ -198,13 +198,14 @@ impl RotationSlots {
         })
     }
 
-    /// The registry scope of these metrics: [`Scope::Rotation`] with a `[rotation]`
-    /// section, [`Scope::CamshaftDrive`] for the camshaft drive alone.
-    pub fn scope(&self) -> Scope {
+    /// The registry scopes of these metrics, in column order: the rotation, the drive
+    /// and the friction elements' with a `[rotation]` section, [`Scope::CamshaftDrive`]
+    /// alone for the camshaft drive alone.
+    pub fn scopes(&self) -> &'static [Scope] {
         if self.tappet.is_some() {
-            Scope::Rotation
+            &[Scope::Rotation, Scope::CamshaftDrive, Scope::Friction]
         } else {
-            Scope::CamshaftDrive
+            &[Scope::CamshaftDrive]
         }
     }
 }
@@ -328,7 +329,11 @@ impl MetricLayout {
             layout.push_scope(registry, Scope::CoilClash, 0, "");
         }
         layout.rotation = RotationSlots::of(network);
-        if let Some(scope) = layout.rotation.as_ref().map(RotationSlots::scope) {
+        for &scope in layout
+            .rotation
+            .as_ref()
+            .map_or(&[][..], RotationSlots::scopes)
+        {
             layout.push_scope(registry, scope, 0, "");
         }
         layout

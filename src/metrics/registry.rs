@@ -117,12 +117,15 @@ pub enum Scope {
     Kinematic,
     /// The coil clash as a whole, with coil-clash gaps only.
     CoilClash,
-    /// Tappet and valve rotation and camshaft drive (seed 001), with a `[rotation]`
-    /// section only.
+    /// Tappet and valve rotation (seed 001), with a `[rotation]` section only.
     Rotation,
-    /// The camshaft drive torque alone, with a `[camshaft_drive]` section and no
-    /// `[rotation]` (any topology).
+    /// The camshaft drive torque and the cam friction's power (seed 001): with a
+    /// `[rotation]` section, or a `[camshaft_drive]` section on any topology. One set of
+    /// rows for both, so each column name is one row.
     CamshaftDrive,
+    /// The power of every friction element, with a `[rotation]` section only (after the
+    /// drive's columns).
+    Friction,
     /// The spring wire's shear stress, where the spring's wire is given.
     SpringShear,
 }
@@ -841,15 +844,17 @@ pub const VALVE_ROTATION_SPEED: MetricSpec = row(
 pub const VALVE_NOT_ROTATING: MetricSpec = finished(row(Scope::Rotation, "valve_not_rotating", Unit::NONE, Event, R::Flag, Q::ValveRotation,
     "1 if the valve turned less than {rotating_deg_per_rev}° per camshaft revolution (either way)"),
     Finish::Below { threshold: crate::model::friction::ROTATING_DEG_PER_REV });
+// --- Camshaft drive ([rotation], or [camshaft_drive] on any topology) ----------------
+
 /// `camshaft_torque_max_nm`.
-pub const CAMSHAFT_TORQUE_MAX: MetricSpec = row(Scope::Rotation, "camshaft_torque_max_nm", Unit::NM, Continuous, R::Max, Q::TorqueMax,
-    "peak camshaft drive torque of this lobe: cam contact force × its lever h'(θ) plus cam friction × (r_b + h), sampled");
+pub const CAMSHAFT_TORQUE_MAX: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_max_nm", Unit::NM, Continuous, R::Max, Q::TorqueMax,
+    "peak camshaft drive torque of this lobe: each cam contact's force × its lever ∂d/∂θ (flat follower: h'; roller: (r_b + r_r + h)·sin α) plus the cam friction's moment, sampled");
 /// `camshaft_torque_min_nm`.
-pub const CAMSHAFT_TORQUE_MIN: MetricSpec = row(Scope::Rotation, "camshaft_torque_min_nm", Unit::NM, Continuous, R::Min, Q::TorqueMin,
+pub const CAMSHAFT_TORQUE_MIN: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_min_nm", Unit::NM, Continuous, R::Min, Q::TorqueMin,
     "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)");
 /// `camshaft_torque_mean_nm`.
 pub const CAMSHAFT_TORQUE_MEAN: MetricSpec = row(
-    Scope::Rotation,
+    Scope::CamshaftDrive,
     "camshaft_torque_mean_nm",
     Unit::NM,
     Continuous,
@@ -859,52 +864,26 @@ pub const CAMSHAFT_TORQUE_MEAN: MetricSpec = row(
 );
 /// `cam_friction_power_mean_w`.
 pub const CAM_FRICTION_POWER_MEAN: MetricSpec = row(
-    Scope::Rotation,
+    Scope::CamshaftDrive,
     "cam_friction_power_mean_w",
     Unit::W,
     Continuous,
     R::Mean,
     Q::CamFrictionPowerMean,
-    "mean power dissipated by friction at the cam–tappet contact",
+    "mean power the cam friction draws from the camshaft (the `[rotation]` cam friction element, or `[camshaft_drive] cam_friction`)",
 );
+
+// --- Friction elements ([rotation]) ---------------------------------------------------
+
 /// `friction_power_mean_w`.
 pub const FRICTION_POWER_MEAN: MetricSpec = row(
-    Scope::Rotation,
+    Scope::Friction,
     "friction_power_mean_w",
     Unit::W,
     Continuous,
     R::Mean,
     Q::FrictionPowerMean,
     "mean power dissipated by all friction elements (cam, bore, stem tip, guide)",
-);
-
-// --- Camshaft drive alone ([camshaft_drive], any topology) ---------------------------
-
-/// `camshaft_torque_max_nm` of the camshaft drive alone.
-pub const DRIVE_TORQUE_MAX: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_max_nm", Unit::NM, Continuous, R::Max, Q::TorqueMax,
-    "peak camshaft drive torque of this lobe: each cam contact's force × its lever ∂d/∂θ (flat follower: h'; roller: (r_b + r_r + h)·sin α) plus the cam friction's moment, sampled");
-/// `camshaft_torque_min_nm` of the camshaft drive alone.
-pub const DRIVE_TORQUE_MIN: MetricSpec = row(Scope::CamshaftDrive, "camshaft_torque_min_nm", Unit::NM, Continuous, R::Min, Q::TorqueMin,
-    "smallest camshaft drive torque (negative: the spring drives the camshaft on the closing flank)");
-/// `camshaft_torque_mean_nm` of the camshaft drive alone.
-pub const DRIVE_TORQUE_MEAN: MetricSpec = row(
-    Scope::CamshaftDrive,
-    "camshaft_torque_mean_nm",
-    Unit::NM,
-    Continuous,
-    R::Mean,
-    Q::TorqueMean,
-    "mean camshaft drive torque over the measured revolutions (the losses: friction and damping)",
-);
-/// `cam_friction_power_mean_w` of the camshaft drive alone.
-pub const DRIVE_CAM_FRICTION_POWER_MEAN: MetricSpec = row(
-    Scope::CamshaftDrive,
-    "cam_friction_power_mean_w",
-    Unit::W,
-    Continuous,
-    R::Mean,
-    Q::CamFrictionPowerMean,
-    "mean power the cam friction ([camshaft_drive] cam_friction) draws from the camshaft",
 );
 
 // --- Spring wire --------------------------------------------------------------------
@@ -967,17 +946,15 @@ pub const REGISTRY: &[MetricSpec] = &[
     CAMSHAFT_TORQUE_MEAN,
     CAM_FRICTION_POWER_MEAN,
     FRICTION_POWER_MEAN,
-    DRIVE_TORQUE_MAX,
-    DRIVE_TORQUE_MIN,
-    DRIVE_TORQUE_MEAN,
-    DRIVE_CAM_FRICTION_POWER_MEAN,
     SPRING_SHEAR_STRESS_MAX,
 ];
 
 /// The row whose column `column` is, or `None`: a row of its exact name first (so
 /// `valve_spring_force_max_n` is the spring's, not a contact `{c}_force_max_n` named
-/// `valve_spring`), else the first template that names it (the element scopes share
-/// suffixes such as `_force_min_n`, and agree on their meaning).
+/// `valve_spring`; no two rows share an exact name), else the first template that names
+/// it (the element scopes share suffixes such as `_force_min_n`: a name alone does not
+/// say which role its element has, the layout's [`crate::metrics::MetricLayout`]
+/// columns do).
 pub fn spec_of(column: &str) -> Option<&'static MetricSpec> {
     REGISTRY
         .iter()

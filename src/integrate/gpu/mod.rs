@@ -948,19 +948,60 @@ fn run_batch(
     exc: &Excitation,
     layout: &MetricLayout,
 ) -> Result<Vec<VariantResult>, GpuError> {
-    let dev = &ctx.device;
+    let total = exc.plan.total_steps();
+    if total >= u32::MAX as usize {
+        return Err(GpuError::Unsupported(format!("{total} steps")));
+    }
+    let (pipeline, specialised) = ctx.pipeline_for(st)?;
+    let chunk = ctx.chunk_steps(st.nc, st.ne, layout.orders, st.chambers.len(), specialised);
+    let inputs = batch_inputs(ctx, st, variants, batch, exc, layout, chunk);
+    let (staging, sizes) = dispatch_batch(ctx, shared, &pipeline, &inputs, total, chunk);
+    let acc = read_back(ctx, &staging, sizes)?;
+    check_complete(ctx, variants, batch, &acc.lacc, total, chunk)?;
+    Ok(finish_batch(layout, &exc.plan, &inputs.lparams, &acc))
+}
+
+/// A batch's buffers as they are uploaded: the uniform parameters, and per lane (lane
+/// index innermost, as the shader reads them) the element and coordinate parameters,
+/// the starting state and the accumulators' starting values.
+struct BatchInputs {
+    params: Params,
+    eparams: Vec<ElementParams>,
+    cparams: Vec<CoordParams>,
+    cstate: Vec<CoordState>,
+    lparams: Vec<LaneParams>,
+    lacc: Vec<LaneAcc>,
+    cacc: Vec<ContactAcc>,
+    oacc: Vec<OrderAcc>,
+    racc: Vec<RotationAcc>,
+}
+
+/// The accumulators a batch's integration leaves, read back from the device.
+struct BatchAccumulators {
+    lacc: Vec<LaneAcc>,
+    cacc: Vec<ContactAcc>,
+    oacc: Vec<OrderAcc>,
+    racc: Vec<RotationAcc>,
+}
+
+/// Prepares the buffers of `batch`: each lane at rest in its static equilibrium, its
+/// accumulators at their starting values, `chunk` steps per dispatch.
+fn batch_inputs(
+    ctx: &GpuContext,
+    st: &Structure,
+    variants: &[PreparedVariant],
+    batch: &[usize],
+    exc: &Excitation,
+    layout: &MetricLayout,
+    chunk: u32,
+) -> BatchInputs {
     let n = batch.len();
     let (nc, ne) = (st.nc, st.ne);
     let nk = layout.contacts.len();
     let orders = layout.orders;
     let plan = &exc.plan;
     let total = plan.total_steps();
-    if total >= u32::MAX as usize {
-        return Err(GpuError::Unsupported(format!("{total} steps")));
-    }
     let nch = st.chambers.len();
-    let (pipeline, specialised) = ctx.pipeline_for(st)?;
-    let chunk = ctx.chunk_steps(nc, ne, orders, nch, specialised);
     let net0 = &variants[batch[0]].network;
     let params = Params {
         lanes: n as u32,
@@ -1044,20 +1085,57 @@ fn run_batch(
         .map(|&vi| rotation_block(layout, &variants[vi].network))
         .collect();
 
+    BatchInputs {
+        params,
+        eparams,
+        cparams,
+        cstate,
+        lparams,
+        lacc,
+        cacc,
+        oacc,
+        racc,
+    }
+}
+
+/// Uploads the batch, encodes the dispatches that integrate its `total` steps, `chunk`
+/// at a time, and the copy of the accumulators into a staging buffer, and submits them:
+/// the staging buffer and the sizes of the four accumulator arrays in it.
+fn dispatch_batch(
+    ctx: &GpuContext,
+    shared: &Shared,
+    pipeline: &Pipeline,
+    inputs: &BatchInputs,
+    total: usize,
+    chunk: u32,
+) -> (wgpu::Buffer, [u64; 4]) {
+    let dev = &ctx.device;
+    let BatchInputs {
+        params,
+        eparams,
+        cparams,
+        cstate,
+        lparams,
+        lacc,
+        cacc,
+        oacc,
+        racc,
+    } = inputs;
+    let n = lparams.len();
     let init = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
         faults::upload(ctx, label, contents, usage)
     };
     use wgpu::BufferUsages as U;
-    let b_params = init("params", bytemuck::bytes_of(&params), U::UNIFORM);
-    let b_lparams = init("lane_params", bytemuck::cast_slice(&lparams), U::STORAGE);
-    let b_cparams = init("coord_params", bytemuck::cast_slice(&cparams), U::STORAGE);
-    let b_eparams = init("element_params", bytemuck::cast_slice(&eparams), U::STORAGE);
+    let b_params = init("params", bytemuck::bytes_of(params), U::UNIFORM);
+    let b_lparams = init("lane_params", bytemuck::cast_slice(lparams), U::STORAGE);
+    let b_cparams = init("coord_params", bytemuck::cast_slice(cparams), U::STORAGE);
+    let b_eparams = init("element_params", bytemuck::cast_slice(eparams), U::STORAGE);
     let rw = U::STORAGE | U::COPY_SRC;
-    let b_cstate = init("coord_state", bytemuck::cast_slice(&cstate), rw);
-    let b_lacc = init("lane_acc", bytemuck::cast_slice(&lacc), rw);
-    let b_cacc = init("contact_acc", bytemuck::cast_slice(&cacc), rw);
-    let b_oacc = init("order_acc", bytemuck::cast_slice(&oacc), rw);
-    let b_racc = init("rotation_acc", bytemuck::cast_slice(&racc), rw);
+    let b_cstate = init("coord_state", bytemuck::cast_slice(cstate), rw);
+    let b_lacc = init("lane_acc", bytemuck::cast_slice(lacc), rw);
+    let b_cacc = init("contact_acc", bytemuck::cast_slice(cacc), rw);
+    let b_oacc = init("order_acc", bytemuck::cast_slice(oacc), rw);
+    let b_racc = init("rotation_acc", bytemuck::cast_slice(racc), rw);
     fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
         wgpu::BindGroupEntry {
             binding,
@@ -1123,6 +1201,16 @@ fn run_batch(
         }
         ctx.queue.submit([enc.finish()]);
     }
+    (staging, sizes)
+}
+
+/// Waits for the batch and reads its accumulators back from `staging`.
+fn read_back(
+    ctx: &GpuContext,
+    staging: &wgpu::Buffer,
+    sizes: [u64; 4],
+) -> Result<BatchAccumulators, GpuError> {
+    let dev = &ctx.device;
     let slice = staging.slice(..);
     let (tx, rx) = mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -1149,6 +1237,23 @@ fn run_batch(
         )
     };
     staging.unmap();
+    Ok(BatchAccumulators {
+        lacc,
+        cacc,
+        oacc,
+        racc,
+    })
+}
+
+/// An error unless every lane reached the last step (the driver may end loops early).
+fn check_complete(
+    ctx: &GpuContext,
+    variants: &[PreparedVariant],
+    batch: &[usize],
+    lacc: &[LaneAcc],
+    total: usize,
+    chunk: u32,
+) -> Result<(), GpuError> {
     if let Some((lane, a)) = lacc
         .iter()
         .enumerate()
@@ -1165,9 +1270,28 @@ fn run_batch(
             chunk
         )));
     }
+    Ok(())
+}
+
+/// Each lane's result from its accumulators: diverged with the step it left its bounds,
+/// or its metrics finished as the layout says.
+fn finish_batch(
+    layout: &MetricLayout,
+    plan: &crate::model::plan::SpeedPlan,
+    lparams: &[LaneParams],
+    acc: &BatchAccumulators,
+) -> Vec<VariantResult> {
+    let total = plan.total_steps();
+    let n = lparams.len();
+    let BatchAccumulators {
+        lacc,
+        cacc,
+        oacc,
+        racc,
+    } = acc;
     let samples = (total - plan.settling_steps()).max(1) as f64;
     let measured_revolutions = f64::from(plan.revolutions - plan.settling_revolutions);
-    Ok((0..n)
+    (0..n)
         .map(|lane| {
             if lacc[lane].diverged != 0.0 {
                 // The shader keeps the step it diverged at (+1, in f32: exact below 2^24).
@@ -1192,7 +1316,7 @@ fn run_batch(
                     layout,
                     &lacc[lane],
                     &lparams[lane],
-                    (&cacc, &oacc),
+                    (cacc, oacc),
                     (lane, n),
                     (samples, measured_revolutions),
                     rotation,
@@ -1203,7 +1327,7 @@ fn run_batch(
                 }
             }
         })
-        .collect())
+        .collect()
 }
 
 /// One lane's rotation block as the host sets it (disabled without rotation metrics).

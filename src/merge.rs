@@ -443,7 +443,8 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
         }));
     }
     let tolerances = study.tolerances();
-    let variants = integrate::prepare(&study, &model, &tolerances, 0..study.samples);
+    // Draws and set-up errors only, prepared a chunk at a time (`pipeline::memory`).
+    let variants = integrate::prepare_records(&study, &model, &tolerances, 0..study.samples, 4096);
     Ok(Merged {
         output: RunOutput {
             study,

@@ -22,7 +22,9 @@ use plan::{CamErrors, Excitation, SpeedPlan};
 
 /// Preparing variants is sampling's work; named here too, where the backends and the
 /// pipeline have always found it.
-pub use crate::sampling::variant::{prepare, prepare_draws, PreparedVariant};
+pub use crate::sampling::variant::{
+    prepare, prepare_draws, prepare_records, PreparedVariant, VariantRecord,
+};
 
 /// One variant's outcome at one speed.
 #[derive(Debug, Clone, PartialEq)]

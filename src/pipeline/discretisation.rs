@@ -288,7 +288,7 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
         }
         let trains: Vec<PreparedVariant> = picks
             .iter()
-            .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.variants[i].clone()))
+            .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
         let at_h = integrate_at(out, &trains, plan);
         let at_h2 = integrate_at(out, &trains, &refined(plan, 2));

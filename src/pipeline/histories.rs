@@ -748,23 +748,28 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
                 jobs.push(Some(i));
             }
         }
+        // The recorded variants set up again (the run keeps only their draws).
+        let prepared: std::collections::HashMap<usize, crate::integrate::PreparedVariant> = jobs
+            .par_iter()
+            .filter_map(|j| j.map(|i| (i, out.prepared(i))))
+            .collect();
         let recorded: Vec<(Job, Status, Vec<f64>, Recording)> = jobs
             .par_chunks(cpu::LANES)
             .flat_map_iter(|block| {
                 let net_of = |j: &Job| match j {
                     None => &model.nominal,
-                    Some(i) => &out.variants[*i].network,
+                    Some(i) => &prepared[i].network,
                 };
                 let nets: Vec<&Network> = block.iter().map(net_of).collect();
                 let errs: Vec<CamErrors> = block
                     .iter()
-                    .map(|j| j.map_or_else(CamErrors::default, |i| out.variants[i].errors))
+                    .map(|j| j.map_or_else(CamErrors::default, |i| prepared[&i].errors))
                     .collect();
                 let init: Vec<&[f64]> = block
                     .iter()
                     .map(|j| match j {
                         None => model.equilibrium.u.as_slice(),
-                        Some(i) => out.variants[*i].initial_u.as_slice(),
+                        Some(i) => prepared[i].initial_u.as_slice(),
                     })
                     .collect();
                 let mut recs: Vec<Recording> = block
@@ -795,7 +800,7 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
         let find = |j: Job| recorded.iter().find(|r| r.0 == j);
         let train = |j: Job, roles: Vec<TrainRole>| -> Option<TrainHistory> {
             let (_, status, metrics, rec) = find(j)?;
-            let net = j.map_or(&model.nominal, |i| &out.variants[i].network);
+            let net = j.map_or(&model.nominal, |i| &prepared[&i].network);
             let metrics = match j {
                 // The run's own metrics: what the verdicts were made from.
                 Some(i) => out.results[si][i].metrics.clone(),
@@ -835,7 +840,7 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
             .iter()
             .filter_map(|&i| {
                 let r = find(Some(i))?;
-                (r.1 == Status::Ok).then(|| series_of(&out.variants[i].network, &ids, &r.3))
+                (r.1 == Status::Ok).then(|| series_of(&prepared[&i].network, &ids, &r.3))
             })
             .collect();
         let band_n = if band_recs.len() >= 2 {

@@ -1,13 +1,15 @@
 //! What a run produces, and why one could not be made.
 //!
-//! Contract: [`RunOutput`] holds every variant's draws and its result at every speed,
+//! Contract: [`RunOutput`] holds every variant's draws ([`VariantRecord`]: not its
+//! network, which [`RunOutput::prepared`] sets up again where one is needed) and its
+//! result at every speed,
 //! plus what is needed to describe the run (backend, device, time, rounds, the Sobol
 //! design's results); the analysis, the reports and the shard merge read it and nothing
 //! here depends on how it was run. [`RunError`] is every way a run can fail.
 
 use serde::Serialize;
 
-use crate::integrate::{PreparedVariant, VariantResult};
+use crate::integrate::{PreparedVariant, VariantRecord, VariantResult};
 use crate::model::plan::SpeedPlan;
 use crate::model::Model;
 use crate::stats::Verdict;
@@ -51,8 +53,8 @@ pub struct RunOutput {
     pub tolerances: Vec<Tolerance>,
     /// Time grid of each speed.
     pub plans: Vec<SpeedPlan>,
-    /// Every variant (draws, network).
-    pub variants: Vec<PreparedVariant>,
+    /// Every variant's draws and set-up error, in index order.
+    pub variants: Vec<VariantRecord>,
     /// `results[speed][variant]`.
     pub results: Vec<Vec<VariantResult>>,
     /// Backend used: `cpu` or `gpu`.
@@ -71,6 +73,19 @@ pub struct RunOutput {
     /// With `[sensitivity] method = "sobol"`: the pick-freeze design's results, apart
     /// from the Monte-Carlo variants (never in their statistics or `variants.csv`).
     pub sobol: Option<SobolDesign>,
+}
+
+impl RunOutput {
+    /// Variant `i` (a position in [`RunOutput::variants`]) set up again — network, cam
+    /// errors, start state — exactly as the run set it up.
+    pub fn prepared(&self, i: usize) -> PreparedVariant {
+        PreparedVariant::from_record(
+            &self.study,
+            &self.model,
+            &self.tolerances,
+            &self.variants[i],
+        )
+    }
 }
 
 /// The results of a Sobol pick-freeze design (`sampling::sobol_design`).

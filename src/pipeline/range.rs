@@ -139,6 +139,17 @@ pub fn default_chunk_variants(engine: &Backend) -> u64 {
     }
 }
 
+/// Variants set up and integrated at once in a run without a checkpoint: enough blocks
+/// of [`integrate::cpu::LANES`] to keep every thread busy to the chunk's end (512 blocks
+/// of the CPU backend; a GPU dispatch needs many variants), few enough that the chunk's
+/// prepared variants (a few kilobytes each) stay a small fixed cost.
+fn unstored_chunk_variants(engine: &Backend) -> u64 {
+    match engine {
+        Backend::Cpu => 4096,
+        Backend::Gpu(_) => 16_384,
+    }
+}
+
 /// Name of the manifest in a checkpoint folder.
 const MANIFEST: &str = "manifest.json";
 /// First bytes of a chunk file.
@@ -210,11 +221,13 @@ pub fn run_range(
         Some(c) => Some(ChunkStore::open(c, &study, engine, &model, plans.len())?),
         None => None,
     };
+    // Without a checkpoint the range is still worked through in chunks: a chunk's
+    // prepared variants (networks, start states: kilobytes each) are dropped once it is
+    // integrated, and only their draws are kept (`super::memory`).
     let chunk = store
         .as_ref()
-        .map_or((n - first).max(1), |s| s.chunk_variants);
+        .map_or_else(|| unstored_chunk_variants(engine), |s| s.chunk_variants);
     let t0 = Instant::now();
-    let variants = integrate::prepare(&study, &model, &tolerances, first..n);
     let excitations: Vec<Excitation> = plans
         .iter()
         .map(|p| model.excitation(p, study.profile_error_order))
@@ -227,8 +240,9 @@ pub fn run_range(
     };
     let mut results: Vec<Vec<VariantResult>> = plans
         .iter()
-        .map(|_| Vec::with_capacity(n as usize))
+        .map(|_| Vec::with_capacity((n - first) as usize))
         .collect();
+    let mut variants = Vec::with_capacity((n - first) as usize);
     let mut resumed_variants = 0;
     let mut fallback = Fallback::default();
     let mut start = first;
@@ -237,7 +251,6 @@ pub fn run_range(
         // Chunk files are named by their first variant: the chunks of successive ranges
         // (rounds of `samples = "auto"`) live side by side in one folder.
         let index = start;
-        let part = &variants[(start - first) as usize..(end - first) as usize];
         let loaded = match store.as_ref().filter(|s| s.resume) {
             Some(s) => match s.load(index, start, end - start, model.layout.len()) {
                 Ok(r) => r,
@@ -253,6 +266,16 @@ pub fn run_range(
             },
             None => None,
         };
+        if loaded.is_none() {
+            // A signal asked the run to stop: the chunks finished so far are kept.
+            interrupt::check().map_err(|signal| RunError::Interrupted {
+                signal,
+                finished: start - first,
+                total: n - first,
+            })?;
+        }
+        // A resumed chunk is set up too: its draws and set-up errors are the run's.
+        let part = integrate::prepare(&study, &model, &tolerances, start..end);
         let chunk_results = match loaded {
             Some(r) => {
                 resumed_variants += end - start;
@@ -260,19 +283,15 @@ pub fn run_range(
                 r
             }
             None => {
-                // A signal asked the run to stop: the chunks finished so far are kept.
-                interrupt::check().map_err(|signal| RunError::Interrupted {
-                    signal,
-                    finished: start - first,
-                    total: n - first,
-                })?;
-                let r = integrate_chunk(part, &excitations, &model, engine, &tick, &mut fallback);
+                let r = integrate_chunk(&part, &excitations, &model, engine, &tick, &mut fallback);
                 if let Some(s) = &store {
                     s.save(index, start, &r)?;
                 }
                 r
             }
         };
+        variants.extend(part.iter().map(PreparedVariant::record));
+        drop(part);
         for (all, r) in results.iter_mut().zip(chunk_results) {
             all.extend(r);
         }

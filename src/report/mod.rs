@@ -155,7 +155,8 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
                             .unwrap_or_default()
                     }
                     crate::metrics::Status::Diverged => {
-                        crate::integrate::divergence_detail(r, &v.network, plan)
+                        // The network is set up again for the (few) diverged rows only.
+                        crate::integrate::divergence_detail(r, &out.prepared(vi).network, plan)
                     }
                     crate::metrics::Status::Failed => String::new(),
                 }

@@ -31,6 +31,67 @@ pub struct PreparedVariant {
     pub setup_error: Option<String>,
 }
 
+/// What a run keeps of a variant once it is integrated: its draws and, for one that
+/// could not be set up, why. The network, cam errors and start state are not kept (a few
+/// kilobytes a variant): they follow from the draws alone, and [`PreparedVariant::from_record`]
+/// — i.e. [`prepare_draws`] on the same draw — makes them again, bit for bit, for the
+/// few variants whose histories are recorded or whose divergence is described.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariantRecord {
+    /// Draws (study units).
+    pub draw: VariantDraw,
+    /// Why the variant could not be set up, if it could not.
+    pub setup_error: Option<String>,
+}
+
+impl PreparedVariant {
+    /// What a run keeps of it ([`VariantRecord`]).
+    pub fn record(&self) -> VariantRecord {
+        VariantRecord {
+            draw: self.draw.clone(),
+            setup_error: self.setup_error.clone(),
+        }
+    }
+
+    /// The variant of `record` set up again, as [`prepare`] set it up.
+    pub fn from_record(
+        study: &Study,
+        model: &Model,
+        tolerances: &[Tolerance],
+        record: &VariantRecord,
+    ) -> PreparedVariant {
+        // One draw in, one variant out.
+        let mut v = prepare_draws(study, model, tolerances, vec![record.draw.clone()]);
+        v.pop().unwrap_or_else(|| {
+            let why = "the variant could not be set up again".to_string();
+            failed(record.draw.clone(), model, CamErrors::default(), why)
+        })
+    }
+}
+
+/// The [`VariantRecord`]s of variants `indices`, each prepared and then dropped in
+/// chunks of `chunk` variants, so that only a chunk's networks are held at once.
+pub fn prepare_records(
+    study: &Study,
+    model: &Model,
+    tolerances: &[Tolerance],
+    indices: std::ops::Range<u64>,
+    chunk: u64,
+) -> Vec<VariantRecord> {
+    let mut out = Vec::with_capacity((indices.end - indices.start) as usize);
+    let mut start = indices.start;
+    while start < indices.end {
+        let end = (start + chunk.max(1)).min(indices.end);
+        out.extend(
+            prepare(study, model, tolerances, start..end)
+                .iter()
+                .map(PreparedVariant::record),
+        );
+        start = end;
+    }
+    out
+}
+
 /// Draws and sets up variants `indices`.
 pub fn prepare(
     study: &Study,

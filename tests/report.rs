@@ -446,8 +446,7 @@ fn check_report(study: &Path, dir: &Path) {
         for t in sp.trains.iter().filter(|t| t.variant.is_some()) {
             let row = f
                 .variants
-                .rows
-                .iter()
+                .rows()
                 .find(|r| Some(r.variant) == t.variant && r.camshaft_rpm == sp.camshaft_rpm)
                 .unwrap();
             if row.status == "ok" {

@@ -252,29 +252,91 @@ impl SummaryFile {
     }
 }
 
-/// `variants.csv`, as numbers (the status as text).
+/// `variants.csv`, as numbers (the status as text), held flat: a row costs its numbers
+/// and a status byte, so that the table of a large run stays within the run's memory
+/// budget (`crate::pipeline::memory`).
 #[derive(Debug, Clone, Default)]
 pub struct VariantsTable {
     /// Column names.
     pub header: Vec<String>,
-    /// Per row: camshaft rpm, status, every column parsed (NaN where empty or text).
-    pub rows: Vec<VariantRow>,
+    /// Every row's variant index.
+    variant: Vec<u64>,
+    /// Every row's status, an index into `statuses`.
+    status: Vec<u8>,
+    /// The distinct status texts, in order of first appearance.
+    statuses: Vec<String>,
+    /// Every column of every row as a number (NaN where empty or text), row after row.
+    values: Vec<f64>,
+    /// Position of `camshaft_rpm` in a row.
+    rpm_column: usize,
 }
 
-/// One row of `variants.csv`.
-#[derive(Debug, Clone)]
-pub struct VariantRow {
+/// One row of `variants.csv`, borrowed from its [`VariantsTable`].
+#[derive(Debug, Clone, Copy)]
+pub struct VariantRow<'a> {
     /// Variant index.
     pub variant: u64,
     /// Camshaft speed, rpm.
     pub camshaft_rpm: f64,
     /// `ok`, `diverged`, `failed`.
-    pub status: String,
+    pub status: &'a str,
     /// Every column as a number (NaN where not numeric).
-    pub values: Vec<f64>,
+    pub values: &'a [f64],
 }
 
 impl VariantsTable {
+    /// An empty table of `header`, its speed in column `rpm_column`.
+    fn new(header: Vec<String>, rpm_column: usize) -> VariantsTable {
+        VariantsTable {
+            header,
+            rpm_column,
+            ..Default::default()
+        }
+    }
+
+    /// Appends a row (`values` as wide as the header).
+    fn push(&mut self, variant: u64, status: &str, values: &[f64]) {
+        let code = match self.statuses.iter().position(|s| s == status) {
+            Some(k) => k,
+            None => {
+                self.statuses.push(status.to_string());
+                self.statuses.len() - 1
+            }
+        };
+        self.variant.push(variant);
+        // A status column holds `ok`, `diverged` or `failed`; more than 256 distinct
+        // texts would be a file not of valvetol's, and the last one stands for the rest.
+        self.status.push(code.min(255) as u8);
+        self.values.extend_from_slice(values);
+    }
+
+    /// Rows.
+    pub fn len(&self) -> usize {
+        self.variant.len()
+    }
+
+    /// No rows.
+    pub fn is_empty(&self) -> bool {
+        self.variant.is_empty()
+    }
+
+    /// Row `k`.
+    pub fn row(&self, k: usize) -> VariantRow<'_> {
+        let w = self.header.len();
+        let values = &self.values[k * w..(k + 1) * w];
+        VariantRow {
+            variant: self.variant[k],
+            camshaft_rpm: values.get(self.rpm_column).copied().unwrap_or(f64::NAN),
+            status: &self.statuses[usize::from(self.status[k])],
+            values,
+        }
+    }
+
+    /// Every row, in file order.
+    pub fn rows(&self) -> impl Iterator<Item = VariantRow<'_>> + '_ {
+        (0..self.len()).map(|k| self.row(k))
+    }
+
     /// Column index by name.
     pub fn column(&self, name: &str) -> Option<usize> {
         self.header.iter().position(|h| h == name)
@@ -285,8 +347,7 @@ impl VariantsTable {
         let Some(c) = self.column(name) else {
             return Vec::new();
         };
-        self.rows
-            .iter()
+        self.rows()
             .filter(|r| r.status == "ok" && (r.camshaft_rpm - rpm).abs() < 1e-9)
             .map(|r| r.values[c])
             .collect()
@@ -350,23 +411,22 @@ impl RunFolder {
                 vp.display()
             ),
         };
-        let mut rows = Vec::new();
-        for rec in r.records() {
-            let rec = rec.map_err(|e| anyhow::anyhow!("{}: {e}", vp.display()))?;
-            let values: Vec<f64> = rec
-                .iter()
-                .map(|f| match f {
-                    "inf" => f64::INFINITY,
-                    "-inf" => f64::NEG_INFINITY,
-                    _ => f.parse().unwrap_or(f64::NAN),
-                })
-                .collect();
-            rows.push(VariantRow {
-                variant: rec.get(iv).and_then(|s| s.parse().ok()).unwrap_or(0),
-                camshaft_rpm: values.get(ir).copied().unwrap_or(f64::NAN),
-                status: rec.get(is).unwrap_or("").to_string(),
-                values,
-            });
+        let mut table = VariantsTable::new(header, ir);
+        let mut values: Vec<f64> = Vec::new();
+        let mut rec = csv::StringRecord::new();
+        while r
+            .read_record(&mut rec)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", vp.display()))?
+        {
+            values.clear();
+            values.extend(rec.iter().map(|f| match f {
+                "inf" => f64::INFINITY,
+                "-inf" => f64::NEG_INFINITY,
+                _ => f.parse().unwrap_or(f64::NAN),
+            }));
+            values.resize(table.header.len(), f64::NAN);
+            let variant = rec.get(iv).and_then(|s| s.parse().ok()).unwrap_or(0);
+            table.push(variant, rec.get(is).unwrap_or(""), &values);
         }
         let histories = match histories {
             Some(h) => Some(h),
@@ -375,7 +435,7 @@ impl RunFolder {
         Ok(RunFolder {
             dir: dir.to_path_buf(),
             summary,
-            variants: VariantsTable { header, rows },
+            variants: table,
             histories,
             summary_mtime_utc,
         })

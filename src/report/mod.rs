@@ -125,7 +125,19 @@ fn has_phases(out: &RunOutput) -> bool {
 /// `variants.csv`: one row per variant and speed, variant-major (so the first rows of a
 /// run with fewer samples are the same rows).
 pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut bytes = Vec::new();
+    write_variants_csv(out, &mut bytes)?;
+    Ok(bytes)
+}
+
+/// [`variants_csv`] written row by row into `sink` (a run's file, through
+/// [`CsvRecordWriter`]), never held whole in memory; returns the data rows written.
+///
+/// # Errors
+/// The sink's I/O errors.
+pub fn write_variants_csv<W: Write>(out: &RunOutput, sink: W) -> anyhow::Result<u64> {
+    let mut rows = 0u64;
+    let mut w = csv::Writer::from_writer(sink);
     w.write_record(csv_header(out))?;
     let phases = has_phases(out);
     for (vi, v) in out.variants.iter().enumerate() {
@@ -166,9 +178,75 @@ pub fn variants_csv(out: &RunOutput) -> anyhow::Result<Vec<u8>> {
                 row.push(fmt(v.draw.weight));
             }
             w.write_record(&row)?;
+            rows += 1;
         }
     }
-    w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))
+    w.flush()?;
+    Ok(rows)
+}
+
+/// A sink that passes bytes on and keeps their SHA-256 ([`sha256_hex`]): the
+/// `variants_csv` record of a file written a row at a time.
+pub struct CsvRecordWriter<W: Write> {
+    inner: W,
+    hash: sha2::Sha256,
+}
+
+impl<W: Write> CsvRecordWriter<W> {
+    /// Wraps `inner`.
+    pub fn new(inner: W) -> Self {
+        use sha2::Digest;
+        CsvRecordWriter {
+            inner,
+            hash: sha2::Sha256::new(),
+        }
+    }
+
+    /// The SHA-256 of everything written, hexadecimal, and the sink.
+    pub fn finish(self) -> (String, W) {
+        use sha2::Digest;
+        (hex(&self.hash.finalize()), self.inner)
+    }
+}
+
+impl<W: Write> Write for CsvRecordWriter<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        use sha2::Digest;
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes `variants.csv` into `path` as [`write_atomic`] writes a file (a temporary name,
+/// synced, then renamed), a row at a time; returns its `variants_csv` record.
+fn write_variants_file(out: &RunOutput, path: &Path) -> anyhow::Result<serde_json::Value> {
+    let tmp = path.with_extension("csv.partial");
+    let written = (|| -> anyhow::Result<serde_json::Value> {
+        let f = std::fs::File::create(&tmp)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
+        let mut sink = CsvRecordWriter::new(std::io::BufWriter::with_capacity(1 << 16, f));
+        let rows = write_variants_csv(out, &mut sink)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        let (sha256, buffered) = sink.finish();
+        let f = buffered
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
+        // A full disk can show only here, when the data reaches it.
+        f.sync_all()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
+        })?;
+        Ok(json!({ "rows": rows, "sha256": sha256 }))
+    })();
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
 }
 
 /// `summary.json` as a value: [`crate::analysis::SummaryFile`] of the run, without the
@@ -221,8 +299,7 @@ pub fn write_run_with(
     // While the files are rewritten the folder must not look finished (a `--force` run
     // over an old one; the caller removes it too).
     remove_if_present(&dir.join("summary.json"))?;
-    let csv = variants_csv(out)?;
-    write_atomic(&dir.join("variants.csv"), &csv)?;
+    let csv_record = write_variants_file(out, &dir.join("variants.csv"))?;
     crate::interrupt::check()?;
     // Histories of an earlier run in this folder (trace CSVs of an older valvetol too)
     // must not be read as this run's.
@@ -233,7 +310,7 @@ pub fn write_run_with(
     for (k, v) in extra {
         value[k] = v;
     }
-    value["variants_csv"] = csv_record(&csv);
+    value["variants_csv"] = csv_record;
     value["finished_at_utc"] = serde_json::Value::String(utc_string(std::time::SystemTime::now()));
     let json = serde_json::to_vec_pretty(&value)?;
     let staged = dir.join(STAGED_SUMMARY);
@@ -279,18 +356,38 @@ fn remove_if_present(p: &Path) -> anyhow::Result<()> {
     }
 }
 
-/// `summary.json`'s `variants_csv`: what identifies the file the summary was made with.
-fn csv_record(csv: &[u8]) -> serde_json::Value {
-    json!({
-        "rows": csv_rows(csv),
-        "sha256": sha256_hex(csv),
-    })
+/// `summary.json`'s `variants_csv` of the file at `path`, read a block at a time: its
+/// data rows (its CSV records after the header; a record that does not parse counts as
+/// one: the hash decides anyway) and its SHA-256.
+fn file_record(path: &Path) -> std::io::Result<(u64, String)> {
+    struct Hashing<R> {
+        inner: R,
+        hash: sha2::Sha256,
+    }
+    impl<R: std::io::Read> std::io::Read for Hashing<R> {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            use sha2::Digest;
+            let n = self.inner.read(buf)?;
+            self.hash.update(&buf[..n]);
+            Ok(n)
+        }
+    }
+    use sha2::Digest;
+    let mut reader = Hashing {
+        inner: std::fs::File::open(path)?,
+        hash: sha2::Sha256::new(),
+    };
+    let mut records = csv::Reader::from_reader(&mut reader);
+    let rows = records.records().count() as u64;
+    drop(records);
+    // The reader stops at the last record; whatever follows is hashed too.
+    std::io::copy(&mut reader, &mut std::io::sink())?;
+    Ok((rows, hex(&reader.hash.finalize())))
 }
 
-/// Data rows of a `variants.csv`: its CSV records after the header (a record that does
-/// not parse counts as one: the hash decides anyway).
-fn csv_rows(csv: &[u8]) -> u64 {
-    csv::Reader::from_reader(csv).records().count() as u64
+/// Bytes in lower-case hexadecimal.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// SHA-256 of `bytes` in hexadecimal, as `sha256sum` prints it: a user can check a
@@ -299,8 +396,7 @@ fn csv_rows(csv: &[u8]) -> u64 {
 /// mistake.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     use sha2::Digest;
-    let d = sha2::Sha256::digest(bytes);
-    d.iter().map(|b| format!("{b:02x}")).collect()
+    hex(&sha2::Sha256::digest(bytes))
 }
 
 /// A time as ISO 8601 UTC, to the second (`2025-01-31T12:00:00Z`).
@@ -391,8 +487,6 @@ pub fn verify_folder(dir: &Path, summary: &Path) -> anyhow::Result<()> {
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", summary.display()))?;
     let vp = dir.join("variants.csv");
-    let csv =
-        std::fs::read(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
     let rec = &v["variants_csv"];
     let (Some(rows), Some(sha)) = (rec["rows"].as_u64(), rec["sha256"].as_str()) else {
         anyhow::bail!(
@@ -401,7 +495,8 @@ pub fn verify_folder(dir: &Path, summary: &Path) -> anyhow::Result<()> {
             vp.display()
         );
     };
-    let (found_rows, found_sha) = (csv_rows(&csv), sha256_hex(&csv));
+    let (found_rows, found_sha) =
+        file_record(&vp).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", vp.display()))?;
     if found_rows != rows || found_sha != sha {
         anyhow::bail!(
             "{} does not belong to {}: it has {found_rows} rows and SHA-256 {found_sha}, the summary was made from {rows} rows with SHA-256 {sha} (the file was cut, edited or copied from another run): restore the run's variants.csv or rerun the study",

@@ -256,7 +256,11 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
 
     // Variants: numbers as numbers, the status as text; at most VARIANT_ROWS rows (the
     // whole table is variants.csv, which a spreadsheet of a large run could not hold).
-    let ws = wb.add_worksheet();
+    // The sheet is written in constant-memory mode: each row goes to a temporary file as
+    // soon as the next is started (rows in order, inline strings), so that its cost does
+    // not grow with the rows (cells held in memory cost about 8 KB a row of 45 columns,
+    // more than the whole run holds per variant: `crate::pipeline::memory`).
+    let ws = wb.add_worksheet_with_constant_memory();
     ws.set_name("Variants").map_err(err)?;
     let v = &f.variants;
     let cols: Vec<usize> = (0..v.header.len())
@@ -264,24 +268,24 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
         .collect();
     let refs: Vec<&str> = cols.iter().map(|&c| v.header[c].as_str()).collect();
     header(ws, &refs, &bold)?;
-    for (k, r) in v.rows.iter().take(VARIANT_ROWS).enumerate() {
+    for (k, r) in v.rows().take(VARIANT_ROWS).enumerate() {
         let row = 1 + k as u32;
         for (col, &c) in cols.iter().enumerate() {
             if v.header[c] == "status" {
-                text(ws, row, col as u16, &r.status)?;
+                text(ws, row, col as u16, r.status)?;
             } else {
                 number(ws, row, col as u16, r.values.get(c).copied())?;
             }
         }
     }
-    if v.rows.len() > VARIANT_ROWS {
+    if v.len() > VARIANT_ROWS {
         text(
             ws,
             1 + VARIANT_ROWS as u32,
             0,
             &format!(
                 "the first {VARIANT_ROWS} of {} rows; variants.csv holds them all",
-                v.rows.len()
+                v.len()
             ),
         )?;
     }

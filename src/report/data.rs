@@ -294,6 +294,14 @@ impl VariantsTable {
         }
     }
 
+    /// Room for `rows` more rows.
+    fn reserve(&mut self, rows: usize) {
+        self.variant.reserve_exact(rows);
+        self.status.reserve_exact(rows);
+        self.values
+            .reserve_exact(rows.saturating_mul(self.header.len()));
+    }
+
     /// Appends a row (`values` as wide as the header).
     fn push(&mut self, variant: u64, status: &str, values: &[f64]) {
         let code = match self.statuses.iter().position(|s| s == status) {
@@ -412,6 +420,13 @@ impl RunFolder {
             ),
         };
         let mut table = VariantsTable::new(header, ir);
+        // The rows the summary records (checked against the file by
+        // `super::verify_folder` before a report is rendered): the table is allocated once
+        // rather than grown by doubling, which would hold up to three times its size.
+        if let Some(rec) = &summary.variants_csv {
+            let rows = usize::try_from(rec.rows).unwrap_or(0).min(1 << 28);
+            table.reserve(rows);
+        }
         let mut values: Vec<f64> = Vec::new();
         let mut rec = csv::StringRecord::new();
         while r

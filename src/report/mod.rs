@@ -454,18 +454,21 @@ fn render_reports(
     let page = html::render(&folder, &now)?;
     let md = markdown::render(&folder);
     let xml = junit::render(&folder);
-    let book = xlsx::workbook(&folder)?;
     let mut written = Vec::new();
     for (name, bytes) in [
         ("summary.md", md.as_bytes()),
         ("criteria.xml", xml.as_bytes()),
-        ("results.xlsx", book.as_slice()),
-        ("report.html", page.as_bytes()),
     ] {
         let p = dir.join(name);
         write_atomic(&p, bytes)?;
         written.push(p);
     }
+    let p = dir.join("results.xlsx");
+    xlsx::write_workbook(&folder, &p)?;
+    written.push(p);
+    let p = dir.join("report.html");
+    write_atomic(&p, page.as_bytes())?;
+    written.push(p);
     Ok(written)
 }
 

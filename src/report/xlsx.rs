@@ -12,6 +12,8 @@
 
 use rust_xlsxwriter::{DocProperties, ExcelDateTime, Format, Workbook, Worksheet, XlsxError};
 
+use std::path::Path;
+
 use super::data::RunFolder;
 
 /// Rows of `variants.csv` copied into the `Variants` sheet, at most.
@@ -56,6 +58,41 @@ fn header(ws: &mut Worksheet, names: &[&str], bold: &Format) -> anyhow::Result<(
 /// # Errors
 /// A sheet the writer refuses (none expected).
 pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
+    build(f)?.save_to_buffer().map_err(err)
+}
+
+/// The workbook of `f` written into `path` as `super::write_atomic` writes a file (a
+/// temporary name, synced, then renamed), zipped straight into the file rather than
+/// held whole in memory first (about 0.5 KB a variants row).
+///
+/// # Errors
+/// A sheet the writer refuses, or an I/O error naming the path.
+pub fn write_workbook(f: &RunFolder, path: &Path) -> anyhow::Result<()> {
+    let mut wb = build(f)?;
+    let tmp = path.with_extension("xlsx.partial");
+    let written = (|| -> anyhow::Result<()> {
+        let file = std::fs::File::create(&tmp)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
+        let mut sink = std::io::BufWriter::new(file);
+        wb.save_to_writer(&mut sink)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        let file = sink
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
+        // A full disk can show only here, when the data reaches it.
+        file.sync_all()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
+        })
+    })();
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
+}
+
+fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
     let s = &f.summary;
     let mut wb = Workbook::new();
     let mut props = DocProperties::new()
@@ -289,5 +326,5 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
             ),
         )?;
     }
-    wb.save_to_buffer().map_err(err)
+    Ok(wb)
 }

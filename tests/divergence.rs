@@ -65,7 +65,7 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
         model,
         tolerances,
         plans: vec![plan],
-        variants,
+        variants: variants.iter().map(|v| v.record()).collect(),
         results: vec![results],
         backend: "cpu".into(),
         device: "test".into(),

@@ -125,7 +125,9 @@ fn a_new_row_reaches_the_layout_both_finishes_variants_csv_and_the_summary() {
     let exc = out
         .model
         .excitation(&out.plans[0], out.study.profile_error_order);
-    let mut results = integrate::run_speed_cpu(&out.variants, &exc, &layout, &|_| {});
+    // The run keeps only the draws: the variants set up again, as the run set them up.
+    let prepared: Vec<_> = (0..out.variants.len()).map(|i| out.prepared(i)).collect();
+    let mut results = integrate::run_speed_cpu(&prepared, &exc, &layout, &|_| {});
     let lift_mm = layout.index("valve_lift_max_mm").unwrap();
     let cam_gap_um = layout.index("cam_contact_max_gap_um").unwrap();
     let mut ok = 0;
@@ -162,7 +164,7 @@ fn a_new_row_reaches_the_layout_both_finishes_variants_csv_and_the_summary() {
 
     // The GPU finish, where a device is found: the same rows, finished the same way.
     if let Some(ctx) = common::gpu_context() {
-        let g = gpu::run_speed_gpu(&ctx, &out.variants, &exc, &layout, &|_| {}).expect("gpu");
+        let g = gpu::run_speed_gpu(&ctx, &prepared, &exc, &layout, &|_| {}).expect("gpu");
         for (vi, r) in g.iter().enumerate().filter(|(_, r)| r.status == Status::Ok) {
             let (um, mm) = (r.metrics[lift_um], r.metrics[lift_mm]);
             assert!(um > 1000.0, "variant {vi}: gpu lift {um} µm");

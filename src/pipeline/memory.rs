@@ -5,33 +5,39 @@
 //! so that a run too large fails at once rather than being killed hours in.
 
 use super::output::RunError;
-use crate::integrate::{PreparedVariant, VariantResult};
+use crate::integrate::{VariantRecord, VariantResult};
 use crate::model::plan::SpeedPlan;
 use crate::model::Model;
 use crate::study::Study;
 
+/// Bytes of bookkeeping the allocator adds to each heap block (glibc: a 16-byte
+/// header and rounding), counted once per vector the run keeps.
+const HEAP_BLOCK: f64 = 16.0;
+
 /// Bytes a run holds in memory at once, estimated: every variant's result at every speed
-/// (status and metric vector), every prepared variant (draws, network, start state) and
-/// the `variants.csv` text built before it is written.
+/// (status and metric vector), every variant's draws (its network, cam errors and start
+/// state are set up a chunk at a time and dropped once integrated), and the table of
+/// `variants.csv` the reports are rendered from (every number of every row: the file
+/// itself is written and read a row at a time).
+///
+/// Measured against this (tests/memory_limit.rs): a run's peak resident memory grows by
+/// at most 1 KB per variant and speed.
 pub fn memory_estimate(study: &Study, model: &Model, plans: &[SpeedPlan]) -> MemoryEstimate {
     let n = study.samples as f64;
     let speeds = plans.len() as f64;
     let metrics = model.layout.len() as f64;
     let tolerances = study.tolerances().len() as f64;
-    let net = &model.nominal;
-    let network = (std::mem::size_of::<crate::model::network::Network>()
-        + net.coordinates.len()
-            * (std::mem::size_of::<crate::model::network::Coordinate>() + 32 + 8)
-        + net.elements.len() * (std::mem::size_of::<crate::model::network::Element>() + 32))
-        as f64;
-    let results = n * speeds * (metrics * 8.0 + std::mem::size_of::<VariantResult>() as f64);
-    let variants = n * (std::mem::size_of::<PreparedVariant>() as f64 + network + tolerances * 8.0);
-    // A row: index, speeds, draws, metrics and status; about 16 characters a field.
-    let csv = n * speeds * (tolerances + metrics + 6.0) * 16.0;
+    let results =
+        n * speeds * (metrics * 8.0 + std::mem::size_of::<VariantResult>() as f64 + HEAP_BLOCK);
+    let variants =
+        n * (std::mem::size_of::<VariantRecord>() as f64 + tolerances * 8.0 + HEAP_BLOCK);
+    // A row: index, two speeds, draws, two phases, metrics, status, its detail and a
+    // weight, each as an f64, and a status byte.
+    let table = n * speeds * ((tolerances + metrics + 8.0) * 8.0 + 1.0);
     MemoryEstimate {
         results,
         variants,
-        csv,
+        table,
     }
 }
 
@@ -40,16 +46,21 @@ pub fn memory_estimate(study: &Study, model: &Model, plans: &[SpeedPlan]) -> Mem
 pub struct MemoryEstimate {
     /// Status and metric vectors of every variant and speed.
     pub results: f64,
-    /// Prepared variants (draws, networks, start states).
+    /// Every variant's draws.
     pub variants: f64,
-    /// The text of `variants.csv`.
-    pub csv: f64,
+    /// The reports' table of `variants.csv`.
+    pub table: f64,
 }
 
 impl MemoryEstimate {
     /// All of it, bytes.
     pub fn total(&self) -> f64 {
-        self.results + self.variants + self.csv
+        self.results + self.variants + self.table
+    }
+
+    /// Bytes per variant and speed.
+    pub fn per_variant_speed(&self, samples: u64, speeds: usize) -> f64 {
+        self.total() / (samples.max(1) as f64 * speeds.max(1) as f64)
     }
 }
 
@@ -81,13 +92,14 @@ pub fn check_memory(study: &Study, model: &Model, plans: &[SpeedPlan]) -> Result
         "study",
         "samples",
         format!(
-            "{} samples × {} speed(s) need about {:.1} GiB of memory ({:.1} GiB of results, {:.1} GiB of variants, {:.1} GiB of variants.csv), but this machine has {:.1} GiB available (MemAvailable in /proc/meminfo): use at most about {fits:.0} samples, or split the speeds into several studies",
+            "{} samples × {} speed(s) need about {:.1} GiB of memory ({:.0} bytes a variant and speed: {:.1} GiB of results, {:.1} GiB of draws, {:.1} GiB for the reports' table of variants.csv), but this machine has {:.1} GiB available (MemAvailable in /proc/meminfo): use at most about {fits:.0} samples, or split the speeds into several studies",
             study.samples,
             plans.len(),
             gib(est.total()),
+            est.per_variant_speed(study.samples, plans.len()),
             gib(est.results),
             gib(est.variants),
-            gib(est.csv),
+            gib(est.table),
             gib(available),
         ),
     )))

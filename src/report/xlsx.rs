@@ -12,6 +12,8 @@
 
 use rust_xlsxwriter::{DocProperties, ExcelDateTime, Format, Workbook, Worksheet, XlsxError};
 
+use std::path::Path;
+
 use super::data::RunFolder;
 
 /// Rows of `variants.csv` copied into the `Variants` sheet, at most.
@@ -56,6 +58,41 @@ fn header(ws: &mut Worksheet, names: &[&str], bold: &Format) -> anyhow::Result<(
 /// # Errors
 /// A sheet the writer refuses (none expected).
 pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
+    build(f)?.save_to_buffer().map_err(err)
+}
+
+/// The workbook of `f` written into `path` as `super::write_atomic` writes a file (a
+/// temporary name, synced, then renamed), zipped straight into the file rather than
+/// held whole in memory first (about 0.5 KB a variants row).
+///
+/// # Errors
+/// A sheet the writer refuses, or an I/O error naming the path.
+pub fn write_workbook(f: &RunFolder, path: &Path) -> anyhow::Result<()> {
+    let mut wb = build(f)?;
+    let tmp = path.with_extension("xlsx.partial");
+    let written = (|| -> anyhow::Result<()> {
+        let file = std::fs::File::create(&tmp)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
+        let mut sink = std::io::BufWriter::new(file);
+        wb.save_to_writer(&mut sink)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        let file = sink
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
+        // A full disk can show only here, when the data reaches it.
+        file.sync_all()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
+        })
+    })();
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
+}
+
+fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
     let s = &f.summary;
     let mut wb = Workbook::new();
     let mut props = DocProperties::new()
@@ -256,7 +293,11 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
 
     // Variants: numbers as numbers, the status as text; at most VARIANT_ROWS rows (the
     // whole table is variants.csv, which a spreadsheet of a large run could not hold).
-    let ws = wb.add_worksheet();
+    // The sheet is written in constant-memory mode: each row goes to a temporary file as
+    // soon as the next is started (rows in order, inline strings), so that its cost does
+    // not grow with the rows (cells held in memory cost about 8 KB a row of 45 columns,
+    // more than the whole run holds per variant: `crate::pipeline::memory`).
+    let ws = wb.add_worksheet_with_constant_memory();
     ws.set_name("Variants").map_err(err)?;
     let v = &f.variants;
     let cols: Vec<usize> = (0..v.header.len())
@@ -264,26 +305,26 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
         .collect();
     let refs: Vec<&str> = cols.iter().map(|&c| v.header[c].as_str()).collect();
     header(ws, &refs, &bold)?;
-    for (k, r) in v.rows.iter().take(VARIANT_ROWS).enumerate() {
+    for (k, r) in v.rows().take(VARIANT_ROWS).enumerate() {
         let row = 1 + k as u32;
         for (col, &c) in cols.iter().enumerate() {
             if v.header[c] == "status" {
-                text(ws, row, col as u16, &r.status)?;
+                text(ws, row, col as u16, r.status)?;
             } else {
                 number(ws, row, col as u16, r.values.get(c).copied())?;
             }
         }
     }
-    if v.rows.len() > VARIANT_ROWS {
+    if v.len() > VARIANT_ROWS {
         text(
             ws,
             1 + VARIANT_ROWS as u32,
             0,
             &format!(
                 "the first {VARIANT_ROWS} of {} rows; variants.csv holds them all",
-                v.rows.len()
+                v.len()
             ),
         )?;
     }
-    wb.save_to_buffer().map_err(err)
+    Ok(wb)
 }

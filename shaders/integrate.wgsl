@@ -106,7 +106,8 @@ struct ElementShape {
 //          k6 laminar-transition pressure, k7 leakage conductance.
 // Friction (seed 001): k0 normal force per newton of element `source`'s force, k1 μ_s,
 //          k2 μ_d, k3 static transition slip v_s, k4 cam base radius (FLAG_CAM_FRICTION),
-//          k5 b²/12 of the cam width. Contact with FLAG_CAM_LEVER: k7 lift coefficient.
+//          k5 b²/12 of the cam width, k6 normal force added whatever the source's (N).
+//          Contact with FLAG_CAM_LEVER: k7 lift coefficient.
 struct ElementParams {
     c0: f32,
     c1: f32,
@@ -250,6 +251,10 @@ struct RotationAcc {
     cam_power_lo: f32,
     power_sum: f32,
     power_lo: f32,
+    closing_contact: u32,
+    closing_centre: f32,
+    closing_pad_radius: f32,
+    closing_lift_ratio: f32,
 }
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -550,7 +555,7 @@ fn friction_per_slip(x: f32, mu_s: f32, mu_d: f32, v_s: f32) -> f32 {
 // dissipated power N·g·|S|² and the cam friction's moment F·(r_b + h) go to the drive.
 fn force_friction(p: ElementParams, source: u32, axial: u32, flags: u32, dd: f32, spin: u32,
                   cam: Cam, measure: bool) -> f32 {
-    let n = p.k0 * abs(ef[source]);
+    let n = p.k0 * abs(ef[source]) + p.k6;
     var sl = dd;
     var w = 0.0;
     if axial != NONE {
@@ -615,7 +620,14 @@ fn rotation_sample(cam: Cam) {
         // [camshaft_drive]: μ·|F_n| at the lever (r_b + r_r + h)·cos α − r_r, power T_f·ω.
         let lever = (rot.base_radius + rot.roller_radius + cam.lift) * cam.cos_p
             - rot.roller_radius;
-        let tf = rot.drive_friction * abs(ef[rot.cam_contact]) * lever;
+        var tf = rot.drive_friction * abs(ef[rot.cam_contact]) * lever;
+        if rot.closing_contact != NONE {
+            // rotation.rs `closing_friction_lever`: R·cos α_c − r_c, R = R_0 + r_c − s·h.
+            let r = rot.closing_centre - rot.closing_lift_ratio * cam.lift;
+            let radial = rot.closing_lift_ratio * cam.rate / params.omega;
+            let closing_lever = r * r / sqrt(r * r + radial * radial) - rot.closing_pad_radius;
+            tf += rot.drive_friction * abs(ef[rot.closing_contact]) * closing_lever;
+        }
         t += tf;
         cam_power = tf * params.omega;
     }

@@ -494,6 +494,32 @@ fn gpu_matches_cpu_on_the_camshaft_drive_of_a_roller_train() {
     }
 }
 
+/// The camshaft drive of a desmodromic train (seed 002's medium study with a
+/// `[camshaft_drive]` section): the closing cam's friction at its own lever, read from
+/// its contact's force, on both backends.
+#[test]
+fn gpu_matches_cpu_on_the_camshaft_drive_of_a_desmodromic_train() {
+    let Some(ctx) = context() else { return };
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed002_desmodromic_medium.toml");
+    let text = std::fs::read_to_string(&path).unwrap()
+        + "\n[camshaft_drive]\ncam_friction = 0.05\nclosing_cam_radius_mm = 30\n";
+    let study = Study::parse(&text, &path).unwrap();
+    let c = case_of(study, "seed002 with camshaft drive".into(), 8, 2, 1);
+    let layout = &c.model.layout;
+    let mut tally = Tally::default();
+    let exc = &c.excitations[0];
+    let (cpu, gpu) = run_both(&ctx, &c, exc);
+    report_all(layout, &cpu, &gpu);
+    check(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+    check_rotation(&c.name, exc, layout, &cpu, &gpu, &mut tally);
+    let p = layout.index("cam_friction_power_mean_w").unwrap();
+    assert!(cpu[0].metrics[p] > 0.0, "{}", cpu[0].metrics[p]);
+    for (k, v) in &tally.worst {
+        eprintln!("  {k:<28} {v:.2e}");
+    }
+}
+
 /// A tiny train on a hydraulic tappet (the `[lash_adjuster]` defaults: 22.6 N/µm oil
 /// column, 3 bar gallery): the chamber pressure carries the whole valve-train load (some
 /// MPa), so a pressure state that were lost, reset or badly rounded would show in every

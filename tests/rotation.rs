@@ -73,6 +73,7 @@ fn friction(normal_element: usize, mu_s: f64, mu_d: f64, cam: bool) -> FrictionL
     FrictionLaw {
         normal_element,
         normal_ratio: 1.0,
+        normal_offset: 0.0,
         static_coefficient: mu_s,
         dynamic_coefficient: mu_d,
         static_velocity: V_S,
@@ -575,5 +576,214 @@ fn camshaft_drive_torque_of_a_roller_train_matches_the_power_balance() {
         ((p - tf_mean * omega) / (tf_mean * omega)).abs() < 1e-2,
         "friction power {p} W, closed form {} W",
         tf_mean * omega
+    );
+}
+
+/// The friction levers about the camshaft against the envelope geometry they come from.
+/// A circular pad (or roller) of radius r whose centre rides at `R(θ)` on a fixed line
+/// touches, in the cam's frame, the envelope of its circles `C(θ) = R(θ)·(cos θ, −sin θ)`:
+/// the contact point is `P = C + r·u` with `u ⟂ dC/dθ` (on the shaft's side), and the
+/// friction force along the tangent at P has the lever `|P·u|` about the camshaft. That is
+/// computed here from `dC/dθ` by central differences, never from a pressure angle, and the
+/// levers the drive torque uses — `(r_b + r_r + h)·cos α − r_r` for the lobe and
+/// `R·cos α_c − r_c` with `R = R_0 + r_c − s·h` for a desmodromic closing cam — must match
+/// it to 1e-9 m (the differences' truncation, ~1e-12 m at a 1e-5 rad step, and their
+/// rounding, ~1e-10 m, lie below), over a whole revolution of the lift
+/// `h = A(1 − cos θ)/2`.
+#[test]
+fn cam_friction_levers_match_the_envelope_of_the_follower_circles() {
+    use valvetol::integrate::rotation::{closing_friction_lever, drive_friction_lever};
+    let a = 12e-3; // lift, m (seed 002's 12 mm)
+    let lift = |t: f64| a * (1.0 - t.cos()) / 2.0;
+    let slope = |t: f64| a * t.sin() / 2.0;
+    let envelope_lever = |centre: &dyn Fn(f64) -> f64, r: f64, t: f64| {
+        let c = |t: f64| {
+            let rr = centre(t);
+            (rr * t.cos(), -rr * t.sin())
+        };
+        let d = 1e-5;
+        let (p, m) = (c(t + d), c(t - d));
+        let (dx, dy) = ((p.0 - m.0) / (2.0 * d), (p.1 - m.1) / (2.0 * d));
+        let norm = (dx * dx + dy * dy).sqrt();
+        let (cx, cy) = c(t);
+        // Of the two normals to dC/dθ, the one pointing towards the shaft.
+        let (mut ux, mut uy) = (-dy / norm, dx / norm);
+        if ux * cx + uy * cy > 0.0 {
+            (ux, uy) = (-ux, -uy);
+        }
+        let (px, py) = (cx + r * ux, cy + r * uy);
+        (px * ux + py * uy).abs()
+    };
+    // Seed 002's opening pad (base radius 18 mm, pad 20 mm) and closing pad (27.5 mm, on
+    // a closing cam of 30 mm with the valve closed, lift ratio 1).
+    let (rb, rr) = (18e-3, 20e-3);
+    let (r0, rc, s) = (30e-3, 27.5e-3, 1.0);
+    let mut worst: f64 = 0.0;
+    for i in 0..720 {
+        let t = i as f64 * 2.0 * PI / 720.0;
+        let (h, h1) = (lift(t), slope(t));
+        let r_open = rb + rr + h;
+        let cos_a = r_open / (r_open * r_open + h1 * h1).sqrt();
+        let open = drive_friction_lever(rb, rr, h, cos_a);
+        let open_env = envelope_lever(&|t| rb + rr + lift(t), rr, t);
+        let close = closing_friction_lever(r0 + rc, rc, s, h, h1);
+        let close_env = envelope_lever(&|t| r0 + rc - s * lift(t), rc, t);
+        for (what, got, want) in [("lobe", open, open_env), ("closing cam", close, close_env)] {
+            assert!(
+                (got - want).abs() < 1e-9,
+                "{what} at {:.1}°: lever {got} m, envelope {want} m",
+                t.to_degrees()
+            );
+            worst = worst.max((got - want).abs());
+        }
+    }
+    eprintln!("largest lever difference {worst:.2e} m");
+}
+
+/// A desmodromic train's closing cam rubs too (`[camshaft_drive]`, seed 002's medium
+/// train at its 6000 rpm): moving the closing cam out by Δ = 10 mm (its radius under the
+/// pad with the valve closed, 30 → 40 mm) lengthens its friction lever by
+/// `d(R·cos α_c)/dR·Δ`, between 0 and 1.09·Δ (`R·cos α = R²/sqrt(R² + a²)`, whose
+/// derivative `R(R² + 2a²)/(R² + a²)^{3/2}` lies in (0, 1.09]), and nothing else changes
+/// (the drive friction does not act on the train). So the mean torque must rise, by at
+/// most `μ·1.09·Δ·F_c,max`, and the power by that times ω; a closing cam whose friction
+/// were left out would not move it at all. Without cam friction the radius is not asked
+/// for; with it, it is required (a clear error naming the key).
+#[test]
+fn desmodromic_closing_cam_friction_counts_in_the_drive_torque() {
+    use valvetol::integrate;
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("studies/seed002_desmodromic_medium.toml");
+    let base = std::fs::read_to_string(&path).unwrap();
+    let mu = 0.05;
+    let missing = base.clone() + &format!("\n[camshaft_drive]\ncam_friction = {mu}\n");
+    let study = valvetol::study::Study::parse(&missing, &path).unwrap();
+    let Err(err) = valvetol::model::Model::new(&study) else {
+        panic!("a desmodromic train with cam friction needs closing_cam_radius_mm");
+    };
+    assert!(
+        err.to_string().contains("closing_cam_radius_mm"),
+        "the error names the key: {err}"
+    );
+    let run = |radius_mm: f64| {
+        let text = base.clone()
+            + &format!(
+                "\n[camshaft_drive]\ncam_friction = {mu}\nclosing_cam_radius_mm = {radius_mm}\n"
+            );
+        let mut study = valvetol::study::Study::parse(&text, &path).unwrap();
+        study.samples = 1;
+        study.revolutions = 2;
+        study.settling_revolutions = 1;
+        let model = valvetol::model::Model::new(&study).unwrap();
+        let plans = valvetol::runner::plans(&study, &model).unwrap();
+        let exc = model.excitation(&plans[0], study.profile_error_order);
+        let tol = study.tolerances();
+        let variants = integrate::prepare(&study, &model, &tol, 0..1);
+        let layout = &model.layout;
+        let r = integrate::run_speed_cpu(&variants, &exc, layout, &|_| {});
+        assert_eq!(r[0].status, Status::Ok);
+        let at = |name: &str| r[0].metrics[layout.index(name).expect(name)];
+        (
+            at("camshaft_torque_mean_nm"),
+            at("cam_friction_power_mean_w"),
+            at("closing_cam_contact_force_max_n"),
+            exc.plan.omega,
+        )
+    };
+    let (t30, p30, f_max, omega) = run(30.0);
+    let (t40, p40, f40, _) = run(40.0);
+    assert_eq!(f_max, f40, "the drive friction does not act on the train");
+    let bound = mu * 1.09 * 10e-3 * f_max;
+    eprintln!(
+        "mean torque {t30:.5} → {t40:.5} N·m (rise {:.5}, bound {bound:.5}); power {p30:.2} → {p40:.2} W",
+        t40 - t30
+    );
+    assert!(t40 > t30 && t40 - t30 <= bound, "rise {} N·m", t40 - t30);
+    let dp = p40 - p30;
+    assert!(
+        ((dp - (t40 - t30) * omega) / dp).abs() < 1e-9,
+        "power rise {dp} W against torque rise × ω {} W",
+        (t40 - t30) * omega
+    );
+}
+
+/// The valve spring's lateral force (`spring_eccentricity_mm`, seed 001 §3.4) on the
+/// guide: `spring_lateral_rate_ratio × k × |e|` is added to the guide friction's normal
+/// force whatever the spring's load, so with the same eccentricity a stiffer spring
+/// presses the guide harder. Checked on the built network of seed 001's study at 36 and
+/// 48 N/mm, with the rate given and with the rate from the wire geometry
+/// (`G d⁴/(8 D³ n)`: 4 mm wire, 24 mm mean diameter, 4.75 active coils, 39.2 N/mm), and
+/// in motion: a brake pressed by `N_b + N_0` against a constant friction moment lets a
+/// slipping tappet accelerate at `(T − μ_d·(N_b + N_0)·r)/J` (exact for RK4, 1e-9).
+#[test]
+fn spring_eccentricity_adds_a_rate_proportional_side_load_on_the_guide() {
+    let path =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies/seed001_rotation.toml");
+    let base = std::fs::read_to_string(&path).unwrap();
+    let guide_offset = |text: &str| {
+        let study = valvetol::study::Study::parse(text, &path).unwrap();
+        let v = valvetol::model::nominal_values(&study);
+        let net = study.topology.build(&v).unwrap();
+        let g = net.find_element("guide_friction").unwrap();
+        match net.elements[g].law {
+            ElementLaw::Friction(f) => f.normal_offset,
+            _ => panic!("guide_friction is a friction element"),
+        }
+    };
+    let with = |rate: &str, e: f64, chi: f64| {
+        base.replace(
+            "rate_n_per_mm = { nominal = 42, tol = 2.1 }",
+            &format!("rate_n_per_mm = {rate}"),
+        )
+        .replace(
+            "guide_side_load_ratio = 0.05",
+            &format!(
+                "guide_side_load_ratio = 0.05\nspring_eccentricity_mm = {e}\nspring_lateral_rate_ratio = {chi}"
+            ),
+        )
+    };
+    assert_eq!(
+        guide_offset(&with("36", 0.0, 1.0)),
+        0.0,
+        "no eccentricity, no lateral force"
+    );
+    for (rate, k) in [("36", 36e3), ("48", 48e3)] {
+        let (e, chi) = (-1.5, 0.9); // the sign of e does not matter
+        let n0 = guide_offset(&with(rate, e, chi));
+        let want = chi * k * 1.5e-3;
+        assert!(
+            (n0 - want).abs() < 1e-9 * want,
+            "{rate} N/mm: {n0} N against {want} N"
+        );
+    }
+    let geometry = with("0", 1.0, 1.0)
+        .replace("rate_n_per_mm = 0\n", "")
+        .replace(
+            "mass_g = 15\n",
+            "mass_g = 15\nwire_diameter_mm = 4\nmean_diameter_mm = 24\nactive_coils = 4.75\n",
+        );
+    let k = 79.3e9 * 4e-3f64.powi(4) / (8.0 * 24e-3f64.powi(3) * 4.75);
+    let n0 = guide_offset(&geometry);
+    assert!(
+        (n0 - k * 1e-3).abs() < 1e-9 * n0,
+        "{n0} N against {} N",
+        k * 1e-3
+    );
+
+    // In motion: the brake's normal force is its load plus the offset.
+    let (e, r, n_b, n_0) = (1.0e-3, 0.015, 10.0, 4.0);
+    let n_cam = 1.05 * MU_S * (n_b + n_0) * r / (e * MU_D);
+    let mut net = tappet(n_cam, e, Some((n_b, r)));
+    if let ElementLaw::Friction(f) = &mut net.elements[3].law {
+        f.normal_offset = n_0;
+    }
+    let rec = record(&net, &no_lift(1));
+    let expected = (e * MU_D * n_cam - MU_D * (n_b + n_0) * r) / J;
+    let (k1, k2) = (rec.time.len() / 2, rec.time.len() - 1);
+    assert!(rec.velocity[k1][1] * r > 2.0 * V_S, "broke away by mid-run");
+    let accel = (rec.velocity[k2][1] - rec.velocity[k1][1]) / (rec.time[k2] - rec.time[k1]);
+    assert!(
+        ((accel - expected) / expected).abs() < 1e-9,
+        "slipping tappet accelerates at {accel} rad/s², (T − μ_d·(N_b + N_0)·r)/J = {expected} rad/s²"
     );
 }

@@ -20,7 +20,8 @@
 //!   train loads the camshaft), where `F_n` is the cam contact force, `s_h` its lift
 //!   coefficient, `h' = ḣ/ω` the contact's offset on a flat tappet (the normal force's
 //!   lever about the camshaft) and `F_f` the cam friction force at the cam radius
-//!   `r_b + h`; its peak, its minimum (the train driving the camshaft on the closing
+//!   `r_b + h`, or with `[camshaft_drive]` its coefficient on the lobe's contact (and on a
+//!   desmodromic closing cam's, [`closing_friction_lever`]); its peak, its minimum (the train driving the camshaft on the closing
 //!   flank) and its mean;
 //! - mean friction power of the cam contact and of all friction elements,
 //!   `P = N·μ(|S|)·|S|` (W).
@@ -40,6 +41,8 @@ pub struct FrictionLanes {
     pub normal: usize,
     /// Normal force per newton of that element's force.
     pub ratio: Lane,
+    /// Normal force added whatever that force, N.
+    pub offset: Lane,
     /// μ_s, μ_d, v_s.
     pub mu_s: Lane,
     /// Dynamic coefficient.
@@ -65,6 +68,7 @@ impl FrictionLanes {
         FrictionLanes {
             normal: f0.normal_element,
             ratio: std::array::from_fn(|l| law(l).normal_ratio),
+            offset: std::array::from_fn(|l| law(l).normal_offset),
             mu_s: std::array::from_fn(|l| law(l).static_coefficient),
             mu_d: std::array::from_fn(|l| law(l).dynamic_coefficient),
             v_s: std::array::from_fn(|l| law(l).static_velocity),
@@ -164,11 +168,11 @@ impl FrictionLanes {
         w
     }
 
-    /// Normal force per lane from the source element's force.
+    /// Normal force per lane from the source element's force, `ratio·|F| + offset`.
     #[inline(always)]
     pub fn normal_force(&self, force: &[Lane]) -> Lane {
         let src = &force[self.normal];
-        std::array::from_fn(|l| self.ratio[l] * src[l].abs())
+        std::array::from_fn(|l| self.ratio[l] * src[l].abs() + self.offset[l])
     }
 
     /// Dissipated power `N·μ(|S|)·|S|`, W, per lane.
@@ -194,6 +198,12 @@ pub struct RotationAccumulators {
     /// `[camshaft_drive]` friction coefficient and base radius per lane (0 without).
     drive_mu: Lane,
     drive_base_radius: Lane,
+    /// A desmodromic closing cam's contact element, pad centre distance with the valve
+    /// closed, pad radius and lift ratio per lane ([`crate::model::friction::ClosingCamDrive`]).
+    closing: Option<usize>,
+    closing_centre: Lane,
+    closing_pad: Lane,
+    closing_ratio: Lane,
     samples: usize,
 }
 
@@ -228,6 +238,24 @@ pub fn drive_friction_lever(base_radius: f64, roller_radius: f64, lift: f64, cos
     (base_radius + roller_radius + lift) * cos_p - roller_radius
 }
 
+/// The friction lever of a desmodromic closing cam about the camshaft, m: its pad's
+/// centre is `R = R_0 + r_c − s·h` from the axis (`centre_closed = R_0 + r_c`), the pressure
+/// angle `tan α_c = s·|h'|/R` (the centre's radial speed per radian over its distance),
+/// and the lever the contact point's distance along the normal, `R·cos α_c − r_c`, as
+/// for the lobe ([`drive_friction_lever`]).
+#[inline(always)]
+pub fn closing_friction_lever(
+    centre_closed: f64,
+    pad_radius: f64,
+    lift_ratio: f64,
+    lift: f64,
+    lift_slope: f64,
+) -> f64 {
+    let r = centre_closed - lift_ratio * lift;
+    let radial = lift_ratio * lift_slope;
+    r * r / (r * r + radial * radial).sqrt() - pad_radius
+}
+
 impl RotationAccumulators {
     /// Empty accumulators.
     pub fn new() -> RotationAccumulators {
@@ -241,6 +269,10 @@ impl RotationAccumulators {
             power_sum: [0.0; LANES],
             drive_mu: [0.0; LANES],
             drive_base_radius: [0.0; LANES],
+            closing: None,
+            closing_centre: [0.0; LANES],
+            closing_pad: [0.0; LANES],
+            closing_ratio: [0.0; LANES],
             samples: 0,
         }
     }
@@ -248,9 +280,14 @@ impl RotationAccumulators {
     /// Empty accumulators for the block of `nets` (their `[camshaft_drive]` friction).
     pub fn for_lanes(nets: &[&Network; LANES]) -> RotationAccumulators {
         let drive = |l: usize| nets[l].cam_drive;
+        let closing = |l: usize| drive(l).and_then(|d| d.closing);
         RotationAccumulators {
             drive_mu: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.friction_coefficient)),
             drive_base_radius: std::array::from_fn(|l| drive(l).map_or(0.0, |d| d.base_radius)),
+            closing: closing(0).map(|c| c.element),
+            closing_centre: std::array::from_fn(|l| closing(l).map_or(0.0, |c| c.centre_distance)),
+            closing_pad: std::array::from_fn(|l| closing(l).map_or(0.0, |c| c.pad_radius)),
+            closing_ratio: std::array::from_fn(|l| closing(l).map_or(0.0, |c| c.lift_ratio)),
             ..Self::new()
         }
     }
@@ -310,7 +347,17 @@ impl RotationAccumulators {
                     s.lift[l],
                     s.cos_pressure[l],
                 );
-                let tf = self.drive_mu[l] * s.force[slots.cam_contact][l].abs() * lever;
+                let mut tf = self.drive_mu[l] * s.force[slots.cam_contact][l].abs() * lever;
+                if let Some(c) = self.closing {
+                    let lever = closing_friction_lever(
+                        self.closing_centre[l],
+                        self.closing_pad[l],
+                        self.closing_ratio[l],
+                        s.lift[l],
+                        s.rate[l] / s.omega,
+                    );
+                    tf += self.drive_mu[l] * s.force[c][l].abs() * lever;
+                }
                 t += tf;
                 self.cam_power_sum[l] += tf * s.omega;
             }

@@ -32,6 +32,7 @@ use serde::Serialize;
 use super::network::{
     Coordinate, CoordinateKind, Element, ElementLaw, Network, Projection, Role, Term,
 };
+use super::topology::parts::ValveSpring;
 use super::values::{MissingValue, Values};
 use crate::study::schema::{ParamSpec, Rule, SectionSpec};
 
@@ -55,6 +56,11 @@ pub struct FrictionLaw {
     /// Normal force per unit of that element's force (a side-load ratio; 1 for a contact
     /// that presses the surfaces together directly).
     pub normal_ratio: f64,
+    /// Normal force added to `normal_ratio × |that force|`, N, whatever the load: the
+    /// valve spring's lateral force from the eccentricity it is forced through
+    /// (`spring_lateral_rate_ratio × k × |spring_eccentricity_mm|` on the guide); 0 for
+    /// every other element.
+    pub normal_offset: f64,
     /// Static coefficient μ_s.
     pub static_coefficient: f64,
     /// Dynamic coefficient μ_d.
@@ -168,7 +174,9 @@ pub fn rotation_section() -> SectionSpec {
             key("guide_dynamic_friction", "—", 1.0, Rule::Range(0.0, 1.0), 0.075, true, "dynamic friction coefficient of the valve in its guide and the tappet in its bore (seed 001 §3.2: 0.05 full film, 0.075 mixed, 0.1 boundary lubrication)"),
             key("tappet_radius_mm", "mm", 1e-3, Rule::Positive, 15.0, false, "tappet outer radius: lever arm of the bore friction"),
             key("stem_radius_mm", "mm", 1e-3, Rule::Positive, 3.5, false, "valve stem radius: lever arm of the guide friction; the stem tip's flat contact turns at 2/3 of it (uniform pressure on a disc)"),
-            key("guide_side_load_ratio", "—", 1.0, Rule::Range(0.0, 1.0), 0.05, true, "side load on the valve guide per newton of valve-spring force (the spring's lateral force; a stiffer spring presses the guide harder, seed 001 §3.4)"),
+            key("guide_side_load_ratio", "—", 1.0, Rule::Range(0.0, 1.0), 0.05, true, "side load on the valve guide per newton of valve-spring force (the share of the spring's lateral force that follows its load: its end coils' off-axis resultant)"),
+            key("spring_eccentricity_mm", "mm", 1e-3, Rule::Range(-10.0, 10.0), 0.0, true, "lateral offset the valve spring is forced through between its seats (seat eccentricity to the guide plus the spring's out-of-squareness over its length); its lateral force, `spring_lateral_rate_ratio × k × abs(e)`, adds to the guide's side load, so a stiffer spring presses the guide harder (seed 001 §3.4); 0 = none"),
+            key("spring_lateral_rate_ratio", "—", 1.0, Rule::Range(0.0, 10.0), 1.0, true, "lateral rate of the valve spring per unit of its axial rate k (a helical spring as an equivalent column with parallel, guided ends: about 0.8–1.1 for seed 001's spring, D = 24 mm, between its 40 mm installed and 31 mm full-lift lengths)"),
             key("static_slip_mm_s", "mm/s", 1e-3, Rule::Positive, 1.0, false, "static transition slip speed v_s of the regularised Coulomb law (μ_s reached at v_s, μ_d from 2·v_s); sticking creeps at a fraction of it"),
         ],
     }
@@ -214,7 +222,8 @@ fn friction_element(name: &str, terms: &[(usize, f64)], law: FrictionLaw) -> Ele
 ///   the cam friction's (the side force the bore reacts);
 /// - `tip_friction`: `s = (2/3)·r_s·(φ̇_t − φ̇_v)`, normal force the stem contact's;
 /// - `guide_friction`: `s = r_s·φ̇_v`, across it the valve's axial speed; normal force
-///   `guide_side_load_ratio` × the valve spring's.
+///   `guide_side_load_ratio` × the valve spring's, plus the spring's lateral force
+///   `spring_lateral_rate_ratio × k × |spring_eccentricity_mm|`.
 ///
 /// # Errors
 /// When the network lacks the elements the friction presses on (not a direct-acting
@@ -260,6 +269,7 @@ pub fn add_rotation(net: &mut Network, v: &Values) -> Result<(), MissingValue> {
         Ok(FrictionLaw {
             normal_element,
             normal_ratio,
+            normal_offset: 0.0,
             static_coefficient: get(&format!("{which}_static_friction"))?,
             dynamic_coefficient: get(&format!("{which}_dynamic_friction"))?,
             static_velocity: v_s,
@@ -292,11 +302,20 @@ pub fn add_rotation(net: &mut Network, v: &Values) -> Result<(), MissingValue> {
         &[(tr, 2.0 / 3.0 * r_stem), (vr, -2.0 / 3.0 * r_stem)],
         law(stem, 1.0, "tip")?,
     ));
+    // The spring's lateral force from the eccentricity it is bent through: its lateral
+    // rate grows with its axial rate (the same wire and coil diameters set both), so
+    // this share of the guide's side load grows with the rate while the spring's load
+    // share does not change with it (seed 001 §3.4: a stiffer spring, larger guide
+    // reactions, less rotation).
+    let lateral = get("spring_lateral_rate_ratio")?
+        * ValveSpring::read(v)?.rate_n_per_m
+        * get("spring_eccentricity_mm")?.abs();
     net.elements.push(friction_element(
         "guide_friction",
         &[(vr, r_stem)],
         FrictionLaw {
             axial: Some(valve),
+            normal_offset: lateral,
             ..law(spring, get("guide_side_load_ratio")?, "guide")?
         },
     ));
@@ -362,7 +381,7 @@ pub fn fastest_rate(net: &Network, normal_bound: f64) -> f64 {
     let mut fastest: f64 = 0.0;
     for (i, e) in net.elements.iter().enumerate() {
         if let ElementLaw::Friction(f) = e.law {
-            let n = f.normal_ratio * bound[f.normal_element];
+            let n = f.normal_ratio * bound[f.normal_element] + f.normal_offset;
             let inv_j: f64 = e
                 .terms
                 .iter()
@@ -398,6 +417,12 @@ pub fn step_rate_hz(study: &crate::study::Study, cam: &super::cam::CamProfile) -
         let x = hi.min(t.param.nominal() + 4.0 * t.param.spread_sd());
         if t.path.ends_with("_friction") || t.path.ends_with("_ratio") {
             v.map.insert(t.path.clone(), x * t.spec.to_si);
+        } else if t.path == "rotation.spring_eccentricity_mm" {
+            // The side load grows with |e|: the larger magnitude of either end.
+            let (lo, _) = t.param.support();
+            let lo = lo.max(t.param.nominal() - 4.0 * t.param.spread_sd());
+            v.map
+                .insert(t.path.clone(), x.abs().max(lo.abs()) * t.spec.to_si);
         }
     }
     let Ok(net) = study.topology.build(&v) else {
@@ -447,6 +472,27 @@ pub struct CamDrive {
     pub friction_coefficient: f64,
     /// Cam base-circle radius r_b, m.
     pub base_radius: f64,
+    /// A desmodromic train's closing cam, whose contact the same coefficient rubs.
+    pub closing: Option<ClosingCamDrive>,
+}
+
+/// The geometry of a desmodromic closing cam for its friction lever about the camshaft:
+/// its pad's centre is `R(θ) = R_0 + r_c − s·h(θ)` from the camshaft axis (the conjugate
+/// profile takes the closing pad towards the shaft by `s·h` as the valve opens, `s` the
+/// closing cam's lift ratio, `L1c·L2o/(L2c·L1o)`), its pressure angle
+/// `tan α_c = s·|h'|/R` and its friction lever `R·cos α_c − r_c` (the lobe's formula,
+/// [`crate::integrate::rotation::drive_friction_lever`], with the closing geometry).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClosingCamDrive {
+    /// The closing cam contact element.
+    pub element: usize,
+    /// Its pad centre's distance from the camshaft axis with the valve closed,
+    /// `R_0 + r_c`, m.
+    pub centre_distance: f64,
+    /// The closing pad's radius r_c, m.
+    pub pad_radius: f64,
+    /// The closing pad's travel per metre of lobe lift, s.
+    pub lift_ratio: f64,
 }
 
 /// The optional `[camshaft_drive]` section of every topology: the camshaft drive torque
@@ -456,25 +502,94 @@ pub fn drive_section() -> SectionSpec {
         name: "camshaft_drive",
         doc: "camshaft drive torque and friction power of the lobe (any topology with a cam contact): the contact force's moment about the camshaft plus the cam friction's",
         optional: true,
-        params: vec![key(
-            "cam_friction",
-            "—",
-            1.0,
-            Rule::Range(0.0, 1.0),
-            0.0,
-            true,
-            "Coulomb friction coefficient at the cam contact, on the contact force; default 0 (the loss-free torque of the normal force alone), because a typical value depends on the follower: about 0.05–0.1 sliding on a flat follower (seed 001 §3.2, full film to boundary lubrication), an order of magnitude less rolling on a roller",
-        )],
+        params: vec![
+            key(
+                "cam_friction",
+                "—",
+                1.0,
+                Rule::Range(0.0, 1.0),
+                0.0,
+                true,
+                "Coulomb friction coefficient at the cam contact, on the contact force; default 0 (the loss-free torque of the normal force alone), because a typical value depends on the follower: about 0.05–0.1 sliding on a flat follower (seed 001 §3.2, full film to boundary lubrication), an order of magnitude less rolling on a roller",
+            ),
+            key(
+                "closing_cam_radius_mm",
+                "mm",
+                1e-3,
+                Rule::NonNegative,
+                0.0,
+                false,
+                "desmodromic only: the closing cam's radius under its pad with the valve closed (its largest; the conjugate profile falls by s·h as the valve opens); its contact rubs with cam_friction at the lever (R_0 + r_c − s·h)·cos α_c − r_c. Required there when cam_friction > 0; 0 elsewhere",
+            ),
+        ],
     }
 }
 
-/// The `[camshaft_drive]` values of one variant.
+/// The `[camshaft_drive]` values of one variant; a desmodromic train's closing cam
+/// (`net`'s `closing_cam_contact`, its lift coefficient `−s`, the `[closing_rocker]`
+/// pad) when the train has one.
 ///
 /// # Errors
 /// When `[cam]` lacks its base radius (never for a parsed study).
-pub fn cam_drive(v: &Values) -> Result<CamDrive, MissingValue> {
+pub fn cam_drive(v: &Values, net: &Network) -> Result<CamDrive, MissingValue> {
+    let closing = match net.find_element("closing_cam_contact") {
+        Some(element) if v.has("camshaft_drive") => {
+            // The closing cam's lift coefficient is −s (the desmodromic builder's).
+            let lift_ratio = net.elements[element].lift_coefficient.abs();
+            let pad_radius = v.si("closing_rocker", "follower_radius_mm")?;
+            Some(ClosingCamDrive {
+                element,
+                centre_distance: v.si("camshaft_drive", "closing_cam_radius_mm")? + pad_radius,
+                pad_radius,
+                lift_ratio,
+            })
+        }
+        _ => None,
+    };
     Ok(CamDrive {
         friction_coefficient: v.si("camshaft_drive", "cam_friction")?,
         base_radius: v.si("cam", "base_radius_mm")?,
+        closing,
     })
+}
+
+/// Checks a desmodromic closing cam's `[camshaft_drive]` geometry: with cam friction its
+/// radius must be given, and the conjugate profile must keep a positive radius at full
+/// lift (`R_0 − s·L > 0`, `max_lift` = L).
+///
+/// # Errors
+/// A [`crate::study::StudyError`] naming `[camshaft_drive] closing_cam_radius_mm`.
+pub fn check_closing_cam(
+    study: &crate::study::Study,
+    closing: &ClosingCamDrive,
+    max_lift: f64,
+) -> Result<(), crate::study::StudyError> {
+    let key = "closing_cam_radius_mm";
+    let rubs = study
+        .entry("camshaft_drive", "cam_friction")
+        .is_some_and(|e| e.param.support().1 > 0.0);
+    let radius = closing.centre_distance - closing.pad_radius;
+    if rubs && radius <= 0.0 {
+        return Err(study.error(
+            "camshaft_drive",
+            key,
+            "a desmodromic train's closing cam rubs with cam_friction too: expected its radius under the closing pad with the valve closed (mm, > 0)",
+        ));
+    }
+    let at_full_lift = radius - closing.lift_ratio * max_lift;
+    if rubs && at_full_lift <= 0.0 {
+        return Err(study.error(
+            "camshaft_drive",
+            key,
+            format!(
+                "{:.2} mm leaves the closing cam no radius at full lift ({:.2} mm less {:.3} × {:.2} mm of lift): expected more than {:.2} mm",
+                radius * 1e3,
+                radius * 1e3,
+                closing.lift_ratio,
+                max_lift * 1e3,
+                closing.lift_ratio * max_lift * 1e3
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -243,6 +243,9 @@ impl Model {
                 ),
             ));
         }
+        if let Some(closing) = nominal.cam_drive.and_then(|d| d.closing) {
+            friction::check_closing_cam(study, &closing, max_lift)?;
+        }
         let kappa_valve = nominal.coordinates[nominal.valve].kinematic_ratio;
         // Largest clearance any variant can have, brought to the cam (lift scale): the
         // clearance is given where it is (at the valve side of the train).

@@ -399,7 +399,7 @@ pub struct OrderAcc {
 }
 
 /// One lane's rotation and camshaft-drive block (seed 001): what the host sets (the
-/// first seven members) and what the shader accumulates over the measured steps
+/// first seven members and the closing cam's last four) and what the shader accumulates over the measured steps
 /// (`shaders/integrate.wgsl`, section "friction and rotation"; the CPU twin is
 /// [`crate::integrate::rotation::RotationAccumulators`]).
 #[repr(C)]
@@ -445,6 +445,15 @@ pub struct RotationAcc {
     pub power_sum: f32,
     /// Its Kahan compensation.
     pub power_lo: f32,
+    /// A desmodromic closing cam's contact element, or [`NONE`] (its `[camshaft_drive]`
+    /// friction, [`crate::model::friction::ClosingCamDrive`]).
+    pub closing_contact: u32,
+    /// Closing pad centre's distance from the camshaft axis with the valve closed, m.
+    pub closing_centre: f32,
+    /// Closing pad radius, m.
+    pub closing_pad_radius: f32,
+    /// Closing pad travel per metre of lobe lift.
+    pub closing_lift_ratio: f32,
 }
 
 /// Name, size and `(member, offset)` list of a mirrored struct.
@@ -622,7 +631,11 @@ pub fn struct_layouts() -> Vec<StructLayout> {
             cam_power_sum,
             cam_power_lo,
             power_sum,
-            power_lo
+            power_lo,
+            closing_contact,
+            closing_centre,
+            closing_pad_radius,
+            closing_lift_ratio
         }),
     ]
 }

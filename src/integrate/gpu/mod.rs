@@ -732,6 +732,7 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
         .map(|s| s.source as usize)
         .collect();
     read_forces.extend(layout.rotation.as_ref().map(|r| r.cam_contact));
+    read_forces.extend(net.cam_drive.and_then(|d| d.closing).map(|c| c.element));
     let mut code = specialize::NetworkCode::new(
         &shapes,
         &terms,
@@ -792,6 +793,7 @@ fn element_params(net: &Network, ei: usize, step: f64) -> ElementParams {
             p.k3 = f.static_velocity as f32;
             p.k4 = f.cam_drive_radius.unwrap_or(0.0) as f32;
             p.k5 = (f.cam_width * f.cam_width / 12.0) as f32;
+            p.k6 = f.normal_offset as f32;
         }
         ElementLaw::Spring(s) => {
             p.k0 = s.preload as f32;
@@ -1208,6 +1210,7 @@ fn rotation_block(layout: &MetricLayout, net: &Network) -> RotationAcc {
     };
     let coord = |c: Option<usize>| c.map_or(layout::NONE, |c| c as u32);
     let drive = net.cam_drive;
+    let closing = drive.and_then(|d| d.closing);
     RotationAcc {
         enabled: 1,
         tappet: coord(slots.tappet),
@@ -1218,6 +1221,10 @@ fn rotation_block(layout: &MetricLayout, net: &Network) -> RotationAcc {
         roller_radius: slots.roller_radius as f32,
         torque_max: -f32::MAX,
         torque_min: f32::MAX,
+        closing_contact: closing.map_or(layout::NONE, |c| c.element as u32),
+        closing_centre: closing.map_or(0.0, |c| c.centre_distance) as f32,
+        closing_pad_radius: closing.map_or(0.0, |c| c.pad_radius) as f32,
+        closing_lift_ratio: closing.map_or(0.0, |c| c.lift_ratio) as f32,
         ..Default::default()
     }
 }

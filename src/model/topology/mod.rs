@@ -106,7 +106,7 @@ impl Topology {
             parts::add_gas_force(&mut net, v)?;
         }
         if v.has("camshaft_drive") {
-            net.cam_drive = Some(super::friction::cam_drive(v)?);
+            net.cam_drive = Some(super::friction::cam_drive(v, &net)?);
         }
         Ok(net)
     }

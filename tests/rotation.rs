@@ -736,10 +736,8 @@ fn spring_eccentricity_adds_a_rate_proportional_side_load_on_the_guide() {
             &format!("rate_n_per_mm = {rate}"),
         )
         .replace(
-            "guide_side_load_ratio = 0.05",
-            &format!(
-                "guide_side_load_ratio = 0.05\nspring_eccentricity_mm = {e}\nspring_lateral_rate_ratio = {chi}"
-            ),
+            "spring_eccentricity_mm = { nominal = 1.0, tol = 0.5 }\nspring_lateral_rate_ratio = 1.0",
+            &format!("spring_eccentricity_mm = {e}\nspring_lateral_rate_ratio = {chi}"),
         )
     };
     assert_eq!(

@@ -24,7 +24,8 @@
 //! Rotation does not feed back into the axial motion here: no axial element reads a
 //! rotational coordinate, and the friction elements act on rotational coordinates only.
 //! The neglected axial share of the guide and bore friction, `μN·w/|S|`, is at most
-//! `μ·side load` (a few newtons against spring forces of hundreds, seed 001 §3.4), and the
+//! `μ·side load` (a few newtons against spring forces of hundreds, seed 001 §3.4: with the
+//! spring's lateral force of seed 001's study some 6–8 N, 1.4–2.6 % of its load), and the
 //! cam friction of a flat tappet acts in the face's plane, with no axial component.
 
 use serde::Serialize;

@@ -109,7 +109,7 @@ pub fn write_shard(
     let hash = runner::study_hash(&out.study, requested_backend(&out.backend), metrics);
     let head = results_header(hash, spec, &range, out.plans.len(), metrics);
     let bytes = runner::encode_results(SHARD_MAGIC, &head, &out.results);
-    crate::report::write_atomic(&dir.join(SHARD_RESULTS), &bytes)?;
+    crate::pipeline::outdir::write_atomic(&dir.join(SHARD_RESULTS), &bytes)?;
     let manifest = json!({
         "format": SHARD_FORMAT,
         "what": "one shard of a valvetol run: merge all shards with `valvetol merge`",
@@ -129,9 +129,9 @@ pub fn write_shard(
         "run_time_s": out.run_time_s,
         "warnings": out.warnings,
         "command": command,
-        "finished_at_utc": crate::report::utc_string(std::time::SystemTime::now()),
+        "finished_at_utc": crate::pipeline::outdir::utc_string(std::time::SystemTime::now()),
     });
-    crate::report::write_atomic(
+    crate::pipeline::outdir::write_atomic(
         &dir.join(SHARD_MANIFEST),
         &serde_json::to_vec_pretty(&manifest)?,
     )?;

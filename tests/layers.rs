@@ -54,7 +54,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 12] = [
+const EXCEPTIONS: [(&str, &str, &str); 9] = [
     (
         "study/schema.rs",
         "crate::model::topology",
@@ -98,25 +98,9 @@ const EXCEPTIONS: [(&str, &str, &str); 12] = [
          against it; the metric registry (issue 14, item 1) decides where that lives",
     ),
     (
-        "pipeline/range.rs",
-        "crate::report::write_atomic",
-        "defined in src/report/mod.rs (being rewritten); the run folder's file helpers \
-         belong in the pipeline",
-    ),
-    (
-        "pipeline/outdir.rs",
-        "crate::report::",
-        "STAGED_SUMMARY and utc_string are defined in src/report/mod.rs (being rewritten)",
-    ),
-    (
         "pipeline/preflight.rs",
         "crate::report::html::plevel",
         "the quantile's name as the report writes it; src/report/html.rs is being rewritten",
-    ),
-    (
-        "merge.rs",
-        "crate::report::",
-        "write_atomic and utc_string are defined in src/report/mod.rs (being rewritten)",
     ),
 ];
 

@@ -51,7 +51,7 @@ pub const WRITTEN: [&str; 11] = [
     "report.html",
     "summary.md",
     "criteria.xml",
-    crate::report::STAGED_SUMMARY,
+    STAGED_SUMMARY,
 ];
 
 /// Why an output folder cannot be used.
@@ -92,7 +92,7 @@ impl OutputFolder {
 }
 
 fn is_temporary(name: &str) -> bool {
-    name.ends_with(".partial") || name == crate::report::STAGED_SUMMARY
+    name.ends_with(".partial") || name == STAGED_SUMMARY
 }
 
 /// The checks that need no lock: a folder (or nothing yet), of valvetol's, without links.
@@ -204,7 +204,7 @@ fn lock(dir: &Path, command: &str) -> Result<File, FolderError> {
     let note = format!(
         "process {}, `{command}`, since {}\n",
         std::process::id(),
-        crate::report::utc_string(std::time::SystemTime::now())
+        utc_string(std::time::SystemTime::now())
     );
     // Who holds the folder, for the message above; failing to say so is not fatal.
     if file.set_len(0).is_ok() && file.rewind().is_ok() {
@@ -352,6 +352,63 @@ pub fn report_run_failed(e: &super::output::RunError, partial: &Path) -> i32 {
         );
     }
     1
+}
+
+/// The name `summary.json` is written under until the reports are rendered from it; its
+/// rename to `summary.json` finishes a run.
+pub const STAGED_SUMMARY: &str = "summary.staged.json";
+
+/// Writes `path` atomically: temporary file in the same folder, then rename. A write that
+/// fails removes the temporary file (a full disk leaves nothing behind).
+///
+/// # Errors
+/// Any I/O error, with the path.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension(format!(
+        "{}.partial",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("out")
+    ));
+    let written = (|| -> anyhow::Result<()> {
+        let mut f = std::fs::File::create(&tmp)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
+        f.write_all(bytes)
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        // A full disk can show only here, when the data reaches it.
+        f.sync_all()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
+        })
+    })();
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
+}
+
+/// A time as ISO 8601 UTC, to the second (`2025-01-31T12:00:00Z`).
+pub fn utc_string(t: std::time::SystemTime) -> String {
+    let secs = t
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant, "chrono-compatible low-level
+    // date algorithms", days_from_civil inverse).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
 }
 
 #[cfg(test)]

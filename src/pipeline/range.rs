@@ -543,7 +543,7 @@ impl ChunkStore {
         });
         let bytes = serde_json::to_vec_pretty(&manifest)
             .map_err(|e| RunError::Checkpoint(format!("manifest: {e}")))?;
-        crate::report::write_atomic(&manifest_path, &bytes)
+        crate::pipeline::outdir::write_atomic(&manifest_path, &bytes)
             .map_err(|e| RunError::Checkpoint(e.to_string()))?;
         Ok(ChunkStore {
             dir: c.dir.clone(),
@@ -567,7 +567,7 @@ impl ChunkStore {
             .map_or(0, |v| v.metrics.len()) as u64;
         let head = [self.hash, index, first, count, self.speeds as u64, metrics];
         let b = encode_results(CHUNK_MAGIC, &head, r);
-        crate::report::write_atomic(&self.path(index), &b)
+        crate::pipeline::outdir::write_atomic(&self.path(index), &b)
             .map_err(|e| RunError::Checkpoint(e.to_string()))
     }
 

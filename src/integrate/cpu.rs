@@ -7,11 +7,19 @@
 //! and the table — not on which block or thread ran them — so runs are bit-identical.
 //!
 //! Why blocks: the state is kept as structure of arrays with the variant index innermost
-//! (`[f64; LANES]` per coordinate), so every element law is evaluated for all lanes with
+//! (`[f64; N]` per coordinate), so every element law is evaluated for all lanes with
 //! the same instructions and the compiler vectorises across variants (WGPU.md measured a
 //! one-variant-at-a-time loop 10–15× slower). The hot loop is compiled for AVX-512 and
 //! AVX2 as well as the baseline and the best one is chosen at run time; no fused
 //! multiply-add is introduced, so every choice gives the same bits.
+//!
+//! Block width: the kernel (block, rows, stepper, measurer, accumulators) is one code,
+//! generic over the width `N`, instantiated at [`LANES`] for blocks of several variants
+//! and at 1 for a variant integrated alone (the discretisation check's nominal train at
+//! a quarter of the step, a trace), which would otherwise pay for seven padding lanes.
+//! Each lane performs the same IEEE operations in the same order at every width, so a
+//! variant's results do not depend on the width either (`tests/block_width.rs`). The
+//! one-lane copy is compiled for the baseline only: one lane has nothing to vectorise.
 
 // Lane loops index several same-length arrays by the lane number on purpose: that is the
 // form the vectoriser turns into one instruction per operation across the lanes.
@@ -24,10 +32,10 @@ use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
 mod measure;
 
-/// Variants integrated together.
+/// Variants integrated together in a full block.
 pub const LANES: usize = 8;
-type Lane = [f64; LANES];
-const ZERO: Lane = [0.0; LANES];
+/// One value per lane of a block `N` lanes wide.
+type Lane<const N: usize> = [f64; N];
 
 /// A state this far from the kinematic motion (m, or m/s for velocity) is a diverged
 /// integration, not a valve train: no valve deviates a metre from its cam.
@@ -47,66 +55,66 @@ pub const BOUNCE_LIFT: f64 = 10e-6;
 pub use crate::metrics::SEATING_WINDOW_DEG;
 
 #[derive(Clone)]
-struct BlockTerm {
+struct BlockTerm<const N: usize> {
     coordinate: usize,
     projection: usize,
-    coefficient: Lane,
+    coefficient: Lane<N>,
 }
 
 /// An element law's coefficients, one lane per variant: the laws of [`crate::model::law`]
 /// evaluated on [`Lanes`].
 #[derive(Clone)]
 #[allow(clippy::large_enum_variant)] // a block holds a handful of these, by value on purpose
-enum BlockLaw {
-    Spring(law::Spring<Lanes<LANES>>),
-    Contact(law::Contact<Lanes<LANES>>),
+enum BlockLaw<const N: usize> {
+    Spring(law::Spring<Lanes<N>>),
+    Contact(law::Contact<Lanes<N>>),
     /// External gas force `area·Δp(θ)`.
-    Gas(law::Gas<Lanes<LANES>>),
+    Gas(law::Gas<Lanes<N>>),
     /// Hydraulic lash adjuster; its chamber pressure is a state of its own.
-    Hydraulic(law::Hydraulic<Lanes<LANES>>),
+    Hydraulic(law::Hydraulic<Lanes<N>>),
     /// Regularised Coulomb friction pressed by another element's force (seed 001).
-    Friction(crate::integrate::rotation::FrictionLanes),
+    Friction(crate::integrate::rotation::FrictionLanes<N>),
 }
 
 #[derive(Clone)]
-struct BlockElement {
-    terms: Vec<BlockTerm>,
-    excitation: [Lane; 3],
+struct BlockElement<const N: usize> {
+    terms: Vec<BlockTerm<N>>,
+    excitation: [Lane<N>; 3],
     /// Whether the excitation has a pressure-angle part in any lane (else `ex` is its
     /// first component, and the two products with the cam's projections are skipped).
     projected_excitation: bool,
-    gap: Lane,
-    law: BlockLaw,
+    gap: Lane<N>,
+    law: BlockLaw<N>,
 }
 
 /// One block's parameters in structure-of-arrays form.
-struct Block {
+struct Block<const N: usize> {
     coordinates: usize,
     /// Largest |deviation| per coordinate before the lane counts as diverged: a metre
     /// for a translation; a rotation about its axis may turn freely.
     deviation_bound: Vec<f64>,
     /// The same bounds lane by lane, row `j` all `deviation_bound[j]`: the update's flat
     /// loop over the rows' lanes checks them with unit stride.
-    bound_lanes: Rows,
-    inv_mass: Vec<Lane>,
-    kappa: Vec<Lane>,
-    elements: Vec<BlockElement>,
+    bound_lanes: Rows<N>,
+    inv_mass: Vec<Lane<N>>,
+    kappa: Vec<Lane<N>>,
+    elements: Vec<BlockElement<N>>,
     /// Every lane's cam errors, one row per component (read whole, never lane by lane).
-    errors: CamErrorLanes,
+    errors: CamErrorLanes<N>,
 }
 
 /// The cam errors of a block's lanes in structure-of-arrays form: the cam of all lanes
 /// is then whole-lane arithmetic (an array of [`CamErrors`] made it gathers).
 #[derive(Clone, Copy)]
-struct CamErrorLanes {
-    ecc_sin: Lane,
-    ecc_cos: Lane,
-    prof_sin: Lane,
-    prof_cos: Lane,
+struct CamErrorLanes<const N: usize> {
+    ecc_sin: Lane<N>,
+    ecc_cos: Lane<N>,
+    prof_sin: Lane<N>,
+    prof_cos: Lane<N>,
 }
 
-impl CamErrorLanes {
-    fn new(errors: &[CamErrors; LANES]) -> CamErrorLanes {
+impl<const N: usize> CamErrorLanes<N> {
+    fn new(errors: &[CamErrors; N]) -> CamErrorLanes<N> {
         CamErrorLanes {
             ecc_sin: lanes(|l| errors[l].ecc_sin),
             ecc_cos: lanes(|l| errors[l].ecc_cos),
@@ -128,7 +136,7 @@ impl CamErrorLanes {
 
 /// One row of lanes per coordinate, at the largest network's size: fixed-size, so that a
 /// coordinate index masked to `MAX_COORDINATES − 1` needs no bounds check.
-type Rows = [Lane; MAX_COORDINATES];
+type Rows<const N: usize> = [Lane<N>; MAX_COORDINATES];
 const _: () = assert!(MAX_COORDINATES.is_power_of_two());
 
 /// `coordinate` as an index into [`Rows`]: the mask is an identity for every valid
@@ -138,7 +146,7 @@ fn row(coordinate: usize) -> usize {
     coordinate & (MAX_COORDINATES - 1)
 }
 
-fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
+fn lanes<const N: usize, F: Fn(usize) -> f64>(f: F) -> Lane<N> {
     std::array::from_fn(f)
 }
 
@@ -148,25 +156,25 @@ fn lanes<F: Fn(usize) -> f64>(f: F) -> Lane {
 // everything is inlined, and otherwise falls back to one lane at a time. Each is exactly
 // the IEEE operation per lane, in the order written, so results do not change.
 #[inline(always)]
-fn mul(a: &Lane, b: &Lane) -> Lane {
+fn mul<const N: usize>(a: &Lane<N>, b: &Lane<N>) -> Lane<N> {
     std::array::from_fn(|l| a[l] * b[l])
 }
 #[inline(always)]
-fn add(a: &Lane, b: &Lane) -> Lane {
+fn add<const N: usize>(a: &Lane<N>, b: &Lane<N>) -> Lane<N> {
     std::array::from_fn(|l| a[l] + b[l])
 }
 #[inline(always)]
-fn sub(a: &Lane, b: &Lane) -> Lane {
+fn sub<const N: usize>(a: &Lane<N>, b: &Lane<N>) -> Lane<N> {
     std::array::from_fn(|l| a[l] - b[l])
 }
 /// `a + b·c`, rounded after the product (no fused multiply-add).
 #[inline(always)]
-fn add_mul(a: &Lane, b: &Lane, c: &Lane) -> Lane {
+fn add_mul<const N: usize>(a: &Lane<N>, b: &Lane<N>, c: &Lane<N>) -> Lane<N> {
     std::array::from_fn(|l| a[l] + b[l] * c[l])
 }
 
-impl Block {
-    fn new(nets: &[&Network; LANES], errors: [CamErrors; LANES]) -> Block {
+impl<const N: usize> Block<N> {
+    fn new(nets: &[&Network; N], errors: [CamErrors; N]) -> Block<N> {
         let n0 = nets[0];
         let nc = n0.coordinates.len();
         let elements = n0
@@ -188,7 +196,7 @@ impl Block {
                         coefficient: lanes(|l| nets[l].elements[ei].terms[ti].coefficient),
                     })
                     .collect();
-                let exc: Vec<[f64; 3]> = (0..LANES)
+                let exc: Vec<[f64; 3]> = (0..N)
                     .map(|l| nets[l].elements[ei].kinematic_excitation(&nets[l].coordinates))
                     .collect();
                 let law = match e.law {
@@ -250,7 +258,7 @@ impl Block {
             bound_lanes: std::array::from_fn(|j| {
                 [n0.coordinates
                     .get(j)
-                    .map_or(f64::INFINITY, |c| deviation_bound(c.kind)); LANES]
+                    .map_or(f64::INFINITY, |c| deviation_bound(c.kind)); N]
             }),
             inv_mass: (0..nc)
                 .map(|j| lanes(|l| 1.0 / nets[l].coordinates[j].mass))
@@ -275,12 +283,12 @@ pub fn deviation_bound(kind: crate::model::network::CoordinateKind) -> f64 {
 
 /// Cam state of every lane at one table point.
 #[derive(Clone, Copy)]
-struct CamLanes {
-    lift: Lane,
-    rate: Lane,
-    accel: Lane,
-    proj: [Lane; 3],
-    radius: Lane,
+struct CamLanes<const N: usize> {
+    lift: Lane<N>,
+    rate: Lane<N>,
+    accel: Lane<N>,
+    proj: [Lane<N>; 3],
+    radius: Lane<N>,
     /// Pressure difference across the valve head, Pa (the same for every lane).
     gas: f64,
     /// Camshaft speed, rad/s (the cam surface's sliding speed under a friction element).
@@ -288,17 +296,22 @@ struct CamLanes {
 }
 
 #[inline(always)]
-fn cam_lanes(p: &ExcitationPoint, errors: &CamErrorLanes, omega: f64, n: f64) -> CamLanes {
+fn cam_lanes<const N: usize>(
+    p: &ExcitationPoint,
+    errors: &CamErrorLanes<N>,
+    omega: f64,
+    n: f64,
+) -> CamLanes<N> {
     let mut c = CamLanes {
-        lift: ZERO,
-        rate: ZERO,
-        accel: ZERO,
-        proj: [[1.0; LANES], ZERO, ZERO],
-        radius: ZERO,
+        lift: [0.0; N],
+        rate: [0.0; N],
+        accel: [0.0; N],
+        proj: [[1.0; N], [0.0; N], [0.0; N]],
+        radius: [0.0; N],
         gas: p.gas_pressure,
         omega,
     };
-    for l in 0..LANES {
+    for l in 0..N {
         // The one cam law, per lane from the error rows: the loop vectorises.
         let s = LaneCam::at(p, &errors.lane(l), omega, n);
         c.lift[l] = s.lift;
@@ -316,19 +329,19 @@ fn cam_lanes(p: &ExcitationPoint, errors: &CamErrorLanes, omega: f64, n: f64) ->
 /// entry per element, read and written only at hydraulic elements).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn rhs(
-    b: &Block,
-    cam: &CamLanes,
-    u: &Rows,
-    v: &Rows,
-    pres: &[Lane],
-    acc: &mut Rows,
-    force: &mut [Lane],
-    defl: &mut [Lane],
-    pres_rate: &mut [Lane],
+fn rhs<const N: usize>(
+    b: &Block<N>,
+    cam: &CamLanes<N>,
+    u: &Rows<N>,
+    v: &Rows<N>,
+    pres: &[Lane<N>],
+    acc: &mut Rows<N>,
+    force: &mut [Lane<N>],
+    defl: &mut [Lane<N>],
+    pres_rate: &mut [Lane<N>],
 ) {
     for a in acc.iter_mut().take(b.coordinates) {
-        *a = ZERO;
+        *a = [0.0; N];
     }
     for (ei, e) in b.elements.iter().enumerate() {
         let ex = if e.projected_excitation {
@@ -352,7 +365,7 @@ fn rhs(
             d = add_mul(&d, &c, uj);
             dd = add_mul(&dd, &c, vj);
         }
-        let f: Lane;
+        let f: Lane<N>;
         match &e.law {
             BlockLaw::Friction(fr) => {
                 // Seed 001: the normal force is an earlier element's, already in `force`.
@@ -399,16 +412,16 @@ fn rhs(
 /// about a third slower in CPU time for as many instructions).
 trait Kernel {
     #[allow(clippy::too_many_arguments)]
-    fn rhs(
-        b: &Block,
-        cam: &CamLanes,
-        u: &Rows,
-        v: &Rows,
-        pres: &[Lane],
-        acc: &mut Rows,
-        force: &mut [Lane],
-        defl: &mut [Lane],
-        pres_rate: &mut [Lane],
+    fn rhs<const N: usize>(
+        b: &Block<N>,
+        cam: &CamLanes<N>,
+        u: &Rows<N>,
+        v: &Rows<N>,
+        pres: &[Lane<N>],
+        acc: &mut Rows<N>,
+        force: &mut [Lane<N>],
+        defl: &mut [Lane<N>],
+        pres_rate: &mut [Lane<N>],
     );
 }
 
@@ -417,16 +430,16 @@ struct BaselineKernel;
 
 impl Kernel for BaselineKernel {
     #[inline(never)]
-    fn rhs(
-        b: &Block,
-        cam: &CamLanes,
-        u: &Rows,
-        v: &Rows,
-        pres: &[Lane],
-        acc: &mut Rows,
-        force: &mut [Lane],
-        defl: &mut [Lane],
-        pres_rate: &mut [Lane],
+    fn rhs<const N: usize>(
+        b: &Block<N>,
+        cam: &CamLanes<N>,
+        u: &Rows<N>,
+        v: &Rows<N>,
+        pres: &[Lane<N>],
+        acc: &mut Rows<N>,
+        force: &mut [Lane<N>],
+        defl: &mut [Lane<N>],
+        pres_rate: &mut [Lane<N>],
     ) {
         rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
     }
@@ -442,16 +455,16 @@ macro_rules! x86_kernel {
         #[cfg(target_arch = "x86_64")]
         impl Kernel for $kernel {
             #[inline(always)]
-            fn rhs(
-                b: &Block,
-                cam: &CamLanes,
-                u: &Rows,
-                v: &Rows,
-                pres: &[Lane],
-                acc: &mut Rows,
-                force: &mut [Lane],
-                defl: &mut [Lane],
-                pres_rate: &mut [Lane],
+            fn rhs<const N: usize>(
+                b: &Block<N>,
+                cam: &CamLanes<N>,
+                u: &Rows<N>,
+                v: &Rows<N>,
+                pres: &[Lane<N>],
+                acc: &mut Rows<N>,
+                force: &mut [Lane<N>],
+                defl: &mut [Lane<N>],
+                pres_rate: &mut [Lane<N>],
             ) {
                 // SAFETY: this kernel is used only inside the run function compiled for
                 // the same feature, which `run_dispatch` calls only where the CPU reports
@@ -464,16 +477,16 @@ macro_rules! x86_kernel {
         #[target_feature(enable = $feature)]
         #[inline(never)]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $function(
-            b: &Block,
-            cam: &CamLanes,
-            u: &Rows,
-            v: &Rows,
-            pres: &[Lane],
-            acc: &mut Rows,
-            force: &mut [Lane],
-            defl: &mut [Lane],
-            pres_rate: &mut [Lane],
+        unsafe fn $function<const N: usize>(
+            b: &Block<N>,
+            cam: &CamLanes<N>,
+            u: &Rows<N>,
+            v: &Rows<N>,
+            pres: &[Lane<N>],
+            acc: &mut Rows<N>,
+            force: &mut [Lane<N>],
+            defl: &mut [Lane<N>],
+            pres_rate: &mut [Lane<N>],
         ) {
             rhs(b, cam, u, v, pres, acc, force, defl, pres_rate)
         }
@@ -524,7 +537,9 @@ pub fn flops_per_step(net: &Network) -> u64 {
 }
 
 /// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
-/// most [`LANES`]); all networks must share [`Network::structure_signature`].
+/// most [`LANES`]); all networks must share [`Network::structure_signature`]. One variant
+/// is integrated in a one-lane block, more in a full one (module doc: the width does not
+/// change the results).
 pub fn integrate_block(
     nets: &[&Network],
     errors: &[CamErrors],
@@ -576,7 +591,8 @@ pub struct Recording {
     pub pressure: Vec<Vec<f64>>,
 }
 
-/// Integrates one variant exactly as [`integrate_block`] does and records its history.
+/// Integrates one variant exactly as [`integrate_block`] does and records its history:
+/// in a one-lane block, with the bits it would have as a lane of a full one.
 pub fn integrate_recorded(
     net: &Network,
     errors: &CamErrors,
@@ -623,38 +639,38 @@ pub fn integrate_recorded_from_pressure(
 
 #[allow(clippy::too_many_arguments)]
 /// Scratch of the RK4 stages 2–4 of one step.
-struct Stages {
-    a2: [Lane; MAX_COORDINATES],
-    a3: [Lane; MAX_COORDINATES],
-    a4: [Lane; MAX_COORDINATES],
-    ut: [Lane; MAX_COORDINATES],
-    v2: [Lane; MAX_COORDINATES],
-    v3: [Lane; MAX_COORDINATES],
-    v4: [Lane; MAX_COORDINATES],
-    pt: Vec<Lane>,
-    r2: Vec<Lane>,
-    r3: Vec<Lane>,
-    r4: Vec<Lane>,
-    force: Vec<Lane>,
-    defl: Vec<Lane>,
+struct Stages<const N: usize> {
+    a2: [Lane<N>; MAX_COORDINATES],
+    a3: [Lane<N>; MAX_COORDINATES],
+    a4: [Lane<N>; MAX_COORDINATES],
+    ut: [Lane<N>; MAX_COORDINATES],
+    v2: [Lane<N>; MAX_COORDINATES],
+    v3: [Lane<N>; MAX_COORDINATES],
+    v4: [Lane<N>; MAX_COORDINATES],
+    pt: Vec<Lane<N>>,
+    r2: Vec<Lane<N>>,
+    r3: Vec<Lane<N>>,
+    r4: Vec<Lane<N>>,
+    force: Vec<Lane<N>>,
+    defl: Vec<Lane<N>>,
 }
 
-impl Stages {
-    fn new(elements: usize) -> Stages {
+impl<const N: usize> Stages<N> {
+    fn new(elements: usize) -> Stages<N> {
         Stages {
-            a2: [ZERO; MAX_COORDINATES],
-            a3: [ZERO; MAX_COORDINATES],
-            a4: [ZERO; MAX_COORDINATES],
-            ut: [ZERO; MAX_COORDINATES],
-            v2: [ZERO; MAX_COORDINATES],
-            v3: [ZERO; MAX_COORDINATES],
-            v4: [ZERO; MAX_COORDINATES],
-            pt: vec![ZERO; elements],
-            r2: vec![ZERO; elements],
-            r3: vec![ZERO; elements],
-            r4: vec![ZERO; elements],
-            force: vec![ZERO; elements],
-            defl: vec![ZERO; elements],
+            a2: [[0.0; N]; MAX_COORDINATES],
+            a3: [[0.0; N]; MAX_COORDINATES],
+            a4: [[0.0; N]; MAX_COORDINATES],
+            ut: [[0.0; N]; MAX_COORDINATES],
+            v2: [[0.0; N]; MAX_COORDINATES],
+            v3: [[0.0; N]; MAX_COORDINATES],
+            v4: [[0.0; N]; MAX_COORDINATES],
+            pt: vec![[0.0; N]; elements],
+            r2: vec![[0.0; N]; elements],
+            r3: vec![[0.0; N]; elements],
+            r4: vec![[0.0; N]; elements],
+            force: vec![[0.0; N]; elements],
+            defl: vec![[0.0; N]; elements],
         }
     }
 }
@@ -662,11 +678,11 @@ impl Stages {
 /// Which contact elements carry force, one bit per element (element index mod 32, the
 /// same bits as the shader's `contact_pattern`), per lane.
 #[inline(always)]
-fn contact_pattern(contacts: &[usize], force: &[Lane]) -> [u32; LANES] {
-    let mut p = [0u32; LANES];
+fn contact_pattern<const N: usize>(contacts: &[usize], force: &[Lane<N>]) -> [u32; N] {
+    let mut p = [0u32; N];
     for &e in contacts {
         let bit = 1u32 << (e % 32);
-        for l in 0..LANES {
+        for l in 0..N {
             p[l] |= if force[e][l] > 0.0 { bit } else { 0 };
         }
     }
@@ -678,34 +694,34 @@ fn contact_pattern(contacts: &[usize], force: &[Lane]) -> [u32; LANES] {
 /// lanes where a stage's contact pattern differs from it: a contact switched in the step.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn stages<K: Kernel>(
-    b: &Block,
-    cams: [&CamLanes; 3],
+fn stages<K: Kernel, const N: usize>(
+    b: &Block<N>,
+    cams: [&CamLanes<N>; 3],
     h: f64,
-    u: &Rows,
-    v: &Rows,
-    pr: &[Lane],
-    a1: &Rows,
-    r1: &[Lane],
+    u: &Rows<N>,
+    v: &Rows<N>,
+    pr: &[Lane<N>],
+    a1: &Rows<N>,
+    r1: &[Lane<N>],
     hydraulic: &[usize],
     contacts: &[usize],
-    pattern0: Option<&[u32; LANES]>,
-    rk: &mut Stages,
-) -> [bool; LANES] {
+    pattern0: Option<&[u32; N]>,
+    rk: &mut Stages<N>,
+) -> [bool; N] {
     let nc = b.coordinates;
-    let mut switched = [false; LANES];
+    let mut switched = [false; N];
     // A plain function, not a closure: a closure does not inherit the caller's target
     // features and would be called, not inlined, three times a step.
     #[inline(always)]
-    fn compare(
-        pattern0: Option<&[u32; LANES]>,
+    fn compare<const N: usize>(
+        pattern0: Option<&[u32; N]>,
         contacts: &[usize],
-        rk: &Stages,
-        switched: &mut [bool; LANES],
+        rk: &Stages<N>,
+        switched: &mut [bool; N],
     ) {
         if let Some(p0) = pattern0 {
             let p = contact_pattern(contacts, &rk.force);
-            for l in 0..LANES {
+            for l in 0..N {
                 switched[l] |= p[l] != p0[l];
             }
         }
@@ -713,7 +729,7 @@ fn stages<K: Kernel>(
     stage_state(&mut rk.ut, u, 0.5 * h, v, nc);
     stage_state(&mut rk.v2, v, 0.5 * h, a1, nc);
     for &e in hydraulic {
-        for l in 0..LANES {
+        for l in 0..N {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
         }
     }
@@ -732,7 +748,7 @@ fn stages<K: Kernel>(
     stage_state(&mut rk.ut, u, 0.5 * h, &rk.v2, nc);
     stage_state(&mut rk.v3, v, 0.5 * h, &rk.a2, nc);
     for &e in hydraulic {
-        for l in 0..LANES {
+        for l in 0..N {
             rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
         }
     }
@@ -751,7 +767,7 @@ fn stages<K: Kernel>(
     stage_state(&mut rk.ut, u, h, &rk.v3, nc);
     stage_state(&mut rk.v4, v, h, &rk.a3, nc);
     for &e in hydraulic {
-        for l in 0..LANES {
+        for l in 0..N {
             rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
         }
     }
@@ -774,10 +790,10 @@ fn stages<K: Kernel>(
 /// row); called only once some is, so it is kept out of the step loop.
 #[cold]
 #[inline(never)]
-fn lanes_outside(u: &Rows, v: &Rows, bound: &[f64]) -> [bool; LANES] {
-    let mut bad = [false; LANES];
+fn lanes_outside<const N: usize>(u: &Rows<N>, v: &Rows<N>, bound: &[f64]) -> [bool; N] {
+    let mut bad = [false; N];
     for (j, &bound) in bound.iter().enumerate() {
-        for l in 0..LANES {
+        for l in 0..N {
             bad[l] |= !((u[j][l].abs() < bound) & (v[j][l].abs() < DIVERGED_RATE));
         }
     }
@@ -791,8 +807,8 @@ fn lanes_outside(u: &Rows, v: &Rows, bound: &[f64]) -> [bool; LANES] {
 /// across the variants; over the flattened rows the only stride is 1. Each element is
 /// the same IEEE operations, so the bits do not change.
 #[inline(always)]
-fn stage_state(out: &mut Rows, x: &Rows, c: f64, r: &Rows, rows: usize) {
-    let n = rows * LANES;
+fn stage_state<const N: usize>(out: &mut Rows<N>, x: &Rows<N>, c: f64, r: &Rows<N>, rows: usize) {
+    let n = rows * N;
     let out = &mut out.as_flattened_mut()[..n];
     let (x, r) = (&x.as_flattened()[..n], &r.as_flattened()[..n]);
     for i in 0..n {
@@ -804,20 +820,20 @@ fn stage_state(out: &mut Rows, x: &Rows, c: f64, r: &Rows, rows: usize) {
 /// left its bounds.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn update(
-    u: &mut Rows,
-    v: &mut Rows,
-    pr: &mut [Lane],
-    a1: &Rows,
-    r1: &[Lane],
+fn update<const N: usize>(
+    u: &mut Rows<N>,
+    v: &mut Rows<N>,
+    pr: &mut [Lane<N>],
+    a1: &Rows<N>,
+    r1: &[Lane<N>],
     hydraulic: &[usize],
     bound: &[f64],
-    bound_lanes: &Rows,
+    bound_lanes: &Rows<N>,
     h: f64,
-    rk: &Stages,
-) -> [bool; LANES] {
+    rk: &Stages<N>,
+) -> [bool; N] {
     let sixth = h / 6.0;
-    let n = bound.len() * LANES;
+    let n = bound.len() * N;
     let mut any_outside = false;
     // One flat loop over the rows' contiguous lanes (see [`stage_state`] for why), not a
     // lane loop per row; `array::from_fn` closures here were also left as calls to a copy
@@ -855,10 +871,10 @@ fn update(
     let mut bad = if any_outside {
         lanes_outside(u, v, bound)
     } else {
-        [false; LANES]
+        [false; N]
     };
     for &e in hydraulic {
-        for l in 0..LANES {
+        for l in 0..N {
             pr[e][l] += sixth * (r1[e][l] + 2.0 * rk.r2[e][l] + 2.0 * rk.r3[e][l] + rk.r4[e][l]);
             bad[l] |= pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE);
         }
@@ -942,6 +958,19 @@ fn run_dispatch(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
+    if nets.len() == 1 {
+        // One variant: a one-lane block, with no padding lanes to integrate. A single
+        // lane has nothing to vectorise across, so the baseline copy is as fast as any.
+        return run_body::<BaselineKernel, 1>(
+            nets,
+            errors,
+            initial_u,
+            initial_pressure,
+            exc,
+            layout,
+            rec,
+        );
+    }
     #[cfg(target_arch = "x86_64")]
     {
         match SimdPath::selected() {
@@ -962,7 +991,7 @@ fn run_dispatch(
             SimdPath::Baseline => {}
         }
     }
-    run_body::<BaselineKernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<BaselineKernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -977,7 +1006,7 @@ unsafe fn run_avx512(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body::<Avx512Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx512Kernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -992,7 +1021,7 @@ unsafe fn run_avx2(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body::<Avx2Kernel>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx2Kernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 /// The stepping half of a block's integration: fixed-step RK4 from every lane's static
@@ -1000,63 +1029,63 @@ unsafe fn run_avx2(
 /// switched inside it, and divergence parked per lane. It knows nothing of metrics: the
 /// [`measure::Measurer`] reads its state between [`Stepper::begin`] and
 /// [`Stepper::advance`].
-struct Stepper<'a> {
-    block: &'a Block,
+struct Stepper<'a, const N: usize> {
+    block: &'a Block<N>,
     exc: &'a Excitation,
     /// Variants in the block (the rest of the lanes are padding).
     count: usize,
     omega: f64,
     profile_order: f64,
     /// Deviations, their rates and the chamber pressures at the step start.
-    u: Rows,
-    v: Rows,
-    pr: Vec<Lane>,
+    u: Rows<N>,
+    v: Rows<N>,
+    pr: Vec<Lane<N>>,
     /// The step start's accelerations, pressure rates, forces and deflections (stage 1 of
     /// RK4), once [`Stepper::begin`] has run.
-    a1: Rows,
-    r1: Vec<Lane>,
-    force: Vec<Lane>,
-    defl: Vec<Lane>,
+    a1: Rows<N>,
+    r1: Vec<Lane<N>>,
+    force: Vec<Lane<N>>,
+    defl: Vec<Lane<N>>,
     /// The cam of every lane at the step's start, midpoint and end.
-    cam: [CamLanes; 3],
-    rk: Stages,
+    cam: [CamLanes<N>; 3],
+    rk: Stages<N>,
     // Substep scratch: state, stage-1 rates.
-    us: Rows,
-    vs: Rows,
-    ps: Vec<Lane>,
-    sa1: Rows,
-    sr1: Vec<Lane>,
+    us: Rows<N>,
+    vs: Rows<N>,
+    ps: Vec<Lane<N>>,
+    sa1: Rows<N>,
+    sr1: Vec<Lane<N>>,
     /// The hydraulic elements (their chamber pressures are states).
     hydraulic: Vec<usize>,
     /// The contact elements whose switching makes a step take substeps.
     contacts: Vec<usize>,
     /// Contacts that some lane cannot integrate stably at this step once closed
     /// ([`crate::integrate::closed_contact_omega_step`]), with those lanes.
-    unstable: Vec<(usize, [bool; LANES])>,
-    diverged: [bool; LANES],
+    unstable: Vec<(usize, [bool; N])>,
+    diverged: [bool; N],
     /// Where each diverged lane left its bounds: step and state.
-    divergence: [(usize, Option<usize>); LANES],
+    divergence: [(usize, Option<usize>); N],
 }
 
-impl<'a> Stepper<'a> {
+impl<'a, const N: usize> Stepper<'a, N> {
     fn new(
-        block: &'a Block,
-        lane_nets: &[&Network; LANES],
+        block: &'a Block<N>,
+        lane_nets: &[&Network; N],
         count: usize,
         initial_u: &[&[f64]],
         initial_pressure: Option<&[&[f64]]>,
         exc: &'a Excitation,
-    ) -> Stepper<'a> {
+    ) -> Stepper<'a, N> {
         let pick = |l: usize| l.min(count - 1);
         let (omega, n) = (exc.plan.omega, exc.profile_order);
         let (nc, ne) = (block.coordinates, block.elements.len());
-        let mut u = [ZERO; MAX_COORDINATES];
-        let mut v = [ZERO; MAX_COORDINATES];
+        let mut u = [[0.0; N]; MAX_COORDINATES];
+        let mut v = [[0.0; N]; MAX_COORDINATES];
         // Every variant starts at rest in its static equilibrium: absolute velocities
         // q̇ = v + κ·ḣ are zero, so the deviation velocities are −κ·ḣ of the lane's own
         // cam (its eccentricity and profile error move the lift on the base circle too).
         let start = cam_lanes(&exc.points[0], &block.errors, omega, n);
-        for l in 0..LANES {
+        for l in 0..N {
             for j in 0..nc {
                 u[j][l] = initial_u[pick(l)].get(j).copied().unwrap_or(0.0);
                 v[j][l] = -block.kappa[j][l] * start.rate[l];
@@ -1068,14 +1097,14 @@ impl<'a> Stepper<'a> {
         let hydraulic: Vec<usize> = (0..ne)
             .filter(|&e| matches!(block.elements[e].law, BlockLaw::Hydraulic { .. }))
             .collect();
-        let mut pr = vec![ZERO; ne];
+        let mut pr = vec![[0.0; N]; ne];
         for (k, &e) in hydraulic.iter().enumerate() {
             if let BlockLaw::Hydraulic(law::Hydraulic {
                 supply_pressure: Lanes(supply),
                 ..
             }) = &block.elements[e].law
             {
-                for l in 0..LANES {
+                for l in 0..N {
                     pr[e][l] = match initial_pressure {
                         Some(p) => p[pick(l)].get(k).copied().unwrap_or(supply[l]),
                         None => supply[l],
@@ -1105,28 +1134,28 @@ impl<'a> Stepper<'a> {
             u,
             v,
             pr,
-            a1: [ZERO; MAX_COORDINATES],
-            r1: vec![ZERO; ne],
-            force: vec![ZERO; ne],
-            defl: vec![ZERO; ne],
+            a1: [[0.0; N]; MAX_COORDINATES],
+            r1: vec![[0.0; N]; ne],
+            force: vec![[0.0; N]; ne],
+            defl: vec![[0.0; N]; ne],
             cam: [start; 3],
             rk: Stages::new(ne),
-            us: [ZERO; MAX_COORDINATES],
-            vs: [ZERO; MAX_COORDINATES],
-            ps: vec![ZERO; ne],
-            sa1: [ZERO; MAX_COORDINATES],
-            sr1: vec![ZERO; ne],
+            us: [[0.0; N]; MAX_COORDINATES],
+            vs: [[0.0; N]; MAX_COORDINATES],
+            ps: vec![[0.0; N]; ne],
+            sa1: [[0.0; N]; MAX_COORDINATES],
+            sr1: vec![[0.0; N]; ne],
             hydraulic,
             contacts,
             unstable,
-            diverged: [false; LANES],
-            divergence: [(0, None); LANES],
+            diverged: [false; N],
+            divergence: [(0, None); N],
         }
     }
 
     /// The cam of every lane at a table point.
     #[inline(always)]
-    fn cam_at(&self, p: &ExcitationPoint) -> CamLanes {
+    fn cam_at(&self, p: &ExcitationPoint) -> CamLanes<N> {
         cam_lanes(p, &self.block.errors, self.omega, self.profile_order)
     }
 
@@ -1156,7 +1185,7 @@ impl<'a> Stepper<'a> {
             &mut self.r1,
         );
         for (e, mask) in &self.unstable {
-            for l in 0..LANES {
+            for l in 0..N {
                 if mask[l] && !self.diverged[l] && self.force[*e][l] > 0.0 {
                     self.diverged[l] = true;
                     self.divergence[l] = (step, Some(crate::integrate::UNSTABLE_CONTACT_STATE + e));
@@ -1177,7 +1206,7 @@ impl<'a> Stepper<'a> {
         // per lane, from the lane's own state only, so results do not depend on the
         // block a variant shares.
         let pattern0 = contact_pattern(&self.contacts, &self.force);
-        let switched = stages::<K>(
+        let switched = stages::<K, N>(
             b,
             [&self.cam[0], &self.cam[1], &self.cam[2]],
             h,
@@ -1213,11 +1242,11 @@ impl<'a> Stepper<'a> {
         );
         if refine {
             // A lane that takes the substeps is judged by their states, not the trial's.
-            for l in 0..LANES {
+            for l in 0..N {
                 bad[l] &= !switched[l];
             }
             let sub_bad = self.substeps::<K>(step);
-            for l in 0..LANES {
+            for l in 0..N {
                 bad[l] |= switched[l] & sub_bad[l];
                 if switched[l] {
                     for j in 0..nc {
@@ -1238,10 +1267,10 @@ impl<'a> Stepper<'a> {
     /// Step `step` as [`SUBSTEPS`] RK4 substeps of the substep state (`us`, `vs`, `ps`,
     /// set to the step start); returns the lanes whose state left its bounds in any.
     #[inline(always)]
-    fn substeps<K: Kernel>(&mut self, step: usize) -> [bool; LANES] {
+    fn substeps<K: Kernel>(&mut self, step: usize) -> [bool; N] {
         let b = self.block;
         let hs = self.exc.plan.step / SUBSTEPS as f64;
-        let mut bad = [false; LANES];
+        let mut bad = [false; N];
         for i in 0..SUBSTEPS {
             let q = self.exc.substep_points(step, i);
             let d0 = if i == 0 {
@@ -1274,7 +1303,7 @@ impl<'a> Stepper<'a> {
             } else {
                 (&self.sa1, &self.sr1[..])
             };
-            stages::<K>(
+            stages::<K, N>(
                 b,
                 [&d0, &d1, &d2],
                 hs,
@@ -1300,7 +1329,7 @@ impl<'a> Stepper<'a> {
                 hs,
                 &self.rk,
             );
-            for l in 0..LANES {
+            for l in 0..N {
                 bad[l] |= sub_bad[l];
             }
         }
@@ -1311,10 +1340,10 @@ impl<'a> Stepper<'a> {
     /// first, for the row's status_detail) and parks them at rest, so that they cost
     /// nothing and poison nothing.
     #[cold]
-    fn park(&mut self, step: usize, bad: &[bool; LANES]) {
+    fn park(&mut self, step: usize, bad: &[bool; N]) {
         let b = self.block;
         let nc = b.coordinates;
-        for l in 0..LANES {
+        for l in 0..N {
             if !bad[l] {
                 continue;
             }
@@ -1350,7 +1379,7 @@ impl<'a> Stepper<'a> {
 /// start; recordings `rec[l]` follow lane `l`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_body<K: Kernel>(
+fn run_body<K: Kernel, const N: usize>(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
@@ -1359,15 +1388,15 @@ fn run_body<K: Kernel>(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
-    let count = nets.len().min(LANES);
+    let count = nets.len().min(N);
     assert!(
         count > 0 && errors.len() >= count && initial_u.len() >= count,
         "integrate_block needs 1..=LANES variants"
     );
     // Pad a partial block with copies of its last variant; their results are dropped.
     let pick = |l: usize| l.min(count - 1);
-    let lane_nets: [&Network; LANES] = std::array::from_fn(|l| nets[pick(l)]);
-    let lane_errors: [CamErrors; LANES] = std::array::from_fn(|l| errors[pick(l)]);
+    let lane_nets: [&Network; N] = std::array::from_fn(|l| nets[pick(l)]);
+    let lane_errors: [CamErrors; N] = std::array::from_fn(|l| errors[pick(l)]);
     let block = Block::new(&lane_nets, lane_errors);
     let mut stepper = Stepper::new(&block, &lane_nets, count, initial_u, initial_pressure, exc);
     let mut measurer = measure::Measurer::new(&lane_nets, exc, layout, &stepper);

@@ -32,34 +32,34 @@ use crate::model::friction::coefficient_per_slip;
 use crate::model::network::{ElementLaw, Network};
 
 use super::cpu::LANES;
-type Lane = [f64; LANES];
+type Lane<const N: usize> = [f64; N];
 
 /// One friction element across the lanes of a block.
 #[derive(Clone)]
-pub struct FrictionLanes {
+pub struct FrictionLanes<const N: usize = LANES> {
     /// Element giving the normal force.
     pub normal: usize,
     /// Normal force per newton of that element's force.
-    pub ratio: Lane,
+    pub ratio: Lane<N>,
     /// Normal force added whatever that force, N.
-    pub offset: Lane,
+    pub offset: Lane<N>,
     /// μ_s, μ_d, v_s.
-    pub mu_s: Lane,
+    pub mu_s: Lane<N>,
     /// Dynamic coefficient.
-    pub mu_d: Lane,
+    pub mu_d: Lane<N>,
     /// Static transition slip speed, m/s.
-    pub v_s: Lane,
+    pub v_s: Lane<N>,
     /// Cam base radius for the cam drive slip `ω(r_b + h)`.
-    pub drive_radius: Option<Lane>,
+    pub drive_radius: Option<Lane<N>>,
     /// Axial coordinate (cross slip).
     pub axial: Option<usize>,
     /// For the cam contact: `b²/12` of the cam width b (m²).
-    pub width_moment: Option<Lane>,
+    pub width_moment: Option<Lane<N>>,
 }
 
-impl FrictionLanes {
+impl<const N: usize> FrictionLanes<N> {
     /// The element `ei`'s friction parameters from every lane's network.
-    pub fn new(nets: &[&Network; LANES], ei: usize) -> FrictionLanes {
+    pub fn new(nets: &[&Network; N], ei: usize) -> FrictionLanes<N> {
         let law = |l: usize| match nets[l].elements[ei].law {
             ElementLaw::Friction(f) => f,
             _ => unreachable!("structure checked by signature"),
@@ -89,22 +89,22 @@ impl FrictionLanes {
     #[allow(clippy::too_many_arguments)]
     pub fn slips(
         &self,
-        dd: &Lane,
-        v: &[Lane],
-        kappa: &[Lane],
+        dd: &Lane<N>,
+        v: &[Lane<N>],
+        kappa: &[Lane<N>],
         omega: f64,
-        lift: &Lane,
-        rate: &Lane,
+        lift: &Lane<N>,
+        rate: &Lane<N>,
         spin: usize,
-    ) -> (Lane, Lane, Option<Lane>) {
+    ) -> (Lane<N>, Lane<N>, Option<Lane<N>>) {
         let s = self.slip(dd, omega, lift);
         let mut w = self.cross_slip(v, kappa, rate);
         let rho = self.width_moment.map(|b2| {
-            let rho: Lane = std::array::from_fn(|l| {
+            let rho: Lane<N> = std::array::from_fn(|l| {
                 let xc = rate[l] / omega;
                 (xc * xc + b2[l]).sqrt()
             });
-            for l in 0..LANES {
+            for l in 0..N {
                 w[l] = rho[l] * v[spin][l];
             }
             rho
@@ -119,20 +119,20 @@ impl FrictionLanes {
     #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
         &self,
-        force: &[Lane],
-        dd: &Lane,
-        v: &[Lane],
-        kappa: &[Lane],
+        force: &[Lane<N>],
+        dd: &Lane<N>,
+        v: &[Lane<N>],
+        kappa: &[Lane<N>],
         omega: f64,
-        lift: &Lane,
-        rate: &Lane,
+        lift: &Lane<N>,
+        rate: &Lane<N>,
         spin: usize,
-        acc: &mut [Lane],
-    ) -> Lane {
+        acc: &mut [Lane<N>],
+    ) -> Lane<N> {
         let n = self.normal_force(force);
         let (s, w, rho) = self.slips(dd, v, kappa, omega, lift, rate, spin);
-        let mut f = [0.0; LANES];
-        for l in 0..LANES {
+        let mut f = [0.0; N];
+        for l in 0..N {
             let x = (s[l] * s[l] + w[l] * w[l]).sqrt();
             let ng = n[l] * coefficient_per_slip(x, self.mu_s[l], self.mu_d[l], self.v_s[l]);
             f[l] = ng * s[l];
@@ -146,10 +146,10 @@ impl FrictionLanes {
     /// The slip along the force's direction: the coordinates' part `dd` plus the cam
     /// surface's `ω(r_b + h)`.
     #[inline(always)]
-    pub fn slip(&self, dd: &Lane, omega: f64, lift: &Lane) -> Lane {
+    pub fn slip(&self, dd: &Lane<N>, omega: f64, lift: &Lane<N>) -> Lane<N> {
         let mut s = *dd;
         if let Some(r) = &self.drive_radius {
-            for l in 0..LANES {
+            for l in 0..N {
                 s[l] += omega * (r[l] + lift[l]);
             }
         }
@@ -158,10 +158,10 @@ impl FrictionLanes {
 
     /// The cross slip: the axial coordinate's absolute speed `v + κ·ḣ` (0 without one).
     #[inline(always)]
-    pub fn cross_slip(&self, v: &[Lane], kappa: &[Lane], rate: &Lane) -> Lane {
-        let mut w = [0.0; LANES];
+    pub fn cross_slip(&self, v: &[Lane<N>], kappa: &[Lane<N>], rate: &Lane<N>) -> Lane<N> {
+        let mut w = [0.0; N];
         if let Some(a) = self.axial {
-            for l in 0..LANES {
+            for l in 0..N {
                 w[l] = v[a][l] + kappa[a][l] * rate[l];
             }
         }
@@ -170,14 +170,14 @@ impl FrictionLanes {
 
     /// Normal force per lane from the source element's force, `ratio·|F| + offset`.
     #[inline(always)]
-    pub fn normal_force(&self, force: &[Lane]) -> Lane {
+    pub fn normal_force(&self, force: &[Lane<N>]) -> Lane<N> {
         let src = &force[self.normal];
         std::array::from_fn(|l| self.ratio[l] * src[l].abs() + self.offset[l])
     }
 
     /// Dissipated power `N·μ(|S|)·|S|`, W, per lane.
     #[inline(always)]
-    pub fn power(&self, n: &Lane, s: &Lane, w: &Lane) -> Lane {
+    pub fn power(&self, n: &Lane<N>, s: &Lane<N>, w: &Lane<N>) -> Lane<N> {
         std::array::from_fn(|l| {
             let x2 = s[l] * s[l] + w[l] * w[l];
             let g = coefficient_per_slip(x2.sqrt(), self.mu_s[l], self.mu_d[l], self.v_s[l]);
@@ -187,42 +187,42 @@ impl FrictionLanes {
 }
 
 /// Running rotation and drive-torque accumulators of one block.
-pub struct RotationAccumulators {
-    start_tappet: Lane,
-    start_valve: Lane,
-    torque_max: Lane,
-    torque_min: Lane,
-    torque_sum: Lane,
-    cam_power_sum: Lane,
-    power_sum: Lane,
+pub struct RotationAccumulators<const N: usize = LANES> {
+    start_tappet: Lane<N>,
+    start_valve: Lane<N>,
+    torque_max: Lane<N>,
+    torque_min: Lane<N>,
+    torque_sum: Lane<N>,
+    cam_power_sum: Lane<N>,
+    power_sum: Lane<N>,
     /// `[camshaft_drive]` friction coefficient and base radius per lane (0 without).
-    drive_mu: Lane,
-    drive_base_radius: Lane,
+    drive_mu: Lane<N>,
+    drive_base_radius: Lane<N>,
     /// A desmodromic closing cam's contact element, pad centre distance with the valve
     /// closed, pad radius and lift ratio per lane ([`crate::model::friction::ClosingCamDrive`]).
     closing: Option<usize>,
-    closing_centre: Lane,
-    closing_pad: Lane,
-    closing_ratio: Lane,
+    closing_centre: Lane<N>,
+    closing_pad: Lane<N>,
+    closing_ratio: Lane<N>,
     samples: usize,
 }
 
 /// What one measured sample gives the rotation metrics.
-pub struct RotationSample<'a> {
+pub struct RotationSample<'a, const N: usize = LANES> {
     /// Deviations (the rotations' angles themselves: κ = 0), rad.
-    pub u: &'a [Lane],
+    pub u: &'a [Lane<N>],
     /// Deviation velocities.
-    pub v: &'a [Lane],
+    pub v: &'a [Lane<N>],
     /// Kinematic ratios per coordinate.
-    pub kappa: &'a [Lane],
+    pub kappa: &'a [Lane<N>],
     /// Element forces, N.
-    pub force: &'a [Lane],
+    pub force: &'a [Lane<N>],
     /// Cam lift h per lane, m.
-    pub lift: &'a Lane,
+    pub lift: &'a Lane<N>,
     /// Cam lift rate ḣ per lane, m/s.
-    pub rate: &'a Lane,
+    pub rate: &'a Lane<N>,
     /// cos α of the pressure angle per lane.
-    pub cos_pressure: &'a Lane,
+    pub cos_pressure: &'a Lane<N>,
     /// Camshaft speed, rad/s.
     pub omega: f64,
 }
@@ -256,29 +256,29 @@ pub fn closing_friction_lever(
     r * r / (r * r + radial * radial).sqrt() - pad_radius
 }
 
-impl RotationAccumulators {
+impl<const N: usize> RotationAccumulators<N> {
     /// Empty accumulators.
-    pub fn new() -> RotationAccumulators {
+    pub fn new() -> RotationAccumulators<N> {
         RotationAccumulators {
-            start_tappet: [0.0; LANES],
-            start_valve: [0.0; LANES],
-            torque_max: [f64::NEG_INFINITY; LANES],
-            torque_min: [f64::INFINITY; LANES],
-            torque_sum: [0.0; LANES],
-            cam_power_sum: [0.0; LANES],
-            power_sum: [0.0; LANES],
-            drive_mu: [0.0; LANES],
-            drive_base_radius: [0.0; LANES],
+            start_tappet: [0.0; N],
+            start_valve: [0.0; N],
+            torque_max: [f64::NEG_INFINITY; N],
+            torque_min: [f64::INFINITY; N],
+            torque_sum: [0.0; N],
+            cam_power_sum: [0.0; N],
+            power_sum: [0.0; N],
+            drive_mu: [0.0; N],
+            drive_base_radius: [0.0; N],
             closing: None,
-            closing_centre: [0.0; LANES],
-            closing_pad: [0.0; LANES],
-            closing_ratio: [0.0; LANES],
+            closing_centre: [0.0; N],
+            closing_pad: [0.0; N],
+            closing_ratio: [0.0; N],
             samples: 0,
         }
     }
 
     /// Empty accumulators for the block of `nets` (their `[camshaft_drive]` friction).
-    pub fn for_lanes(nets: &[&Network; LANES]) -> RotationAccumulators {
+    pub fn for_lanes(nets: &[&Network; N]) -> RotationAccumulators<N> {
         let drive = |l: usize| nets[l].cam_drive;
         let closing = |l: usize| drive(l).and_then(|d| d.closing);
         RotationAccumulators {
@@ -298,9 +298,9 @@ impl RotationAccumulators {
     pub fn sample(
         &mut self,
         slots: &RotationSlots,
-        friction: &[&FrictionLanes],
-        slip: &[Lane],
-        s: &RotationSample,
+        friction: &[&FrictionLanes<N>],
+        slip: &[Lane<N>],
+        s: &RotationSample<N>,
     ) {
         if self.samples == 0 {
             if let (Some(t), Some(v)) = (slots.tappet, slots.valve) {
@@ -308,7 +308,7 @@ impl RotationAccumulators {
                 self.start_valve = s.u[v];
             }
         }
-        let mut power = [0.0; LANES];
+        let mut power = [0.0; N];
         for (k, &e) in slots.friction.iter().enumerate() {
             let fr = friction[k];
             let n = fr.normal_force(s.force);
@@ -322,7 +322,7 @@ impl RotationAccumulators {
                 slots.spin[k],
             );
             let p = fr.power(&n, &sl, &w);
-            for l in 0..LANES {
+            for l in 0..N {
                 power[l] += p[l];
                 if Some(e) == slots.cam_friction {
                     self.cam_power_sum[l] += p[l];
@@ -334,7 +334,7 @@ impl RotationAccumulators {
             .iter()
             .position(|&e| Some(e) == slots.cam_friction);
         let radius = ki.and_then(|k| friction[k].drive_radius);
-        for l in 0..LANES {
+        for l in 0..N {
             let mut t = cam_torque(slots, s, l);
             if let Some(cf) = slots.cam_friction {
                 let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
@@ -375,7 +375,7 @@ impl RotationAccumulators {
     pub fn finish(
         &self,
         slots: &RotationSlots,
-        u: &[Lane],
+        u: &[Lane<N>],
         lane: usize,
         revolutions: f64,
         camshaft_rpm: f64,
@@ -399,7 +399,7 @@ impl RotationAccumulators {
 /// `h' = ḣ/ω` (the power balance `T·ω = Σ F·ḋ_cam`: each contact's force times the rate
 /// at which the cam alone closes it).
 #[inline(always)]
-fn cam_torque(slots: &RotationSlots, s: &RotationSample, l: usize) -> f64 {
+fn cam_torque<const N: usize>(slots: &RotationSlots, s: &RotationSample<N>, l: usize) -> f64 {
     let mut t = 0.0;
     for (k, c) in slots.cams.iter().enumerate() {
         let lever = if c.cos_projection {
@@ -414,7 +414,7 @@ fn cam_torque(slots: &RotationSlots, s: &RotationSample, l: usize) -> f64 {
     t
 }
 
-impl Default for RotationAccumulators {
+impl<const N: usize> Default for RotationAccumulators<N> {
     fn default() -> Self {
         Self::new()
     }

@@ -8,9 +8,7 @@
 //! the metric registry ([`MetricLayout::finish`]). Every reduction is per lane, in the
 //! order the steps come, so a lane's metrics depend on its own trajectory alone.
 
-use super::{
-    add_mul, CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, LANES, SEATING_WINDOW_DEG, ZERO,
-};
+use super::{add_mul, CamLanes, Lane, Recording, Stepper, BOUNCE_LIFT, SEATING_WINDOW_DEG};
 use crate::integrate::plan::{Excitation, ExcitationPoint};
 use crate::integrate::rotation::{FrictionLanes, RotationAccumulators, RotationSample};
 use crate::metrics::{
@@ -21,137 +19,137 @@ use crate::model::network::Network;
 
 /// Running accumulators of one monitored contact.
 #[derive(Clone)]
-struct ContactAccumulators {
+struct ContactAccumulators<const N: usize> {
     /// 1 once the contact has opened on the event.
-    opened: Lane,
+    opened: Lane<N>,
     /// Open duration in this revolution and the largest over revolutions, deg.
-    duration_rev: Lane,
-    duration_max: Lane,
+    duration_rev: Lane<N>,
+    duration_max: Lane<N>,
     /// Openings in this revolution and the most in one revolution.
-    openings_rev: Lane,
-    openings_max: Lane,
+    openings_rev: Lane<N>,
+    openings_max: Lane<N>,
     /// 1 while the contact is open on the event.
-    in_loss: Lane,
+    in_loss: Lane<N>,
     /// Deflection at the previous measured sample (locates an opening or closing).
-    d_prev: Lane,
-    gap_max: Lane,
-    f_max: Lane,
+    d_prev: Lane<N>,
+    gap_max: Lane<N>,
+    f_max: Lane<N>,
     /// Force at the two previous measured samples (the peak between them).
-    f_prev: Lane,
-    f_prev2: Lane,
-    f_min: Lane,
+    f_prev: Lane<N>,
+    f_prev2: Lane<N>,
+    f_min: Lane<N>,
 }
 
-impl ContactAccumulators {
+impl<const N: usize> ContactAccumulators<N> {
     fn new() -> Self {
         ContactAccumulators {
-            opened: ZERO,
-            duration_rev: ZERO,
-            duration_max: ZERO,
-            openings_rev: ZERO,
-            openings_max: ZERO,
-            in_loss: ZERO,
-            d_prev: ZERO,
-            gap_max: ZERO,
-            f_max: ZERO,
-            f_prev: ZERO,
-            f_prev2: ZERO,
-            f_min: [f64::INFINITY; LANES],
+            opened: [0.0; N],
+            duration_rev: [0.0; N],
+            duration_max: [0.0; N],
+            openings_rev: [0.0; N],
+            openings_max: [0.0; N],
+            in_loss: [0.0; N],
+            d_prev: [0.0; N],
+            gap_max: [0.0; N],
+            f_max: [0.0; N],
+            f_prev: [0.0; N],
+            f_prev2: [0.0; N],
+            f_min: [f64::INFINITY; N],
         }
     }
 }
 
 /// Force and chamber-pressure extremes of one hydraulic lash adjuster.
 #[derive(Clone)]
-struct HydraulicAccumulators {
-    f_max: Lane,
-    f_min: Lane,
-    p_max: Lane,
-    p_min: Lane,
+struct HydraulicAccumulators<const N: usize> {
+    f_max: Lane<N>,
+    f_min: Lane<N>,
+    p_max: Lane<N>,
+    p_min: Lane<N>,
 }
 
 /// Running metric accumulators of one block.
-struct Accumulators {
-    contacts: Vec<ContactAccumulators>,
-    hydraulics: Vec<HydraulicAccumulators>,
+struct Accumulators<const N: usize> {
+    contacts: Vec<ContactAccumulators<N>>,
+    hydraulics: Vec<HydraulicAccumulators<N>>,
     // cam
-    stress_max: Lane,
+    stress_max: Lane<N>,
     // seat
     /// Measured revolutions in which the valve returned to its seat after the lift peak.
-    revs_seated: Lane,
+    revs_seated: Lane<N>,
     /// 1 once this revolution's first seating impact has been found.
-    seat_seated: Lane,
+    seat_seated: Lane<N>,
     /// Seat deflection, valve velocity and acceleration at the previous measured sample:
     /// the pre-impact side of a seating impact.
-    seat_d_prev: Lane,
-    valve_v_prev: Lane,
-    valve_a_prev: Lane,
-    seat_closed_prev: Lane,
-    seating_velocity: Lane,
-    bounce_rev: Lane,
-    bounce_max: Lane,
-    bounce_height: Lane,
-    seat_f_max: Lane,
+    seat_d_prev: Lane<N>,
+    valve_v_prev: Lane<N>,
+    valve_a_prev: Lane<N>,
+    seat_closed_prev: Lane<N>,
+    seating_velocity: Lane<N>,
+    bounce_rev: Lane<N>,
+    bounce_max: Lane<N>,
+    bounce_height: Lane<N>,
+    seat_f_max: Lane<N>,
     /// Seat force at the two previous measured samples.
-    seat_f_prev: Lane,
-    seat_f_prev2: Lane,
-    seat_impact_max: Lane,
-    since_seated_deg: Lane,
+    seat_f_prev: Lane<N>,
+    seat_f_prev2: Lane<N>,
+    seat_impact_max: Lane<N>,
+    since_seated_deg: Lane<N>,
     // spring
-    spring_f_max: Lane,
+    spring_f_max: Lane<N>,
     // valve
-    a_peak: Lane,
+    a_peak: Lane<N>,
     /// Valve acceleration at the two previous measured samples (the peak between them).
-    a_prev: Lane,
-    a_prev2: Lane,
-    a_sq: Lane,
-    dev_max: Lane,
-    v_max: Lane,
-    lift_max: Lane,
+    a_prev: Lane<N>,
+    a_prev2: Lane<N>,
+    a_sq: Lane<N>,
+    dev_max: Lane<N>,
+    v_max: Lane<N>,
+    lift_max: Lane<N>,
     /// Running Fourier sums of the valve acceleration, one (cos, sin) pair per order.
-    dft: Vec<(Lane, Lane)>,
+    dft: Vec<(Lane<N>, Lane<N>)>,
     samples: usize,
 }
 
-impl Accumulators {
+impl<const N: usize> Accumulators<N> {
     fn new(contacts: usize, hydraulics: usize, orders: usize) -> Self {
         Accumulators {
             contacts: vec![ContactAccumulators::new(); contacts],
             hydraulics: vec![
                 HydraulicAccumulators {
-                    f_max: [f64::NEG_INFINITY; LANES],
-                    f_min: [f64::INFINITY; LANES],
-                    p_max: [f64::NEG_INFINITY; LANES],
-                    p_min: [f64::INFINITY; LANES],
+                    f_max: [f64::NEG_INFINITY; N],
+                    f_min: [f64::INFINITY; N],
+                    p_max: [f64::NEG_INFINITY; N],
+                    p_min: [f64::INFINITY; N],
                 };
                 hydraulics
             ],
-            stress_max: ZERO,
-            revs_seated: ZERO,
-            seat_seated: ZERO,
+            stress_max: [0.0; N],
+            revs_seated: [0.0; N],
+            seat_seated: [0.0; N],
             // Closed: the measured part starts on the base circle, with the valve seated.
-            seat_d_prev: [1.0; LANES],
-            valve_v_prev: ZERO,
-            valve_a_prev: ZERO,
-            seat_closed_prev: [1.0; LANES],
-            seating_velocity: ZERO,
-            bounce_rev: ZERO,
-            bounce_max: ZERO,
-            bounce_height: ZERO,
-            seat_f_max: ZERO,
-            seat_f_prev: ZERO,
-            seat_f_prev2: ZERO,
-            seat_impact_max: ZERO,
-            since_seated_deg: ZERO,
-            spring_f_max: ZERO,
-            a_peak: ZERO,
-            a_prev: ZERO,
-            a_prev2: ZERO,
-            a_sq: ZERO,
-            dev_max: ZERO,
-            v_max: ZERO,
-            lift_max: [f64::NEG_INFINITY; LANES],
-            dft: vec![(ZERO, ZERO); orders],
+            seat_d_prev: [1.0; N],
+            valve_v_prev: [0.0; N],
+            valve_a_prev: [0.0; N],
+            seat_closed_prev: [1.0; N],
+            seating_velocity: [0.0; N],
+            bounce_rev: [0.0; N],
+            bounce_max: [0.0; N],
+            bounce_height: [0.0; N],
+            seat_f_max: [0.0; N],
+            seat_f_prev: [0.0; N],
+            seat_f_prev2: [0.0; N],
+            seat_impact_max: [0.0; N],
+            since_seated_deg: [0.0; N],
+            spring_f_max: [0.0; N],
+            a_peak: [0.0; N],
+            a_prev: [0.0; N],
+            a_prev2: [0.0; N],
+            a_sq: [0.0; N],
+            dev_max: [0.0; N],
+            v_max: [0.0; N],
+            lift_max: [f64::NEG_INFINITY; N],
+            dft: vec![([0.0; N], [0.0; N]); orders],
             samples: 0,
         }
     }
@@ -159,69 +157,69 @@ impl Accumulators {
     /// Closes a measured revolution: per-revolution counts become worst-case figures.
     fn end_revolution(&mut self) {
         for c in &mut self.contacts {
-            for l in 0..LANES {
+            for l in 0..N {
                 c.duration_max[l] = c.duration_max[l].max(c.duration_rev[l]);
                 c.openings_max[l] = c.openings_max[l].max(c.openings_rev[l]);
             }
-            c.duration_rev = ZERO;
-            c.openings_rev = ZERO;
+            c.duration_rev = [0.0; N];
+            c.openings_rev = [0.0; N];
         }
-        for l in 0..LANES {
+        for l in 0..N {
             self.bounce_max[l] = self.bounce_max[l].max(self.bounce_rev[l]);
             self.revs_seated[l] += self.seat_seated[l];
         }
-        self.bounce_rev = ZERO;
-        self.seat_seated = ZERO;
+        self.bounce_rev = [0.0; N];
+        self.seat_seated = [0.0; N];
     }
 }
 
 /// What the metrics read from the network.
-struct MetricPlan<'a> {
+struct MetricPlan<'a, const N: usize> {
     layout: &'a MetricLayout,
     valve: usize,
-    valve_lash: Lane,
+    valve_lash: Lane<N>,
     /// Cam lift above which the lane's follower is on the event: its own clearance
     /// referred to the cam plus the engagement margin, or the ramp height if higher.
-    event_threshold: Lane,
+    event_threshold: Lane<N>,
     /// The lane's largest kinematic valve lift, m (half of it: the valve opened).
-    kinematic_lift_max: Lane,
+    kinematic_lift_max: Lane<N>,
     /// Measured revolutions.
     measured_revolutions: f64,
     /// Step, s.
     step: f64,
-    hertz: Option<(usize, Lane, Lane)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
+    hertz: Option<(usize, Lane<N>, Lane<N>)>, // element, E*/(π W), 1/r_roller (0 for a flat follower)
 }
 
 /// The step start's state as the metrics read it.
-struct Sample<'s> {
+struct Sample<'s, const N: usize> {
     point: &'s ExcitationPoint,
-    cam: &'s CamLanes,
-    kappa: &'s [Lane],
-    u: &'s [Lane],
-    v: &'s [Lane],
-    a: &'s [Lane],
-    force: &'s [Lane],
-    defl: &'s [Lane],
-    pres: &'s [Lane],
+    cam: &'s CamLanes<N>,
+    kappa: &'s [Lane<N>],
+    u: &'s [Lane<N>],
+    v: &'s [Lane<N>],
+    a: &'s [Lane<N>],
+    force: &'s [Lane<N>],
+    defl: &'s [Lane<N>],
+    pres: &'s [Lane<N>],
 }
 
 #[inline(always)]
-fn accumulate(
-    m: &MetricPlan,
-    acc: &mut Accumulators,
-    s: &Sample,
+fn accumulate<const N: usize>(
+    m: &MetricPlan<N>,
+    acc: &mut Accumulators<N>,
+    s: &Sample<N>,
     step_angle_deg: f64,
-    lift_prev: &Lane,
+    lift_prev: &Lane<N>,
 ) {
     let (cam, force, defl) = (s.cam, s.force, s.defl);
     let after_peak = s.point.after_peak > 0.5;
-    let mut on_event = [false; LANES];
-    for l in 0..LANES {
+    let mut on_event = [false; N];
+    for l in 0..N {
         on_event[l] = cam.lift[l] > m.event_threshold[l];
     }
     for (slots, h) in m.layout.hydraulics.iter().zip(acc.hydraulics.iter_mut()) {
         let (f, p) = (&force[slots.element], &s.pres[slots.element]);
-        for l in 0..LANES {
+        for l in 0..N {
             h.f_max[l] = h.f_max[l].max(f[l]);
             h.f_min[l] = h.f_min[l].min(f[l]);
             h.p_max[l] = h.p_max[l].max(p[l]);
@@ -231,9 +229,9 @@ fn accumulate(
     // Where the lane's own lift crossed its event threshold inside the step since the
     // previous sample, as the fraction of the step: a loss in progress there starts or
     // ends at the crossing, not at a sample.
-    let mut was_on_event = [false; LANES];
-    let mut window = [0.0; LANES];
-    for l in 0..LANES {
+    let mut was_on_event = [false; N];
+    let mut window = [0.0; N];
+    for l in 0..N {
         was_on_event[l] = lift_prev[l] > m.event_threshold[l];
         window[l] = crossing_fraction(
             lift_prev[l] - m.event_threshold[l],
@@ -243,7 +241,7 @@ fn accumulate(
     let interpolate = acc.samples >= 2;
     for (slots, c) in m.layout.contacts.iter().zip(acc.contacts.iter_mut()) {
         let (f, d) = (&force[slots.element], &defl[slots.element]);
-        for l in 0..LANES {
+        for l in 0..N {
             let (f_before, f0) = (c.f_prev2[l], c.f_prev[l]);
             c.f_max[l] = c.f_max[l].max(f[l]);
             if interpolate {
@@ -283,7 +281,7 @@ fn accumulate(
     }
     if let Some((e, k, inv_roller)) = &m.hertz {
         let f = &force[*e];
-        for l in 0..LANES {
+        for l in 0..N {
             // seed 003 eq 16: σ = sqrt(E*·F / (π W R)), 1/R = 1/ρ_cam + 1/r_roller.
             let curvature = (1.0 / cam.radius[l] + inv_roller[l]).max(0.0);
             let s = (k[l] * f[l] * curvature).max(0.0).sqrt();
@@ -295,7 +293,7 @@ fn accumulate(
     let (uv, vv, av_dev) = (&s.u[valve], &s.v[valve], &s.a[valve]);
     if let Some(e) = m.layout.seat {
         let (f, d) = (&force[e], &defl[e]);
-        for l in 0..LANES {
+        for l in 0..N {
             let vel = vv[l] + kappa_v[l] * cam.rate[l];
             let av = av_dev[l] + kappa_v[l] * cam.accel[l];
             // The seat force peaks between samples in the impact's ringing: interpolated.
@@ -345,12 +343,12 @@ fn accumulate(
         }
     }
     if let Some(e) = m.layout.spring {
-        for l in 0..LANES {
+        for l in 0..N {
             acc.spring_f_max[l] = acc.spring_f_max[l].max(force[e][l]);
         }
     }
-    let mut accel = ZERO;
-    for l in 0..LANES {
+    let mut accel = [0.0; N];
+    for l in 0..N {
         let av = av_dev[l] + kappa_v[l] * cam.accel[l];
         accel[l] = av;
         acc.a_peak[l] = acc.a_peak[l].max(av.abs());
@@ -378,36 +376,36 @@ fn accumulate(
         let next_s = sk * c + ck * sn;
         ck = next_c;
         sk = next_s;
-        *dc = add_mul(dc, &accel, &[ck; LANES]);
-        *ds = add_mul(ds, &accel, &[sk; LANES]);
+        *dc = add_mul(dc, &accel, &[ck; N]);
+        *ds = add_mul(ds, &accel, &[sk; N]);
     }
     acc.samples += 1;
 }
 
 /// The measuring half of a block's integration.
-pub(super) struct Measurer<'a> {
-    plan: MetricPlan<'a>,
-    acc: Accumulators,
+pub(super) struct Measurer<'a, const N: usize> {
+    plan: MetricPlan<'a, N>,
+    acc: Accumulators<N>,
     /// Every lane's own cam lift at the previous step start (event-window crossings).
-    lift_prev: Lane,
+    lift_prev: Lane<N>,
     /// Seed 001: rotation and camshaft-drive metrics ([rotation] or [camshaft_drive]).
-    rotation: RotationAccumulators,
-    rotation_lanes: Vec<&'a FrictionLanes>,
+    rotation: RotationAccumulators<N>,
+    rotation_lanes: Vec<&'a FrictionLanes<N>>,
     settle: usize,
     steps_per_revolution: usize,
     step_angle_deg: f64,
     omega: f64,
 }
 
-impl<'a> Measurer<'a> {
+impl<'a, const N: usize> Measurer<'a, N> {
     /// Empty accumulators for the block of `nets` integrated over `exc` by `stepper`.
     pub(super) fn new(
-        lane_nets: &[&Network; LANES],
+        lane_nets: &[&Network; N],
         exc: &Excitation,
         layout: &'a MetricLayout,
-        stepper: &Stepper<'a>,
-    ) -> Measurer<'a> {
-        let lanes = |f: &dyn Fn(usize) -> f64| -> Lane { std::array::from_fn(f) };
+        stepper: &Stepper<'a, N>,
+    ) -> Measurer<'a, N> {
+        let lanes = |f: &dyn Fn(usize) -> f64| -> Lane<N> { std::array::from_fn(f) };
         let hertz = layout.hertz.map(|e| {
             let g = |l: usize| {
                 lane_nets[l].elements[e]
@@ -451,7 +449,7 @@ impl<'a> Measurer<'a> {
                 layout.hydraulics.len(),
                 layout.orders,
             ),
-            lift_prev: ZERO,
+            lift_prev: [0.0; N],
             rotation: RotationAccumulators::for_lanes(lane_nets),
             rotation_lanes: layout
                 .rotation
@@ -472,7 +470,7 @@ impl<'a> Measurer<'a> {
     /// Reads the step start of step `step` (measured once the settling revolutions are
     /// over) and records it into the recordings, `rec[l]` following lane `l`.
     #[inline(always)]
-    pub(super) fn sample(&mut self, step: usize, s: &Stepper, rec: &mut [Recording]) {
+    pub(super) fn sample(&mut self, step: usize, s: &Stepper<N>, rec: &mut [Recording]) {
         let c0 = &s.cam[0];
         if step == 0 {
             self.lift_prev = c0.lift;
@@ -484,7 +482,7 @@ impl<'a> Measurer<'a> {
     }
 
     #[inline(always)]
-    fn measure(&mut self, step: usize, s: &Stepper, rec: &mut [Recording]) {
+    fn measure(&mut self, step: usize, s: &Stepper<N>, rec: &mut [Recording]) {
         let block = s.block;
         let c0 = &s.cam[0];
         let p0 = s.exc.step_points(step)[0];
@@ -536,7 +534,7 @@ impl<'a> Measurer<'a> {
                 r.time.push(m * h);
                 r.cam_angle_deg.push(m * self.step_angle_deg);
                 r.cam_lift.push(c0.lift[l]);
-                let absolute = |dev: &[Lane], kin: &Lane| -> Vec<f64> {
+                let absolute = |dev: &[Lane<N>], kin: &Lane<N>| -> Vec<f64> {
                     (0..nc)
                         .map(|j| dev[j][l] + block.kappa[j][l] * kin[l])
                         .collect()
@@ -552,7 +550,7 @@ impl<'a> Measurer<'a> {
     }
 
     /// Each lane's status and metric vector once the steps are done.
-    pub(super) fn finish(mut self, s: &Stepper) -> Vec<(Status, Vec<f64>)> {
+    pub(super) fn finish(mut self, s: &Stepper<N>) -> Vec<(Status, Vec<f64>)> {
         self.acc.end_revolution();
         let plan = &s.exc.plan;
         (0..s.count)

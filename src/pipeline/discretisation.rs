@@ -9,7 +9,9 @@
 //! whose deciding bound lies within that error of its limit into INCONCLUSIVE, with the
 //! reason. The nominal train is also integrated at h/4 to observe the order of
 //! convergence. Deterministic: the same run gives the same figures, whatever the backend
-//! or how it was split into shards (the merge computes the same).
+//! or how it was split into shards (the merge computes the same). After a run on the CPU
+//! backend the variants' results at h are the run's own, which are the bits integrating
+//! them again would give; only the nominal is integrated at h then.
 //!
 //! The error estimate. For a method of order p, m(h) = m* + C·hᵖ, so the error of the
 //! run's value is |m(h) − m*| = |m(h) − m(h/2)| / (1 − 2⁻ᵖ). Fixed-step RK4 keeps p = 4
@@ -140,6 +142,37 @@ fn integrate_at(
         }
     }
     r
+}
+
+/// The `trains` of `picks` (nominal first, then variants by position in
+/// `out.variants`) at the run's own step at speed `si`. Where the run was integrated on
+/// the CPU backend, a variant's result there is the run's own: [`integrate_at`] would
+/// give its very bits again (the CPU integrator's results depend on the variant alone,
+/// not on the block or its width; `tests::run_step_results_are_the_runs`), so only the
+/// nominal train is integrated. After any other backend, all are.
+fn at_run_step(
+    out: &RunOutput,
+    si: usize,
+    picks: &[(Option<usize>, Vec<String>)],
+    trains: &[PreparedVariant],
+) -> Vec<VariantResult> {
+    let plan = &out.plans[si];
+    let own: Option<Vec<VariantResult>> = (out.backend == "cpu")
+        .then(|| {
+            picks[1..]
+                .iter()
+                .map(|(p, _)| p.map(|i| out.results[si][i].clone()))
+                .collect()
+        })
+        .flatten();
+    match (picks[0].0, own) {
+        (None, Some(own)) => {
+            let mut r = integrate_at(out, &trains[..1], plan);
+            r.extend(own);
+            r
+        }
+        _ => integrate_at(out, trains, plan),
+    }
 }
 
 /// The nominal train as a prepared variant (no tolerances, no cam errors).
@@ -290,9 +323,17 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
             .iter()
             .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
-        let at_h = integrate_at(out, &trains, plan);
-        let at_h2 = integrate_at(out, &trains, &refined(plan, 2));
-        let nominal_h4 = integrate_at(out, &trains[..1], &refined(plan, 4));
+        // The three integrations are independent; each is one block or less, so run
+        // side by side they keep both cores busy. The results do not depend on it.
+        let ((at_h, at_h2), nominal_h4) = rayon::join(
+            || {
+                rayon::join(
+                    || at_run_step(out, si, &picks, &trains),
+                    || integrate_at(out, &trains, &refined(plan, 2)),
+                )
+            },
+            || integrate_at(out, &trains[..1], &refined(plan, 4)),
+        );
         let index = |k: usize| picks[k].0.map(|i| out.variants[i].draw.index);
         let checked: Vec<CheckedTrain> = picks
             .iter()
@@ -516,4 +557,61 @@ fn sig(x: f64) -> String {
     }
     let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
     format!("{x:.digits$}")
+}
+
+#[cfg(test)]
+mod tests {
+    //! The results at the run's step that [`measure`] takes from a CPU run are, bit for
+    //! bit, those it would get by integrating the trains again.
+
+    use super::*;
+
+    /// Every variant of a CPU run of `file` (`samples` of them, two revolutions), checked
+    /// by [`at_run_step`] against [`integrate_at`] of the same trains.
+    fn check(file: &str, samples: u64) {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("studies")
+            .join(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut study = crate::study::Study::parse(&text, &path).unwrap();
+        study.samples = samples;
+        study.revolutions = 2;
+        study.settling_revolutions = 1;
+        let out = crate::runner::run(study, &|_, _| {}).unwrap();
+        assert_eq!(out.backend, "cpu", "{file}: the run is on the CPU backend");
+        for (si, plan) in out.plans.iter().enumerate() {
+            // The nominal, then every variant the run integrated: the trains fall into
+            // other blocks (and block widths) than in the run.
+            let picks: Vec<(Option<usize>, Vec<String>)> = std::iter::once((None, vec![]))
+                .chain(
+                    (0..out.variants.len())
+                        .filter(|&i| out.variants[i].setup_error.is_none())
+                        .map(|i| (Some(i), vec![])),
+                )
+                .collect();
+            assert!(picks.len() > 1, "{file}: some variant is checked");
+            let trains: Vec<PreparedVariant> = picks
+                .iter()
+                .map(|(p, _)| p.map_or_else(|| nominal_train(&out), |i| out.prepared(i)))
+                .collect();
+            let reused = at_run_step(&out, si, &picks, &trains);
+            let again = integrate_at(&out, &trains, plan);
+            assert_eq!(reused.len(), again.len());
+            for (k, (a, b)) in reused.iter().zip(&again).enumerate() {
+                assert_eq!(a.status, b.status, "{file}: train {k}'s status");
+                let bits = |r: &VariantResult| -> Vec<u64> {
+                    r.metrics.iter().map(|m| m.to_bits()).collect()
+                };
+                assert_eq!(bits(a), bits(b), "{file}: train {k}'s metric bits");
+            }
+        }
+    }
+
+    #[test]
+    fn run_step_results_are_the_runs() {
+        // 11 variants: the run's blocks are 8 and 3, the check's 8 and 4 (nominal first).
+        check("seed000_profile_error.toml", 11);
+        // One variant: the run integrates it in a one-lane block, the check in a full one.
+        check("seed001_rotation.toml", 1);
+    }
 }

@@ -2,7 +2,8 @@
 //!
 //! Contract: [`FrictionLanes`] is one friction element's parameters across a block's
 //! lanes; [`FrictionLanes::evaluate`] evaluates the law of
-//! [`crate::model::friction::FrictionLaw`] lane by lane with the same arithmetic.
+//! [`crate::model::friction::FrictionLaw`] on all lanes at once through
+//! [`crate::model::law::Friction`], the code the scalar law runs too.
 //! The rotation metrics' columns are rows of the metric registry
 //! ([`crate::metrics::registry`], scope `Rotation` for a `[rotation]` section, or scope
 //! `CamshaftDrive` for the drive torque alone of a `[camshaft_drive]` section: the lever
@@ -28,7 +29,7 @@
 
 use crate::metrics::RotationRecord;
 pub use crate::metrics::{CamLever, RotationSlots};
-use crate::model::friction::coefficient_per_slip;
+use crate::model::law::{self, Friction, Lanes};
 use crate::model::network::{ElementLaw, Network};
 
 use super::cpu::LANES;
@@ -98,18 +99,11 @@ impl FrictionLanes {
         spin: usize,
     ) -> (Lane, Lane, Option<Lane>) {
         let s = self.slip(dd, omega, lift);
-        let mut w = self.cross_slip(v, kappa, rate);
-        let rho = self.width_moment.map(|b2| {
-            let rho: Lane = std::array::from_fn(|l| {
-                let xc = rate[l] / omega;
-                (xc * xc + b2[l]).sqrt()
-            });
-            for l in 0..LANES {
-                w[l] = rho[l] * v[spin][l];
-            }
-            rho
-        });
-        (s, w, rho)
+        let axial = Lanes(self.cross_slip(v, kappa, rate));
+        let (w, rho) = self
+            .law()
+            .cross_slip(axial, Lanes(v[spin]), omega, Lanes(*rate));
+        (s, w.0, rho.map(|r| r.0))
     }
 
     /// The element's force along its slip (N), from the forces of the elements before it;
@@ -129,31 +123,21 @@ impl FrictionLanes {
         spin: usize,
         acc: &mut [Lane],
     ) -> Lane {
-        let n = self.normal_force(force);
+        let n = Lanes(self.normal_force(force));
         let (s, w, rho) = self.slips(dd, v, kappa, omega, lift, rate, spin);
-        let mut f = [0.0; LANES];
-        for l in 0..LANES {
-            let x = (s[l] * s[l] + w[l] * w[l]).sqrt();
-            let ng = n[l] * coefficient_per_slip(x, self.mu_s[l], self.mu_d[l], self.v_s[l]);
-            f[l] = ng * s[l];
-            if let Some(rho) = &rho {
-                acc[spin][l] -= rho[l] * ng * w[l];
-            }
+        let (s, w) = (Lanes(s), Lanes(w));
+        let ng = self.law().force_per_slip(n, s, w);
+        if let Some(rho) = rho {
+            acc[spin] = (Lanes(acc[spin]) - Lanes(rho) * ng * w).0;
         }
-        f
+        (ng * s).0
     }
 
     /// The slip along the force's direction: the coordinates' part `dd` plus the cam
     /// surface's `ω(r_b + h)`.
     #[inline(always)]
     pub fn slip(&self, dd: &Lane, omega: f64, lift: &Lane) -> Lane {
-        let mut s = *dd;
-        if let Some(r) = &self.drive_radius {
-            for l in 0..LANES {
-                s[l] += omega * (r[l] + lift[l]);
-            }
-        }
-        s
+        self.law().slip(Lanes(*dd), omega, Lanes(*lift)).0
     }
 
     /// The cross slip: the axial coordinate's absolute speed `v + κ·ḣ` (0 without one).
@@ -168,21 +152,30 @@ impl FrictionLanes {
         w
     }
 
+    /// The law's coefficients as whole-lane values (the fields, read in place).
+    #[inline(always)]
+    fn law(&self) -> Friction<Lanes<LANES>> {
+        Friction {
+            normal_ratio: Lanes(self.ratio),
+            normal_offset: Lanes(self.offset),
+            static_coefficient: Lanes(self.mu_s),
+            dynamic_coefficient: Lanes(self.mu_d),
+            static_velocity: Lanes(self.v_s),
+            drive_radius: self.drive_radius.map(Lanes),
+            width_moment: self.width_moment.map(Lanes),
+        }
+    }
+
     /// Normal force per lane from the source element's force, `ratio·|F| + offset`.
     #[inline(always)]
     pub fn normal_force(&self, force: &[Lane]) -> Lane {
-        let src = &force[self.normal];
-        std::array::from_fn(|l| self.ratio[l] * src[l].abs() + self.offset[l])
+        self.law().normal_force(Lanes(force[self.normal])).0
     }
 
     /// Dissipated power `N·μ(|S|)·|S|`, W, per lane.
     #[inline(always)]
     pub fn power(&self, n: &Lane, s: &Lane, w: &Lane) -> Lane {
-        std::array::from_fn(|l| {
-            let x2 = s[l] * s[l] + w[l] * w[l];
-            let g = coefficient_per_slip(x2.sqrt(), self.mu_s[l], self.mu_d[l], self.v_s[l]);
-            n[l] * g * x2
-        })
+        self.law().power(Lanes(*n), Lanes(*s), Lanes(*w)).0
     }
 }
 
@@ -235,7 +228,7 @@ pub struct RotationSample<'a> {
 /// `roller_pressure_angle`), the `∂d/∂θ` of [`CamLever`].
 #[inline(always)]
 pub fn drive_friction_lever(base_radius: f64, roller_radius: f64, lift: f64, cos_p: f64) -> f64 {
-    (base_radius + roller_radius + lift) * cos_p - roller_radius
+    law::drive_friction_lever(base_radius, roller_radius, lift, cos_p)
 }
 
 /// The friction lever of a desmodromic closing cam about the camshaft, m: its pad's
@@ -251,9 +244,7 @@ pub fn closing_friction_lever(
     lift: f64,
     lift_slope: f64,
 ) -> f64 {
-    let r = centre_closed - lift_ratio * lift;
-    let radial = lift_ratio * lift_slope;
-    r * r / (r * r + radial * radial).sqrt() - pad_radius
+    law::closing_friction_lever(centre_closed, pad_radius, lift_ratio, lift, lift_slope)
 }
 
 impl RotationAccumulators {
@@ -333,11 +324,11 @@ impl RotationAccumulators {
             .friction
             .iter()
             .position(|&e| Some(e) == slots.cam_friction);
-        let radius = ki.and_then(|k| friction[k].drive_radius);
+        let lever = ki.and_then(|k| friction[k].law().drive_lever(Lanes(*s.lift)));
         for l in 0..LANES {
             let mut t = cam_torque(slots, s, l);
             if let Some(cf) = slots.cam_friction {
-                let r = radius.map_or(0.0, |r| r[l] + s.lift[l]);
+                let r = lever.map_or(0.0, |r| r.0[l]);
                 t += s.force[cf][l] * r;
             } else {
                 // [camshaft_drive]: μ·F_n at the friction lever, the power T_f·ω.

@@ -3,7 +3,8 @@
 //! axis; the tappet drags the valve by friction at the stem tip, the guides resist).
 //!
 //! Contract: [`FrictionLaw`] is a regularised Coulomb law whose normal force is another
-//! element's force; [`add_rotation`] appends to a direct-acting network, when the study
+//! element's force, evaluated by [`super::law::Friction`] (where every element law is
+//! written, once, for one value and for a block's lanes); [`add_rotation`] appends to a direct-acting network, when the study
 //! has a `[rotation]` section ([`rotation_section`]), two rotational coordinates
 //! (`tappet_rotation`, `valve_rotation`) and four friction elements (`cam_friction`,
 //! `bore_friction`, `tip_friction`, `guide_friction`), after every other coordinate and
@@ -30,6 +31,7 @@
 
 use serde::Serialize;
 
+use super::law::Friction;
 use super::network::{
     Coordinate, CoordinateKind, Element, ElementLaw, Network, Projection, Role, Term,
 };
@@ -84,27 +86,21 @@ pub struct FrictionLaw {
 }
 
 impl FrictionLaw {
-    /// The friction coefficient at slip speed `x ≥ 0`.
+    /// The friction coefficient at slip speed `x ≥ 0` ([`Friction::coefficient`]).
     pub fn coefficient(&self, x: f64) -> f64 {
-        self.coefficient_per_slip(x) * x
+        Friction::of(self).coefficient(x)
     }
 
     /// `μ(x)/x`, 1/(m/s): finite at `x = 0` (`1.5·μ_s/v_s`), so `F = N·s·μ(x)/x` has no
-    /// division by a vanishing slip.
-    #[inline(always)]
+    /// division by a vanishing slip ([`Friction::coefficient_per_slip`]).
     pub fn coefficient_per_slip(&self, x: f64) -> f64 {
-        coefficient_per_slip(
-            x,
-            self.static_coefficient,
-            self.dynamic_coefficient,
-            self.static_velocity,
-        )
+        Friction::of(self).coefficient_per_slip(x)
     }
 
     /// Force along the lever direction, N, for normal force `n`, slip `s` along it and
-    /// `w` across it.
+    /// `w` across it ([`Friction::force`], the integrators' law).
     pub fn force(&self, n: f64, s: f64, w: f64) -> f64 {
-        n * s * self.coefficient_per_slip((s * s + w * w).sqrt())
+        Friction::of(self).force(n, s, w)
     }
 
     /// Largest rate `1.5·μ_s·N/v_s · Σ c²/J` (1/s) of the linearised slip equation for a
@@ -113,21 +109,6 @@ impl FrictionLaw {
     pub fn largest_rate(&self, n: f64, reduced_inverse_inertia: f64) -> f64 {
         1.5 * self.static_coefficient.max(self.dynamic_coefficient) * n / self.static_velocity
             * reduced_inverse_inertia
-    }
-}
-
-/// `μ(x)/x` of [`FrictionLaw`] from its coefficients (shared by the CPU lanes).
-#[inline(always)]
-pub fn coefficient_per_slip(x: f64, mu_s: f64, mu_d: f64, v_s: f64) -> f64 {
-    let v_d = DYNAMIC_VELOCITY_RATIO * v_s;
-    if x <= v_s {
-        let y = x / v_s;
-        mu_s * (3.0 - y * y) / (2.0 * v_s)
-    } else if x < v_d {
-        let t = (x - v_s) / (v_d - v_s);
-        (mu_s + (mu_d - mu_s) * t * t * (3.0 - 2.0 * t)) / x
-    } else {
-        mu_d / x
     }
 }
 

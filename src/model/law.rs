@@ -1,9 +1,8 @@
 //! The element laws, written once for one value and for a group of lanes.
 //!
-//! Contract: each law of [`super::network::ElementLaw`] except friction (which lives in
-//! [`super::friction`]) is evaluated here and only here, by generic code over [`Real`]: a
-//! number type with the four arithmetic operations, a square root, a power, and
-//! compare-then-select instead of branches. [`Real`] is implemented for `f64` (the
+//! Contract: each law of [`super::network::ElementLaw`] is evaluated here and only here,
+//! by generic code over [`Real`]: a number type with the four arithmetic operations, an
+//! absolute value, a square root, a power, and compare-then-select instead of branches. [`Real`] is implemented for `f64` (the
 //! statics, the tests, the trace) and for [`Lanes`] (the CPU integrator's
 //! `[f64; LANES]`, one variant per lane, all lanes through the same instructions), so
 //! the two can no longer drift apart: the numbers the statics balance are, operation for
@@ -11,7 +10,7 @@
 //! `force_*`) is held to these laws by `integrate::gpu::law_probe`.
 //!
 //! Each law's coefficients are kept in the form the evaluation needs ([`Spring`],
-//! [`Contact`], [`Gas`], [`Hydraulic`]): reciprocals precomputed (`1/depth`,
+//! [`Contact`], [`Gas`], [`Hydraulic`], [`Friction`]): reciprocals precomputed (`1/depth`,
 //! `1/Δp_t`), the Hertz power picked once per element ([`HertzPower`]), so an evaluation
 //! is the same instruction sequence for every lane. Every evaluation is a fixed sequence
 //! of IEEE operations in the order written, with no fused multiply-add, so each lane of
@@ -26,6 +25,7 @@
 
 use std::ops::{Add, BitAnd, Div, Mul, Sub};
 
+use super::friction::{FrictionLaw, DYNAMIC_VELOCITY_RATIO};
 use super::network::{ContactLaw, GasLaw, HydraulicLaw, SpringLaw};
 
 /// A number the element laws can be evaluated in: `f64`, or [`Lanes`] of `f64`.
@@ -49,6 +49,8 @@ pub trait Real:
     fn le(self, other: Self) -> Self::Mask;
     /// `yes` where `mask` holds, else `no`.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
+    /// Absolute value (the sign bit cleared).
+    fn abs(self) -> Self;
     /// Square root.
     fn sqrt(self) -> Self;
     /// `self` to the power `p` (`f64::powf`).
@@ -92,6 +94,10 @@ impl Real for f64 {
         } else {
             no
         }
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -194,6 +200,10 @@ impl<const N: usize> Real for Lanes<N> {
                 no.0[l]
             }
         }))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Lanes(std::array::from_fn(|l| self.0[l].abs()))
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
@@ -528,6 +538,166 @@ impl<T: Real> Hydraulic<T> {
     }
 }
 
+/// A friction element's coefficients ([`FrictionLaw`], seed 001): a regularised Coulomb
+/// law pressed by another element's force, `F = N·μ(|S|)·s/|S|` along the slip `s`,
+/// `|S| = sqrt(s² + w²)` with the slip `w` across it ([`FrictionLaw`] has the law and
+/// the slips).
+///
+/// The three pieces of `μ(x)/x` ([`Friction::coefficient_per_slip`]) are all evaluated
+/// and one selected per lane: each is the very sequence of operations the branch that
+/// picks it would run, so a lane has the bits of a branching evaluation, and the pieces
+/// a lane does not pick (`μ_d/0` at rest) are discarded, not used.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Friction<T> {
+    /// Normal force per unit of the pressing element's force (its absolute value).
+    pub normal_ratio: T,
+    /// Normal force added whatever that force, N (the valve spring's lateral force on
+    /// the guide, [`FrictionLaw::normal_offset`]).
+    pub normal_offset: T,
+    /// Static coefficient μ_s.
+    pub static_coefficient: T,
+    /// Dynamic coefficient μ_d.
+    pub dynamic_coefficient: T,
+    /// Static transition slip speed v_s, m/s.
+    pub static_velocity: T,
+    /// For the cam contact: the cam base radius r_b, m (the cam surface slides under a
+    /// flat tappet at `ω·(r_b + h)`); `None` between two train parts.
+    pub drive_radius: Option<T>,
+    /// For the cam contact: `b²/12` of the cam width b, m² (the contact line's second
+    /// moment about its middle, [`FrictionLaw::cam_width`]); `None` elsewhere.
+    pub width_moment: Option<T>,
+}
+
+impl Friction<f64> {
+    /// The law's coefficients.
+    pub fn of(f: &FrictionLaw) -> Self {
+        Friction {
+            normal_ratio: f.normal_ratio,
+            normal_offset: f.normal_offset,
+            static_coefficient: f.static_coefficient,
+            dynamic_coefficient: f.dynamic_coefficient,
+            static_velocity: f.static_velocity,
+            drive_radius: f.cam_drive_radius,
+            width_moment: f.cam_drive_radius.map(|_| f.cam_width * f.cam_width / 12.0),
+        }
+    }
+}
+
+impl<T: Real> Friction<T> {
+    /// Normal force `ratio·|F| + offset` (N) from the pressing element's force `F`.
+    #[inline(always)]
+    pub fn normal_force(&self, pressing_force: T) -> T {
+        self.normal_ratio * pressing_force.abs() + self.normal_offset
+    }
+
+    /// The slip along the force (m/s): the coordinates' part `dd`, plus for the cam
+    /// contact the cam surface's `ω·(r_b + h)` at camshaft speed `omega` and lift `lift`.
+    #[inline(always)]
+    pub fn slip(&self, dd: T, omega: f64, lift: T) -> T {
+        match self.drive_radius {
+            Some(r) => dd + T::splat(omega) * (r + lift),
+            None => dd,
+        }
+    }
+
+    /// The slip across the force (m/s) and, for the cam contact, its lever
+    /// `ρ = sqrt(h'² + b²/12)` (m, `h' = ḣ/ω` from the lift rate `rate`): there the
+    /// spinning tappet's `ρ·φ̇` (`spin_speed` = φ̇); elsewhere `axial_speed`, the
+    /// absolute sliding speed of the axial coordinate in its bore or guide (0 without one).
+    #[inline(always)]
+    pub fn cross_slip(&self, axial_speed: T, spin_speed: T, omega: f64, rate: T) -> (T, Option<T>) {
+        match self.width_moment {
+            Some(b2) => {
+                let xc = rate / T::splat(omega);
+                let rho = (xc * xc + b2).sqrt();
+                (rho * spin_speed, Some(rho))
+            }
+            None => (axial_speed, None),
+        }
+    }
+
+    /// For the cam contact, the cam friction's lever about the camshaft `r_b + h` (m):
+    /// its force `F` adds `F·(r_b + h)` to the drive torque. `None` elsewhere.
+    #[inline(always)]
+    pub fn drive_lever(&self, lift: T) -> Option<T> {
+        self.drive_radius.map(|r| r + lift)
+    }
+
+    /// `μ(x)/x`, 1/(m/s), at slip speed `x >= 0`: `μ_s·(3 − y²)/(2·v_s)` up to `v_s`
+    /// (`y = x/v_s`; finite at rest, so `F = N·s·μ(x)/x` has no division by a vanishing
+    /// slip), the cubic step `(μ_s + (μ_d − μ_s)·t²(3 − 2t))/x` from `v_s` to
+    /// `v_d = 2·v_s` (`t = (x − v_s)/(v_d − v_s)`), `μ_d/x` beyond.
+    #[inline(always)]
+    pub fn coefficient_per_slip(&self, x: T) -> T {
+        let (mu_s, mu_d, v_s) = (
+            self.static_coefficient,
+            self.dynamic_coefficient,
+            self.static_velocity,
+        );
+        let v_d = T::splat(DYNAMIC_VELOCITY_RATIO) * v_s;
+        let y = x / v_s;
+        let sticking = mu_s * (T::splat(3.0) - y * y) / (T::splat(2.0) * v_s);
+        let t = (x - v_s) / (v_d - v_s);
+        let step = (mu_s + (mu_d - mu_s) * t * t * (T::splat(3.0) - T::splat(2.0) * t)) / x;
+        let sliding = mu_d / x;
+        T::select(x.le(v_s), sticking, T::select(x.lt(v_d), step, sliding))
+    }
+
+    /// The friction coefficient `μ(x)` at slip speed `x >= 0`.
+    #[inline(always)]
+    pub fn coefficient(&self, x: T) -> T {
+        self.coefficient_per_slip(x) * x
+    }
+
+    /// `N·μ(|S|)/|S|` (N·s/m) at normal force `n`, slip `s` along the force and `w`
+    /// across it: the force is this times `s`, the cam contact's spin moment this times
+    /// `ρ·w`.
+    #[inline(always)]
+    pub fn force_per_slip(&self, n: T, s: T, w: T) -> T {
+        n * self.coefficient_per_slip((s * s + w * w).sqrt())
+    }
+
+    /// Force along the slip (N) at normal force `n`, slip `s` along it and `w` across it.
+    #[inline(always)]
+    pub fn force(&self, n: T, s: T, w: T) -> T {
+        self.force_per_slip(n, s, w) * s
+    }
+
+    /// Dissipated power `N·μ(|S|)·|S| = N·(μ/|S|)·|S|²` (W).
+    #[inline(always)]
+    pub fn power(&self, n: T, s: T, w: T) -> T {
+        let x2 = s * s + w * w;
+        n * self.coefficient_per_slip(x2.sqrt()) * x2
+    }
+}
+
+/// The lever of the `[camshaft_drive]` friction about the camshaft (m), its Coulomb
+/// force `μ·|F_n|` on the lobe's contact: the contact point's distance from the camshaft
+/// axis along the contact normal, `(r_b + r_r + h)·cos α − r_r` (an in-line roller of
+/// radius `r_r`; `r_b + h` for a flat follower, whose pressure angle is 0;
+/// `integrate::rotation::drive_friction_lever` has the geometry).
+#[inline(always)]
+pub fn drive_friction_lever<T: Real>(base_radius: T, roller_radius: T, lift: T, cos_p: T) -> T {
+    (base_radius + roller_radius + lift) * cos_p - roller_radius
+}
+
+/// The lever of a desmodromic closing cam's friction about the camshaft (m): its pad's
+/// centre is `R = R_0 + r_c − s·h` from the axis (`centre_closed = R_0 + r_c`), the
+/// pressure angle `tan α_c = s·|h'|/R` (`lift_slope` = h'), the lever
+/// `R·cos α_c − r_c = R²/sqrt(R² + (s·h')²) − r_c`.
+#[inline(always)]
+pub fn closing_friction_lever<T: Real>(
+    centre_closed: T,
+    pad_radius: T,
+    lift_ratio: T,
+    lift: T,
+    lift_slope: T,
+) -> T {
+    let r = centre_closed - lift_ratio * lift;
+    let radial = lift_ratio * lift_slope;
+    r * r / (r * r + radial * radial).sqrt() - pad_radius
+}
+
 /// Lanes from one value per lane: `gather(&each, |law| law.field)`.
 fn gather<L, const N: usize>(each: &[L; N], field: impl Fn(&L) -> f64) -> Lanes<N> {
     Lanes::from_fn(|l| field(&each[l]))
@@ -585,6 +755,23 @@ impl<const N: usize> Hydraulic<Lanes<N>> {
             inv_laminar_pressure: gather(each, |h| h.inv_laminar_pressure),
             transition_flow: gather(each, |h| h.transition_flow),
             leakage_conductance: gather(each, |h| h.leakage_conductance),
+        }
+    }
+}
+
+impl<const N: usize> Friction<Lanes<N>> {
+    /// Lane `l` holds `each[l]`'s coefficients. Whether the element is the cam
+    /// contact's is lane 0's: the lanes of a block share one network structure.
+    pub fn lanes(each: &[Friction<f64>; N]) -> Self {
+        let cam = each[0].drive_radius.is_some();
+        Friction {
+            normal_ratio: gather(each, |f| f.normal_ratio),
+            normal_offset: gather(each, |f| f.normal_offset),
+            static_coefficient: gather(each, |f| f.static_coefficient),
+            dynamic_coefficient: gather(each, |f| f.dynamic_coefficient),
+            static_velocity: gather(each, |f| f.static_velocity),
+            drive_radius: cam.then(|| gather(each, |f| f.drive_radius.unwrap_or(0.0))),
+            width_moment: cam.then(|| gather(each, |f| f.width_moment.unwrap_or(0.0))),
         }
     }
 }
@@ -699,5 +886,108 @@ mod tests {
             }
         }
         assert!(compared > 1000, "{compared}");
+    }
+
+    #[test]
+    fn every_friction_lane_is_the_scalar_law_of_its_own_coefficients() {
+        // Slips either side of v_s = 1 mm/s and v_d = 2·v_s (and on them), both signs.
+        let slips = [
+            -3.0, -2.1e-3, -2e-3, -1.3e-3, -1e-3, -4e-4, 0.0, 1e-7, 5e-4, 1e-3, 1.5e-3, 2e-3, 0.8,
+        ];
+        let across = [0.0, 3e-4, -1.2e-3, 2.5];
+        let forces = [-800.0, 0.0, 35.0, 1200.0];
+        let mut compared = 0;
+        for cam in [false, true] {
+            let each: [Friction<f64>; N] = std::array::from_fn(|l| {
+                Friction::of(&FrictionLaw {
+                    normal_element: 0,
+                    normal_ratio: [1.0, 0.05][l % 2],
+                    normal_offset: if l == 3 { 6.5 } else { 0.0 },
+                    static_coefficient: 0.23 - 0.01 * l as f64,
+                    dynamic_coefficient: 0.16 - 0.005 * l as f64,
+                    static_velocity: 1e-3 * (1.0 + 0.25 * (l / 4) as f64),
+                    cam_drive_radius: cam.then_some(0.015 + 1e-4 * l as f64),
+                    cam_width: 0.012,
+                    axial: None,
+                })
+            });
+            let lanes = Friction::lanes(&each);
+            let (omega, lift, rate) = (
+                150.0,
+                spread(&[0.0, 2e-3, 8e-3], 0),
+                spread(&[-0.6, 0.0, 1.1], 1),
+            );
+            for k in 0..slips.len() * across.len() * forces.len() {
+                let dd = spread(&slips, k);
+                let axial = spread(&across, k / slips.len());
+                let pressing = spread(&forces, k / (slips.len() * across.len()));
+                let n = lanes.normal_force(pressing);
+                let s = lanes.slip(dd, omega, lift);
+                let (w, rho) = lanes.cross_slip(axial, dd, omega, rate);
+                let f = lanes.force(n, s, w);
+                let p = lanes.power(n, s, w);
+                for l in 0..N {
+                    let e = &each[l];
+                    let nl = e.normal_force(pressing.0[l]);
+                    let sl = e.slip(dd.0[l], omega, lift.0[l]);
+                    let (wl, rl) = e.cross_slip(axial.0[l], dd.0[l], omega, rate.0[l]);
+                    assert_eq!(n.0[l].to_bits(), nl.to_bits(), "lane {l}");
+                    assert_eq!(s.0[l].to_bits(), sl.to_bits(), "lane {l}");
+                    assert_eq!(w.0[l].to_bits(), wl.to_bits(), "lane {l}");
+                    assert_eq!(rho.map(|r| r.0[l].to_bits()), rl.map(f64::to_bits));
+                    let fl = e.force(nl, sl, wl);
+                    assert_eq!(f.0[l].to_bits(), fl.to_bits(), "lane {l}: s {sl}, w {wl}");
+                    assert_eq!(p.0[l].to_bits(), e.power(nl, sl, wl).to_bits(), "lane {l}");
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared}");
+    }
+
+    /// The selected pieces of `μ(x)/x` are the branching law's, bit for bit, and the law
+    /// is continuous at `v_s` and `v_d` (a C¹ transition: no jump for RK4 to step over).
+    #[test]
+    fn the_friction_coefficient_is_the_branching_law_and_continuous() {
+        let law = Friction::of(&FrictionLaw {
+            normal_element: 0,
+            normal_ratio: 1.0,
+            normal_offset: 0.0,
+            static_coefficient: 0.23,
+            dynamic_coefficient: 0.16,
+            static_velocity: 1e-3,
+            cam_drive_radius: None,
+            cam_width: 0.0,
+            axial: None,
+        });
+        let branching = |x: f64| {
+            let (mu_s, mu_d, v_s) = (0.23, 0.16, 1e-3);
+            let v_d = DYNAMIC_VELOCITY_RATIO * v_s;
+            if x <= v_s {
+                let y = x / v_s;
+                mu_s * (3.0 - y * y) / (2.0 * v_s)
+            } else if x < v_d {
+                let t = (x - v_s) / (v_d - v_s);
+                (mu_s + (mu_d - mu_s) * t * t * (3.0 - 2.0 * t)) / x
+            } else {
+                mu_d / x
+            }
+        };
+        for i in 0..=4000 {
+            let x = i as f64 * 1e-6;
+            assert_eq!(
+                law.coefficient_per_slip(x).to_bits(),
+                branching(x).to_bits(),
+                "x {x}"
+            );
+        }
+        // 1.5·μ_s/v_s at rest; μ_s at v_s; μ_d from v_d on (to rounding, 1e-15).
+        assert!((law.coefficient_per_slip(0.0) - 345.0).abs() < 1e-12);
+        for (x, mu) in [(1e-3, 0.23), (2e-3, 0.16), (5e-2, 0.16)] {
+            assert!((law.coefficient(x) - mu).abs() < 1e-15, "μ({x})");
+            let h = 1e-12;
+            let jump = law.coefficient(x + h) - law.coefficient(x - h);
+            assert!(jump.abs() < 1e-9, "μ jumps by {jump} at {x}");
+        }
     }
 }

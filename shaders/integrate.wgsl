@@ -557,8 +557,8 @@ fn force_hydraulic(p: ElementParams, d: f32, dd: f32, ch: u32) -> f32 {
 // src/integrate/rotation.rs. Kept apart from the metric code above so each can change
 // alone.
 
-// model/friction.rs `coefficient_per_slip`: μ(x)/x of the regularised Coulomb law, finite
-// at x = 0.
+// model/law.rs `Friction::coefficient_per_slip`: μ(x)/x of the regularised Coulomb law,
+// finite at x = 0 (integrate::gpu::law_probe holds the two together).
 fn friction_per_slip(x: f32, mu_s: f32, mu_d: f32, v_s: f32) -> f32 {
     let v_d = 2.0 * v_s;
     if x <= v_s {
@@ -572,10 +572,11 @@ fn friction_per_slip(x: f32, mu_s: f32, mu_d: f32, v_s: f32) -> f32 {
     return mu_d / x;
 }
 
-// rotation.rs `FrictionLanes::evaluate`: the force along the slip `dd` (+ the cam
-// surface's ω(r_b + h) under FLAG_CAM_FRICTION), pressed by element `source`'s force; the
-// slip across it is the axial coordinate's absolute speed, or for the cam contact the
-// spin's ρ·φ̇ whose moment −ρ·N·g·w goes to the spin coordinate here. With `measure`, the
+// model/law.rs `Friction`, as rotation.rs `FrictionLanes::evaluate` runs it: the force
+// along the slip `dd` (+ the cam surface's ω(r_b + h) under FLAG_CAM_FRICTION), pressed
+// by element `source`'s force; the slip across it is the axial coordinate's absolute
+// speed, or for the cam contact the spin's ρ·φ̇ whose moment −ρ·N·g·w goes to the spin
+// coordinate here. With `measure`, the
 // dissipated power N·g·|S|² and the cam friction's moment F·(r_b + h) go to the drive.
 fn force_friction(p: ElementParams, source: u32, axial: u32, flags: u32, dd: f32, spin: u32,
                   cam: Cam, measure: bool) -> f32 {
@@ -619,6 +620,21 @@ fn drive_lever_metrics(p: ElementParams, flags: u32, f: f32, cam: Cam) {
     rot_torque += f * lever;
 }
 
+// model/law.rs `drive_friction_lever`: the [camshaft_drive] friction's lever about the
+// camshaft, (r_b + r_r + h)·cos α − r_r.
+fn drive_friction_lever(base_radius: f32, roller_radius: f32, lift: f32, cos_p: f32) -> f32 {
+    return (base_radius + roller_radius + lift) * cos_p - roller_radius;
+}
+
+// model/law.rs `closing_friction_lever`: a desmodromic closing cam's friction lever,
+// R·cos α_c − r_c with R = R_0 + r_c − s·h and tan α_c = s·|h'|/R.
+fn closing_friction_lever(centre_closed: f32, pad_radius: f32, lift_ratio: f32, lift: f32,
+                          lift_slope: f32) -> f32 {
+    let r = centre_closed - lift_ratio * lift;
+    let radial = lift_ratio * lift_slope;
+    return r * r / sqrt(r * r + radial * radial) - pad_radius;
+}
+
 // Kahan sum into (sum, lo) of a [`RotationAcc`]: t = x + (dx − lo), lo = (t − x) − (dx − lo).
 fn kahan(sum: ptr<function, f32>, lo: ptr<function, f32>, dx: f32) {
     let y = dx - *lo;
@@ -642,14 +658,13 @@ fn rotation_sample(cam: Cam) {
     var cam_power = rot_cam_power;
     if rot.tappet == NONE {
         // [camshaft_drive]: μ·|F_n| at the lever (r_b + r_r + h)·cos α − r_r, power T_f·ω.
-        let lever = (rot.base_radius + rot.roller_radius + cam.lift) * cam.cos_p
-            - rot.roller_radius;
+        let lever = drive_friction_lever(rot.base_radius, rot.roller_radius, cam.lift,
+                                         cam.cos_p);
         var tf = rot.drive_friction * abs(ef[rot.cam_contact]) * lever;
         if rot.closing_contact != NONE {
-            // rotation.rs `closing_friction_lever`: R·cos α_c − r_c, R = R_0 + r_c − s·h.
-            let r = rot.closing_centre - rot.closing_lift_ratio * cam.lift;
-            let radial = rot.closing_lift_ratio * cam.rate / params.omega;
-            let closing_lever = r * r / sqrt(r * r + radial * radial) - rot.closing_pad_radius;
+            let closing_lever = closing_friction_lever(rot.closing_centre,
+                rot.closing_pad_radius, rot.closing_lift_ratio, cam.lift,
+                cam.rate / params.omega);
             tf += rot.drive_friction * abs(ef[rot.closing_contact]) * closing_lever;
         }
         t += tf;

@@ -30,6 +30,18 @@
 //!   `V0 − A δ` loses `U·|A δ|/V` to cancellation near its floor, and `β/V` adds a
 //!   division → `U·β/V·flows·(48 + 8·|A δ|/V)`, `flows = |A ẋ| + |Q_cv| + |Q_l|`.
 //!
+//!
+//! The friction law (seed 001) has its own probe, because `force_friction` reads the
+//! state around it — the pressing element's force, the axial and spin coordinates' speeds,
+//! the camshaft speed of the uniform `params` — and with `measure` also adds the
+//! dissipated power and the cam friction's drive moment: each case sets that state, and
+//! the four outputs are held to [`crate::model::law::Friction`] at slips on, inside and
+//! either side of the regularisation's `v_s` and `v_d`, of both signs, with and without
+//! cross slip, under no normal force and under the guide's normal-force offset alone
+//! (the bound is stated at `friction_reference`). The camshaft drive's friction levers
+//! (`drive_friction_lever`, `closing_friction_lever`, which `rotation_sample` calls) are
+//! probed against their [`crate::model::law`] twins too.
+//!
 //! These are the WGSL specification's worst cases; a law that differs by a wrong
 //! constant, a swapped coefficient slot or a missed branch differs by far more.
 //!
@@ -40,7 +52,8 @@ use bytemuck::{Pod, Zeroable};
 
 use super::layout::{self, ElementParams};
 use super::{element_params, power_code, GpuContext};
-use crate::model::law::{Contact, Gas, HertzPower, Hydraulic, Spring};
+use crate::model::friction::FrictionLaw;
+use crate::model::law::{Contact, Friction, Gas, HertzPower, Hydraulic, Spring};
 use crate::model::network::{
     ContactLaw, Coordinate, CoordinateKind, Element, ElementLaw, FollowerGeometry, GasLaw,
     HydraulicLaw, Network, Projection, Role, SpringLaw, Term,
@@ -232,10 +245,21 @@ fn states(law: &ElementLaw) -> Vec<[f32; 4]> {
     out
 }
 
-/// Runs the cases on the device: (force, pressure rate) per case.
-fn dispatch(ctx: &GpuContext, cases: &[LawCase]) -> Vec<[f32; 2]> {
+/// Runs the cases on the device through the entry point `entry` of `probe` (appended to
+/// the shader): its outputs per case, `W` floats each. `params` is bound as the shader's
+/// uniform `params` for a probe that reads it.
+fn dispatch<C: Pod, const W: usize>(
+    ctx: &GpuContext,
+    probe: &str,
+    entry: &str,
+    cases: &[C],
+    params: Option<&layout::Params>,
+) -> Vec<[f32; W]>
+where
+    [f32; W]: Pod,
+{
     let dev = &ctx.device;
-    let source = format!("{}\n{PROBE}", super::SHADER);
+    let source = format!("{}\n{probe}", super::SHADER);
     let module = dev.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("law probe"),
         source: wgpu::ShaderSource::Wgsl(source.into()),
@@ -244,14 +268,14 @@ fn dispatch(ctx: &GpuContext, cases: &[LawCase]) -> Vec<[f32; 2]> {
         label: Some("law probe"),
         layout: None,
         module: &module,
-        entry_point: Some("law_probe"),
+        entry_point: Some(entry),
         compilation_options: Default::default(),
         cache: None,
     });
     use wgpu::BufferUsages as B;
     let input = super::faults::upload(ctx, "cases", bytemuck::cast_slice(cases), B::STORAGE);
     // Prefilled with NaN, so an invocation that writes nothing shows.
-    let sentinel = vec![[f32::NAN; 2]; cases.len()];
+    let sentinel = vec![[f32::NAN; W]; cases.len()];
     let output = super::faults::upload(
         ctx,
         "out",
@@ -265,19 +289,28 @@ fn dispatch(ctx: &GpuContext, cases: &[LawCase]) -> Vec<[f32; 2]> {
         usage: B::MAP_READ | B::COPY_DST,
         mapped_at_creation: false,
     });
+    let uniform =
+        params.map(|p| super::faults::upload(ctx, "params", bytemuck::bytes_of(p), B::UNIFORM));
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 11,
+            resource: input.as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 12,
+            resource: output.as_entire_binding(),
+        },
+    ];
+    if let Some(u) = &uniform {
+        entries.push(wgpu::BindGroupEntry {
+            binding: 0,
+            resource: u.as_entire_binding(),
+        });
+    }
     let group = dev.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("law probe"),
         layout: &pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 11,
-                resource: input.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 12,
-                resource: output.as_entire_binding(),
-            },
-        ],
+        entries: &entries,
     });
     let mut enc = dev.create_command_encoder(&wgpu::CommandEncoderDescriptor {
         label: Some("law probe"),
@@ -302,7 +335,7 @@ fn dispatch(ctx: &GpuContext, cases: &[LawCase]) -> Vec<[f32; 2]> {
         .expect("device poll");
     rx.recv().expect("map callback").expect("map");
     let view = staging.get_mapped_range(..).expect("mapped range");
-    bytemuck::pod_collect_to_vec::<u8, [f32; 2]>(&view)
+    bytemuck::pod_collect_to_vec::<u8, [f32; W]>(&view)
 }
 
 /// The f64 reference of one case and the tolerance of each output: (force, force
@@ -377,7 +410,7 @@ fn reference(law: &ElementLaw, s: [f32; 4], seen: &mut Seen) -> [f64; 4] {
             let rate_tol = U * h.bulk_modulus / v * flows * (48.0 + 8.0 * (h.area * d).abs() / v);
             [f, f_tol, rate, rate_tol]
         }
-        ElementLaw::Friction(_) => unreachable!("friction is not probed here"),
+        ElementLaw::Friction(_) => unreachable!("friction has its own probe, below"),
     }
 }
 
@@ -423,7 +456,7 @@ fn the_shader_laws_agree_with_the_rust_laws_to_f32_rounding() {
                 power_code(c.hertz_exponent),
                 c.hertz_exponent as f32,
             ),
-            ElementLaw::Friction(_) => unreachable!(),
+            ElementLaw::Friction(_) => unreachable!("friction has its own probe, below"),
         };
         for s in states(&e.law) {
             let [d, dd, pressure, gas] = s;
@@ -441,7 +474,7 @@ fn the_shader_laws_agree_with_the_rust_laws_to_f32_rounding() {
             which.push((ei, s));
         }
     }
-    let out = dispatch(&ctx, &cases);
+    let out: Vec<[f32; 2]> = dispatch(&ctx, PROBE, "law_probe", &cases, None);
     assert_eq!(out.len(), cases.len());
     let mut seen = Seen::default();
     let mut worst = [0.0f64; 2];
@@ -481,4 +514,554 @@ fn the_shader_laws_agree_with_the_rust_laws_to_f32_rounding() {
         "{seen:?}"
     );
     assert!(seen.volume_floor > 20, "{seen:?}");
+}
+
+/// One friction evaluation: the element's structure (`source` its pressing element,
+/// `axial` its axial coordinate or NONE, `spin` its first term's coordinate, `flags`),
+/// its packed parameters and the state.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct FrictionCase {
+    source: u32,
+    axial: u32,
+    spin: u32,
+    flags: u32,
+    /// The pressing element's force, N.
+    pressing: f32,
+    /// The slip from the coordinates, m/s.
+    dd: f32,
+    /// The axial coordinate's deviation speed, m/s, and its kinematic ratio.
+    axial_speed: f32,
+    axial_kappa: f32,
+    /// The spin coordinate's speed, rad/s.
+    spin_speed: f32,
+    /// Cam lift h (m) and lift rate ḣ (m/s).
+    lift: f32,
+    rate: f32,
+    pad: f32,
+    p: ElementParams,
+}
+
+/// The friction probe: each invocation sets the state `force_friction` reads (the pressing
+/// force in `ef`, the speeds in `vt`, `kappa`), calls it with `measure` and writes (force,
+/// the spin coordinate's generalised force, dissipated power, drive moment).
+const FRICTION_PROBE: &str = r#"
+struct FrictionCase {
+    source: u32,
+    axial: u32,
+    spin: u32,
+    flags: u32,
+    pressing: f32,
+    dd: f32,
+    axial_speed: f32,
+    axial_kappa: f32,
+    spin_speed: f32,
+    lift: f32,
+    rate: f32,
+    pad: f32,
+    p: ElementParams,
+}
+
+@group(0) @binding(11) var<storage, read> friction_cases: array<FrictionCase>;
+@group(0) @binding(12) var<storage, read_write> friction_out: array<vec4<f32>>;
+
+@compute @workgroup_size(64)
+fn friction_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&friction_cases) {
+        return;
+    }
+    let c = friction_cases[i];
+    ef[c.source] = c.pressing;
+    if c.axial != NONE {
+        vt[c.axial] = c.axial_speed;
+        kappa[c.axial] = c.axial_kappa;
+    }
+    vt[c.spin] = c.spin_speed;
+    a[c.spin] = 0.0;
+    var cam: Cam;
+    cam.lift = c.lift;
+    cam.rate = c.rate;
+    rotation_stage_start();
+    let f = force_friction(c.p, c.source, c.axial, c.flags, c.dd, c.spin, cam, true);
+    friction_out[i] = vec4<f32>(f, a[c.spin], rot_power, rot_torque);
+}
+"#;
+
+/// Camshaft speed of the friction probe, rad/s (an f32 value).
+const PROBE_OMEGA: f64 = 200.0;
+
+/// The friction probe's network: three translations and a rotation, a pressing spring
+/// and friction elements like `add_rotation`'s (every coefficient an f32 value), plus
+/// one whose dynamic coefficient exceeds the static (the transition rising).
+fn friction_network() -> Network {
+    let coordinate = |name: &str, kind| Coordinate {
+        name: name.into(),
+        kind,
+        mass: 1e-5,
+        kinematic_ratio: 0.0,
+    };
+    let law = |mu_s: f64, mu_d: f64, v_s: f64| FrictionLaw {
+        normal_element: 0,
+        normal_ratio: 1.0,
+        normal_offset: 0.0,
+        static_coefficient: f32_exact(mu_s),
+        dynamic_coefficient: f32_exact(mu_d),
+        static_velocity: f32_exact(v_s),
+        cam_drive_radius: None,
+        cam_width: 0.0,
+        axial: None,
+    };
+    let friction = [
+        // cam_friction: the cam surface slides under the tappet at ω(r_b + h).
+        (
+            2,
+            -1e-3,
+            FrictionLaw {
+                cam_drive_radius: Some(f32_exact(0.015)),
+                cam_width: f32_exact(0.012),
+                ..law(0.23, 0.16, 1e-3)
+            },
+        ),
+        // bore_friction: across it the tappet's axial speed.
+        (
+            2,
+            0.015,
+            FrictionLaw {
+                axial: Some(0),
+                ..law(0.11, 0.075, 1e-3)
+            },
+        ),
+        // tip_friction.
+        (2, 2.0 / 3.0 * 3.5e-3, law(0.23, 0.16, 1e-3)),
+        // guide_friction: a side-load share of the spring's force plus its lateral force.
+        (
+            3,
+            3.5e-3,
+            FrictionLaw {
+                axial: Some(1),
+                normal_ratio: f32_exact(0.05),
+                normal_offset: f32_exact(6.5),
+                ..law(0.11, 0.075, 1e-3)
+            },
+        ),
+        // μ_d > μ_s, another slip scale.
+        (3, 1e-3, law(0.1, 0.2, 5e-4)),
+    ];
+    let element = |name: String, coordinate: usize, coefficient: f64, law| Element {
+        name,
+        terms: vec![Term {
+            coordinate,
+            coefficient,
+            projection: Projection::One,
+        }],
+        lift_coefficient: 0.0,
+        lift_projection: Projection::One,
+        gap: 0.0,
+        law,
+        role: Role::Structure,
+        hertz: None,
+    };
+    let mut elements = vec![element(
+        "load".into(),
+        0,
+        1.0,
+        ElementLaw::Spring(SpringLaw {
+            preload: 300.0,
+            stiffness: 40_000.0,
+            damping: 0.0,
+        }),
+    )];
+    for (i, (spin, lever, law)) in friction.into_iter().enumerate() {
+        elements.push(element(
+            format!("friction_{i}"),
+            spin,
+            lever,
+            ElementLaw::Friction(law),
+        ));
+    }
+    Network {
+        topology: "friction_probe".into(),
+        coordinates: vec![
+            coordinate("tappet", CoordinateKind::Translation),
+            coordinate("valve", CoordinateKind::Translation),
+            coordinate("tappet_rotation", CoordinateKind::Rotation),
+            coordinate("valve_rotation", CoordinateKind::Rotation),
+        ],
+        elements,
+        valve: 1,
+        valve_lash: 0.0,
+        follower: FollowerGeometry::Flat,
+        cam_drive: None,
+    }
+}
+
+/// A friction state: (pressing force, dd, axial speed, axial κ, spin speed, lift, rate).
+type FrictionState = [f32; 7];
+
+/// The states a friction element is evaluated at: slips on, inside and either side of
+/// `v_s` and `v_d = 2·v_s`, of both signs, at rest and sliding fast, with and without a
+/// cross slip, under no normal force, a pulling (negative) and a pushing one; for the cam
+/// contact, slips `dd` that the cam surface's `ω(r_b + h)` brings back near zero.
+fn friction_states(law: &FrictionLaw) -> Vec<FrictionState> {
+    let v_s = law.static_velocity;
+    let near = [
+        0.0, 0.01, -0.01, 0.5, -0.5, 0.999, -0.999, 1.0, -1.0, 1.001, -1.001, 1.5, -1.5, 1.999,
+        -1.999, 2.0, -2.0, 2.001, -2.001, 30.0, -30.0,
+    ];
+    let slips: Vec<f64> = near.iter().map(|k| k * v_s).chain([3.0, -3.0]).collect();
+    let pressing = [0.0, 40.0, -350.0, 900.0];
+    let mut out = Vec::new();
+    let state = |n: f64, dd: f64, v: f64, kappa: f64, spin: f64, lift: f64, rate: f64| {
+        [n, dd, v, kappa, spin, lift, rate].map(|x| x as f32)
+    };
+    if let Some(r_b) = law.cam_drive_radius {
+        for lift in [0.0, 4e-3] {
+            for rate in [0.0, 1.5] {
+                let surface = PROBE_OMEGA * (r_b + lift);
+                for k in [0.0, 0.5, -0.5, 1.0, -1.0, 1.5, -1.5, 2.0, -2.0, 10.0, -10.0] {
+                    for spin in [0.0, 0.05, -0.3] {
+                        for n in &pressing[..3] {
+                            out.push(state(*n, k * v_s - surface, 0.0, 0.0, spin, lift, rate));
+                        }
+                    }
+                }
+            }
+        }
+    } else {
+        let cross: &[(f64, f64)] = if law.axial.is_some() {
+            &[(0.0, 0.0), (7e-4, 0.0), (0.3, 1.2)]
+        } else {
+            &[(0.0, 0.0)]
+        };
+        for &(v, rate) in cross {
+            for dd in &slips {
+                for n in pressing {
+                    out.push(state(n, *dd, v, 0.8, 0.0, 0.0, rate));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// How many friction cases exercised each part of the law.
+#[derive(Debug, Default)]
+struct FrictionSeen {
+    sticking: usize,
+    transition: usize,
+    sliding: usize,
+    negative: usize,
+    positive: usize,
+    no_normal_force: usize,
+    offset_only: usize,
+    cross_slip: usize,
+    cam: usize,
+}
+
+/// The f64 reference of one friction case — [`Friction`], the law both CPU paths run —
+/// as (force, spin moment, power, drive moment), and the tolerance of each.
+///
+/// The tolerance, from the f32 operations (`U` as above): with `G = 1.5·max(μ_s, μ_d)/v_s`,
+/// the bound of `μ(x)/x` over every `x`, `|x·d(μ/x)/dx| <= 2G` (the transition's slope is
+/// at most `1.5·|μ_d − μ_s|/v_s`), so the force `N·g(x)·s` moves by at most
+/// `N·G·(3|δs| + |δw|)` for slip errors `δs`, `δw`. The slip `dd + ω(r_b + h)` is good to
+/// 3 U of `Σs = |dd| + ω(r_b + h)` (which a cam contact's near-zero slip cancels down
+/// from), the cross slip `v + κ·ḣ` to 2 U of `Σw = |v| + |κ·ḣ|`, or the cam contact's
+/// `ρ·φ̇` to 16 U of itself (`ḣ/ω` a division, the square root 9 U); `|S|` adds 12 U,
+/// which moves `g` by 24 U·G, and `g`'s own chain (two divisions and the cubic) 19 U·G,
+/// the products 4 U: in all under `56 U·N·G·Σs + 16 U·N·G·Σw`. Every output is stated
+/// against `B = 64 U·N·G·(Σs + Σw)` times its own lever: 1 for the force, `ρ` (15 U more,
+/// within the margin) for the spin moment, `r_b + h` for the drive moment, and
+/// `(Σs + Σw)` for the power `N·g·|S|²` (its derivative in `|S|` is at most `2N·G·|S|`).
+/// Under no normal force every output is exactly 0.
+fn friction_reference(
+    law: &FrictionLaw,
+    s: FrictionState,
+    seen: &mut FrictionSeen,
+) -> [(f64, f64); 4] {
+    let [pressing, dd, v, kappa, spin, lift, rate] = s.map(f64::from);
+    let f = Friction::of(law);
+    let n = f.normal_force(pressing);
+    let sl = f.slip(dd, PROBE_OMEGA, lift);
+    let axial = if law.axial.is_some() {
+        v + kappa * rate
+    } else {
+        0.0
+    };
+    let (w, rho) = f.cross_slip(axial, spin, PROBE_OMEGA, rate);
+    let ng = f.force_per_slip(n, sl, w);
+    let force = ng * sl;
+    let moment = rho.map_or(0.0, |r| -(r * ng * w));
+    let power = f.power(n, sl, w);
+    let drive = f.drive_lever(lift).map_or(0.0, |r| force * r);
+    let sum_s = dd.abs() + f.drive_radius.map_or(0.0, |r| PROBE_OMEGA * (r + lift));
+    let sum_w = if rho.is_some() {
+        w.abs()
+    } else {
+        v.abs() + (kappa * rate).abs()
+    };
+    let g = 1.5 * law.static_coefficient.max(law.dynamic_coefficient) / law.static_velocity;
+    let b = 64.0 * U * n * g * (sum_s + sum_w);
+    let x = (sl * sl + w * w).sqrt();
+    let v_s = law.static_velocity;
+    if x <= v_s {
+        seen.sticking += 1;
+    } else if x < 2.0 * v_s {
+        seen.transition += 1;
+    } else {
+        seen.sliding += 1;
+    }
+    if sl < 0.0 {
+        seen.negative += 1;
+    } else if sl > 0.0 {
+        seen.positive += 1;
+    }
+    if n == 0.0 {
+        seen.no_normal_force += 1;
+    } else if pressing == 0.0 {
+        seen.offset_only += 1;
+    }
+    if w != 0.0 {
+        seen.cross_slip += 1;
+    }
+    if rho.is_some() {
+        seen.cam += 1;
+    }
+    [
+        (force, b),
+        (moment, b * rho.unwrap_or(0.0)),
+        (power, b * (sum_s + sum_w)),
+        (drive, b * f.drive_lever(lift).unwrap_or(0.0)),
+    ]
+}
+
+#[test]
+fn the_shader_friction_law_agrees_with_the_rust_law_to_f32_rounding() {
+    let ctx = match GpuContext::new() {
+        Ok(c) => c,
+        Err(e) => {
+            assert!(
+                std::env::var("CI").map_or(true, |v| v != "true"),
+                "CI=true and no GPU adapter: {e}"
+            );
+            eprintln!("skipping: {e}");
+            return;
+        }
+    };
+    eprintln!("GPU adapter: {}", ctx.describe());
+    let net = friction_network();
+    net.check().expect("probe network");
+    let mut cases = Vec::new();
+    let mut which = Vec::new();
+    for (ei, e) in net.elements.iter().enumerate() {
+        let ElementLaw::Friction(law) = e.law else {
+            continue;
+        };
+        let p = element_params(&net, ei, 1e-5);
+        let flags = if law.cam_drive_radius.is_some() {
+            layout::FLAG_CAM_FRICTION
+        } else {
+            0
+        };
+        for s in friction_states(&law) {
+            let [pressing, dd, axial_speed, axial_kappa, spin_speed, lift, rate] = s;
+            cases.push(FrictionCase {
+                source: law.normal_element as u32,
+                axial: law.axial.map_or(layout::NONE, |a| a as u32),
+                spin: e.terms[0].coordinate as u32,
+                flags,
+                pressing,
+                dd,
+                axial_speed,
+                axial_kappa,
+                spin_speed,
+                lift,
+                rate,
+                pad: 0.0,
+                p,
+            });
+            which.push((law, s));
+        }
+    }
+    let params = layout::Params {
+        omega: PROBE_OMEGA as f32,
+        ..Default::default()
+    };
+    let out: Vec<[f32; 4]> = dispatch(
+        &ctx,
+        FRICTION_PROBE,
+        "friction_probe",
+        &cases,
+        Some(&params),
+    );
+    assert_eq!(out.len(), cases.len());
+    let mut seen = FrictionSeen::default();
+    let mut worst = [0.0f64; 4];
+    for (k, ((law, s), g)) in which.iter().zip(&out).enumerate() {
+        let expected = friction_reference(law, *s, &mut seen);
+        let what = format!("case {k}: {law:?} at (N source, dd, v, κ, φ̇, h, ḣ) = {s:?}");
+        for (i, ((cpu, tol), gpu)) in expected.into_iter().zip(g).enumerate() {
+            let gpu = f64::from(*gpu);
+            assert!(gpu.is_finite(), "{what}: the shader gave {gpu}");
+            let err = (gpu - cpu).abs();
+            assert!(
+                err <= tol,
+                "{what}: {} {gpu:e} on the GPU against {cpu:e} in f64: off by {err:.3e}, \
+                 tolerance {tol:.3e}",
+                ["force", "spin moment", "power", "drive moment"][i]
+            );
+            if tol > 0.0 {
+                worst[i] = worst[i].max(err / tol);
+            }
+        }
+    }
+    eprintln!(
+        "{} friction cases; worst error / tolerance: force {:.3}, spin moment {:.3}, \
+         power {:.3}, drive moment {:.3}; {seen:?}",
+        cases.len(),
+        worst[0],
+        worst[1],
+        worst[2],
+        worst[3]
+    );
+    // The grid really reached every part of the law.
+    assert!(
+        seen.sticking > 100 && seen.transition > 100 && seen.sliding > 100,
+        "{seen:?}"
+    );
+    assert!(seen.negative > 100 && seen.positive > 100, "{seen:?}");
+    assert!(
+        seen.no_normal_force > 50 && seen.offset_only > 10,
+        "{seen:?}"
+    );
+    assert!(seen.cross_slip > 100 && seen.cam > 100, "{seen:?}");
+}
+
+/// The `[camshaft_drive]` friction levers at one cam state: the lobe's (base radius,
+/// roller radius, lift, cos α) and a desmodromic closing cam's (pad centre with the valve
+/// closed, pad radius, lift ratio, lift slope h').
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct LeverCase {
+    base_radius: f32,
+    roller_radius: f32,
+    lift: f32,
+    cos_p: f32,
+    centre_closed: f32,
+    pad_radius: f32,
+    lift_ratio: f32,
+    lift_slope: f32,
+}
+
+/// The lever probe: the shader's two lever functions, which `rotation_sample` calls.
+const LEVER_PROBE: &str = r#"
+struct LeverCase {
+    base_radius: f32,
+    roller_radius: f32,
+    lift: f32,
+    cos_p: f32,
+    centre_closed: f32,
+    pad_radius: f32,
+    lift_ratio: f32,
+    lift_slope: f32,
+}
+
+@group(0) @binding(11) var<storage, read> lever_cases: array<LeverCase>;
+@group(0) @binding(12) var<storage, read_write> lever_out: array<vec2<f32>>;
+
+@compute @workgroup_size(64)
+fn lever_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if i >= arrayLength(&lever_cases) {
+        return;
+    }
+    let c = lever_cases[i];
+    lever_out[i] = vec2<f32>(
+        drive_friction_lever(c.base_radius, c.roller_radius, c.lift, c.cos_p),
+        closing_friction_lever(c.centre_closed, c.pad_radius, c.lift_ratio, c.lift,
+                               c.lift_slope));
+}
+"#;
+
+/// The drive friction's levers against [`crate::model::law::drive_friction_lever`] and
+/// [`crate::model::law::closing_friction_lever`], the functions the CPU runs. Bounds: the
+/// lobe's lever is three roundings on `(r_b + r_r + h)·cos α` and one on the difference,
+/// `4 U·((r_b + r_r + h) + r_r)`; the closing cam's `R = R_0 + r_c − s·h` is good to
+/// `2 U·(R_0 + r_c + s·h)`, which `R²/sqrt(R² + (s·h')²)` carries at most doubled, plus
+/// that chain's own 24 U (a square root, a division, four products, a sum) and the
+/// difference: under `40 U·(R_0 + r_c + s·h + r_c)`.
+#[test]
+fn the_shader_drive_friction_levers_agree_with_the_rust_levers_to_f32_rounding() {
+    let ctx = match GpuContext::new() {
+        Ok(c) => c,
+        Err(e) => {
+            assert!(
+                std::env::var("CI").map_or(true, |v| v != "true"),
+                "CI=true and no GPU adapter: {e}"
+            );
+            eprintln!("skipping: {e}");
+            return;
+        }
+    };
+    let mut cases = Vec::new();
+    for roller_radius in [0.0f32, 0.011] {
+        for lift in [0.0f32, 1e-3, 4.5e-3, 10e-3] {
+            for cos_p in [1.0f32, 0.95, 0.8] {
+                for lift_ratio in [0.9f32, 1.1] {
+                    for lift_slope in [-0.02f32, 0.0, 0.015] {
+                        cases.push(LeverCase {
+                            base_radius: 0.018,
+                            roller_radius,
+                            lift,
+                            cos_p,
+                            centre_closed: 0.038,
+                            pad_radius: 0.008,
+                            lift_ratio,
+                            lift_slope,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let out: Vec<[f32; 2]> = dispatch(&ctx, LEVER_PROBE, "lever_probe", &cases, None);
+    assert_eq!(out.len(), cases.len());
+    let mut worst = [0.0f64; 2];
+    for (c, g) in cases.iter().zip(&out) {
+        let [rb, rr, h, cos_p, centre, pad, s, slope] = [
+            c.base_radius,
+            c.roller_radius,
+            c.lift,
+            c.cos_p,
+            c.centre_closed,
+            c.pad_radius,
+            c.lift_ratio,
+            c.lift_slope,
+        ]
+        .map(f64::from);
+        let lobe = crate::model::law::drive_friction_lever(rb, rr, h, cos_p);
+        let closing = crate::model::law::closing_friction_lever(centre, pad, s, h, slope);
+        let tolerances = [
+            4.0 * U * (rb + 2.0 * rr + h),
+            40.0 * U * (centre + s * h + pad),
+        ];
+        for (i, (cpu, tol)) in [lobe, closing].into_iter().zip(tolerances).enumerate() {
+            let gpu = f64::from(g[i]);
+            let err = (gpu - cpu).abs();
+            assert!(
+                err <= tol,
+                "{c:?}: {} lever {gpu:e} on the GPU against {cpu:e}: off by {err:.3e}, \
+                 tolerance {tol:.3e}",
+                ["lobe", "closing cam"][i]
+            );
+            worst[i] = worst[i].max(err / tol);
+        }
+    }
+    eprintln!(
+        "{} lever cases; worst error / tolerance: lobe {:.3}, closing cam {:.3}",
+        cases.len(),
+        worst[0],
+        worst[1]
+    );
 }

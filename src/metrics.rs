@@ -469,6 +469,15 @@ impl MetricLayout {
         self.metrics.iter().position(|m| m.name == name)
     }
 
+    /// The registry row that made column `name`, or `None` where the layout has no such
+    /// column: read from the column itself, so a column maps to its own row even where
+    /// rows of several scopes share its name template (`{c}_force_max_n` is a contact's,
+    /// a coil gap's, a drive contact's and a lash adjuster's), which
+    /// [`registry::spec_of`], from the name alone, cannot tell apart.
+    pub fn spec_of(&self, name: &str) -> Option<&MetricSpec> {
+        self.index(name).map(|i| &self.columns[i].spec)
+    }
+
     /// The column of quantity `q` of instance `instance` of its scope (the first, where
     /// several rows read it): `column(Quantity::ContactForceMax, ci)` is the peak force
     /// of `contacts[ci]`.

@@ -101,3 +101,77 @@ fn the_camshaft_drive_columns_are_one_row_each_with_or_without_rotation() {
     assert_eq!(drive_only.layout.index("friction_power_mean_w"), None);
     assert_eq!(drive_only.layout.index("tappet_rotation_deg_per_rev"), None);
 }
+
+/// Every column of every shipped study's layout (and of a drive-only variant) maps,
+/// through its layout, to the very registry row that made it; the name alone does not
+/// (a lash adjuster's `{c}_force_max_n` reads as the contact row), which is why the
+/// callers that hold a layout ask it and not [`registry::spec_of`].
+#[test]
+fn every_column_maps_through_its_layout_to_the_row_that_made_it() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("studies folder")
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().into_string().ok()?;
+            name.ends_with(".toml").then_some(name)
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    let mut models: Vec<(String, Model)> =
+        files.iter().map(|f| (f.clone(), study(f, ""))).collect();
+    models.push((
+        "seed002_desmodromic_medium.toml + [camshaft_drive]".into(),
+        study(
+            "seed002_desmodromic_medium.toml",
+            "\n[camshaft_drive]\ncam_friction = 0.05\nclosing_cam_radius_mm = 30\n",
+        ),
+    ));
+    let mut misread_by_name = Vec::new();
+    let mut columns = 0;
+    for (what, model) in &models {
+        let layout = &model.layout;
+        for (i, (m, c)) in layout.metrics.iter().zip(&layout.columns).enumerate() {
+            let row = layout.spec_of(&m.name).expect("the layout's own column");
+            assert!(
+                std::ptr::eq(row, &c.spec),
+                "{what}: `{}` maps to another column's row",
+                m.name
+            );
+            assert_eq!(
+                layout.column_of(row, c.instance),
+                Some(i),
+                "{what}: `{}`",
+                m.name
+            );
+            // The name is the row's, expanded for its instance.
+            assert!(
+                row.names(&m.name),
+                "{what}: `{}` is not a name of {}",
+                m.name,
+                row.name
+            );
+            columns += 1;
+            if registry::spec_of(&m.name) != Some(row) {
+                misread_by_name.push(format!("{what}: {}", m.name));
+            }
+        }
+    }
+    assert!(columns > 300, "{columns}");
+    // The name alone misreads every lash adjuster's shared templates, and only those
+    // of element scopes other than the contacts'.
+    assert!(
+        misread_by_name
+            .iter()
+            .any(|m| m.starts_with("seed001_direct_acting_hla") && m.ends_with("_force_max_n")),
+        "{misread_by_name:?}"
+    );
+    for m in &misread_by_name {
+        let name = m.rsplit(": ").next().unwrap_or_default();
+        let shared = REGISTRY
+            .iter()
+            .filter(|s| s.name.contains("{c}") && s.names(name))
+            .count();
+        assert!(shared > 1, "{m}: misread by name without a shared template");
+    }
+}

@@ -949,12 +949,18 @@ pub const REGISTRY: &[MetricSpec] = &[
     SPRING_SHEAR_STRESS_MAX,
 ];
 
-/// The row whose column `column` is, or `None`: a row of its exact name first (so
-/// `valve_spring_force_max_n` is the spring's, not a contact `{c}_force_max_n` named
-/// `valve_spring`; no two rows share an exact name), else the first template that names
-/// it (the element scopes share suffixes such as `_force_min_n`: a name alone does not
-/// say which role its element has, the layout's [`crate::metrics::MetricLayout`]
-/// columns do).
+/// The row a column named `column` is most likely of, or `None`: a row of its exact name
+/// first (so `valve_spring_force_max_n` is the spring's, not a contact `{c}_force_max_n`
+/// named `valve_spring`; no two rows share an exact name), else the first template that
+/// names it.
+///
+/// Only for a name with no layout behind it (a name typed in a study or read from a
+/// file): its limit is that the element scopes share templates (`{c}_force_max_n` and
+/// `{c}_force_min_n` are rows of contacts, coil gaps, drive contacts and lash adjusters
+/// alike, `{c}_max_gap_um` of the first three), and a name alone does not say which scope its element has, so
+/// a lash adjuster's `{c}_force_max_n` comes back as the contact row. Where the run's
+/// layout exists, [`crate::metrics::MetricLayout::spec_of`] reads the row from the column
+/// itself and is always right.
 pub fn spec_of(column: &str) -> Option<&'static MetricSpec> {
     REGISTRY
         .iter()

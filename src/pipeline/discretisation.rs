@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::analysis::{CriterionAtSpeed, CriterionResult};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::registry as metric;
-use crate::metrics::{MetricKind, Status};
+use crate::metrics::{MetricKind, MetricLayout, Status};
 use crate::model::plan::SpeedPlan;
 use crate::pipeline::output::RunOutput;
 use crate::sampling::VariantDraw;
@@ -177,29 +177,45 @@ fn ranked(out: &RunOutput, si: usize, mi: usize, ascending: bool) -> Vec<usize> 
     v
 }
 
-/// A continuous metric ranking variants by nearness to an event, and whether small
-/// values are near.
-type Margin = (String, bool);
+/// A continuous metric's column ranking variants by nearness to an event, and whether
+/// small values are near.
+type Margin = (usize, bool);
 
-/// For an event, the continuous metric that measures how near a variant is to it, and
-/// whether small values are near: (rank of the variants with the event, rank of those
-/// without). `X_loss` has the contact's smallest force (a loss is the force reaching 0)
-/// and the loss duration (the shortest losses are the marginal ones); the valve bounce
-/// has the largest lift after seating; the coil clash the peak clash force and the
-/// spring's peak force (the most compressed springs are nearest solid).
-fn margins(event: &str) -> (Option<Margin>, Option<Margin>) {
-    if let Some(c) = metric::CONTACT_LOSS.element_of(event) {
+/// For the event in column `event`, the continuous metric that measures how near a
+/// variant is to it, and whether small values are near: (rank of the variants with the
+/// event, rank of those without). `X_loss` has the contact's smallest force (a loss is the
+/// force reaching 0) and the loss duration (the shortest losses are the marginal ones);
+/// the valve bounce has the largest lift after seating; the coil clash the peak clash
+/// force and the spring's peak force (the most compressed springs are nearest solid).
+///
+/// Resolved through the layout, not by name: the event's column knows its registry row
+/// and its instance, and the margins are that instance's columns of their rows, so a
+/// margin is always the event's own element's (a name template such as
+/// `{c}_force_min_n` is shared by several scopes' rows).
+fn margins(layout: &MetricLayout, event: usize) -> (Option<Margin>, Option<Margin>) {
+    let column = layout.columns[event];
+    let of = |spec: &metric::MetricSpec, small_is_near: bool| {
+        layout
+            .column_of(spec, column.instance)
+            .map(|c| (c, small_is_near))
+    };
+    let single = |spec: &metric::MetricSpec, small_is_near: bool| {
+        layout.column_of(spec, 0).map(|c| (c, small_is_near))
+    };
+    if column.spec == metric::CONTACT_LOSS {
         (
-            Some((metric::CONTACT_LOSS_DURATION.of(c), true)),
-            Some((metric::CONTACT_FORCE_MIN.of(c), true)),
+            of(&metric::CONTACT_LOSS_DURATION, true),
+            of(&metric::CONTACT_FORCE_MIN, true),
         )
-    } else if event == metric::VALVE_BOUNCE.named() {
-        let height = metric::BOUNCE_HEIGHT.named().to_string();
-        (Some((height.clone(), true)), Some((height, false)))
-    } else if event == metric::COIL_CLASH.named() {
+    } else if column.spec == metric::VALVE_BOUNCE {
         (
-            Some((metric::COIL_CLASH_FORCE_MAX.named().into(), true)),
-            Some((metric::VALVE_SPRING_FORCE_MAX.named().into(), false)),
+            single(&metric::BOUNCE_HEIGHT, true),
+            single(&metric::BOUNCE_HEIGHT, false),
+        )
+    } else if column.spec == metric::COIL_CLASH {
+        (
+            single(&metric::COIL_CLASH_FORCE_MAX, true),
+            single(&metric::VALVE_SPRING_FORCE_MAX, false),
         )
     } else {
         (None, None)
@@ -239,18 +255,17 @@ fn deciding(out: &RunOutput, si: usize, c: &CriterionResult, at: &CriterionAtSpe
             let Some(ei) = layout.index(event) else {
                 return vec![];
             };
-            let (with, without) = margins(event);
+            let (with, without) = margins(layout, ei);
             let has = |i: usize| res[i].metrics[ei] > 0.5;
             let mut picked = Vec::new();
             for (side, want) in [(with, true), (without, false)] {
-                let order: Vec<usize> =
-                    match side.and_then(|(m, asc)| layout.index(&m).map(|mi| (mi, asc))) {
-                        Some((mi, asc)) => ranked(out, si, mi, asc),
-                        // No margin metric: the variants in index order.
-                        None => (0..res.len())
-                            .filter(|&i| res[i].status == Status::Ok)
-                            .collect(),
-                    };
+                let order: Vec<usize> = match side {
+                    Some((mi, asc)) => ranked(out, si, mi, asc),
+                    // No margin metric: the variants in index order.
+                    None => (0..res.len())
+                        .filter(|&i| res[i].status == Status::Ok)
+                        .collect(),
+                };
                 picked.extend(
                     order
                         .into_iter()
@@ -516,4 +531,62 @@ fn sig(x: f64) -> String {
     }
     let digits = (3 - x.abs().log10().floor() as i32).max(0) as usize;
     format!("{x:.digits$}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(file: &str) -> crate::model::Model {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("studies")
+            .join(file);
+        let text = std::fs::read_to_string(&path).expect("shipped study");
+        let study = crate::study::Study::parse(&text, &path).expect("study parses");
+        crate::model::Model::new(&study).expect("model")
+    }
+
+    /// Each event's margins are the columns of the event's own instance and of the rows
+    /// the contract names, on trains with several contacts, coil gaps, drive contacts
+    /// and a lash adjuster (whose `{c}_force_min_n` shares the contacts' template).
+    #[test]
+    fn the_margins_of_an_event_are_its_own_elements_columns() {
+        let mut losses = 0;
+        for file in [
+            "seed000_healthy.toml",
+            "seed001_direct_acting_hla.toml",
+            "seed002_desmodromic_medium.toml",
+            "seed004_finger_follower.toml",
+            "pushrod_ohv_example.toml",
+        ] {
+            let layout = model(file).layout;
+            for (ei, c) in layout.columns.iter().enumerate() {
+                let (with, without) = margins(&layout, ei);
+                let name = &layout.metrics[ei].name;
+                if c.spec == metric::CONTACT_LOSS {
+                    let element = metric::CONTACT_LOSS.element_of(name).expect("a contact");
+                    let (d, f) = (with.expect("duration").0, without.expect("force").0);
+                    assert_eq!(layout.columns[d].spec, metric::CONTACT_LOSS_DURATION);
+                    assert_eq!(layout.columns[f].spec, metric::CONTACT_FORCE_MIN);
+                    assert_eq!(layout.columns[d].instance, c.instance, "{file}: {name}");
+                    assert_eq!(layout.columns[f].instance, c.instance, "{file}: {name}");
+                    assert_eq!(
+                        layout.metrics[f].name,
+                        metric::CONTACT_FORCE_MIN.of(element)
+                    );
+                    assert_eq!(with.map(|m| m.1), Some(true));
+                    losses += 1;
+                } else if c.spec == metric::VALVE_BOUNCE {
+                    let h = layout.column_of(&metric::BOUNCE_HEIGHT, 0);
+                    assert_eq!(
+                        (with, without),
+                        (h.map(|h| (h, true)), h.map(|h| (h, false)))
+                    );
+                } else if c.spec.kind != MetricKind::Event {
+                    assert_eq!((with, without), (None, None), "{file}: {name}");
+                }
+            }
+        }
+        assert!(losses >= 8, "{losses} contact-loss events");
+    }
 }

@@ -324,11 +324,13 @@ impl RotationAccumulators {
             .friction
             .iter()
             .position(|&e| Some(e) == slots.cam_friction);
-        let lever = ki.and_then(|k| friction[k].law().drive_lever(Lanes(*s.lift)));
+        let lever: Option<Lane> = ki
+            .and_then(|k| friction[k].law().drive_lever(Lanes(*s.lift)))
+            .map(|r| r.0);
         for l in 0..LANES {
             let mut t = cam_torque(slots, s, l);
             if let Some(cf) = slots.cam_friction {
-                let r = lever.map_or(0.0, |r| r.0[l]);
+                let r = lever.map_or(0.0, |r| r[l]);
                 t += s.force[cf][l] * r;
             } else {
                 // [camshaft_drive]: μ·F_n at the friction lever, the power T_f·ω.

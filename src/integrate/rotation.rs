@@ -327,7 +327,7 @@ impl<const N: usize> RotationAccumulators<N> {
         let lever: Option<Lane<N>> = ki
             .and_then(|k| friction[k].law().drive_lever(Lanes(*s.lift)))
             .map(|r| r.0);
-        for l in 0..LANES {
+        for l in 0..N {
             let mut t = cam_torque(slots, s, l);
             if let Some(cf) = slots.cam_friction {
                 let r = lever.map_or(0.0, |r| r[l]);

@@ -210,8 +210,8 @@ impl Histories {
                 bytes.extend_from_slice(&v.get(i).copied().unwrap_or(f32::NAN).to_le_bytes());
             }
         });
-        write_file(&hdir.join("series.f32"), &bytes)?;
-        write_file(&index, &serde_json::to_vec_pretty(self)?)
+        super::outdir::write_atomic(&hdir.join("series.f32"), &bytes)?;
+        super::outdir::write_atomic(&index, &serde_json::to_vec_pretty(self)?)
     }
 
     /// Reads what [`Histories::write`] wrote; `Ok(None)` when the folder holds none (or
@@ -271,16 +271,6 @@ impl Histories {
         }
         Ok(Some(h))
     }
-}
-
-fn write_file(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension("partial");
-    std::fs::write(&tmp, bytes)
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| {
-            std::fs::remove_file(&tmp).ok();
-            anyhow::anyhow!("cannot write {}: {e}", path.display())
-        })
 }
 
 /// The name of the cam contact: the element with the cam-contact role, else the first

@@ -364,21 +364,39 @@ pub const STAGED_SUMMARY: &str = "summary.staged.json";
 /// # Errors
 /// Any I/O error, with the path.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_atomic_with(path, |sink| sink.write_all(bytes))
+}
+
+/// [`write_atomic`] for a file produced a piece at a time: `write` fills a buffered sink
+/// on the temporary file, which is then flushed, synced and renamed to `path`; what
+/// `write` returns is passed on. A failure anywhere removes the temporary file.
+///
+/// # Errors
+/// `write`'s error or any I/O error, naming the temporary file or the rename.
+pub fn write_atomic_with<T, E: std::fmt::Display>(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<File>) -> Result<T, E>,
+) -> anyhow::Result<T> {
     let tmp = path.with_extension(format!(
         "{}.partial",
         path.extension().and_then(|e| e.to_str()).unwrap_or("out")
     ));
-    let written = (|| -> anyhow::Result<()> {
-        let mut f = std::fs::File::create(&tmp)
+    let written = (|| -> anyhow::Result<T> {
+        let f = File::create(&tmp)
             .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
-        f.write_all(bytes)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        let mut sink = std::io::BufWriter::with_capacity(1 << 16, f);
+        let value =
+            write(&mut sink).map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
+        let f = sink
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
         // A full disk can show only here, when the data reaches it.
         f.sync_all()
             .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
         std::fs::rename(&tmp, path).map_err(|e| {
             anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
-        })
+        })?;
+        Ok(value)
     })();
     if written.is_err() {
         std::fs::remove_file(&tmp).ok();

@@ -41,7 +41,7 @@ pub use crate::analysis::SUMMARY_FORMAT;
 
 // The run folder's file helpers live with the output folder (the pipeline writes them
 // too); the report uses them from there.
-pub use crate::pipeline::outdir::{utc_string, write_atomic, STAGED_SUMMARY};
+pub use crate::pipeline::outdir::{utc_string, write_atomic, write_atomic_with, STAGED_SUMMARY};
 
 /// A number of `variants.csv`: the shortest text that reads back to the same f64 —
 /// positional (`0.25`, `4000`) for magnitudes from 1e-5 to below 1e16, where that is
@@ -196,29 +196,12 @@ impl<W: Write> Write for CsvRecordWriter<W> {
 /// Writes `variants.csv` into `path` as [`write_atomic`] writes a file (a temporary name,
 /// synced, then renamed), a row at a time; returns its `variants_csv` record.
 fn write_variants_file(out: &RunOutput, path: &Path) -> anyhow::Result<serde_json::Value> {
-    let tmp = path.with_extension("csv.partial");
-    let written = (|| -> anyhow::Result<serde_json::Value> {
-        let f = std::fs::File::create(&tmp)
-            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
-        let mut sink = CsvRecordWriter::new(std::io::BufWriter::with_capacity(1 << 16, f));
-        let rows = write_variants_csv(out, &mut sink)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        let (sha256, buffered) = sink.finish();
-        let f = buffered
-            .into_inner()
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
-        // A full disk can show only here, when the data reaches it.
-        f.sync_all()
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| {
-            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
-        })?;
+    crate::pipeline::outdir::write_atomic_with(path, |buffered| -> anyhow::Result<_> {
+        let mut sink = CsvRecordWriter::new(buffered);
+        let rows = write_variants_csv(out, &mut sink)?;
+        let (sha256, _) = sink.finish();
         Ok(json!({ "rows": rows, "sha256": sha256 }))
-    })();
-    if written.is_err() {
-        std::fs::remove_file(&tmp).ok();
-    }
-    written
+    })
 }
 
 /// `summary.json` as a value: [`crate::analysis::SummaryFile`] of the run, without the

@@ -69,27 +69,7 @@ pub fn workbook(f: &RunFolder) -> anyhow::Result<Vec<u8>> {
 /// A sheet the writer refuses, or an I/O error naming the path.
 pub fn write_workbook(f: &RunFolder, path: &Path) -> anyhow::Result<()> {
     let mut wb = build(f)?;
-    let tmp = path.with_extension("xlsx.partial");
-    let written = (|| -> anyhow::Result<()> {
-        let file = std::fs::File::create(&tmp)
-            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", tmp.display()))?;
-        let mut sink = std::io::BufWriter::new(file);
-        wb.save_to_writer(&mut sink)
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        let file = sink
-            .into_inner()
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
-        // A full disk can show only here, when the data reaches it.
-        file.sync_all()
-            .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| {
-            anyhow::anyhow!("cannot rename {} to {}: {e}", tmp.display(), path.display())
-        })
-    })();
-    if written.is_err() {
-        std::fs::remove_file(&tmp).ok();
-    }
-    written
+    super::write_atomic_with(path, |sink| wb.save_to_writer(sink))
 }
 
 fn build(f: &RunFolder) -> anyhow::Result<Workbook> {

@@ -18,7 +18,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::{MetricKind, Status};
+use crate::metrics::registry::{self, MetricSpec, Scope};
+use crate::metrics::{MetricKind, MetricLayout, Status};
 use crate::pipeline::output::RunOutput;
 use crate::stats::{self, Capability, Describe, Judgement, Proportion, Verdict};
 use crate::study::{Criterion, CriterionTarget};
@@ -694,8 +695,10 @@ fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
 }
 
 /// Format of `summary.json` (bumped when a field changes meaning): 2 writes quantiles as
-/// named fields, Pp/Ppk for Cp/Cpk, and each criterion's contributors and remedy.
-pub const SUMMARY_FORMAT: u32 = 2;
+/// named fields, Pp/Ppk for Cp/Cpk, and each criterion's contributors and remedy; 3 names
+/// each metric's registry row (scope, template, element) and the model's cam contact, so
+/// that a reader finds a column's meaning without matching its name.
+pub const SUMMARY_FORMAT: u32 = 3;
 
 /// Integration settings, as `summary.json` records them.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -736,6 +739,11 @@ pub struct ModelInfo {
     /// Static forces of every element at the seated equilibrium, N.
     #[serde(default)]
     pub equilibrium_forces_n: std::collections::BTreeMap<String, Option<f64>>,
+    /// The cam contact (`crate::pipeline::histories::cam_contact_of`: the element with
+    /// the cam-contact role, else the first monitored contact), whose forces the report
+    /// shows first. `None` in a summary written before format 3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cam_contact: Option<String>,
 }
 
 /// One scattered parameter.
@@ -771,6 +779,46 @@ pub struct MetricInfo {
     pub kind: MetricKind,
     /// Meaning.
     pub doc: String,
+    /// The registry row the column is an instance of: its scope, which with
+    /// [`MetricInfo::row`] names the row (`None` in a summary written before format 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scope: Option<Scope>,
+    /// The row's name template (`{c}_force_min_n`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub row: Option<String>,
+    /// The element a per-element row's column is of (`cam_contact`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub element: Option<String>,
+}
+
+impl MetricInfo {
+    /// The metric columns of `layout` as `summary.json` lists them, each with its row.
+    pub fn of_layout(layout: &MetricLayout) -> Vec<MetricInfo> {
+        layout
+            .metrics
+            .iter()
+            .zip(&layout.columns)
+            .map(|(m, c)| MetricInfo {
+                name: m.name.clone(),
+                unit: m.unit.to_string(),
+                kind: m.kind,
+                doc: m.doc.clone(),
+                scope: Some(c.spec.scope),
+                row: Some(c.spec.name.to_string()),
+                element: c.spec.element_of(&m.name).map(str::to_string),
+            })
+            .collect()
+    }
+
+    /// The column's registry row: the one it was written with, or, for a summary written
+    /// before format 3 (no row recorded), the row its name matches
+    /// ([`registry::spec_of`], which cannot tell element scopes apart).
+    pub fn spec(&self) -> Option<&'static MetricSpec> {
+        match (self.scope, &self.row) {
+            (Some(scope), Some(row)) => registry::row_of(scope, row),
+            _ => registry::spec_of(&self.name),
+        }
+    }
 }
 
 /// What identifies the `variants.csv` a summary was made with.
@@ -985,19 +1033,10 @@ impl SummaryFile {
                     .zip(&model.equilibrium.forces)
                     .map(|(e, f)| (e.name.clone(), Some(*f).filter(|f| f.is_finite())))
                     .collect(),
+                cam_contact: crate::pipeline::histories::cam_contact_of(model),
             },
             tolerances,
-            metrics: model
-                .layout
-                .metrics
-                .iter()
-                .map(|m| MetricInfo {
-                    name: m.name.clone(),
-                    unit: m.unit.to_string(),
-                    kind: m.kind,
-                    doc: m.doc.clone(),
-                })
-                .collect(),
+            metrics: MetricInfo::of_layout(&model.layout),
             speeds: summary.speeds,
             criteria: summary.criteria,
             overall_verdict: summary.overall_verdict,

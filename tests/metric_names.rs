@@ -9,6 +9,7 @@
 
 use std::path::PathBuf;
 
+use valvetol::analysis::MetricInfo;
 use valvetol::metrics::registry::{self, Scope, REGISTRY};
 use valvetol::model::Model;
 use valvetol::study::Study;
@@ -174,4 +175,58 @@ fn every_column_maps_through_its_layout_to_the_row_that_made_it() {
             .count();
         assert!(shared > 1, "{m}: misread by name without a shared template");
     }
+}
+
+/// `summary.json` names each column's registry row (scope and template), so the report,
+/// `compare` and the merge, which hold no layout, read a column's row back exactly: every
+/// column of every shipped study, through the summary's JSON, is the row that made it.
+/// Without the row (a summary written before format 3) the name alone misreads the lash
+/// adjusters' shared templates, which is what the recorded row is for.
+#[test]
+fn the_summary_names_each_columns_row() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("studies folder")
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().into_string().ok()?;
+            name.ends_with(".toml").then_some(name)
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    let mut columns = 0;
+    let mut misread_without_row = Vec::new();
+    for f in &files {
+        let model = study(f, "");
+        let layout = &model.layout;
+        let json = serde_json::to_string(&MetricInfo::of_layout(layout)).expect("serialises");
+        let read: Vec<MetricInfo> = serde_json::from_str(&json).expect("reads back");
+        assert_eq!(read.len(), layout.columns.len(), "{f}");
+        for (info, c) in read.iter().zip(&layout.columns) {
+            assert_eq!(info.spec(), Some(&c.spec), "{f}: `{}`", info.name);
+            if c.spec.name.contains("{c}") {
+                let element = info
+                    .element
+                    .as_deref()
+                    .expect("a per-element row's element");
+                assert_eq!(c.spec.of(element), info.name, "{f}");
+            }
+            let rowless = MetricInfo {
+                scope: None,
+                row: None,
+                ..info.clone()
+            };
+            if rowless.spec() != Some(&c.spec) {
+                misread_without_row.push(format!("{f}: {}", info.name));
+            }
+            columns += 1;
+        }
+    }
+    assert!(columns > 300, "{columns}");
+    assert!(
+        misread_without_row
+            .iter()
+            .any(|m| m.starts_with("seed001_direct_acting_hla") && m.ends_with("_force_max_n")),
+        "{misread_without_row:?}"
+    );
 }

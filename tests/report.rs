@@ -391,6 +391,30 @@ fn check_report(study: &Path, dir: &Path) {
         assert!(n >= 1 && n <= key.len(), "{ctx}: tornado charts {n}");
     }
     let h = f.histories.as_ref().expect("the run recorded histories");
+    // The summary names the cam contact the histories recorded, and every column's
+    // registry row, whose name template the column's name is an instance of.
+    assert_eq!(
+        s.model.cam_contact.as_deref(),
+        Some(h.cam_contact.as_str()),
+        "{ctx}"
+    );
+    assert_eq!(
+        s.cam_contact().as_deref(),
+        Some(h.cam_contact.as_str()),
+        "{ctx}"
+    );
+    for m in &s.metrics {
+        let row = m
+            .spec()
+            .unwrap_or_else(|| panic!("{ctx}: `{}` has no row", m.name));
+        assert_eq!(m.row.as_deref(), Some(row.name), "{ctx}: `{}`", m.name);
+        assert!(
+            row.names(&m.name),
+            "{ctx}: `{}` is not a name of {}",
+            m.name,
+            row.name
+        );
+    }
     let trace_speeds: HashSet<u64> = h.speeds.iter().map(|t| t.camshaft_rpm.to_bits()).collect();
     assert!(!trace_speeds.is_empty(), "{ctx}: histories recorded");
     for sp in &h.speeds {

@@ -26,7 +26,7 @@
 //!   record's field filled in `src/integrate/gpu/mod.rs` — both backends' record
 //!   literals fail to compile until it is.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::MetricKind;
 
@@ -91,7 +91,7 @@ impl Unit {
 
 /// The element role or part of the train a row belongs to: which instances of the
 /// network carry it, and in which pass of the layout its columns come.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Scope {
     /// Each contact that must stay closed on the event (roles `Contact`, `CamContact`).
@@ -966,4 +966,12 @@ pub fn spec_of(column: &str) -> Option<&'static MetricSpec> {
         .iter()
         .find(|s| s.name == column)
         .or_else(|| REGISTRY.iter().find(|s| s.names(column)))
+}
+
+/// The registry row of `scope` whose name template is `name` (`{c}_force_min_n` of
+/// [`Scope::Hydraulic`] is [`HYDRAULIC_FORCE_MIN`]): a row is its scope and template, which
+/// no two rows share (`tests/metric_registry.rs`). This is how a column written with its
+/// row (`summary.json`'s metrics) is read back to the row without matching names.
+pub fn row_of(scope: Scope, name: &str) -> Option<&'static MetricSpec> {
+    REGISTRY.iter().find(|s| s.scope == scope && s.name == name)
 }

@@ -227,28 +227,25 @@ impl SummaryFile {
         self.metrics.iter().find(|m| m.name == name)
     }
 
-    /// Names of the monitored contacts (those with a `{c}_force_min_n` metric), the cam
-    /// contact first.
-    pub fn contacts(&self) -> Vec<String> {
-        let mut v: Vec<String> = self
+    /// The cam contact's name (the contact the cam drives the train through, whose
+    /// forces the report shows first), as the run's model named it. A summary written
+    /// before format 3 does not name it: there, the contact named `cam_contact` where a
+    /// contact row has one, else the first contact row's element.
+    pub fn cam_contact(&self) -> Option<String> {
+        if let Some(c) = &self.model.cam_contact {
+            return Some(c.clone());
+        }
+        let contacts: Vec<&str> = self
             .metrics
             .iter()
-            .filter_map(|m| {
-                crate::metrics::registry::CONTACT_FORCE_MIN
-                    .element_of(&m.name)
-                    .map(str::to_string)
-            })
+            .filter(|m| m.spec() == Some(&crate::metrics::registry::CONTACT_FORCE_MIN))
+            .filter_map(|m| crate::metrics::registry::CONTACT_FORCE_MIN.element_of(&m.name))
             .collect();
-        if let Some(i) = v.iter().position(|c| c == "cam_contact") {
-            let c = v.remove(i);
-            v.insert(0, c);
-        }
-        v
-    }
-
-    /// The cam contact's name (the contact whose margin decides the worst variant).
-    pub fn cam_contact(&self) -> Option<String> {
-        self.contacts().into_iter().next()
+        contacts
+            .iter()
+            .find(|c| **c == "cam_contact")
+            .or(contacts.first())
+            .map(|c| c.to_string())
     }
 }
 

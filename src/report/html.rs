@@ -15,7 +15,7 @@ use super::charts::{
     self, colour, Histogram, Line, LinePlot, Mark, OrderSeries, ProbabilityPoint, TornadoBar,
 };
 use super::data::{
-    fin, verdict_word, CriterionInfo, MetricStats, RunFolder, SpeedStats, SummaryFile,
+    fin, verdict_word, CriterionInfo, MetricInfo, MetricStats, RunFolder, SpeedStats, SummaryFile,
 };
 use super::traces::{history_charts, rpm_label, styles};
 use crate::analysis::remedy::{ActionKind, Remedy};
@@ -249,17 +249,22 @@ pub fn event_metrics(s: &SummaryFile) -> Vec<String> {
 /// True where a small value is the bad tail (forces' minimum, safety factors, or a
 /// criterion asking to stay above a limit).
 fn low_is_bad(s: &SummaryFile, metric: &str) -> bool {
-    is_force_min(metric)
+    is_force_min(s, metric)
         || metric == metric::SPRING_SAFETY_FACTOR.named()
         || s.criteria
             .iter()
             .any(|c| c.metric_name() == metric && !c.criterion.below)
 }
 
-/// True for an element's smallest force (`{c}_force_min_n`: a contact's, a lash
-/// adjuster's): below 0 N a contact has opened.
-fn is_force_min(metric: &str) -> bool {
-    metric::CONTACT_FORCE_MIN.names(metric) || metric::HYDRAULIC_FORCE_MIN.names(metric)
+/// True for the smallest force of a contact that must stay closed or of a lash adjuster
+/// (their `{c}_force_min_n` rows): below 0 N it has opened. A coil-clash gap's or a
+/// positive drive's contact's smallest force is not: those open in normal running. The
+/// row is the one the summary wrote with the column ([`MetricInfo::spec`]), not a match
+/// of the name, which the four scopes share.
+fn is_force_min(s: &SummaryFile, metric: &str) -> bool {
+    s.metric(metric)
+        .and_then(MetricInfo::spec)
+        .is_some_and(|r| *r == metric::CONTACT_FORCE_MIN || *r == metric::HYDRAULIC_FORCE_MIN)
 }
 
 /// The bound that decides a criterion at its deciding speed, and which side it is: a
@@ -1233,7 +1238,7 @@ impl Page<'_> {
                     continue;
                 }
                 let mut marks = Vec::new();
-                if is_force_min(&m) {
+                if is_force_min(s, &m) {
                     // Below 0 N the contact has opened: the line the margin is read against.
                     marks.push(Mark {
                         at: 0.0,
@@ -1474,7 +1479,7 @@ impl Page<'_> {
                 continue;
             }
             let mut hmarks = limit_marks(s, "quantile", &m);
-            if is_force_min(&m) {
+            if is_force_min(s, &m) {
                 hmarks.push(Mark {
                     at: 0.0,
                     label: "0 N: contact opens".into(),

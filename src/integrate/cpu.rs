@@ -402,6 +402,11 @@ fn rhs<const N: usize>(
     }
     for j in 0..b.coordinates {
         acc[j] = sub(&mul(&acc[j], &b.inv_mass[j]), &mul(&b.kappa[j], &cam.accel));
+        // Each row is one lane-wide operation already. Without this opaque use of the
+        // row, the AVX-512 build vectorised this loop a second time, across the
+        // coordinates, with 24 gathers and 8 scatters (objdump of `rhs_avx512`); the use
+        // compiles to no instruction and changes no value.
+        std::hint::black_box(&acc[j]);
     }
 }
 

@@ -83,7 +83,7 @@ pub fn min_samples_to_decide(c: &Criterion) -> (Option<u64>, String) {
             let side = if c.below { "upper" } else { "lower" };
             let basis = format!(
                 "the one-sided {side} bound of {} at {} % confidence exists from this many order statistics",
-                crate::report::html::plevel(*quantile),
+                stats::plevel(*quantile),
                 100.0 * conf
             );
             ((n != u64::MAX).then_some(n), basis)

@@ -148,24 +148,9 @@ fn range_of(it: impl Iterator<Item = f64>, pad_frac: f64) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Tick label: few significant digits, no float noise.
-pub fn tick(v: f64) -> String {
-    // Axis ticks computed as lo + i·step carry rounding noise around zero (2e-16).
-    if v.abs() < 1e-12 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if !(1e-3..1e6).contains(&a) {
-        return format!("{v:.1e}");
-    }
-    let s = format!("{v:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".into()
-    } else {
-        s.into()
-    }
-}
+/// Tick label: few significant digits, no float noise — the statistics' number form
+/// ([`crate::stats::short_number`]), so a limit on an axis reads as in the tables.
+pub use crate::stats::short_number as tick;
 
 /// Reduces a polyline to at most about `max_points` points, keeping each bucket's
 /// minimum and maximum in order, so peaks (impacts) survive the decimation.

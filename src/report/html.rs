@@ -283,10 +283,9 @@ pub fn judged_quantity(c: &CriterionInfo) -> String {
     }
 }
 
-/// A quantile level as engineers write it: 0.99 → `P99`, 0.99865 → `P99.865`.
-pub fn plevel(q: f64) -> String {
-    format!("P{}", charts::tick(q * 100.0))
-}
+/// A quantile level as engineers write it (defined with the statistics, which the
+/// preflight's words use too).
+pub use crate::stats::plevel;
 
 /// Breaks a long identifier after underscores and dots when a column is narrow.
 fn wbr(s: &str) -> String {

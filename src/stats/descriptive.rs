@@ -58,6 +58,34 @@ pub fn quantile_key(p: f64) -> String {
     format!("p{pct}").replace('.', "_")
 }
 
+/// A quantile level as engineers write it: 0.99 → `P99`, 0.99865 → `P99.865` (the
+/// percentage in [`short_number`]'s form). The report's tables and charts and the
+/// preflight's words name a level this way.
+pub fn plevel(q: f64) -> String {
+    format!("P{}", short_number(q * 100.0))
+}
+
+/// A number for a label: four decimals at most, trailing zeros dropped, no float noise
+/// (`1e-12` and below is `0`); outside 1e-3..1e6 in magnitude one-decimal scientific
+/// notation. The report's axis ticks, limits and confidences, and [`plevel`], use it.
+pub fn short_number(v: f64) -> String {
+    // Axis ticks computed as lo + i·step carry rounding noise around zero (2e-16).
+    if v.abs() < 1e-12 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e6).contains(&a) {
+        return format!("{v:.1e}");
+    }
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.into()
+    }
+}
+
 /// `Describe::quantiles` as an object of named levels, so a spreadsheet or a JSON path
 /// (`quantiles.p99_865.value`) reads a level without searching a list.
 mod named_quantiles {

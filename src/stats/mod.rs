@@ -73,8 +73,9 @@ pub mod nan_as_null {
 }
 
 pub use descriptive::{
-    capability, describe, quantile_interval, quantile_key, quantile_lower_bound, quantile_sorted,
-    quantile_upper_bound, Capability, Describe, QuantileEstimate, REPORTED_QUANTILES,
+    capability, describe, plevel, quantile_interval, quantile_key, quantile_lower_bound,
+    quantile_sorted, quantile_upper_bound, short_number, Capability, Describe, QuantileEstimate,
+    REPORTED_QUANTILES,
 };
 pub use importance::{
     importance_estimate, judge_importance, WeightedProportion, MIN_EFFECTIVE_EVENTS,

@@ -152,7 +152,7 @@ impl Sampler {
             else {
                 continue;
             };
-            let Some(l) = copula::cholesky(&g.matrix) else {
+            let Some(l) = g.cholesky() else {
                 continue;
             };
             // The proposal takes a group whole: every member widened by `scale`, and

@@ -10,24 +10,9 @@
 use nalgebra::DMatrix;
 use statrs::distribution::{Continuous, ContinuousCDF, Normal};
 
-/// The lower Cholesky factor (row-major) of a symmetric matrix, or None when the matrix
-/// is not positive definite.
-pub fn cholesky(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
-    let n = m.len();
-    let a = DMatrix::from_fn(n, n, |i, j| m[i][j]);
-    let l = a.cholesky()?.l();
-    // nalgebra accepts a matrix whose pivots are tiny but positive; a correlation of ±1
-    // (or a set of them that is singular) must be rejected: it would make one parameter
-    // a function of the others, which is not a tolerance. 1e-10 on a unit diagonal.
-    if (0..n).any(|i| l[(i, i)].is_nan() || l[(i, i)] <= 1e-10) {
-        return None;
-    }
-    Some(
-        (0..n)
-            .map(|i| (0..n).map(|j| l[(i, j)]).collect())
-            .collect(),
-    )
-}
+/// The lower Cholesky factor of a group's matrix: the study's correlation type owns it
+/// (it checks every matrix with it), the copula multiplies by it.
+pub use crate::study::design::cholesky;
 
 /// The standard normal distribution.
 pub fn standard_normal() -> Normal {

@@ -46,6 +46,34 @@ pub struct Correlation {
     pub matrix: Vec<Vec<f64>>,
 }
 
+impl Correlation {
+    /// The lower Cholesky factor (row-major) of the group's matrix — `L` of the Gaussian
+    /// copula, `u' = Φ(L·Φ⁻¹(u))` (`crate::sampling::copula`); `None` when the matrix is
+    /// not positive definite, which a validated study's never is.
+    pub fn cholesky(&self) -> Option<Vec<Vec<f64>>> {
+        cholesky(&self.matrix)
+    }
+}
+
+/// The lower Cholesky factor (row-major) of a symmetric matrix, or None when the matrix
+/// is not positive definite.
+pub fn cholesky(m: &[Vec<f64>]) -> Option<Vec<Vec<f64>>> {
+    let n = m.len();
+    let a = nalgebra::DMatrix::from_fn(n, n, |i, j| m[i][j]);
+    let l = a.cholesky()?.l();
+    // nalgebra accepts a matrix whose pivots are tiny but positive; a correlation of ±1
+    // (or a set of them that is singular) must be rejected: it would make one parameter
+    // a function of the others, which is not a tolerance. 1e-10 on a unit diagonal.
+    if (0..n).any(|i| l[(i, i)].is_nan() || l[(i, i)] <= 1e-10) {
+        return None;
+    }
+    Some(
+        (0..n)
+            .map(|i| (0..n).map(|j| l[(i, j)]).collect())
+            .collect(),
+    )
+}
+
 /// The `[rare_event]` section: an importance-sampling proposal for one event.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct RareEvent {
@@ -387,7 +415,7 @@ pub fn check_correlation_matrix(m: &[Vec<f64>]) -> Result<(), String> {
             }
         }
     }
-    if crate::sampling::copula::cholesky(m).is_none() {
+    if cholesky(m).is_none() {
         return Err(
             "the matrix is not positive definite (no Cholesky factor): the correlations contradict each other, or ±1 makes two parameters one"
                 .into(),

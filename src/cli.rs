@@ -466,7 +466,7 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
             crate::integrate::plan::plan_for_study(&s, &m, rpm).map_err(|e| e.to_string())
         })
         .and_then(|p| {
-            crate::study::work::check_steps_per_revolution(&p, s.step.is_some())
+            crate::model::work::check_steps_per_revolution(&p, s.step.is_some())
                 .map_err(|m| format!("{flag}: {m}"))
         });
     if let Err(m) = grid {
@@ -519,14 +519,14 @@ fn check_before_integrating(
     (
         Model,
         Vec<crate::integrate::plan::SpeedPlan>,
-        crate::study::work::WorkEstimate,
+        crate::model::work::WorkEstimate,
     ),
     runner::RunError,
 > {
     let m = Model::new(study)?;
     let p = runner::plans(study, &m)?;
     runner::check_memory(study, &m, &p)?;
-    let w = crate::study::work::check(study, &p, m.nominal.coordinates.len())?;
+    let w = crate::model::work::check(study, &p, m.nominal.coordinates.len())?;
     Ok((m, p, w))
 }
 
@@ -573,8 +573,8 @@ fn cmd_check(path: PathBuf, set: &[String]) -> i32 {
                 s.revolutions,
                 w.max_steps_per_revolution,
                 w.variant_steps,
-                crate::study::work::describe_duration(w.cpu_seconds),
-                crate::study::work::CPU_COST_MACHINE
+                crate::model::work::describe_duration(w.cpu_seconds),
+                crate::model::work::CPU_COST_MACHINE
             );
             print_preflight(&s, &m, &p, true);
             0

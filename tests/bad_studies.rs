@@ -21,9 +21,10 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use valvetol::model::work;
 use valvetol::model::Model;
 use valvetol::runner;
-use valvetol::study::{work, Study, StudyError};
+use valvetol::study::{Study, StudyError};
 
 const CORPUS: &str = "tests/bad_studies";
 

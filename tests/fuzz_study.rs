@@ -25,7 +25,7 @@ fn check(text: &str) -> Result<(), TestCaseError> {
                 let m = Model::new(&s)?;
                 let p = runner::plans(&s, &m)?;
                 runner::check_memory(&s, &m, &p)?;
-                valvetol::study::work::check(&s, &p, m.nominal.coordinates.len())?;
+                valvetol::model::work::check(&s, &p, m.nominal.coordinates.len())?;
                 Ok(())
             })
             .err()

@@ -54,7 +54,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 9] = [
+const EXCEPTIONS: [(&str, &str, &str); 5] = [
     (
         "study/schema.rs",
         "crate::model::topology",
@@ -73,34 +73,14 @@ const EXCEPTIONS: [(&str, &str, &str); 9] = [
     ),
     (
         "study/mod.rs",
-        "crate::model::gas",
-        "the cylinder-pressure table is read into the gas model's table",
-    ),
-    (
-        "study/mod.rs",
         "crate::preflight::min_samples_to_decide",
         "the default sample count is the one that can decide the criteria",
-    ),
-    (
-        "study/work.rs",
-        "crate::model::plan",
-        "the work estimate counts the steps of each speed's time grid",
-    ),
-    (
-        "study/design.rs",
-        "crate::sampling::copula",
-        "a correlation matrix is checked with the Cholesky factor the copula uses",
     ),
     (
         "model/mod.rs",
         "crate::metrics",
         "the Model carries the metric layout of its nominal network and checks criteria \
          against it; the metric registry (issue 14, item 1) decides where that lives",
-    ),
-    (
-        "pipeline/preflight.rs",
-        "crate::report::html::plevel",
-        "the quantile's name as the report writes it; src/report/html.rs is being rewritten",
     ),
 ];
 

@@ -17,6 +17,7 @@ pub mod spring;
 pub mod statics;
 pub mod topology;
 pub mod values;
+pub mod work;
 
 use std::f64::consts::PI;
 

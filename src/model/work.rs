@@ -8,19 +8,11 @@
 //! speed would not fit in memory ([`MAX_STEPS_PER_REVOLUTION`]) or whose total work no
 //! machine finishes ([`MAX_VARIANT_STEPS`]); otherwise it returns the [`WorkEstimate`]
 //! `valvetol check` prints, with the run time on the CPU backend from a measured cost.
-//! The step itself is bounded where the study is read ([`MIN_STEP_US`]).
+//! The step itself is bounded where the study is read ([`crate::study::MIN_STEP_US`]).
+//! The estimate sits with the time grid it counts ([`SpeedPlan`]), a layer above the study.
 
-use crate::model::plan::SpeedPlan;
+use super::plan::SpeedPlan;
 use crate::study::{Study, StudyError};
-
-/// Smallest `step_us`, µs. RK4 at `ω·Δt = 0.25` (the automatic step) resolves a mode of
-/// `0.25 / (2π · 10 ns) ≈ 4 MHz`; a valve train's highest natural frequencies are tens
-/// of kHz (seed 000, table 3: 20 168 Hz), so a smaller step only multiplies the work
-/// (`step_us = 1e-6` asked for 6e10 steps per revolution at 1000 rpm and a 12 TB table).
-pub const MIN_STEP_US: f64 = 0.01;
-
-/// Largest `step_us`, µs.
-pub const MAX_STEP_US: f64 = 1000.0;
 
 /// Most integration steps per camshaft revolution. The excitation table holds two
 /// 104-byte points per step, so 2e6 steps are a table of about 420 MB per speed. That

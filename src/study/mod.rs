@@ -9,12 +9,14 @@
 //! Files are read only when they are regular files within a size cap
 //! ([`read_text_file`]); table files are resolved against the study's folder, and an
 //! error quotes at most the offending value of a file, never a whole line. The key
-//! reference is [`schema`]; the bound on the work a study asks for is [`work`].
+//! reference is [`schema`]; the bound on the work a study asks for is `crate::model::work`
+//! (it counts the time grid's steps), the step's own bounds are [`MIN_STEP_US`] and
+//! [`MAX_STEP_US`].
 
 pub mod design;
+pub mod gas;
 pub mod param;
 pub mod schema;
-pub mod work;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -196,6 +198,15 @@ pub struct AutoSamples {
     pub max: u64,
 }
 
+/// Smallest `step_us`, µs. RK4 at `ω·Δt = 0.25` (the automatic step) resolves a mode of
+/// `0.25 / (2π · 10 ns) ≈ 4 MHz`; a valve train's highest natural frequencies are tens
+/// of kHz (seed 000, table 3: 20 168 Hz), so a smaller step only multiplies the work
+/// (`step_us = 1e-6` asked for 6e10 steps per revolution at 1000 rpm and a 12 TB table).
+pub const MIN_STEP_US: f64 = 0.01;
+
+/// Largest `step_us`, µs.
+pub const MAX_STEP_US: f64 = 1000.0;
+
 /// Variants of a study that gives no `samples` and has no criteria to decide.
 pub const DEFAULT_SAMPLES: i64 = 1000;
 /// `initial_samples` of the default `samples = "auto"`.
@@ -288,7 +299,7 @@ pub struct Study {
     pub design: Design,
     /// Cylinder pressure of the `[gas]` section, validated (its numeric keys are in
     /// `components["gas"]`); `None` without gas force.
-    pub gas_pressure: Option<crate::model::gas::CylinderPressure>,
+    pub gas_pressure: Option<gas::CylinderPressure>,
     /// The study file as JSON (echoed into `summary.json`).
     pub echo: serde_json::Value,
     /// The study text (for locating keys in later errors).
@@ -1361,8 +1372,8 @@ fn read_gas_table(
     ctx: &Ctx,
     study_file: &Path,
     t: &toml::Table,
-) -> Result<crate::model::gas::CylinderPressure, StudyError> {
-    use crate::model::gas::CylinderPressure;
+) -> Result<gas::CylinderPressure, StudyError> {
+    use gas::CylinderPressure;
     let (file, crank, bar) = (
         t.get("pressure_table"),
         t.get("crank_deg"),
@@ -1669,16 +1680,16 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         .flatten()
     {
         None => None,
-        Some(s) if (work::MIN_STEP_US..=work::MAX_STEP_US).contains(&s) => Some(s * 1e-6),
+        Some(s) if (MIN_STEP_US..=MAX_STEP_US).contains(&s) => Some(s * 1e-6),
         Some(s) => {
             ctx.push(ctx.err(
                     "study",
                     "step_us",
                     format!(
                         "expected a step in [{}, {}] µs, got {s}{}",
-                        work::MIN_STEP_US,
-                        work::MAX_STEP_US,
-                        if s > 0.0 && s < work::MIN_STEP_US {
+                        MIN_STEP_US,
+                        MAX_STEP_US,
+                        if s > 0.0 && s < MIN_STEP_US {
                             " (a valve train's highest natural frequencies, tens of kHz, need steps of about 0.1–2 µs; leave step_us out to have it chosen from the network)"
                         } else {
                             ""

@@ -2,12 +2,13 @@
 //!
 //! Layers, each importing only those before it (checked by `tests/layers.rs`, which lists
 //! the exceptions still open):
-//! study file → [`study`] (parse, validate, units, the study's tables) → [`model`] (cam,
-//! topologies → network, time grid and excitation, the work bound) → [`sampling`]
-//! (variants) → [`metrics`] (what is measured) → [`integrate`] (cpu | gpu backends, same
-//! metrics) → [`stats`] (distributions, probabilities, sensitivities, quantile names) →
-//! [`pipeline`] (run, checkpoint, rounds, memory estimate, preflight; with [`analysis`]
-//! and [`merge`]) → [`report`] (files) → [`cli`].
+//! [`stats`] (distributions, probabilities, sensitivities, sample-size bounds, quantile
+//! names: numbers in, numbers out, no other layer named) → [`study`] (the study file:
+//! parse, validate, units, its tables) → [`model`] (cam, topologies → network, time grid
+//! and excitation, the work bound) → [`sampling`] (variants) → [`metrics`] (what is
+//! measured) → [`integrate`] (cpu | gpu backends, same metrics) → [`pipeline`] (run,
+//! checkpoint, rounds, memory estimate, preflight; with [`analysis`] and [`merge`]) →
+//! [`report`] (files) → [`cli`].
 
 pub mod analysis;
 pub mod cli;

@@ -1,7 +1,7 @@
 //! The layers of `src/` point one way. Each top-level module belongs to a layer, in this
 //! order (`src/lib.rs` describes them):
 //!
-//! study → model → sampling → metrics → integrate → stats → pipeline → report → cli
+//! stats → study → model → sampling → metrics → integrate → pipeline → report → cli
 //!
 //! and a file may name (`crate::…`, outside comments) only modules of its own layer or of
 //! the layers before it — so no two layers can import each other, and a cycle between
@@ -10,8 +10,10 @@
 //! reasons; every listed edge must still exist (a fixed one is deleted from the list),
 //! and any new one fails this test.
 //!
-//! `metrics` sits before `integrate`: the integrators compute the metrics the metric
-//! definitions describe. The top-level files `analysis.rs` and `merge.rs`, and the old
+//! `stats` is at the bottom: its functions take numbers and counts and name no other
+//! layer, so every layer may use them (the study sets its default sample count from the
+//! bounds the verdict uses). `metrics` sits before `integrate`: the integrators compute
+//! the metrics the metric definitions describe. The top-level files `analysis.rs` and `merge.rs`, and the old
 //! names of the pipeline's modules (`runner`, `rounds`, … re-exported by `lib.rs`),
 //! belong to the pipeline.
 
@@ -19,12 +21,12 @@ use std::path::{Path, PathBuf};
 
 /// The layers, lowest first.
 const LAYERS: [&str; 9] = [
+    "stats",
     "study",
     "model",
     "sampling",
     "metrics",
     "integrate",
-    "stats",
     "pipeline",
     "report",
     "cli",
@@ -54,33 +56,35 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 5] = [
+const EXCEPTIONS: [(&str, &str, &str); 4] = [
     (
         "study/schema.rs",
         "crate::model::topology",
-        "each topology's sections are kept beside its builder, and the validator and the \
-         key reference read them there",
+        "each topology's sections are defined beside its builder (model/topology/, an issue \
+         requirement); the key reference lists them and `topology_sections` gives the validator a \
+         topology's sections through Topology::sections",
     ),
     (
         "study/mod.rs",
         "crate::model::topology",
-        "`[study] topology` is parsed into the model's Topology, whose sections it checks",
+        "`[study] topology` is parsed into the model's Topology, and the one-pass reader checks \
+         each section (unknown, missing, a near miss) against that topology's sections as it \
+         reads, so all errors come out at once in file order; moving that check into model/ \
+         would split the reader in two passes",
     ),
     (
         "study/mod.rs",
         "crate::model::cam",
-        "a lift table is checked with the spline that will interpolate it",
-    ),
-    (
-        "study/mod.rs",
-        "crate::preflight::min_samples_to_decide",
-        "the default sample count is the one that can decide the criteria",
+        "a lift table is checked with the spline that will interpolate it (LiftTable::new) \
+         while the file's lines are known, so the error names the line and joins the study's \
+         other errors; checking it when the model builds the cam would drop it from that list",
     ),
     (
         "model/mod.rs",
         "crate::metrics",
-        "the Model carries the metric layout of its nominal network and checks criteria \
-         against it; the metric registry (issue 14, item 1) decides where that lives",
+        "the Model carries the metric layout of its nominal network (read in about a hundred \
+         places as `model.layout`) and checks the criteria and `[rare_event]` against it; the \
+         layout is built from the model's network, so metrics cannot sit below model",
     ),
 ];
 
@@ -231,6 +235,11 @@ fn the_reader_finds_upward_and_forbidden_imports() {
         "old names are the pipeline's"
     );
     assert!(violation("pipeline", "crate::model::plan").is_none());
+    assert!(
+        violation("stats", "crate::sampling::uniform").is_some(),
+        "stats is the bottom layer"
+    );
+    assert!(violation("study", "crate::stats::plevel").is_none());
     assert!(violation("report", "crate::integrate::trace::record").is_some());
     assert!(violation("report", "crate::integrate::VariantResult").is_none());
 }

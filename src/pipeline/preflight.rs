@@ -15,7 +15,7 @@ use serde::Serialize;
 use crate::model::cam::CamProfile;
 use crate::model::Model;
 use crate::stats;
-use crate::study::{Criterion, CriterionTarget, Study};
+use crate::study::{CriterionTarget, Study};
 
 /// How many samples one criterion needs before it can be decided.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -62,42 +62,9 @@ impl Preflight {
     }
 }
 
-/// The smallest sample count at which criterion `c` can PASS at all, and the bound that
-/// sets it: for a quantile below a limit the count from which the one-sided
-/// distribution-free upper bound of the quantile exists at the criterion's confidence
-/// (`stats::min_samples_for_quantile_bound`: 2218 for P99.865 at 95 %), above a limit the
-/// lower bound's; for an event probability the count whose Clopper–Pearson upper bound
-/// with zero events is below the limit (`stats::min_samples_for_event_pass`: 2995 for
-/// 1e-3 at 95 %). These are the functions `stats::judge_quantile` and
-/// `stats::judge_probability_below` decide with, so a run of that size can PASS and one
-/// sample fewer cannot.
-pub fn min_samples_to_decide(c: &Criterion) -> (Option<u64>, String) {
-    let conf = c.confidence;
-    match &c.target {
-        CriterionTarget::Quantile { quantile, .. } => {
-            let n = if c.below {
-                stats::min_samples_for_quantile_bound(*quantile, conf)
-            } else {
-                stats::min_samples_for_quantile_lower_bound(*quantile, conf)
-            };
-            let side = if c.below { "upper" } else { "lower" };
-            let basis = format!(
-                "the one-sided {side} bound of {} at {} % confidence exists from this many order statistics",
-                stats::plevel(*quantile),
-                100.0 * conf
-            );
-            ((n != u64::MAX).then_some(n), basis)
-        }
-        CriterionTarget::Probability { .. } => (
-            stats::min_samples_for_event_pass(c.limit, conf),
-            format!(
-                "the Clopper–Pearson upper bound at {} % confidence with no event falls below {} from this many samples",
-                100.0 * conf,
-                c.limit
-            ),
-        ),
-    }
-}
+/// The smallest sample count that can decide a criterion, and why (the study's own: its
+/// default sample count is the one that can decide the criteria).
+pub use crate::study::min_samples_to_decide;
 
 /// Checks a validated study against its criteria and the physical ranges (module contract).
 pub fn preflight(study: &Study, model: &Model) -> Preflight {

@@ -18,6 +18,8 @@
 //!   the importance-sampling estimate of weighted variants ([`importance_estimate`]),
 //!   whose interval is normal (see there why);
 //! * confidence levels are fractions strictly between 0 and 1 (0.95, not 95).
+//! * it names no other layer of the crate: it is the bottom layer (`tests/layers.rs`),
+//!   so the study can set its default sample count from the bounds the verdict uses.
 
 mod binomial;
 mod descriptive;

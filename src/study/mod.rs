@@ -214,10 +214,47 @@ pub const DEFAULT_INITIAL_SAMPLES: u64 = 256;
 /// `max_samples` of the default `samples = "auto"` (raised to what the criteria need).
 pub const DEFAULT_MAX_SAMPLES: u64 = 100_000;
 
+/// The smallest sample count at which criterion `c` can PASS at all, and the bound that
+/// sets it: for a quantile below a limit the count from which the one-sided
+/// distribution-free upper bound of the quantile exists at the criterion's confidence
+/// (`stats::min_samples_for_quantile_bound`: 2218 for P99.865 at 95 %), above a limit the
+/// lower bound's; for an event probability the count whose Clopper–Pearson upper bound
+/// with zero events is below the limit (`stats::min_samples_for_event_pass`: 2995 for
+/// 1e-3 at 95 %). These are the functions `stats::judge_quantile` and
+/// `stats::judge_probability_below` decide with, so a run of that size can PASS and one
+/// sample fewer cannot.
+pub fn min_samples_to_decide(c: &Criterion) -> (Option<u64>, String) {
+    let conf = c.confidence;
+    match &c.target {
+        CriterionTarget::Quantile { quantile, .. } => {
+            let n = if c.below {
+                crate::stats::min_samples_for_quantile_bound(*quantile, conf)
+            } else {
+                crate::stats::min_samples_for_quantile_lower_bound(*quantile, conf)
+            };
+            let side = if c.below { "upper" } else { "lower" };
+            let basis = format!(
+                "the one-sided {side} bound of {} at {} % confidence exists from this many order statistics",
+                crate::stats::plevel(*quantile),
+                100.0 * conf
+            );
+            ((n != u64::MAX).then_some(n), basis)
+        }
+        CriterionTarget::Probability { .. } => (
+            crate::stats::min_samples_for_event_pass(c.limit, conf),
+            format!(
+                "the Clopper–Pearson upper bound at {} % confidence with no event falls below {} from this many samples",
+                100.0 * conf,
+                c.limit
+            ),
+        ),
+    }
+}
+
 /// The sample count of a study whose file gives none: with criteria, one that can decide
 /// them — `samples = "auto"` from [`DEFAULT_INITIAL_SAMPLES`] up to the larger of
 /// [`DEFAULT_MAX_SAMPLES`] and the most any criterion needs before it can PASS at all
-/// (`crate::preflight::min_samples_to_decide`: 2218 for P99.865 at 95 %, 2995 for an
+/// ([`min_samples_to_decide`]: 2218 for P99.865 at 95 %, 2995 for an
 /// event below 1e-3) — or, with `sampling = "lhs"` (which cannot run in rounds), a fixed
 /// count of at least [`DEFAULT_SAMPLES`] and that most; without criteria
 /// [`DEFAULT_SAMPLES`].
@@ -228,7 +265,7 @@ fn default_sample_count(study: &mut Study) {
     let needed = study
         .criteria
         .iter()
-        .filter_map(|c| crate::preflight::min_samples_to_decide(c).0)
+        .filter_map(|c| min_samples_to_decide(c).0)
         .max()
         .unwrap_or(0)
         .min(1_000_000_000);

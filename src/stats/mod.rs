@@ -18,6 +18,8 @@
 //!   the importance-sampling estimate of weighted variants ([`importance_estimate`]),
 //!   whose interval is normal (see there why);
 //! * confidence levels are fractions strictly between 0 and 1 (0.95, not 95).
+//! * it names no other layer of the crate: it is the bottom layer (`tests/layers.rs`),
+//!   so the study can set its default sample count from the bounds the verdict uses.
 
 mod binomial;
 mod descriptive;
@@ -73,8 +75,9 @@ pub mod nan_as_null {
 }
 
 pub use descriptive::{
-    capability, describe, quantile_interval, quantile_key, quantile_lower_bound, quantile_sorted,
-    quantile_upper_bound, Capability, Describe, QuantileEstimate, REPORTED_QUANTILES,
+    capability, describe, plevel, quantile_interval, quantile_key, quantile_lower_bound,
+    quantile_sorted, quantile_upper_bound, short_number, Capability, Describe, QuantileEstimate,
+    REPORTED_QUANTILES,
 };
 pub use importance::{
     importance_estimate, judge_importance, WeightedProportion, MIN_EFFECTIVE_EVENTS,

@@ -9,12 +9,14 @@
 //! Files are read only when they are regular files within a size cap
 //! ([`read_text_file`]); table files are resolved against the study's folder, and an
 //! error quotes at most the offending value of a file, never a whole line. The key
-//! reference is [`schema`]; the bound on the work a study asks for is [`work`].
+//! reference is [`schema`]; the bound on the work a study asks for is `crate::model::work`
+//! (it counts the time grid's steps), the step's own bounds are [`MIN_STEP_US`] and
+//! [`MAX_STEP_US`].
 
 pub mod design;
+pub mod gas;
 pub mod param;
 pub mod schema;
-pub mod work;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -196,6 +198,15 @@ pub struct AutoSamples {
     pub max: u64,
 }
 
+/// Smallest `step_us`, µs. RK4 at `ω·Δt = 0.25` (the automatic step) resolves a mode of
+/// `0.25 / (2π · 10 ns) ≈ 4 MHz`; a valve train's highest natural frequencies are tens
+/// of kHz (seed 000, table 3: 20 168 Hz), so a smaller step only multiplies the work
+/// (`step_us = 1e-6` asked for 6e10 steps per revolution at 1000 rpm and a 12 TB table).
+pub const MIN_STEP_US: f64 = 0.01;
+
+/// Largest `step_us`, µs.
+pub const MAX_STEP_US: f64 = 1000.0;
+
 /// Variants of a study that gives no `samples` and has no criteria to decide.
 pub const DEFAULT_SAMPLES: i64 = 1000;
 /// `initial_samples` of the default `samples = "auto"`.
@@ -203,10 +214,47 @@ pub const DEFAULT_INITIAL_SAMPLES: u64 = 256;
 /// `max_samples` of the default `samples = "auto"` (raised to what the criteria need).
 pub const DEFAULT_MAX_SAMPLES: u64 = 100_000;
 
+/// The smallest sample count at which criterion `c` can PASS at all, and the bound that
+/// sets it: for a quantile below a limit the count from which the one-sided
+/// distribution-free upper bound of the quantile exists at the criterion's confidence
+/// (`stats::min_samples_for_quantile_bound`: 2218 for P99.865 at 95 %), above a limit the
+/// lower bound's; for an event probability the count whose Clopper–Pearson upper bound
+/// with zero events is below the limit (`stats::min_samples_for_event_pass`: 2995 for
+/// 1e-3 at 95 %). These are the functions `stats::judge_quantile` and
+/// `stats::judge_probability_below` decide with, so a run of that size can PASS and one
+/// sample fewer cannot.
+pub fn min_samples_to_decide(c: &Criterion) -> (Option<u64>, String) {
+    let conf = c.confidence;
+    match &c.target {
+        CriterionTarget::Quantile { quantile, .. } => {
+            let n = if c.below {
+                crate::stats::min_samples_for_quantile_bound(*quantile, conf)
+            } else {
+                crate::stats::min_samples_for_quantile_lower_bound(*quantile, conf)
+            };
+            let side = if c.below { "upper" } else { "lower" };
+            let basis = format!(
+                "the one-sided {side} bound of {} at {} % confidence exists from this many order statistics",
+                crate::stats::plevel(*quantile),
+                100.0 * conf
+            );
+            ((n != u64::MAX).then_some(n), basis)
+        }
+        CriterionTarget::Probability { .. } => (
+            crate::stats::min_samples_for_event_pass(c.limit, conf),
+            format!(
+                "the Clopper–Pearson upper bound at {} % confidence with no event falls below {} from this many samples",
+                100.0 * conf,
+                c.limit
+            ),
+        ),
+    }
+}
+
 /// The sample count of a study whose file gives none: with criteria, one that can decide
 /// them — `samples = "auto"` from [`DEFAULT_INITIAL_SAMPLES`] up to the larger of
 /// [`DEFAULT_MAX_SAMPLES`] and the most any criterion needs before it can PASS at all
-/// (`crate::preflight::min_samples_to_decide`: 2218 for P99.865 at 95 %, 2995 for an
+/// ([`min_samples_to_decide`]: 2218 for P99.865 at 95 %, 2995 for an
 /// event below 1e-3) — or, with `sampling = "lhs"` (which cannot run in rounds), a fixed
 /// count of at least [`DEFAULT_SAMPLES`] and that most; without criteria
 /// [`DEFAULT_SAMPLES`].
@@ -217,7 +265,7 @@ fn default_sample_count(study: &mut Study) {
     let needed = study
         .criteria
         .iter()
-        .filter_map(|c| crate::preflight::min_samples_to_decide(c).0)
+        .filter_map(|c| min_samples_to_decide(c).0)
         .max()
         .unwrap_or(0)
         .min(1_000_000_000);
@@ -288,7 +336,7 @@ pub struct Study {
     pub design: Design,
     /// Cylinder pressure of the `[gas]` section, validated (its numeric keys are in
     /// `components["gas"]`); `None` without gas force.
-    pub gas_pressure: Option<crate::model::gas::CylinderPressure>,
+    pub gas_pressure: Option<gas::CylinderPressure>,
     /// The study file as JSON (echoed into `summary.json`).
     pub echo: serde_json::Value,
     /// The study text (for locating keys in later errors).
@@ -1361,8 +1409,8 @@ fn read_gas_table(
     ctx: &Ctx,
     study_file: &Path,
     t: &toml::Table,
-) -> Result<crate::model::gas::CylinderPressure, StudyError> {
-    use crate::model::gas::CylinderPressure;
+) -> Result<gas::CylinderPressure, StudyError> {
+    use gas::CylinderPressure;
     let (file, crank, bar) = (
         t.get("pressure_table"),
         t.get("crank_deg"),
@@ -1669,16 +1717,16 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         .flatten()
     {
         None => None,
-        Some(s) if (work::MIN_STEP_US..=work::MAX_STEP_US).contains(&s) => Some(s * 1e-6),
+        Some(s) if (MIN_STEP_US..=MAX_STEP_US).contains(&s) => Some(s * 1e-6),
         Some(s) => {
             ctx.push(ctx.err(
                     "study",
                     "step_us",
                     format!(
                         "expected a step in [{}, {}] µs, got {s}{}",
-                        work::MIN_STEP_US,
-                        work::MAX_STEP_US,
-                        if s > 0.0 && s < work::MIN_STEP_US {
+                        MIN_STEP_US,
+                        MAX_STEP_US,
+                        if s > 0.0 && s < MIN_STEP_US {
                             " (a valve train's highest natural frequencies, tens of kHz, need steps of about 0.1–2 µs; leave step_us out to have it chosen from the network)"
                         } else {
                             ""

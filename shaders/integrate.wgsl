@@ -1,5 +1,9 @@
 // valvetol — the GPU integrator: fixed-step RK4 of one variant at one speed per
 // invocation, over the network element table, with the metrics accumulated on the fly.
+// Stepping and measuring are apart, as on the CPU (cpu.rs `Stepper`, cpu/measure.rs
+// `Measurer`): `rhs` only computes accelerations and leaves each element's force,
+// deflection and friction power in per-invocation arrays; `measure_stage` reads them
+// after the measured stage's `rhs` and does all the metric work.
 //
 // It is the WGSL twin of src/integrate/cpu.rs (the f64 reference): same deviation
 // coordinates u = q − κ·h, same element laws, same metric definitions. It knows nothing
@@ -308,9 +312,15 @@ var<private> was_on_event: bool;
 // A contact marked beyond the step's stability limit (k6) carried force in `rhs`.
 var<private> unstable_contact: bool;
 var<private> window_fraction: f32;
-// Element forces of the latest `rhs` (friction normal forces), and the lane's rotation
-// block with the measured stage's torque and friction powers.
+// Element forces, deflections and friction powers N·g·|S|² of the latest `rhs` (the
+// friction normal forces, and what `measure_stage` reads; elements past MAX_ELEMENTS
+// keep none, and the host refuses a network that would measure one), the latest
+// `force_friction`'s power, and the lane's rotation block with the measured stage's
+// torque and friction powers.
 var<private> ef: array<f32, MAX_ELEMENTS>;
+var<private> ed: array<f32, MAX_ELEMENTS>;
+var<private> ep: array<f32, MAX_ELEMENTS>;
+var<private> friction_power: f32;
 var<private> rot: RotationAcc;
 var<private> rot_torque: f32;
 var<private> rot_power: f32;
@@ -576,10 +586,10 @@ fn friction_per_slip(x: f32, mu_s: f32, mu_d: f32, v_s: f32) -> f32 {
 // along the slip `dd` (+ the cam surface's ω(r_b + h) under FLAG_CAM_FRICTION), pressed
 // by element `source`'s force; the slip across it is the axial coordinate's absolute
 // speed, or for the cam contact the spin's ρ·φ̇ whose moment −ρ·N·g·w goes to the spin
-// coordinate here. With `measure`, the
-// dissipated power N·g·|S|² and the cam friction's moment F·(r_b + h) go to the drive.
+// coordinate here. The dissipated power N·g·|S|² is left in `friction_power` for the
+// measuring code (`friction_metrics`).
 fn force_friction(p: ElementParams, source: u32, axial: u32, flags: u32, dd: f32, spin: u32,
-                  cam: Cam, measure: bool) -> f32 {
+                  cam: Cam) -> f32 {
     let n = p.k0 * abs(ef[source]) + p.k6;
     var sl = dd;
     var w = 0.0;
@@ -600,15 +610,19 @@ fn force_friction(p: ElementParams, source: u32, axial: u32, flags: u32, dd: f32
         a[spin] -= rho * ng * w;
     }
     let f = ng * sl;
-    if measure {
-        let power = ng * x2;
-        rot_power += power;
-        if on_cam {
-            rot_cam_power += power;
-            rot_torque += f * (p.k4 + cam.lift);
-        }
-    }
+    friction_power = ng * x2;
     return f;
+}
+
+// A friction element's part of the drive (rotation.rs `FrictionLanes::power` and the cam
+// friction's moment in `RotationAccumulators::sample`): its dissipated power, and under
+// FLAG_CAM_FRICTION the cam power and the moment F·(r_b + h), r_b = k4.
+fn friction_metrics(base_radius: f32, flags: u32, f: f32, power: f32, cam: Cam) {
+    rot_power += power;
+    if (flags & FLAG_CAM_FRICTION) != 0u {
+        rot_cam_power += power;
+        rot_torque += f * (base_radius + cam.lift);
+    }
 }
 
 // A cam contact's part of the drive torque (rotation.rs `cam_torque`): F·s_h·P(α)·h'.
@@ -643,7 +657,7 @@ fn kahan(sum: ptr<function, f32>, lo: ptr<function, f32>, dx: f32) {
     *sum = t;
 }
 
-// rotation.rs `RotationAccumulators::sample`, at the end of a measured `rhs` (the
+// rotation.rs `RotationAccumulators::sample`, at the end of `measure_stage` (the
 // step-start state): start angles at the first sample, torque extremes and sums.
 fn rotation_sample(cam: Cam) {
     if rot.enabled == 0u {
@@ -718,7 +732,7 @@ fn chamber_metrics(ch: u32, f: f32) {
     contact_acc[i] = c;
 }
 
-// The metrics one element's force feeds (measured stage only).
+// The metrics one element's force feeds (cpu/measure.rs `accumulate`; measured stage).
 fn element_metrics(contact_slot: u32, flags: u32, f: f32, d: f32, on_event: bool, cam: Cam) {
     if contact_slot != NONE {
         contact_metrics(contact_slot, f, d, on_event);
@@ -753,17 +767,15 @@ fn valve_coordinate() -> u32 {
 // specialize:end valve_coordinate
 
 // Deviation accelerations `a` for the stage input (ut, vt) and cam state `cam`
-// (cpu.rs `rhs`); with `measure`, the element metrics of this state as well.
+// (cpu.rs `rhs`), and each element's force, deflection and friction power in ef, ed, ep
+// for `measure_stage`. Measures nothing.
 // specialize:begin rhs
-fn rhs(cam: Cam, measure: bool, on_event: bool) {
+fn rhs(cam: Cam) {
     let nc = params.coords;
     for (var j = 0u; j < nc; j++) {
         a[j] = 0.0;
     }
     pattern = 0u;
-    if measure {
-        rotation_stage_start();
-    }
     let ne = params.elements;
     for (var e = 0u; e < ne; e++) {
         let s = shapes[e];
@@ -792,7 +804,8 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         } else if s.law == LAW_HYDRAULIC {
             f = force_hydraulic(p, d, dd, s.chamber);
         } else if s.law == LAW_FRICTION {
-            f = force_friction(p, s.source, s.axial, s.flags, dd, s.coord0, cam, measure);
+            f = force_friction(p, s.source, s.axial, s.flags, dd, s.coord0, cam);
+            ep[min(e, MAX_ELEMENTS - 1u)] = friction_power;
         } else {
             f = force_contact(p, d, dd, s.power, s.exponent);
             pattern |= select(0u, 1u << (e % 32u), f > 0.0);
@@ -802,25 +815,44 @@ fn rhs(cam: Cam, measure: bool, on_event: bool) {
         a[s.coord1] -= pc1 * f;
         a[s.coord2] -= pc2 * f;
         a[s.coord3] -= pc3 * f;
-        ef[min(e, MAX_ELEMENTS - 1u)] = f;
-        if measure {
-            element_metrics(s.contact_slot, s.flags, f, d, on_event, cam);
-            if s.law == LAW_HYDRAULIC {
-                chamber_metrics(s.chamber, f);
-            }
-            if (s.flags & FLAG_CAM_LEVER) != 0u {
-                drive_lever_metrics(p, s.flags, f, cam);
-            }
+        if e < MAX_ELEMENTS {
+            ef[e] = f;
+            ed[e] = d;
         }
-    }
-    if measure {
-        rotation_sample(cam);
     }
     for (var j = 0u; j < nc; j++) {
         a[j] = a[j] * inv_mass[j] - kappa[j] * cam.accel;
     }
 }
 // specialize:end rhs
+
+// The metrics of the measured stage (cpu/measure.rs `Measurer::measure`: `accumulate`'s
+// element part, then rotation.rs `RotationAccumulators::sample`), from what its `rhs`
+// left in ef, ed, ep, element by element in element order: each element's friction
+// power and torque, contact, Hertz, seat and spring metrics, chamber metrics and drive
+// lever, as `rhs` once added them while it stepped.
+// specialize:begin measure_stage
+fn measure_stage(cam: Cam, on_event: bool) {
+    rotation_stage_start();
+    let ne = min(params.elements, MAX_ELEMENTS);
+    for (var e = 0u; e < ne; e++) {
+        let s = shapes[e];
+        let f = ef[e];
+        if s.law == LAW_FRICTION {
+            friction_metrics(element_params[e * params.lanes + lane_id].k4, s.flags, f, ep[e],
+                             cam);
+        }
+        element_metrics(s.contact_slot, s.flags, f, ed[e], on_event, cam);
+        if s.law == LAW_HYDRAULIC {
+            chamber_metrics(s.chamber, f);
+        }
+        if (s.flags & FLAG_CAM_LEVER) != 0u {
+            drive_lever_metrics(element_params[e * params.lanes + lane_id], s.flags, f, cam);
+        }
+    }
+    rotation_sample(cam);
+}
+// specialize:end measure_stage
 
 // Closes a measured revolution (cpu.rs `Accumulators::end_revolution`).
 // specialize:begin end_contact_revolutions
@@ -1108,7 +1140,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // Stage 1 at (u, v), measured.
         stage_start();
         unstable_contact = false;
-        rhs(c0, measure, on_event);
+        rhs(c0);
+        if measure {
+            measure_stage(c0, on_event);
+        }
         let pattern0 = pattern;
         if unstable_contact {
             // A contact closed beyond the step's stability limit (cpu.rs `run_body`).
@@ -1124,15 +1159,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         stage_sum(1.0);
         stage(0.5 * params.h);
-        rhs(c1, false, false);
+        rhs(c1);
         var switched = pattern != pattern0;
         stage_sum(2.0);
         stage(0.5 * params.h);
-        rhs(c1, false, false);
+        rhs(c1);
         switched = switched || pattern != pattern0;
         stage_sum(2.0);
         stage(params.h);
-        rhs(c2, false, false);
+        rhs(c2);
         switched = switched || pattern != pattern0;
         var ok = true;
         if switched {
@@ -1144,16 +1179,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 let d1 = lane_cam(excitation[q + 1u]);
                 let d2 = lane_cam(excitation[q + 2u]);
                 stage_start();
-                rhs(d0, false, false);
+                rhs(d0);
                 stage_sum(1.0);
                 stage(0.5 * hs);
-                rhs(d1, false, false);
+                rhs(d1);
                 stage_sum(2.0);
                 stage(0.5 * hs);
-                rhs(d1, false, false);
+                rhs(d1);
                 stage_sum(2.0);
                 stage(hs);
-                rhs(d2, false, false);
+                rhs(d2);
                 ok = step_end(hs / 6.0) && ok;
             }
         } else {

@@ -33,8 +33,9 @@
 //!
 //! The friction law (seed 001) has its own probe, because `force_friction` reads the
 //! state around it — the pressing element's force, the axial and spin coordinates' speeds,
-//! the camshaft speed of the uniform `params` — and with `measure` also adds the
-//! dissipated power and the cam friction's drive moment: each case sets that state, and
+//! the camshaft speed of the uniform `params` — and leaves the dissipated power that
+//! `friction_metrics` adds, with the cam friction's drive moment, to the measured stage's
+//! drive: each case sets that state, and
 //! the four outputs are held to [`crate::model::law::Friction`] at slips on, inside and
 //! either side of the regularisation's `v_s` and `v_d`, of both signs, with and without
 //! cross slip, under no normal force and under the guide's normal-force offset alone
@@ -543,8 +544,9 @@ struct FrictionCase {
 }
 
 /// The friction probe: each invocation sets the state `force_friction` reads (the pressing
-/// force in `ef`, the speeds in `vt`, `kappa`), calls it with `measure` and writes (force,
-/// the spin coordinate's generalised force, dissipated power, drive moment).
+/// force in `ef`, the speeds in `vt`, `kappa`), calls it, then `friction_metrics` on what
+/// it left, as the measured stage does, and writes (force, the spin coordinate's
+/// generalised force, dissipated power, drive moment).
 const FRICTION_PROBE: &str = r#"
 struct FrictionCase {
     source: u32,
@@ -583,7 +585,8 @@ fn friction_probe(@builtin(global_invocation_id) gid: vec3<u32>) {
     cam.lift = c.lift;
     cam.rate = c.rate;
     rotation_stage_start();
-    let f = force_friction(c.p, c.source, c.axial, c.flags, c.dd, c.spin, cam, true);
+    let f = force_friction(c.p, c.source, c.axial, c.flags, c.dd, c.spin, cam);
+    friction_metrics(c.p.k4, c.flags, f, friction_power, cam);
     friction_out[i] = vec4<f32>(f, a[c.spin], rot_power, rot_torque);
 }
 "#;

@@ -28,6 +28,10 @@
 //!   camshaft-drive metrics accumulate in a per-lane block of their own
 //!   ([`layout::RotationAcc`], binding 10), in a section of the shader apart from the
 //!   other metrics; neither adds a loop, so the loop budget per step is unchanged;
+//! - stepping is apart from measuring, as on the CPU: the shader's `rhs` only steps and
+//!   leaves each element's force, deflection and friction power behind, and
+//!   `measure_stage` turns those of the measured stage into the metrics (in the generic
+//!   shader a loop over the elements, counted in [`loop_iterations_per_step`]);
 //! - batches are sized to the adapter's storage-binding and workgroup limits; each batch
 //!   is integrated by many short dispatches, the state kept in storage buffers between
 //!   them, because lavapipe silently ends an invocation's loops after 65 535 iterations in
@@ -573,8 +577,9 @@ fn no_adapter() -> GpuError {
 /// [`SUBSTEPS`](crate::integrate::plan::SUBSTEPS) substeps (and the substep loop itself).
 /// One RK4 step has four `rhs` calls of (2·nc + ne) trips in 3 loops each, 8·nc trips in
 /// the 8 stage copy/sum loops and 8 loops of `chambers` trips that copy, sum and update
-/// the chamber pressures — 28 loops entered; then the orders loop and the step loop
-/// itself. The chamber loops count even for a train without chambers: with the loops
+/// the chamber pressures — 28 loops entered; then the measured stage's loop over the
+/// elements it keeps (`measure_stage`, min(ne, [`layout::SHADER_MAX_ELEMENTS`]) trips),
+/// the orders loop and the step loop itself. The chamber loops count even for a train without chambers: with the loops
 /// behind `if chambers > 0` and left out of this count, lavapipe truncated the
 /// dispatches of chamberless trains (so it charges a skipped loop's header all the
 /// same), and the shader has no such guards.
@@ -582,7 +587,8 @@ pub fn loop_iterations_per_step(nc: usize, ne: usize, orders: usize, chambers: u
     let substeps = crate::integrate::plan::SUBSTEPS;
     let rk4 = 4 * (2 * nc + ne) + 8 * nc + 8 * chambers + (4 * 3 + 8 + 8);
     let switched_step = rk4 * (1 + substeps) + substeps + 1;
-    (switched_step + orders + 1 + 1) as u32
+    let measured = ne.min(layout::SHADER_MAX_ELEMENTS) + 1;
+    (switched_step + measured + orders + 1 + 1) as u32
 }
 
 /// Steps per dispatch that keep one invocation under [`LOOP_BUDGET`] loop-header
@@ -631,6 +637,19 @@ fn structure(net: &Network, layout: &MetricLayout) -> Result<Structure, GpuError
     {
         return Err(GpuError::Unsupported(format!(
             "{} elements with friction or camshaft-drive metrics; the shader keeps at most {} element forces",
+            net.elements.len(),
+            layout::SHADER_MAX_ELEMENTS
+        )));
+    }
+    // The measured stage reads every measured element's force and deflection back from
+    // the same arrays.
+    if let Some(e) = (layout::SHADER_MAX_ELEMENTS..net.elements.len()).find(|&e| {
+        matches!(net.elements[e].law, ElementLaw::Hydraulic(_))
+            || layout.contacts.iter().any(|c| c.element == e)
+            || [layout.hertz, layout.seat, layout.spring].contains(&Some(e))
+    }) {
+        return Err(GpuError::Unsupported(format!(
+            "element {e} of {} is measured; the shader keeps the forces of the first {} only",
             net.elements.len(),
             layout::SHADER_MAX_ELEMENTS
         )));

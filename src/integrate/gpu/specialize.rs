@@ -13,7 +13,8 @@
 //! with coordinates read from the element table, so a compiler must keep them in
 //! addressable memory (on a GPU: thread-local memory, not registers). With every index a
 //! constant, and no loop left but the step loop and the camshaft-order loop, they can
-//! live in registers. The speed-up is measured by `benches/throughput.rs` (`gpu` against
+//! live in registers. The measured stage's metrics (`measure_stage`) become straight-line
+//! too, so the specialised shader's loop count per step does not depend on the network. The speed-up is measured by `benches/throughput.rs` (`gpu` against
 //! `gpu-generic`).
 
 use std::fmt::Write as _;
@@ -197,6 +198,7 @@ fn blocks(net: &NetworkCode) -> Vec<(&'static str, String)> {
             ),
         ),
         ("rhs", rhs(net)),
+        ("measure_stage", measure_stage(net)),
         ("end_contact_revolutions", end_revolution),
         ("load_state", transfer("load")),
         ("store_state", transfer("store")),
@@ -258,14 +260,11 @@ fn projected(coefficient: &str, projection: u32) -> String {
 }
 
 fn rhs(net: &NetworkCode) -> String {
-    let mut s = String::from("fn rhs(cam: Cam, measure: bool, on_event: bool) {\n");
+    let mut s = String::from("fn rhs(cam: Cam) {\n");
     for j in 0..net.coordinates {
         let _ = writeln!(s, "    a[{j}] = 0.0;");
     }
     s.push_str("    pattern = 0u;\n");
-    if net.rotation {
-        s.push_str("    if measure {\n        rotation_stage_start();\n    }\n");
-    }
     for (e, el) in net.elements.iter().enumerate() {
         let _ = writeln!(s, "    {{");
         let _ = writeln!(
@@ -291,7 +290,7 @@ fn rhs(net: &NetworkCode) -> String {
             layout::LAW_GAS => "force_gas(p, cam)".to_string(),
             layout::LAW_HYDRAULIC => format!("force_hydraulic(p, d, dd, {}u)", el.chamber),
             layout::LAW_FRICTION => format!(
-                "force_friction(p, {}u, {:#x}u, {}u, dd, {}u, cam, measure)",
+                "force_friction(p, {}u, {:#x}u, {}u, dd, {}u, cam)",
                 el.source,
                 el.axial,
                 el.flags,
@@ -304,6 +303,9 @@ fn rhs(net: &NetworkCode) -> String {
             ),
         };
         let _ = writeln!(s, "        let f = {force};");
+        if friction_measured(net, el) {
+            let _ = writeln!(s, "        ep[{e}] = friction_power;");
+        }
         if !matches!(
             el.law,
             layout::LAW_SPRING | layout::LAW_GAS | layout::LAW_HYDRAULIC | layout::LAW_FRICTION
@@ -317,40 +319,80 @@ fn rhs(net: &NetworkCode) -> String {
         for (t, &(c, _)) in el.terms.iter().enumerate() {
             let _ = writeln!(s, "        a[{c}] -= pc{t} * f;");
         }
-        if el.store_force {
+        if el.store_force || force_measured(net, el) {
             let _ = writeln!(s, "        ef[{e}] = f;");
         }
-        if el.flags & layout::FLAG_CAM_LEVER != 0 {
-            let _ = writeln!(
-                s,
-                "        if measure {{\n            drive_lever_metrics(p, {}u, f, cam);\n        }}",
-                el.flags
-            );
-        }
-        if el.contact_slot != layout::NONE || el.flags != 0 {
-            let _ = writeln!(
-                s,
-                "        if measure {{\n            element_metrics({:#x}u, {}u, f, d, on_event, cam);\n        }}",
-                el.contact_slot, el.flags
-            );
-        }
-        if el.law == layout::LAW_HYDRAULIC {
-            let _ = writeln!(
-                s,
-                "        if measure {{\n            chamber_metrics({}u, f);\n        }}",
-                el.chamber
-            );
+        if element_measured(el) {
+            let _ = writeln!(s, "        ed[{e}] = d;");
         }
         let _ = writeln!(s, "    }}");
-    }
-    if net.rotation {
-        s.push_str("    if measure {\n        rotation_sample(cam);\n    }\n");
     }
     for j in 0..net.coordinates {
         let _ = writeln!(
             s,
             "    a[{j}] = a[{j}] * inv_mass[{j}] - kappa[{j}] * cam.accel;"
         );
+    }
+    s.push_str("}\n");
+    s
+}
+
+/// Whether `measure_stage` reads the friction power of `el` (a friction law, counted by
+/// the rotation metrics).
+fn friction_measured(net: &NetworkCode, el: &ElementCode) -> bool {
+    net.rotation && el.law == layout::LAW_FRICTION
+}
+
+/// Whether `element_metrics` runs for `el` (a monitored contact, or any metric flag):
+/// it reads the element's force and deflection.
+fn element_measured(el: &ElementCode) -> bool {
+    el.contact_slot != layout::NONE || el.flags != 0
+}
+
+/// Whether `measure_stage` reads the force of `el`.
+fn force_measured(net: &NetworkCode, el: &ElementCode) -> bool {
+    element_measured(el)
+        || el.law == layout::LAW_HYDRAULIC
+        || el.flags & layout::FLAG_CAM_LEVER != 0
+        || friction_measured(net, el)
+}
+
+/// The measured stage's metrics, element by element as the generic `measure_stage` takes
+/// them, from the forces, deflections and friction powers `rhs` left in `ef`, `ed`, `ep`.
+fn measure_stage(net: &NetworkCode) -> String {
+    let mut s = String::from("fn measure_stage(cam: Cam, on_event: bool) {\n");
+    if net.rotation {
+        s.push_str("    rotation_stage_start();\n");
+    }
+    for (e, el) in net.elements.iter().enumerate() {
+        let params = format!("element_params[{e}u * params.lanes + lane_id]");
+        if friction_measured(net, el) {
+            let _ = writeln!(
+                s,
+                "    friction_metrics({params}.k4, {}u, ef[{e}], ep[{e}], cam);",
+                el.flags
+            );
+        }
+        if element_measured(el) {
+            let _ = writeln!(
+                s,
+                "    element_metrics({:#x}u, {}u, ef[{e}], ed[{e}], on_event, cam);",
+                el.contact_slot, el.flags
+            );
+        }
+        if el.law == layout::LAW_HYDRAULIC {
+            let _ = writeln!(s, "    chamber_metrics({}u, ef[{e}]);", el.chamber);
+        }
+        if el.flags & layout::FLAG_CAM_LEVER != 0 {
+            let _ = writeln!(
+                s,
+                "    drive_lever_metrics({params}, {}u, ef[{e}], cam);",
+                el.flags
+            );
+        }
+    }
+    if net.rotation {
+        s.push_str("    rotation_sample(cam);\n");
     }
     s.push_str("}\n");
     s

@@ -208,3 +208,48 @@ fn dispatches_stay_under_the_lavapipe_loop_cap() {
         assert!(c >= 1 && total < 65_535, "{k} orders: {c} steps, {total}");
     }
 }
+
+/// The measured stage reads its elements' forces and deflections back from per-invocation
+/// arrays of `SHADER_MAX_ELEMENTS`: a network that measures an element past them is
+/// refused in words, while unmeasured elements past them are integrated (they keep no
+/// force, and nothing reads one).
+#[test]
+fn elements_measured_past_the_shader_arrays_are_refused() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("studies/seed000_healthy.toml");
+    let study = valvetol::study::Study::load(&path).unwrap();
+    let model = valvetol::model::Model::new(&study).unwrap();
+    let base = &model.nominal;
+    let spring = base
+        .find_role(valvetol::model::network::Role::ValveSpring)
+        .unwrap();
+    let mut filler = base.elements[spring].clone();
+    filler.role = valvetol::model::network::Role::Structure;
+    filler.name = "filler".into();
+    let with = |front: bool| {
+        let mut net = base.clone();
+        for _ in 0..layout::SHADER_MAX_ELEMENTS {
+            if front {
+                net.elements.insert(0, filler.clone());
+            } else {
+                net.elements.push(filler.clone());
+            }
+        }
+        let metrics = valvetol::metrics::MetricLayout::new(&net, study.orders);
+        gpu::specialized_shader(&net, &metrics)
+    };
+    // Filler first: every measured element lies past the arrays.
+    let err = with(true).unwrap_err().to_string();
+    assert!(err.contains("is measured"), "{err}");
+    // Filler last: the measured elements keep their places; the shader validates.
+    let src = with(false).unwrap();
+    let module =
+        naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&src)));
+    let mut v = naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::empty(),
+    );
+    if let Err(e) = v.validate(&module) {
+        panic!("{}", e.emit_to_string(&src));
+    }
+}

@@ -306,6 +306,22 @@ fn limits_for(criteria: &[Criterion], metric: &str) -> (Option<f64>, Option<f64>
 
 /// Reduces a run to its statistics.
 pub fn analyse(out: &RunOutput) -> Summary {
+    match analyse_polled(out, &|| Ok::<(), std::convert::Infallible>(())) {
+        Ok(s) => s,
+        Err(never) => match never {},
+    }
+}
+
+/// [`analyse`], asking `poll` before each piece of the discretisation check's work and
+/// stopping with its first error (the command line passes [`crate::interrupt::check`],
+/// so that a Ctrl-C during the check stops the run as one during the chunks does).
+///
+/// # Errors
+/// The first error `poll` returns.
+pub fn analyse_polled<E: Send>(
+    out: &RunOutput,
+    poll: crate::discretisation::Poll<'_, E>,
+) -> Result<Summary, E> {
     let layout = &out.model.layout;
     let conf = out.study.confidence;
     let tol_columns: Vec<Vec<f64>> = (0..out.tolerances.len())
@@ -417,7 +433,9 @@ pub fn analyse(out: &RunOutput) -> Summary {
     // Once the bounds are known, the trains that decide them are integrated again at half
     // the step; a verdict within that error of its limit becomes INCONCLUSIVE. Here, not
     // in the runner, so that a merged run (which passes only through here) gets the same.
-    let discretisation = crate::discretisation::measure(out, &criteria);
+    let checking = crate::pipeline::timing::phase("analysis: discretisation check");
+    let discretisation = crate::discretisation::measure(out, &criteria, poll)?;
+    drop(checking);
     crate::discretisation::apply(out, &mut criteria, &discretisation);
     for c in &mut criteria {
         drivers(out, &speeds, c);
@@ -429,14 +447,14 @@ pub fn analyse(out: &RunOutput) -> Summary {
     } else {
         Verdict::Pass
     };
-    Summary {
+    Ok(Summary {
         speeds,
         criteria,
         overall_verdict,
         jump_speed: crate::jump::summarise(out),
         discretisation,
         defaults_in_force: crate::defaults::defaults_in_force(&out.study, &out.plans),
-    }
+    })
 }
 
 /// Fills a judged criterion's `contributors` (from its metric's sensitivity at the

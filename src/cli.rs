@@ -811,7 +811,10 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     }
     // Everything that can be checked before a variant runs is checked before the folder
     // is touched (the run checks it again: the model is cheap).
-    match check_before_integrating(&study) {
+    let checking = crate::pipeline::timing::phase("preflight");
+    let checked = check_before_integrating(&study);
+    drop(checking);
+    match checked {
         Ok((m, p, _)) => print_preflight(&study, &m, &p, false),
         Err(e) => {
             print_error(&e);
@@ -932,6 +935,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     };
     // From here a signal stops the run at the next chunk or file (crate::interrupt).
     let _graceful = crate::interrupt::Graceful::enter();
+    let running = crate::pipeline::timing::phase("run");
     let ran = match shard {
         Some(spec) => {
             let range = spec.range(study.samples);
@@ -939,6 +943,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         }
         None => runner::run_checkpointed(study, &backend, &progress, Some(&checkpoint)),
     };
+    drop(running);
     let output = match ran {
         Ok(o) => o,
         Err(runner::RunError::Interrupted {
@@ -958,9 +963,30 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
     if let Some(spec) = shard {
         return finish_shard(&output, spec, &out, &partial, &command);
     }
-    let summary = analysis::analyse(&output);
-    let written = crate::pipeline::histories::record(&output)
+    // The analysis (its discretisation check integrates a few trains again) and the
+    // histories (they integrate the recorded trains) are independent; side by side they
+    // fill the cores that each one's lone one-lane blocks leave idle.
+    let (summary, histories) = rayon::join(
+        || {
+            let _t = crate::pipeline::timing::phase("analysis");
+            analysis::analyse_polled(&output, &crate::interrupt::check)
+        },
+        || {
+            let _t = crate::pipeline::timing::phase("histories");
+            crate::pipeline::histories::record(&output)
+        },
+    );
+    let summary = match summary {
+        Ok(s) => s,
+        Err(signal) => {
+            let n = output.variants.len() as u64;
+            return crate::outdir::report_interrupted(signal, n, n, &partial);
+        }
+    };
+    let writing = crate::pipeline::timing::phase("report");
+    let written = histories
         .and_then(|histories| report::write_run(&output, &summary, &histories, &out, &command));
+    drop(writing);
     if let Err(e) = written {
         let n = output.variants.len() as u64;
         return crate::outdir::report_write_failed(&e, n, &partial);

@@ -10,6 +10,8 @@
 
 use std::f64::consts::PI;
 
+use rayon::prelude::*;
+
 use crate::model::cam::{self, CamProfile};
 use crate::model::network::FollowerGeometry;
 
@@ -286,9 +288,18 @@ impl Excitation {
         let dtheta = plan.step_angle() / (2 * SUBSTEPS) as f64;
         let w = plan.omega;
         let n = profile_order as f64;
+        // The cam law is evaluated once per point (it is most of the table's cost), in
+        // parallel: every point is computed from its own angle alone, so the table's
+        // bits do not depend on the threads.
+        let theta_at = |k: usize| plan.theta_start + k as f64 * dtheta;
+        let laws: Vec<cam::CamPoint> = (0..=n_half)
+            .into_par_iter()
+            .map(|k| profile.evaluate(theta_at(k)))
+            .collect();
         // The first table point of the largest nominal lift: the event's peak.
-        let peak = (0..=n_half)
-            .map(|k| profile.evaluate(plan.theta_start + k as f64 * dtheta).lift)
+        let peak = laws
+            .iter()
+            .map(|p| p.lift)
             .enumerate()
             .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
                 if h > best.1 {
@@ -298,10 +309,11 @@ impl Excitation {
                 }
             })
             .0;
-        let points = (0..=n_half)
-            .map(|k| {
-                let theta = plan.theta_start + k as f64 * dtheta;
-                let p = profile.evaluate(theta);
+        let points = laws
+            .par_iter()
+            .enumerate()
+            .map(|(k, &p)| {
+                let theta = theta_at(k);
                 let (cos_p, sin_p, inv_pitch, radius) = match geometry.follower {
                     FollowerGeometry::Flat => (
                         1.0,

@@ -24,6 +24,11 @@
 //! nominal shows no order (a metric exactly unchanged, or not observed) p = 1. An event
 //! (0/1) cannot be differenced: its error is the number of checked variants whose event
 //! changes between h and h/2, times the same factor, in events.
+//!
+//! Stopping: [`measure`] polls the caller's `poll` before each speed and before each of
+//! its integrations (as a run polls between chunks), and returns the poll's error at the
+//! first that fails, integrating nothing more; a Ctrl-C waits at most for the
+//! integrations in flight.
 
 use std::collections::BTreeMap;
 
@@ -126,6 +131,21 @@ fn refined(plan: &SpeedPlan, k: usize) -> SpeedPlan {
     }
 }
 
+/// What [`measure`] asks before each piece of work: `Err` stops it with that error.
+pub type Poll<'a, E> = &'a (dyn Fn() -> Result<(), E> + Sync);
+
+/// Integrates `trains` on the CPU at `plan`, with the host-derived metrics filled in as
+/// the runner fills them; first asks `poll`.
+fn integrate_polled<E>(
+    out: &RunOutput,
+    trains: &[PreparedVariant],
+    plan: &SpeedPlan,
+    poll: Poll<'_, E>,
+) -> Result<Vec<VariantResult>, E> {
+    poll()?;
+    Ok(integrate_at(out, trains, plan))
+}
+
 /// Integrates `trains` on the CPU at `plan`, with the host-derived metrics filled in as
 /// the runner fills them.
 fn integrate_at(
@@ -150,12 +170,13 @@ fn integrate_at(
 /// give its very bits again (the CPU integrator's results depend on the variant alone,
 /// not on the block or its width; `tests::run_step_results_are_the_runs`), so only the
 /// nominal train is integrated. After any other backend, all are.
-fn at_run_step(
+fn at_run_step<E>(
     out: &RunOutput,
     si: usize,
     picks: &[(Option<usize>, Vec<String>)],
     trains: &[PreparedVariant],
-) -> Vec<VariantResult> {
+    poll: Poll<'_, E>,
+) -> Result<Vec<VariantResult>, E> {
     let plan = &out.plans[si];
     let own: Option<Vec<VariantResult>> = (out.backend == "cpu")
         .then(|| {
@@ -167,11 +188,11 @@ fn at_run_step(
         .flatten();
     match (picks[0].0, own) {
         (None, Some(own)) => {
-            let mut r = integrate_at(out, &trains[..1], plan);
+            let mut r = integrate_polled(out, &trains[..1], plan, poll)?;
             r.extend(own);
-            r
+            Ok(r)
         }
-        _ => integrate_at(out, trains, plan),
+        _ => integrate_polled(out, trains, plan, poll),
     }
 }
 
@@ -313,10 +334,18 @@ fn deciding(out: &RunOutput, si: usize, c: &CriterionResult, at: &CriterionAtSpe
 
 /// Measures the run's discretisation error (module contract); `criteria` are the
 /// verdicts of [`crate::analysis::judge_criteria`] on `out`.
-pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation {
+///
+/// # Errors
+/// The first error `poll` returns (module docs, "Stopping").
+pub fn measure<E: Send>(
+    out: &RunOutput,
+    criteria: &[CriterionResult],
+    poll: Poll<'_, E>,
+) -> Result<Discretisation, E> {
     let layout = &out.model.layout;
     let mut speeds = Vec::new();
     for (si, plan) in out.plans.iter().enumerate() {
+        poll()?;
         // Trains: nominal first, then the deciding variants of each criterion here.
         let mut picks: Vec<(Option<usize>, Vec<String>)> = vec![(None, vec!["nominal".into()])];
         for c in criteria {
@@ -343,12 +372,13 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
         let ((at_h, at_h2), nominal_h4) = rayon::join(
             || {
                 rayon::join(
-                    || at_run_step(out, si, &picks, &trains),
-                    || integrate_at(out, &trains, &refined(plan, 2)),
+                    || at_run_step(out, si, &picks, &trains, poll),
+                    || integrate_polled(out, &trains, &refined(plan, 2), poll),
                 )
             },
-            || integrate_at(out, &trains[..1], &refined(plan, 4)),
+            || integrate_polled(out, &trains[..1], &refined(plan, 4), poll),
         );
+        let (at_h, at_h2, nominal_h4) = (at_h?, at_h2?, nominal_h4?);
         let index = |k: usize| picks[k].0.map(|i| out.variants[i].draw.index);
         let checked: Vec<CheckedTrain> = picks
             .iter()
@@ -440,14 +470,14 @@ pub fn measure(out: &RunOutput, criteria: &[CriterionResult]) -> Discretisation 
             metrics,
         });
     }
-    Discretisation {
+    Ok(Discretisation {
         method: "the nominal train and each criterion's deciding variants integrated again on the CPU (f64) at the \
                  run's step h and at h/2 (the nominal also at h/4); error of the run's value = |m(h) − m(h/2)| / (1 − 2^−p), \
                  p the order observed on the nominal clamped to [0.5, 1] (1 where none is observed); events: trains whose \
                  event changes, times the same factor"
             .into(),
         speeds,
-    }
+    })
 }
 
 /// Turns each PASS or FAIL of `criteria` whose deciding bound lies within the estimated
@@ -610,7 +640,7 @@ mod tests {
                 .iter()
                 .map(|(p, _)| p.map_or_else(|| nominal_train(&out), |i| out.prepared(i)))
                 .collect();
-            let reused = at_run_step(&out, si, &picks, &trains);
+            let reused = at_run_step(&out, si, &picks, &trains, &|| Ok::<(), ()>(())).unwrap();
             let again = integrate_at(&out, &trains, plan);
             assert_eq!(reused.len(), again.len());
             for (k, (a, b)) in reused.iter().zip(&again).enumerate() {

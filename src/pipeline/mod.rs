@@ -22,6 +22,7 @@ pub mod preflight;
 pub mod range;
 pub mod rounds;
 pub mod run;
+pub mod timing;
 
 pub use memory::{available_memory, check_memory, memory_estimate, MemoryEstimate};
 pub use output::{RunError, RunOutput, SobolDesign};

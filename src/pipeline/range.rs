@@ -211,8 +211,10 @@ pub fn run_range(
     checkpoint: Option<&Checkpoint>,
     range: std::ops::Range<u64>,
 ) -> Result<RunOutput, RunError> {
+    let building = super::timing::phase("run: model");
     let model = Model::new(&study)?;
     let plans = plans(&study, &model)?;
+    drop(building);
     check_memory(&study, &model, &plans)?;
     let (backend, device) = (engine.name().to_string(), engine.device());
     let tolerances = study.tolerances();
@@ -228,10 +230,12 @@ pub fn run_range(
         .as_ref()
         .map_or_else(|| unstored_chunk_variants(engine), |s| s.chunk_variants);
     let t0 = Instant::now();
+    let tabulating = super::timing::phase("run: excitation tables");
     let excitations: Vec<Excitation> = plans
         .iter()
         .map(|p| model.excitation(p, study.profile_error_order))
         .collect();
+    drop(tabulating);
     let total = (n - first) * plans.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
     let tick = |k: u64| {

@@ -254,12 +254,16 @@ pub fn write_run_with(
     // While the files are rewritten the folder must not look finished (a `--force` run
     // over an old one; the caller removes it too).
     remove_if_present(&dir.join("summary.json"))?;
+    let csv = crate::pipeline::timing::phase("report: variants.csv");
     let csv_record = write_variants_file(out, &dir.join("variants.csv"))?;
+    drop(csv);
     crate::interrupt::check()?;
     // Histories of an earlier run in this folder (trace CSVs of an older valvetol too)
     // must not be read as this run's.
     remove_old_traces(dir)?;
+    let traces = crate::pipeline::timing::phase("report: traces");
     histories.write(dir)?;
+    drop(traces);
     crate::interrupt::check()?;
     let mut value = summary_json(out, summary, command);
     for (k, v) in extra {
@@ -378,10 +382,14 @@ fn render_reports(
     summary: &Path,
     histories: Option<crate::pipeline::histories::Histories>,
 ) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    let loading = crate::pipeline::timing::phase("report: verify and load");
     verify_folder(dir, summary)?;
     let folder = data::RunFolder::load_with_summary(dir, summary, histories)?;
+    drop(loading);
     let now = utc_string(std::time::SystemTime::now());
+    let rendering = crate::pipeline::timing::phase("report: report.html");
     let page = html::render(&folder, &now)?;
+    drop(rendering);
     let md = markdown::render(&folder);
     let xml = junit::render(&folder);
     let mut written = Vec::new();
@@ -394,7 +402,9 @@ fn render_reports(
         written.push(p);
     }
     let p = dir.join("results.xlsx");
+    let workbook = crate::pipeline::timing::phase("report: results.xlsx");
     xlsx::write_workbook(&folder, &p)?;
+    drop(workbook);
     written.push(p);
     let p = dir.join("report.html");
     write_atomic(&p, page.as_bytes())?;

@@ -612,9 +612,8 @@ mod tests {
 
     use super::*;
 
-    /// Every variant of a CPU run of `file` (`samples` of them, two revolutions), checked
-    /// by [`at_run_step`] against [`integrate_at`] of the same trains.
-    fn check(file: &str, samples: u64) {
+    /// A CPU run of `file` with `samples` variants over two revolutions.
+    fn short_run(file: &str, samples: u64) -> RunOutput {
         let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("studies")
             .join(file);
@@ -623,7 +622,13 @@ mod tests {
         study.samples = samples;
         study.revolutions = 2;
         study.settling_revolutions = 1;
-        let out = crate::runner::run(study, &|_, _| {}).unwrap();
+        crate::runner::run(study, &|_, _| {}).unwrap()
+    }
+
+    /// Every variant of a CPU run of `file` (`samples` of them, two revolutions), checked
+    /// by [`at_run_step`] against [`integrate_at`] of the same trains.
+    fn check(file: &str, samples: u64) {
+        let out = short_run(file, samples);
         assert_eq!(out.backend, "cpu", "{file}: the run is on the CPU backend");
         for (si, plan) in out.plans.iter().enumerate() {
             // The nominal, then every variant the run integrated: the trains fall into
@@ -659,6 +664,29 @@ mod tests {
         check("seed000_profile_error.toml", 11);
         // One variant: the run integrates it in a one-lane block, the check in a full one.
         check("seed001_rotation.toml", 1);
+    }
+
+    /// A poll that refuses stops the check there with its error: the speed's own poll
+    /// passes, the first integration's is refused, and nothing more is asked (one speed:
+    /// its poll and at most its three integrations' polls, which run side by side). A
+    /// poll that always passes gives every speed.
+    #[test]
+    fn a_refusing_poll_stops_the_check() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let out = short_run("seed000_profile_error.toml", 4);
+        assert_eq!(out.plans.len(), 1, "one speed");
+        let criteria = crate::analysis::judge_criteria(&out, &out.study.criteria);
+        let asked = AtomicUsize::new(0);
+        let refuse_after_first = || match asked.fetch_add(1, Ordering::SeqCst) {
+            0 => Ok(()),
+            _ => Err("stop"),
+        };
+        let stopped = measure(&out, &criteria, &refuse_after_first);
+        assert_eq!(stopped.err(), Some("stop"));
+        let n = asked.load(Ordering::SeqCst);
+        assert!((2..=4).contains(&n), "{n} polls");
+        let full = measure(&out, &criteria, &|| Ok::<(), ()>(())).unwrap();
+        assert_eq!(full.speeds.len(), 1);
     }
 
     fn model(file: &str) -> crate::model::Model {

@@ -356,6 +356,55 @@ impl Excitation {
         }
     }
 
+    /// This table on the coarser grid `plan`, whose steps per revolution are this table's
+    /// divided by a power of two (the same speed and start angle): every that-many-th
+    /// point, with the peak marking ([`ExcitationPoint::after_peak`]) found again on the
+    /// coarse points as [`Excitation::new`] finds it. The result is bit for bit the table
+    /// `new` (and [`Excitation::with_gas`]) would build for `plan`: each point is computed
+    /// from its angle `θ₀ + k·Δθ` alone, and with a power-of-two factor `f` the fine
+    /// grid's `(f·k)·(Δθ/f)` is the same float as `k·Δθ` (scaling by a power of two is
+    /// exact). The discretisation check builds only its finest table this way and
+    /// derives the coarser ones, instead of evaluating the cam law again for each.
+    ///
+    /// # Panics
+    /// If `plan` is not such a coarser grid of this table's (a caller's bug).
+    pub fn coarsened(&self, plan: &SpeedPlan) -> Excitation {
+        let fine = self.plan.steps_per_revolution;
+        let factor = fine / plan.steps_per_revolution.max(1);
+        assert!(
+            factor.is_power_of_two()
+                && factor * plan.steps_per_revolution == fine
+                && plan.omega.to_bits() == self.plan.omega.to_bits()
+                && plan.theta_start.to_bits() == self.plan.theta_start.to_bits(),
+            "coarsened: {} steps per revolution is not a power-of-two coarsening of {fine} at \
+             the same speed and start",
+            plan.steps_per_revolution
+        );
+        let mut points: Vec<ExcitationPoint> =
+            self.points.iter().step_by(factor).copied().collect();
+        let peak = points
+            .iter()
+            .map(|p| p.lift)
+            .enumerate()
+            .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
+                if h > best.1 {
+                    (k, h)
+                } else {
+                    best
+                }
+            })
+            .0;
+        for (k, p) in points.iter_mut().enumerate() {
+            p.after_peak = if k >= peak { 1.0 } else { 0.0 };
+        }
+        Excitation {
+            plan: plan.clone(),
+            points,
+            profile_order: self.profile_order,
+            ramp_height: self.ramp_height,
+        }
+    }
+
     /// The table points at the three RK4 stage times of step `step` (start, middle, end).
     #[inline(always)]
     pub fn step_points(&self, step: usize) -> [&ExcitationPoint; 3] {

@@ -38,7 +38,7 @@ use crate::analysis::{CriterionAtSpeed, CriterionResult};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::registry as metric;
 use crate::metrics::{MetricKind, MetricLayout, Status};
-use crate::model::plan::SpeedPlan;
+use crate::model::plan::{Excitation, SpeedPlan};
 use crate::pipeline::output::RunOutput;
 use crate::sampling::VariantDraw;
 use crate::stats::{self, Verdict};
@@ -134,34 +134,48 @@ fn refined(plan: &SpeedPlan, k: usize) -> SpeedPlan {
 /// What [`measure`] asks before each piece of work: `Err` stops it with that error.
 pub type Poll<'a, E> = &'a (dyn Fn() -> Result<(), E> + Sync);
 
-/// Integrates `trains` on the CPU at `plan`, with the host-derived metrics filled in as
-/// the runner fills them; first asks `poll`.
+/// Integrates `trains` on the CPU over the table `exc`, with the host-derived metrics
+/// filled in as the runner fills them; first asks `poll`.
 fn integrate_polled<E>(
     out: &RunOutput,
     trains: &[PreparedVariant],
-    plan: &SpeedPlan,
+    exc: &Excitation,
     poll: Poll<'_, E>,
 ) -> Result<Vec<VariantResult>, E> {
     poll()?;
-    Ok(integrate_at(out, trains, plan))
+    Ok(integrate_at(out, trains, exc))
 }
 
-/// Integrates `trains` on the CPU at `plan`, with the host-derived metrics filled in as
-/// the runner fills them.
+/// Integrates `trains` on the CPU over the table `exc`, with the host-derived metrics
+/// filled in as the runner fills them.
 fn integrate_at(
     out: &RunOutput,
     trains: &[PreparedVariant],
-    plan: &SpeedPlan,
+    exc: &Excitation,
 ) -> Vec<VariantResult> {
-    let exc = out.model.excitation(plan, out.study.profile_error_order);
     let layout = &out.model.layout;
-    let mut r = integrate::run_speed_cpu(trains, &exc, layout, &|_| {});
+    let mut r = integrate::run_speed_cpu(trains, exc, layout, &|_| {});
     for (v, res) in trains.iter().zip(r.iter_mut()) {
         if res.status == Status::Ok {
-            res.metrics[layout.safety_factor] = integrate::spring_safety_factor(&v.network, &exc);
+            res.metrics[layout.safety_factor] = integrate::spring_safety_factor(&v.network, exc);
         }
     }
     r
+}
+
+/// The excitation tables of speed plan `plan` at its step h, at h/2 and at h/4. Only
+/// the finest is computed; the other two are its subsets ([`Excitation::coarsened`],
+/// bit for bit what building them would give), so the cam law is evaluated for the h/4
+/// grid alone: 4 table lengths of work instead of 1 + 2 + 4.
+fn tables(out: &RunOutput, plan: &SpeedPlan) -> [Excitation; 3] {
+    let fine = out
+        .model
+        .excitation(&refined(plan, 4), out.study.profile_error_order);
+    [
+        fine.coarsened(plan),
+        fine.coarsened(&refined(plan, 2)),
+        fine,
+    ]
 }
 
 /// The `trains` of `picks` (nominal first, then variants by position in
@@ -173,11 +187,11 @@ fn integrate_at(
 fn at_run_step<E>(
     out: &RunOutput,
     si: usize,
+    exc: &Excitation,
     picks: &[(Option<usize>, Vec<String>)],
     trains: &[PreparedVariant],
     poll: Poll<'_, E>,
 ) -> Result<Vec<VariantResult>, E> {
-    let plan = &out.plans[si];
     let own: Option<Vec<VariantResult>> = (out.backend == "cpu")
         .then(|| {
             picks[1..]
@@ -188,11 +202,11 @@ fn at_run_step<E>(
         .flatten();
     match (picks[0].0, own) {
         (None, Some(own)) => {
-            let mut r = integrate_polled(out, &trains[..1], plan, poll)?;
+            let mut r = integrate_polled(out, &trains[..1], exc, poll)?;
             r.extend(own);
             Ok(r)
         }
-        _ => integrate_polled(out, trains, plan, poll),
+        _ => integrate_polled(out, trains, exc, poll),
     }
 }
 
@@ -367,17 +381,19 @@ pub fn measure<E: Send>(
             .iter()
             .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
+        let [exc_h, exc_h2, exc_h4] = tables(out, plan);
         // The three integrations are independent; each is one block or less, so run
         // side by side they keep both cores busy. The results do not depend on it.
         let ((at_h, at_h2), nominal_h4) = rayon::join(
             || {
                 rayon::join(
-                    || at_run_step(out, si, &picks, &trains, poll),
-                    || integrate_polled(out, &trains, &refined(plan, 2), poll),
+                    || at_run_step(out, si, &exc_h, &picks, &trains, poll),
+                    || integrate_polled(out, &trains, &exc_h2, poll),
                 )
             },
-            || integrate_polled(out, &trains[..1], &refined(plan, 4), poll),
+            || integrate_polled(out, &trains[..1], &exc_h4, poll),
         );
+        drop((exc_h, exc_h2, exc_h4));
         let (at_h, at_h2, nominal_h4) = (at_h?, at_h2?, nominal_h4?);
         let index = |k: usize| picks[k].0.map(|i| out.variants[i].draw.index);
         let checked: Vec<CheckedTrain> = picks
@@ -645,8 +661,10 @@ mod tests {
                 .iter()
                 .map(|(p, _)| p.map_or_else(|| nominal_train(&out), |i| out.prepared(i)))
                 .collect();
-            let reused = at_run_step(&out, si, &picks, &trains, &|| Ok::<(), ()>(())).unwrap();
-            let again = integrate_at(&out, &trains, plan);
+            let exc = out.model.excitation(plan, out.study.profile_error_order);
+            let reused =
+                at_run_step(&out, si, &exc, &picks, &trains, &|| Ok::<(), ()>(())).unwrap();
+            let again = integrate_at(&out, &trains, &exc);
             assert_eq!(reused.len(), again.len());
             for (k, (a, b)) in reused.iter().zip(&again).enumerate() {
                 assert_eq!(a.status, b.status, "{file}: train {k}'s status");
@@ -687,6 +705,76 @@ mod tests {
         assert!((2..=4).contains(&n), "{n} polls");
         let full = measure(&out, &criteria, &|| Ok::<(), ()>(())).unwrap();
         assert_eq!(full.speeds.len(), 1);
+    }
+
+    /// The check's h and h/2 tables, taken from its h/4 table, are bit for bit the tables
+    /// a run builds at those steps ([`Excitation::coarsened`]), on every shipped study at
+    /// each of its speeds (the gas column included), and the peak is
+    /// marked where a table built at that step marks it. Exact equality: the integration
+    /// at h must reproduce the run's own results bit for bit (`run_step_results_are_the_runs`).
+    #[test]
+    fn the_checks_coarse_tables_are_the_tables_built_at_their_step() {
+        let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 10, "the shipped studies are found");
+        let mut gas = 0;
+        for path in &files {
+            let text = std::fs::read_to_string(path).unwrap();
+            let study = crate::study::Study::parse(&text, path).unwrap();
+            let model = crate::model::Model::new(&study).unwrap();
+            let order = study.profile_error_order;
+            for plan in crate::runner::plans(&study, &model).unwrap() {
+                // A coarse grid of its own (a few hundred steps a revolution) keeps the
+                // test fast; the identity does not depend on the grid's size.
+                let plan = SpeedPlan {
+                    steps_per_revolution: 360,
+                    step: 2.0 * std::f64::consts::PI / plan.omega / 360.0,
+                    ..plan
+                };
+                let out_tables = {
+                    let fine = model.excitation(&refined(&plan, 4), order);
+                    [
+                        fine.coarsened(&plan),
+                        fine.coarsened(&refined(&plan, 2)),
+                        fine,
+                    ]
+                };
+                for (table, k) in out_tables.iter().zip([1, 2, 4]) {
+                    let built = model.excitation(&refined(&plan, k), order);
+                    let name = format!("{} at {} rpm, h/{k}", path.display(), plan.camshaft_rpm);
+                    assert_eq!(table.plan, built.plan, "{name}: plan");
+                    assert_eq!(table.points.len(), built.points.len(), "{name}: points");
+                    let bytes: &[u8] = bytemuck::cast_slice(&table.points);
+                    let expected: &[u8] = bytemuck::cast_slice(&built.points);
+                    assert!(bytes == expected, "{name}: the points' bits");
+                    assert_eq!(table.ramp_height.to_bits(), built.ramp_height.to_bits());
+                    assert_eq!(table.profile_order.to_bits(), built.profile_order.to_bits());
+                    gas += usize::from(built.points.iter().any(|p| p.gas_pressure != 0.0));
+                }
+            }
+        }
+        assert!(gas > 0, "a study with a gas load is among them");
+    }
+
+    #[test]
+    #[should_panic(expected = "not a power-of-two coarsening")]
+    fn a_table_is_coarsened_only_by_a_power_of_two() {
+        let m = model("seed003_direct_acting_na.toml");
+        let plan = SpeedPlan {
+            camshaft_rpm: 1000.0,
+            omega: 1000.0 * std::f64::consts::TAU / 60.0,
+            steps_per_revolution: 90,
+            step: 1e-5,
+            revolutions: 1,
+            settling_revolutions: 0,
+            theta_start: m.theta_start,
+        };
+        m.excitation(&refined(&plan, 3), 3).coarsened(&plan);
     }
 
     fn model(file: &str) -> crate::model::Model {

@@ -1,9 +1,10 @@
-//! Cam lift laws, ramps, lift tables and contact geometry (src/model/cam.rs).
+//! Cam lift laws, ramps, lift tables and contact geometry (src/model/cam.rs, with the
+//! lift table's spline in src/study/lift_table.rs).
 
 use std::f64::consts::{PI, TAU};
 use valvetol::model::cam::{
     flat_follower_curvature_radius, roller_curvature_radius, roller_pressure_angle, CamError,
-    CamPoint, CamProfile, EventCam, LiftLaw, LiftTable, Ramp, RAMP_BLEND_FRACTION,
+    CamPoint, CamProfile, EventCam, LiftLaw, LiftTable, LiftTableError, Ramp, RAMP_BLEND_FRACTION,
 };
 
 const EPS: f64 = f64::EPSILON;
@@ -744,22 +745,26 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     bad.swap(5, 6);
     let e = LiftTable::new(&bad, &lifts).unwrap_err();
     assert!(
-        matches!(e, CamError::TableNotIncreasing { index: 6, .. }),
+        matches!(e, LiftTableError::NotIncreasing { index: 6, .. }),
         "{e:?}"
     );
     assert!(
         e.to_string().contains("strictly increasing") && e.to_string().contains("point 6"),
         "{e}"
     );
+    // The model's CamError carries the table's error with its message unchanged.
+    let wrapped = CamError::from(LiftTable::new(&bad, &lifts).unwrap_err());
+    assert!(matches!(wrapped, CamError::Table(_)), "{wrapped:?}");
+    assert_eq!(wrapped.to_string(), e.to_string());
     let mut dup = angles.clone();
     dup[3] = dup[2];
     assert!(matches!(
         LiftTable::new(&dup, &lifts),
-        Err(CamError::TableNotIncreasing { index: 3, .. })
+        Err(LiftTableError::NotIncreasing { index: 3, .. })
     ));
 
     let e = LiftTable::new(&angles[..5], &lifts[..5]).unwrap_err();
-    assert_eq!(e, CamError::TableTooFewPoints { points: 5, min: 8 });
+    assert_eq!(e, LiftTableError::TooFewPoints { points: 5, min: 8 });
     assert!(
         e.to_string().contains("5 points") && e.to_string().contains("at least 8"),
         "{e}"
@@ -769,7 +774,7 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     assert!(
         matches!(
             e,
-            CamError::TableLengthMismatch {
+            LiftTableError::LengthMismatch {
                 angles: 20,
                 lifts: 19
             }
@@ -781,22 +786,22 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     neg[4] = -1e-6;
     assert!(matches!(
         LiftTable::new(&angles, &neg),
-        Err(CamError::TableNegativeLift { index: 4, .. })
+        Err(LiftTableError::NegativeLift { index: 4, .. })
     ));
     let mut nan = lifts.clone();
     nan[7] = f64::NAN;
     assert!(matches!(
         LiftTable::new(&angles, &nan),
-        Err(CamError::TableNonFinite { index: 7, .. })
+        Err(LiftTableError::NonFinite { index: 7, .. })
     ));
     assert!(matches!(
         LiftTable::new(&angles, &[0.0; 20]),
-        Err(CamError::TableNoLift)
+        Err(LiftTableError::NoLift)
     ));
 
     let wide: Vec<f64> = (0..20).map(|d| deg(20.0 * d as f64)).collect();
     let e = LiftTable::new(&wide, &lifts).unwrap_err();
-    assert!(matches!(e, CamError::TableSpanTooLarge { .. }), "{e:?}");
+    assert!(matches!(e, LiftTableError::SpanTooLarge { .. }), "{e:?}");
     assert!(e.to_string().contains("at most one revolution"), "{e}");
 
     // Part of a revolution whose ends are not on the base circle (100°..270°: the first
@@ -806,7 +811,7 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     assert!(pl[0] > 0.01 * 6e-3);
     let e = LiftTable::new(&part, &pl).unwrap_err();
     assert!(
-        matches!(e, CamError::TableEndsNotOnBaseCircle { .. }),
+        matches!(e, LiftTableError::EndsNotOnBaseCircle { .. }),
         "{e:?}"
     );
     assert!(e.to_string().contains("base circle"), "{e}");
@@ -817,7 +822,7 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     fl[36] = 1e-3;
     assert!(matches!(
         LiftTable::new(&full, &fl),
-        Err(CamError::TablePeriodMismatch { .. })
+        Err(LiftTableError::PeriodMismatch { .. })
     ));
 
     // Threshold must be within [0, max lift).
@@ -825,7 +830,7 @@ fn lift_table_rejects_bad_tables_naming_the_problem() {
     assert!(t.clone().with_event_threshold(0.2e-3).is_ok());
     assert!(matches!(
         t.with_event_threshold(7e-3),
-        Err(CamError::InvalidThreshold { .. })
+        Err(LiftTableError::InvalidThreshold { .. })
     ));
 }
 

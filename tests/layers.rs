@@ -56,7 +56,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 4] = [
+const EXCEPTIONS: [(&str, &str, &str); 3] = [
     (
         "study/schema.rs",
         "crate::model::topology",
@@ -71,13 +71,6 @@ const EXCEPTIONS: [(&str, &str, &str); 4] = [
          each section (unknown, missing, a near miss) against that topology's sections as it \
          reads, so all errors come out at once in file order; moving that check into model/ \
          would split the reader in two passes",
-    ),
-    (
-        "study/mod.rs",
-        "crate::model::cam",
-        "a lift table is checked with the spline that will interpolate it (LiftTable::new) \
-         while the file's lines are known, so the error names the line and joins the study's \
-         other errors; checking it when the model builds the cam would drop it from that list",
     ),
     (
         "model/mod.rs",

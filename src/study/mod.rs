@@ -15,6 +15,7 @@
 
 pub mod design;
 pub mod gas;
+pub mod lift_table;
 pub mod param;
 pub mod schema;
 
@@ -975,7 +976,7 @@ fn read_lift_table(
     study_file: &Path,
     name: &str,
 ) -> Result<(Vec<f64>, Vec<f64>), StudyError> {
-    use crate::model::cam::{LiftTable, LIFT_TABLE_MIN_POINTS};
+    use lift_table::{LiftTable, LIFT_TABLE_MIN_POINTS};
     let (path, rows) = read_two_column_table(
         ctx,
         study_file,

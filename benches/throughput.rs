@@ -69,7 +69,7 @@ fn workload(name: &'static str, file: &str, rpm: Option<f64>, samples: u64) -> W
     let variants = integrate::prepare(&study, &model, &tol, 0..samples);
     Workload {
         name,
-        layout: model.layout.clone(),
+        layout: valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout"),
         variants,
         exc,
     }

@@ -136,7 +136,7 @@ fn sobol_at(out: &RunOutput, si: usize) -> std::collections::BTreeMap<String, Me
     if res.len() != (d + 2) * n {
         return map;
     }
-    for (mi, def) in out.model.layout.metrics.iter().enumerate() {
+    for (mi, def) in out.layout.metrics.iter().enumerate() {
         if def.kind == MetricKind::Event {
             continue;
         }
@@ -323,7 +323,7 @@ pub fn analyse_polled<E: Send>(
     out: &RunOutput,
     poll: crate::discretisation::Poll<'_, E>,
 ) -> Result<Summary, E> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let conf = out.study.confidence;
     let tol_columns: Vec<Vec<f64>> = (0..out.tolerances.len())
         .map(|t| out.variants.iter().map(|v| v.draw.values[t]).collect())
@@ -518,11 +518,7 @@ fn rare_event_estimate(
     excluded_as_events: bool,
 ) -> Option<stats::WeightedProportion> {
     let re = out.study.design.rare_event.as_ref()?;
-    let mi = out
-        .model
-        .layout
-        .index(event)
-        .filter(|_| re.event == event)?;
+    let mi = out.layout.index(event).filter(|_| re.event == event)?;
     let terms: Vec<(f64, bool)> = out.results[si]
         .iter()
         .zip(&out.variants)
@@ -544,7 +540,7 @@ pub fn judge_criteria(out: &RunOutput, criteria: &[Criterion]) -> Vec<CriterionR
 }
 
 fn judge(out: &RunOutput, c: &Criterion) -> CriterionResult {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let mut speeds = Vec::new();
     for (si, plan) in out.plans.iter().enumerate() {
         if !c.speeds_camshaft_rpm.is_empty()
@@ -1051,10 +1047,10 @@ impl SummaryFile {
                     .zip(&model.equilibrium.forces)
                     .map(|(e, f)| (e.name.clone(), Some(*f).filter(|f| f.is_finite())))
                     .collect(),
-                cam_contact: crate::pipeline::histories::cam_contact_of(model),
+                cam_contact: crate::pipeline::histories::cam_contact_of(model, &out.layout),
             },
             tolerances,
-            metrics: MetricInfo::of_layout(&model.layout),
+            metrics: MetricInfo::of_layout(&out.layout),
             speeds: summary.speeds,
             criteria: summary.criteria,
             overall_verdict: summary.overall_verdict,

@@ -461,6 +461,7 @@ fn cmd_trace(path: PathBuf, args: TraceArgs) -> i32 {
     );
     // The time grid of this speed must be bounded like a run's before it is allocated.
     let grid = Model::new(&s)
+        .and_then(|m| crate::metrics::MetricLayout::for_study(&s, &m).map(|_| m))
         .map_err(|e| e.to_string())
         .and_then(|m| {
             crate::integrate::plan::plan_for_study(&s, &m, rpm).map_err(|e| e.to_string())
@@ -524,6 +525,7 @@ fn check_before_integrating(
     runner::RunError,
 > {
     let m = Model::new(study)?;
+    crate::metrics::MetricLayout::for_study(study, &m)?;
     let p = runner::plans(study, &m)?;
     runner::check_memory(study, &m, &p)?;
     let w = crate::model::work::check(study, &p, m.nominal.coordinates.len())?;
@@ -615,7 +617,13 @@ fn print_preflight(
 }
 
 fn cmd_model(path: PathBuf, as_json: bool) -> i32 {
-    let (study, model) = match Study::load(&path).and_then(|s| Model::new(&s).map(|m| (s, m))) {
+    // The criteria are checked against the train's metrics as a run checks them.
+    let built = Study::load(&path).and_then(|s| {
+        let m = Model::new(&s)?;
+        crate::metrics::MetricLayout::for_study(&s, &m)?;
+        Ok((s, m))
+    });
+    let (study, model) = match built {
         Ok(x) => x,
         Err(e) => {
             print_error(&e);

@@ -105,7 +105,7 @@ pub fn write_shard(
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     let range = spec.range(out.study.samples);
-    let metrics = out.model.layout.len();
+    let metrics = out.layout.len();
     let hash = runner::study_hash(&out.study, requested_backend(&out.backend), metrics);
     let head = results_header(hash, spec, &range, out.plans.len(), metrics);
     let bytes = runner::encode_results(SHARD_MAGIC, &head, &out.results);
@@ -347,9 +347,11 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
     };
     let backend = merged_backend(&shards);
     let model = Model::new(&study).map_err(|e| MergeError(e.to_string()))?;
+    let layout = crate::metrics::MetricLayout::for_study(&study, &model)
+        .map_err(|e| MergeError(e.to_string()))?;
     let plans = runner::plans(&study, &model).map_err(|e| MergeError(e.to_string()))?;
     runner::check_memory(&study, &model, &plans).map_err(|e| MergeError(e.to_string()))?;
-    let metrics = model.layout.len();
+    let metrics = layout.len();
     let hash = runner::study_hash(&study, &requested, metrics);
     if format!("{hash:016x}") != shards[0].hash {
         return Err(MergeError(format!(
@@ -449,6 +451,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
         output: RunOutput {
             study,
             model,
+            layout,
             tolerances,
             plans,
             variants,

@@ -14,6 +14,8 @@ pub mod registry;
 use serde::{Deserialize, Serialize};
 
 use crate::model::network::{ElementLaw, FollowerGeometry, Network, Projection, Role};
+use crate::model::Model;
+use crate::study::{Study, StudyError};
 use registry::{MetricSpec, Quantity, Scope, REGISTRY};
 
 /// How a metric is summarised.
@@ -253,6 +255,91 @@ pub const SEATING_WINDOW_DEG: f64 = 10.0;
 pub const OPENED_SHARE: f64 = 0.5;
 
 impl MetricLayout {
+    /// The columns of a study's train ([`MetricLayout::new`] on the model's nominal
+    /// network, with the spring's shear-stress column where the study gives the spring's
+    /// wire), and the check that every criterion's metric or event and the `[rare_event]`
+    /// event is one of them. Called straight after [`Model::new`], so that a study's
+    /// errors come out in the same order as when the model carried its layout.
+    ///
+    /// # Errors
+    /// A [`StudyError`] naming the criterion (file line) or `[rare_event] event`, with the
+    /// names that would do.
+    pub fn for_study(study: &Study, model: &Model) -> Result<MetricLayout, StudyError> {
+        let layout = MetricLayout::of_model(study, model);
+        for c in &study.criteria {
+            let (key, name, must_be_event) = match &c.target {
+                crate::study::CriterionTarget::Probability { event } => ("event", event, true),
+                crate::study::CriterionTarget::Quantile { metric, .. } => ("metric", metric, false),
+            };
+            let found = layout.metrics.iter().find(|m| &m.name == name);
+            let ok = found.is_some_and(|m| (m.kind == MetricKind::Event) == must_be_event);
+            if !ok {
+                let choices: Vec<&str> = layout
+                    .metrics
+                    .iter()
+                    .filter(|m| (m.kind == MetricKind::Event) == must_be_event)
+                    .map(|m| m.name.as_str())
+                    .collect();
+                return Err(StudyError {
+                    file: study.file.display().to_string(),
+                    line: c.line,
+                    key: format!("[[criteria]] \"{}\" {key}", c.name),
+                    message: format!(
+                        "`{name}` is not {} of the {} train; expected one of: {}",
+                        if must_be_event {
+                            "an event"
+                        } else {
+                            "a metric"
+                        },
+                        study.topology,
+                        choices.join(", ")
+                    ),
+                    also: Vec::new(),
+                });
+            }
+        }
+        if let Some(re) = &study.design.rare_event {
+            let is_event = |m: &&MetricDef| m.kind == MetricKind::Event;
+            if !layout
+                .metrics
+                .iter()
+                .filter(is_event)
+                .any(|m| m.name == re.event)
+            {
+                let choices: Vec<&str> = layout
+                    .metrics
+                    .iter()
+                    .filter(is_event)
+                    .map(|m| m.name.as_str())
+                    .collect();
+                return Err(study.error(
+                    "rare_event",
+                    "event",
+                    format!(
+                        "`{}` is not an event of the {} train; expected one of: {}",
+                        re.event,
+                        study.topology,
+                        choices.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(layout)
+    }
+
+    /// The columns of a study's train, unchecked: [`MetricLayout::new`] on the model's
+    /// nominal network with the study's orders, and the spring's shear-stress column
+    /// where the study gives the spring's wire. [`MetricLayout::for_study`] is this and
+    /// the criteria's check; code handed a study and its model that needs only the
+    /// columns (a trace, the histories) takes them from here.
+    pub fn of_model(study: &Study, model: &Model) -> MetricLayout {
+        let layout = MetricLayout::new(&model.nominal, study.orders);
+        match crate::model::spring::shear_stress_per_newton(study) {
+            Some(pa_per_n) => layout.with_spring_shear_stress(pa_per_n),
+            None => layout,
+        }
+    }
+
     /// The columns for `network` with `orders` camshaft orders, from [`REGISTRY`].
     pub fn new(network: &Network, orders: usize) -> MetricLayout {
         MetricLayout::from_registry(network, orders, REGISTRY)

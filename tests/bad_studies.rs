@@ -41,6 +41,7 @@ fn error_of_text(text: &str, path: &Path) -> Option<String> {
         .map_err(runner::RunError::from)
         .and_then(|s| {
             let m = Model::new(&s)?;
+            valvetol::metrics::MetricLayout::for_study(&s, &m)?;
             let p = runner::plans(&s, &m)?;
             runner::check_memory(&s, &m, &p)?;
             work::check(&s, &p, m.nominal.coordinates.len())?;

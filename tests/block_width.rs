@@ -51,7 +51,7 @@ fn check_study(file: &str) {
         variants.iter().all(|v| v.setup_error.is_none()),
         "{file}: every variant sets up"
     );
-    let layout = &model.layout;
+    let layout = &valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap();
     let every = 7; // not a divisor of the revolution: the sample grid is exercised too
     let blank = || Recording {
         every,

@@ -95,11 +95,7 @@ bearing_damping_n_s_per_m = 400
 }
 
 fn metric(out: &RunOutput, name: &str) -> f64 {
-    let i = out
-        .model
-        .layout
-        .index(name)
-        .unwrap_or_else(|| panic!("{name}"));
+    let i = out.layout.index(name).unwrap_or_else(|| panic!("{name}"));
     let r = &out.results[0][0];
     assert_eq!(r.status, Status::Ok);
     r.metrics[i]
@@ -236,7 +232,7 @@ fn hand_over_between_the_cams_is_never_reported_as_contact_loss() {
     // table would read as a failure; their separations are counts.
     use valvetol::metrics::MetricKind;
     let out = common::run(&desmodromic(1000.0, 0.05));
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     assert!(
         layout.metrics.iter().all(|m| !m.name.ends_with("_loss")),
         "a desmodromic train must not report contact loss"

@@ -120,7 +120,7 @@ fn out_of_memory_is_retried_in_smaller_batches_on_the_gpu() {
         gpu.warnings
     );
     for (g, c) in gpu.results.iter().zip(&cpu.results) {
-        agrees(&cpu.model.layout, g, c);
+        agrees(&cpu.layout, g, c);
     }
 }
 
@@ -157,7 +157,7 @@ fn a_rejected_specialised_shader_falls_back_to_the_generic_shader() {
         .zip(&cpu.results)
     {
         identical(r, g);
-        agrees(&cpu.model.layout, r, c);
+        agrees(&cpu.layout, r, c);
     }
 }
 
@@ -183,7 +183,7 @@ fn a_lost_device_hands_the_rest_of_the_run_to_the_cpu() {
         "{:?}",
         gpu.warnings
     );
-    agrees(&cpu.model.layout, &gpu.results[0], &cpu.results[0]);
+    agrees(&cpu.layout, &gpu.results[0], &cpu.results[0]);
     identical(&gpu.results[1], &cpu.results[1]);
 }
 

@@ -64,7 +64,7 @@ fn a_criterion_far_from_its_limit_is_decided_and_the_error_is_reported() {
     // converged far beyond the h error) lies within the estimate.
     let nominal_h = reintegrate_nominal(&out, 1);
     let nominal_fine = reintegrate_nominal(&out, 16);
-    let mi = out.model.layout.index("cam_contact_force_max_n").unwrap();
+    let mi = out.layout.index("cam_contact_force_max_n").unwrap();
     let true_error = (nominal_h[mi] - nominal_fine[mi]).abs();
     assert!(
         true_error <= e.error,
@@ -89,7 +89,7 @@ fn reintegrate_nominal(out: &valvetol::runner::RunOutput, k: usize) -> Vec<f64> 
         &[Default::default()],
         &[out.model.equilibrium.u.as_slice()],
         &exc,
-        &out.model.layout,
+        &out.layout,
     );
     r[0].1.clone()
 }

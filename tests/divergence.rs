@@ -59,10 +59,12 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
     );
     let tolerances = study.tolerances();
     let variants = integrate::prepare(&study, &model, &tolerances, 0..study.samples);
-    let results = integrate::run_speed_cpu(&variants, &exc, &model.layout, &|_| {});
+    let layout = valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout");
+    let results = integrate::run_speed_cpu(&variants, &exc, &layout, &|_| {});
     let out = RunOutput {
         study,
         model,
+        layout,
         tolerances,
         plans: vec![plan],
         variants: variants.iter().map(|v| v.record()).collect(),
@@ -175,7 +177,7 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
     let events_ok = out.results[0]
         .iter()
         .filter(|r| r.status == Status::Ok)
-        .filter(|r| r.metrics[out.model.layout.index("cam_contact_loss").unwrap()] > 0.5)
+        .filter(|r| r.metrics[out.layout.index("cam_contact_loss").unwrap()] > 0.5)
         .count();
     let optimistic =
         valvetol::stats::judge_probability_below(events_ok as u64, ok as u64, 0.1, 0.95);
@@ -207,7 +209,7 @@ fn the_default_step_keeps_the_stiffest_variants_stable_and_accurate() {
             1,
         );
     let out = common::run(&text);
-    let loss = out.model.layout.index("cam_contact_loss").unwrap();
+    let loss = out.layout.index("cam_contact_loss").unwrap();
     for r in &out.results[0] {
         assert_eq!(r.status, Status::Ok);
         assert_eq!(

@@ -298,7 +298,6 @@ fn a_finger_on_a_lash_adjuster_runs_with_contact_kept_at_moderate_speed() {
     );
     let out = common::run(&text);
     let loss = out
-        .model
         .layout
         .index("cam_contact_loss")
         .expect("cam contact monitored");

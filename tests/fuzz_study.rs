@@ -23,6 +23,7 @@ fn check(text: &str) -> Result<(), TestCaseError> {
             .map_err(runner::RunError::from)
             .and_then(|s| {
                 let m = Model::new(&s)?;
+                valvetol::metrics::MetricLayout::for_study(&s, &m)?;
                 let p = runner::plans(&s, &m)?;
                 runner::check_memory(&s, &m, &p)?;
                 valvetol::model::work::check(&s, &p, m.nominal.coordinates.len())?;

@@ -181,7 +181,9 @@ pressure_bar = [6, 6]
     }
     let study = common::parse(&common::stiff_direct_acting("1000", "150", constant));
     let model = Model::new(&study).unwrap();
-    let sf = t.metrics[model.layout.safety_factor];
+    let sf = t.metrics[valvetol::metrics::MetricLayout::for_study(&study, &model)
+        .unwrap()
+        .safety_factor];
     // The factor is sampled every 16 table points (8 steps, 0.8° of cam at 3600
     // steps/rev): near its minimum the ratio is flat, so 0.5 % covers the grid.
     assert!(

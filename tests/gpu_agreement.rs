@@ -36,7 +36,7 @@ fn studies() -> Vec<PathBuf> {
 
 struct Case {
     name: String,
-    model: Model,
+    layout: valvetol::metrics::MetricLayout,
     variants: Vec<PreparedVariant>,
     excitations: Vec<Excitation>,
 }
@@ -61,7 +61,7 @@ fn case_of(mut study: Study, name: String, samples: u64, revolutions: u32, settl
         .collect();
     Case {
         name,
-        model,
+        layout: valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap(),
         variants,
         excitations,
     }
@@ -72,9 +72,9 @@ fn run_both(
     c: &Case,
     exc: &Excitation,
 ) -> (Vec<VariantResult>, Vec<VariantResult>) {
-    let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.model.layout, &|_| {});
+    let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.layout, &|_| {});
     let t = std::time::Instant::now();
-    let gpu = gpu::run_speed_gpu(ctx, &c.variants, exc, &c.model.layout, &|_| {}).unwrap();
+    let gpu = gpu::run_speed_gpu(ctx, &c.variants, exc, &c.layout, &|_| {}).unwrap();
     eprintln!(
         "  {} at {} rpm: {} variants × {} steps on the GPU in {:.2} s",
         c.name,
@@ -331,10 +331,10 @@ fn gpu_matches_cpu_on_every_study() {
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
             if std::env::var("VALVETOL_AGREEMENT_ALL").is_ok() {
-                report_all(&c.model.layout, &cpu, &gpu);
+                report_all(&c.layout, &cpu, &gpu);
             }
-            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
-            check_rotation(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+            check(&c.name, exc, &c.layout, &cpu, &gpu, &mut tally);
+            check_rotation(&c.name, exc, &c.layout, &cpu, &gpu, &mut tally);
         }
     }
     eprintln!(
@@ -451,7 +451,7 @@ fn gpu_matches_cpu_on_the_rotation_study() {
     let mut c = case(&path, 8, 2, 1);
     let n = c.excitations.len();
     c.excitations = vec![c.excitations[0].clone(), c.excitations[n - 1].clone()];
-    let layout = &c.model.layout;
+    let layout = &c.layout;
     let mut tally = Tally::default();
     for specialize in [true, false] {
         ctx.options.specialize = specialize;
@@ -480,7 +480,7 @@ fn gpu_matches_cpu_on_the_camshaft_drive_of_a_roller_train() {
         std::fs::read_to_string(&path).unwrap() + "\n[camshaft_drive]\ncam_friction = 0.005\n";
     let study = Study::parse(&text, &path).unwrap();
     let c = case_of(study, "seed000 with camshaft drive".into(), 8, 2, 1);
-    let layout = &c.model.layout;
+    let layout = &c.layout;
     let mut tally = Tally::default();
     let exc = &c.excitations[0];
     let (cpu, gpu) = run_both(&ctx, &c, exc);
@@ -506,7 +506,7 @@ fn gpu_matches_cpu_on_the_camshaft_drive_of_a_desmodromic_train() {
         + "\n[camshaft_drive]\ncam_friction = 0.05\nclosing_cam_radius_mm = 30\n";
     let study = Study::parse(&text, &path).unwrap();
     let c = case_of(study, "seed002 with camshaft drive".into(), 8, 2, 1);
-    let layout = &c.model.layout;
+    let layout = &c.layout;
     let mut tally = Tally::default();
     let exc = &c.excitations[0];
     let (cpu, gpu) = run_both(&ctx, &c, exc);
@@ -544,8 +544,8 @@ fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
         ctx.options.chunk_steps = chunk;
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
-            report_all(&c.model.layout, &cpu, &gpu);
-            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+            report_all(&c.layout, &cpu, &gpu);
+            check(&c.name, exc, &c.layout, &cpu, &gpu, &mut tally);
         }
     }
     for (k, v) in &tally.worst {
@@ -554,7 +554,7 @@ fn gpu_matches_cpu_with_a_hydraulic_lash_adjuster() {
     // The oil does carry the load: the plunger–stem force peak is far above what the
     // plunger spring and the gallery pressure alone could push with (F_s + A·p_s =
     // 10 N + 95 mm² × 3 bar ≈ 38 N), so the force came from the chamber pressure state.
-    let layout = &c.model.layout;
+    let layout = &c.layout;
     let i = layout.index("stem_contact_force_max_n").unwrap();
     let cpu = integrate::run_speed_cpu(&c.variants, &c.excitations[0], layout, &|_| {});
     assert!(cpu[0].metrics[i] > 200.0, "{}", cpu[0].metrics[i]);
@@ -586,14 +586,14 @@ pressure_bar = [1, 21, 1]
         ctx.options.specialize = specialize;
         for exc in &c.excitations {
             let (cpu, gpu) = run_both(&ctx, &c, exc);
-            report_all(&c.model.layout, &cpu, &gpu);
-            check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+            report_all(&c.layout, &cpu, &gpu);
+            check(&c.name, exc, &c.layout, &cpu, &gpu, &mut tally);
         }
     }
     // The gas force must have reached the metrics: the cam force peak exceeds what the
     // spring and inertia alone give by far (1.4 kN of gas at full lift).
-    let i = c.model.layout.index("cam_contact_force_max_n").unwrap();
-    let cpu = integrate::run_speed_cpu(&c.variants, &c.excitations[0], &c.model.layout, &|_| {});
+    let i = c.layout.index("cam_contact_force_max_n").unwrap();
+    let cpu = integrate::run_speed_cpu(&c.variants, &c.excitations[0], &c.layout, &|_| {});
     assert!(cpu[0].metrics[i] > 1400.0, "{}", cpu[0].metrics[i]);
 }
 
@@ -612,11 +612,7 @@ fn long_integration_is_not_truncated() {
         exc.plan.total_steps()
     );
     let (cpu, gpu) = run_both(&ctx, &c, exc);
-    let i = c
-        .model
-        .layout
-        .single(Quantity::ValveAccelRms)
-        .expect("accel rms");
+    let i = c.layout.single(Quantity::ValveAccelRms).expect("accel rms");
     for (a, b) in cpu.iter().zip(&gpu) {
         // A truncated run would miss its last steps: the RMS over the measured revolution
         // and the peak forces of its second half would be off.
@@ -634,7 +630,7 @@ fn truncation_is_detected() {
     let c = case(&path, 8, 2, 1);
     let exc = &c.excitations[0];
     ctx.options.chunk_steps = Some(exc.plan.total_steps() as u32);
-    let r = gpu::run_speed_gpu(&ctx, &c.variants, exc, &c.model.layout, &|_| {});
+    let r = gpu::run_speed_gpu(&ctx, &c.variants, exc, &c.layout, &|_| {});
     let name = ctx.info().name.to_lowercase();
     if name.contains("llvmpipe") {
         match r {
@@ -645,12 +641,8 @@ fn truncation_is_detected() {
             ),
         }
     } else if let Ok(gpu) = r {
-        let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.model.layout, &|_| {});
-        let i = c
-            .model
-            .layout
-            .single(Quantity::ValveAccelRms)
-            .expect("accel rms");
+        let cpu = integrate::run_speed_cpu(&c.variants, exc, &c.layout, &|_| {});
+        let i = c.layout.single(Quantity::ValveAccelRms).expect("accel rms");
         for (a, b) in cpu.iter().zip(&gpu) {
             assert!(rel(b.metrics[i], a.metrics[i], 1e-9) <= TOL_ACCEL_RMS);
         }
@@ -675,7 +667,7 @@ fn gpu_matches_cpu_where_contacts_switch_inside_steps() {
     let mut tally = Tally::default();
     for exc in &c.excitations {
         let (cpu, gpu) = run_both(&ctx, &c, exc);
-        check(&c.name, exc, &c.model.layout, &cpu, &gpu, &mut tally);
+        check(&c.name, exc, &c.layout, &cpu, &gpu, &mut tally);
     }
     for (k, v) in &tally.worst {
         eprintln!("  {k:<28} {v:.2e}");

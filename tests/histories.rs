@@ -53,7 +53,7 @@ fn histories_hold_the_nominal_train_the_deciding_variants_and_a_band() {
     assert!(sp.trains[0].variant.is_none(), "the nominal train first");
     // The quantile criterion is decided by the variant at its level: the order statistic
     // nearest to P90 of the 24 ok values (index round(0.9 × 23) = 21 of the sorted ones).
-    let mi = out.model.layout.index("seating_velocity_m_s").unwrap();
+    let mi = out.layout.index("seating_velocity_m_s").unwrap();
     let mut vals: Vec<(f64, u64)> = out.results[0]
         .iter()
         .zip(&out.variants)

@@ -269,7 +269,7 @@ fn run_train_metrics(
         &CamErrors::default(),
         &model.equilibrium.u,
         &exc,
-        &model.layout,
+        &valvetol::metrics::MetricLayout::for_study(study, model).unwrap(),
         &mut rec,
     );
     assert_eq!(status, Status::Ok);
@@ -479,7 +479,7 @@ fn a_step_too_long_for_the_check_valve_is_reported_as_diverged() {
 fn the_lash_adjuster_metrics_are_the_extremes_of_its_force_and_pressure() {
     let rpm = 2000.0;
     let (study, model) = seed001(rpm, 1, 2);
-    let layout = &model.layout;
+    let layout = &valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap();
     let e = lash_adjuster_element(&model);
     let (rec, metrics) = run_train_metrics(&study, &model, rpm, None);
     let get = |name: &str| metrics[layout.index(name).unwrap()];

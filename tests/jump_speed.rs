@@ -30,7 +30,7 @@ fn predicted_jump_omega(preload: f64) -> f64 {
 fn loses_contact(rpm: f64, preload: f64) -> bool {
     let text = common::stiff_direct_acting(&format!("{rpm}"), &format!("{preload}"), "");
     let out = common::run(&text.replace("samples = 16", "samples = 1"));
-    let i = out.model.layout.index("cam_contact_loss").expect("metric");
+    let i = out.layout.index("cam_contact_loss").expect("metric");
     let r = &out.results[0][0];
     assert_eq!(r.status, Status::Ok);
     r.metrics[i] > 0.5

@@ -56,7 +56,7 @@ const FORBIDDEN: [(&str, &str); 3] = [
 ];
 
 /// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 3] = [
+const EXCEPTIONS: [(&str, &str, &str); 2] = [
     (
         "study/schema.rs",
         "crate::model::topology",
@@ -71,13 +71,6 @@ const EXCEPTIONS: [(&str, &str, &str); 3] = [
          each section (unknown, missing, a near miss) against that topology's sections as it \
          reads, so all errors come out at once in file order; moving that check into model/ \
          would split the reader in two passes",
-    ),
-    (
-        "model/mod.rs",
-        "crate::metrics",
-        "the Model carries the metric layout of its nominal network (read in about a hundred \
-         places as `model.layout`) and checks the criteria and `[rare_event]` against it; the \
-         layout is built from the model's network, so metrics cannot sit below model",
     ),
 ];
 

@@ -14,13 +14,21 @@ use valvetol::metrics::registry::{self, Scope, REGISTRY};
 use valvetol::model::Model;
 use valvetol::study::Study;
 
-fn study(file: &str, extra: &str) -> Model {
+/// A shipped study's train, as far as these tests need it: its metric columns.
+struct Train {
+    layout: valvetol::metrics::MetricLayout,
+}
+
+fn study(file: &str, extra: &str) -> Train {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("studies")
         .join(file);
     let text = std::fs::read_to_string(&path).expect("shipped study") + extra;
     let study = Study::parse(&text, &path).expect("study parses");
-    Model::new(&study).expect("model")
+    let model = Model::new(&study).expect("model");
+    Train {
+        layout: valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout"),
+    }
 }
 
 #[test]
@@ -119,7 +127,7 @@ fn every_column_maps_through_its_layout_to_the_row_that_made_it() {
         .collect();
     files.sort();
     assert!(files.len() >= 10, "{files:?}");
-    let mut models: Vec<(String, Model)> =
+    let mut models: Vec<(String, Train)> =
         files.iter().map(|f| (f.clone(), study(f, ""))).collect();
     models.push((
         "seed002_desmodromic_medium.toml + [camshaft_drive]".into(),

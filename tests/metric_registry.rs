@@ -69,7 +69,7 @@ fn extended() -> Vec<MetricSpec> {
 
 /// `layout` with the shipped layout's spring shear column, where it has one.
 fn like(out: &RunOutput, layout: MetricLayout) -> MetricLayout {
-    match out.model.layout.shear_stress_per_newton {
+    match out.layout.shear_stress_per_newton {
         Some(pa) => layout.with_spring_shear_stress(pa),
         None => layout,
     }
@@ -83,7 +83,7 @@ fn rel(a: f64, b: f64) -> f64 {
 #[test]
 fn a_new_row_reaches_the_layout_both_finishes_variants_csv_and_the_summary() {
     let out = short_run();
-    let shipped = &out.model.layout;
+    let shipped = &out.layout;
     let reg = extended();
     let layout = like(
         &out,
@@ -177,7 +177,7 @@ fn a_new_row_reaches_the_layout_both_finishes_variants_csv_and_the_summary() {
 
     // variants.csv and summary.json of a run with this layout carry the new columns.
     let mut run = out.clone();
-    run.model.layout = layout;
+    run.layout = layout;
     run.results = vec![results];
     let header = report::csv_header(&run);
     let csv = String::from_utf8(report::variants_csv(&run).unwrap()).unwrap();
@@ -329,7 +329,7 @@ fn the_finish_converts_units_and_leaves_the_unobserved_empty() {
     let mut study = Study::load(&path).expect("seed 003 study");
     study.orders = 2;
     let model = valvetol::model::Model::new(&study).expect("model");
-    let layout = &model.layout;
+    let layout = &valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout");
     let names: Vec<&str> = layout.metrics.iter().map(|m| m.name.as_str()).collect();
     assert!(layout.seat.is_some(), "{names:?}");
     assert!(layout.orders >= 1, "{names:?}");

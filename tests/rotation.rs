@@ -484,7 +484,7 @@ fn camshaft_drive_torque_of_a_roller_train_matches_the_power_balance() {
     let exc = model.excitation(&plans[0], study.profile_error_order);
     let tol = study.tolerances();
     let variants = integrate::prepare(&study, &model, &tol, 0..1);
-    let layout = &model.layout;
+    let layout = &valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap();
     // The drive alone lays out its four columns together, in this order, and none of
     // the [rotation] section's.
     let first = layout
@@ -679,7 +679,7 @@ fn desmodromic_closing_cam_friction_counts_in_the_drive_torque() {
         let exc = model.excitation(&plans[0], study.profile_error_order);
         let tol = study.tolerances();
         let variants = integrate::prepare(&study, &model, &tol, 0..1);
-        let layout = &model.layout;
+        let layout = &valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap();
         let r = integrate::run_speed_cpu(&variants, &exc, layout, &|_| {});
         assert_eq!(r[0].status, Status::Ok);
         let at = |name: &str| r[0].metrics[layout.index(name).expect(name)];

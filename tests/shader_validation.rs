@@ -57,7 +57,11 @@ fn specialised_shaders_of_every_study_validate() {
             continue;
         }
         let model = valvetol::model::Model::new(&study).unwrap();
-        let src = gpu::specialized_shader(&model.nominal, &model.layout).unwrap();
+        let src = gpu::specialized_shader(
+            &model.nominal,
+            &valvetol::metrics::MetricLayout::for_study(&study, &model).unwrap(),
+        )
+        .unwrap();
         assert!(!src.contains("// specialize:begin"), "{}", path.display());
         assert_eq!(src.matches("for (").count(), 3, "{}", path.display());
         let module = naga::front::wgsl::parse_str(&src)

@@ -138,7 +138,7 @@ fn coil_clash_run(gap_mm: f64) -> (f64, f64) {
     let out = common::run(&text);
     let r = &out.results[0][0];
     assert_eq!(r.status, Status::Ok);
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let event = layout.index("coil_clash").expect("coil_clash metric");
     let force = layout
         .index("coil_clash_force_max_n")
@@ -182,11 +182,10 @@ fn lumped_default_is_one_spring_with_a_third_of_its_mass_on_the_valve() {
         .collect();
     assert_eq!(springs.len(), 1);
     assert_eq!(springs[0].role, Role::ValveSpring);
-    assert!(model.layout.index("coil_clash").is_none());
-    assert!(model
-        .layout
-        .index("valve_spring_shear_stress_max_mpa")
-        .is_none());
+    let study = common::parse(&train(1000.0, 60.0, ""));
+    let layout = valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout");
+    assert!(layout.index("coil_clash").is_none());
+    assert!(layout.index("valve_spring_shear_stress_max_mpa").is_none());
     // Writing the defaults out changes nothing.
     let explicit = Model::new(&common::parse(&train(
         1000.0,
@@ -242,7 +241,7 @@ fn rate_from_the_wire_geometry_and_the_shear_stress_metric() {
     // spring::tests for the hand calculation at n = 6); within 10 % of the given 30 N/mm.
     let geometry = "wire_diameter_mm = 4\nmean_diameter_mm = 24\nactive_coils = 6.04";
     let out = common::run(&train(1000.0, 60.0, geometry));
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let stress = layout
         .index("valve_spring_shear_stress_max_mpa")
         .expect("stress metric");

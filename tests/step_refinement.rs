@@ -35,22 +35,23 @@ fn reference_train() -> valvetol::study::Study {
 fn a_variant_integrates_the_same_alone_and_in_any_block() {
     let study = reference_train();
     let model = Model::new(&study).expect("model");
+    let layout = valvetol::metrics::MetricLayout::for_study(&study, &model).expect("layout");
     let plan = runner::plans(&study, &model).expect("plans").remove(0);
     let exc = model.excitation(&plan, study.profile_error_order);
     let tol = study.tolerances();
     let all = integrate::prepare(&study, &model, &tol, 0..11);
-    let together = integrate::run_speed_cpu(&all, &exc, &model.layout, &|_| {});
+    let together = integrate::run_speed_cpu(&all, &exc, &layout, &|_| {});
     const { assert!(cpu::LANES < 11, "the 11 variants must span two blocks") };
     // Each variant alone (its block padded with copies of it), and the last three
     // shifted into the first block's lanes.
     for i in [0usize, 3, 7, 10] {
-        let alone = integrate::run_speed_cpu(&all[i..=i], &exc, &model.layout, &|_| {});
+        let alone = integrate::run_speed_cpu(&all[i..=i], &exc, &layout, &|_| {});
         let bits = |r: &integrate::VariantResult| -> Vec<u64> {
             r.metrics.iter().map(|x| x.to_bits()).collect()
         };
         assert_eq!(bits(&alone[0]), bits(&together[i]), "variant {i}");
     }
-    let shifted = integrate::run_speed_cpu(&all[8..], &exc, &model.layout, &|_| {});
+    let shifted = integrate::run_speed_cpu(&all[8..], &exc, &layout, &|_| {});
     for (k, r) in shifted.iter().enumerate() {
         let a: Vec<u64> = r.metrics.iter().map(|x| x.to_bits()).collect();
         let b: Vec<u64> = together[8 + k]

@@ -39,7 +39,6 @@ fn train(camshaft_rpm: f64, cam_extra: &str, extra: &str) -> String {
 
 fn column(out: &RunOutput, name: &str) -> Vec<f64> {
     let i = out
-        .model
         .layout
         .index(name)
         .unwrap_or_else(|| panic!("no metric {name}"));
@@ -151,7 +150,9 @@ fn the_seating_velocity_is_the_speed_at_the_located_impact() {
     let mut early = 0;
     for variant in 0..4u64 {
         let coarse = trace::trace(&study, &model, Some(variant), 3000.0, 1).expect("trace");
-        let reported = coarse.metrics[model.layout.index("seating_velocity_m_s").unwrap()];
+        let reported = coarse.metrics[valvetol::metrics::MetricLayout::of_model(&study, &model)
+            .index("seating_velocity_m_s")
+            .unwrap()];
         let reference = trace::trace(&fine, &fine_model, Some(variant), 3000.0, 1).expect("trace");
         let (speed, angle) = impact(&reference);
         let nominal_lift = model
@@ -323,7 +324,7 @@ fn check_refuses_a_nominal_train_that_does_not_follow_its_cam() {
 /// Largest relative difference per metric between two runs of the same variants, with
 /// metrics near zero compared against `floor` (their own scale) instead of themselves.
 fn worst_difference(a: &RunOutput, b: &RunOutput) -> Vec<(String, f64)> {
-    let layout = &a.model.layout;
+    let layout = &a.layout;
     let mut worst = Vec::new();
     for (mi, def) in layout.metrics.iter().enumerate() {
         let mut w = 0.0f64;
@@ -346,7 +347,7 @@ fn worst_difference(a: &RunOutput, b: &RunOutput) -> Vec<(String, f64)> {
                 (y.abs()).max(0.5 / 5e-3)
             } else if def.name.starts_with("order_") {
                 // Camshaft orders: against the largest order amplitude.
-                (1..=a.model.layout.orders)
+                (1..=a.layout.orders)
                     .map(|k| rb.metrics[layout.index(&format!("order_{k}_accel_m_s2")).unwrap()])
                     .fold(0.0, f64::max)
             } else {

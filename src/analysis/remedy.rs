@@ -304,7 +304,7 @@ pub fn remedy(
         CriterionTarget::Probability { event } => event,
         CriterionTarget::Quantile { metric, .. } => metric,
     };
-    let mi = out.model.layout.index(name)?;
+    let mi = out.layout.index(name)?;
     let d = out.tolerances.len();
     let mut x = Vec::new();
     let mut y = Vec::new();

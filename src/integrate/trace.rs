@@ -90,6 +90,7 @@ pub fn trace(
 ) -> Result<Trace, String> {
     let plan = plan::plan_for_study(study, model, camshaft_rpm).map_err(|e| e.to_string())?;
     let exc = model.excitation(&plan, study.profile_error_order);
+    let layout = crate::metrics::MetricLayout::of_model(study, model);
     let (network, errors, initial_u) = match variant {
         None => (
             model.nominal.clone(),
@@ -110,16 +111,10 @@ pub fn trace(
         every: every.max(1),
         ..Default::default()
     };
-    let (status, mut metrics) = cpu::integrate_recorded(
-        &network,
-        &errors,
-        &initial_u,
-        &exc,
-        &model.layout,
-        &mut recording,
-    );
+    let (status, mut metrics) =
+        cpu::integrate_recorded(&network, &errors, &initial_u, &exc, &layout, &mut recording);
     if status == Status::Ok {
-        metrics[model.layout.safety_factor] = integ::spring_safety_factor(&network, &exc);
+        metrics[layout.safety_factor] = integ::spring_safety_factor(&network, &exc);
     }
     Ok(Trace {
         variant,
@@ -139,7 +134,7 @@ pub fn trace(
 /// # Errors
 /// The first speed at which it does not, with the reason (a sentence).
 pub fn nominal_follows_cam(study: &Study, model: &Model) -> Result<(), String> {
-    let layout = &model.layout;
+    let layout = &crate::metrics::MetricLayout::of_model(study, model);
     let flag = layout
         .single(crate::metrics::registry::Quantity::ValveNotFollowingCam)
         .ok_or("the metric layout has no valve_not_following_cam")?;

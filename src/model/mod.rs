@@ -3,9 +3,11 @@
 //!
 //! Contract: [`Model::new`] turns a validated study into everything the integrators need
 //! that does not depend on a variant: the cam profile, its geometry, the nominal network,
-//! its static equilibrium and natural frequencies, and the metric layout. Checks that need
-//! the assembled train (clearance against lift, ramps against the event) are made here and
-//! reported as [`StudyError`]s naming the key.
+//! its static equilibrium and natural frequencies. Checks that need the assembled train
+//! (clearance against lift, ramps against the event) are made here and reported as
+//! [`StudyError`]s naming the key. The metric columns of the train are the metrics
+//! layer's (`MetricLayout::for_study`, which also checks the criteria against them): the
+//! model names no layer above it.
 
 pub mod cam;
 pub mod friction;
@@ -21,7 +23,6 @@ pub mod work;
 
 use std::f64::consts::PI;
 
-use crate::metrics::MetricLayout;
 use crate::study::{CamLawChoice, Study, StudyError};
 use cam::{CamProfile, EventCam, LiftLaw, LiftTable, Ramp};
 use network::Network;
@@ -43,8 +44,6 @@ pub struct Model {
     pub equilibrium: StaticState,
     /// Nominal natural frequencies, lowest first.
     pub modes: Vec<Mode>,
-    /// Metric columns.
-    pub layout: MetricLayout,
     /// Cam angle where each integration starts: the middle of the base circle, rad.
     pub theta_start: f64,
     /// Highest natural frequency of the stiffest variant the tolerances allow, Hz (see
@@ -368,77 +367,12 @@ impl Model {
             .unwrap_or(0.0)
             // Seed 001's friction elements: their slip rate bounds the step like a mode.
             .max(friction::step_rate_hz(study, &cam));
-        let mut layout = MetricLayout::new(&nominal, study.orders);
-        if let Some(pa_per_n) = spring::shear_stress_per_newton(study) {
-            layout = layout.with_spring_shear_stress(pa_per_n);
-        }
-        for c in &study.criteria {
-            let (key, name, must_be_event) = match &c.target {
-                crate::study::CriterionTarget::Probability { event } => ("event", event, true),
-                crate::study::CriterionTarget::Quantile { metric, .. } => ("metric", metric, false),
-            };
-            let found = layout.metrics.iter().find(|m| &m.name == name);
-            let ok = found
-                .is_some_and(|m| (m.kind == crate::metrics::MetricKind::Event) == must_be_event);
-            if !ok {
-                let choices: Vec<&str> = layout
-                    .metrics
-                    .iter()
-                    .filter(|m| (m.kind == crate::metrics::MetricKind::Event) == must_be_event)
-                    .map(|m| m.name.as_str())
-                    .collect();
-                return Err(StudyError {
-                    file: study.file.display().to_string(),
-                    line: c.line,
-                    key: format!("[[criteria]] \"{}\" {key}", c.name),
-                    message: format!(
-                        "`{name}` is not {} of the {} train; expected one of: {}",
-                        if must_be_event {
-                            "an event"
-                        } else {
-                            "a metric"
-                        },
-                        study.topology,
-                        choices.join(", ")
-                    ),
-                    also: Vec::new(),
-                });
-            }
-        }
-        if let Some(re) = &study.design.rare_event {
-            let is_event =
-                |m: &&crate::metrics::MetricDef| m.kind == crate::metrics::MetricKind::Event;
-            if !layout
-                .metrics
-                .iter()
-                .filter(is_event)
-                .any(|m| m.name == re.event)
-            {
-                let choices: Vec<&str> = layout
-                    .metrics
-                    .iter()
-                    .filter(is_event)
-                    .map(|m| m.name.as_str())
-                    .collect();
-                return Err(study.error(
-                    "rare_event",
-                    "event",
-                    format!(
-                        "`{}` is not an event of the {} train; expected one of: {}",
-                        re.event,
-                        study.topology,
-                        choices.join(", ")
-                    ),
-                ));
-            }
-        }
         Ok(Model {
             cam,
             geometry,
             nominal,
             equilibrium,
             modes,
-            layout,
             theta_start,
             corner_frequency_hz,
             gas,

@@ -153,7 +153,7 @@ fn integrate_at(
     trains: &[PreparedVariant],
     exc: &Excitation,
 ) -> Vec<VariantResult> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let mut r = integrate::run_speed_cpu(trains, exc, layout, &|_| {});
     for (v, res) in trains.iter().zip(r.iter_mut()) {
         if res.status == Status::Ok {
@@ -292,7 +292,7 @@ fn margins(layout: &MetricLayout, event: usize) -> (Option<Margin>, Option<Margi
 
 /// The variants (positions) that decide criterion `c` at speed `si`.
 fn deciding(out: &RunOutput, si: usize, c: &CriterionResult, at: &CriterionAtSpeed) -> Vec<usize> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let res = &out.results[si];
     match &c.criterion.target {
         CriterionTarget::Quantile { metric, .. } => {
@@ -356,7 +356,7 @@ pub fn measure<E: Send>(
     criteria: &[CriterionResult],
     poll: Poll<'_, E>,
 ) -> Result<Discretisation, E> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let mut speeds = Vec::new();
     for (si, plan) in out.plans.iter().enumerate() {
         poll()?;
@@ -558,7 +558,7 @@ pub fn apply(out: &RunOutput, criteria: &mut [CriterionResult], d: &Discretisati
                     else {
                         continue;
                     };
-                    let Some(ei) = out.model.layout.index(event) else {
+                    let Some(ei) = out.layout.index(event) else {
                         continue;
                     };
                     let values: Vec<f64> = out.results[si]
@@ -777,6 +777,16 @@ mod tests {
         m.excitation(&refined(&plan, 3), 3).coarsened(&plan);
     }
 
+    fn layout_of(file: &str) -> MetricLayout {
+        let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("studies")
+            .join(file);
+        let text = std::fs::read_to_string(&path).expect("shipped study");
+        let study = crate::study::Study::parse(&text, &path).expect("study parses");
+        let model = crate::model::Model::new(&study).expect("model");
+        MetricLayout::for_study(&study, &model).expect("layout")
+    }
+
     fn model(file: &str) -> crate::model::Model {
         let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("studies")
@@ -799,7 +809,7 @@ mod tests {
             "seed004_finger_follower.toml",
             "pushrod_ohv_example.toml",
         ] {
-            let layout = model(file).layout;
+            let layout = layout_of(file);
             for (ei, c) in layout.columns.iter().enumerate() {
                 let (with, without) = margins(&layout, ei);
                 let name = &layout.metrics[ei].name;

@@ -276,13 +276,16 @@ impl Histories {
 /// The name of the cam contact: the element with the cam-contact role, else the first
 /// monitored contact.
 pub fn cam_contact_name(out: &RunOutput) -> Option<String> {
-    cam_contact_of(&out.model)
+    cam_contact_of(&out.model, &out.layout)
 }
 
 /// [`cam_contact_name`] of a model.
-pub fn cam_contact_of(model: &crate::model::Model) -> Option<String> {
+pub fn cam_contact_of(
+    model: &crate::model::Model,
+    layout: &crate::metrics::MetricLayout,
+) -> Option<String> {
     let net = &model.nominal;
-    let contacts: Vec<usize> = model.layout.contacts.iter().map(|c| c.element).collect();
+    let contacts: Vec<usize> = layout.contacts.iter().map(|c| c.element).collect();
     contacts
         .iter()
         .find(|i| net.elements[**i].role == Role::CamContact)
@@ -294,10 +297,13 @@ pub fn cam_contact_of(model: &crate::model::Model) -> Option<String> {
 /// train's own kinematic lift, valve velocity and acceleration, every monitored contact's
 /// force, the seat's and the valve spring's force.
 pub fn channels(out: &RunOutput) -> Vec<Channel> {
-    channel_list(&out.model)
+    channel_list(&out.model, &out.layout)
 }
 
-fn channel_list(model: &crate::model::Model) -> Vec<Channel> {
+fn channel_list(
+    model: &crate::model::Model,
+    layout: &crate::metrics::MetricLayout,
+) -> Vec<Channel> {
     let ch = |id: String, label: String| Channel { id, label };
     let mut v = vec![
         ch("valve_lift_mm".into(), "valve lift (mm)".into()),
@@ -312,7 +318,7 @@ fn channel_list(model: &crate::model::Model) -> Vec<Channel> {
         ),
     ];
     let net = &model.nominal;
-    for c in &model.layout.contacts {
+    for c in &layout.contacts {
         let name = &net.elements[c.element].name;
         v.push(ch(format!("{name}_force_n"), format!("{name} force (N)")));
     }
@@ -348,7 +354,7 @@ pub fn history_speeds(out: &RunOutput) -> Vec<usize> {
     }
     let cam = cam_contact_name(out).unwrap_or_default();
     let extreme = |metric: &str, lowest: bool| -> Option<usize> {
-        let mi = out.model.layout.index(metric)?;
+        let mi = out.layout.index(metric)?;
         (0..n)
             .filter_map(|si| {
                 let vals = out.results[si]
@@ -393,7 +399,7 @@ pub fn record_every(steps_per_revolution: usize) -> usize {
 /// with why, merged where one variant decides several; without criteria, the variants
 /// with the smallest and with the highest peak cam-contact force.
 pub fn deciding_variants(out: &RunOutput, si: usize) -> Vec<(usize, Vec<TrainRole>)> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let results = &out.results[si];
     let rpm = out.plans[si].camshaft_rpm;
     let ok: Vec<usize> = (0..out.variants.len())
@@ -522,8 +528,7 @@ pub fn band_variants(out: &RunOutput, si: usize, limit: usize) -> Vec<usize> {
 }
 
 fn metrics_map(out: &RunOutput, metrics: &[f64]) -> BTreeMap<String, Option<f64>> {
-    out.model
-        .layout
+    out.layout
         .metrics
         .iter()
         .zip(metrics)
@@ -614,11 +619,11 @@ pub fn single(
     let plan = crate::integrate::plan::plan_for_study(study, model, trace.camshaft_rpm)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let exc = model.excitation(&plan, study.profile_error_order);
-    let ids = channel_list(model);
+    let layout = &crate::metrics::MetricLayout::of_model(study, model);
+    let ids = channel_list(model, layout);
     let series = series_of(&trace.network, &ids, &trace.recording);
     let samples = trace.recording.time.len();
-    let metrics = model
-        .layout
+    let metrics = layout
         .metrics
         .iter()
         .zip(&trace.metrics)
@@ -641,9 +646,9 @@ pub fn single(
     Ok(Histories {
         format: HISTORIES_FORMAT,
         valve_coordinate: model.nominal.coordinates[model.nominal.valve].name.clone(),
-        cam_contact: cam_contact_of(model).unwrap_or_default(),
-        contacts: contact_names(model),
-        orders: model.layout.orders,
+        cam_contact: cam_contact_of(model, layout).unwrap_or_default(),
+        contacts: contact_names(model, layout),
+        orders: layout.orders,
         channels: ids,
         band_variants_asked: 0,
         speeds: vec![speed],
@@ -695,9 +700,11 @@ pub fn trace_one(
     })
 }
 
-fn contact_names(model: &crate::model::Model) -> Vec<String> {
-    model
-        .layout
+fn contact_names(
+    model: &crate::model::Model,
+    layout: &crate::metrics::MetricLayout,
+) -> Vec<String> {
+    layout
         .contacts
         .iter()
         .map(|c| model.nominal.elements[c.element].name.clone())
@@ -714,7 +721,7 @@ type Job = Option<usize>;
 /// between speeds).
 pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
     let model = &out.model;
-    let layout = &model.layout;
+    let layout = &out.layout;
     let ids = channels(out);
     let limit = out
         .study
@@ -880,7 +887,7 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
         format: HISTORIES_FORMAT,
         valve_coordinate: model.nominal.coordinates[model.nominal.valve].name.clone(),
         cam_contact: cam_contact_name(out).unwrap_or_default(),
-        contacts: contact_names(model),
+        contacts: contact_names(model, layout),
         orders: layout.orders,
         channels: ids,
         band_variants_asked: limit,

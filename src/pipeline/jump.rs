@@ -102,7 +102,7 @@ pub struct JumpSummary {
 
 /// Metric indices of the cam contact: `(name, loss flag, minimum force)`.
 fn cam_contact(out: &RunOutput) -> Option<(String, usize, usize)> {
-    let layout = &out.model.layout;
+    let layout = &out.layout;
     let net = &out.model.nominal;
     let ci = layout
         .contacts

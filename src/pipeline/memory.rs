@@ -25,7 +25,7 @@ const HEAP_BLOCK: f64 = 16.0;
 pub fn memory_estimate(study: &Study, model: &Model, plans: &[SpeedPlan]) -> MemoryEstimate {
     let n = study.samples as f64;
     let speeds = plans.len() as f64;
-    let metrics = model.layout.len() as f64;
+    let metrics = crate::metrics::MetricLayout::of_model(study, model).len() as f64;
     let tolerances = study.tolerances().len() as f64;
     let results =
         n * speeds * (metrics * 8.0 + std::mem::size_of::<VariantResult>() as f64 + HEAP_BLOCK);

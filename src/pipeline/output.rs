@@ -10,6 +10,7 @@
 use serde::Serialize;
 
 use crate::integrate::{PreparedVariant, VariantRecord, VariantResult};
+use crate::metrics::MetricLayout;
 use crate::model::plan::SpeedPlan;
 use crate::model::Model;
 use crate::stats::Verdict;
@@ -49,6 +50,8 @@ pub struct RunOutput {
     pub study: Study,
     /// Its nominal model.
     pub model: Model,
+    /// The metric columns of its train ([`MetricLayout::for_study`]).
+    pub layout: MetricLayout,
     /// Scattered parameters (columns of `variants.csv`).
     pub tolerances: Vec<Tolerance>,
     /// Time grid of each speed.

@@ -184,7 +184,7 @@ pub fn run_sobol_design(
     let results = integrate_chunk(
         &variants,
         &excitations,
-        &out.model,
+        &out.layout,
         engine,
         &|_| {},
         &mut fallback,
@@ -213,6 +213,7 @@ pub fn run_range(
 ) -> Result<RunOutput, RunError> {
     let building = super::timing::phase("run: model");
     let model = Model::new(&study)?;
+    let layout = crate::metrics::MetricLayout::for_study(&study, &model)?;
     let plans = plans(&study, &model)?;
     drop(building);
     check_memory(&study, &model, &plans)?;
@@ -256,7 +257,7 @@ pub fn run_range(
         // (rounds of `samples = "auto"`) live side by side in one folder.
         let index = start;
         let loaded = match store.as_ref().filter(|s| s.resume) {
-            Some(s) => match s.load(index, start, end - start, model.layout.len()) {
+            Some(s) => match s.load(index, start, end - start, layout.len()) {
                 Ok(r) => r,
                 Err(why) => {
                     // The chunk's inputs are known: integrate it again rather than refuse
@@ -287,7 +288,7 @@ pub fn run_range(
                 r
             }
             None => {
-                let r = integrate_chunk(&part, &excitations, &model, engine, &tick, &mut fallback);
+                let r = integrate_chunk(&part, &excitations, &layout, engine, &tick, &mut fallback);
                 if let Some(s) = &store {
                     s.save(index, start, &r)?;
                 }
@@ -312,6 +313,7 @@ pub fn run_range(
     Ok(RunOutput {
         study,
         model,
+        layout,
         tolerances,
         plans,
         variants,
@@ -344,16 +346,15 @@ struct Fallback {
 fn integrate_chunk(
     variants: &[PreparedVariant],
     excitations: &[Excitation],
-    model: &Model,
+    layout: &crate::metrics::MetricLayout,
     engine: &Backend,
     tick: &(dyn Fn(u64) + Sync),
     fallback: &mut Fallback,
 ) -> Vec<Vec<VariantResult>> {
     let mut out = Vec::with_capacity(excitations.len());
     for exc in excitations {
-        let cpu = |tick: &(dyn Fn(u64) + Sync)| {
-            integrate::run_speed_cpu(variants, exc, &model.layout, tick)
-        };
+        let cpu =
+            |tick: &(dyn Fn(u64) + Sync)| integrate::run_speed_cpu(variants, exc, layout, tick);
         let mut r = match engine {
             Backend::Gpu(ctx) if fallback.reason.is_none() => {
                 let ticked = std::sync::atomic::AtomicU64::new(0);
@@ -361,7 +362,7 @@ fn integrate_chunk(
                     ticked.fetch_add(k, std::sync::atomic::Ordering::Relaxed);
                     tick(k);
                 };
-                let r = integrate::gpu::run_speed_gpu(ctx, variants, exc, &model.layout, &gpu_tick);
+                let r = integrate::gpu::run_speed_gpu(ctx, variants, exc, layout, &gpu_tick);
                 fallback.warnings.extend(ctx.take_notes());
                 match r {
                     Ok(r) => r,
@@ -397,7 +398,7 @@ fn integrate_chunk(
         };
         for (v, res) in variants.iter().zip(r.iter_mut()) {
             if res.status == Status::Ok {
-                res.metrics[model.layout.safety_factor] =
+                res.metrics[layout.safety_factor] =
                     integrate::spring_safety_factor(&v.network, exc);
             }
         }
@@ -488,7 +489,8 @@ impl ChunkStore {
         model: &Model,
         speeds: usize,
     ) -> Result<ChunkStore, RunError> {
-        let hash = results_hash(study, engine, model.layout.len());
+        let metrics = crate::metrics::MetricLayout::of_model(study, model).len();
+        let hash = results_hash(study, engine, metrics);
         let io = |what: &str, p: &Path, e: std::io::Error| {
             RunError::Checkpoint(format!("cannot {what} {}: {e}", p.display()))
         };
@@ -543,7 +545,7 @@ impl ChunkStore {
             "backend": engine.name(),
             "chunk_variants": chunk_variants,
             "speeds": speeds,
-            "metrics": model.layout.len(),
+            "metrics": metrics,
         });
         let bytes = serde_json::to_vec_pretty(&manifest)
             .map_err(|e| RunError::Checkpoint(format!("manifest: {e}")))?;

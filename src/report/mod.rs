@@ -77,7 +77,7 @@ pub fn csv_header(out: &RunOutput) -> Vec<String> {
         h.push("cam.eccentricity_phase_deg".into());
         h.push("cam.profile_phase_deg".into());
     }
-    h.extend(out.model.layout.metrics.iter().map(|m| m.name.clone()));
+    h.extend(out.layout.metrics.iter().map(|m| m.name.clone()));
     h.push("status".into());
     h.push("status_detail".into());
     if out.study.design.rare_event.is_some() {
@@ -135,7 +135,7 @@ pub fn write_variants_csv<W: Write>(out: &RunOutput, sink: W) -> anyhow::Result<
             row.push(v.setup_error.clone().unwrap_or_else(|| {
                 match r.status {
                     crate::metrics::Status::Ok => {
-                        crate::metrics::following_detail(&out.model.layout, &r.metrics)
+                        crate::metrics::following_detail(&out.layout, &r.metrics)
                             .unwrap_or_default()
                     }
                     crate::metrics::Status::Diverged => {

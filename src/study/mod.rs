@@ -1523,8 +1523,50 @@ struct StudyKeys {
     confidence: f64,
 }
 
-/// Reads and checks the `[study]` table.
+/// Reads and checks the `[study]` table, one group of keys after another (errors are
+/// recorded in the order the keys are read).
 fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
+    check_study_key_names(ctx, study_t);
+    let name = read_study_name(ctx, study_t);
+    let (samples, auto_samples) = read_samples(ctx, study_t);
+    let samples_given = study_t.contains_key("samples");
+    let seed = read_seed(ctx, study_t);
+    let speeds = read_study_speeds(ctx, study_t);
+    let (revolutions, settling) = read_revolutions(ctx, study_t);
+    let backend = read_backend(ctx, study_t);
+    let (topology, kind, sections) = read_topology(ctx, study_t);
+    let step = read_step(ctx, study_t);
+    let orders = read_orders(ctx, study_t);
+    let overspeed_engine_rpm = read_overspeed(ctx, study_t, speeds.as_deref());
+    let (history_camshaft_rpm, history_band_variants) =
+        read_histories(ctx, study_t, speeds.as_deref());
+    let confidence = read_confidence(ctx, study_t);
+    check_description(ctx, study_t);
+
+    StudyKeys {
+        name,
+        samples,
+        auto_samples,
+        samples_given,
+        seed,
+        speeds,
+        revolutions,
+        settling,
+        backend,
+        topology,
+        kind,
+        sections,
+        step,
+        orders,
+        overspeed_engine_rpm,
+        history_camshaft_rpm,
+        history_band_variants,
+        confidence,
+    }
+}
+
+/// Checks that every key of `[study]` is one it accepts (suggesting the nearest for a typo).
+fn check_study_key_names(ctx: &Ctx, study_t: &toml::Table) {
     for k in study_t.keys() {
         if !STUDY_KEYS.contains(&k.as_str()) {
             ctx.push(ctx.err(
@@ -1538,17 +1580,24 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
             ));
         }
     }
-    let required = |key: &str, what: String| {
-        let hint = misspelt_as(study_t, key, &STUDY_KEYS)
-            .map(|k| format!("; `{k}` is written instead: a misspelling of `{key}`?"))
-            .unwrap_or_default();
-        ctx.err(
-            "study",
-            "",
-            format!("missing required key `{key}`{what}{hint}"),
-        )
-    };
-    let name = match ctx.keep(get_string(ctx, study_t, "study", "name")) {
+}
+
+/// The error for a required `[study]` key left out (`what` follows its name), naming a
+/// misspelt key written in its place.
+fn missing_study_key(ctx: &Ctx, study_t: &toml::Table, key: &str, what: String) -> StudyError {
+    let hint = misspelt_as(study_t, key, &STUDY_KEYS)
+        .map(|k| format!("; `{k}` is written instead: a misspelling of `{key}`?"))
+        .unwrap_or_default();
+    ctx.err(
+        "study",
+        "",
+        format!("missing required key `{key}`{what}{hint}"),
+    )
+}
+
+/// Reads `name` (required, not blank).
+fn read_study_name(ctx: &Ctx, study_t: &toml::Table) -> String {
+    match ctx.keep(get_string(ctx, study_t, "study", "name")) {
         Some(Some(n)) if n.trim().is_empty() => {
             ctx.push(ctx.err(
                 "study",
@@ -1559,14 +1608,19 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         }
         Some(Some(n)) => n,
         Some(None) => {
-            ctx.push(required("name", String::new()));
+            ctx.push(missing_study_key(ctx, study_t, "name", String::new()));
             String::new()
         }
         None => String::new(),
-    };
+    }
+}
+
+/// Reads `samples` (a count or `"auto"`) and, with `"auto"` only, `max_samples` and
+/// `initial_samples`: the sample count (the most with `"auto"`) and the rounds.
+fn read_samples(ctx: &Ctx, study_t: &toml::Table) -> (u64, Option<AutoSamples>) {
     let auto = matches!(study_t.get("samples"), Some(toml::Value::String(a)) if a == "auto");
     let samples_limit = |key: &str| get_integer(ctx, study_t, "study", key, 1, MAX_SAMPLES as i64);
-    let (samples, auto_samples) = if auto {
+    if auto {
         let max = ctx
             .keep(samples_limit("max_samples"))
             .flatten()
@@ -1608,20 +1662,27 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
                 .unwrap_or(DEFAULT_SAMPLES) as u64
         };
         (n, None)
-    };
-    let samples_given = study_t.contains_key("samples");
-    let seed = ctx
-        .keep(get_integer(
-            ctx,
-            study_t,
-            "study",
-            "seed",
-            0,
-            MAX_SEED as i64,
-        ))
-        .flatten()
-        .unwrap_or(1) as u64;
-    let speeds: Option<Vec<f64>> = match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
+    }
+}
+
+/// Reads `seed` (0 to `MAX_SEED`, 1 when left out).
+fn read_seed(ctx: &Ctx, study_t: &toml::Table) -> u64 {
+    ctx.keep(get_integer(
+        ctx,
+        study_t,
+        "study",
+        "seed",
+        0,
+        MAX_SEED as i64,
+    ))
+    .flatten()
+    .unwrap_or(1) as u64
+}
+
+/// Reads the speeds, `camshaft_rpm` or `engine_rpm` (one of them, required), as camshaft
+/// rpm (`None` when invalid).
+fn read_study_speeds(ctx: &Ctx, study_t: &toml::Table) -> Option<Vec<f64>> {
+    match (study_t.get("camshaft_rpm"), study_t.get("engine_rpm")) {
         (Some(v), None) => ctx.keep(read_speeds(ctx, "camshaft_rpm", v)),
         (None, Some(v)) => ctx
             .keep(read_speeds(ctx, "engine_rpm", v))
@@ -1642,7 +1703,12 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
                 ));
             None
         }
-    };
+    }
+}
+
+/// Reads `revolutions` and `settling_revolutions` and checks that at least one revolution
+/// is left to measure.
+fn read_revolutions(ctx: &Ctx, study_t: &toml::Table) -> (u32, u32) {
     let revolutions = ctx
         .keep(get_integer(ctx, study_t, "study", "revolutions", 1, 1000))
         .flatten()
@@ -1665,7 +1731,12 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
                 format!("must be less than revolutions ({revolutions}) so at least one revolution is measured, got {settling}"),
             ));
     }
-    let backend = match ctx
+    (revolutions, settling)
+}
+
+/// Reads `backend` (`"cpu"`, `"gpu"` or `"auto"`, the default).
+fn read_backend(ctx: &Ctx, study_t: &toml::Table) -> BackendChoice {
+    match ctx
         .keep(get_string(ctx, study_t, "study", "backend"))
         .flatten()
         .as_deref()
@@ -1684,11 +1755,20 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
             ));
             BackendChoice::Auto
         }
-    };
+    }
+}
+
+/// The topology as written, the topology it names and that topology's sections.
+type TopologyKeys = (Option<String>, Option<Topology>, Option<Vec<SectionSpec>>);
+
+/// Reads `topology` (required, one of the known topologies).
+fn read_topology(ctx: &Ctx, study_t: &toml::Table) -> TopologyKeys {
     let topology = match ctx.keep(get_string(ctx, study_t, "study", "topology")) {
         Some(Some(t)) => Some(t),
         Some(None) => {
-            ctx.push(required(
+            ctx.push(missing_study_key(
+                ctx,
+                study_t,
                 "topology",
                 format!(" (one of {})", Topology::names().join(", ")),
             ));
@@ -1712,7 +1792,12 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         }
         s
     });
-    let step = match ctx
+    (topology, kind, sections)
+}
+
+/// Reads `step_us` (optional, within [`MIN_STEP_US`, `MAX_STEP_US`]) as the step in s.
+fn read_step(ctx: &Ctx, study_t: &toml::Table) -> Option<f64> {
+    match ctx
         .keep(get_number(ctx, study_t, "study", "step_us"))
         .flatten()
     {
@@ -1735,15 +1820,23 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
                 ));
             None
         }
-    };
-    let orders = ctx
-        .keep(get_integer(ctx, study_t, "study", "orders", 1, 200))
+    }
+}
+
+/// Reads `orders` (1 to 200, 12 when left out).
+fn read_orders(ctx: &Ctx, study_t: &toml::Table) -> usize {
+    ctx.keep(get_integer(ctx, study_t, "study", "orders", 1, 200))
         .flatten()
-        .unwrap_or(12) as usize;
-    let overspeed_engine_rpm = match (
+        .unwrap_or(12) as usize
+}
+
+/// Reads `overspeed_engine_rpm` (optional) and checks that it lies within the study's
+/// `speeds` (camshaft rpm); no overspeed without valid speeds.
+fn read_overspeed(ctx: &Ctx, study_t: &toml::Table, speeds: Option<&[f64]>) -> Option<f64> {
+    match (
         ctx.keep(get_number(ctx, study_t, "study", "overspeed_engine_rpm"))
             .flatten(),
-        &speeds,
+        speeds,
     ) {
         (Some(r), Some(speeds)) => {
             let lo = speeds.iter().copied().fold(f64::INFINITY, f64::min) * 2.0;
@@ -1761,8 +1854,17 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
             Some(r)
         }
         _ => None,
-    };
-    let history_camshaft_rpm = read_history_speeds(ctx, study_t, speeds.as_deref());
+    }
+}
+
+/// Reads the time-history keys: the speeds to record (see [`read_history_speeds`]) and
+/// `history_band_variants` (0 to 4096).
+fn read_histories(
+    ctx: &Ctx,
+    study_t: &toml::Table,
+    speeds: Option<&[f64]>,
+) -> (Option<Vec<f64>>, Option<usize>) {
+    let history_camshaft_rpm = read_history_speeds(ctx, study_t, speeds);
     let history_band_variants = ctx
         .keep(get_integer(
             ctx,
@@ -1774,7 +1876,12 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
         ))
         .flatten()
         .map(|n| n as usize);
-    let confidence = match ctx
+    (history_camshaft_rpm, history_band_variants)
+}
+
+/// Reads `confidence` (in (0.5, 1), 0.95 when left out or invalid).
+fn read_confidence(ctx: &Ctx, study_t: &toml::Table) -> f64 {
+    match ctx
         .keep(get_number(ctx, study_t, "study", "confidence"))
         .flatten()
     {
@@ -1788,7 +1895,11 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
             ));
             0.95
         }
-    };
+    }
+}
+
+/// Checks that `description` (optional free text) is a string.
+fn check_description(ctx: &Ctx, study_t: &toml::Table) {
     if let Some(v) = study_t.get("description") {
         if !matches!(v, toml::Value::String(_)) {
             ctx.push(ctx.err(
@@ -1797,27 +1908,6 @@ fn read_study_keys(ctx: &Ctx, study_t: &toml::Table) -> StudyKeys {
                 format!("expected a string, got {}", type_name(v)),
             ));
         }
-    }
-
-    StudyKeys {
-        name,
-        samples,
-        auto_samples,
-        samples_given,
-        seed,
-        speeds,
-        revolutions,
-        settling,
-        backend,
-        topology,
-        kind,
-        sections,
-        step,
-        orders,
-        overspeed_engine_rpm,
-        history_camshaft_rpm,
-        history_band_variants,
-        confidence,
     }
 }
 

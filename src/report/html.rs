@@ -734,12 +734,21 @@ impl Page<'_> {
     /// One criterion's card: the judged distribution (or probability against speed) with
     /// the limit to scale, the numbers that decide, the drivers and what to change.
     fn card(&self, i: usize, c: &CriterionInfo) -> anyhow::Result<(String, usize)> {
-        let s = self.s;
         let mut b = String::new();
-        let d = c.deciding();
-        let unit = unit_of(s, c);
-        let metric = c.metric_name().to_string();
-        let rpm = d.map_or(f64::NAN, |x| x.camshaft_rpm);
+        self.card_heading(&mut b, i, c);
+        b.push_str("<div class=\"card-body\">\n");
+        let charts_n = self.card_chart(&mut b, i, c)?;
+        self.card_facts(&mut b, i, c);
+        self.card_drivers(&mut b, c);
+        b.push_str("</div></div>\n");
+        self.card_remedy(&mut b, i, c);
+        b.push_str("</article>\n");
+        Ok((b, charts_n))
+    }
+
+    /// Opens the card's `<article>` (verdict and metric as data attributes) and writes its
+    /// heading: number, name, verdict badge and what is judged against which limit.
+    fn card_heading(&self, b: &mut String, i: usize, c: &CriterionInfo) {
         let _ = writeln!(
             b,
             "<article class=\"card {}\" id=\"card-{}\" data-criterion=\"{}\" data-verdict=\"{}\" data-metric=\"{}\">\
@@ -748,19 +757,22 @@ impl Page<'_> {
             i + 1,
             esc(&c.criterion.name),
             verdict_word(c.verdict),
-            esc(&metric),
+            esc(c.metric_name()),
             i + 1,
             esc(&c.criterion.name),
             badge(c.verdict),
             wbr(&judged_quantity(c)),
             if c.criterion.below { "below" } else { "above" },
             charts::tick(c.criterion.limit),
-            esc(&unit),
+            esc(&unit_of(self.s, c)),
             charts::tick(c.criterion.confidence * 100.0)
         );
-        b.push_str("<div class=\"card-body\">\n");
-        // The chart.
-        let mut charts_n = 0;
+    }
+
+    /// The card's chart with its caption (or a note that there is nothing to draw); the
+    /// number of charts written, 0 or 1.
+    fn card_chart(&self, b: &mut String, i: usize, c: &CriterionInfo) -> anyhow::Result<usize> {
+        let unit = unit_of(self.s, c);
         let limit_mark = Mark {
             at: c.criterion.limit,
             label: format!("limit {} {}", charts::tick(c.criterion.limit), unit),
@@ -768,97 +780,125 @@ impl Page<'_> {
             dashed: false,
         };
         let chart = if c.is_probability() {
-            let points: Vec<ProbabilityPoint> = c
-                .speeds
-                .iter()
-                .filter_map(|x| {
-                    let pr = self
-                        .speed(x.camshaft_rpm)?
-                        .metrics
-                        .get(&metric)?
-                        .probability
-                        .as_ref()?;
-                    Some(ProbabilityPoint {
-                        rpm: x.camshaft_rpm,
-                        estimate: pr.estimate,
-                        low: fin(pr.ci_low).unwrap_or(0.0),
-                        high: fin(pr.ci_high).unwrap_or(1.0),
-                    })
-                })
-                .collect();
-            (!points.is_empty())
-                .then(|| {
-                    charts::probability_plot(
-                        &format!("P({metric}) against speed"),
-                        &points,
-                        &[Mark {
-                            dashed: true,
-                            ..limit_mark.clone()
-                        }],
-                        "95 % Clopper–Pearson interval",
-                        (520, 280),
-                    )
-                })
-                .transpose()?
+            self.card_probability_chart(c, limit_mark)?
         } else {
-            let values = self.f.variants.ok_values(&metric, rpm);
-            let mut marks = vec![limit_mark.clone()];
-            if let Some(e) = d.and_then(|x| x.estimate()) {
-                marks.push(Mark {
-                    at: e,
-                    label: format!(
-                        "{} {}",
-                        plevel(c.quantile_level().unwrap_or(f64::NAN)),
-                        num_sig(Some(e), 4)
-                    ),
-                    colour: colour::TAIL,
-                    dashed: true,
-                });
-            }
-            let bound = deciding_bound(c).0;
-            if let Some(bd) = bound {
-                marks.push(Mark {
-                    at: bd,
-                    label: format!("bound {}", num_sig(Some(bd), 4)),
-                    colour: colour::MIN_MARGIN,
-                    dashed: true,
-                });
-            }
-            (!values.is_empty())
-                .then(|| {
-                    charts::histogram(&Histogram {
-                        title: format!("{metric} at {}", both_speeds(rpm)),
-                        x_desc: format!("{metric} ({})", if unit.is_empty() { "-" } else { &unit }),
-                        values,
-                        marks,
-                        size: (520, 280),
-                        to_scale: true,
-                    })
-                })
-                .transpose()?
+            self.card_distribution_chart(c, limit_mark)?
         };
-        match chart {
-            Some(svg) => {
-                b.push_str(&figure(
-                    &format!("card-chart-{}", i + 1),
-                    &svg,
-                    &format!("judged distribution of {}", c.criterion.name),
-                    &if c.is_probability() {
-                        "Event probability at each speed the criterion covers, with its two-sided 95 % interval; dashed: the limit.".to_string()
-                    } else {
-                        format!(
-                            "Ok variants at the deciding speed; the limit (red) and the estimate and deciding bound are drawn to scale ({} values).",
-                            self.f.variants.ok_values(&metric, rpm).len()
-                        )
-                    },
-                ));
-                charts_n += 1;
-            }
-            None => {
-                b.push_str("<p class=\"muted\">No ok variant has a value of the judged metric.</p>")
-            }
+        let Some(svg) = chart else {
+            b.push_str("<p class=\"muted\">No ok variant has a value of the judged metric.</p>");
+            return Ok(0);
+        };
+        let rpm = c.deciding().map_or(f64::NAN, |x| x.camshaft_rpm);
+        b.push_str(&figure(
+            &format!("card-chart-{}", i + 1),
+            &svg,
+            &format!("judged distribution of {}", c.criterion.name),
+            &if c.is_probability() {
+                "Event probability at each speed the criterion covers, with its two-sided 95 % interval; dashed: the limit.".to_string()
+            } else {
+                format!(
+                    "Ok variants at the deciding speed; the limit (red) and the estimate and deciding bound are drawn to scale ({} values).",
+                    self.f.variants.ok_values(c.metric_name(), rpm).len()
+                )
+            },
+        ));
+        Ok(1)
+    }
+
+    /// An event criterion's probability at each speed it covers, with its interval and the
+    /// limit dashed (`None` when no speed has a probability).
+    fn card_probability_chart(
+        &self,
+        c: &CriterionInfo,
+        limit_mark: Mark,
+    ) -> anyhow::Result<Option<String>> {
+        let metric = c.metric_name();
+        let points: Vec<ProbabilityPoint> = c
+            .speeds
+            .iter()
+            .filter_map(|x| {
+                let pr = self
+                    .speed(x.camshaft_rpm)?
+                    .metrics
+                    .get(metric)?
+                    .probability
+                    .as_ref()?;
+                Some(ProbabilityPoint {
+                    rpm: x.camshaft_rpm,
+                    estimate: pr.estimate,
+                    low: fin(pr.ci_low).unwrap_or(0.0),
+                    high: fin(pr.ci_high).unwrap_or(1.0),
+                })
+            })
+            .collect();
+        (!points.is_empty())
+            .then(|| {
+                charts::probability_plot(
+                    &format!("P({metric}) against speed"),
+                    &points,
+                    &[Mark {
+                        dashed: true,
+                        ..limit_mark
+                    }],
+                    "95 % Clopper–Pearson interval",
+                    (520, 280),
+                )
+            })
+            .transpose()
+    }
+
+    /// A quantile criterion's histogram of the ok variants at the deciding speed, with the
+    /// limit, the estimate and the deciding bound to scale (`None` when no variant has a value).
+    fn card_distribution_chart(
+        &self,
+        c: &CriterionInfo,
+        limit_mark: Mark,
+    ) -> anyhow::Result<Option<String>> {
+        let d = c.deciding();
+        let unit = unit_of(self.s, c);
+        let metric = c.metric_name();
+        let rpm = d.map_or(f64::NAN, |x| x.camshaft_rpm);
+        let values = self.f.variants.ok_values(metric, rpm);
+        let mut marks = vec![limit_mark];
+        if let Some(e) = d.and_then(|x| x.estimate()) {
+            marks.push(Mark {
+                at: e,
+                label: format!(
+                    "{} {}",
+                    plevel(c.quantile_level().unwrap_or(f64::NAN)),
+                    num_sig(Some(e), 4)
+                ),
+                colour: colour::TAIL,
+                dashed: true,
+            });
         }
-        // The numbers.
+        if let Some(bd) = deciding_bound(c).0 {
+            marks.push(Mark {
+                at: bd,
+                label: format!("bound {}", num_sig(Some(bd), 4)),
+                colour: colour::MIN_MARGIN,
+                dashed: true,
+            });
+        }
+        (!values.is_empty())
+            .then(|| {
+                charts::histogram(&Histogram {
+                    title: format!("{metric} at {}", both_speeds(rpm)),
+                    x_desc: format!("{metric} ({})", if unit.is_empty() { "-" } else { &unit }),
+                    values,
+                    marks,
+                    size: (520, 280),
+                    to_scale: true,
+                })
+            })
+            .transpose()
+    }
+
+    /// The card's table of the numbers that decide: deciding speed, estimate, deciding bound
+    /// against the limit, out-of-spec fraction and Ppk, exclusions, samples needed.
+    fn card_facts(&self, b: &mut String, i: usize, c: &CriterionInfo) {
+        let d = c.deciding();
+        let unit = unit_of(self.s, c);
         b.push_str("<div><table class=\"facts\">\n");
         let mut fact = |k: &str, v: String| {
             let _ = writeln!(b, "<tr><th>{}</th><td>{v}</td></tr>", esc(k));
@@ -914,89 +954,102 @@ impl Page<'_> {
                 );
             }
         }
-        let needed = match (c.verdict, c.samples_needed) {
+        fact("Samples needed", self.samples_needed(c));
+        b.push_str("</table>\n");
+    }
+
+    /// The "Samples needed" cell: an estimate, or why sampling cannot decide, for an
+    /// inconclusive criterion; the run's count for a decided one.
+    fn samples_needed(&self, c: &CriterionInfo) -> String {
+        match (c.verdict, c.samples_needed) {
             (Verdict::Inconclusive, Some(n)) => format!(
                 "<span data-v=\"{n}\">≈ {n}</span> <span class=\"muted\">(the run has {})</span>",
-                s.samples
+                self.s.samples
             ),
             (Verdict::Inconclusive, None) => match &c.reason {
                 Some(r) => format!("<span class=\"reason\">{}</span>", esc(r)),
                 None => "cannot be decided by sampling alone".into(),
             },
-            _ => format!("decided with {}", s.samples),
-        };
-        fact("Samples needed", needed);
-        b.push_str("</table>\n");
-        // The drivers.
-        if !c.contributors.is_empty() {
-            let event = c.is_probability();
-            let _ = write!(
-                b,
-                "<table class=\"dense drivers\"><thead><tr><th>Top contributors</th><th>SRC</th><th>Spearman</th><th>{}</th></tr></thead><tbody>",
-                if event { "log-odds / sd" } else { "share %" }
-            );
-            for t in c.contributors.iter().take(3) {
-                let _ = write!(
-                    b,
-                    "<tr><td><code>{}</code></td>{}{}{}</tr>",
-                    wbr(&t.parameter),
-                    td(t.src),
-                    td(t.spearman),
-                    if event {
-                        td(t.log_odds_per_sd)
-                    } else {
-                        td(fin(t.contribution_pct))
-                    }
-                );
-            }
-            b.push_str("</tbody></table>\n");
+            _ => format!("decided with {}", self.s.samples),
         }
-        b.push_str("</div></div>\n");
-        if let Some(r) = &c.remedy {
+    }
+
+    /// A card's table of the criterion's top three contributors (none when it has none): SRC,
+    /// Spearman and the share of variance, or the log-odds per sd for an event.
+    fn card_drivers(&self, b: &mut String, c: &CriterionInfo) {
+        if c.contributors.is_empty() {
+            return;
+        }
+        let event = c.is_probability();
+        let _ = write!(
+            b,
+            "<table class=\"dense drivers\"><thead><tr><th>Top contributors</th><th>SRC</th><th>Spearman</th><th>{}</th></tr></thead><tbody>",
+            if event { "log-odds / sd" } else { "share %" }
+        );
+        for t in c.contributors.iter().take(3) {
             let _ = write!(
                 b,
-                "<div class=\"cause\" id=\"remedy-{}\"><h4>What to change</h4><ul>",
-                i + 1
-            );
-            for l in remedy_lines(r) {
-                let cmd = if l.set.is_empty() {
-                    String::new()
+                "<tr><td><code>{}</code></td>{}{}{}</tr>",
+                wbr(&t.parameter),
+                td(t.src),
+                td(t.spearman),
+                if event {
+                    td(t.log_odds_per_sd)
                 } else {
-                    let args: Vec<String> = l
-                        .set
-                        .iter()
-                        .map(|a| format!("--set {}", shell_quote(a)))
-                        .collect();
-                    format!(
-                        "<pre class=\"cmd\">valvetol run {} {} --out {}</pre>",
-                        shell_quote(&s.study_file),
-                        args.join(" "),
-                        shell_quote(&format!("{}-changed", self.f.dir.display()))
-                    )
-                };
-                let _ = write!(
-                    b,
-                    "<li class=\"{}\">{}{cmd}</li>",
-                    if l.passes { "passes" } else { "nopass" },
-                    esc(&l.text)
-                );
-            }
-            let then = if r.samples_only {
+                    td(fin(t.contribution_pct))
+                }
+            );
+        }
+        b.push_str("</tbody></table>\n");
+    }
+
+    /// The card's "What to change" box (when the criterion has a remedy): each change with
+    /// the command that runs the study with it, then how to compare the two runs.
+    fn card_remedy(&self, b: &mut String, i: usize, c: &CriterionInfo) {
+        let Some(r) = &c.remedy else {
+            return;
+        };
+        let _ = write!(
+            b,
+            "<div class=\"cause\" id=\"remedy-{}\"><h4>What to change</h4><ul>",
+            i + 1
+        );
+        for l in remedy_lines(r) {
+            let cmd = if l.set.is_empty() {
                 String::new()
             } else {
+                let args: Vec<String> = l
+                    .set
+                    .iter()
+                    .map(|a| format!("--set {}", shell_quote(a)))
+                    .collect();
                 format!(
-                    " Then <code>valvetol compare {} DIR-changed</code> shows the difference.",
-                    esc(&shell_quote(&self.f.dir.display().to_string()))
+                    "<pre class=\"cmd\">valvetol run {} {} --out {}</pre>",
+                    shell_quote(&self.s.study_file),
+                    args.join(" "),
+                    shell_quote(&format!("{}-changed", self.f.dir.display()))
                 )
             };
-            let _ = writeln!(
+            let _ = write!(
                 b,
-                "</ul><p class=\"muted\">{}.{then}</p></div>",
-                esc(&r.note)
+                "<li class=\"{}\">{}{cmd}</li>",
+                if l.passes { "passes" } else { "nopass" },
+                esc(&l.text)
             );
         }
-        b.push_str("</article>\n");
-        Ok((b, charts_n))
+        let then = if r.samples_only {
+            String::new()
+        } else {
+            format!(
+                " Then <code>valvetol compare {} DIR-changed</code> shows the difference.",
+                esc(&shell_quote(&self.f.dir.display().to_string()))
+            )
+        };
+        let _ = writeln!(
+            b,
+            "</ul><p class=\"muted\">{}.{then}</p></div>",
+            esc(&r.note)
+        );
     }
 
     fn verdicts(&mut self) {

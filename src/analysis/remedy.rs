@@ -300,38 +300,12 @@ pub fn remedy(
         return None;
     }
     let plan = &out.plans[si];
-    let name = match &c.target {
-        CriterionTarget::Probability { event } => event,
-        CriterionTarget::Quantile { metric, .. } => metric,
-    };
-    let mi = out.model.layout.index(name)?;
-    let d = out.tolerances.len();
-    let mut x = Vec::new();
-    let mut y = Vec::new();
-    for (r, v) in out.results[si].iter().zip(&out.variants) {
-        if r.status == Status::Ok {
-            x.push(v.draw.values.clone());
-            y.push(r.metrics[mi]);
-        }
-    }
+    let (x, y) = ok_sample(out, c, si)?;
     let n = y.len();
-    if n < d + 3 {
-        return None;
-    }
+    let d = out.tolerances.len();
     let columns: Vec<Vec<f64>> = (0..d).map(|t| x.iter().map(|r| r[t]).collect()).collect();
     let centres: Vec<f64> = out.tolerances.iter().map(|t| t.param.nominal()).collect();
-    let is_prob = matches!(c.target, CriterionTarget::Probability { .. });
-    // The best the run could show at its size: every variant on the safe side.
-    let best = if is_prob {
-        stats::judge_probability_below(0, n as u64, c.limit, c.confidence)
-    } else {
-        let CriterionTarget::Quantile { quantile, .. } = c.target else {
-            unreachable!()
-        };
-        let safe = if c.below { f64::MIN } else { f64::MAX };
-        let v = vec![safe; n];
-        stats::judge_quantile(&v, quantile, c.limit, c.below, c.confidence)
-    };
+    let best = best_possible(c, n);
     let base = Remedy {
         camshaft_rpm: plan.camshaft_rpm,
         engine_rpm: 2.0 * plan.camshaft_rpm,
@@ -343,21 +317,83 @@ pub fn remedy(
         actions: Vec::new(),
         note: String::new(),
     };
-    // What a change has to reach: a PASS at the run's size where one is possible, else
-    // (the sample is too small to show a PASS at all) the estimate on the safe side of
-    // the limit, after which more samples decide.
-    let pass_possible = best.verdict == Verdict::Pass;
-    let safe = |j: &stats::Judgement| {
-        if pass_possible {
-            j.verdict == Verdict::Pass
-        } else if c.below {
-            j.estimate < c.limit
-        } else {
-            j.estimate > c.limit
-        }
+    let more_samples = more_samples_note(c, n, &best);
+    let mut surface = Surface {
+        out,
+        judge: Judge {
+            c,
+            x,
+            y,
+            centres,
+            linear: None,
+            logistic: None,
+        },
+        columns,
+        is_prob: matches!(c.target, CriterionTarget::Probability { .. }),
+        pass_possible: best.verdict == Verdict::Pass,
     };
-    let more_samples = if is_prob {
-        format!(
+    if !surface.pass_possible && surface.safe(deciding) {
+        return Some(Remedy {
+            samples_only: true,
+            note: format!("the estimate is already on the safe side of the limit; {more_samples}"),
+            ..base
+        });
+    }
+    let fitted = surface.fit()?;
+    let actions = surface.actions(&fitted.effects);
+    let note = surface.note(&fitted, &actions, plan.camshaft_rpm, &more_samples);
+    Some(Remedy {
+        model: fitted.model.into(),
+        fit: Some(fitted.fit),
+        fit_name: fitted.fit_name.into(),
+        actions,
+        note,
+        ..base
+    })
+}
+
+/// The sample the surface is fitted to, from the ok variants at speed index `si`: their
+/// tolerance draws (one row per variant, study units) and their judged metric; `None`
+/// when the metric is unknown or there are fewer than (tolerances + 3) ok variants.
+fn ok_sample(out: &RunOutput, c: &Criterion, si: usize) -> Option<(Vec<Vec<f64>>, Vec<f64>)> {
+    let name = match &c.target {
+        CriterionTarget::Probability { event } => event,
+        CriterionTarget::Quantile { metric, .. } => metric,
+    };
+    let mi = out.model.layout.index(name)?;
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    for (r, v) in out.results[si].iter().zip(&out.variants) {
+        if r.status == Status::Ok {
+            x.push(v.draw.values.clone());
+            y.push(r.metrics[mi]);
+        }
+    }
+    if y.len() < out.tolerances.len() + 3 {
+        return None;
+    }
+    Some((x, y))
+}
+
+/// The best the run could show at its size `n`: every variant on the safe side.
+fn best_possible(c: &Criterion, n: usize) -> stats::Judgement {
+    match c.target {
+        CriterionTarget::Probability { .. } => {
+            stats::judge_probability_below(0, n as u64, c.limit, c.confidence)
+        }
+        CriterionTarget::Quantile { quantile, .. } => {
+            let safe = if c.below { f64::MIN } else { f64::MAX };
+            let v = vec![safe; n];
+            stats::judge_quantile(&v, quantile, c.limit, c.below, c.confidence)
+        }
+    }
+}
+
+/// Why no change can show a PASS with `n` variants (`best`: the best the run could show)
+/// and how many samples it would take.
+fn more_samples_note(c: &Criterion, n: usize, best: &stats::Judgement) -> String {
+    match c.target {
+        CriterionTarget::Probability { .. } => format!(
             "even with no event in {n} variants the {} % upper bound on the probability would be {:.3} > {}, so no \
              change can show a PASS at this sample size: at least {} samples are needed to show one",
             100.0 * c.confidence,
@@ -365,198 +401,281 @@ pub fn remedy(
             c.limit,
             stats::min_samples_for_event_pass(c.limit, c.confidence)
                 .map_or("many more".to_string(), |m| m.to_string())
-        )
-    } else {
-        let CriterionTarget::Quantile { quantile, .. } = c.target else {
-            unreachable!()
-        };
-        format!(
+        ),
+        CriterionTarget::Quantile { quantile, .. } => format!(
             "{n} variants are too few for the one-sided {} % bound on this quantile to exist (it needs at least {}), so \
              no change can show a PASS at this sample size",
             100.0 * c.confidence,
             stats::min_samples_for_quantile_bound(quantile, c.confidence)
-        )
-    };
-    if !pass_possible && safe(deciding) {
-        return Some(Remedy {
-            samples_only: true,
-            note: format!("the estimate is already on the safe side of the limit; {more_samples}"),
-            ..base
-        });
+        ),
     }
-    let mut j = Judge {
-        c,
-        x,
-        y,
-        centres,
-        linear: None,
-        logistic: None,
-    };
-    // Per tolerance: (index, standardised effect, raw slope for the linear model).
-    let mut effects: Vec<(usize, f64)> = Vec::new();
-    let (model, fit, fit_name) = if is_prob {
-        let l = stats::logistic_regression(&columns, &j.y)?;
-        for (t, b) in l.coefficients.iter().enumerate() {
-            if let Some(b) = b.filter(|b| b.is_finite() && *b != 0.0) {
-                effects.push((t, b));
-            }
+}
+
+/// One criterion's sample at its deciding speed, the response surface fitted to it, and
+/// what a change to one tolerance has to reach there.
+struct Surface<'a> {
+    out: &'a RunOutput,
+    /// The criterion judged on changed samples (its model set by [`Surface::fit`]).
+    judge: Judge<'a>,
+    /// Tolerance values, one column per tolerance (study units), one entry per ok row.
+    columns: Vec<Vec<f64>>,
+    /// A probability criterion (logistic surface); else a quantile one (linear surface).
+    is_prob: bool,
+    /// A PASS can be shown at the run's sample size; else a change has to bring the
+    /// estimate to the safe side of the limit, after which more samples decide.
+    pass_possible: bool,
+}
+
+/// The fitted response surface: what it is, its goodness of fit, and each tolerance's
+/// standardised effect.
+struct Fitted {
+    /// The surface in words.
+    model: &'static str,
+    /// R² or McFadden's pseudo-R².
+    fit: f64,
+    /// `R²` or `pseudo-R²`.
+    fit_name: &'static str,
+    /// (tolerance index, standardised effect), largest effect first; tolerances with no
+    /// finite, non-zero effect left out.
+    effects: Vec<(usize, f64)>,
+}
+
+impl Surface<'_> {
+    /// Whether judgement `j` reaches what a change has to reach: a PASS at the run's size
+    /// where one is possible, else the estimate on the safe side of the limit.
+    fn safe(&self, j: &stats::Judgement) -> bool {
+        let c = self.judge.c;
+        if self.pass_possible {
+            j.verdict == Verdict::Pass
+        } else if c.below {
+            j.estimate < c.limit
+        } else {
+            j.estimate > c.limit
         }
-        let fit = l.pseudo_r_squared;
-        j.logistic = Some(l);
-        (
-            "logistic regression of the event on the tolerances",
+    }
+
+    /// Fits the surface — a logistic regression of the event, or a linear regression of
+    /// the metric, on the tolerances — and gives it to the judge; `None` when it cannot
+    /// be fitted.
+    fn fit(&mut self) -> Option<Fitted> {
+        let d = self.columns.len();
+        // Per tolerance: (index, standardised effect); the linear slopes go to the judge.
+        let mut effects: Vec<(usize, f64)> = Vec::new();
+        let (model, fit, fit_name) = if self.is_prob {
+            let l = stats::logistic_regression(&self.columns, &self.judge.y)?;
+            for (t, b) in l.coefficients.iter().enumerate() {
+                if let Some(b) = b.filter(|b| b.is_finite() && *b != 0.0) {
+                    effects.push((t, b));
+                }
+            }
+            let fit = l.pseudo_r_squared;
+            self.judge.logistic = Some(l);
+            (
+                "logistic regression of the event on the tolerances",
+                fit,
+                "pseudo-R²",
+            )
+        } else {
+            let reg = stats::standardised_regression(&self.columns, &self.judge.y)?;
+            let finite_y: Vec<f64> = self
+                .judge
+                .y
+                .iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .collect();
+            let (_, sy) = mean_sd(&finite_y);
+            let mut slopes = vec![0.0; d];
+            for (t, slope) in slopes.iter_mut().enumerate() {
+                let (_, sx) = mean_sd(&self.columns[t]);
+                if let Some(src) = reg.src[t].filter(|s| s.is_finite() && *s != 0.0) {
+                    *slope = src * sy / sx;
+                    effects.push((t, src));
+                }
+            }
+            let r2 = reg.r_squared;
+            self.judge.linear = Some((slopes, r2));
+            (
+                "linear regression of the metric on the tolerances",
+                r2,
+                "R²",
+            )
+        };
+        effects.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        Some(Fitted {
+            model,
             fit,
-            "pseudo-R²",
-        )
-    } else {
-        let reg = stats::standardised_regression(&columns, &j.y)?;
-        let finite_y: Vec<f64> = j.y.iter().copied().filter(|v| v.is_finite()).collect();
-        let (_, sy) = mean_sd(&finite_y);
-        let mut slopes = vec![0.0; d];
-        for t in 0..d {
-            let (_, sx) = mean_sd(&columns[t]);
-            if let Some(src) = reg.src[t].filter(|s| s.is_finite() && *s != 0.0) {
-                slopes[t] = src * sy / sx;
-                effects.push((t, src));
+            fit_name,
+            effects,
+        })
+    }
+
+    /// The suggested changes: for each of the first [`REMEDY_TOLERANCES`] of `effects`
+    /// (largest first), a tightening and a move of its nominal.
+    fn actions(&self, effects: &[(usize, f64)]) -> Vec<Action> {
+        let mut actions = Vec::new();
+        let top = effects.first().map_or(0.0, |e| e.1.abs());
+        for (rank, &(t, effect)) in effects.iter().take(REMEDY_TOLERANCES).enumerate() {
+            // A tolerance with a quarter of the leading effect or less would need changes
+            // far outside what was sampled: not a useful suggestion.
+            if effect.abs() < 0.25 * top {
+                break;
             }
+            actions.extend(self.tighten(rank, t));
+            actions.extend(self.move_nominal(rank, t, effect));
         }
-        let r2 = reg.r_squared;
-        j.linear = Some((slopes, r2));
-        (
-            "linear regression of the metric on the tolerances",
-            r2,
-            "R²",
-        )
-    };
-    effects.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-    let mut actions = Vec::new();
-    let top = effects.first().map_or(0.0, |e| e.1.abs());
-    for (rank, &(t, effect)) in effects.iter().take(REMEDY_TOLERANCES).enumerate() {
-        // A tolerance with a quarter of the leading effect or less would need changes
-        // far outside what was sampled: not a useful suggestion.
-        if effect.abs() < 0.25 * top {
-            break;
+        actions
+    }
+
+    /// Whether `change` to tolerance `t` alone reaches what a change has to reach.
+    fn passes(&self, t: usize, change: &Change) -> bool {
+        self.safe(&self.judge.judge(t, change))
+    }
+
+    /// Tightening tolerance `t` (the `rank`-th by effect): the largest factor of its
+    /// spread that passes; for the leading tolerance, the no-spread one that does not.
+    fn tighten(&self, rank: usize, t: usize) -> Option<Action> {
+        // The largest factor k that passes (k = 0: no spread at all).
+        let k = smallest_passing(
+            &|k| self.passes(t, &Change::Scale(k)),
+            1.0,
+            0.0,
+            self.passes(t, &Change::Scale(0.0)),
+        );
+        match k {
+            // A little inside the boundary found, so the rounded spread passes too.
+            Some(k) => {
+                Some(self.action(t, ActionKind::Tighten, Change::Scale(k * 0.98), true, false))
+            }
+            // Said for the leading tolerance only: that tightening it cannot do it is
+            // the reason to move a nominal instead.
+            None if rank == 0 => {
+                Some(self.action(t, ActionKind::Tighten, Change::Scale(0.0), false, false))
+            }
+            None => None,
         }
-        let tol = &out.tolerances[t];
-        let (mean, sx) = mean_sd(&columns[t]);
-        let (lo, hi) = columns[t]
+    }
+
+    /// Moving the nominal of tolerance `t` (the `rank`-th by effect, standardised effect
+    /// `effect`) by the smallest shift that passes, up to 10 sd; one that does not pass
+    /// is kept for the leading tolerance only.
+    fn move_nominal(&self, rank: usize, t: usize, effect: f64) -> Option<Action> {
+        let (_, sx) = mean_sd(&self.columns[t]);
+        let (lo, hi) = self.columns[t]
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(*v), b.max(*v))
             });
-        let _ = mean;
-        let pass = |ch: &Change| safe(&j.judge(t, ch));
-        // Tighten: the largest factor k that passes (k = 0: no spread at all).
-        let k = smallest_passing(
-            &|k| pass(&Change::Scale(k)),
-            1.0,
-            0.0,
-            pass(&Change::Scale(0.0)),
-        );
-        let push = |kind: ActionKind, change: Change, passes: bool, extrapolated: bool| {
-            let jj = j.judge(t, &change);
-            let (set, proposed) = proposal(out, t, &change, sx);
-            Action {
-                parameter: tol.path.clone(),
-                unit: tol.spec.unit.to_string(),
-                kind,
-                passes,
-                spread_factor: match change {
-                    Change::Scale(k) => Some(k),
-                    Change::Shift(_) => None,
-                },
-                shift: match change {
-                    Change::Shift(d) => Some(d),
-                    Change::Scale(_) => None,
-                },
-                nominal: j.centres[t],
-                proposed,
-                predicted_estimate: jj.estimate,
-                predicted_bound: deciding_bound(c, &jj),
-                extrapolated,
-                set,
-            }
-        };
-        match k {
-            // A little inside the boundary found, so the rounded spread passes too.
-            Some(k) => actions.push(push(
-                ActionKind::Tighten,
-                Change::Scale(k * 0.98),
-                true,
-                false,
-            )),
-            // Said for the leading tolerance only: that tightening it cannot do it is
-            // the reason to move a nominal instead.
-            None if rank == 0 => {
-                actions.push(push(ActionKind::Tighten, Change::Scale(0.0), false, false))
-            }
-            None => {}
-        }
         // Move the nominal the way that lowers the metric (or the event's odds) for a
         // `below` criterion, raises it for an `above` one.
-        let lowers = if is_prob || c.below { -1.0 } else { 1.0 };
+        let lowers = if self.is_prob || self.judge.c.below {
+            -1.0
+        } else {
+            1.0
+        };
         let dir = lowers * effect.signum();
         let far = 10.0 * sx;
         let t_pass = smallest_passing(
-            &|s| pass(&Change::Shift(dir * s)),
+            &|s| self.passes(t, &Change::Shift(dir * s)),
             0.0,
             far,
-            pass(&Change::Shift(dir * far)),
+            self.passes(t, &Change::Shift(dir * far)),
         );
         let half_range = 0.5 * (hi - lo);
-        actions.push(match t_pass {
+        let action = match t_pass {
             Some(s) => {
                 let s = s * 1.02;
-                push(
+                self.action(
+                    t,
                     ActionKind::MoveNominal,
                     Change::Shift(dir * s),
                     true,
                     s > half_range,
                 )
             }
-            None => push(
+            None => self.action(
+                t,
                 ActionKind::MoveNominal,
                 Change::Shift(dir * far),
                 false,
                 true,
             ),
-        });
-        if actions.last().is_some_and(|a| !a.passes) && rank > 0 {
-            actions.pop();
+        };
+        (action.passes || rank == 0).then_some(action)
+    }
+
+    /// The suggestion to apply `change` to tolerance `t`: the judgement of the changed
+    /// sample and the `--set` arguments that write the change into the study.
+    fn action(
+        &self,
+        t: usize,
+        kind: ActionKind,
+        change: Change,
+        passes: bool,
+        extrapolated: bool,
+    ) -> Action {
+        let tol = &self.out.tolerances[t];
+        let (_, sx) = mean_sd(&self.columns[t]);
+        let jj = self.judge.judge(t, &change);
+        let (set, proposed) = proposal(self.out, t, &change, sx);
+        Action {
+            parameter: tol.path.clone(),
+            unit: tol.spec.unit.to_string(),
+            kind,
+            passes,
+            spread_factor: match change {
+                Change::Scale(k) => Some(k),
+                Change::Shift(_) => None,
+            },
+            shift: match change {
+                Change::Shift(d) => Some(d),
+                Change::Scale(_) => None,
+            },
+            nominal: self.judge.centres[t],
+            proposed,
+            predicted_estimate: jj.estimate,
+            predicted_bound: deciding_bound(self.judge.c, &jj),
+            extrapolated,
+            set,
         }
     }
-    let weak = fit < 0.5;
-    let none_reaches = !actions.iter().any(|a| a.passes);
-    let note = format!(
-        "{}estimated from the {n} variants at {} rpm camshaft ({} rpm engine) through a {model} ({fit_name} = {fit:.3}){}; \
-         each change alone, the others as drawn; {}verify with a run of the changed study",
-        if none_reaches {
-            "no change of one tolerance (tightened to no spread, or its nominal moved by up to 10 sd) reaches the limit: \
-             the design itself (a nominal not toleranced, the cam profile, the limit) has to change; "
-        } else {
-            ""
-        },
-        plan.camshaft_rpm,
-        2.0 * plan.camshaft_rpm,
-        if weak {
-            ": the surface explains little of the scatter, read the changes as directions more than sizes"
-        } else {
-            ""
-        },
-        if pass_possible {
-            "the target is a PASS at the run's sample size; ".to_string()
-        } else {
-            format!("{more_samples}; the changes bring the estimate under the limit; ")
-        }
-    );
-    Some(Remedy {
-        model: model.into(),
-        fit: Some(fit),
-        fit_name: fit_name.into(),
-        actions,
-        note,
-        ..base
-    })
+
+    /// The remedy's note: the sample and surface the `actions` rest on (estimated at
+    /// `camshaft_rpm`), whether any reaches the limit, and what the target was.
+    fn note(
+        &self,
+        fitted: &Fitted,
+        actions: &[Action],
+        camshaft_rpm: f64,
+        more_samples: &str,
+    ) -> String {
+        let n = self.judge.y.len();
+        let (model, fit, fit_name) = (fitted.model, fitted.fit, fitted.fit_name);
+        let weak = fit < 0.5;
+        let none_reaches = !actions.iter().any(|a| a.passes);
+        format!(
+            "{}estimated from the {n} variants at {} rpm camshaft ({} rpm engine) through a {model} ({fit_name} = {fit:.3}){}; \
+             each change alone, the others as drawn; {}verify with a run of the changed study",
+            if none_reaches {
+                "no change of one tolerance (tightened to no spread, or its nominal moved by up to 10 sd) reaches the limit: \
+                 the design itself (a nominal not toleranced, the cam profile, the limit) has to change; "
+            } else {
+                ""
+            },
+            camshaft_rpm,
+            2.0 * camshaft_rpm,
+            if weak {
+                ": the surface explains little of the scatter, read the changes as directions more than sizes"
+            } else {
+                ""
+            },
+            if self.pass_possible {
+                "the target is a PASS at the run's sample size; ".to_string()
+            } else {
+                format!("{more_samples}; the changes bring the estimate under the limit; ")
+            }
+        )
+    }
 }
 
 fn mean_sd(v: &[f64]) -> (f64, f64) {

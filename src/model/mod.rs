@@ -196,6 +196,234 @@ pub fn cam_profile(study: &Study) -> Result<CamProfile, StudyError> {
     }
 }
 
+/// Checks that a finger follower's pivot has exactly one support (mechanical or HLA).
+fn check_pivot_support(study: &Study) -> Result<(), StudyError> {
+    // The finger's pivot is held either by a mechanical support or by an HLA (checked
+    // before the network is built: it reads the one support given).
+    if study.topology == Topology::FingerFollower {
+        let pivot = study.components.contains_key("pivot");
+        let hla = study.components.contains_key("lash_adjuster");
+        if pivot == hla {
+            return Err(study.error(
+                if pivot { "lash_adjuster" } else { "pivot" },
+                "",
+                "the finger's pivot needs exactly one support: a [pivot] section (mechanical) or a [lash_adjuster] section (hydraulic)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Builds and checks the nominal network (after the valve spring's own checks).
+fn nominal_network(study: &Study) -> Result<Network, StudyError> {
+    let values = nominal_values(study);
+    let topology_error = |e: values::MissingValue| study.error("study", "topology", e.to_string());
+    spring::check(
+        study,
+        study
+            .topology
+            .coordinates_without_coils(&values)
+            .map_err(topology_error)?,
+    )?;
+    let nominal = study.topology.build(&values).map_err(topology_error)?;
+    nominal
+        .check()
+        .map_err(|e| study.error("study", "topology", e.to_string()))?;
+    Ok(nominal)
+}
+
+/// Checks the lift against the base radius (and a closing cam against it); returns the
+/// base radius, m.
+fn check_lift(study: &Study, cam: &CamProfile, nominal: &Network) -> Result<f64, StudyError> {
+    let base_radius = si(study, "cam", "base_radius_mm")?;
+    let max_lift = cam.max_lift();
+    if max_lift > 2.0 * base_radius {
+        return Err(study.error(
+            "cam",
+            "lift_mm",
+            format!(
+                "a lift of {:.2} mm on a {:.2} mm base radius is not a valve cam (expected lift ≤ 2 × base radius)",
+                max_lift * 1e3,
+                base_radius * 1e3
+            ),
+        ));
+    }
+    if let Some(closing) = nominal.cam_drive.and_then(|d| d.closing) {
+        friction::check_closing_cam(study, &closing, max_lift)?;
+    }
+    Ok(base_radius)
+}
+
+/// The largest clearance any variant can have at the cam, m, checked against the lift
+/// and against a hydraulic lash adjuster.
+fn max_clearance_at_cam(
+    study: &Study,
+    nominal: &Network,
+    max_lift: f64,
+) -> Result<f64, StudyError> {
+    let kappa_valve = nominal.coordinates[nominal.valve].kinematic_ratio;
+    // Largest clearance any variant can have, brought to the cam (lift scale): the
+    // clearance is given where it is (at the valve side of the train).
+    let lash_max_at_cam = study
+        .entry("lash", "clearance_mm")
+        .map_or(0.0, |e| e.param.support().1 * e.spec.to_si)
+        / kappa_valve.max(1e-12);
+    if lash_max_at_cam >= 0.5 * max_lift {
+        return Err(study.error(
+            "lash",
+            "clearance_mm",
+            format!(
+                "a clearance of up to {:.3} mm takes {:.0} % of the {:.3} mm lift: expected well under half the lift",
+                lash_max_at_cam * 1e3,
+                100.0 * lash_max_at_cam / max_lift,
+                max_lift * 1e3
+            ),
+        ));
+    }
+    // A hydraulic lash adjuster keeps the train free of clearance: both at once would
+    // be a train that cannot exist.
+    if study.components.contains_key("lash_adjuster") && lash_max_at_cam > 0.0 {
+        return Err(study.error(
+            "lash",
+            "clearance_mm",
+            "a hydraulic lash adjuster ([lash_adjuster]) takes up the valve clearance: expected no [lash] section (or clearance_mm = 0)",
+        ));
+    }
+    Ok(lash_max_at_cam)
+}
+
+/// The cam geometry of the excitation table: base radius, follower, ramp height and the
+/// lift above which the follower is on the event.
+fn cam_geometry(
+    cam: &CamProfile,
+    nominal: &Network,
+    base_radius: f64,
+    lash_max_at_cam: f64,
+) -> CamGeometry {
+    let ramp_height = match cam {
+        CamProfile::Event(c) => c
+            .opening_ramp
+            .map_or(0.0, |r| r.height_m)
+            .max(c.closing_ramp.map_or(0.0, |r| r.height_m)),
+        CamProfile::Table(_) => cam.event_threshold(),
+    };
+    // "On the event": above the ramps and above any clearance (plus 10 µm), so that
+    // normal lash take-up is never counted as contact loss.
+    let event_threshold = ramp_height.max(lash_max_at_cam + 10e-6);
+    CamGeometry {
+        base_radius,
+        follower: nominal.follower,
+        event_threshold,
+        ramp_height,
+    }
+}
+
+/// Checks that the cam is not undercut under the follower.
+fn check_undercut(
+    study: &Study,
+    cam: &CamProfile,
+    nominal: &Network,
+    base_radius: f64,
+) -> Result<(), StudyError> {
+    // A cam whose surface curvature radius reaches zero under the follower is undercut:
+    // no grinder can make it and the Hertz stress would be infinite.
+    let min_radius = (0..3600)
+        .map(|i| {
+            let p = cam.evaluate(i as f64 * 2.0 * PI / 3600.0);
+            match nominal.follower {
+                network::FollowerGeometry::Flat => {
+                    cam::flat_follower_curvature_radius(base_radius, &p)
+                }
+                network::FollowerGeometry::Roller { radius } => {
+                    let r = cam::roller_curvature_radius(base_radius, radius, &p);
+                    // A concave flank is fine while its hollow is wider than the roller.
+                    if r < 0.0 && -r > radius {
+                        f64::INFINITY
+                    } else {
+                        r
+                    }
+                }
+            }
+        })
+        .fold(f64::INFINITY, f64::min);
+    if min_radius <= 0.0 {
+        return Err(study.error(
+            "cam",
+            "base_radius_mm",
+            format!(
+                "the cam is undercut: its radius of curvature under the follower falls to {:.2} mm; \
+                 expected > 0 (increase base_radius_mm or the rise/return durations, or lower lift_mm)",
+                min_radius * 1e3
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The cam angle where each integration starts (the middle of the base circle), rad.
+fn start_angle(study: &Study, cam: &CamProfile) -> Result<f64, StudyError> {
+    let (open, close) = cam.event_window();
+    let theta_start = (0.5 * (open + close) + PI).rem_euclid(2.0 * PI);
+    let p0 = cam.evaluate(theta_start);
+    if p0.lift.abs() > 1e-12 {
+        return Err(study.error(
+            "cam",
+            "open_deg",
+            "the cam has no base circle to start from (lift everywhere)",
+        ));
+    }
+    Ok(theta_start)
+}
+
+/// The cylinder pressure placed on the cam, if the study has a `[gas]` section.
+fn gas_load(study: &Study, cam: &CamProfile) -> Result<Option<gas::GasLoad>, StudyError> {
+    Ok(match &study.gas_pressure {
+        Some(p) => Some(gas::GasLoad::new(
+            p.clone(),
+            si(study, "gas", "port_pressure_bar")?,
+            si(study, "gas", "peak_lift_crank_deg")?,
+            cam,
+        )),
+        None => None,
+    })
+}
+
+/// The nominal train's static equilibrium where the integration starts.
+fn start_equilibrium(
+    study: &Study,
+    nominal: &Network,
+    gas: Option<&gas::GasLoad>,
+    theta_start: f64,
+) -> Result<StaticState, StudyError> {
+    // Equilibrium where the integration starts: the base circle, under the gas
+    // pressure at the start angle.
+    let start_state = CamState {
+        gas_pressure: gas.map_or(0.0, |g| g.pressure_difference(theta_start)),
+        ..CamState::BASE_CIRCLE
+    };
+    statics::equilibrium(nominal, &start_state)
+        .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))
+}
+
+/// The highest frequency bounding the step from the stiffest corner and the friction
+/// elements, Hz (see [`Model::corner_frequency_hz`]).
+fn corner_frequency_hz(study: &Study, cam: &CamProfile) -> f64 {
+    study
+        .topology
+        .build(&stiffest_corner(study))
+        .ok()
+        .and_then(|net| {
+            let eq = statics::equilibrium(&net, &CamState::BASE_CIRCLE).ok()?;
+            statics::modes(&net, &eq, &CamState::BASE_CIRCLE)
+                .iter()
+                .map(|m| m.frequency_hz)
+                .reduce(f64::max)
+        })
+        .unwrap_or(0.0)
+        // Seed 001's friction elements: their slip rate bounds the step like a mode.
+        .max(friction::step_rate_hz(study, cam))
+}
+
 impl Model {
     /// Assembles the nominal model of a validated study.
     ///
@@ -204,169 +432,17 @@ impl Model {
     /// larger than the lift, lift beyond the base radius, no static equilibrium).
     pub fn new(study: &Study) -> Result<Model, StudyError> {
         let cam = cam_profile(study)?;
-        // The finger's pivot is held either by a mechanical support or by an HLA (checked
-        // before the network is built: it reads the one support given).
-        if study.topology == Topology::FingerFollower {
-            let pivot = study.components.contains_key("pivot");
-            let hla = study.components.contains_key("lash_adjuster");
-            if pivot == hla {
-                return Err(study.error(
-                    if pivot { "lash_adjuster" } else { "pivot" },
-                    "",
-                    "the finger's pivot needs exactly one support: a [pivot] section (mechanical) or a [lash_adjuster] section (hydraulic)",
-                ));
-            }
-        }
-        let values = nominal_values(study);
-        let topology_error =
-            |e: values::MissingValue| study.error("study", "topology", e.to_string());
-        spring::check(
-            study,
-            study
-                .topology
-                .coordinates_without_coils(&values)
-                .map_err(topology_error)?,
-        )?;
-        let nominal = study.topology.build(&values).map_err(topology_error)?;
-        nominal
-            .check()
-            .map_err(|e| study.error("study", "topology", e.to_string()))?;
-        let base_radius = si(study, "cam", "base_radius_mm")?;
-        let max_lift = cam.max_lift();
-        if max_lift > 2.0 * base_radius {
-            return Err(study.error(
-                "cam",
-                "lift_mm",
-                format!(
-                    "a lift of {:.2} mm on a {:.2} mm base radius is not a valve cam (expected lift ≤ 2 × base radius)",
-                    max_lift * 1e3,
-                    base_radius * 1e3
-                ),
-            ));
-        }
-        if let Some(closing) = nominal.cam_drive.and_then(|d| d.closing) {
-            friction::check_closing_cam(study, &closing, max_lift)?;
-        }
-        let kappa_valve = nominal.coordinates[nominal.valve].kinematic_ratio;
-        // Largest clearance any variant can have, brought to the cam (lift scale): the
-        // clearance is given where it is (at the valve side of the train).
-        let lash_max_at_cam = study
-            .entry("lash", "clearance_mm")
-            .map_or(0.0, |e| e.param.support().1 * e.spec.to_si)
-            / kappa_valve.max(1e-12);
-        if lash_max_at_cam >= 0.5 * max_lift {
-            return Err(study.error(
-                "lash",
-                "clearance_mm",
-                format!(
-                    "a clearance of up to {:.3} mm takes {:.0} % of the {:.3} mm lift: expected well under half the lift",
-                    lash_max_at_cam * 1e3,
-                    100.0 * lash_max_at_cam / max_lift,
-                    max_lift * 1e3
-                ),
-            ));
-        }
-        // A hydraulic lash adjuster keeps the train free of clearance: both at once would
-        // be a train that cannot exist.
-        if study.components.contains_key("lash_adjuster") && lash_max_at_cam > 0.0 {
-            return Err(study.error(
-                "lash",
-                "clearance_mm",
-                "a hydraulic lash adjuster ([lash_adjuster]) takes up the valve clearance: expected no [lash] section (or clearance_mm = 0)",
-            ));
-        }
-        let ramp_height = match &cam {
-            CamProfile::Event(c) => c
-                .opening_ramp
-                .map_or(0.0, |r| r.height_m)
-                .max(c.closing_ramp.map_or(0.0, |r| r.height_m)),
-            CamProfile::Table(_) => cam.event_threshold(),
-        };
-        // "On the event": above the ramps and above any clearance (plus 10 µm), so that
-        // normal lash take-up is never counted as contact loss.
-        let event_threshold = ramp_height.max(lash_max_at_cam + 10e-6);
-        let geometry = CamGeometry {
-            base_radius,
-            follower: nominal.follower,
-            event_threshold,
-            ramp_height,
-        };
-        // A cam whose surface curvature radius reaches zero under the follower is undercut:
-        // no grinder can make it and the Hertz stress would be infinite.
-        let min_radius = (0..3600)
-            .map(|i| {
-                let p = cam.evaluate(i as f64 * 2.0 * PI / 3600.0);
-                match nominal.follower {
-                    network::FollowerGeometry::Flat => {
-                        cam::flat_follower_curvature_radius(base_radius, &p)
-                    }
-                    network::FollowerGeometry::Roller { radius } => {
-                        let r = cam::roller_curvature_radius(base_radius, radius, &p);
-                        // A concave flank is fine while its hollow is wider than the roller.
-                        if r < 0.0 && -r > radius {
-                            f64::INFINITY
-                        } else {
-                            r
-                        }
-                    }
-                }
-            })
-            .fold(f64::INFINITY, f64::min);
-        if min_radius <= 0.0 {
-            return Err(study.error(
-                "cam",
-                "base_radius_mm",
-                format!(
-                    "the cam is undercut: its radius of curvature under the follower falls to {:.2} mm; \
-                     expected > 0 (increase base_radius_mm or the rise/return durations, or lower lift_mm)",
-                    min_radius * 1e3
-                ),
-            ));
-        }
-        let (open, close) = cam.event_window();
-        let theta_start = (0.5 * (open + close) + PI).rem_euclid(2.0 * PI);
-        let p0 = cam.evaluate(theta_start);
-        if p0.lift.abs() > 1e-12 {
-            return Err(study.error(
-                "cam",
-                "open_deg",
-                "the cam has no base circle to start from (lift everywhere)",
-            ));
-        }
-        let gas = match &study.gas_pressure {
-            Some(p) => Some(gas::GasLoad::new(
-                p.clone(),
-                si(study, "gas", "port_pressure_bar")?,
-                si(study, "gas", "peak_lift_crank_deg")?,
-                &cam,
-            )),
-            None => None,
-        };
-        // Equilibrium where the integration starts: the base circle, under the gas
-        // pressure at the start angle.
-        let start_state = CamState {
-            gas_pressure: gas
-                .as_ref()
-                .map_or(0.0, |g| g.pressure_difference(theta_start)),
-            ..CamState::BASE_CIRCLE
-        };
-        let equilibrium = statics::equilibrium(&nominal, &start_state)
-            .map_err(|m| study.error("study", "topology", format!("nominal train: {m}")))?;
+        check_pivot_support(study)?;
+        let nominal = nominal_network(study)?;
+        let base_radius = check_lift(study, &cam, &nominal)?;
+        let lash_max_at_cam = max_clearance_at_cam(study, &nominal, cam.max_lift())?;
+        let geometry = cam_geometry(&cam, &nominal, base_radius, lash_max_at_cam);
+        check_undercut(study, &cam, &nominal, base_radius)?;
+        let theta_start = start_angle(study, &cam)?;
+        let gas = gas_load(study, &cam)?;
+        let equilibrium = start_equilibrium(study, &nominal, gas.as_ref(), theta_start)?;
         let modes = statics::modes(&nominal, &equilibrium, &CamState::BASE_CIRCLE);
-        let corner_frequency_hz = study
-            .topology
-            .build(&stiffest_corner(study))
-            .ok()
-            .and_then(|net| {
-                let eq = statics::equilibrium(&net, &CamState::BASE_CIRCLE).ok()?;
-                statics::modes(&net, &eq, &CamState::BASE_CIRCLE)
-                    .iter()
-                    .map(|m| m.frequency_hz)
-                    .reduce(f64::max)
-            })
-            .unwrap_or(0.0)
-            // Seed 001's friction elements: their slip rate bounds the step like a mode.
-            .max(friction::step_rate_hz(study, &cam));
+        let corner_frequency_hz = corner_frequency_hz(study, &cam);
         Ok(Model {
             cam,
             geometry,

@@ -160,7 +160,21 @@ pub(super) fn read_design(
     is_key: &dyn Fn(&str) -> bool,
     criteria: &[Criterion],
 ) -> Result<Design, StudyError> {
-    let plan = match study_t.get("sampling") {
+    let plan = read_plan(ctx, study_t)?;
+    check_dimensions(plan, tolerances.len()).map_err(|m| ctx.err("study", "sampling", m))?;
+    let toleranced = |p: &str| toleranced_key(tolerances, is_key, p);
+    let correlations = read_correlations(ctx, root, &toleranced)?;
+    let rare_event = read_rare_event_section(ctx, root, &toleranced, criteria)?;
+    Ok(Design {
+        plan,
+        correlations,
+        rare_event,
+    })
+}
+
+/// Reads `[study] sampling` (random when absent).
+fn read_plan(ctx: &Ctx, study_t: &toml::Table) -> Result<SamplingPlan, StudyError> {
+    Ok(match study_t.get("sampling") {
         None => SamplingPlan::Random,
         Some(toml::Value::String(s)) => match s.as_str() {
             "random" => SamplingPlan::Random,
@@ -184,29 +198,39 @@ pub(super) fn read_design(
                 ),
             ))
         }
-    };
-    check_dimensions(plan, tolerances.len()).map_err(|m| ctx.err("study", "sampling", m))?;
+    })
+}
 
-    // Whether a path is a toleranced key, or why not.
-    let toleranced = |p: &str| -> Result<(), String> {
-        if tolerances.iter().any(|t| t.path == p) {
-            Ok(())
-        } else if is_key(p) {
-            Err(format!(
-                "`{p}` has no tolerance (it is a single number): only scattered parameters can be {{}}"
-            ))
-        } else {
-            Err(format!(
-                "unknown parameter `{p}`; expected `section.key` of a toleranced key, one of: {}",
-                tolerances
-                    .iter()
-                    .map(|t| t.path.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        }
-    };
+/// Whether `p` is a toleranced key, or why not (with `{}` left for what it cannot be).
+fn toleranced_key(
+    tolerances: &[Tolerance],
+    is_key: &dyn Fn(&str) -> bool,
+    p: &str,
+) -> Result<(), String> {
+    if tolerances.iter().any(|t| t.path == p) {
+        Ok(())
+    } else if is_key(p) {
+        Err(format!(
+            "`{p}` has no tolerance (it is a single number): only scattered parameters can be {{}}"
+        ))
+    } else {
+        Err(format!(
+            "unknown parameter `{p}`; expected `section.key` of a toleranced key, one of: {}",
+            tolerances
+                .iter()
+                .map(|t| t.path.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    }
+}
 
+/// Reads the `[[correlation]]` groups, in file order.
+fn read_correlations(
+    ctx: &Ctx,
+    root: &toml::Table,
+    toleranced: &dyn Fn(&str) -> Result<(), String>,
+) -> Result<Vec<Correlation>, StudyError> {
     let mut correlations = Vec::new();
     if let Some(v) = root.get("correlation") {
         let toml::Value::Array(items) = v else {
@@ -217,164 +241,199 @@ pub(super) fn read_design(
             ));
         };
         for (gi, item) in items.iter().enumerate() {
-            let here = |key: &str, m: String| {
-                StudyError::new(
-                    ctx.file.clone(),
-                    nth_table_key_line(ctx.text, "correlation", gi, key),
-                    format!("[[correlation]] #{} {key}", gi + 1),
-                    m,
-                )
-            };
-            let toml::Value::Table(t) = item else {
-                return Err(here(
-                    "",
-                    "each [[correlation]] entry must be a table".into(),
-                ));
-            };
-            for k in t.keys() {
-                if !["params", "matrix", "coefficient"].contains(&k.as_str()) {
-                    return Err(here(
-                        k,
-                        "unknown key; [[correlation]] accepts: params, matrix, coefficient".into(),
-                    ));
-                }
-            }
-            let params: Vec<String> = match t.get("params") {
-                Some(toml::Value::Array(a)) => a
-                    .iter()
-                    .map(|x| match x {
-                        toml::Value::String(s) => Ok(s.clone()),
-                        o => Err(here(
-                            "params",
-                            format!("expected parameter names as strings, got {}", type_name(o)),
-                        )),
-                    })
-                    .collect::<Result<_, _>>()?,
-                _ => {
-                    return Err(here(
-                        "params",
-                        "expected params = [\"section.key\", \"section.key\", …] (two or more toleranced parameters)".into(),
-                    ))
-                }
-            };
-            if params.len() < 2 {
-                return Err(here(
-                    "params",
-                    format!(
-                        "a correlation needs at least two parameters, got {}",
-                        params.len()
-                    ),
-                ));
-            }
-            for (i, p) in params.iter().enumerate() {
-                toleranced(p).map_err(|m| here("params", m.replace("{}", "correlated")))?;
-                if params[..i].contains(p) {
-                    return Err(here("params", format!("`{p}` is listed twice")));
-                }
-                for (gj, g) in correlations.iter().enumerate() {
-                    let g: &Correlation = g;
-                    if g.params.contains(p) {
-                        return Err(here(
-                            "params",
-                            format!(
-                                "`{p}` is already in [[correlation]] #{}: a parameter belongs to at most one group (merge the groups into one matrix)",
-                                gj + 1
-                            ),
-                        ));
-                    }
-                }
-            }
-            let n = params.len();
-            let matrix = match (t.get("matrix"), t.get("coefficient")) {
-                (Some(m), None) => {
-                    let rows = match m {
-                        toml::Value::Array(rows) => rows,
-                        o => {
-                            return Err(here(
-                                "matrix",
-                                format!(
-                                    "expected an {n}×{n} array of arrays, got {}",
-                                    type_name(o)
-                                ),
-                            ))
-                        }
-                    };
-                    let mut out = Vec::with_capacity(n);
-                    for r in rows {
-                        let toml::Value::Array(r) = r else {
-                            return Err(here(
-                                "matrix",
-                                format!("expected an {n}×{n} array of arrays"),
-                            ));
-                        };
-                        let row: Option<Vec<f64>> = r.iter().map(value_as_f64).collect();
-                        match row {
-                            Some(row) if row.len() == n && row.iter().all(|x| x.is_finite()) => {
-                                out.push(row)
-                            }
-                            _ => {
-                                return Err(here(
-                                    "matrix",
-                                    format!("expected an {n}×{n} array of finite numbers (one row per parameter)"),
-                                ))
-                            }
-                        }
-                    }
-                    if out.len() != n {
-                        return Err(here(
-                            "matrix",
-                            format!("expected {n} rows (one per parameter), got {}", out.len()),
-                        ));
-                    }
-                    out
-                }
-                (None, Some(c)) => {
-                    if n != 2 {
-                        return Err(here(
-                            "coefficient",
-                            format!("`coefficient` is for two parameters; give `matrix` for {n}"),
-                        ));
-                    }
-                    let c = value_as_f64(c).filter(|x| x.is_finite()).ok_or_else(|| {
-                        here(
-                            "coefficient",
-                            format!("expected a number in [-1, 1], got {}", type_name(c)),
-                        )
-                    })?;
-                    vec![vec![1.0, c], vec![c, 1.0]]
-                }
-                _ => return Err(here(
-                    "matrix",
-                    "give exactly one of `matrix = [[…], …]` or `coefficient = ρ` (two parameters)"
-                        .into(),
-                )),
-            };
-            let key = if t.contains_key("matrix") {
-                "matrix"
-            } else {
-                "coefficient"
-            };
-            check_correlation_matrix(&matrix).map_err(|m| here(key, m))?;
-            correlations.push(Correlation { params, matrix });
+            let group = read_correlation(ctx, gi, item, toleranced, &correlations)?;
+            correlations.push(group);
         }
     }
+    Ok(correlations)
+}
 
-    let rare_event = match root.get("rare_event") {
-        None => None,
-        Some(toml::Value::Table(t)) => Some(read_rare_event(ctx, t, &toleranced, criteria)?),
-        Some(o) => {
-            return Err(ctx.err(
-                "rare_event",
-                "",
-                format!("expected a table [rare_event], got {}", type_name(o)),
+/// Reads `[[correlation]]` entry `gi`, given the groups read before it.
+fn read_correlation(
+    ctx: &Ctx,
+    gi: usize,
+    item: &toml::Value,
+    toleranced: &dyn Fn(&str) -> Result<(), String>,
+    earlier: &[Correlation],
+) -> Result<Correlation, StudyError> {
+    let here = |key: &str, m: String| {
+        StudyError::new(
+            ctx.file.clone(),
+            nth_table_key_line(ctx.text, "correlation", gi, key),
+            format!("[[correlation]] #{} {key}", gi + 1),
+            m,
+        )
+    };
+    let toml::Value::Table(t) = item else {
+        return Err(here(
+            "",
+            "each [[correlation]] entry must be a table".into(),
+        ));
+    };
+    for k in t.keys() {
+        if !["params", "matrix", "coefficient"].contains(&k.as_str()) {
+            return Err(here(
+                k,
+                "unknown key; [[correlation]] accepts: params, matrix, coefficient".into(),
+            ));
+        }
+    }
+    let params = correlation_params(t, &here, toleranced, earlier)?;
+    let matrix = correlation_matrix(t, params.len(), &here)?;
+    let key = if t.contains_key("matrix") {
+        "matrix"
+    } else {
+        "coefficient"
+    };
+    check_correlation_matrix(&matrix).map_err(|m| here(key, m))?;
+    Ok(Correlation { params, matrix })
+}
+
+/// Reads and checks a correlation group's `params`: two or more toleranced keys, none
+/// listed twice or already in an `earlier` group.
+fn correlation_params(
+    t: &toml::Table,
+    here: &dyn Fn(&str, String) -> StudyError,
+    toleranced: &dyn Fn(&str) -> Result<(), String>,
+    earlier: &[Correlation],
+) -> Result<Vec<String>, StudyError> {
+    let params: Vec<String> = match t.get("params") {
+        Some(toml::Value::Array(a)) => a
+            .iter()
+            .map(|x| match x {
+                toml::Value::String(s) => Ok(s.clone()),
+                o => Err(here(
+                    "params",
+                    format!("expected parameter names as strings, got {}", type_name(o)),
+                )),
+            })
+            .collect::<Result<_, _>>()?,
+        _ => {
+            return Err(here(
+                "params",
+                "expected params = [\"section.key\", \"section.key\", …] (two or more toleranced parameters)".into(),
             ))
         }
     };
-    Ok(Design {
-        plan,
-        correlations,
-        rare_event,
-    })
+    if params.len() < 2 {
+        return Err(here(
+            "params",
+            format!(
+                "a correlation needs at least two parameters, got {}",
+                params.len()
+            ),
+        ));
+    }
+    for (i, p) in params.iter().enumerate() {
+        toleranced(p).map_err(|m| here("params", m.replace("{}", "correlated")))?;
+        if params[..i].contains(p) {
+            return Err(here("params", format!("`{p}` is listed twice")));
+        }
+        for (gj, g) in earlier.iter().enumerate() {
+            if g.params.contains(p) {
+                return Err(here(
+                    "params",
+                    format!(
+                        "`{p}` is already in [[correlation]] #{}: a parameter belongs to at most one group (merge the groups into one matrix)",
+                        gj + 1
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(params)
+}
+
+/// Reads a correlation group's `matrix` (or the `coefficient` of a pair) for `n`
+/// parameters, before its correlation checks.
+fn correlation_matrix(
+    t: &toml::Table,
+    n: usize,
+    here: &dyn Fn(&str, String) -> StudyError,
+) -> Result<Vec<Vec<f64>>, StudyError> {
+    match (t.get("matrix"), t.get("coefficient")) {
+        (Some(m), None) => matrix_rows(m, n, here),
+        (None, Some(c)) => {
+            if n != 2 {
+                return Err(here(
+                    "coefficient",
+                    format!("`coefficient` is for two parameters; give `matrix` for {n}"),
+                ));
+            }
+            let c = value_as_f64(c).filter(|x| x.is_finite()).ok_or_else(|| {
+                here(
+                    "coefficient",
+                    format!("expected a number in [-1, 1], got {}", type_name(c)),
+                )
+            })?;
+            Ok(vec![vec![1.0, c], vec![c, 1.0]])
+        }
+        _ => Err(here(
+            "matrix",
+            "give exactly one of `matrix = [[…], …]` or `coefficient = ρ` (two parameters)".into(),
+        )),
+    }
+}
+
+/// Reads `matrix = [[…], …]` as `n` rows of `n` finite numbers.
+fn matrix_rows(
+    m: &toml::Value,
+    n: usize,
+    here: &dyn Fn(&str, String) -> StudyError,
+) -> Result<Vec<Vec<f64>>, StudyError> {
+    let rows = match m {
+        toml::Value::Array(rows) => rows,
+        o => {
+            return Err(here(
+                "matrix",
+                format!("expected an {n}×{n} array of arrays, got {}", type_name(o)),
+            ))
+        }
+    };
+    let mut out = Vec::with_capacity(n);
+    for r in rows {
+        let toml::Value::Array(r) = r else {
+            return Err(here(
+                "matrix",
+                format!("expected an {n}×{n} array of arrays"),
+            ));
+        };
+        let row: Option<Vec<f64>> = r.iter().map(value_as_f64).collect();
+        match row {
+            Some(row) if row.len() == n && row.iter().all(|x| x.is_finite()) => out.push(row),
+            _ => {
+                return Err(here(
+                    "matrix",
+                    format!("expected an {n}×{n} array of finite numbers (one row per parameter)"),
+                ))
+            }
+        }
+    }
+    if out.len() != n {
+        return Err(here(
+            "matrix",
+            format!("expected {n} rows (one per parameter), got {}", out.len()),
+        ));
+    }
+    Ok(out)
+}
+
+/// Reads the `[rare_event]` table, if the study has one.
+fn read_rare_event_section(
+    ctx: &Ctx,
+    root: &toml::Table,
+    toleranced: &dyn Fn(&str) -> Result<(), String>,
+    criteria: &[Criterion],
+) -> Result<Option<RareEvent>, StudyError> {
+    match root.get("rare_event") {
+        None => Ok(None),
+        Some(toml::Value::Table(t)) => Ok(Some(read_rare_event(ctx, t, toleranced, criteria)?)),
+        Some(o) => Err(ctx.err(
+            "rare_event",
+            "",
+            format!("expected a table [rare_event], got {}", type_name(o)),
+        )),
+    }
 }
 
 /// A correlation matrix must be symmetric, have ones on the diagonal, entries in

@@ -787,6 +787,12 @@ fn set_in(
 }
 
 fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i32 {
+    run_steps(path, out, opts, flags).unwrap_or_else(|code| code)
+}
+
+/// The steps of `valvetol run`, in order; a step that ends the command early returns
+/// `Err(exit code)` after saying why.
+fn run_steps(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> Result<i32, i32> {
     let RunFlags {
         strict,
         quiet,
@@ -796,52 +802,97 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         shard,
         set,
     } = flags;
-    let study = match load_study(&path, &set) {
-        Ok(s) => runner::apply_options(s, &opts),
+    let study = load_run_study(&path, &opts, &set, shard.is_some())?;
+    run_preflight(&study)?;
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let _held = claim_folder(&out, &command)?;
+    let partial = out.join("partial");
+    prepare_folder(&out, &partial, resume, force)?;
+    let bar = progress_bar(quiet);
+    let backend = select_backend(&study)?;
+    bar.set_message(format!("{} on {}", study.name, backend.device()));
+    let checkpoint = runner::Checkpoint {
+        dir: partial.clone(),
+        resume,
+        chunk_variants,
+    };
+    // From here a signal stops the run at the next chunk or file (crate::interrupt).
+    let _graceful = crate::interrupt::Graceful::enter();
+    let output = run_variants(study, &backend, &bar, &checkpoint, shard, &partial)?;
+    if let Some(spec) = shard {
+        return Ok(finish_shard(&output, spec, &out, &partial, &command));
+    }
+    let summary = analyse_and_write(&output, &out, &partial, &command)?;
+    print_run_end(&output, &summary, &out);
+    if strict && summary.overall_verdict != Verdict::Pass {
+        return Ok(2);
+    }
+    Ok(0)
+}
+
+/// Loads the study with its `--set`s and options, refusing what cannot be sharded.
+fn load_run_study(
+    path: &Path,
+    opts: &RunOptions,
+    set: &[String],
+    sharded: bool,
+) -> Result<Study, i32> {
+    let study = match load_study(path, set) {
+        Ok(s) => runner::apply_options(s, opts),
         Err(e) => {
             print_error(&e);
-            return 1;
+            return Err(1);
         }
     };
-    if shard.is_some() && study.auto_samples.is_some() {
+    if sharded && study.auto_samples.is_some() {
         eprintln!(
             "error: {}: [study] samples = \"auto\" decides its sample count as it runs, so it cannot be split into shards: give a sample count (--samples N) to run shards",
             path.display()
         );
-        return 1;
+        return Err(1);
     }
-    if shard.is_some() && study.sobol_base_samples.is_some() {
+    if sharded && study.sobol_base_samples.is_some() {
         eprintln!(
             "error: {}: [sensitivity] method = \"sobol\" runs its design beside the whole run and is not split into shards: leave [sensitivity] out of a sharded study",
             path.display()
         );
-        return 1;
+        return Err(1);
     }
+    Ok(study)
+}
+
+/// Checks everything that can be checked before a variant runs, and prints the preflight.
+fn run_preflight(study: &Study) -> Result<(), i32> {
     // Everything that can be checked before a variant runs is checked before the folder
     // is touched (the run checks it again: the model is cheap).
     let checking = crate::pipeline::timing::phase("preflight");
-    let checked = check_before_integrating(&study);
+    let checked = check_before_integrating(study);
     drop(checking);
     match checked {
-        Ok((m, p, _)) => print_preflight(&study, &m, &p, false),
+        Ok((m, p, _)) => print_preflight(study, &m, &p, false),
         Err(e) => {
             print_error(&e);
-            return 1;
+            return Err(1);
         }
     }
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    Ok(())
+}
+
+/// Claims (checks and locks) the output folder for the whole run.
+fn claim_folder(out: &Path, command: &str) -> Result<crate::outdir::OutputFolder, i32> {
     // The folder is checked (a folder of valvetol's, no links) and locked for the whole
     // run before anything in it is looked at.
-    let _held = match crate::outdir::OutputFolder::claim(&out, &command) {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 1;
-        }
-    };
-    let partial = out.join("partial");
-    if let Some(code) = crate::outdir::finished_leftover(&out, resume) {
-        return code;
+    crate::outdir::OutputFolder::claim(out, command).map_err(|e| {
+        eprintln!("error: {e}");
+        1
+    })
+}
+
+/// Decides from what the folder holds (a finished run or shard, an interrupted run)
+/// whether the run may go on, and clears what `--force` replaces.
+fn prepare_folder(out: &Path, partial: &Path, resume: bool, force: bool) -> Result<(), i32> {
+    if let Some(code) = crate::outdir::finished_leftover(out, resume) {
+        return Err(code);
     }
     let shard_manifest = out.join(crate::merge::SHARD_MANIFEST);
     if shard_manifest.exists() {
@@ -851,12 +902,12 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
                 out.display(),
                 shard_manifest.display()
             );
-            return 1;
+            return Err(1);
         }
         // While the shard reruns, the folder must not look finished.
         if let Err(e) = std::fs::remove_file(&shard_manifest) {
             eprintln!("error: cannot remove {}: {e}", shard_manifest.display());
-            return 1;
+            return Err(1);
         }
     }
     if out.join("summary.json").exists() && !force {
@@ -864,7 +915,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
             "error: {} already holds a finished run (summary.json); use --force to overwrite it",
             out.display()
         );
-        return 1;
+        return Err(1);
     }
     if partial.exists() && !resume && !force {
         eprintln!(
@@ -872,7 +923,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
             out.display(),
             partial.display()
         );
-        return 1;
+        return Err(1);
     }
     if resume && !partial.join("manifest.json").exists() {
         eprintln!(
@@ -889,67 +940,76 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
                     "error: cannot remove {}: {e}",
                     out.join("summary.json").display()
                 );
-                return 1;
+                return Err(1);
             }
         }
     }
+    Ok(())
+}
+
+/// The run's progress bar: drawn on a terminal unless `--quiet`, hidden otherwise.
+fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
     let show = !quiet && std::io::stderr().is_terminal();
-    let bar = if show {
-        let b = indicatif::ProgressBar::new(0);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:40}] {pos}/{len} variant-speeds, {left}",
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(0);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {pos}/{len} variant-speeds, {left}",
+        )
+        .map(|st| {
+            // Time left from the run's average rate so far, and only once a tenth of
+            // the work is done: the first blocks carry the start-up (model, shader,
+            // first batch), which a rate from them alone would extrapolate (an
+            // estimate of 89 s for a 4 s run).
+            st.with_key(
+                "left",
+                |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                    let f = state.fraction() as f64;
+                    let t = state.elapsed().as_secs_f64();
+                    let _ = if f < 0.1 || t < 1.0 {
+                        write!(w, "estimating time left")
+                    } else {
+                        write!(w, "{:.0} s left", t * (1.0 - f) / f)
+                    };
+                },
             )
-            .map(|st| {
-                // Time left from the run's average rate so far, and only once a tenth of
-                // the work is done: the first blocks carry the start-up (model, shader,
-                // first batch), which a rate from them alone would extrapolate (an
-                // estimate of 89 s for a 4 s run).
-                st.with_key(
-                    "left",
-                    |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                        let f = state.fraction() as f64;
-                        let t = state.elapsed().as_secs_f64();
-                        let _ = if f < 0.1 || t < 1.0 {
-                            write!(w, "estimating time left")
-                        } else {
-                            write!(w, "{:.0} s left", t * (1.0 - f) / f)
-                        };
-                    },
-                )
-            })
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let backend = match runner::Backend::select(crate::model::friction::backend_choice(&study)) {
-        Ok(b) => b,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return 1;
-        }
-    };
-    bar.set_message(format!("{} on {}", study.name, backend.device()));
+        })
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b
+}
+
+/// Picks the backend the study asks for (or the best one available).
+fn select_backend(study: &Study) -> Result<runner::Backend, i32> {
+    runner::Backend::select(crate::model::friction::backend_choice(study)).map_err(|e| {
+        eprintln!("error: {e}");
+        1
+    })
+}
+
+/// Runs the variants (all of them, or the shard's), checkpointing into `partial`; an
+/// interrupted or failed run is reported and ends the command.
+fn run_variants(
+    study: Study,
+    backend: &runner::Backend,
+    bar: &indicatif::ProgressBar,
+    checkpoint: &runner::Checkpoint,
+    shard: Option<crate::merge::ShardSpec>,
+    partial: &Path,
+) -> Result<runner::RunOutput, i32> {
     let progress = |done: u64, total: u64| {
         bar.set_length(total);
         bar.set_position(done);
     };
-    let checkpoint = runner::Checkpoint {
-        dir: partial.clone(),
-        resume,
-        chunk_variants,
-    };
-    // From here a signal stops the run at the next chunk or file (crate::interrupt).
-    let _graceful = crate::interrupt::Graceful::enter();
     let running = crate::pipeline::timing::phase("run");
     let ran = match shard {
         Some(spec) => {
             let range = spec.range(study.samples);
-            runner::run_range(study, &backend, &progress, Some(&checkpoint), range)
+            runner::run_range(study, backend, &progress, Some(checkpoint), range)
         }
-        None => runner::run_checkpointed(study, &backend, &progress, Some(&checkpoint)),
+        None => runner::run_checkpointed(study, backend, &progress, Some(checkpoint)),
     };
     drop(running);
     let output = match ran {
@@ -960,49 +1020,64 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
             total,
         }) => {
             bar.abandon();
-            return crate::outdir::report_interrupted(signal, finished, total, &partial);
+            return Err(crate::outdir::report_interrupted(
+                signal, finished, total, partial,
+            ));
         }
         Err(e) => {
             bar.abandon();
-            return crate::outdir::report_run_failed(&e, &partial);
+            return Err(crate::outdir::report_run_failed(&e, partial));
         }
     };
     bar.finish_and_clear();
-    if let Some(spec) = shard {
-        return finish_shard(&output, spec, &out, &partial, &command);
-    }
+    Ok(output)
+}
+
+/// Analyses the run and records its histories, writes the report and drops the
+/// checkpoint it no longer needs.
+fn analyse_and_write(
+    output: &runner::RunOutput,
+    out: &Path,
+    partial: &Path,
+    command: &str,
+) -> Result<analysis::Summary, i32> {
     // The analysis (its discretisation check integrates a few trains again) and the
     // histories (they integrate the recorded trains) are independent; side by side they
     // fill the cores that each one's lone one-lane blocks leave idle.
     let (summary, histories) = rayon::join(
         || {
             let _t = crate::pipeline::timing::phase("analysis");
-            analysis::analyse_polled(&output, &crate::interrupt::check)
+            analysis::analyse_polled(output, &crate::interrupt::check)
         },
         || {
             let _t = crate::pipeline::timing::phase("histories");
-            crate::pipeline::histories::record(&output)
+            crate::pipeline::histories::record(output)
         },
     );
     let summary = match summary {
         Ok(s) => s,
         Err(signal) => {
             let n = output.variants.len() as u64;
-            return crate::outdir::report_interrupted(signal, n, n, &partial);
+            return Err(crate::outdir::report_interrupted(signal, n, n, partial));
         }
     };
     let writing = crate::pipeline::timing::phase("report");
     let written = histories
-        .and_then(|histories| report::write_run(&output, &summary, &histories, &out, &command));
+        .and_then(|histories| report::write_run(output, &summary, &histories, out, command));
     drop(writing);
     if let Err(e) = written {
         let n = output.variants.len() as u64;
-        return crate::outdir::report_write_failed(&e, n, &partial);
+        return Err(crate::outdir::report_write_failed(&e, n, partial));
     }
     // summary.json is in place, written last: the chunks are no longer needed.
-    if let Err(e) = runner::discard_checkpoint(&partial) {
+    if let Err(e) = runner::discard_checkpoint(partial) {
         eprintln!("warning: {e}");
     }
+    Ok(summary)
+}
+
+/// Prints the run's warnings, what was resumed, the one-line result and the verdicts.
+fn print_run_end(output: &runner::RunOutput, summary: &analysis::Summary, out: &Path) {
     for w in &output.warnings {
         eprintln!("warning: {w}");
     }
@@ -1021,11 +1096,7 @@ fn cmd_run(path: PathBuf, out: PathBuf, opts: RunOptions, flags: RunFlags) -> i3
         output.run_time_s,
         out.display()
     );
-    print_verdicts(&summary);
-    if strict && summary.overall_verdict != Verdict::Pass {
-        return 2;
-    }
-    0
+    print_verdicts(summary);
 }
 
 /// After a shard's variants ran: writes the shard (no statistics, no report).

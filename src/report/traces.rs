@@ -160,132 +160,189 @@ pub fn history_charts(
     styles: &[TrainStyle],
     detail: usize,
 ) -> anyhow::Result<Vec<HistoryChart>> {
-    let heading = format!(
-        "{} rpm camshaft ({} rpm engine)",
-        rpm_label(speed.camshaft_rpm),
-        rpm_label(2.0 * speed.camshaft_rpm)
-    );
-    let titled = |what: &str| format!("{what} — {heading}");
+    let frame = SpeedFrame::new(h, speed, styles);
     let mut out = Vec::new();
-    let ang = &speed.cam_angle_deg;
-    let size = (900, 300);
-    let xr = Some((0.0, 360.0));
-    let band_label = format!("P1–P99 band over {} sampled variants", speed.band_variants);
-    let band_of = |ch: Option<usize>| -> Vec<Band> {
+    out.extend(frame.channel_chart(
+        "valve_lift",
+        "Valve lift",
+        "valve_lift_mm",
+        Some(&speed.kinematic_lift_mm),
+        Vec::new(),
+    )?);
+    out.extend(frame.channel_chart(
+        "lift_deviation",
+        "Dynamic minus kinematic valve lift",
+        "lift_deviation_um",
+        None,
+        Vec::new(),
+    )?);
+    out.extend(frame.channel_chart(
+        "valve_velocity",
+        "Valve velocity",
+        "valve_velocity_m_s",
+        Some(&speed.kinematic_velocity_m_s),
+        Vec::new(),
+    )?);
+    out.extend(frame.channel_chart(
+        "valve_acceleration",
+        "Valve acceleration",
+        "valve_acceleration_m_s2",
+        Some(&speed.kinematic_acceleration_m_s2),
+        Vec::new(),
+    )?);
+    out.extend(frame.cam_contact_chart()?);
+    out.extend(frame.spring_margin_chart()?);
+    out.extend(frame.contact_forces_chart(detail)?);
+    Ok(out)
+}
+
+/// Size of every history chart, px.
+const HISTORY_SIZE: (u32, u32) = (900, 300);
+/// Cam-angle range of every history chart, deg.
+const HISTORY_X_RANGE: Option<(f64, f64)> = Some((0.0, 360.0));
+
+/// What the history charts of one speed share: the recorded channels, the speed's
+/// trains and band, their styles and the heading naming the speed.
+struct SpeedFrame<'a> {
+    h: &'a Histories,
+    speed: &'a SpeedHistories,
+    styles: &'a [TrainStyle],
+    heading: String,
+}
+
+impl<'a> SpeedFrame<'a> {
+    /// The frame of `speed`, with its heading.
+    fn new(h: &'a Histories, speed: &'a SpeedHistories, styles: &'a [TrainStyle]) -> Self {
+        let heading = format!(
+            "{} rpm camshaft ({} rpm engine)",
+            rpm_label(speed.camshaft_rpm),
+            rpm_label(2.0 * speed.camshaft_rpm)
+        );
+        SpeedFrame {
+            h,
+            speed,
+            styles,
+            heading,
+        }
+    }
+
+    /// A chart title: what it shows, then the speed.
+    fn titled(&self, what: &str) -> String {
+        format!("{what} — {}", self.heading)
+    }
+
+    /// The P1–P99 band of channel `ch`, where the run recorded one.
+    fn band_of(&self, ch: Option<usize>) -> Vec<Band> {
+        let speed = self.speed;
+        let band_label = format!("P1–P99 band over {} sampled variants", speed.band_variants);
         match (ch, speed.band_variants > 0) {
             (Some(c), true) => speed
                 .band
                 .get(c)
                 .map(|(lo, hi)| Band {
-                    label: band_label.clone(),
-                    segments: band_per_revolution(ang, lo, hi),
+                    label: band_label,
+                    segments: band_per_revolution(&speed.cam_angle_deg, lo, hi),
                     colour: colour::BARS,
                 })
                 .into_iter()
                 .collect(),
             _ => Vec::new(),
         }
-    };
-    let lines_of = |ch: Option<usize>| -> Vec<Line> {
+    }
+
+    /// One line per train of channel `ch`, in the trains' styles.
+    fn lines_of(&self, ch: Option<usize>) -> Vec<Line> {
         let Some(c) = ch else { return Vec::new() };
-        speed
+        self.speed
             .trains
             .iter()
-            .zip(styles)
+            .zip(self.styles)
             .filter_map(|(t, s)| {
                 t.series.get(c).map(|v| Line {
                     label: s.label.clone(),
-                    segments: per_revolution(ang, v),
+                    segments: per_revolution(&self.speed.cam_angle_deg, v),
                     colour: s.colour,
                     dashed: false,
                 })
             })
             .collect()
-    };
-    let kinematic = |v: &[f32]| Line {
-        label: "kinematic (rigid nominal train)".into(),
-        segments: per_revolution(ang, v),
-        colour: colour::KINEMATIC,
-        dashed: true,
-    };
-    let band_note = if speed.band_variants > 0 {
-        format!(
-            "; shaded: the P1–P99 band per sample over {} variants spread evenly over the sample",
-            speed.band_variants
-        )
-    } else {
-        String::new()
-    };
-    let mut plot = |id: &'static str,
-                    what: &str,
-                    channel: &str,
-                    reference: Option<&[f32]>,
-                    hmarks: Vec<Mark>|
-     -> anyhow::Result<()> {
-        let ch = h.channel(channel);
-        let Some(c) = ch else { return Ok(()) };
+    }
+
+    /// The dashed kinematic reference line of `v`.
+    fn kinematic(&self, v: &[f32]) -> Line {
+        Line {
+            label: "kinematic (rigid nominal train)".into(),
+            segments: per_revolution(&self.speed.cam_angle_deg, v),
+            colour: colour::KINEMATIC,
+            dashed: true,
+        }
+    }
+
+    /// The caption's sentence on the band (empty without one).
+    fn band_note(&self) -> String {
+        if self.speed.band_variants > 0 {
+            format!(
+                "; shaded: the P1–P99 band per sample over {} variants spread evenly over the sample",
+                self.speed.band_variants
+            )
+        } else {
+            String::new()
+        }
+    }
+
+    /// The chart of one recorded channel (none when the run did not record it): the
+    /// trains, the band and the kinematic `reference` if given.
+    fn channel_chart(
+        &self,
+        id: &'static str,
+        what: &str,
+        channel: &str,
+        reference: Option<&[f32]>,
+        hmarks: Vec<Mark>,
+    ) -> anyhow::Result<Option<HistoryChart>> {
+        let ch = self.h.channel(channel);
+        let Some(c) = ch else { return Ok(None) };
         let mut lines = Vec::new();
         if let Some(r) = reference {
-            lines.push(kinematic(r));
+            lines.push(self.kinematic(r));
         }
-        lines.extend(lines_of(ch));
-        let y_desc = h.channels[c].label.clone();
+        lines.extend(self.lines_of(ch));
+        let y_desc = self.h.channels[c].label.clone();
         let svg = charts::line_plot(&LinePlot {
-            title: titled(what),
+            title: self.titled(what),
             x_desc: ANGLE.into(),
             y_desc,
             lines,
-            bands: band_of(ch),
+            bands: self.band_of(ch),
             hmarks,
-            x_range: xr,
-            size,
+            x_range: HISTORY_X_RANGE,
+            size: HISTORY_SIZE,
             ..Default::default()
         })?;
-        out.push(HistoryChart {
+        Ok(Some(HistoryChart {
             id,
             caption: format!(
-                "{what}: the nominal train and the variants deciding the criteria{}{band_note}.",
+                "{what}: the nominal train and the variants deciding the criteria{}{}.",
                 if reference.is_some() {
                     "; dashed: the kinematic reference of the rigid nominal train"
                 } else {
                     ""
-                }
+                },
+                self.band_note()
             ),
             label: what.to_string(),
             svg,
-        });
-        Ok(())
-    };
-    plot(
-        "valve_lift",
-        "Valve lift",
-        "valve_lift_mm",
-        Some(&speed.kinematic_lift_mm),
-        Vec::new(),
-    )?;
-    plot(
-        "lift_deviation",
-        "Dynamic minus kinematic valve lift",
-        "lift_deviation_um",
-        None,
-        Vec::new(),
-    )?;
-    plot(
-        "valve_velocity",
-        "Valve velocity",
-        "valve_velocity_m_s",
-        Some(&speed.kinematic_velocity_m_s),
-        Vec::new(),
-    )?;
-    plot(
-        "valve_acceleration",
-        "Valve acceleration",
-        "valve_acceleration_m_s2",
-        Some(&speed.kinematic_acceleration_m_s2),
-        Vec::new(),
-    )?;
-    if !h.cam_contact.is_empty() {
-        plot(
+        }))
+    }
+
+    /// The cam-contact force chart, with the line where contact is lost (none without a
+    /// cam contact).
+    fn cam_contact_chart(&self) -> anyhow::Result<Option<HistoryChart>> {
+        let h = self.h;
+        if h.cam_contact.is_empty() {
+            return Ok(None);
+        }
+        self.channel_chart(
             "cam_contact_force",
             &format!("{} force", h.cam_contact),
             &format!("{}_force_n", h.cam_contact),
@@ -296,11 +353,18 @@ pub fn history_charts(
                 colour: colour::LIMIT,
                 dashed: true,
             }],
-        )?;
+        )
     }
-    // Spring margin: the force the spring has against the force the train's inertia
-    // asks of it, where the valve is off its seat.
-    if speed.spring_force_n.iter().any(|v| v.is_finite()) {
+
+    /// The spring margin chart (none when the run recorded no spring force).
+    fn spring_margin_chart(&self) -> anyhow::Result<Option<HistoryChart>> {
+        let speed = self.speed;
+        let ang = &speed.cam_angle_deg;
+        // Spring margin: the force the spring has against the force the train's inertia
+        // asks of it, where the valve is off its seat.
+        if !speed.spring_force_n.iter().any(|v| v.is_finite()) {
+            return Ok(None);
+        }
         let sf = speed.trains.first().and_then(|t| {
             t.metrics
                 .get(metric::SPRING_SAFETY_FACTOR.named())
@@ -323,7 +387,7 @@ pub fn history_charts(
         ];
         let what = "Spring force against inertia force (spring margin)";
         let svg = charts::line_plot(&LinePlot {
-            title: titled(what),
+            title: self.titled(what),
             x_desc: ANGLE.into(),
             y_desc: "force reduced to the valve (N)".into(),
             lines,
@@ -333,11 +397,11 @@ pub fn history_charts(
                 colour: colour::MEDIAN,
                 dashed: true,
             }],
-            x_range: xr,
-            size,
+            x_range: HISTORY_X_RANGE,
+            size: HISTORY_SIZE,
             ..Default::default()
         })?;
-        out.push(HistoryChart {
+        Ok(Some(HistoryChart {
             id: "spring_margin",
             caption: format!(
                 "{what} of the rigid nominal train while the valve is open (seed 003, eq 10): the spring holds the train on \
@@ -350,10 +414,15 @@ pub fn history_charts(
             ),
             label: what.into(),
             svg,
-        });
+        }))
     }
-    // Every monitored contact force of one train.
-    if let (Some(t), Some(st)) = (speed.trains.get(detail), styles.get(detail)) {
+
+    /// Every monitored contact force of train `detail` (none without that train).
+    fn contact_forces_chart(&self, detail: usize) -> anyhow::Result<Option<HistoryChart>> {
+        let h = self.h;
+        let (Some(t), Some(st)) = (self.speed.trains.get(detail), self.styles.get(detail)) else {
+            return Ok(None);
+        };
         // Every force channel but the valve's kinematic ones: the monitored contacts, the
         // seat and the valve spring.
         let names: Vec<String> = h
@@ -370,7 +439,7 @@ pub fn history_charts(
             .enumerate()
             .map(|(i, (n, v))| Line {
                 label: n.clone(),
-                segments: per_revolution(ang, v),
+                segments: per_revolution(&self.speed.cam_angle_deg, v),
                 colour: if i == 0 {
                     st.colour
                 } else {
@@ -381,7 +450,7 @@ pub fn history_charts(
             .collect();
         let what = format!("Contact forces of {}", st.label);
         let svg = charts::line_plot(&LinePlot {
-            title: titled(&what),
+            title: self.titled(&what),
             x_desc: ANGLE.into(),
             y_desc: "force (N)".into(),
             lines,
@@ -391,20 +460,19 @@ pub fn history_charts(
                 colour: colour::LIMIT,
                 dashed: true,
             }],
-            x_range: xr,
-            size,
+            x_range: HISTORY_X_RANGE,
+            size: HISTORY_SIZE,
             ..Default::default()
         })?;
-        out.push(HistoryChart {
+        Ok(Some(HistoryChart {
             id: "contact_forces",
             caption: format!(
                 "{what}: every monitored contact, the seat and the valve spring (dashed)."
             ),
             label: what,
             svg,
-        });
+        }))
     }
-    Ok(out)
 }
 
 /// The styles of the trains of `speed`, in order.

@@ -14,7 +14,7 @@ use rust_xlsxwriter::{DocProperties, ExcelDateTime, Format, Workbook, Worksheet,
 
 use std::path::Path;
 
-use super::data::RunFolder;
+use super::data::{RunFolder, SummaryFile};
 
 /// Rows of `variants.csv` copied into the `Variants` sheet, at most.
 pub const VARIANT_ROWS: usize = 50_000;
@@ -72,10 +72,23 @@ pub fn write_workbook(f: &RunFolder, path: &Path) -> anyhow::Result<()> {
     super::write_atomic_with(path, |sink| wb.save_to_writer(sink))
 }
 
+/// The workbook of `f`: its properties, then its four sheets in order.
 fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
     let s = &f.summary;
     let mut wb = Workbook::new();
-    let mut props = DocProperties::new()
+    wb.set_properties(&doc_properties(f));
+    let bold = Format::new().set_bold();
+    criteria_sheet(&mut wb, s, &bold)?;
+    statistics_sheet(&mut wb, s, &bold)?;
+    tolerances_sheet(&mut wb, s, &bold)?;
+    variants_sheet(&mut wb, f, &bold)?;
+    Ok(wb)
+}
+
+/// The document's properties: title, comment and the run's finishing time.
+fn doc_properties(f: &RunFolder) -> DocProperties {
+    let s = &f.summary;
+    let props = DocProperties::new()
         .set_title(format!("valvetol results: {}", s.study_name))
         .set_comment(format!(
             "{} variants, seed {}, overall verdict {}",
@@ -92,11 +105,24 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
         .unwrap_or_else(|| {
             ExcelDateTime::from_ymd(2000, 1, 1).unwrap_or_else(|_| ExcelDateTime::default())
         });
-    props = props.set_creation_datetime(&when);
-    wb.set_properties(&props);
-    let bold = Format::new().set_bold();
+    props.set_creation_datetime(&when)
+}
 
-    // Criteria.
+/// What a criterion judges, as the `judges` column writes it (`P(event)`, `P99.9 of m`).
+fn criterion_judges(target: &crate::study::CriterionTarget) -> String {
+    match target {
+        crate::study::CriterionTarget::Probability { event } => format!("P({event})"),
+        crate::study::CriterionTarget::Quantile { metric, quantile } => format!(
+            "P{} of {metric}",
+            crate::stats::quantile_key(*quantile)
+                .trim_start_matches('p')
+                .replace('_', ".")
+        ),
+    }
+}
+
+/// The `Criteria` sheet: each criterion at each speed.
+fn criteria_sheet(wb: &mut Workbook, s: &SummaryFile, bold: &Format) -> anyhow::Result<()> {
     let ws = wb.add_worksheet();
     ws.set_name("Criteria").map_err(err)?;
     header(
@@ -121,19 +147,11 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
             "samples_needed",
             "reason",
         ],
-        &bold,
+        bold,
     )?;
     let mut row = 1u32;
     for c in &s.criteria {
-        let judges = match &c.criterion.target {
-            crate::study::CriterionTarget::Probability { event } => format!("P({event})"),
-            crate::study::CriterionTarget::Quantile { metric, quantile } => format!(
-                "P{} of {metric}",
-                crate::stats::quantile_key(*quantile)
-                    .trim_start_matches('p')
-                    .replace('_', ".")
-            ),
-        };
+        let judges = criterion_judges(&c.criterion.target);
         for sp in &c.speeds {
             let j = &sp.judgement;
             text(ws, row, 0, &c.criterion.name)?;
@@ -165,12 +183,12 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
         }
     }
     ws.autofit();
+    Ok(())
+}
 
-    // Statistics.
-    let ws = wb.add_worksheet();
-    ws.set_name("Statistics").map_err(err)?;
-    let levels: Vec<f64> = s
-        .speeds
+/// Every quantile level any metric was described at, in first-seen order.
+fn quantile_levels(s: &SummaryFile) -> Vec<f64> {
+    s.speeds
         .iter()
         .flat_map(|sp| sp.metrics.values())
         .filter_map(|m| m.describe.as_ref())
@@ -180,7 +198,12 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
                 v.push(p);
             }
             v
-        });
+        })
+}
+
+/// The `Statistics` sheet's column names: the fixed ones, then each quantile `levels`
+/// with its interval.
+fn statistics_columns(levels: &[f64]) -> Vec<String> {
     let mut names: Vec<String> = [
         "camshaft_rpm",
         "engine_rpm",
@@ -200,14 +223,23 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
     .iter()
     .map(|x| x.to_string())
     .collect();
-    for p in &levels {
+    for p in levels {
         let k = crate::stats::quantile_key(*p);
         names.push(k.clone());
         names.push(format!("{k}_ci_low"));
         names.push(format!("{k}_ci_high"));
     }
+    names
+}
+
+/// The `Statistics` sheet: per speed and metric, its description or its event count.
+fn statistics_sheet(wb: &mut Workbook, s: &SummaryFile, bold: &Format) -> anyhow::Result<()> {
+    let ws = wb.add_worksheet();
+    ws.set_name("Statistics").map_err(err)?;
+    let levels = quantile_levels(s);
+    let names = statistics_columns(&levels);
     let refs: Vec<&str> = names.iter().map(String::as_str).collect();
-    header(ws, &refs, &bold)?;
+    header(ws, &refs, bold)?;
     let mut row = 1u32;
     for sp in &s.speeds {
         for (name, m) in &sp.metrics {
@@ -242,8 +274,11 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
         }
     }
     ws.autofit();
+    Ok(())
+}
 
-    // Tolerances.
+/// The `Tolerances` sheet: each scattered parameter as drawn and as sampled.
+fn tolerances_sheet(wb: &mut Workbook, s: &SummaryFile, bold: &Format) -> anyhow::Result<()> {
     let ws = wb.add_worksheet();
     ws.set_name("Tolerances").map_err(err)?;
     header(
@@ -257,7 +292,7 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
             "sampled_mean",
             "sampled_sd",
         ],
-        &bold,
+        bold,
     )?;
     for (i, t) in s.tolerances.iter().enumerate() {
         let row = 1 + i as u32;
@@ -270,7 +305,11 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
         number(ws, row, 6, t.sampled_sd)?;
     }
     ws.autofit();
+    Ok(())
+}
 
+/// The `Variants` sheet: the first [`VARIANT_ROWS`] rows of `variants.csv`.
+fn variants_sheet(wb: &mut Workbook, f: &RunFolder, bold: &Format) -> anyhow::Result<()> {
     // Variants: numbers as numbers, the status as text; at most VARIANT_ROWS rows (the
     // whole table is variants.csv, which a spreadsheet of a large run could not hold).
     // The sheet is written in constant-memory mode: each row goes to a temporary file as
@@ -284,7 +323,7 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
         .filter(|&c| v.header[c] != "status_detail")
         .collect();
     let refs: Vec<&str> = cols.iter().map(|&c| v.header[c].as_str()).collect();
-    header(ws, &refs, &bold)?;
+    header(ws, &refs, bold)?;
     for (k, r) in v.rows().take(VARIANT_ROWS).enumerate() {
         let row = 1 + k as u32;
         for (col, &c) in cols.iter().enumerate() {
@@ -306,5 +345,5 @@ fn build(f: &RunFolder) -> anyhow::Result<Workbook> {
             ),
         )?;
     }
-    Ok(wb)
+    Ok(())
 }

@@ -356,14 +356,15 @@ fn study_with_criteria(n: usize) -> String {
     common::stiff_direct_acting("[1000, 2000]", "200", &extra)
 }
 
-/// Best of three timings of validating `text` (parse + model, which checks each
-/// criterion's metric), s.
+/// Best of three timings of validating `text` (parse, model, and the metric layout, which
+/// checks each criterion's metric), s.
 fn validation_seconds(text: &str) -> f64 {
     (0..3)
         .map(|_| {
             let t = std::time::Instant::now();
             let s = Study::parse(text, Path::new("many_criteria.toml")).expect("valid");
-            Model::new(&s).expect("model");
+            let m = Model::new(&s).expect("model");
+            valvetol::metrics::MetricLayout::for_study(&s, &m).expect("criteria");
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min)

@@ -266,6 +266,16 @@ impl MetricLayout {
     /// names that would do.
     pub fn for_study(study: &Study, model: &Model) -> Result<MetricLayout, StudyError> {
         let layout = MetricLayout::of_model(study, model);
+        // The names an event (or a metric) target may take, for the error's list.
+        let names = |events: bool| -> String {
+            let names: Vec<&str> = layout
+                .metrics
+                .iter()
+                .filter(|m| (m.kind == MetricKind::Event) == events)
+                .map(|m| m.name.as_str())
+                .collect();
+            names.join(", ")
+        };
         for c in &study.criteria {
             let (key, name, must_be_event) = match &c.target {
                 crate::study::CriterionTarget::Probability { event } => ("event", event, true),
@@ -274,12 +284,6 @@ impl MetricLayout {
             let found = layout.metrics.iter().find(|m| &m.name == name);
             let ok = found.is_some_and(|m| (m.kind == MetricKind::Event) == must_be_event);
             if !ok {
-                let choices: Vec<&str> = layout
-                    .metrics
-                    .iter()
-                    .filter(|m| (m.kind == MetricKind::Event) == must_be_event)
-                    .map(|m| m.name.as_str())
-                    .collect();
                 return Err(StudyError {
                     file: study.file.display().to_string(),
                     line: c.line,
@@ -292,26 +296,18 @@ impl MetricLayout {
                             "a metric"
                         },
                         study.topology,
-                        choices.join(", ")
+                        names(must_be_event)
                     ),
                     also: Vec::new(),
                 });
             }
         }
         if let Some(re) = &study.design.rare_event {
-            let is_event = |m: &&MetricDef| m.kind == MetricKind::Event;
             if !layout
                 .metrics
                 .iter()
-                .filter(is_event)
-                .any(|m| m.name == re.event)
+                .any(|m| m.kind == MetricKind::Event && m.name == re.event)
             {
-                let choices: Vec<&str> = layout
-                    .metrics
-                    .iter()
-                    .filter(is_event)
-                    .map(|m| m.name.as_str())
-                    .collect();
                 return Err(study.error(
                     "rare_event",
                     "event",
@@ -319,7 +315,7 @@ impl MetricLayout {
                         "`{}` is not an event of the {} train; expected one of: {}",
                         re.event,
                         study.topology,
-                        choices.join(", ")
+                        names(true)
                     ),
                 ));
             }

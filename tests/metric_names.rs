@@ -14,6 +14,21 @@ use valvetol::metrics::registry::{self, Scope, REGISTRY};
 use valvetol::model::Model;
 use valvetol::study::Study;
 
+/// The shipped studies' file names, sorted.
+fn shipped_studies() -> Vec<String> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("studies folder")
+        .filter_map(|e| {
+            let name = e.ok()?.file_name().into_string().ok()?;
+            name.ends_with(".toml").then_some(name)
+        })
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "{files:?}");
+    files
+}
+
 /// A shipped study's train, as far as these tests need it: its metric columns.
 struct Train {
     layout: valvetol::metrics::MetricLayout,
@@ -117,16 +132,7 @@ fn the_camshaft_drive_columns_are_one_row_each_with_or_without_rotation() {
 /// callers that hold a layout ask it and not [`registry::spec_of`].
 #[test]
 fn every_column_maps_through_its_layout_to_the_row_that_made_it() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
-    let mut files: Vec<String> = std::fs::read_dir(&dir)
-        .expect("studies folder")
-        .filter_map(|e| {
-            let name = e.ok()?.file_name().into_string().ok()?;
-            name.ends_with(".toml").then_some(name)
-        })
-        .collect();
-    files.sort();
-    assert!(files.len() >= 10, "{files:?}");
+    let files = shipped_studies();
     let mut models: Vec<(String, Train)> =
         files.iter().map(|f| (f.clone(), study(f, ""))).collect();
     models.push((
@@ -192,16 +198,7 @@ fn every_column_maps_through_its_layout_to_the_row_that_made_it() {
 /// adjusters' shared templates, which is what the recorded row is for.
 #[test]
 fn the_summary_names_each_columns_row() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
-    let mut files: Vec<String> = std::fs::read_dir(&dir)
-        .expect("studies folder")
-        .filter_map(|e| {
-            let name = e.ok()?.file_name().into_string().ok()?;
-            name.ends_with(".toml").then_some(name)
-        })
-        .collect();
-    files.sort();
-    assert!(files.len() >= 10, "{files:?}");
+    let files = shipped_studies();
     let mut columns = 0;
     let mut misread_without_row = Vec::new();
     for f in &files {

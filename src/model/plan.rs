@@ -296,19 +296,7 @@ impl Excitation {
             .into_par_iter()
             .map(|k| profile.evaluate(theta_at(k)))
             .collect();
-        // The first table point of the largest nominal lift: the event's peak.
-        let peak = laws
-            .iter()
-            .map(|p| p.lift)
-            .enumerate()
-            .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
-                if h > best.1 {
-                    (k, h)
-                } else {
-                    best
-                }
-            })
-            .0;
+        let peak = first_peak(laws.iter().map(|p| p.lift));
         let points = laws
             .par_iter()
             .enumerate()
@@ -382,18 +370,7 @@ impl Excitation {
         );
         let mut points: Vec<ExcitationPoint> =
             self.points.iter().step_by(factor).copied().collect();
-        let peak = points
-            .iter()
-            .map(|p| p.lift)
-            .enumerate()
-            .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
-                if h > best.1 {
-                    (k, h)
-                } else {
-                    best
-                }
-            })
-            .0;
+        let peak = first_peak(points.iter().map(|p| p.lift));
         for (k, p) in points.iter_mut().enumerate() {
             p.after_peak = if k >= peak { 1.0 } else { 0.0 };
         }
@@ -438,6 +415,21 @@ impl Excitation {
         }
         self
     }
+}
+
+/// The index of the first table point of the largest nominal lift: the event's peak
+/// (where [`ExcitationPoint::after_peak`] starts).
+fn first_peak(lifts: impl Iterator<Item = f64>) -> usize {
+    lifts
+        .enumerate()
+        .fold((0usize, f64::NEG_INFINITY), |best, (k, h)| {
+            if h > best.1 {
+                (k, h)
+            } else {
+                best
+            }
+        })
+        .0
 }
 
 /// One variant's cam errors as sinusoid coefficients (m):

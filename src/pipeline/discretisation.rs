@@ -167,10 +167,8 @@ fn integrate_at(
 /// the finest is computed; the other two are its subsets ([`Excitation::coarsened`],
 /// bit for bit what building them would give), so the cam law is evaluated for the h/4
 /// grid alone: 4 table lengths of work instead of 1 + 2 + 4.
-fn tables(out: &RunOutput, plan: &SpeedPlan) -> [Excitation; 3] {
-    let fine = out
-        .model
-        .excitation(&refined(plan, 4), out.study.profile_error_order);
+fn tables(model: &crate::model::Model, plan: &SpeedPlan, profile_order: u32) -> [Excitation; 3] {
+    let fine = model.excitation(&refined(plan, 4), profile_order);
     [
         fine.coarsened(plan),
         fine.coarsened(&refined(plan, 2)),
@@ -381,7 +379,7 @@ pub fn measure<E: Send>(
             .iter()
             .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
-        let [exc_h, exc_h2, exc_h4] = tables(out, plan);
+        let [exc_h, exc_h2, exc_h4] = tables(&out.model, plan, out.study.profile_error_order);
         // The three integrations are independent; each is one block or less, so run
         // side by side they keep both cores busy. The results do not depend on it.
         let ((at_h, at_h2), nominal_h4) = rayon::join(
@@ -736,15 +734,7 @@ mod tests {
                     step: 2.0 * std::f64::consts::PI / plan.omega / 360.0,
                     ..plan
                 };
-                let out_tables = {
-                    let fine = model.excitation(&refined(&plan, 4), order);
-                    [
-                        fine.coarsened(&plan),
-                        fine.coarsened(&refined(&plan, 2)),
-                        fine,
-                    ]
-                };
-                for (table, k) in out_tables.iter().zip([1, 2, 4]) {
+                for (table, k) in tables(&model, &plan, order).iter().zip([1, 2, 4]) {
                     let built = model.excitation(&refined(&plan, k), order);
                     let name = format!("{} at {} rpm, h/{k}", path.display(), plan.camshaft_rpm);
                     assert_eq!(table.plan, built.plan, "{name}: plan");

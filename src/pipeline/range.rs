@@ -221,7 +221,13 @@ pub fn run_range(
     let tolerances = study.tolerances();
     let (first, n) = (range.start, range.end);
     let store = match checkpoint {
-        Some(c) => Some(ChunkStore::open(c, &study, engine, &model, plans.len())?),
+        Some(c) => Some(ChunkStore::open(
+            c,
+            &study,
+            engine,
+            layout.len(),
+            plans.len(),
+        )?),
         None => None,
     };
     // Without a checkpoint the range is still worked through in chunks: a chunk's
@@ -481,15 +487,15 @@ struct ChunkStore {
 }
 
 impl ChunkStore {
-    /// Opens (resume) or starts (otherwise) the checkpoint folder.
+    /// Opens (resume) or starts (otherwise) the checkpoint folder of a run with `metrics`
+    /// columns at `speeds` speeds.
     fn open(
         c: &Checkpoint,
         study: &Study,
         engine: &Backend,
-        model: &Model,
+        metrics: usize,
         speeds: usize,
     ) -> Result<ChunkStore, RunError> {
-        let metrics = crate::metrics::MetricLayout::of_model(study, model).len();
         let hash = results_hash(study, engine, metrics);
         let io = |what: &str, p: &Path, e: std::io::Error| {
             RunError::Checkpoint(format!("cannot {what} {}: {e}", p.display()))

@@ -572,6 +572,19 @@ pub struct ProbabilityPoint {
     pub high: f64,
 }
 
+impl ProbabilityPoint {
+    /// The point of proportion `p` at camshaft speed `rpm`; an interval end the summary
+    /// left empty (not finite) is drawn at 0 or 1, the widest it can be.
+    pub fn of(rpm: f64, p: &crate::stats::Proportion) -> ProbabilityPoint {
+        ProbabilityPoint {
+            rpm,
+            estimate: p.estimate,
+            low: super::data::fin(p.ci_low).unwrap_or(0.0),
+            high: super::data::fin(p.ci_high).unwrap_or(1.0),
+        }
+    }
+}
+
 /// Draws event probability against speed with interval whiskers and limit lines. Where
 /// every limit is a small probability (≤ [`LOG_AXIS_BELOW`]) the probability axis is
 /// logarithmic, down to a floor a decade and a half under the smallest limit or positive

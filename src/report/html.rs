@@ -823,12 +823,7 @@ impl Page<'_> {
                     .get(metric)?
                     .probability
                     .as_ref()?;
-                Some(ProbabilityPoint {
-                    rpm: x.camshaft_rpm,
-                    estimate: pr.estimate,
-                    low: fin(pr.ci_low).unwrap_or(0.0),
-                    high: fin(pr.ci_high).unwrap_or(1.0),
-                })
+                Some(ProbabilityPoint::of(x.camshaft_rpm, pr))
             })
             .collect();
         (!points.is_empty())
@@ -1648,12 +1643,7 @@ impl Page<'_> {
             .iter()
             .filter_map(|c| {
                 let p = c.probability.as_ref()?;
-                Some(ProbabilityPoint {
-                    rpm: c.engine_rpm / 2.0,
-                    estimate: p.estimate,
-                    low: fin(p.ci_low).unwrap_or(0.0),
-                    high: fin(p.ci_high).unwrap_or(1.0),
-                })
+                Some(ProbabilityPoint::of(c.engine_rpm / 2.0, p))
             })
             .collect();
         let mut n = 0;
@@ -1699,12 +1689,7 @@ impl Page<'_> {
                 .iter()
                 .filter_map(|sp| {
                     let pr = sp.metrics.get(&e)?.probability.as_ref()?;
-                    Some(ProbabilityPoint {
-                        rpm: sp.camshaft_rpm,
-                        estimate: pr.estimate,
-                        low: fin(pr.ci_low).unwrap_or(0.0),
-                        high: fin(pr.ci_high).unwrap_or(1.0),
-                    })
+                    Some(ProbabilityPoint::of(sp.camshaft_rpm, pr))
                 })
                 .collect();
             if points.is_empty() {

@@ -55,24 +55,9 @@ const FORBIDDEN: [(&str, &str); 3] = [
     ("report", "crate::integrate::gpu"),
 ];
 
-/// Edges that still break a rule: (file under src/, path prefix it names, why).
-const EXCEPTIONS: [(&str, &str, &str); 2] = [
-    (
-        "study/schema.rs",
-        "crate::model::topology",
-        "each topology's sections are defined beside its builder (model/topology/, an issue \
-         requirement); the key reference lists them and `topology_sections` gives the validator a \
-         topology's sections through Topology::sections",
-    ),
-    (
-        "study/mod.rs",
-        "crate::model::topology",
-        "`[study] topology` is parsed into the model's Topology, and the one-pass reader checks \
-         each section (unknown, missing, a near miss) against that topology's sections as it \
-         reads, so all errors come out at once in file order; moving that check into model/ \
-         would split the reader in two passes",
-    ),
-];
+/// Edges that still break a rule: (file under src/, path prefix it names, why). None is
+/// left; a new one needs its reason here.
+const EXCEPTIONS: &[(&str, &str, &str)] = &[];
 
 fn layer_of(name: &str) -> Option<&'static str> {
     LAYERS

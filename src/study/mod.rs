@@ -18,14 +18,15 @@ pub mod gas;
 pub mod lift_table;
 pub mod param;
 pub mod schema;
+pub mod topology;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::model::topology::Topology;
 pub use design::{Correlation, Design, RareEvent, SamplingPlan};
 pub use param::{Distribution, Param, RawTolerance};
 use schema::{ParamSpec, Rule, SectionSpec};
+use topology::Topology;
 
 /// A bad study: where, which key, what was expected — and every further error found in
 /// the same study (a study is checked whole, so the engineer fixes all in one pass).

@@ -4,10 +4,11 @@
 //! (in the key's name, as engineers write it), the factor to SI, the rule its values must
 //! obey, its default, and whether it may carry a tolerance. The parser, the validator and
 //! the key reference in `studies/README.md` (`valvetol keys`) all read these tables, so
-//! they cannot disagree. The sections of each topology's components are kept beside its
-//! builder ([`crate::model::topology`]); the common `[cam]` and `[gas]` sections are here.
+//! they cannot disagree. The sections of each topology's components are in
+//! [`crate::study::topology`], one file per topology (mirrored by name by its builder in
+//! `crate::model::topology`); the common `[cam]` and `[gas]` sections are here.
 
-use crate::model::topology::Topology;
+use crate::study::topology::Topology;
 
 /// What a numeric value must satisfy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -200,8 +201,7 @@ pub fn gas_section() -> SectionSpec {
 }
 
 /// The component sections of the topology named `topology`, or `None` for a name that
-/// is no topology (each topology keeps its sections beside its builder, in
-/// [`crate::model::topology`]).
+/// is no topology (each topology's sections are in [`crate::study::topology`]).
 pub fn topology_sections(topology: &str) -> Option<Vec<SectionSpec>> {
     Topology::from_name(topology).map(Topology::sections)
 }

@@ -1,15 +1,17 @@
 //! Topology builders: a study's components (in SI, one variant's values) → a [`Network`].
 //!
-//! Contract: a [`Topology`] is one of the trains valvetol can build; each lives in its
-//! own file with its schema sections (what the study validator accepts), its typed
-//! parameters (read once per variant from [`Values`], SI units in the field names; a key
-//! its schema lacks is a [`MissingValue`] error, never NaN) and its builder, which emits
-//! coordinates (positive in the valve-opening direction) and elements. The parts several
-//! trains share (contacts, valve spring, camshaft bearing, lash adjuster, gas force) are
-//! in [`parts`]. A new topology is a new file here and a line in [`Topology`], never a
-//! change to an integrator or the shader. Sign convention: a deflection is positive in
-//! compression and its force acts on each term's coordinate as `−c·F` (see
-//! [`super::network`]).
+//! Contract: a [`Topology`] is one of the trains valvetol can build. Its schema side —
+//! the sections a study file may contain for it, which the study validator checks — is
+//! [`crate::study::topology`]; this side builds the network. Each topology is one file on
+//! each side, mirrored by name (`study/topology/pushrod.rs` ↔ `model/topology/pushrod.rs`):
+//! here its typed parameters (read once per variant from [`Values`], SI units in the field
+//! names; a key its schema lacks is a [`MissingValue`] error, never NaN) and its builder,
+//! which emits coordinates (positive in the valve-opening direction) and elements. The
+//! parts several trains share (contacts, valve spring, camshaft bearing, lash adjuster,
+//! gas force) are in [`parts`]. A new topology is a new file on each side and a line in
+//! [`Topology`], never a change to an integrator or the shader. Sign convention: a
+//! deflection is positive in compression and its force acts on each term's coordinate as
+//! `−c·F` (see [`super::network`]).
 
 pub mod desmodromic;
 pub mod direct_acting;
@@ -20,68 +22,9 @@ pub mod rocker_roller;
 
 use super::network::Network;
 use super::values::{MissingValue, Values};
-use crate::study::schema::SectionSpec;
-
-/// A valve-train layout valvetol can build (`[study] topology`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Topology {
-    /// Cam → bucket tappet → valve (seed 001, seed 003).
-    DirectActing,
-    /// Cam → roller → two-mass follower → rocker → valve (seed 000).
-    RockerRoller,
-    /// OHV: cam → lifter → pushrod → rocker → valve.
-    Pushrod,
-    /// Opening and closing cams and rockers, no spring (seed 002).
-    Desmodromic,
-    /// End-pivot roller finger follower (seed 004).
-    FingerFollower,
-}
+pub use crate::study::topology::Topology;
 
 impl Topology {
-    /// Every topology, in the order the key reference lists them.
-    pub const ALL: [Topology; 5] = [
-        Topology::DirectActing,
-        Topology::RockerRoller,
-        Topology::Pushrod,
-        Topology::Desmodromic,
-        Topology::FingerFollower,
-    ];
-
-    /// The name a study file gives it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Topology::DirectActing => "direct_acting",
-            Topology::RockerRoller => "rocker_roller",
-            Topology::Pushrod => "pushrod",
-            Topology::Desmodromic => "desmodromic",
-            Topology::FingerFollower => "finger_follower",
-        }
-    }
-
-    /// The topology a study file names, if it is one.
-    pub fn from_name(name: &str) -> Option<Topology> {
-        Topology::ALL.into_iter().find(|t| t.name() == name)
-    }
-
-    /// Every topology's name.
-    pub fn names() -> Vec<&'static str> {
-        Topology::ALL.iter().map(|t| t.name()).collect()
-    }
-
-    /// Its component sections (the `[cam]`, `[gas]` and `[study]` keys are common).
-    pub fn sections(self) -> Vec<SectionSpec> {
-        let mut sections = match self {
-            Topology::DirectActing => direct_acting::sections(),
-            Topology::RockerRoller => rocker_roller::sections(),
-            Topology::Pushrod => pushrod::sections(),
-            Topology::Desmodromic => desmodromic::sections(),
-            Topology::FingerFollower => finger_follower::sections(),
-        };
-        // Seed 001: the camshaft drive torque, offered wherever a cam contact exists.
-        sections.push(super::friction::drive_section());
-        sections
-    }
-
     /// Builds its network from one variant's values, with the `[gas]` force when the
     /// study has one.
     ///
@@ -122,12 +65,6 @@ impl Topology {
             v.map.insert("valve_spring.coil_masses".into(), 0.0);
         }
         Ok(self.build(&v)?.coordinates.len())
-    }
-}
-
-impl std::fmt::Display for Topology {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
     }
 }
 
@@ -186,28 +123,5 @@ mod tests {
             (e.section.as_str(), e.key.as_str()),
             ("stem_contact", "damping_depth_um")
         );
-    }
-
-    #[test]
-    fn the_key_reference_names_every_topology() {
-        let (.., meaning) = crate::study::schema::OTHER_KEYS
-            .iter()
-            .find(|(section, key, ..)| (*section, *key) == ("study", "topology"))
-            .expect("[study] topology in the key reference");
-        for t in Topology::ALL {
-            assert!(
-                meaning.contains(&format!("`{t}`")),
-                "{t} missing from `{meaning}`"
-            );
-        }
-    }
-
-    #[test]
-    fn names_round_trip() {
-        for t in Topology::ALL {
-            assert_eq!(Topology::from_name(t.name()), Some(t));
-            assert_eq!(t.to_string(), t.name());
-        }
-        assert_eq!(Topology::from_name("direct-acting"), None);
     }
 }

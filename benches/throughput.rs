@@ -1,6 +1,8 @@
 //! Variant-steps per second of each backend (cpu; gpu when wgpu finds an adapter) on the
-//! seed 000 rocker-roller study and on the seed 003 direct-acting study, at 1 024 and
-//! 16 384 variants, and the ratio between the backends.
+//! seed 000 rocker-roller study, on the seed 003 direct-acting study and on the 8-DOF
+//! direct-acting reference train (`tests/data/direct_acting_8dof.toml`: tappet, valve, six
+//! coil masses, 3000 rpm, 1 µs step), at 1 024 and 16 384 variants, and the ratio between
+//! the backends.
 //!
 //! A variant-step is one RK4 step of one variant. Each measured run integrates one
 //! revolution (no settling) at one speed: seed 000 at 3000 camshaft rpm instead of its
@@ -44,9 +46,13 @@ struct Workload {
 }
 
 fn workload(name: &'static str, file: &str, rpm: Option<f64>, samples: u64) -> Workload {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("studies")
-        .join(file);
+    // A bare name is a shipped study; a path names another file of the crate.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = if file.contains('/') {
+        root.join(file)
+    } else {
+        root.join("studies").join(file)
+    };
     let mut study = Study::load(&path).expect("study");
     study.samples = samples;
     study.revolutions = 1;
@@ -231,6 +237,13 @@ fn main() {
             "seed003_direct_acting_na.toml",
             None,
         ),
+        // The 8-DOF direct-acting reference train (tappet, valve, six coil masses) at
+        // 3000 rpm and a 1 µs step: the train the CPU throughput goal is stated for.
+        (
+            "direct_acting_8dof",
+            "tests/data/direct_acting_8dof.toml",
+            None,
+        ),
     ] {
         for &n in &counts {
             let w = workload(name, file, rpm, n);
@@ -244,6 +257,13 @@ fn main() {
                 vs as f64
             );
             let flops = valvetol::integrate::cpu::flops_per_step(&w.variants[0].network);
+            let net = &w.variants[0].network;
+            eprintln!(
+                "{name}: blocks of {} variants ({} bytes a lane, L2 cache {} KiB)",
+                valvetol::integrate::cpu::block_width(net),
+                valvetol::integrate::cpu::lane_bytes(net),
+                valvetol::integrate::cpu::l2_cache_bytes() / 1024
+            );
             let share = |rate: f64| rate * flops as f64 / (peak * 1e9);
             if once {
                 let t = Instant::now();

@@ -1,6 +1,6 @@
 //! A variant's results do not depend on the width of the block that integrates it: the
 //! CPU kernel is one generic code instantiated at several widths (a lone variant in a
-//! one-lane block, full blocks of `cpu::LANES`), and each lane performs the same IEEE
+//! one-lane block, full blocks of `cpu::LANES` and of `cpu::WIDE_LANES`), and each lane performs the same IEEE
 //! operations in the same order at every width. So a variant integrated alone must give
 //! the metric bits and the recording bits of the same variant integrated as lane `k` of a
 //! full block beside other variants — compared here bit for bit (`to_bits`, so NaN and
@@ -32,6 +32,12 @@ fn recording_bits(r: &Recording) -> Vec<Vec<Vec<u64>>> {
 }
 
 fn check_study(file: &str) {
+    check_width(file, cpu::LANES);
+    check_width(file, cpu::WIDE_LANES);
+}
+
+/// A full block of `width` variants, lane by lane against each variant alone.
+fn check_width(file: &str, width: usize) {
     let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("studies")
         .join(file);
@@ -39,14 +45,14 @@ fn check_study(file: &str) {
     let mut study = valvetol::study::Study::parse(&text, &path).unwrap();
     // Two revolutions, one measured: every metric and the recording are exercised, at a
     // test's cost.
-    study.samples = cpu::LANES as u64;
+    study.samples = width as u64;
     study.revolutions = 2;
     study.settling_revolutions = 1;
     let model = valvetol::model::Model::new(&study).unwrap();
     let plans = valvetol::runner::plans(&study, &model).unwrap();
     let exc = model.excitation(&plans[0], study.profile_error_order);
     let tol = study.tolerances();
-    let variants = integrate::prepare(&study, &model, &tol, 0..cpu::LANES as u64);
+    let variants = integrate::prepare(&study, &model, &tol, 0..width as u64);
     assert!(
         variants.iter().all(|v| v.setup_error.is_none()),
         "{file}: every variant sets up"
@@ -60,9 +66,9 @@ fn check_study(file: &str) {
     let nets: Vec<_> = variants.iter().map(|v| &v.network).collect();
     let errs: Vec<_> = variants.iter().map(|v| v.errors).collect();
     let init: Vec<&[f64]> = variants.iter().map(|v| v.initial_u.as_slice()).collect();
-    let mut block_recs: Vec<Recording> = (0..cpu::LANES).map(|_| blank()).collect();
+    let mut block_recs: Vec<Recording> = (0..width).map(|_| blank()).collect();
     let block = cpu::integrate_block_recorded(&nets, &errs, &init, &exc, layout, &mut block_recs);
-    assert_eq!(block.len(), cpu::LANES);
+    assert_eq!(block.len(), width);
     let mut ok = 0;
     for (k, v) in variants.iter().enumerate() {
         let mut alone = blank();
@@ -78,7 +84,7 @@ fn check_study(file: &str) {
         assert_eq!(
             bits(&metrics),
             bits(&block[k].1),
-            "{file}: lane {k}'s metrics alone and in a full block"
+            "{file}: lane {k}'s metrics alone and in a full block of {width}"
         );
         assert!(
             !alone.time.is_empty(),
@@ -87,7 +93,7 @@ fn check_study(file: &str) {
         assert_eq!(
             recording_bits(&alone),
             recording_bits(&block_recs[k]),
-            "{file}: lane {k}'s recording alone and in a full block"
+            "{file}: lane {k}'s recording alone and in a full block of {width}"
         );
         ok += usize::from(status == Status::Ok);
     }

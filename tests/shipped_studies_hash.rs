@@ -188,3 +188,43 @@ fn every_simd_path_gives_the_stored_variants_csv() {
     }
     eprintln!("also checked on: {ran:?} (this process: {})", own.name());
 }
+
+/// The same bytes with every variant in a narrow block: the block width is chosen from
+/// the network and the cache ([`valvetol::integrate::cpu::block_width`]) and must not show
+/// in any result. Runs the test above in a child process with `VALVETOL_BLOCK_WIDTH=8`
+/// (the width this process uses for the shipped studies is 16 where they fit the cache).
+#[test]
+fn narrow_blocks_give_the_stored_variants_csv() {
+    if std::env::var_os("VALVETOL_BLESS").is_some()
+        || std::env::var_os("VALVETOL_CPU_PATH").is_some()
+        || std::env::var_os("VALVETOL_BLOCK_WIDTH").is_some()
+    {
+        return; // blessing, or already a child of a test
+    }
+    let exe = std::env::current_exe().expect("test binary path");
+    let out = std::process::Command::new(&exe)
+        .args([
+            "--exact",
+            "shipped_studies_give_the_stored_variants_csv",
+            "--nocapture",
+            "--test-threads",
+            "1",
+        ])
+        .env(
+            "VALVETOL_BLOCK_WIDTH",
+            valvetol::integrate::cpu::LANES.to_string(),
+        )
+        .output()
+        .expect("run the test binary again");
+    assert!(
+        out.status.success(),
+        "narrow blocks give other results than the stored hashes:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("1 passed"),
+        "the child ran no test:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}

@@ -27,7 +27,7 @@ fn reference_train() -> valvetol::study::Study {
         .replace("damping_depth_um = 0\n", "")
         .replace("hold_force_n = 0", "hold_force_n = 5")
         .replace("width_mm = 17.5", "width_mm = 17.5\neccentricity_um = 10")
-        .replace("samples = 16", "samples = 11");
+        .replace("samples = 16", "samples = 19");
     common::parse(&text)
 }
 
@@ -39,27 +39,27 @@ fn a_variant_integrates_the_same_alone_and_in_any_block() {
     let plan = runner::plans(&study, &model).expect("plans").remove(0);
     let exc = model.excitation(&plan, study.profile_error_order);
     let tol = study.tolerances();
-    let all = integrate::prepare(&study, &model, &tol, 0..11);
+    let all = integrate::prepare(&study, &model, &tol, 0..19);
     let together = integrate::run_speed_cpu(&all, &exc, &layout, &|_| {});
-    const { assert!(cpu::LANES < 11, "the 11 variants must span two blocks") };
+    const { assert!(cpu::WIDE_LANES < 19, "the 19 variants must span two blocks") };
     // Each variant alone (its block padded with copies of it), and the last three
     // shifted into the first block's lanes.
-    for i in [0usize, 3, 7, 10] {
+    for i in [0usize, 3, 7, 15, 18] {
         let alone = integrate::run_speed_cpu(&all[i..=i], &exc, &layout, &|_| {});
         let bits = |r: &integrate::VariantResult| -> Vec<u64> {
             r.metrics.iter().map(|x| x.to_bits()).collect()
         };
         assert_eq!(bits(&alone[0]), bits(&together[i]), "variant {i}");
     }
-    let shifted = integrate::run_speed_cpu(&all[8..], &exc, &layout, &|_| {});
+    let shifted = integrate::run_speed_cpu(&all[16..], &exc, &layout, &|_| {});
     for (k, r) in shifted.iter().enumerate() {
         let a: Vec<u64> = r.metrics.iter().map(|x| x.to_bits()).collect();
-        let b: Vec<u64> = together[8 + k]
+        let b: Vec<u64> = together[16 + k]
             .metrics
             .iter()
             .map(|x| x.to_bits())
             .collect();
-        assert_eq!(a, b, "variant {}", 8 + k);
+        assert_eq!(a, b, "variant {}", 16 + k);
     }
 }
 

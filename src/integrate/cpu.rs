@@ -1,6 +1,6 @@
 //! The CPU reference backend: f64, fixed-step RK4, blocks of variants integrated together.
 //!
-//! Contract: [`integrate_block`] integrates up to [`LANES`] variants that share one network
+//! Contract: [`integrate_block`] integrates up to [`WIDE_LANES`] variants that share one network
 //! structure over one speed's [`Excitation`], from their static equilibrium, and returns
 //! each variant's [`Status`] and metric vector in [`MetricLayout`] order (the kinematic
 //! spring safety factor is left NaN for the caller). Results depend only on the variants
@@ -10,13 +10,17 @@
 //! (`[f64; N]` per coordinate), so every element law is evaluated for all lanes with
 //! the same instructions and the compiler vectorises across variants (WGPU.md measured a
 //! one-variant-at-a-time loop 10–15× slower). The hot loop is compiled for AVX-512 and
-//! AVX2 as well as the baseline and the best one is chosen at run time; no fused
+//! AVX2 as well as the baseline and one is chosen at run time ([`SimdPath::selected`]:
+//! AVX2 where the CPU has it, the fastest copy measured); no fused
 //! multiply-add is introduced, so every choice gives the same bits.
 //!
 //! Block width: the kernel (block, rows, stepper, measurer, accumulators) is one code,
-//! generic over the width `N`, instantiated at [`LANES`] for blocks of several variants
-//! and at 1 for a variant integrated alone (the discretisation check's nominal train at
-//! a quarter of the step, a trace), which would otherwise pay for seven padding lanes.
+//! generic over the width `N`, instantiated at [`LANES`] and [`WIDE_LANES`] for blocks of
+//! several variants and at 1 for a variant integrated alone (the discretisation check's
+//! nominal train at a quarter of the step, a trace), which would otherwise pay for seven
+//! padding lanes. Callers cut their variants into blocks of [`block_width`]: the wide
+//! block wherever its working set fits the cache (the per-call work of the table walk is
+//! then shared by twice the lanes), else the narrow one.
 //! Each lane performs the same IEEE operations in the same order at every width, so a
 //! variant's results do not depend on the width either (`tests/block_width.rs`). The
 //! one-lane copy is compiled for the baseline only: one lane has nothing to vectorise.
@@ -32,8 +36,86 @@ use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
 
 mod measure;
 
-/// Variants integrated together in a full block.
+/// Variants integrated together in a narrow block.
 pub const LANES: usize = 8;
+/// Variants integrated together in a wide block, the most [`integrate_block`] takes.
+/// Wider is slower: at 32 lanes a lane value (256 bytes) is no longer kept in vector
+/// registers across the table walk, and a variant-step cost twice as much as at 16
+/// (AMD EPYC, AVX2 and AVX-512 copies alike; README, "Performance").
+pub const WIDE_LANES: usize = 16;
+
+/// Bytes one lane of a block of `net` keeps live through a step: the stepper's and the
+/// stages' rows (13 per coordinate), the per-element rates, forces and deflections (12
+/// per element), and the block's coefficients (a term's coefficient; an element's
+/// excitation, gap and law; a coordinate's inverse mass, kinematic ratio and bound).
+/// The measurer's accumulators come on top (a few per metric); they are read once a
+/// step, not four times.
+pub fn lane_bytes(net: &Network) -> usize {
+    let (nc, ne) = (net.coordinates.len(), net.elements.len());
+    let terms: usize = net.elements.iter().map(|e| e.terms.len()).sum();
+    let law = std::mem::size_of::<BlockLaw<1>>() / std::mem::size_of::<f64>();
+    8 * (13 * nc + 3 * nc + 12 * ne + terms + ne * (4 + law))
+}
+
+/// The level-2 cache of this machine's first CPU, bytes (Linux sysfs; 512 KiB, the
+/// smallest of current x86-64 server cores, where it cannot be read).
+pub fn l2_cache_bytes() -> usize {
+    static L2: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *L2.get_or_init(|| read_cache_size(2).unwrap_or(512 * 1024))
+}
+
+/// The size of the level-`level` data or unified cache of CPU 0, from sysfs.
+fn read_cache_size(level: u32) -> Option<usize> {
+    let dir = std::path::Path::new("/sys/devices/system/cpu/cpu0/cache");
+    for entry in std::fs::read_dir(dir).ok()?.flatten() {
+        let read = |name: &str| std::fs::read_to_string(entry.path().join(name)).ok();
+        // Entries other than cache indices (`uevent`, …) have no level: skipped.
+        let (Some(l), Some(kind), Some(size)) = (read("level"), read("type"), read("size")) else {
+            continue;
+        };
+        if l.trim() != level.to_string() || kind.trim() == "Instruction" {
+            continue;
+        }
+        let size = size.trim();
+        let (digits, scale) = match size.strip_suffix('K') {
+            Some(d) => (d, 1024),
+            None => match size.strip_suffix('M') {
+                Some(d) => (d, 1024 * 1024),
+                None => (size, 1),
+            },
+        };
+        return digits.parse::<usize>().ok().map(|n| n * scale);
+    }
+    None
+}
+
+/// Variants per block for networks of `net`'s structure: [`WIDE_LANES`] where a wide
+/// block's working set ([`lane_bytes`] per lane) fits in half the level-2 cache (the
+/// other half for the measurer, the excitation table and the other hyperthread), else
+/// [`LANES`]. Why level 2, not level 1: on the AMD EPYC of the README's table the wide
+/// block was faster on every bench train, also where its working set (58 KB for the 8-DOF
+/// train) was beyond the 48 KiB level-1 data cache. Speed only: a variant's results do
+/// not depend on its block's width.
+///
+/// `VALVETOL_BLOCK_WIDTH=8` or `=16` sets the width instead (for measuring; the bits do
+/// not change).
+pub fn block_width(net: &Network) -> usize {
+    static NAMED: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+    let named = NAMED.get_or_init(|| {
+        std::env::var("VALVETOL_BLOCK_WIDTH")
+            .ok()
+            .and_then(|w| w.trim().parse::<usize>().ok())
+            .filter(|w| [LANES, WIDE_LANES].contains(w))
+    });
+    if let Some(w) = *named {
+        return w;
+    }
+    if 2 * WIDE_LANES * lane_bytes(net) <= l2_cache_bytes() {
+        WIDE_LANES
+    } else {
+        LANES
+    }
+}
 /// One value per lane of a block `N` lanes wide.
 type Lane<const N: usize> = [f64; N];
 
@@ -542,9 +624,9 @@ pub fn flops_per_step(net: &Network) -> u64 {
 }
 
 /// Integrates one block. `nets`, `errors` and `initial_u` hold one entry per variant (at
-/// most [`LANES`]); all networks must share [`Network::structure_signature`]. One variant
-/// is integrated in a one-lane block, more in a full one (module doc: the width does not
-/// change the results).
+/// most [`WIDE_LANES`]); all networks must share [`Network::structure_signature`]. One
+/// variant is integrated in a one-lane block, up to [`LANES`] in a narrow one, more in a
+/// wide one (module doc: the width does not change the results).
 pub fn integrate_block(
     nets: &[&Network],
     errors: &[CamErrors],
@@ -923,10 +1005,18 @@ impl SimdPath {
         }
     }
 
-    /// The path runs use: the best available one, or the one named by the environment
+    /// The path runs use: AVX2 where the CPU has it, else the best available one, or the
+    /// one named by the environment
     /// variable `VALVETOL_CPU_PATH` (`avx512`, `avx2` or `baseline`; for measuring and for
     /// the test that the paths agree bit for bit). A named path this machine cannot run,
-    /// or an unknown name, falls back to the best one.
+    /// or an unknown name, falls back to the default.
+    ///
+    /// Why AVX2 before AVX-512: on the one AVX-512 machine measured (an AMD EPYC with
+    /// AVX-512F, 2 threads, `cargo bench --bench throughput`) the AVX2 copy integrated
+    /// 7–15 % more variant-steps per second than the AVX-512 copy on every bench train
+    /// (neither has a gather; the README's table), so an AVX-512 machine runs as fast as
+    /// its AVX2 copy allows. The AVX-512 copy stays, chosen by name, for measuring on
+    /// other CPUs.
     pub fn selected() -> SimdPath {
         static SELECTED: std::sync::OnceLock<SimdPath> = std::sync::OnceLock::new();
         *SELECTED.get_or_init(|| {
@@ -945,7 +1035,7 @@ impl SimdPath {
             });
             match named {
                 Some(p) if p.available() => p,
-                _ => [SimdPath::Avx512, SimdPath::Avx2, SimdPath::Baseline]
+                _ => [SimdPath::Avx2, SimdPath::Avx512, SimdPath::Baseline]
                     .into_iter()
                     .find(|p| p.available())
                     .unwrap_or(SimdPath::Baseline),
@@ -976,6 +1066,27 @@ fn run_dispatch(
             rec,
         );
     }
+    assert!(
+        nets.len() <= WIDE_LANES,
+        "integrate_block takes at most WIDE_LANES variants"
+    );
+    if nets.len() <= LANES {
+        run_width::<LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    } else {
+        run_width::<WIDE_LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    }
+}
+
+/// A block of width `N` on the selected instruction path.
+fn run_width<const N: usize>(
+    nets: &[&Network],
+    errors: &[CamErrors],
+    initial_u: &[&[f64]],
+    initial_pressure: Option<&[&[f64]]>,
+    exc: &Excitation,
+    layout: &MetricLayout,
+    rec: &mut [Recording],
+) -> Vec<(Status, Vec<f64>)> {
     #[cfg(target_arch = "x86_64")]
     {
         match SimdPath::selected() {
@@ -983,26 +1094,26 @@ fn run_dispatch(
                 // SAFETY: selected only where the CPU reports AVX-512F, the only feature
                 // the function enables.
                 return unsafe {
-                    run_avx512(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                    run_avx512::<N>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
                 };
             }
             SimdPath::Avx2 => {
                 // SAFETY: selected only where the CPU reports AVX2, the only feature the
                 // function enables.
                 return unsafe {
-                    run_avx2(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+                    run_avx2::<N>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
                 };
             }
             SimdPath::Baseline => {}
         }
     }
-    run_body::<BaselineKernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<BaselineKernel, N>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_avx512(
+unsafe fn run_avx512<const N: usize>(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
@@ -1011,13 +1122,13 @@ unsafe fn run_avx512(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body::<Avx512Kernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx512Kernel, N>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_avx2(
+unsafe fn run_avx2<const N: usize>(
     nets: &[&Network],
     errors: &[CamErrors],
     initial_u: &[&[f64]],
@@ -1026,7 +1137,7 @@ unsafe fn run_avx2(
     layout: &MetricLayout,
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
-    run_body::<Avx2Kernel, LANES>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
+    run_body::<Avx2Kernel, N>(nets, errors, initial_u, initial_pressure, exc, layout, rec)
 }
 
 /// The stepping half of a block's integration: fixed-step RK4 from every lane's static
@@ -1396,7 +1507,7 @@ fn run_body<K: Kernel, const N: usize>(
     let count = nets.len().min(N);
     assert!(
         count > 0 && errors.len() >= count && initial_u.len() >= count,
-        "integrate_block needs 1..=LANES variants"
+        "integrate_block needs 1..=WIDE_LANES variants"
     );
     // Pad a partial block with copies of its last variant; their results are dropped.
     let pick = |l: usize| l.min(count - 1);

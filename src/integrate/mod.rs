@@ -3,7 +3,7 @@
 //! Contract: [`prepare`] turns a study and a range of variant indices into
 //! [`PreparedVariant`]s (draws, network, cam errors, static equilibrium), independent of
 //! the speed and the backend. [`run_speed_cpu`] integrates them at one speed on the CPU
-//! backend, blocks of [`cpu::LANES`] in parallel (rayon), and returns one
+//! backend, blocks of [`cpu::block_width`] in parallel (rayon), and returns one
 //! [`VariantResult`] per variant in index order — identical whatever the thread count.
 
 pub mod cpu;
@@ -142,7 +142,13 @@ pub fn run_speed_cpu(
 ) -> Vec<VariantResult> {
     // Variants that could not be set up are not integrated; the rest go in blocks.
     let ok = set_up(variants);
-    let blocks: Vec<&[usize]> = ok.chunks(cpu::LANES).collect();
+    let Some(&first) = ok.first() else {
+        report_not_set_up(variants.len(), progress);
+        return not_run(variants.len(), layout);
+    };
+    // Blocks as wide as the first network's working set allows (all share its structure).
+    let width = cpu::block_width(&variants[first].network);
+    let blocks: Vec<&[usize]> = ok.chunks(width).collect();
     let done: Vec<Vec<(usize, VariantResult)>> = blocks
         .par_iter()
         .map(|idx| {

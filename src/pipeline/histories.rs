@@ -751,7 +751,7 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
             .filter_map(|j| j.map(|i| (i, out.prepared(i))))
             .collect();
         let recorded: Vec<(Job, Status, Vec<f64>, Recording)> = jobs
-            .par_chunks(cpu::LANES)
+            .par_chunks(cpu::block_width(&model.nominal))
             .flat_map_iter(|block| {
                 let net_of = |j: &Job| match j {
                     None => &model.nominal,

@@ -140,8 +140,8 @@ pub fn default_chunk_variants(engine: &Backend) -> u64 {
 }
 
 /// Variants set up and integrated at once in a run without a checkpoint: enough blocks
-/// of [`integrate::cpu::LANES`] to keep every thread busy to the chunk's end (512 blocks
-/// of the CPU backend; a GPU dispatch needs many variants), few enough that the chunk's
+/// of [`integrate::cpu::WIDE_LANES`] to keep every thread busy to the chunk's end (256 wide
+/// blocks of the CPU backend; a GPU dispatch needs many variants), few enough that the chunk's
 /// prepared variants (a few kilobytes each) stay a small fixed cost.
 fn unstored_chunk_variants(engine: &Backend) -> u64 {
     match engine {
@@ -761,7 +761,9 @@ pub fn cpu_device() -> String {
     let threads = rayon::current_num_threads();
     let simd = integrate::cpu::SimdPath::selected().name();
     format!(
-        "CPU, {threads} threads, f64, {simd}, {} variants per block",
-        integrate::cpu::LANES
+        "CPU, {threads} threads, f64, {simd}, {}–{} variants per block (L2 cache {} KiB)",
+        integrate::cpu::LANES,
+        integrate::cpu::WIDE_LANES,
+        integrate::cpu::l2_cache_bytes() / 1024
     )
 }

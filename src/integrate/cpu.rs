@@ -141,6 +141,34 @@ struct BlockTerm<const N: usize> {
     coordinate: usize,
     projection: usize,
     coefficient: Lane<N>,
+    /// The coefficient folded where it is exactly ±1 in every lane.
+    unit: Unit,
+}
+
+/// A term coefficient that is exactly +1 or −1 in every lane, or any other. A product by
+/// ±1 is exact (`1·x = x`, `−1·x = −x`) and `a + (−x)` is `a − x` by definition in IEEE
+/// 754, so folding the multiply away changes no bit — only the work: most terms of a
+/// valve train join two masses with a coefficient of ±1.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Unit {
+    Plus,
+    Minus,
+    General,
+}
+
+impl Unit {
+    fn of(coefficient: &[f64]) -> Unit {
+        if coefficient.iter().all(|c| c.to_bits() == 1.0f64.to_bits()) {
+            Unit::Plus
+        } else if coefficient
+            .iter()
+            .all(|c| c.to_bits() == (-1.0f64).to_bits())
+        {
+            Unit::Minus
+        } else {
+            Unit::General
+        }
+    }
 }
 
 /// An element law's coefficients, one lane per variant: the laws of [`crate::model::law`]
@@ -165,6 +193,10 @@ struct BlockElement<const N: usize> {
     /// Whether the excitation has a pressure-angle part in any lane (else `ex` is its
     /// first component, and the two products with the cam's projections are skipped).
     projected_excitation: bool,
+    /// Whether the excitation is +0 in every lane and component (an element the cam does
+    /// not move): then `ex·ḣ` is `0·ḣ`, the same for every such element, computed once
+    /// per right-hand side.
+    unexcited: bool,
     gap: Lane<N>,
     law: BlockLaw<N>,
 }
@@ -268,14 +300,18 @@ impl<const N: usize> Block<N> {
                     .terms
                     .iter()
                     .enumerate()
-                    .map(|(ti, t)| BlockTerm {
-                        coordinate: t.coordinate,
-                        projection: match t.projection {
-                            Projection::One => 0,
-                            Projection::CosPressureAngle => 1,
-                            Projection::SinPressureAngle => 2,
-                        },
-                        coefficient: lanes(|l| nets[l].elements[ei].terms[ti].coefficient),
+                    .map(|(ti, t)| {
+                        let coefficient = lanes(|l| nets[l].elements[ei].terms[ti].coefficient);
+                        BlockTerm {
+                            coordinate: t.coordinate,
+                            projection: match t.projection {
+                                Projection::One => 0,
+                                Projection::CosPressureAngle => 1,
+                                Projection::SinPressureAngle => 2,
+                            },
+                            coefficient,
+                            unit: Unit::of(&coefficient),
+                        }
                     })
                     .collect();
                 let exc: Vec<[f64; 3]> = (0..N)
@@ -322,6 +358,7 @@ impl<const N: usize> Block<N> {
                         lanes(|l| exc[l][2]),
                     ],
                     projected_excitation: exc.iter().any(|x| x[1] != 0.0 || x[2] != 0.0),
+                    unexcited: exc.iter().flatten().all(|x| x.to_bits() == 0),
                     gap: lanes(|l| nets[l].elements[ei].gap),
                     law,
                 }
@@ -406,6 +443,17 @@ fn cam_lanes<const N: usize>(
     c
 }
 
+/// A term's coefficient times the cam's projection, `c·p`, with `c` folded where it is
+/// ±1 in every lane (`1·p = p`, `−1·p = −p` exactly).
+#[inline(always)]
+fn projected<const N: usize>(coefficient: &Lane<N>, unit: Unit, p: &Lane<N>) -> Lane<N> {
+    match unit {
+        Unit::Plus => *p,
+        Unit::Minus => std::array::from_fn(|l| -p[l]),
+        Unit::General => mul(coefficient, p),
+    }
+}
+
 /// Accelerations of the deviations, element forces and deflections, for all lanes; for
 /// a hydraulic element also the rate of its chamber pressure (`pres`, `pres_rate`: one
 /// entry per element, read and written only at hydraulic elements).
@@ -425,27 +473,50 @@ fn rhs<const N: usize>(
     for a in acc.iter_mut().take(b.coordinates) {
         *a = [0.0; N];
     }
+    // The cam's part of the deflection of an element the cam does not move, `ex·h` and
+    // `ex·ḣ` with `ex` +0 in every lane: the same for every such element.
+    let zero = [0.0; N];
+    let (zero_lift, zero_rate) = (mul(&zero, &cam.lift), mul(&zero, &cam.rate));
     for (ei, e) in b.elements.iter().enumerate() {
-        let ex = if e.projected_excitation {
-            add(
-                &add(&e.excitation[0], &mul(&e.excitation[1], &cam.proj[1])),
-                &mul(&e.excitation[2], &cam.proj[2]),
-            )
+        let (mut d, mut dd);
+        if e.unexcited {
+            d = sub(&zero_lift, &e.gap);
+            dd = zero_rate;
         } else {
-            e.excitation[0]
-        };
-        let mut d = sub(&mul(&ex, &cam.lift), &e.gap);
-        let mut dd = mul(&ex, &cam.rate);
+            let ex = if e.projected_excitation {
+                add(
+                    &add(&e.excitation[0], &mul(&e.excitation[1], &cam.proj[1])),
+                    &mul(&e.excitation[2], &cam.proj[2]),
+                )
+            } else {
+                e.excitation[0]
+            };
+            d = sub(&mul(&ex, &cam.lift), &e.gap);
+            dd = mul(&ex, &cam.rate);
+        }
         for t in &e.terms {
             let (uj, vj) = (&u[row(t.coordinate)], &v[row(t.coordinate)]);
-            // A projection of 1 is the coefficient itself.
-            let c = if t.projection == 0 {
-                t.coefficient
-            } else {
-                mul(&t.coefficient, &cam.proj[t.projection])
-            };
-            d = add_mul(&d, &c, uj);
-            dd = add_mul(&dd, &c, vj);
+            // A projection of 1 is the coefficient itself; a coefficient of ±1 is folded
+            // ([`Unit`]): the same bits with fewer products.
+            match (t.projection, t.unit) {
+                (0, Unit::Plus) => {
+                    d = add(&d, uj);
+                    dd = add(&dd, vj);
+                }
+                (0, Unit::Minus) => {
+                    d = sub(&d, uj);
+                    dd = sub(&dd, vj);
+                }
+                (0, Unit::General) => {
+                    d = add_mul(&d, &t.coefficient, uj);
+                    dd = add_mul(&dd, &t.coefficient, vj);
+                }
+                (p, unit) => {
+                    let c = projected(&t.coefficient, unit, &cam.proj[p]);
+                    d = add_mul(&d, &c, uj);
+                    dd = add_mul(&dd, &c, vj);
+                }
+            }
         }
         let f: Lane<N>;
         match &e.law {
@@ -472,12 +543,14 @@ fn rhs<const N: usize>(
             BlockLaw::Contact(c) => f = c.force(Lanes(d), Lanes(dd)).0,
         }
         for t in &e.terms {
-            let cf = if t.projection == 0 {
-                mul(&t.coefficient, &f)
-            } else {
-                mul(&mul(&t.coefficient, &cam.proj[t.projection]), &f)
+            let a = &acc[row(t.coordinate)];
+            // `a − c·f`; with c = −1 that is `a − (−f)`, i.e. `a + f`.
+            acc[row(t.coordinate)] = match (t.projection, t.unit) {
+                (0, Unit::Plus) => sub(a, &f),
+                (0, Unit::Minus) => add(a, &f),
+                (0, Unit::General) => sub(a, &mul(&t.coefficient, &f)),
+                (p, unit) => sub(a, &mul(&projected(&t.coefficient, unit, &cam.proj[p]), &f)),
             };
-            acc[row(t.coordinate)] = sub(&acc[row(t.coordinate)], &cf);
         }
         force[ei] = f;
         defl[ei] = d;

@@ -259,29 +259,60 @@ pub fn add_rotation(net: &mut Network, v: &Values) -> Result<(), MissingValue> {
     Ok(())
 }
 
+/// A friction element whose references the integrators cannot follow.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrictionError {
+    /// The normal force comes from the element itself or one evaluated after it.
+    #[error(
+        "friction element `{element}` takes its normal force from element {normal_element} (expected an element before it)"
+    )]
+    NormalNotBefore {
+        /// The friction element's name.
+        element: String,
+        /// Index of the element it takes its normal force from.
+        normal_element: usize,
+    },
+    /// The axial coordinate is not in the network.
+    #[error("friction element `{element}` names a missing axial coordinate")]
+    MissingAxial {
+        /// The friction element's name.
+        element: String,
+    },
+    /// The slip scale is not a positive finite velocity.
+    #[error("friction element `{element}` has slip scale {static_velocity}")]
+    SlipScale {
+        /// The friction element's name.
+        element: String,
+        /// The slip scale found, m/s.
+        static_velocity: f64,
+    },
+}
+
 /// Checks the friction elements' references: every normal force comes from an element
 /// evaluated before (the integrators compute the elements in order) and every axial
-/// coordinate exists. Returns a message naming the element.
-pub fn check(net: &Network) -> Result<(), String> {
+/// coordinate exists.
+///
+/// # Errors
+/// [`FrictionError`] naming the first element at fault.
+pub fn check(net: &Network) -> Result<(), FrictionError> {
     for (i, e) in net.elements.iter().enumerate() {
         if let ElementLaw::Friction(f) = e.law {
             if f.normal_element >= i {
-                return Err(format!(
-                    "friction element `{}` takes its normal force from element {} (expected an element before it)",
-                    e.name, f.normal_element
-                ));
+                return Err(FrictionError::NormalNotBefore {
+                    element: e.name.clone(),
+                    normal_element: f.normal_element,
+                });
             }
             if f.axial.is_some_and(|a| a >= net.coordinates.len()) {
-                return Err(format!(
-                    "friction element `{}` names a missing axial coordinate",
-                    e.name
-                ));
+                return Err(FrictionError::MissingAxial {
+                    element: e.name.clone(),
+                });
             }
             if !f.static_velocity.is_finite() || f.static_velocity <= 0.0 {
-                return Err(format!(
-                    "friction element `{}` has slip scale {}",
-                    e.name, f.static_velocity
-                ));
+                return Err(FrictionError::SlipScale {
+                    element: e.name.clone(),
+                    static_velocity: f.static_velocity,
+                });
             }
         }
     }
@@ -499,4 +530,50 @@ pub fn check_closing_cam(
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The typed errors print the sentences the check used to format, byte for byte.
+    #[test]
+    fn friction_errors_print_the_former_sentences() {
+        let name = "tip_friction";
+        let cases = [
+            (
+                FrictionError::NormalNotBefore {
+                    element: name.into(),
+                    normal_element: 7,
+                },
+                format!(
+                    "friction element `{}` takes its normal force from element {} (expected an element before it)",
+                    name, 7
+                ),
+            ),
+            (
+                FrictionError::MissingAxial {
+                    element: name.into(),
+                },
+                format!("friction element `{}` names a missing axial coordinate", name),
+            ),
+            (
+                FrictionError::SlipScale {
+                    element: name.into(),
+                    static_velocity: f64::NAN,
+                },
+                format!("friction element `{}` has slip scale {}", name, f64::NAN),
+            ),
+            (
+                FrictionError::SlipScale {
+                    element: name.into(),
+                    static_velocity: -0.0,
+                },
+                format!("friction element `{}` has slip scale {}", name, -0.0),
+            ),
+        ];
+        for (e, former) in cases {
+            assert_eq!(e.to_string(), former);
+        }
+    }
 }

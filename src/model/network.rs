@@ -407,13 +407,17 @@ pub enum NetworkError {
     /// Too many coordinates or terms, or an index out of range.
     #[error("network `{0}`: {1}")]
     Malformed(String, String),
+    /// A friction element's references cannot be followed.
+    #[error("network `{0}`: {1}")]
+    Friction(String, super::friction::FrictionError),
 }
 
 impl Network {
     /// Checks the structural limits the integrators rely on.
     ///
     /// # Errors
-    /// [`NetworkError::Malformed`] naming what is out of range.
+    /// [`NetworkError::Malformed`] naming what is out of range, [`NetworkError::Friction`]
+    /// for a friction element whose references cannot be followed.
     pub fn check(&self) -> Result<(), NetworkError> {
         let bad = |m: String| Err(NetworkError::Malformed(self.topology.clone(), m));
         if self.coordinates.is_empty() || self.coordinates.len() > MAX_COORDINATES {
@@ -442,7 +446,7 @@ impl Network {
             }
         }
         super::friction::check(self)
-            .map_err(|m| NetworkError::Malformed(self.topology.clone(), m))?;
+            .map_err(|e| NetworkError::Friction(self.topology.clone(), e))?;
         Ok(())
     }
 

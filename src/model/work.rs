@@ -102,29 +102,47 @@ pub fn estimate(study: &Study, plans: &[SpeedPlan], coordinates: usize) -> WorkE
     }
 }
 
+/// A time grid finer than [`MAX_STEPS_PER_REVOLUTION`] at one speed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "at {} camshaft rpm a step of {:.4} µs (from {}) takes {:.3e} steps per revolution, \
+     more than the limit of {:.0e} (its excitation table alone would \
+     need {:.1} GB): use a higher speed or a larger step",
+    camshaft_rpm,
+    step_s * 1e6,
+    if *step_given { "step_us" } else { "the network's highest natural frequency" },
+    *steps_per_revolution as f64,
+    MAX_STEPS_PER_REVOLUTION,
+    *steps_per_revolution as f64 * 2.0 * 104.0 / 1e9
+)]
+pub struct GridTooFine {
+    /// The speed, camshaft rpm.
+    pub camshaft_rpm: f64,
+    /// The step, s.
+    pub step_s: f64,
+    /// Steps one revolution takes at this step.
+    pub steps_per_revolution: usize,
+    /// Whether the step came from `step_us` (else from the network's highest natural
+    /// frequency).
+    pub step_given: bool,
+}
+
 /// Refuses a time grid finer than [`MAX_STEPS_PER_REVOLUTION`].
 ///
 /// # Errors
-/// A sentence with the speed, the step and what to change; `step_given` says whether the
-/// step came from `step_us` (else from the network's highest natural frequency).
-pub fn check_steps_per_revolution(plan: &SpeedPlan, step_given: bool) -> Result<(), String> {
+/// [`GridTooFine`]: a sentence with the speed, the step and what to change; `step_given`
+/// says whether the step came from `step_us` (else from the network's highest natural
+/// frequency).
+pub fn check_steps_per_revolution(plan: &SpeedPlan, step_given: bool) -> Result<(), GridTooFine> {
     if plan.steps_per_revolution <= MAX_STEPS_PER_REVOLUTION {
         return Ok(());
     }
-    let source = if step_given {
-        "step_us"
-    } else {
-        "the network's highest natural frequency"
-    };
-    Err(format!(
-        "at {} camshaft rpm a step of {:.4} µs (from {source}) takes {:.3e} steps per revolution, \
-         more than the limit of {MAX_STEPS_PER_REVOLUTION:.0e} (its excitation table alone would \
-         need {:.1} GB): use a higher speed or a larger step",
-        plan.camshaft_rpm,
-        plan.step * 1e6,
-        plan.steps_per_revolution as f64,
-        plan.steps_per_revolution as f64 * 2.0 * 104.0 / 1e9
-    ))
+    Err(GridTooFine {
+        camshaft_rpm: plan.camshaft_rpm,
+        step_s: plan.step,
+        steps_per_revolution: plan.steps_per_revolution,
+        step_given,
+    })
 }
 
 /// Bounds the work of `study` on `plans` before anything is integrated.
@@ -144,7 +162,7 @@ pub fn check(
         .is_some_and(|s| s.get("engine_rpm").is_some());
     let speed_key = if engine { "engine_rpm" } else { "camshaft_rpm" };
     for p in plans {
-        check_steps_per_revolution(p, study.step.is_some()).map_err(|m| {
+        check_steps_per_revolution(p, study.step.is_some()).map_err(|e| {
             study.error(
                 "study",
                 if study.step.is_some() {
@@ -152,7 +170,7 @@ pub fn check(
                 } else {
                     speed_key
                 },
-                m,
+                e.to_string(),
             )
         })?;
     }
@@ -198,5 +216,36 @@ pub fn describe_duration(seconds: f64) -> String {
         format!("{:.1} days", seconds / DAY)
     } else {
         format!("{:.1} years", seconds / YEAR)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The typed error prints the sentence the function used to format, byte for byte.
+    #[test]
+    fn grid_too_fine_prints_the_former_sentence() {
+        for (step_given, source) in [
+            (true, "step_us"),
+            (false, "the network's highest natural frequency"),
+        ] {
+            let e = GridTooFine {
+                camshaft_rpm: 1000.0,
+                step_s: 0.005e-6,
+                steps_per_revolution: 12_000_000,
+                step_given,
+            };
+            let former = format!(
+                "at {} camshaft rpm a step of {:.4} µs (from {source}) takes {:.3e} steps per revolution, \
+                 more than the limit of {MAX_STEPS_PER_REVOLUTION:.0e} (its excitation table alone would \
+                 need {:.1} GB): use a higher speed or a larger step",
+                e.camshaft_rpm,
+                e.step_s * 1e6,
+                e.steps_per_revolution as f64,
+                e.steps_per_revolution as f64 * 2.0 * 104.0 / 1e9
+            );
+            assert_eq!(e.to_string(), former);
+        }
     }
 }

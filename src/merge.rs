@@ -26,6 +26,8 @@ use std::path::{Path, PathBuf};
 use serde_json::json;
 
 use crate::integrate::{self, VariantResult};
+use crate::metrics::MetricLayout;
+use crate::model::plan::SpeedPlan;
 use crate::model::Model;
 use crate::runner::{self, RunOutput};
 use crate::study::{BackendChoice, Study};
@@ -283,6 +285,46 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
         .iter()
         .map(|d| read_shard(d))
         .collect::<Result<Vec<_>, _>>()?;
+    check_one_run(&shards)?;
+    shards.sort_by_key(|s| s.spec.index);
+    check_every_shard_once(&shards)?;
+    let run = rebuild_run(&shards)?;
+    let backend = merged_backend(&shards);
+    let gathered = gather_results(&shards, &run)?;
+    let RebuiltRun {
+        study,
+        model,
+        layout,
+        plans,
+        ..
+    } = run;
+    let tolerances = study.tolerances();
+    // Draws and set-up errors only, prepared a chunk at a time (`pipeline::memory`).
+    let variants = integrate::prepare_records(&study, &model, &tolerances, 0..study.samples, 4096);
+    Ok(Merged {
+        output: RunOutput {
+            study,
+            model,
+            layout,
+            tolerances,
+            plans,
+            variants,
+            results: gathered.results,
+            backend,
+            device: gathered.devices.join("; "),
+            run_time_s: gathered.run_time_s,
+            resumed_variants: 0,
+            warnings: gathered.warnings,
+            rounds: None,
+            sobol: None,
+        },
+        shards: serde_json::Value::Array(gathered.provenance),
+    })
+}
+
+/// Refuses shards of different runs (study, samples, seed or backend) or of different
+/// `--shard I/N` splits, each compared with the first folder given.
+fn check_one_run(shards: &[Shard]) -> Result<(), MergeError> {
     let first = &shards[0];
     for s in &shards[1..] {
         if s.hash != first.hash {
@@ -303,7 +345,11 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             )));
         }
     }
-    shards.sort_by_key(|s| s.spec.index);
+    Ok(())
+}
+
+/// Refuses a shard given twice or one missing from 1..N; `shards` sorted by index.
+fn check_every_shard_once(shards: &[Shard]) -> Result<(), MergeError> {
     for w in shards.windows(2) {
         if w[0].spec.index == w[1].spec.index {
             return Err(MergeError(format!(
@@ -314,7 +360,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             )));
         }
     }
-    let count = first_count(&shards);
+    let count = first_count(shards);
     let missing: Vec<String> = (1..=count)
         .filter(|i| !shards.iter().any(|s| s.spec.index == *i))
         .map(|i| format!("{i}/{count}"))
@@ -327,7 +373,22 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             shards.len()
         )));
     }
+    Ok(())
+}
 
+/// The run rebuilt from the study text recorded in the shards.
+struct RebuiltRun {
+    study: Study,
+    model: Model,
+    layout: MetricLayout,
+    plans: Vec<SpeedPlan>,
+    /// The run's identity, as each shard's `results.bin` header carries it.
+    hash: u64,
+}
+
+/// Rebuilds the study, model, metric layout and speed plans from the first shard's
+/// manifest, and refuses them when they no longer hash to the run the shards ran.
+fn rebuild_run(shards: &[Shard]) -> Result<RebuiltRun, MergeError> {
     let m = &shards[0].manifest;
     let text = m["study_text"].as_str().unwrap_or_default();
     let file = PathBuf::from(m["study_file"].as_str().unwrap_or("study.toml"));
@@ -345,14 +406,11 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
     } else {
         BackendChoice::Cpu
     };
-    let backend = merged_backend(&shards);
     let model = Model::new(&study).map_err(|e| MergeError(e.to_string()))?;
-    let layout = crate::metrics::MetricLayout::for_study(&study, &model)
-        .map_err(|e| MergeError(e.to_string()))?;
+    let layout = MetricLayout::for_study(&study, &model).map_err(|e| MergeError(e.to_string()))?;
     let plans = runner::plans(&study, &model).map_err(|e| MergeError(e.to_string()))?;
     runner::check_memory(&study, &model, &plans).map_err(|e| MergeError(e.to_string()))?;
-    let metrics = layout.len();
-    let hash = runner::study_hash(&study, &requested, metrics);
+    let hash = runner::study_hash(&study, &requested, layout.len());
     if format!("{hash:016x}") != shards[0].hash {
         return Err(MergeError(format!(
             "{}: the study recorded in the shard no longer gives the run it ran (hash {} now {hash:016x}: the lift table file beside {} changed, or another valvetol version): rerun the shards",
@@ -361,80 +419,68 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             file.display()
         )));
     }
+    Ok(RebuiltRun {
+        study,
+        model,
+        layout,
+        plans,
+        hash,
+    })
+}
 
-    let mut results: Vec<Vec<VariantResult>> = plans
-        .iter()
-        .map(|_| Vec::with_capacity(study.samples as usize))
-        .collect();
-    let mut run_time_s = 0.0;
-    let mut devices: Vec<String> = Vec::new();
-    let mut provenance = Vec::new();
-    let mut warnings = Vec::new();
-    for s in &shards {
+/// What the shards contributed, in shard order.
+struct Gathered {
+    /// Per speed, every variant's result in index order.
+    results: Vec<Vec<VariantResult>>,
+    /// Sum of the shards' integration wall times, s.
+    run_time_s: f64,
+    /// The shards' devices, each once, in order of first use.
+    devices: Vec<String>,
+    /// `summary.json`'s `shards`.
+    provenance: Vec<serde_json::Value>,
+    /// The shards' warnings, each prefixed with its shard.
+    warnings: Vec<String>,
+}
+
+/// Reads every shard's results (checked against the range its index owns) and joins
+/// them, with the shards' warnings, times, devices and provenance.
+fn gather_results(shards: &[Shard], run: &RebuiltRun) -> Result<Gathered, MergeError> {
+    let study = &run.study;
+    let mut g = Gathered {
+        results: run
+            .plans
+            .iter()
+            .map(|_| Vec::with_capacity(study.samples as usize))
+            .collect(),
+        run_time_s: 0.0,
+        devices: Vec::new(),
+        provenance: Vec::new(),
+        warnings: Vec::new(),
+    };
+    for s in shards {
         if let Some(w) = s.manifest["warnings"].as_array() {
-            warnings.extend(
+            g.warnings.extend(
                 w.iter()
                     .filter_map(|x| x.as_str())
                     .map(|x| format!("shard {}: {x}", s.spec)),
             );
         }
         let range = s.spec.range(study.samples);
-        let recorded = (
-            s.manifest["variants"]["first"].as_u64(),
-            s.manifest["variants"]["end"].as_u64(),
-        );
-        if recorded != (Some(range.start), Some(range.end)) {
-            return Err(MergeError(format!(
-                "{}: shard {} records variants {:?}..{:?}, but shard {} of {} samples is {}..{}: the shards overlap or leave a gap",
-                s.dir.display(),
-                s.spec,
-                recorded.0,
-                recorded.1,
-                s.spec,
-                study.samples,
-                range.start,
-                range.end
-            )));
-        }
-        let path = s.dir.join(SHARD_RESULTS);
-        let bytes = std::fs::read(&path)
-            .map_err(|e| MergeError(format!("cannot read {}: {e}", path.display())))?;
-        let head = results_header(hash, s.spec, &range, plans.len(), metrics);
-        let part = runner::decode_results(
-            &bytes,
-            SHARD_MAGIC,
-            &head,
-            range.end - range.start,
-            plans.len(),
-            metrics,
-        )
-        .map_err(|e| {
-            MergeError(match e {
-                runner::ResultsFileError::Damaged(why) => format!(
-                    "{}: {SHARD_RESULTS} of shard {} is damaged ({why}): rerun that shard with --force (or copy it again)",
-                    s.dir.display(),
-                    s.spec
-                ),
-                runner::ResultsFileError::Foreign(why) => format!(
-                    "{}: {SHARD_RESULTS} is not the results of shard {} described in {SHARD_MANIFEST} ({why}): rerun that shard with --force",
-                    s.dir.display(),
-                    s.spec
-                ),
-            })
-        })?;
-        for (all, r) in results.iter_mut().zip(part) {
+        check_recorded_range(s, &range, study.samples)?;
+        let part = read_shard_results(s, &range, run)?;
+        for (all, r) in g.results.iter_mut().zip(part) {
             all.extend(r);
         }
         let t = s.manifest["run_time_s"].as_f64().unwrap_or(0.0);
-        run_time_s += t;
+        g.run_time_s += t;
         let device = s.manifest["device"]
             .as_str()
             .unwrap_or_default()
             .to_string();
-        if !devices.contains(&device) {
-            devices.push(device.clone());
+        if !g.devices.contains(&device) {
+            g.devices.push(device.clone());
         }
-        provenance.push(json!({
+        g.provenance.push(json!({
             "shard": s.spec.to_string(),
             "folder": s.dir.display().to_string(),
             "variants": [range.start, range.end],
@@ -444,27 +490,69 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             "finished_at_utc": s.manifest["finished_at_utc"],
         }));
     }
-    let tolerances = study.tolerances();
-    // Draws and set-up errors only, prepared a chunk at a time (`pipeline::memory`).
-    let variants = integrate::prepare_records(&study, &model, &tolerances, 0..study.samples, 4096);
-    Ok(Merged {
-        output: RunOutput {
-            study,
-            model,
-            layout,
-            tolerances,
-            plans,
-            variants,
-            results,
-            backend,
-            device: devices.join("; "),
-            run_time_s,
-            resumed_variants: 0,
-            warnings,
-            rounds: None,
-            sobol: None,
-        },
-        shards: serde_json::Value::Array(provenance),
+    Ok(g)
+}
+
+/// Refuses a shard whose recorded variant range is not the `range` its index owns of
+/// `samples` (shards that overlap or leave a gap).
+fn check_recorded_range(
+    s: &Shard,
+    range: &std::ops::Range<u64>,
+    samples: u64,
+) -> Result<(), MergeError> {
+    let recorded = (
+        s.manifest["variants"]["first"].as_u64(),
+        s.manifest["variants"]["end"].as_u64(),
+    );
+    if recorded != (Some(range.start), Some(range.end)) {
+        return Err(MergeError(format!(
+            "{}: shard {} records variants {:?}..{:?}, but shard {} of {} samples is {}..{}: the shards overlap or leave a gap",
+            s.dir.display(),
+            s.spec,
+            recorded.0,
+            recorded.1,
+            s.spec,
+            samples,
+            range.start,
+            range.end
+        )));
+    }
+    Ok(())
+}
+
+/// One shard's `results.bin`, per speed its variants' results, refused when damaged or
+/// not the results its manifest describes.
+fn read_shard_results(
+    s: &Shard,
+    range: &std::ops::Range<u64>,
+    run: &RebuiltRun,
+) -> Result<Vec<Vec<VariantResult>>, MergeError> {
+    let (speeds, metrics) = (run.plans.len(), run.layout.len());
+    let path = s.dir.join(SHARD_RESULTS);
+    let bytes = std::fs::read(&path)
+        .map_err(|e| MergeError(format!("cannot read {}: {e}", path.display())))?;
+    let head = results_header(run.hash, s.spec, range, speeds, metrics);
+    runner::decode_results(
+        &bytes,
+        SHARD_MAGIC,
+        &head,
+        range.end - range.start,
+        speeds,
+        metrics,
+    )
+    .map_err(|e| {
+        MergeError(match e {
+            runner::ResultsFileError::Damaged(why) => format!(
+                "{}: {SHARD_RESULTS} of shard {} is damaged ({why}): rerun that shard with --force (or copy it again)",
+                s.dir.display(),
+                s.spec
+            ),
+            runner::ResultsFileError::Foreign(why) => format!(
+                "{}: {SHARD_RESULTS} is not the results of shard {} described in {SHARD_MANIFEST} ({why}): rerun that shard with --force",
+                s.dir.display(),
+                s.spec
+            ),
+        })
     })
 }
 

@@ -189,10 +189,18 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
     let fa = RunFolder::load(a)?;
     let fb = RunFolder::load(b)?;
-    let (sa, sb) = (&fa.summary, &fb.summary);
-    let changes = criterion_changes(sa, sb);
+    let changes = criterion_changes(&fa.summary, &fb.summary);
     let mut h = String::new();
     let mut m = String::new();
+    write_heading(&mut h, &mut m, &fa.summary, &fb.summary);
+    write_runs_table(&mut h, &mut m, &fa, &fb);
+    write_criteria_table(&mut h, &mut m, &changes);
+    write_overlays(&mut h, &fa, &fb)?;
+    write_compare_files(out, &h, &m)
+}
+
+/// The page's head and title, and the Markdown heading: which study is A, which is B.
+fn write_heading(h: &mut String, m: &mut String, sa: &SummaryFile, sb: &SummaryFile) {
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>valvetol compare — {} vs {}</title>\n\
@@ -209,12 +217,16 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
         text(&sa.study_name),
         text(&sb.study_name)
     );
+}
+
+/// The two runs side by side: folder, study, samples, seed, command and overall verdict.
+fn write_runs_table(h: &mut String, m: &mut String, fa: &RunFolder, fb: &RunFolder) {
     let _ = write!(
         h,
         "<table class=\"wide\" id=\"runs\"><thead><tr><th></th><th>Folder</th><th>Study</th><th>Samples</th><th>Seed</th><th>Command</th><th>Overall verdict</th></tr></thead><tbody>"
     );
     m.push_str("| Run | Folder | Samples | Seed | Overall verdict |\n|---|---|---:|---:|---|\n");
-    for (tag, f) in [("A", &fa), ("B", &fb)] {
+    for (tag, f) in [("A", fa), ("B", fb)] {
         let s = &f.summary;
         let _ = write!(
             h,
@@ -238,12 +250,17 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
         );
     }
     h.push_str("</tbody></table>\n");
+}
+
+/// One row per criterion: both verdicts, both estimates and the difference B − A with its
+/// interval, followed by how the intervals were computed.
+fn write_criteria_table(h: &mut String, m: &mut String, changes: &[CriterionChange]) {
     h.push_str(
         "<h2>Criteria</h2><table class=\"wide\" id=\"criteria-compare\"><thead><tr><th>Criterion</th><th>Speed</th><th>Verdict A</th><th>Verdict B</th>\
          <th>Estimate A</th><th>Estimate B</th><th>B − A [interval]</th></tr></thead><tbody>\n",
     );
     m.push_str("\n| Criterion | Speed | A | B | Estimate A | Estimate B | B − A [interval] |\n|---|---|---|---|---:|---:|---:|\n");
-    for c in &changes {
+    for c in changes {
         let _ = writeln!(
             h,
             "<tr class=\"criterion\" data-criterion=\"{}\" data-verdict-a=\"{}\" data-verdict-b=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
@@ -278,102 +295,24 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 distribution-free intervals, [low_B − high_A, high_B − low_A], whose coverage is at least 1 − 2(1 − c); “no interval”: \
                 a run too small for its quantile interval to exist.</p>\n");
     m.push_str("\nDifferences at A's deciding speed: probabilities with Newcombe's hybrid score interval; quantiles from both runs' distribution-free intervals (coverage ≥ 1 − 2(1 − c)).\n");
-    // The decisive charts, overlaid.
+}
+
+/// The decisive chart of every criterion in both runs, A over B, and the page's end (the
+/// Markdown has no charts).
+fn write_overlays(h: &mut String, fa: &RunFolder, fb: &RunFolder) -> anyhow::Result<()> {
     h.push_str("<h2>Decisive charts, overlaid</h2><div class=\"grid2\">\n");
     let mut n_charts = 0;
-    for c in sa.criteria.iter() {
-        let Some(cb) = find(sb, &c.criterion.name) else {
+    for c in fa.summary.criteria.iter() {
+        let Some(cb) = find(&fb.summary, &c.criterion.name) else {
             continue;
         };
-        let metric = c.metric_name();
-        let rpm = c.deciding().map_or(f64::NAN, |x| x.camshaft_rpm);
-        let limit = Mark {
-            at: c.criterion.limit,
-            label: format!("limit {}", charts::tick(c.criterion.limit)),
-            colour: colour::LIMIT,
-            dashed: true,
-        };
         let svg = if c.is_probability() {
-            let series = |s: &SummaryFile, cr: &CriterionInfo| -> Vec<(f64, f64)> {
-                cr.speeds
-                    .iter()
-                    .filter_map(|x| {
-                        let sp = s
-                            .speeds
-                            .iter()
-                            .find(|y| (y.camshaft_rpm - x.camshaft_rpm).abs() < 1e-9)?;
-                        let p = sp.metrics.get(metric)?.probability.as_ref()?;
-                        fin(p.estimate).map(|e| (x.camshaft_rpm, e))
-                    })
-                    .collect()
-            };
-            let (la, lb) = (series(sa, c), series(sb, cb));
-            if la.is_empty() && lb.is_empty() {
-                continue;
-            }
-            charts::line_plot(&LinePlot {
-                title: format!("P({metric}) against speed"),
-                x_desc: "camshaft speed (rpm); engine = 2 × camshaft".into(),
-                y_desc: "probability (-)".into(),
-                lines: vec![
-                    Line {
-                        label: "A".into(),
-                        segments: vec![la],
-                        colour: colour::NOMINAL,
-                        dashed: true,
-                    },
-                    Line {
-                        label: "B".into(),
-                        segments: vec![lb],
-                        colour: colour::MIN_MARGIN,
-                        dashed: false,
-                    },
-                ],
-                hmarks: vec![limit],
-                size: (540, 300),
-                ..Default::default()
-            })?
+            probability_overlay(&fa.summary, &fb.summary, c, cb)?
         } else {
-            let va = fa.variants.ok_values(metric, rpm);
-            let vb = fb.variants.ok_values(metric, rpm);
-            if va.is_empty() && vb.is_empty() {
-                continue;
-            }
-            charts::line_plot(&LinePlot {
-                title: format!("{metric} at {}", both_speeds(rpm)),
-                x_desc: format!(
-                    "{metric} ({})",
-                    sa.metric(metric).map_or("-".into(), |d| d.unit.clone())
-                ),
-                y_desc: "share of variants ≤ x (-)".into(),
-                lines: vec![
-                    Line {
-                        label: "A".into(),
-                        segments: vec![ecdf(&va)],
-                        colour: colour::NOMINAL,
-                        dashed: true,
-                    },
-                    Line {
-                        label: "B".into(),
-                        segments: vec![ecdf(&vb)],
-                        colour: colour::MIN_MARGIN,
-                        dashed: false,
-                    },
-                ],
-                vmarks: vec![limit],
-                x_range: Some({
-                    let all = va.iter().chain(&vb).copied().chain([c.criterion.limit]);
-                    let (lo, hi) = all
-                        .filter(|x| x.is_finite())
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                            (a.min(x), b.max(x))
-                        });
-                    let pad = 0.05 * (hi - lo).max(1e-12);
-                    (lo - pad, hi + pad)
-                }),
-                size: (540, 300),
-                ..Default::default()
-            })?
+            quantile_overlay(fa, fb, c)?
+        };
+        let Some(svg) = svg else {
+            continue;
         };
         let _ = writeln!(
             h,
@@ -388,6 +327,129 @@ pub fn compare(a: &Path, b: &Path, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
         h,
         "</div>\n<p class=\"muted\" id=\"overlays\" data-charts=\"{n_charts}\">Rendered from both folders' summary.json and variants.csv.</p>\n</main>\n</body>\n</html>"
     );
+    Ok(())
+}
+
+/// The criterion's limit as a dashed line on its chart.
+fn limit_mark(c: &CriterionInfo) -> Mark {
+    Mark {
+        at: c.criterion.limit,
+        label: format!("limit {}", charts::tick(c.criterion.limit)),
+        colour: colour::LIMIT,
+        dashed: true,
+    }
+}
+
+/// A probability criterion's estimate against speed in A (`c`) and B (`cb`), with the
+/// limit; None when neither run has a finite estimate at any speed.
+fn probability_overlay(
+    sa: &SummaryFile,
+    sb: &SummaryFile,
+    c: &CriterionInfo,
+    cb: &CriterionInfo,
+) -> anyhow::Result<Option<String>> {
+    let metric = c.metric_name();
+    let series = |s: &SummaryFile, cr: &CriterionInfo| -> Vec<(f64, f64)> {
+        cr.speeds
+            .iter()
+            .filter_map(|x| {
+                let sp = s
+                    .speeds
+                    .iter()
+                    .find(|y| (y.camshaft_rpm - x.camshaft_rpm).abs() < 1e-9)?;
+                let p = sp.metrics.get(metric)?.probability.as_ref()?;
+                fin(p.estimate).map(|e| (x.camshaft_rpm, e))
+            })
+            .collect()
+    };
+    let (la, lb) = (series(sa, c), series(sb, cb));
+    if la.is_empty() && lb.is_empty() {
+        return Ok(None);
+    }
+    let svg = charts::line_plot(&LinePlot {
+        title: format!("P({metric}) against speed"),
+        x_desc: "camshaft speed (rpm); engine = 2 × camshaft".into(),
+        y_desc: "probability (-)".into(),
+        lines: vec![
+            Line {
+                label: "A".into(),
+                segments: vec![la],
+                colour: colour::NOMINAL,
+                dashed: true,
+            },
+            Line {
+                label: "B".into(),
+                segments: vec![lb],
+                colour: colour::MIN_MARGIN,
+                dashed: false,
+            },
+        ],
+        hmarks: vec![limit_mark(c)],
+        size: (540, 300),
+        ..Default::default()
+    })?;
+    Ok(Some(svg))
+}
+
+/// A quantile criterion's distribution functions in A and B at A's deciding speed, with
+/// the limit; None when neither run has a value there.
+fn quantile_overlay(
+    fa: &RunFolder,
+    fb: &RunFolder,
+    c: &CriterionInfo,
+) -> anyhow::Result<Option<String>> {
+    let metric = c.metric_name();
+    let rpm = c.deciding().map_or(f64::NAN, |x| x.camshaft_rpm);
+    let va = fa.variants.ok_values(metric, rpm);
+    let vb = fb.variants.ok_values(metric, rpm);
+    if va.is_empty() && vb.is_empty() {
+        return Ok(None);
+    }
+    let svg = charts::line_plot(&LinePlot {
+        title: format!("{metric} at {}", both_speeds(rpm)),
+        x_desc: format!(
+            "{metric} ({})",
+            fa.summary
+                .metric(metric)
+                .map_or("-".into(), |d| d.unit.clone())
+        ),
+        y_desc: "share of variants ≤ x (-)".into(),
+        lines: vec![
+            Line {
+                label: "A".into(),
+                segments: vec![ecdf(&va)],
+                colour: colour::NOMINAL,
+                dashed: true,
+            },
+            Line {
+                label: "B".into(),
+                segments: vec![ecdf(&vb)],
+                colour: colour::MIN_MARGIN,
+                dashed: false,
+            },
+        ],
+        vmarks: vec![limit_mark(c)],
+        x_range: Some(padded_range(&va, &vb, c.criterion.limit)),
+        size: (540, 300),
+        ..Default::default()
+    })?;
+    Ok(Some(svg))
+}
+
+/// The span of both runs' finite values and the limit, padded by 5 % on each side.
+fn padded_range(va: &[f64], vb: &[f64], limit: f64) -> (f64, f64) {
+    let all = va.iter().chain(vb).copied().chain([limit]);
+    let (lo, hi) = all
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    let pad = 0.05 * (hi - lo).max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+/// Creates `out` and writes `compare.html` and `compare.md` into it; returns their paths.
+fn write_compare_files(out: &Path, h: &str, m: &str) -> anyhow::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", out.display()))?;
     let mut written = Vec::new();

@@ -2415,193 +2415,19 @@ fn read_criterion(
     default_confidence: f64,
     speeds: Option<&[f64]>,
 ) -> Result<Criterion, StudyError> {
-    const KEYS: [&str; 9] = [
-        "name",
-        "event",
-        "metric",
-        "quantile",
-        "below",
-        "above",
-        "confidence",
-        "camshaft_rpm",
-        "engine_rpm",
-    ];
-    let here = |key: &str, m: String| {
-        StudyError::new(
-            ctx.file.clone(),
-            key_line_in_block(lines, line, key),
-            format!("[[criteria]] #{} {key}", index + 1),
-            m,
-        )
+    let table = CriterionTable {
+        ctx,
+        t,
+        index,
+        line,
+        lines,
     };
-    for (k, v) in t {
-        if KEYS.contains(&k.as_str()) {
-            continue;
-        }
-        let message = if matches!(v, toml::Value::Table(_)) {
-            format!(
-                "is a table: a [criteria.{k}] header after [[criteria]] adds it to the criterion above; \
-                 a criterion holds only keys ({}), and each new criterion starts with its own [[criteria]] header",
-                KEYS.join(", ")
-            )
-        } else {
-            format!(
-                "unknown key{}; [[criteria]] accepts: {}",
-                suggestion(k, &KEYS, false),
-                KEYS.join(", ")
-            )
-        };
-        ctx.push(here(k, message));
-    }
-    let s = |k: &str| -> Result<Option<String>, StudyError> {
-        match t.get(k) {
-            None => Ok(None),
-            Some(toml::Value::String(s)) => Ok(Some(s.clone())),
-            Some(o) => Err(here(k, format!("expected a string, got {}", type_name(o)))),
-        }
-    };
-    let n = |k: &str| -> Result<Option<f64>, StudyError> {
-        match t.get(k) {
-            None => Ok(None),
-            Some(v) => match value_as_f64(v) {
-                Some(x) if x.is_finite() => Ok(Some(x)),
-                Some(x) => Err(here(k, format!("expected a finite number, got {x}"))),
-                None => Err(here(k, format!("expected a number, got {}", type_name(v)))),
-            },
-        }
-    };
-    let name = match s("name")? {
-        None => {
-            let hint = misspelt_as(t, "name", &KEYS)
-                .map(|k| format!("; `{k}` is written instead: a misspelling of `name`?"))
-                .unwrap_or_default();
-            return Err(here("name", format!("missing required key `name` (the criterion's title in the report){hint}")));
-        }
-        Some(n) if n.trim().is_empty() => {
-            return Err(here(
-                "name",
-                "expected the criterion's title, got an empty string: the report and the JUnit file name each criterion by it".into(),
-            ))
-        }
-        Some(n) => n,
-    };
-    let (limit, below) = match (n("below")?, n("above")?) {
-        (Some(l), None) => (l, true),
-        (None, Some(l)) => (l, false),
-        _ => {
-            return Err(here(
-                "below",
-                "give exactly one of `below = limit` or `above = limit`".into(),
-            ))
-        }
-    };
-    let confidence = match n("confidence")? {
-        None => default_confidence,
-        Some(c) if c > 0.5 && c < 1.0 => c,
-        Some(c) => {
-            return Err(here(
-                "confidence",
-                format!("expected a confidence in (0.5, 1), got {c}"),
-            ))
-        }
-    };
-    let target = match (s("event")?, s("metric")?) {
-        (Some(event), None) => {
-            if !below {
-                return Err(here("above", "an event probability is judged with `below = limit`".into()));
-            }
-            if !(limit > 0.0 && limit < 1.0) {
-                return Err(here("below", format!("a probability limit must be in (0, 1), got {limit}")));
-            }
-            if t.contains_key("quantile") {
-                return Err(here("quantile", "`quantile` belongs to a `metric` criterion, not an `event` one".into()));
-            }
-            CriterionTarget::Probability { event }
-        }
-        (None, Some(metric)) => {
-            let quantile = n("quantile")?.unwrap_or(0.99865);
-            if !(quantile > 0.0 && quantile < 1.0) {
-                return Err(here("quantile", format!("expected a probability level in (0, 1), got {quantile}")));
-            }
-            CriterionTarget::Quantile { metric, quantile }
-        }
-        _ => {
-            return Err(here(
-                "event",
-                "give exactly one of `event = \"…_loss\"` (a probability) or `metric = \"…\"` (a quantile)".into(),
-            ))
-        }
-    };
-    // The speeds, in either convention (as `[study]` takes them): `engine_rpm` is twice
-    // the camshaft's on a four-stroke engine, and the criterion keeps camshaft rpm.
-    let (speed_key, factor) = match (t.get("camshaft_rpm"), t.get("engine_rpm")) {
-        (Some(_), Some(_)) => {
-            return Err(here(
-                "engine_rpm",
-                "give the criterion's speeds as either camshaft_rpm or engine_rpm (= 2 × camshaft), not both".into(),
-            ))
-        }
-        (None, Some(_)) => ("engine_rpm", 0.5),
-        _ => ("camshaft_rpm", 1.0),
-    };
-    let speeds_camshaft_rpm = match t.get(speed_key) {
-        None => Vec::new(),
-        Some(v) => {
-            let items: Vec<&toml::Value> = match v {
-                toml::Value::Array(a) => a.iter().collect(),
-                o => vec![o],
-            };
-            if items.is_empty() {
-                return Err(here(
-                    speed_key,
-                    format!("expected one or more of the study's speeds, got an empty list: leave {speed_key} out to judge the criterion at every speed"),
-                ));
-            }
-            let mut list = Vec::with_capacity(items.len());
-            for (i, x) in items.iter().enumerate() {
-                match value_as_f64(x) {
-                    Some(s) if s.is_finite() => list.push(s * factor),
-                    _ => {
-                        return Err(here(
-                            speed_key,
-                            format!(
-                                "entry {}: expected a speed in rpm, got {}",
-                                i + 1,
-                                type_name(x)
-                            ),
-                        ))
-                    }
-                }
-            }
-            if let Some((i, j)) = first_repeat(&list) {
-                return Err(here(
-                    speed_key,
-                    format!(
-                        "{} rpm is listed twice (entries {} and {})",
-                        list[j] / factor,
-                        i + 1,
-                        j + 1
-                    ),
-                ));
-            }
-            if let Some(speeds) = speeds {
-                for s in &list {
-                    if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
-                        let given: Vec<f64> = speeds.iter().map(|x| x / factor).collect();
-                        return Err(here(
-                            speed_key,
-                            format!(
-                                "{} rpm is not one of the study's speeds {given:?} ({})",
-                                s / factor,
-                                speed_key.replace('_', " ")
-                            ),
-                        ));
-                    }
-                }
-            }
-            list
-        }
-    };
+    table.record_unknown_keys();
+    let name = table.name()?;
+    let (limit, below) = table.limit()?;
+    let confidence = table.confidence(default_confidence)?;
+    let target = table.target(limit, below)?;
+    let speeds_camshaft_rpm = table.speeds_camshaft_rpm(speeds)?;
     Ok(Criterion {
         name,
         target,
@@ -2611,4 +2437,242 @@ fn read_criterion(
         speeds_camshaft_rpm,
         line,
     })
+}
+
+/// The keys a `[[criteria]]` table accepts.
+const CRITERION_KEYS: [&str; 9] = [
+    "name",
+    "event",
+    "metric",
+    "quantile",
+    "below",
+    "above",
+    "confidence",
+    "camshaft_rpm",
+    "engine_rpm",
+];
+
+/// One `[[criteria]]` table being read, with what its errors are located by.
+struct CriterionTable<'a> {
+    ctx: &'a Ctx<'a>,
+    t: &'a toml::Table,
+    /// Position among the `[[criteria]]` tables, 0-based.
+    index: usize,
+    /// Line of the table's header.
+    line: Option<usize>,
+    /// The study text split into lines.
+    lines: &'a [&'a str],
+}
+
+impl CriterionTable<'_> {
+    /// An error at `key` of this criterion, on the key's line.
+    fn here(&self, key: &str, m: String) -> StudyError {
+        StudyError::new(
+            self.ctx.file.clone(),
+            key_line_in_block(self.lines, self.line, key),
+            format!("[[criteria]] #{} {key}", self.index + 1),
+            m,
+        )
+    }
+
+    /// A string key, None when absent.
+    fn string(&self, k: &str) -> Result<Option<String>, StudyError> {
+        match self.t.get(k) {
+            None => Ok(None),
+            Some(toml::Value::String(s)) => Ok(Some(s.clone())),
+            Some(o) => Err(self.here(k, format!("expected a string, got {}", type_name(o)))),
+        }
+    }
+
+    /// A finite number key, None when absent.
+    fn number(&self, k: &str) -> Result<Option<f64>, StudyError> {
+        match self.t.get(k) {
+            None => Ok(None),
+            Some(v) => match value_as_f64(v) {
+                Some(x) if x.is_finite() => Ok(Some(x)),
+                Some(x) => Err(self.here(k, format!("expected a finite number, got {x}"))),
+                None => Err(self.here(k, format!("expected a number, got {}", type_name(v)))),
+            },
+        }
+    }
+
+    /// Records every key a criterion does not take (a sub-table most likely meant as the
+    /// next criterion) in the context, so reading goes on.
+    fn record_unknown_keys(&self) {
+        for (k, v) in self.t {
+            if CRITERION_KEYS.contains(&k.as_str()) {
+                continue;
+            }
+            let message = if matches!(v, toml::Value::Table(_)) {
+                format!(
+                    "is a table: a [criteria.{k}] header after [[criteria]] adds it to the criterion above; \
+                     a criterion holds only keys ({}), and each new criterion starts with its own [[criteria]] header",
+                    CRITERION_KEYS.join(", ")
+                )
+            } else {
+                format!(
+                    "unknown key{}; [[criteria]] accepts: {}",
+                    suggestion(k, &CRITERION_KEYS, false),
+                    CRITERION_KEYS.join(", ")
+                )
+            };
+            self.ctx.push(self.here(k, message));
+        }
+    }
+
+    /// The criterion's title, required and not blank (the report and JUnit name it so).
+    fn name(&self) -> Result<String, StudyError> {
+        match self.string("name")? {
+            None => {
+                let hint = misspelt_as(self.t, "name", &CRITERION_KEYS)
+                    .map(|k| format!("; `{k}` is written instead: a misspelling of `name`?"))
+                    .unwrap_or_default();
+                Err(self.here("name", format!("missing required key `name` (the criterion's title in the report){hint}")))
+            }
+            Some(n) if n.trim().is_empty() => Err(self.here(
+                "name",
+                "expected the criterion's title, got an empty string: the report and the JUnit file name each criterion by it".into(),
+            )),
+            Some(n) => Ok(n),
+        }
+    }
+
+    /// The limit and its side: `(limit, true)` for `below`, `(limit, false)` for `above`.
+    fn limit(&self) -> Result<(f64, bool), StudyError> {
+        match (self.number("below")?, self.number("above")?) {
+            (Some(l), None) => Ok((l, true)),
+            (None, Some(l)) => Ok((l, false)),
+            _ => Err(self.here(
+                "below",
+                "give exactly one of `below = limit` or `above = limit`".into(),
+            )),
+        }
+    }
+
+    /// The confidence the verdict needs, in (0.5, 1); the study's default when absent.
+    fn confidence(&self, default_confidence: f64) -> Result<f64, StudyError> {
+        match self.number("confidence")? {
+            None => Ok(default_confidence),
+            Some(c) if c > 0.5 && c < 1.0 => Ok(c),
+            Some(c) => Err(self.here(
+                "confidence",
+                format!("expected a confidence in (0.5, 1), got {c}"),
+            )),
+        }
+    }
+
+    /// What is judged: an event's probability (below a limit in (0, 1)) or a metric's
+    /// quantile (level 0.99865 unless given).
+    fn target(&self, limit: f64, below: bool) -> Result<CriterionTarget, StudyError> {
+        match (self.string("event")?, self.string("metric")?) {
+            (Some(event), None) => {
+                if !below {
+                    return Err(self.here("above", "an event probability is judged with `below = limit`".into()));
+                }
+                if !(limit > 0.0 && limit < 1.0) {
+                    return Err(self.here("below", format!("a probability limit must be in (0, 1), got {limit}")));
+                }
+                if self.t.contains_key("quantile") {
+                    return Err(self.here("quantile", "`quantile` belongs to a `metric` criterion, not an `event` one".into()));
+                }
+                Ok(CriterionTarget::Probability { event })
+            }
+            (None, Some(metric)) => {
+                let quantile = self.number("quantile")?.unwrap_or(0.99865);
+                if !(quantile > 0.0 && quantile < 1.0) {
+                    return Err(self.here("quantile", format!("expected a probability level in (0, 1), got {quantile}")));
+                }
+                Ok(CriterionTarget::Quantile { metric, quantile })
+            }
+            _ => Err(self.here(
+                "event",
+                "give exactly one of `event = \"…_loss\"` (a probability) or `metric = \"…\"` (a quantile)".into(),
+            )),
+        }
+    }
+
+    /// The speeds the criterion is judged at, camshaft rpm (empty: every speed), each one
+    /// of the study's `speeds` when those are valid.
+    fn speeds_camshaft_rpm(&self, speeds: Option<&[f64]>) -> Result<Vec<f64>, StudyError> {
+        // The speeds, in either convention (as `[study]` takes them): `engine_rpm` is twice
+        // the camshaft's on a four-stroke engine, and the criterion keeps camshaft rpm.
+        let (speed_key, factor) = match (self.t.get("camshaft_rpm"), self.t.get("engine_rpm")) {
+            (Some(_), Some(_)) => {
+                return Err(self.here(
+                    "engine_rpm",
+                    "give the criterion's speeds as either camshaft_rpm or engine_rpm (= 2 × camshaft), not both".into(),
+                ))
+            }
+            (None, Some(_)) => ("engine_rpm", 0.5),
+            _ => ("camshaft_rpm", 1.0),
+        };
+        let Some(v) = self.t.get(speed_key) else {
+            return Ok(Vec::new());
+        };
+        let list = self.speed_list(speed_key, factor, v)?;
+        if let Some(speeds) = speeds {
+            for s in &list {
+                if !speeds.iter().any(|x| (x - s).abs() < 1e-9) {
+                    let given: Vec<f64> = speeds.iter().map(|x| x / factor).collect();
+                    return Err(self.here(
+                        speed_key,
+                        format!(
+                            "{} rpm is not one of the study's speeds {given:?} ({})",
+                            s / factor,
+                            speed_key.replace('_', " ")
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(list)
+    }
+
+    /// The speeds listed under `speed_key` (one number or a non-empty list, none twice),
+    /// times `factor` to camshaft rpm.
+    fn speed_list(
+        &self,
+        speed_key: &str,
+        factor: f64,
+        v: &toml::Value,
+    ) -> Result<Vec<f64>, StudyError> {
+        let items: Vec<&toml::Value> = match v {
+            toml::Value::Array(a) => a.iter().collect(),
+            o => vec![o],
+        };
+        if items.is_empty() {
+            return Err(self.here(
+                speed_key,
+                format!("expected one or more of the study's speeds, got an empty list: leave {speed_key} out to judge the criterion at every speed"),
+            ));
+        }
+        let mut list = Vec::with_capacity(items.len());
+        for (i, x) in items.iter().enumerate() {
+            match value_as_f64(x) {
+                Some(s) if s.is_finite() => list.push(s * factor),
+                _ => {
+                    return Err(self.here(
+                        speed_key,
+                        format!(
+                            "entry {}: expected a speed in rpm, got {}",
+                            i + 1,
+                            type_name(x)
+                        ),
+                    ))
+                }
+            }
+        }
+        if let Some((i, j)) = first_repeat(&list) {
+            return Err(self.here(
+                speed_key,
+                format!(
+                    "{} rpm is listed twice (entries {} and {})",
+                    list[j] / factor,
+                    i + 1,
+                    j + 1
+                ),
+            ));
+        }
+        Ok(list)
+    }
 }

@@ -665,13 +665,25 @@ x86_kernel!(Avx2Kernel, rhs_avx2, "avx2");
 pub fn flops_per_step(net: &Network) -> u64 {
     let nc = net.coordinates.len() as u64;
     let mut rhs = 3 * nc; // acc·(1/m) − κ·ḧ per coordinate
+    let mut any_unexcited = false;
     for e in &net.elements {
         let exc = e.kinematic_excitation(&net.coordinates);
-        rhs += if exc[1] != 0.0 || exc[2] != 0.0 { 4 } else { 0 } + 3; // ex, d, ḋ
+        if exc.iter().all(|x| x.to_bits() == 0) {
+            any_unexcited = true;
+            rhs += 1; // d = 0·h − gap, with 0·h and 0·ḣ once per call (below)
+        } else {
+            rhs += if exc[1] != 0.0 || exc[2] != 0.0 { 4 } else { 0 } + 3; // ex, d, ḋ
+        }
         for t in &e.terms {
             let projected = !matches!(t.projection, Projection::One) as u64;
-            rhs += 4 + projected; // d += c·u, ḋ += c·v (and c·projection)
-            rhs += 2 + projected; // acc −= c·f
+            // A coefficient of exactly ±1 is folded: no product by it ([`Unit`]).
+            let general = (Unit::of(&[t.coefficient]) == Unit::General) as u64;
+            match (projected, general) {
+                (0, 0) => rhs += 2 + 1, // d ± u, ḋ ± v; acc ∓ f
+                (0, _) => rhs += 4 + 2, // d += c·u, ḋ += c·v; acc −= c·f
+                (_, 0) => rhs += 4 + 2, // d += (±p)·u, ḋ += (±p)·v; acc −= (±p)·f
+                _ => rhs += 5 + 3,      // and c·p at each use
+            }
         }
         rhs += match &e.law {
             ElementLaw::Spring(_) => 4,
@@ -689,6 +701,9 @@ pub fn flops_per_step(net: &Network) -> u64 {
             ElementLaw::Hydraulic(_) => 17,
             ElementLaw::Friction(_) => 20,
         };
+    }
+    if any_unexcited {
+        rhs += 2; // 0·h and 0·ḣ, shared by the elements the cam does not move
     }
     let stage_states = 3 * 4 * nc; // u + ½h·v, v + ½h·a for stages 2–4
     let update = 14 * nc; // u += h/6·(…), v += h/6·(…)

@@ -267,14 +267,22 @@ impl MetricLayout {
     pub fn for_study(study: &Study, model: &Model) -> Result<MetricLayout, StudyError> {
         let layout = MetricLayout::of_model(study, model);
         // The names an event (or a metric) target may take, for the error's list.
-        let names = |events: bool| -> String {
-            let names: Vec<&str> = layout
+        let candidates = |events: bool| -> Vec<&str> {
+            layout
                 .metrics
                 .iter()
                 .filter(|m| (m.kind == MetricKind::Event) == events)
                 .map(|m| m.name.as_str())
-                .collect();
-            names.join(", ")
+                .collect()
+        };
+        // A near miss among them (a misspelt name) first, then the whole list.
+        let names = |name: &str, events: bool| -> String {
+            let candidates = candidates(events);
+            let list = candidates.join(", ");
+            match crate::study::did_you_mean(name, &candidates) {
+                Some(c) => format!("did you mean `{c}`? Expected one of: {list}"),
+                None => format!("expected one of: {list}"),
+            }
         };
         for c in &study.criteria {
             let (key, name, must_be_event) = match &c.target {
@@ -289,14 +297,14 @@ impl MetricLayout {
                     line: c.line,
                     key: format!("[[criteria]] \"{}\" {key}", c.name),
                     message: format!(
-                        "`{name}` is not {} of the {} train; expected one of: {}",
+                        "`{name}` is not {} of the {} train; {}",
                         if must_be_event {
                             "an event"
                         } else {
                             "a metric"
                         },
                         study.topology,
-                        names(must_be_event)
+                        names(name, must_be_event)
                     ),
                     also: Vec::new(),
                 });
@@ -312,10 +320,10 @@ impl MetricLayout {
                     "rare_event",
                     "event",
                     format!(
-                        "`{}` is not an event of the {} train; expected one of: {}",
+                        "`{}` is not an event of the {} train; {}",
                         re.event,
                         study.topology,
-                        names(true)
+                        names(&re.event, true)
                     ),
                 ));
             }

@@ -10,9 +10,11 @@
 //! of every row); networks are set up a chunk at a time and dropped, the CSV text and the
 //! spreadsheet are streamed to their files. The fixed cost (the binary, the histories,
 //! the step check, a chunk of prepared variants) is the same at both sample counts and
-//! cancels in the difference of the two peaks; with 20 000 variants between them the
+//! cancels in the difference of the two peaks; with 40 000 variants between them the
 //! allocator's page granularity and arena slack (a few MB at most) move the slope by a
-//! few percent. The slope cannot be below the metric vectors alone (36 × 8 = 288 bytes),
+//! few percent. (With 20 000 between them, repeated runs of one binary on a 2-core AMD
+//! EPYC gave 956–1033 bytes; with 40 000, 968–975.) The slope cannot be below the metric
+//! vectors alone (36 × 8 = 288 bytes),
 //! which a measurement that missed the run's data would show.
 //!
 //! One test in this file: `RUSAGE_CHILDREN` is per process, and another test's child
@@ -116,7 +118,7 @@ fn a_run_holds_at_most_a_kilobyte_per_variant_and_speed() {
     let dir = std::env::temp_dir().join(format!("valvetol-memory-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("study.toml"), STUDY).unwrap();
-    let (small, large) = (2_000u64, 22_000u64);
+    let (small, large) = (2_000u64, 42_000u64);
     assert_eq!(run(&dir, small), small as usize);
     let peak_small = children_peak_rss();
     assert_eq!(run(&dir, large), large as usize);

@@ -635,14 +635,16 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
         started.elapsed().as_secs_f64()
     );
 
-    // 2. Faults: task 2 cancelled and task 3 requeued, both mid-shard. 100 variants per
-    // shard in chunks of 8: ~12 s a shard, long enough to strike after the first chunk.
+    // 2. Faults: task 2 cancelled and task 3 requeued, both mid-shard. 400 variants per
+    // shard in chunks of 8 (50 chunks): long enough to strike after the first chunk. With
+    // 100 per shard a shard of the debug build took 1.5 s on a 2-core AMD EPYC once the
+    // CPU kernel had got faster, and task 3 finished before it could be requeued.
     let big = RunSize {
-        samples: 400,
+        samples: 1600,
         chunk_variants: 8,
     };
     let faults = runs.join("faults");
-    let reference = single_run(&passing, &runs.join("single_400"), &big);
+    let reference = single_run(&passing, &runs.join("single_1600"), &big);
     let (array, merge) = cluster.script(&["submit"], &passing, &faults, &big);
     let cancelled_chunks = wait_mid_shard(&cluster, &faults.join("shard_2"));
     let o = cluster
@@ -702,7 +704,7 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
     assert!(text3.contains("DUE TO JOB REQUEUE"), "{text3}");
     let resumed3 = resumed_variants(&log3).unwrap_or_else(|| panic!("no resumed line: {text3}"));
     assert!(
-        resumed3 >= requeued_chunks as u64 * big.chunk_variants && resumed3 < 100,
+        resumed3 >= requeued_chunks as u64 * big.chunk_variants && resumed3 < big.samples / 4,
         "task 3 resumed {resumed3} variants, {requeued_chunks} chunks of 8 were done: {text3}"
     );
     // The merge waited on a task that was cancelled: Slurm cancels it
@@ -728,7 +730,7 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
     let resumed2 = resumed_variants(&log2)
         .unwrap_or_else(|| panic!("retried task 2 did not resume: {}", tail(&log2, 10)));
     assert!(
-        resumed2 >= cancelled_chunks as u64 * big.chunk_variants && resumed2 < 100,
+        resumed2 >= cancelled_chunks as u64 * big.chunk_variants && resumed2 < big.samples / 4,
         "task 2 resumed {resumed2} variants after {cancelled_chunks} chunks"
     );
     let reference = finish(reference);
@@ -738,7 +740,7 @@ fn sbatch_array_and_merge_on_a_one_node_cluster() {
         String::from_utf8_lossy(&reference.stderr)
     );
     assert!(
-        read(&faults.join("merged/variants.csv")) == read(&runs.join("single_400/variants.csv")),
+        read(&faults.join("merged/variants.csv")) == read(&runs.join("single_1600/variants.csv")),
         "variants.csv after a cancelled+retried and a requeued task differs from the single run's"
     );
     eprintln!(

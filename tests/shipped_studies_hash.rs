@@ -138,6 +138,47 @@ fn shipped_studies_give_the_stored_variants_csv() {
     );
 }
 
+/// Whether this process is blessing the hashes or is already a child of one of the tests
+/// below (which name the path or the width in the environment).
+fn blessing_or_child() -> bool {
+    [
+        "VALVETOL_BLESS",
+        "VALVETOL_CPU_PATH",
+        "VALVETOL_BLOCK_WIDTH",
+    ]
+    .iter()
+    .any(|v| std::env::var_os(v).is_some())
+}
+
+/// Runs [`shipped_studies_give_the_stored_variants_csv`] in a child process of this test
+/// binary with `var=value` (read once per process), and fails, naming `what`, unless it
+/// passed — and really ran (a filter that matched nothing would also pass).
+fn stored_hashes_in_child(var: &str, value: &str, what: &str) {
+    let exe = std::env::current_exe().expect("test binary path");
+    let out = std::process::Command::new(&exe)
+        .args([
+            "--exact",
+            "shipped_studies_give_the_stored_variants_csv",
+            "--nocapture",
+            "--test-threads",
+            "1",
+        ])
+        .env(var, value)
+        .output()
+        .expect("run the test binary again");
+    assert!(
+        out.status.success(),
+        "{what} gives other results than the stored hashes:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("1 passed"),
+        "the child for {what} ran no test:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
 /// The same bytes from every compiled copy of the CPU integrator's hot loop this machine can
 /// run (AVX-512, AVX2, the baseline): the copies do the same IEEE operations in the same
 /// order, so the choice between them must not show in any result. Each path runs the test
@@ -147,42 +188,19 @@ fn shipped_studies_give_the_stored_variants_csv() {
 #[test]
 fn every_simd_path_gives_the_stored_variants_csv() {
     use valvetol::integrate::cpu::SimdPath;
-    if std::env::var_os("VALVETOL_BLESS").is_some()
-        || std::env::var_os("VALVETOL_CPU_PATH").is_some()
-    {
-        return; // blessing, or already a child of this test
+    if blessing_or_child() {
+        return;
     }
     let own = SimdPath::selected();
-    let exe = std::env::current_exe().expect("test binary path");
     let mut ran = Vec::new();
     for path in [SimdPath::Avx512, SimdPath::Avx2, SimdPath::Baseline] {
         if path == own || !path.available() {
             continue;
         }
-        let out = std::process::Command::new(&exe)
-            .args([
-                "--exact",
-                "shipped_studies_give_the_stored_variants_csv",
-                "--nocapture",
-                "--test-threads",
-                "1",
-            ])
-            .env("VALVETOL_CPU_PATH", path.name().replace('-', ""))
-            .output()
-            .expect("run the test binary again");
-        assert!(
-            out.status.success(),
-            "the {} path gives other results than the stored hashes:\n{}\n{}",
-            path.name(),
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-        // The child really ran the test (a filter that matched nothing would also pass).
-        assert!(
-            String::from_utf8_lossy(&out.stdout).contains("1 passed"),
-            "the {} child ran no test:\n{}",
-            path.name(),
-            String::from_utf8_lossy(&out.stdout)
+        stored_hashes_in_child(
+            "VALVETOL_CPU_PATH",
+            &path.name().replace('-', ""),
+            &format!("the {} path", path.name()),
         );
         ran.push(path.name());
     }
@@ -195,36 +213,12 @@ fn every_simd_path_gives_the_stored_variants_csv() {
 /// (the width this process uses for the shipped studies is 16 where they fit the cache).
 #[test]
 fn narrow_blocks_give_the_stored_variants_csv() {
-    if std::env::var_os("VALVETOL_BLESS").is_some()
-        || std::env::var_os("VALVETOL_CPU_PATH").is_some()
-        || std::env::var_os("VALVETOL_BLOCK_WIDTH").is_some()
-    {
-        return; // blessing, or already a child of a test
+    if blessing_or_child() {
+        return;
     }
-    let exe = std::env::current_exe().expect("test binary path");
-    let out = std::process::Command::new(&exe)
-        .args([
-            "--exact",
-            "shipped_studies_give_the_stored_variants_csv",
-            "--nocapture",
-            "--test-threads",
-            "1",
-        ])
-        .env(
-            "VALVETOL_BLOCK_WIDTH",
-            valvetol::integrate::cpu::LANES.to_string(),
-        )
-        .output()
-        .expect("run the test binary again");
-    assert!(
-        out.status.success(),
-        "narrow blocks give other results than the stored hashes:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(
-        String::from_utf8_lossy(&out.stdout).contains("1 passed"),
-        "the child ran no test:\n{}",
-        String::from_utf8_lossy(&out.stdout)
+    stored_hashes_in_child(
+        "VALVETOL_BLOCK_WIDTH",
+        &valvetol::integrate::cpu::LANES.to_string(),
+        "narrow blocks",
     );
 }

@@ -142,12 +142,10 @@ pub fn run_speed_cpu(
 ) -> Vec<VariantResult> {
     // Variants that could not be set up are not integrated; the rest go in blocks.
     let ok = set_up(variants);
-    let Some(&first) = ok.first() else {
-        report_not_set_up(variants.len(), progress);
-        return not_run(variants.len(), layout);
-    };
     // Blocks as wide as the first network's working set allows (all share its structure).
-    let width = cpu::block_width(&variants[first].network);
+    let width = ok
+        .first()
+        .map_or(cpu::LANES, |&i| cpu::block_width(&variants[i].network));
     let blocks: Vec<&[usize]> = ok.chunks(width).collect();
     let done: Vec<Vec<(usize, VariantResult)>> = blocks
         .par_iter()

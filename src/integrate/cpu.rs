@@ -414,6 +414,21 @@ struct CamLanes<const N: usize> {
     omega: f64,
 }
 
+impl<const N: usize> CamLanes<N> {
+    /// Lane `l` alone.
+    fn lane(&self, l: usize) -> CamLanes<1> {
+        CamLanes {
+            lift: [self.lift[l]],
+            rate: [self.rate[l]],
+            accel: [self.accel[l]],
+            proj: [[self.proj[0][l]], [self.proj[1][l]], [self.proj[2][l]]],
+            radius: [self.radius[l]],
+            gas: self.gas,
+            omega: self.omega,
+        }
+    }
+}
+
 #[inline(always)]
 fn cam_lanes<const N: usize>(
     p: &ExcitationPoint,
@@ -1253,12 +1268,14 @@ struct Stepper<'a, const N: usize> {
     /// The cam of every lane at the step's start, midpoint and end.
     cam: [CamLanes<N>; 3],
     rk: Stages<N>,
-    // Substep scratch: state, stage-1 rates.
-    us: Rows<N>,
-    vs: Rows<N>,
-    ps: Vec<Lane<N>>,
-    sa1: Rows<N>,
-    sr1: Vec<Lane<N>>,
+    /// The state of the lanes whose step is taken again as substeps.
+    sub: Substeps<N>,
+    /// Each lane as a block of its own, with its own substep scratch: a step where only
+    /// a few lanes switched a contact takes its substeps for those lanes alone
+    /// ([`LONE_REFINE_LANES`]). Empty for a one-lane block.
+    lone: Vec<Block<1>>,
+    lone_sub: Substeps<1>,
+    lone_rk: Stages<1>,
     /// The hydraulic elements (their chamber pressures are states).
     hydraulic: Vec<usize>,
     /// The contact elements whose switching makes a step take substeps.
@@ -1344,11 +1361,16 @@ impl<'a, const N: usize> Stepper<'a, N> {
             defl: vec![[0.0; N]; ne],
             cam: [start; 3],
             rk: Stages::new(ne),
-            us: [[0.0; N]; MAX_COORDINATES],
-            vs: [[0.0; N]; MAX_COORDINATES],
-            ps: vec![[0.0; N]; ne],
-            sa1: [[0.0; N]; MAX_COORDINATES],
-            sr1: vec![[0.0; N]; ne],
+            sub: Substeps::new(ne),
+            lone: if N > 1 {
+                (0..N)
+                    .map(|l| Block::new(&[lane_nets[l]], [block.errors.lane(l)]))
+                    .collect()
+            } else {
+                Vec::new()
+            },
+            lone_sub: Substeps::new(ne),
+            lone_rk: Stages::new(ne),
             hydraulic,
             contacts,
             unstable,
@@ -1425,11 +1447,18 @@ impl<'a, const N: usize> Stepper<'a, N> {
             &mut self.rk,
         );
         let refine = switched.iter().any(|s| *s);
-        if refine {
-            self.us[..nc].copy_from_slice(&self.u[..nc]);
-            self.vs[..nc].copy_from_slice(&self.v[..nc]);
+        // A step where few lanes switched takes its substeps for those lanes alone, each
+        // in its one-lane block, before the update (they use scratch of their own); else
+        // for the whole block, after it (they reuse the trial's stage scratch).
+        let alone = refine && N > 1 && switched.iter().filter(|s| **s).count() <= LONE_REFINE_LANES;
+        let mut sub_bad = [false; N];
+        if alone {
+            sub_bad = self.substeps_alone::<K>(step, &switched);
+        } else if refine {
+            self.sub.u[..nc].copy_from_slice(&self.u[..nc]);
+            self.sub.v[..nc].copy_from_slice(&self.v[..nc]);
             for &e in &self.hydraulic {
-                self.ps[e] = self.pr[e];
+                self.sub.p[e] = self.pr[e];
             }
         }
         let mut bad = update(
@@ -1445,20 +1474,31 @@ impl<'a, const N: usize> Stepper<'a, N> {
             &self.rk,
         );
         if refine {
+            if !alone {
+                sub_bad = substeps::<K, N>(
+                    b,
+                    self.exc,
+                    step,
+                    [&self.cam[0], &self.cam[2]],
+                    &self.a1,
+                    &self.r1,
+                    &self.hydraulic,
+                    &self.contacts,
+                    &mut self.sub,
+                    &mut self.rk,
+                );
+            }
             // A lane that takes the substeps is judged by their states, not the trial's.
             for l in 0..N {
                 bad[l] &= !switched[l];
-            }
-            let sub_bad = self.substeps::<K>(step);
-            for l in 0..N {
                 bad[l] |= switched[l] & sub_bad[l];
                 if switched[l] {
                     for j in 0..nc {
-                        self.u[j][l] = self.us[j][l];
-                        self.v[j][l] = self.vs[j][l];
+                        self.u[j][l] = self.sub.u[j][l];
+                        self.v[j][l] = self.sub.v[j][l];
                     }
                     for &e in &self.hydraulic {
-                        self.pr[e][l] = self.ps[e][l];
+                        self.pr[e][l] = self.sub.p[e][l];
                     }
                 }
             }
@@ -1468,73 +1508,45 @@ impl<'a, const N: usize> Stepper<'a, N> {
         }
     }
 
-    /// Step `step` as [`SUBSTEPS`] RK4 substeps of the substep state (`us`, `vs`, `ps`,
-    /// set to the step start); returns the lanes whose state left its bounds in any.
-    #[inline(always)]
-    fn substeps<K: Kernel>(&mut self, step: usize) -> [bool; N] {
-        let b = self.block;
-        let hs = self.exc.plan.step / SUBSTEPS as f64;
+    /// Step `step` as [`SUBSTEPS`] substeps for each `switched` lane alone, in its
+    /// one-lane block, from its step start; leaves each one's end state in that lane of
+    /// `sub` and returns the lanes whose state left its bounds. Each lane performs the
+    /// operations it would in the block (module doc), so the bits are the block's.
+    #[inline(never)]
+    fn substeps_alone<K: Kernel>(&mut self, step: usize, switched: &[bool; N]) -> [bool; N] {
+        let nc = self.block.coordinates;
         let mut bad = [false; N];
-        for i in 0..SUBSTEPS {
-            let q = self.exc.substep_points(step, i);
-            let d0 = if i == 0 {
-                self.cam[0]
-            } else {
-                self.cam_at(q[0])
-            };
-            let d1 = self.cam_at(q[1]);
-            let d2 = if i + 1 == SUBSTEPS {
-                self.cam[2]
-            } else {
-                self.cam_at(q[2])
-            };
-            // The first substep starts at the step's start: its stage 1 is the step's.
-            if i > 0 {
-                K::rhs(
-                    b,
-                    &d0,
-                    &self.us,
-                    &self.vs,
-                    &self.ps,
-                    &mut self.sa1,
-                    &mut self.rk.force,
-                    &mut self.rk.defl,
-                    &mut self.sr1,
-                );
+        let mut a1: Rows<1> = [[0.0]; MAX_COORDINATES];
+        let mut r1 = vec![[0.0]; self.r1.len()];
+        for l in (0..N).filter(|&l| switched[l]) {
+            for j in 0..nc {
+                self.lone_sub.u[j] = [self.u[j][l]];
+                self.lone_sub.v[j] = [self.v[j][l]];
+                a1[j] = [self.a1[j][l]];
             }
-            let (sa, sr) = if i == 0 {
-                (&self.a1, &self.r1[..])
-            } else {
-                (&self.sa1, &self.sr1[..])
-            };
-            stages::<K, N>(
-                b,
-                [&d0, &d1, &d2],
-                hs,
-                &self.us,
-                &self.vs,
-                &self.ps,
-                sa,
-                sr,
+            for &e in &self.hydraulic {
+                self.lone_sub.p[e] = [self.pr[e][l]];
+                r1[e] = [self.r1[e][l]];
+            }
+            let cams = [self.cam[0].lane(l), self.cam[2].lane(l)];
+            bad[l] = substeps::<K, 1>(
+                &self.lone[l],
+                self.exc,
+                step,
+                [&cams[0], &cams[1]],
+                &a1,
+                &r1,
                 &self.hydraulic,
                 &self.contacts,
-                None,
-                &mut self.rk,
-            );
-            let sub_bad = update(
-                &mut self.us,
-                &mut self.vs,
-                &mut self.ps,
-                sa,
-                sr,
-                &self.hydraulic,
-                &b.deviation_bound,
-                &b.bound_lanes,
-                hs,
-                &self.rk,
-            );
-            for l in 0..N {
-                bad[l] |= sub_bad[l];
+                &mut self.lone_sub,
+                &mut self.lone_rk,
+            )[0];
+            for j in 0..nc {
+                self.sub.u[j][l] = self.lone_sub.u[j][0];
+                self.sub.v[j][l] = self.lone_sub.v[j][0];
+            }
+            for &e in &self.hydraulic {
+                self.sub.p[e][l] = self.lone_sub.p[e][0];
             }
         }
         bad
@@ -1577,6 +1589,117 @@ impl<'a, const N: usize> Stepper<'a, N> {
             }
         }
     }
+}
+
+/// Most switched lanes a step refines one lane at a time ([`Stepper::substeps_alone`]);
+/// with more, the whole block takes the substeps. A step's contact switches in a lane or
+/// two at a time (a contact opens or closes in one variant, not in sixteen at once), and
+/// one lane alone costs a fraction of a block; at several the block is cheaper again.
+const LONE_REFINE_LANES: usize = 3;
+
+/// Substep state: the deviations, rates and chamber pressures of a step taken again as
+/// substeps, and the stage-1 rates of its substeps after the first.
+struct Substeps<const M: usize> {
+    u: Rows<M>,
+    v: Rows<M>,
+    p: Vec<Lane<M>>,
+    a1: Rows<M>,
+    r1: Vec<Lane<M>>,
+}
+
+impl<const M: usize> Substeps<M> {
+    fn new(elements: usize) -> Substeps<M> {
+        Substeps {
+            u: [[0.0; M]; MAX_COORDINATES],
+            v: [[0.0; M]; MAX_COORDINATES],
+            p: vec![[0.0; M]; elements],
+            a1: [[0.0; M]; MAX_COORDINATES],
+            r1: vec![[0.0; M]; elements],
+        }
+    }
+}
+
+/// Step `step` of block `b` as [`SUBSTEPS`] RK4 substeps of the state in `s` (set to the
+/// step start), whose stage-1 rates are `a1`, `r1` and whose cam at the step's start and
+/// end is `cams`; leaves the end state in `s` and returns the lanes whose state left its
+/// bounds in any substep.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn substeps<K: Kernel, const M: usize>(
+    b: &Block<M>,
+    exc: &Excitation,
+    step: usize,
+    cams: [&CamLanes<M>; 2],
+    a1: &Rows<M>,
+    r1: &[Lane<M>],
+    hydraulic: &[usize],
+    contacts: &[usize],
+    s: &mut Substeps<M>,
+    rk: &mut Stages<M>,
+) -> [bool; M] {
+    let hs = exc.plan.step / SUBSTEPS as f64;
+    // Not a closure: a closure does not inherit the caller's target features.
+    let (omega, n) = (exc.plan.omega, exc.profile_order);
+    let mut bad = [false; M];
+    for i in 0..SUBSTEPS {
+        let q = exc.substep_points(step, i);
+        let d0 = if i == 0 {
+            *cams[0]
+        } else {
+            cam_lanes(q[0], &b.errors, omega, n)
+        };
+        let d1 = cam_lanes(q[1], &b.errors, omega, n);
+        let d2 = if i + 1 == SUBSTEPS {
+            *cams[1]
+        } else {
+            cam_lanes(q[2], &b.errors, omega, n)
+        };
+        // The first substep starts at the step's start: its stage 1 is the step's.
+        if i > 0 {
+            K::rhs(
+                b,
+                &d0,
+                &s.u,
+                &s.v,
+                &s.p,
+                &mut s.a1,
+                &mut rk.force,
+                &mut rk.defl,
+                &mut s.r1,
+            );
+        }
+        let (sa, sr) = if i == 0 { (a1, r1) } else { (&s.a1, &s.r1[..]) };
+        stages::<K, M>(
+            b,
+            [&d0, &d1, &d2],
+            hs,
+            &s.u,
+            &s.v,
+            &s.p,
+            sa,
+            sr,
+            hydraulic,
+            contacts,
+            None,
+            rk,
+        );
+        let sub_bad = update(
+            &mut s.u,
+            &mut s.v,
+            &mut s.p,
+            sa,
+            sr,
+            hydraulic,
+            &b.deviation_bound,
+            &b.bound_lanes,
+            hs,
+            rk,
+        );
+        for l in 0..M {
+            bad[l] |= sub_bad[l];
+        }
+    }
+    bad
 }
 
 /// One block's integration: the stepper takes the steps, the measurer reads each step's

@@ -808,11 +808,15 @@ pub fn open_share(was_open: bool, open: bool, d0: f64, d1: f64, f_before: f64, f
 #[inline(always)]
 pub fn peak_between(y0: f64, y1: f64, y2: f64) -> f64 {
     let curvature = y0 - 2.0 * y1 + y2;
-    let maximum = y1 >= y0 && y1 >= y2 && curvature < 0.0;
-    let minimum = y1 <= y0 && y1 <= y2 && curvature > 0.0;
-    if maximum || minimum {
-        let d = y2 - y0;
-        (y1 - d * d / (8.0 * curvature)).abs()
+    // Without branches (`&`, both candidates computed, then a select), so the measurer's
+    // lane loops vectorise; the vertex of a flat or non-extremal triple is computed and
+    // not chosen. The value is the branching form's in every case.
+    let maximum = (y1 >= y0) & (y1 >= y2) & (curvature < 0.0);
+    let minimum = (y1 <= y0) & (y1 <= y2) & (curvature > 0.0);
+    let d = y2 - y0;
+    let vertex = (y1 - d * d / (8.0 * curvature)).abs();
+    if maximum | minimum {
+        vertex
     } else {
         y1.abs()
     }

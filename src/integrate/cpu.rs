@@ -1399,6 +1399,7 @@ impl<'a, const N: usize> Stepper<'a, N> {
         };
         self.cam[1] = self.cam_at(p1);
         self.cam[2] = self.cam_at(p2);
+        prefetch_points(self.exc.step_points(step + PREFETCH_STEPS));
         K::rhs(
             self.block,
             &self.cam[0],
@@ -1587,6 +1588,30 @@ impl<'a, const N: usize> Stepper<'a, N> {
             for &e in &self.hydraulic {
                 self.pr[e][l] = 0.0;
             }
+        }
+    }
+}
+
+/// How many steps ahead [`prefetch_points`] asks for the table points: a revolution's
+/// table (eight points a step, 104 bytes each: 10 MB for seed 000 at 3000 rpm) is far
+/// larger than the level-2 cache, and every block streams all of it.
+const PREFETCH_STEPS: usize = 4;
+
+/// Asks the CPU to bring the table points `p` into the cache before they are read. A
+/// hint only: no value changes.
+#[inline(always)]
+fn prefetch_points(p: [&ExcitationPoint; 3]) {
+    #[cfg(target_arch = "x86_64")]
+    for point in &p[1..] {
+        let at = (*point as *const ExcitationPoint).cast::<i8>();
+        // SAFETY: a prefetch reads nothing and faults on no address; both addresses lie
+        // inside the point (104 bytes, so at most two cache lines).
+        unsafe {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            _mm_prefetch::<_MM_HINT_T0>(at);
+            _mm_prefetch::<_MM_HINT_T0>(
+                at.wrapping_add(std::mem::size_of::<ExcitationPoint>() - 1),
+            );
         }
     }
 }

@@ -241,14 +241,19 @@ fn accumulate<const N: usize>(
     let interpolate = acc.samples >= 2;
     for (slots, c) in m.layout.contacts.iter().zip(acc.contacts.iter_mut()) {
         let (f, d) = (&force[slots.element], &defl[slots.element]);
+        // The peak in a loop of its own, without branches (it vectorises), and the loss
+        // bookkeeping, which branches per lane, in a second one.
+        let (f_before, f_last) = (c.f_prev2, c.f_prev);
         for l in 0..N {
-            let (f_before, f0) = (c.f_prev2[l], c.f_prev[l]);
             c.f_max[l] = c.f_max[l].max(f[l]);
             if interpolate {
-                c.f_max[l] = c.f_max[l].max(peak_between(f_before, f0, f[l]));
+                c.f_max[l] = c.f_max[l].max(peak_between(f_before[l], f_last[l], f[l]));
             }
-            c.f_prev2[l] = f0;
+            c.f_prev2[l] = f_last[l];
             c.f_prev[l] = f[l];
+        }
+        for l in 0..N {
+            let (f_before, f0) = (f_before[l], f_last[l]);
             if on_event[l] {
                 let open = f[l] <= 0.0;
                 let was_open = c.in_loss[l] == 1.0;

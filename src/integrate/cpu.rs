@@ -10,9 +10,11 @@
 //! (`[f64; N]` per coordinate), so every element law is evaluated for all lanes with
 //! the same instructions and the compiler vectorises across variants (WGPU.md measured a
 //! one-variant-at-a-time loop 10–15× slower). The hot loop is compiled for AVX-512 and
-//! AVX2 as well as the baseline and one is chosen at run time ([`SimdPath::selected`]:
-//! AVX2 where the CPU has it, the fastest copy measured); no fused
-//! multiply-add is introduced, so every choice gives the same bits.
+//! AVX2 (each with FMA) as well as the baseline and one is chosen at run time
+//! ([`SimdPath::selected`]: AVX2 where the CPU has it, the fastest copy measured). The
+//! multiply-adds are fused exactly where the code writes `mul_add` (IEEE 754's
+//! fusedMultiplyAdd: one instruction in the AVX copies, a correctly rounded library call
+//! in the baseline) and nowhere else, so every choice gives the same bits.
 //!
 //! Block width: the kernel (block, rows, stepper, measurer, accumulators) is one code,
 //! generic over the width `N`, instantiated at [`LANES`] and [`WIDE_LANES`] for blocks of
@@ -22,8 +24,7 @@
 //! block wherever its working set fits the cache (the per-call work of the table walk is
 //! then shared by twice the lanes), else the narrow one.
 //! Each lane performs the same IEEE operations in the same order at every width, so a
-//! variant's results do not depend on the width either (`tests/block_width.rs`). The
-//! one-lane copy is compiled for the baseline only: one lane has nothing to vectorise.
+//! variant's results do not depend on the width either (`tests/block_width.rs`).
 
 // Lane loops index several same-length arrays by the lane number on purpose: that is the
 // form the vectoriser turns into one instruction per operation across the lanes.
@@ -281,10 +282,21 @@ fn add<const N: usize>(a: &Lane<N>, b: &Lane<N>) -> Lane<N> {
 fn sub<const N: usize>(a: &Lane<N>, b: &Lane<N>) -> Lane<N> {
     std::array::from_fn(|l| a[l] - b[l])
 }
-/// `a + b·c`, rounded after the product (no fused multiply-add).
+/// `a + b·c` with one rounding (fused multiply-add, `f64::mul_add`: the same bits on every
+/// instruction path, module doc).
 #[inline(always)]
 fn add_mul<const N: usize>(a: &Lane<N>, b: &Lane<N>, c: &Lane<N>) -> Lane<N> {
-    std::array::from_fn(|l| a[l] + b[l] * c[l])
+    std::array::from_fn(|l| b[l].mul_add(c[l], a[l]))
+}
+/// `a − b·c` with one rounding: `(−b)·c + a` fused (the negation is exact).
+#[inline(always)]
+fn sub_mul<const N: usize>(a: &Lane<N>, b: &Lane<N>, c: &Lane<N>) -> Lane<N> {
+    std::array::from_fn(|l| (-b[l]).mul_add(c[l], a[l]))
+}
+/// `a·b − c` with one rounding.
+#[inline(always)]
+fn mul_sub<const N: usize>(a: &Lane<N>, b: &Lane<N>, c: &Lane<N>) -> Lane<N> {
+    std::array::from_fn(|l| a[l].mul_add(b[l], -c[l]))
 }
 
 impl<const N: usize> Block<N> {
@@ -499,14 +511,15 @@ fn rhs<const N: usize>(
             dd = zero_rate;
         } else {
             let ex = if e.projected_excitation {
-                add(
-                    &add(&e.excitation[0], &mul(&e.excitation[1], &cam.proj[1])),
-                    &mul(&e.excitation[2], &cam.proj[2]),
+                add_mul(
+                    &add_mul(&e.excitation[0], &e.excitation[1], &cam.proj[1]),
+                    &e.excitation[2],
+                    &cam.proj[2],
                 )
             } else {
                 e.excitation[0]
             };
-            d = sub(&mul(&ex, &cam.lift), &e.gap);
+            d = mul_sub(&ex, &cam.lift, &e.gap);
             dd = mul(&ex, &cam.rate);
         }
         for t in &e.terms {
@@ -563,15 +576,15 @@ fn rhs<const N: usize>(
             acc[row(t.coordinate)] = match (t.projection, t.unit) {
                 (0, Unit::Plus) => sub(a, &f),
                 (0, Unit::Minus) => add(a, &f),
-                (0, Unit::General) => sub(a, &mul(&t.coefficient, &f)),
-                (p, unit) => sub(a, &mul(&projected(&t.coefficient, unit, &cam.proj[p]), &f)),
+                (0, Unit::General) => sub_mul(a, &t.coefficient, &f),
+                (p, unit) => sub_mul(a, &projected(&t.coefficient, unit, &cam.proj[p]), &f),
             };
         }
         force[ei] = f;
         defl[ei] = d;
     }
     for j in 0..b.coordinates {
-        acc[j] = sub(&mul(&acc[j], &b.inv_mass[j]), &mul(&b.kappa[j], &cam.accel));
+        acc[j] = mul_sub(&acc[j], &b.inv_mass[j], &mul(&b.kappa[j], &cam.accel));
         // Each row is one lane-wide operation already. Without this opaque use of the
         // row, the AVX-512 build vectorised this loop a second time, across the
         // coordinates, with 24 gathers and 8 scatters (objdump of `rhs_avx512`); the use
@@ -668,8 +681,8 @@ macro_rules! x86_kernel {
     };
 }
 
-x86_kernel!(Avx512Kernel, rhs_avx512, "avx512f");
-x86_kernel!(Avx2Kernel, rhs_avx2, "avx2");
+x86_kernel!(Avx512Kernel, rhs_avx512, "avx512f,fma");
+x86_kernel!(Avx2Kernel, rhs_avx2, "avx2,fma");
 
 /// Floating-point operations the kernel performs per variant for one plain step (four
 /// right-hand sides, the stage states, the update and the cam at three table points; no
@@ -920,7 +933,7 @@ fn stages<K: Kernel, const N: usize>(
     stage_state(&mut rk.v2, v, 0.5 * h, a1, nc);
     for &e in hydraulic {
         for l in 0..N {
-            rk.pt[e][l] = pr[e][l] + 0.5 * h * r1[e][l];
+            rk.pt[e][l] = (0.5 * h).mul_add(r1[e][l], pr[e][l]);
         }
     }
     K::rhs(
@@ -939,7 +952,7 @@ fn stages<K: Kernel, const N: usize>(
     stage_state(&mut rk.v3, v, 0.5 * h, &rk.a2, nc);
     for &e in hydraulic {
         for l in 0..N {
-            rk.pt[e][l] = pr[e][l] + 0.5 * h * rk.r2[e][l];
+            rk.pt[e][l] = (0.5 * h).mul_add(rk.r2[e][l], pr[e][l]);
         }
     }
     K::rhs(
@@ -958,7 +971,7 @@ fn stages<K: Kernel, const N: usize>(
     stage_state(&mut rk.v4, v, h, &rk.a3, nc);
     for &e in hydraulic {
         for l in 0..N {
-            rk.pt[e][l] = pr[e][l] + h * rk.r3[e][l];
+            rk.pt[e][l] = h.mul_add(rk.r3[e][l], pr[e][l]);
         }
     }
     K::rhs(
@@ -1002,8 +1015,14 @@ fn stage_state<const N: usize>(out: &mut Rows<N>, x: &Rows<N>, c: f64, r: &Rows<
     let out = &mut out.as_flattened_mut()[..n];
     let (x, r) = (&x.as_flattened()[..n], &r.as_flattened()[..n]);
     for i in 0..n {
-        out[i] = x[i] + c * r[i];
+        out[i] = c.mul_add(r[i], x[i]);
     }
+}
+
+/// RK4's weighted sum of the four stage rates, `k1 + 2·k2 + 2·k3 + k4`.
+#[inline(always)]
+fn rk4_sum(k1: f64, k2: f64, k3: f64, k4: f64) -> f64 {
+    2.0f64.mul_add(k3, 2.0f64.mul_add(k2, k1)) + k4
 }
 
 /// The RK4 update of (u, v, pr) from the stages in `rk`; returns the lanes whose state
@@ -1047,9 +1066,11 @@ fn update<const N: usize>(
         let bounds = &bound_lanes.as_flattened()[..n];
         for i in 0..n {
             let (ui, vi) = (uf[i], vf[i]);
+            // `x + 2·y` fused is `x + 2·y` unfused (the doubling is exact): one rounding
+            // fewer only in the final `u + h/6·Σ`.
             let (un, vn) = (
-                ui + sixth * (vi + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]),
-                vi + sixth * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]),
+                sixth.mul_add(rk4_sum(vi, v2[i], v3[i], v4[i]), ui),
+                sixth.mul_add(rk4_sum(a1[i], a2[i], a3[i], a4[i]), vi),
             );
             uf[i] = un;
             vf[i] = vn;
@@ -1065,7 +1086,10 @@ fn update<const N: usize>(
     };
     for &e in hydraulic {
         for l in 0..N {
-            pr[e][l] += sixth * (r1[e][l] + 2.0 * rk.r2[e][l] + 2.0 * rk.r3[e][l] + rk.r4[e][l]);
+            pr[e][l] = sixth.mul_add(
+                rk4_sum(r1[e][l], rk.r2[e][l], rk.r3[e][l], rk.r4[e][l]),
+                pr[e][l],
+            );
             bad[l] |= pr[e][l].is_nan() | (pr[e][l].abs() >= DIVERGED_PRESSURE);
         }
     }
@@ -1073,13 +1097,13 @@ fn update<const N: usize>(
 }
 
 /// The compiled copy of the hot loop a run uses. Every copy performs the same IEEE
-/// operations in the same order (no fused multiply-add), so they give the same bits; the
-/// choice is speed only.
+/// operations in the same order, the same multiply-adds fused (module doc), so they give
+/// the same bits; the choice is speed only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SimdPath {
-    /// AVX-512F (x86-64).
+    /// AVX-512F with FMA (x86-64).
     Avx512,
-    /// AVX2 (x86-64).
+    /// AVX2 with FMA (x86-64).
     Avx2,
     /// The target's baseline instructions (SSE2 on x86-64).
     Baseline,
@@ -1100,9 +1124,13 @@ impl SimdPath {
         match self {
             SimdPath::Baseline => true,
             #[cfg(target_arch = "x86_64")]
-            SimdPath::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            SimdPath::Avx512 => {
+                std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
-            SimdPath::Avx2 => std::is_x86_feature_detected!("avx2"),
+            SimdPath::Avx2 => {
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+            }
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
         }
@@ -1157,17 +1185,10 @@ fn run_dispatch(
     rec: &mut [Recording],
 ) -> Vec<(Status, Vec<f64>)> {
     if nets.len() == 1 {
-        // One variant: a one-lane block, with no padding lanes to integrate. A single
-        // lane has nothing to vectorise across, so the baseline copy is as fast as any.
-        return run_body::<BaselineKernel, 1>(
-            nets,
-            errors,
-            initial_u,
-            initial_pressure,
-            exc,
-            layout,
-            rec,
-        );
+        // One variant: a one-lane block, with no padding lanes to integrate, on the
+        // selected path too: a lane has nothing to vectorise across, but its fused
+        // multiply-adds are one instruction there and a library call in the baseline.
+        return run_width::<1>(nets, errors, initial_u, initial_pressure, exc, layout, rec);
     }
     assert!(
         nets.len() <= WIDE_LANES,
@@ -1214,7 +1235,7 @@ fn run_width<const N: usize>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn run_avx512<const N: usize>(
     nets: &[&Network],
@@ -1229,7 +1250,7 @@ unsafe fn run_avx512<const N: usize>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn run_avx2<const N: usize>(
     nets: &[&Network],
@@ -1513,7 +1534,9 @@ impl<'a, const N: usize> Stepper<'a, N> {
     /// one-lane block, from its step start; leaves each one's end state in that lane of
     /// `sub` and returns the lanes whose state left its bounds. Each lane performs the
     /// operations it would in the block (module doc), so the bits are the block's.
-    #[inline(never)]
+    /// Inlined: a function of its own would be compiled without the run's target
+    /// features, its fused multiply-adds library calls.
+    #[inline(always)]
     fn substeps_alone<K: Kernel>(&mut self, step: usize, switched: &[bool; N]) -> [bool; N] {
         let nc = self.block.coordinates;
         let mut bad = [false; N];

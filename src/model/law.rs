@@ -13,8 +13,10 @@
 //! [`Contact`], [`Gas`], [`Hydraulic`], [`Friction`]): reciprocals precomputed (`1/depth`,
 //! `1/Δp_t`), the Hertz power picked once per element ([`HertzPower`]), so an evaluation
 //! is the same instruction sequence for every lane. Every evaluation is a fixed sequence
-//! of IEEE operations in the order written, with no fused multiply-add, so each lane of
-//! a [`Lanes`] evaluation has the bits of the `f64` evaluation of its own coefficients —
+//! of IEEE operations in the order written, a multiply-add fused exactly where it is
+//! written [`Real::mul_add`] (one rounding, as IEEE 754 defines it, on every instruction
+//! path), so each lane of a [`Lanes`] evaluation has the bits of the `f64` evaluation of
+//! its own coefficients —
 //! save the 3/2 Hertz power, which each type forms its own way, within 3.4e-16 of the
 //! other ([`Real::three_halves_power`] says why).
 //!
@@ -55,6 +57,10 @@ pub trait Real:
     fn sqrt(self) -> Self;
     /// `self` to the power `p` (`f64::powf`).
     fn powf(self, p: f64) -> Self;
+    /// `self·a + b` with one rounding (IEEE 754 fusedMultiplyAdd, `f64::mul_add`): one
+    /// instruction where the code is compiled for FMA, a correctly rounded library call
+    /// where not — the same bits either way.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     /// `self^(3/2)` for `self >= 0`, the point-contact Hertz power (seed 003), in the
     /// type's own form: `powf(1.5)` for `f64` (within glibc's 0.52 ulp, 1.2e-16
     /// relative, of the exact power; the statics have always balanced that value, so
@@ -106,6 +112,10 @@ impl Real for f64 {
     #[inline(always)]
     fn powf(self, p: f64) -> Self {
         f64::powf(self, p)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
     #[inline(always)]
     fn three_halves_power(self) -> Self {
@@ -214,6 +224,10 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(std::array::from_fn(|l| self.0[l].powf(p)))
     }
     #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Lanes(std::array::from_fn(|l| self.0[l].mul_add(a.0[l], b.0[l])))
+    }
+    #[inline(always)]
     fn three_halves_power(self) -> Self {
         self * self.sqrt()
     }
@@ -245,13 +259,13 @@ impl<T: Real> Spring<T> {
     /// Force without the damping, `F0 + k δ` (N).
     #[inline(always)]
     pub fn elastic_force(&self, delta: T) -> T {
-        self.preload + self.stiffness * delta
+        self.stiffness.mul_add(delta, self.preload)
     }
 
     /// Force at deflection `delta` and deflection rate `delta_rate` (N).
     #[inline(always)]
     pub fn force(&self, delta: T, delta_rate: T) -> T {
-        self.elastic_force(delta) + self.damping * delta_rate
+        self.damping.mul_add(delta_rate, self.elastic_force(delta))
     }
 }
 
@@ -369,7 +383,8 @@ impl<T: Real> Contact<T> {
             self.linear * x
         } else {
             let xp = self.power.of_penetration(x);
-            self.linear * x + self.quadratic * x * x + self.hertz * xp
+            self.hertz
+                .mul_add(xp, (self.quadratic * x).mul_add(x, self.linear * x))
         }
     }
 
@@ -401,7 +416,7 @@ impl<T: Real> Contact<T> {
         let one = T::splat(1.0);
         let s0 = x * self.inv_depth;
         let s = T::select(s0.lt(one), s0, one);
-        s * s * (T::splat(3.0) - T::splat(2.0) * s)
+        s * s * T::splat(-2.0).mul_add(s, T::splat(3.0))
     }
 
     /// Full contact force at deflection `delta` and rate `delta_rate`, damping included
@@ -419,7 +434,7 @@ impl<T: Real> Contact<T> {
             self.penetration_damping,
             self.separation_damping,
         );
-        let total = elastic + c * fade * delta_rate;
+        let total = (c * fade).mul_add(delta_rate, elastic);
         T::select(closed & total.gt(zero), total, zero)
     }
 }
@@ -497,7 +512,8 @@ impl<T: Real> Hydraulic<T> {
     #[inline(always)]
     pub fn force(&self, p: T) -> T {
         let zero = T::splat(0.0);
-        self.spring_preload + self.area * T::select(p.gt(zero), p, zero)
+        self.area
+            .mul_add(T::select(p.gt(zero), p, zero), self.spring_preload)
     }
 
     /// Check-valve flow into the chamber for the pressure drop `dp = p_s − P` (m³/s): 0
@@ -533,7 +549,7 @@ impl<T: Real> Hydraulic<T> {
     #[inline(always)]
     pub fn pressure_rate(&self, p: T, x: T, x_rate: T) -> T {
         let dp = self.supply_pressure - p;
-        let q = self.area * x_rate + self.check_valve_flow(dp) + self.leakage_flow(dp);
+        let q = self.area.mul_add(x_rate, self.check_valve_flow(dp)) + self.leakage_flow(dp);
         self.bulk_modulus / self.chamber_volume(x) * q
     }
 }

@@ -46,7 +46,13 @@ struct Workload {
     exc: Excitation,
 }
 
-fn workload(name: &'static str, file: &str, rpm: Option<f64>, samples: u64) -> Workload {
+fn workload(
+    name: &'static str,
+    file: &str,
+    rpm: Option<f64>,
+    step: Option<f64>,
+    samples: u64,
+) -> Workload {
     // A bare name is a shipped study; a path names another file of the crate.
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let path = if file.contains('/') {
@@ -58,6 +64,9 @@ fn workload(name: &'static str, file: &str, rpm: Option<f64>, samples: u64) -> W
     study.samples = samples;
     study.revolutions = 1;
     study.settling_revolutions = 0;
+    if step.is_some() {
+        study.step = step;
+    }
     let top = study
         .speeds_camshaft_rpm
         .iter()
@@ -229,15 +238,19 @@ fn main() {
         .warm_up_time(Duration::from_millis(1))
         .measurement_time(Duration::from_secs(1))
         .configure_from_args();
-    for (name, file, rpm) in [
+    // Name, study file, camshaft speed (rpm; the study's highest where `None`) and step
+    // (s; the study's own, automatic unless set, where `None`).
+    for (name, file, rpm, step) in [
         (
             "seed000_rocker_roller",
             "seed000_healthy.toml",
             Some(3000.0),
+            None,
         ),
         (
             "seed003_direct_acting",
             "seed003_direct_acting_na.toml",
+            None,
             None,
         ),
         // The 8-DOF direct-acting reference train (tappet, valve, six coil masses) at
@@ -246,13 +259,14 @@ fn main() {
             "direct_acting_8dof",
             "tests/data/direct_acting_8dof.toml",
             None,
+            Some(1e-6),
         ),
     ] {
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
         }
         for &n in &counts {
-            let w = workload(name, file, rpm, n);
+            let w = workload(name, file, rpm, step, n);
             let vs = variant_steps(&w);
             eprintln!(
                 "{}: {} variants × {} steps at {} rpm = {:.3e} variant-steps",

@@ -379,18 +379,28 @@ pub fn measure<E: Send>(
             .iter()
             .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
+        let tabulating = super::timing::phase("analysis: check tables");
         let [exc_h, exc_h2, exc_h4] = tables(&out.model, plan, out.study.profile_error_order);
+        drop(tabulating);
         // The three integrations are independent; each is one block or less, so run
         // side by side they keep both cores busy. The results do not depend on it.
+        let integrating = super::timing::phase("analysis: check integrations");
         let ((at_h, at_h2), nominal_h4) = rayon::join(
             || {
                 rayon::join(
                     || at_run_step(out, si, &exc_h, &picks, &trains, poll),
-                    || integrate_polled(out, &trains, &exc_h2, poll),
+                    || {
+                        let _t = super::timing::phase("analysis: check at h/2");
+                        integrate_polled(out, &trains, &exc_h2, poll)
+                    },
                 )
             },
-            || integrate_polled(out, &trains[..1], &exc_h4, poll),
+            || {
+                let _t = super::timing::phase("analysis: check nominal at h/4");
+                integrate_polled(out, &trains[..1], &exc_h4, poll)
+            },
         );
+        drop(integrating);
         drop((exc_h, exc_h2, exc_h4));
         let (at_h, at_h2, nominal_h4) = (at_h?, at_h2?, nominal_h4?);
         let index = |k: usize| picks[k].0.map(|i| out.variants[i].draw.index);

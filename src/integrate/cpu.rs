@@ -1145,9 +1145,11 @@ impl SimdPath {
     /// Why AVX2 before AVX-512: on the one AVX-512 machine measured (an AMD EPYC with
     /// AVX-512F, 2 threads, `cargo bench --bench throughput`) the AVX2 copy integrated
     /// 7–15 % more variant-steps per second than the AVX-512 copy on every bench train
-    /// (neither has a gather; the README's table), so an AVX-512 machine runs as fast as
-    /// its AVX2 copy allows. The AVX-512 copy stays, chosen by name, for measuring on
-    /// other CPUs.
+    /// before the multiply-adds were fused (neither has a gather; the README's table);
+    /// with them the two were within that machine's noise (the AVX-512 copy ahead in 13
+    /// of 18 pairs, by −6 to +32 %), not a clear enough lead to change the default. An
+    /// AVX-512 machine thus runs at least as fast as its AVX2 copy allows. The AVX-512
+    /// copy stays, chosen by name, for measuring on other CPUs.
     pub fn selected() -> SimdPath {
         static SELECTED: std::sync::OnceLock<SimdPath> = std::sync::OnceLock::new();
         *SELECTED.get_or_init(|| {

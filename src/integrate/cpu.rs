@@ -1299,6 +1299,9 @@ struct Stepper<'a, const N: usize> {
     lone: Vec<Block<1>>,
     lone_sub: Substeps<1>,
     lone_rk: Stages<1>,
+    /// A lone lane's stage-1 rates at the step start (copied out of `a1`, `r1`).
+    lone_a1: Rows<1>,
+    lone_r1: Vec<Lane<1>>,
     /// The hydraulic elements (their chamber pressures are states).
     hydraulic: Vec<usize>,
     /// The contact elements whose switching makes a step take substeps.
@@ -1394,6 +1397,8 @@ impl<'a, const N: usize> Stepper<'a, N> {
             },
             lone_sub: Substeps::new(ne),
             lone_rk: Stages::new(ne),
+            lone_a1: [[0.0]; MAX_COORDINATES],
+            lone_r1: vec![[0.0]; ne],
             hydraulic,
             contacts,
             unstable,
@@ -1542,17 +1547,15 @@ impl<'a, const N: usize> Stepper<'a, N> {
     fn substeps_alone<K: Kernel>(&mut self, step: usize, switched: &[bool; N]) -> [bool; N] {
         let nc = self.block.coordinates;
         let mut bad = [false; N];
-        let mut a1: Rows<1> = [[0.0]; MAX_COORDINATES];
-        let mut r1 = vec![[0.0]; self.r1.len()];
         for l in (0..N).filter(|&l| switched[l]) {
             for j in 0..nc {
                 self.lone_sub.u[j] = [self.u[j][l]];
                 self.lone_sub.v[j] = [self.v[j][l]];
-                a1[j] = [self.a1[j][l]];
+                self.lone_a1[j] = [self.a1[j][l]];
             }
             for &e in &self.hydraulic {
                 self.lone_sub.p[e] = [self.pr[e][l]];
-                r1[e] = [self.r1[e][l]];
+                self.lone_r1[e] = [self.r1[e][l]];
             }
             let cams = [self.cam[0].lane(l), self.cam[2].lane(l)];
             bad[l] = substeps::<K, 1>(
@@ -1560,8 +1563,8 @@ impl<'a, const N: usize> Stepper<'a, N> {
                 self.exc,
                 step,
                 [&cams[0], &cams[1]],
-                &a1,
-                &r1,
+                &self.lone_a1,
+                &self.lone_r1,
                 &self.hydraulic,
                 &self.contacts,
                 &mut self.lone_sub,

@@ -114,12 +114,7 @@ fn still(duration: f64, steps: usize) -> Excitation {
             ..Default::default()
         })
         .collect();
-    Excitation {
-        plan,
-        points,
-        profile_order: 1.0,
-        ramp_height: 0.0,
-    }
+    Excitation::from_points(plan, points, 1.0, 0.0)
 }
 
 /// Integrates the bench from rest at `x = 0` and chamber pressure `p0`.

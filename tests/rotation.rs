@@ -149,12 +149,7 @@ fn no_lift(revolutions: u32) -> Excitation {
             }
         })
         .collect();
-    Excitation {
-        plan,
-        points,
-        profile_order: 1.0,
-        ramp_height: 0.0,
-    }
+    Excitation::from_points(plan, points, 1.0, 0.0)
 }
 
 fn record(net: &Network, exc: &Excitation) -> Recording {
@@ -282,15 +277,17 @@ fn rotation_does_not_feed_back_into_axial_motion() {
         ElementLaw::Friction(friction(0, MU_S, MU_D, true)),
     ));
     // A lift h = 1 mm·sin(2θ): the spring force, the normal force, varies.
-    let mut exc = no_lift(1);
-    let omega = exc.plan.omega;
-    let times: Vec<f64> = common::table_times(&exc.plan).collect();
-    for (p, &t) in exc.points.iter_mut().zip(&times) {
+    let flat = no_lift(1);
+    let omega = flat.plan.omega;
+    let times: Vec<f64> = common::table_times(&flat.plan).collect();
+    let mut points = flat.points.to_vec();
+    for (p, &t) in points.iter_mut().zip(&times) {
         let w = 2.0 * omega;
         p.lift = 1e-3 * (w * t).sin();
         p.lift_rate = 1e-3 * w * (w * t).cos();
         p.lift_accel = -1e-3 * w * w * (w * t).sin();
     }
+    let exc = Excitation::from_points(flat.plan.clone(), points, 1.0, 0.0);
     let a = record(&axial, &exc);
     let b = record(&rotating, &exc);
     for k in 0..a.time.len() {
@@ -382,12 +379,7 @@ fn camshaft_drive_torque_matches_the_quasi_static_closed_form() {
             }
         })
         .collect();
-    let exc = Excitation {
-        plan,
-        points,
-        profile_order: 1.0,
-        ramp_height: 0.0,
-    };
+    let exc = Excitation::from_points(plan, points, 1.0, 0.0);
     let layout = MetricLayout::new(&net, 1);
     assert!(layout.rotation.is_some(), "rotation metrics laid out");
     // Static equilibrium on the base circle: the contact carries F0·k_c/(k_c + k).

@@ -115,12 +115,7 @@ fn table(period: f64, steps: usize, amp: f64, harmonic: f64, revolutions: u32) -
             }
         })
         .collect();
-    Excitation {
-        plan,
-        points,
-        profile_order: 1.0,
-        ramp_height: 0.0,
-    }
+    Excitation::from_points(plan, points, 1.0, 0.0)
 }
 
 fn integrate(net: &Network, exc: &Excitation, u0: f64) -> Recording {

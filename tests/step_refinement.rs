@@ -14,7 +14,7 @@
 
 mod common;
 
-use valvetol::integrate::plan::{Excitation, SUBSTEPS};
+use valvetol::integrate::plan::{Excitation, StepDetail, SUBSTEPS};
 use valvetol::integrate::{self, cpu};
 use valvetol::metrics::{crossing_fraction, open_share, release_fraction};
 use valvetol::model::Model;
@@ -73,20 +73,13 @@ fn the_table_holds_the_cam_at_every_substep_stage() {
     assert_eq!(exc.points.len(), 2 * SUBSTEPS * spr + 1);
     // The substeps tile the step: the first starts at the step's start, the last ends at
     // its end, and the middle of the step is a substep boundary (SUBSTEPS is even).
+    let mut scratch = StepDetail::default();
     for step in [0, 1, spr / 3, spr - 1] {
         let [s0, s1, s2] = exc.step_points(step);
-        let first = exc.substep_points(step, 0);
-        let last = exc.substep_points(step, SUBSTEPS - 1);
-        assert_eq!(first[0], s0);
-        assert_eq!(last[2], s2);
-        assert_eq!(exc.substep_points(step, SUBSTEPS / 2)[0], s1);
-        // Consecutive substeps share their boundary point.
-        for i in 1..SUBSTEPS {
-            assert_eq!(
-                exc.substep_points(step, i - 1)[2],
-                exc.substep_points(step, i)[0]
-            );
-        }
+        let detail = exc.step_detail(step, &mut scratch);
+        assert_eq!(&detail[0], s0);
+        assert_eq!(&detail[2 * SUBSTEPS], s2);
+        assert_eq!(&detail[SUBSTEPS], s1);
     }
     // The lift at a substep's stage time is the cam's at that angle: the point halfway
     // through the first substep of step 1 lies a quarter substep-length (in angle) after
@@ -94,7 +87,7 @@ fn the_table_holds_the_cam_at_every_substep_stage() {
     let dtheta = plan.step_angle();
     let theta = plan.theta_start + (1.0 + 0.5 / SUBSTEPS as f64) * dtheta;
     let expected = model.cam.evaluate(theta).lift;
-    let got = exc.substep_points(1, 0)[1].lift;
+    let got = exc.step_detail(1, &mut scratch)[1].lift;
     assert!(
         (got - expected).abs() <= 1e-15,
         "lift {got} against the cam's {expected}"

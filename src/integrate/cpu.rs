@@ -30,7 +30,9 @@
 // form the vectoriser turns into one instruction per operation across the lanes.
 #![allow(clippy::needless_range_loop)]
 
-use crate::integrate::plan::{CamErrors, Excitation, ExcitationPoint, LaneCam, SUBSTEPS};
+use crate::integrate::plan::{
+    CamErrors, Excitation, ExcitationPoint, LaneCam, StepDetail, SUBSTEPS,
+};
 use crate::metrics::{MetricLayout, Status};
 use crate::model::law::{self, Lanes};
 use crate::model::network::{ElementLaw, Network, Projection, MAX_COORDINATES};
@@ -1302,6 +1304,9 @@ struct Stepper<'a, const N: usize> {
     /// A lone lane's stage-1 rates at the step start (copied out of `a1`, `r1`).
     lone_a1: Rows<1>,
     lone_r1: Vec<Lane<1>>,
+    /// The table points of the step last taken as substeps, where the table does not
+    /// store them ([`Excitation::step_detail`]).
+    detail: StepDetail,
     /// The hydraulic elements (their chamber pressures are states).
     hydraulic: Vec<usize>,
     /// The contact elements whose switching makes a step take substeps.
@@ -1399,6 +1404,7 @@ impl<'a, const N: usize> Stepper<'a, N> {
             lone_rk: Stages::new(ne),
             lone_a1: [[0.0]; MAX_COORDINATES],
             lone_r1: vec![[0.0]; ne],
+            detail: StepDetail::default(),
             hydraulic,
             contacts,
             unstable,
@@ -1507,7 +1513,7 @@ impl<'a, const N: usize> Stepper<'a, N> {
                 sub_bad = substeps::<K, N>(
                     b,
                     self.exc,
-                    step,
+                    self.exc.step_detail(step, &mut self.detail),
                     [&self.cam[0], &self.cam[2]],
                     &self.a1,
                     &self.r1,
@@ -1561,7 +1567,7 @@ impl<'a, const N: usize> Stepper<'a, N> {
             bad[l] = substeps::<K, 1>(
                 &self.lone[l],
                 self.exc,
-                step,
+                self.exc.step_detail(step, &mut self.detail),
                 [&cams[0], &cams[1]],
                 &self.lone_a1,
                 &self.lone_r1,
@@ -1672,16 +1678,16 @@ impl<const M: usize> Substeps<M> {
     }
 }
 
-/// Step `step` of block `b` as [`SUBSTEPS`] RK4 substeps of the state in `s` (set to the
-/// step start), whose stage-1 rates are `a1`, `r1` and whose cam at the step's start and
-/// end is `cams`; leaves the end state in `s` and returns the lanes whose state left its
-/// bounds in any substep.
+/// A step of block `b` as [`SUBSTEPS`] RK4 substeps of the state in `s` (set to the step
+/// start), whose table points are `points` ([`Excitation::step_detail`]), whose stage-1
+/// rates are `a1`, `r1` and whose cam at the step's start and end is `cams`; leaves the
+/// end state in `s` and returns the lanes whose state left its bounds in any substep.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn substeps<K: Kernel, const M: usize>(
     b: &Block<M>,
     exc: &Excitation,
-    step: usize,
+    points: &[ExcitationPoint; 2 * SUBSTEPS + 1],
     cams: [&CamLanes<M>; 2],
     a1: &Rows<M>,
     r1: &[Lane<M>],
@@ -1695,7 +1701,7 @@ fn substeps<K: Kernel, const M: usize>(
     let (omega, n) = (exc.plan.omega, exc.profile_order);
     let mut bad = [false; M];
     for i in 0..SUBSTEPS {
-        let q = exc.substep_points(step, i);
+        let q = [&points[2 * i], &points[2 * i + 1], &points[2 * i + 2]];
         let d0 = if i == 0 {
             *cams[0]
         } else {

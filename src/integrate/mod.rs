@@ -212,14 +212,10 @@ pub fn kinematic_lift_max(net: &Network, exc: &Excitation) -> f64 {
     kinematic_lift_max_of(net, lift_extremes(exc))
 }
 
-/// The smallest and largest nominal lift in `exc`, m: one pass over the table, for a
+/// The smallest and largest nominal lift in `exc`, m (found when the table was built), for a
 /// block of variants to share ([`kinematic_lift_max_of`]).
 pub fn lift_extremes(exc: &Excitation) -> (f64, f64) {
-    exc.points
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(p.lift), hi.max(p.lift))
-        })
+    exc.lift_range()
 }
 
 /// [`kinematic_lift_max`] from the table's [`lift_extremes`]. The same number: `κ·h − lash`

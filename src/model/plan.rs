@@ -9,6 +9,7 @@
 //! read this one table.
 
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 use rayon::prelude::*;
 
@@ -48,6 +49,17 @@ impl SpeedPlan {
     /// Cam angle advanced per step, rad.
     pub fn step_angle(&self) -> f64 {
         2.0 * PI / self.steps_per_revolution as f64
+    }
+
+    /// This plan with its step divided by `k`: the same grid subdivided exactly (k·N
+    /// steps per revolution), so every cam angle of this grid is on the finer one.
+    pub fn refined(&self, k: usize) -> SpeedPlan {
+        let steps = self.steps_per_revolution * k;
+        SpeedPlan {
+            steps_per_revolution: steps,
+            step: 2.0 * PI / self.omega / steps as f64,
+            ..self.clone()
+        }
     }
 }
 
@@ -226,14 +238,31 @@ pub struct ExcitationPoint {
 }
 
 /// The excitation table of one speed.
+///
+/// A table built for its plan ([`Excitation::new`]) holds every point. A view on a finer
+/// grid ([`Excitation::refined`]) holds only the points that grid's steps start and
+/// end at — they are the built table's, shared — and computes the points inside a step
+/// from the cam law when a step is taken as substeps ([`Excitation::step_detail`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Excitation {
     /// Grid.
     pub plan: SpeedPlan,
-    /// `2·SUBSTEPS·steps_per_revolution + 1` points, a half substep apart: step `n`
-    /// spans indices `2·SUBSTEPS·(n mod N)` to `+2·SUBSTEPS` ([`Excitation::step_points`]),
-    /// its substep `i` the three from `+2i` ([`Excitation::substep_points`]).
-    pub points: Vec<ExcitationPoint>,
+    /// The stored points, every `2^stride_shift`-th of the grid's. The grid has
+    /// `2·SUBSTEPS·steps_per_revolution + 1` points, a half substep apart: step `n` spans
+    /// indices `2·SUBSTEPS·(n mod N)` to `+2·SUBSTEPS` ([`Excitation::step_points`]), its
+    /// substep `i` the three from `+2i` ([`Excitation::step_detail`]).
+    pub points: Arc<Vec<ExcitationPoint>>,
+    /// log₂ of the grid points per stored point: 0 for a built table, at most
+    /// log₂ [`SUBSTEPS`] for a view, so that every step's start, middle and end are stored.
+    stride_shift: u32,
+    /// What each point is computed from (None: a table given point by point,
+    /// [`Excitation::from_points`]).
+    law: Option<Arc<PointLaw>>,
+    /// Index (on the grid) of the first point of the largest nominal lift: where
+    /// [`ExcitationPoint::after_peak`] becomes 1.
+    peak: usize,
+    /// Smallest and largest nominal lift over every point of the grid, m.
+    lift_range: (f64, f64),
     /// Profile-error harmonic number n.
     pub profile_order: f64,
     /// Height of the taller constant-velocity ramp (lift table: its event threshold), m.
@@ -241,6 +270,88 @@ pub struct Excitation {
     /// error included) is above this and above its own clearance, referred to the cam,
     /// plus [`ENGAGEMENT_MARGIN`].
     pub ramp_height: f64,
+}
+
+/// The points of one step, start to end a half substep apart, for its substeps
+/// ([`Excitation::step_detail`]); scratch a stepper owns, remembering the step it holds.
+#[derive(Debug, Clone)]
+pub struct StepDetail {
+    /// Step (mod the revolution) whose points `points` holds, `usize::MAX` for none.
+    step: usize,
+    points: [ExcitationPoint; 2 * SUBSTEPS + 1],
+}
+
+impl Default for StepDetail {
+    fn default() -> StepDetail {
+        StepDetail {
+            step: usize::MAX,
+            points: [ExcitationPoint::default(); 2 * SUBSTEPS + 1],
+        }
+    }
+}
+
+/// What a table point is computed from: the cam law, the follower geometry and the gas
+/// load. A point depends on its own angle alone ([`PointLaw::point`]), which is what
+/// lets a view on a finer grid share a built table's points bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+struct PointLaw {
+    profile: CamProfile,
+    geometry: CamGeometry,
+    gas: Option<crate::model::gas::GasLoad>,
+    /// Profile-error harmonic number n.
+    order: f64,
+}
+
+impl PointLaw {
+    /// The cam angle of point `k` of `plan`'s grid, rad.
+    #[inline]
+    fn theta(plan: &SpeedPlan, k: usize) -> f64 {
+        plan.theta_start + k as f64 * (plan.step_angle() / (2 * SUBSTEPS) as f64)
+    }
+
+    /// Point `k` of `plan`'s grid, its peak marking left 0.
+    fn point(&self, plan: &SpeedPlan, k: usize) -> ExcitationPoint {
+        let theta = PointLaw::theta(plan, k);
+        let p = self.profile.evaluate(theta);
+        let w = plan.omega;
+        let n = self.order;
+        let g = &self.geometry;
+        let (cos_p, sin_p, inv_pitch, radius) = match g.follower {
+            FollowerGeometry::Flat => (
+                1.0,
+                0.0,
+                0.0,
+                cam::flat_follower_curvature_radius(g.base_radius, &p),
+            ),
+            FollowerGeometry::Roller { radius } => {
+                let a = cam::roller_pressure_angle(g.base_radius, radius, &p);
+                (
+                    a.cos(),
+                    a.sin(),
+                    1.0 / (g.base_radius + radius + p.lift),
+                    cam::roller_curvature_radius(g.base_radius, radius, &p),
+                )
+            }
+        };
+        ExcitationPoint {
+            lift: p.lift,
+            lift_rate: w * p.d1,
+            lift_accel: w * w * p.d2,
+            cos_pressure: cos_p,
+            sin_pressure: sin_p,
+            inv_pitch_radius: inv_pitch,
+            cam_radius: radius,
+            sin_theta: theta.sin(),
+            cos_theta: theta.cos(),
+            sin_n_theta: (n * theta).sin(),
+            cos_n_theta: (n * theta).cos(),
+            after_peak: 0.0,
+            gas_pressure: self
+                .gas
+                .as_ref()
+                .map_or(0.0, |gas| gas.pressure_difference(theta)),
+        }
+    }
 }
 
 /// Substeps of a step in which a contact closes or opens (its force switches on or off).
@@ -284,135 +395,267 @@ impl Excitation {
         geometry: &CamGeometry,
         profile_order: u32,
     ) -> Excitation {
+        let law = PointLaw {
+            profile: profile.clone(),
+            geometry: *geometry,
+            gas: None,
+            order: profile_order as f64,
+        };
+        Excitation::tabulate(plan, law, geometry.ramp_height)
+    }
+
+    /// Every point of `plan`'s grid from `law`.
+    fn tabulate(plan: &SpeedPlan, law: PointLaw, ramp_height: f64) -> Excitation {
         let n_half = 2 * SUBSTEPS * plan.steps_per_revolution;
-        let dtheta = plan.step_angle() / (2 * SUBSTEPS) as f64;
-        let w = plan.omega;
-        let n = profile_order as f64;
         // The cam law is evaluated once per point (it is most of the table's cost), in
         // parallel: every point is computed from its own angle alone, so the table's
         // bits do not depend on the threads.
-        let theta_at = |k: usize| plan.theta_start + k as f64 * dtheta;
-        let laws: Vec<cam::CamPoint> = (0..=n_half)
+        let mut points: Vec<ExcitationPoint> = (0..=n_half)
             .into_par_iter()
-            .map(|k| profile.evaluate(theta_at(k)))
+            .map(|k| law.point(plan, k))
             .collect();
-        let peak = first_peak(laws.iter().map(|p| p.lift));
-        let points = laws
-            .par_iter()
-            .enumerate()
-            .map(|(k, &p)| {
-                let theta = theta_at(k);
-                let (cos_p, sin_p, inv_pitch, radius) = match geometry.follower {
-                    FollowerGeometry::Flat => (
-                        1.0,
-                        0.0,
-                        0.0,
-                        cam::flat_follower_curvature_radius(geometry.base_radius, &p),
-                    ),
-                    FollowerGeometry::Roller { radius } => {
-                        let a = cam::roller_pressure_angle(geometry.base_radius, radius, &p);
-                        (
-                            a.cos(),
-                            a.sin(),
-                            1.0 / (geometry.base_radius + radius + p.lift),
-                            cam::roller_curvature_radius(geometry.base_radius, radius, &p),
-                        )
-                    }
-                };
-                ExcitationPoint {
-                    lift: p.lift,
-                    lift_rate: w * p.d1,
-                    lift_accel: w * w * p.d2,
-                    cos_pressure: cos_p,
-                    sin_pressure: sin_p,
-                    inv_pitch_radius: inv_pitch,
-                    cam_radius: radius,
-                    sin_theta: theta.sin(),
-                    cos_theta: theta.cos(),
-                    sin_n_theta: (n * theta).sin(),
-                    cos_n_theta: (n * theta).cos(),
-                    after_peak: if k >= peak { 1.0 } else { 0.0 },
-                    gas_pressure: 0.0,
-                }
-            })
-            .collect();
+        let peak = first_peak(points.iter().map(|p| p.lift));
+        for p in &mut points[peak..] {
+            p.after_peak = 1.0;
+        }
+        let lift_range = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.lift), hi.max(p.lift))
+            });
         Excitation {
             plan: plan.clone(),
-            points,
-            profile_order: n,
-            ramp_height: geometry.ramp_height,
+            points: Arc::new(points),
+            stride_shift: 0,
+            profile_order: law.order,
+            law: Some(Arc::new(law)),
+            peak,
+            lift_range,
+            ramp_height,
         }
     }
 
-    /// This table on the coarser grid `plan`, whose steps per revolution are this table's
-    /// divided by a power of two (the same speed and start angle): every that-many-th
-    /// point, with the peak marking ([`ExcitationPoint::after_peak`]) found again on the
-    /// coarse points as [`Excitation::new`] finds it. The result is bit for bit the table
-    /// `new` (and [`Excitation::with_gas`]) would build for `plan`: each point is computed
-    /// from its angle `θ₀ + k·Δθ` alone, and with a power-of-two factor `f` the fine
-    /// grid's `(f·k)·(Δθ/f)` is the same float as `k·Δθ` (scaling by a power of two is
-    /// exact). The discretisation check builds only its finest table this way and
-    /// derives the coarser ones, instead of evaluating the cam law again for each.
+    /// A table of `plan` given point by point (`2·SUBSTEPS·steps_per_revolution + 1` of
+    /// them, [`Excitation::points`]), not from a cam law: a test's synthetic drive. Its
+    /// peak marking is the points' own; it cannot be refined.
     ///
     /// # Panics
-    /// If `plan` is not such a coarser grid of this table's (a caller's bug).
-    pub fn coarsened(&self, plan: &SpeedPlan) -> Excitation {
-        let fine = self.plan.steps_per_revolution;
-        let factor = fine / plan.steps_per_revolution.max(1);
-        assert!(
-            factor.is_power_of_two()
-                && factor * plan.steps_per_revolution == fine
-                && plan.omega.to_bits() == self.plan.omega.to_bits()
-                && plan.theta_start.to_bits() == self.plan.theta_start.to_bits(),
-            "coarsened: {} steps per revolution is not a power-of-two coarsening of {fine} at \
-             the same speed and start",
-            plan.steps_per_revolution
+    /// If the number of points does not fit the grid (a caller's bug).
+    pub fn from_points(
+        plan: SpeedPlan,
+        points: Vec<ExcitationPoint>,
+        profile_order: f64,
+        ramp_height: f64,
+    ) -> Excitation {
+        assert_eq!(
+            points.len(),
+            2 * SUBSTEPS * plan.steps_per_revolution + 1,
+            "from_points: one point a half substep"
         );
-        let mut points: Vec<ExcitationPoint> =
-            self.points.iter().step_by(factor).copied().collect();
-        let peak = first_peak(points.iter().map(|p| p.lift));
-        for (k, p) in points.iter_mut().enumerate() {
-            p.after_peak = if k >= peak { 1.0 } else { 0.0 };
-        }
+        let lift_range = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                (lo.min(p.lift), hi.max(p.lift))
+            });
         Excitation {
-            plan: plan.clone(),
-            points,
-            profile_order: self.profile_order,
-            ramp_height: self.ramp_height,
+            peak: points
+                .iter()
+                .position(|p| p.after_peak > 0.5)
+                .unwrap_or(points.len()),
+            plan,
+            points: Arc::new(points),
+            stride_shift: 0,
+            law: None,
+            lift_range,
+            profile_order,
+            ramp_height,
         }
+    }
+
+    /// Views of this built table on its grid refined by each of `factors` (1, 2 or 4:
+    /// [`SUBSTEPS`] must be a multiple), for the discretisation check's runs at h/2 and
+    /// h/4. A view is, point for point, the table [`Excitation::new`] would build for
+    /// [`SpeedPlan::refined`] (its peak marking and lift range included), without
+    /// building it: the refined steps' starts, middles and ends are this table's own
+    /// points, bit for bit, because each point is computed from its angle `θ₀ + k·Δθ`
+    /// alone and with a power-of-two factor `f` the fine grid's `(f·k)·(Δθ/f)` is the same
+    /// float as `k·Δθ` (scaling by a power of two is exact). The points inside a step are
+    /// computed when a step is taken as substeps ([`Excitation::step_detail`]). What the
+    /// views need of every point of their grid — the first peak and the lift range — is
+    /// found in one pass over the finest grid's lifts alone.
+    ///
+    /// # Panics
+    /// If this table is itself a view or was given point by point, or a factor is not 1,
+    /// 2 or 4 (a caller's bug).
+    pub fn refined(&self, factors: &[usize]) -> Vec<Excitation> {
+        let law = self
+            .law
+            .as_ref()
+            .expect("refined: a table given point by point has no cam law to refine");
+        assert!(
+            self.stride_shift == 0
+                && factors
+                    .iter()
+                    .all(|f| SUBSTEPS.is_multiple_of(*f) && f.is_power_of_two()),
+            "refined: a built table refines by 1, 2 or {SUBSTEPS}, not {factors:?}"
+        );
+        let finest = factors.iter().copied().max().unwrap_or(1);
+        let plan = self.plan.refined(finest);
+        // Per factor: (first peak's index on its grid and its lift, lowest, highest).
+        type Extremes = Vec<((usize, f64), f64, f64)>;
+        let none = || {
+            vec![
+                (
+                    (0usize, f64::NEG_INFINITY),
+                    f64::INFINITY,
+                    f64::NEG_INFINITY
+                );
+                factors.len()
+            ]
+        };
+        let merge = |mut a: Extremes, b: Extremes| {
+            for (x, y) in a.iter_mut().zip(b) {
+                // The earlier of equal peaks, as [`first_peak`] keeps.
+                if y.0 .1 > x.0 .1 || (y.0 .1 == x.0 .1 && y.0 .0 < x.0 .0) {
+                    x.0 = y.0;
+                }
+                x.1 = x.1.min(y.1);
+                x.2 = x.2.max(y.2);
+            }
+            a
+        };
+        let n_half = 2 * SUBSTEPS * plan.steps_per_revolution;
+        let extremes = (0..=n_half)
+            .into_par_iter()
+            .fold(none, |mut acc, k| {
+                let lift = law.profile.evaluate(PointLaw::theta(&plan, k)).lift;
+                for (x, f) in acc.iter_mut().zip(factors) {
+                    let per = finest / f;
+                    if k.is_multiple_of(per) {
+                        let j = k / per;
+                        if lift > x.0 .1 {
+                            x.0 = (j, lift);
+                        }
+                        x.1 = x.1.min(lift);
+                        x.2 = x.2.max(lift);
+                    }
+                }
+                acc
+            })
+            .reduce(none, merge);
+        factors
+            .iter()
+            .zip(extremes)
+            .map(|(&f, ((peak, _), lo, hi))| {
+                let shift = f.trailing_zeros();
+                let mut points = Arc::clone(&self.points);
+                // The stored points carry this table's peak marking; where the finer
+                // grid's peak falls between two of them, those in between change.
+                let marked = |j: usize| if (j << shift) >= peak { 1.0 } else { 0.0 };
+                if points
+                    .iter()
+                    .enumerate()
+                    .any(|(j, p)| p.after_peak != marked(j))
+                {
+                    for (j, p) in Arc::make_mut(&mut points).iter_mut().enumerate() {
+                        p.after_peak = marked(j);
+                    }
+                }
+                Excitation {
+                    plan: self.plan.refined(f),
+                    points,
+                    stride_shift: shift,
+                    law: Some(Arc::clone(law)),
+                    peak,
+                    lift_range: (lo, hi),
+                    profile_order: self.profile_order,
+                    ramp_height: self.ramp_height,
+                }
+            })
+            .collect()
+    }
+
+    /// Whether this table stores every point of its grid ([`Excitation::new`]), not a
+    /// view ([`Excitation::refined`]).
+    pub fn is_built(&self) -> bool {
+        self.stride_shift == 0
+    }
+
+    /// Smallest and largest nominal lift over every point of the grid, m.
+    pub fn lift_range(&self) -> (f64, f64) {
+        self.lift_range
     }
 
     /// The table points at the three RK4 stage times of step `step` (start, middle, end).
     #[inline(always)]
     pub fn step_points(&self, step: usize) -> [&ExcitationPoint; 3] {
         let k = 2 * SUBSTEPS * (step % self.plan.steps_per_revolution);
+        let s = self.stride_shift;
         [
-            &self.points[k],
-            &self.points[k + SUBSTEPS],
-            &self.points[k + 2 * SUBSTEPS],
+            &self.points[k >> s],
+            &self.points[(k + SUBSTEPS) >> s],
+            &self.points[(k + 2 * SUBSTEPS) >> s],
         ]
     }
 
-    /// The table points at the three RK4 stage times of substep `i` (< [`SUBSTEPS`]) of
-    /// step `step`.
-    #[inline(always)]
-    pub fn substep_points(&self, step: usize, i: usize) -> [&ExcitationPoint; 3] {
-        let k = 2 * SUBSTEPS * (step % self.plan.steps_per_revolution) + 2 * i;
-        [&self.points[k], &self.points[k + 1], &self.points[k + 2]]
+    /// Point `k` of the grid: stored, or computed as the built table would hold it.
+    pub fn point(&self, k: usize) -> ExcitationPoint {
+        if k & ((1 << self.stride_shift) - 1) == 0 {
+            self.points[k >> self.stride_shift]
+        } else {
+            let law = self.law.as_ref().expect("a view has its table's cam law");
+            ExcitationPoint {
+                after_peak: if k >= self.peak { 1.0 } else { 0.0 },
+                ..law.point(&self.plan, k)
+            }
+        }
+    }
+
+    /// The `2·SUBSTEPS + 1` points of step `step`, start to end: its substep `i` is at
+    /// the three from `2i`. A built table lends its own; a view fills `scratch` (once
+    /// per step: a block's lanes taking the same step as substeps share it).
+    #[inline]
+    pub fn step_detail<'a>(
+        &'a self,
+        step: usize,
+        scratch: &'a mut StepDetail,
+    ) -> &'a [ExcitationPoint; 2 * SUBSTEPS + 1] {
+        let n = step % self.plan.steps_per_revolution;
+        let k = 2 * SUBSTEPS * n;
+        if self.stride_shift == 0 {
+            return self.points[k..=k + 2 * SUBSTEPS]
+                .try_into()
+                .expect("a step spans 2·SUBSTEPS + 1 points");
+        }
+        if scratch.step != n {
+            for (j, p) in scratch.points.iter_mut().enumerate() {
+                *p = self.point(k + j);
+            }
+            scratch.step = n;
+        }
+        &scratch.points
     }
 
     /// The table points at the steps' starts (one a step, `steps_per_revolution + 1`).
     pub fn step_starts(&self) -> impl Iterator<Item = &ExcitationPoint> {
-        self.points.iter().step_by(2 * SUBSTEPS)
+        self.points
+            .iter()
+            .step_by((2 * SUBSTEPS) >> self.stride_shift)
     }
 
     /// Fills the gas-pressure column from `gas` (the cylinder pressure at each point's
     /// crank angle, less the port pressure).
+    ///
+    /// # Panics
+    /// On a view ([`Excitation::refined`]): the gas goes into the built table.
     pub fn with_gas(mut self, gas: &crate::model::gas::GasLoad) -> Excitation {
-        let dtheta = self.plan.step_angle() / (2 * SUBSTEPS) as f64;
-        for (k, p) in self.points.iter_mut().enumerate() {
-            p.gas_pressure = gas.pressure_difference(self.plan.theta_start + k as f64 * dtheta);
+        assert_eq!(self.stride_shift, 0, "with_gas: on a built table");
+        let mut law = PointLaw::clone(self.law.as_ref().expect("with_gas: a table from a cam law"));
+        law.gas = Some(gas.clone());
+        for (k, p) in Arc::make_mut(&mut self.points).iter_mut().enumerate() {
+            p.gas_pressure = gas.pressure_difference(PointLaw::theta(&self.plan, k));
         }
+        self.law = Some(Arc::new(law));
         self
     }
 }
@@ -507,5 +750,99 @@ impl LaneCam {
             sin_pressure: p.sin_pressure + p.cos_pressure * d_alpha,
             cam_radius: p.cam_radius + (1.0 - n * n) * prof,
         }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::model::cam::{EventCam, LiftLaw};
+
+    /// Asserts that `view` is, point for point and bit for bit, the table `built`: every
+    /// grid point, every step's start, middle and end and its substeps' points, the
+    /// steps' starts, the lift range and the peak marking.
+    pub(crate) fn assert_same_table(view: &Excitation, built: &Excitation, name: &str) {
+        let bits = |p: &ExcitationPoint| bytemuck::bytes_of(p).to_vec();
+        assert_eq!(view.plan, built.plan, "{name}: plan");
+        for (j, p) in built.points.iter().enumerate() {
+            assert!(bits(&view.point(j)) == bits(p), "{name}: point {j}");
+        }
+        let mut scratch = StepDetail::default();
+        let mut own = StepDetail::default();
+        for step in 0..=built.plan.steps_per_revolution {
+            let (a, b) = (view.step_points(step), built.step_points(step));
+            assert!(
+                (0..3).all(|i| bits(a[i]) == bits(b[i])),
+                "{name}: step {step}"
+            );
+            let (a, b) = (
+                view.step_detail(step, &mut scratch),
+                built.step_detail(step, &mut own),
+            );
+            assert!(
+                a.iter().zip(b).all(|(x, y)| bits(x) == bits(y)),
+                "{name}: substeps of step {step}"
+            );
+        }
+        assert!(
+            view.step_starts()
+                .map(bits)
+                .eq(built.step_starts().map(bits)),
+            "{name}: step starts"
+        );
+        let ((lo, hi), (blo, bhi)) = (view.lift_range(), built.lift_range());
+        assert_eq!(
+            (lo.to_bits(), hi.to_bits()),
+            (blo.to_bits(), bhi.to_bits()),
+            "{name}: lift range"
+        );
+        assert_eq!(view.peak, built.peak, "{name}: peak");
+        assert_eq!(
+            view.ramp_height.to_bits(),
+            built.ramp_height.to_bits(),
+            "{name}: ramp"
+        );
+        assert_eq!(
+            view.profile_order.to_bits(),
+            built.profile_order.to_bits(),
+            "{name}: order"
+        );
+    }
+
+    /// A cam without a dwell at the top peaks at one angle, which a grid rarely holds: a
+    /// finer grid then finds its first peak at another point than the coarse one, and a
+    /// view re-marks the stored points in between. Over twenty grids the views are still
+    /// the built tables, and the re-marking happens (so the test reaches that path).
+    #[test]
+    fn a_view_marks_the_peak_its_own_grid_finds() {
+        let cam = CamProfile::Event(
+            EventCam::new(LiftLaw::Cycloidal, 1.0, 1.1, 0.0, 1.3, 0.009).expect("cam"),
+        );
+        let geometry = CamGeometry {
+            base_radius: 0.018,
+            follower: FollowerGeometry::Roller { radius: 0.011 },
+            event_threshold: 0.0,
+            ramp_height: 0.0,
+        };
+        let mut remarked = 0;
+        for n in 90..110 {
+            let omega = 3000.0 * std::f64::consts::TAU / 60.0;
+            let plan = SpeedPlan {
+                camshaft_rpm: 3000.0,
+                omega,
+                steps_per_revolution: n,
+                step: std::f64::consts::TAU / omega / n as f64,
+                revolutions: 1,
+                settling_revolutions: 0,
+                theta_start: 0.3,
+            };
+            let table = Excitation::new(&plan, &cam, &geometry, 3);
+            for (view, k) in table.refined(&[1, 2, 4]).iter().zip([1, 2, 4]) {
+                let built = Excitation::new(&plan.refined(k), &cam, &geometry, 3);
+                assert_same_table(view, &built, &format!("{n} steps, h/{k}"));
+                remarked += usize::from(!Arc::ptr_eq(&view.points, &table.points));
+            }
+        }
+        assert!(remarked > 0, "no view re-marked its peak");
     }
 }

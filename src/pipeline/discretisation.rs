@@ -120,17 +120,6 @@ impl Discretisation {
     }
 }
 
-/// `plan` with its step divided by `k`: the same grid subdivided exactly (k·N steps per
-/// revolution), so every cam angle of the run's grid is on the finer one.
-fn refined(plan: &SpeedPlan, k: usize) -> SpeedPlan {
-    let steps = plan.steps_per_revolution * k;
-    SpeedPlan {
-        steps_per_revolution: steps,
-        step: 2.0 * std::f64::consts::PI / plan.omega / steps as f64,
-        ..plan.clone()
-    }
-}
-
 /// What [`measure`] asks before each piece of work: `Err` stops it with that error.
 pub type Poll<'a, E> = &'a (dyn Fn() -> Result<(), E> + Sync);
 
@@ -164,16 +153,16 @@ fn integrate_at(
 }
 
 /// The excitation tables of speed plan `plan` at its step h, at h/2 and at h/4. Only
-/// the finest is computed; the other two are its subsets ([`Excitation::coarsened`],
-/// bit for bit what building them would give), so the cam law is evaluated for the h/4
-/// grid alone: 4 table lengths of work instead of 1 + 2 + 4.
+/// the run's own table (h) is built; the other two are views on it
+/// ([`Excitation::refined`]), point for point what building them would give, which
+/// evaluate the cam law only for the lifts of the h/4 grid and, during the runs, for
+/// the steps taken as substeps: about 1.3 table lengths of work instead of 4, and one
+/// table's memory instead of 7.
 fn tables(model: &crate::model::Model, plan: &SpeedPlan, profile_order: u32) -> [Excitation; 3] {
-    let fine = model.excitation(&refined(plan, 4), profile_order);
-    [
-        fine.coarsened(plan),
-        fine.coarsened(&refined(plan, 2)),
-        fine,
-    ]
+    let h = model.excitation(plan, profile_order);
+    let [h2, h4] = <[Excitation; 2]>::try_from(h.refined(&[2, 4]))
+        .unwrap_or_else(|_| unreachable!("two factors, two views"));
+    [h, h2, h4]
 }
 
 /// The `trains` of `picks` (nominal first, then variants by position in
@@ -715,13 +704,13 @@ mod tests {
         assert_eq!(full.speeds.len(), 1);
     }
 
-    /// The check's h and h/2 tables, taken from its h/4 table, are bit for bit the tables
-    /// a run builds at those steps ([`Excitation::coarsened`]), on every shipped study at
-    /// each of its speeds (the gas column included), and the peak is
-    /// marked where a table built at that step marks it. Exact equality: the integration
-    /// at h must reproduce the run's own results bit for bit (`run_step_results_are_the_runs`).
+    /// The check's tables at h/2 and h/4, views on the run's table at h, are point for
+    /// point the tables a run would build at those steps, on every shipped study at each
+    /// of its speeds (the gas column included; `plan::tests::assert_same_table`). Exact equality: the check's runs at h/2 and h/4 must be the
+    /// runs over the built tables, and its run at h the run's own, bit for bit
+    /// (`run_step_results_are_the_runs`).
     #[test]
-    fn the_checks_coarse_tables_are_the_tables_built_at_their_step() {
+    fn the_checks_tables_are_the_tables_built_at_their_step() {
         let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("studies");
         let mut files: Vec<_> = std::fs::read_dir(&dir)
             .unwrap()
@@ -744,16 +733,11 @@ mod tests {
                     step: 2.0 * std::f64::consts::PI / plan.omega / 360.0,
                     ..plan
                 };
-                for (table, k) in tables(&model, &plan, order).iter().zip([1, 2, 4]) {
-                    let built = model.excitation(&refined(&plan, k), order);
+                let [h, h2, h4] = tables(&model, &plan, order);
+                for (table, k) in [&h, &h2, &h4].into_iter().zip([1, 2, 4]) {
+                    let built = model.excitation(&plan.refined(k), order);
                     let name = format!("{} at {} rpm, h/{k}", path.display(), plan.camshaft_rpm);
-                    assert_eq!(table.plan, built.plan, "{name}: plan");
-                    assert_eq!(table.points.len(), built.points.len(), "{name}: points");
-                    let bytes: &[u8] = bytemuck::cast_slice(&table.points);
-                    let expected: &[u8] = bytemuck::cast_slice(&built.points);
-                    assert!(bytes == expected, "{name}: the points' bits");
-                    assert_eq!(table.ramp_height.to_bits(), built.ramp_height.to_bits());
-                    assert_eq!(table.profile_order.to_bits(), built.profile_order.to_bits());
+                    crate::model::plan::tests::assert_same_table(table, &built, &name);
                     gas += usize::from(built.points.iter().any(|p| p.gas_pressure != 0.0));
                 }
             }
@@ -762,8 +746,8 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "not a power-of-two coarsening")]
-    fn a_table_is_coarsened_only_by_a_power_of_two() {
+    #[should_panic(expected = "refines by 1, 2 or 4")]
+    fn a_table_is_refined_only_by_a_power_of_two_up_to_the_substeps() {
         let m = model("seed003_direct_acting_na.toml");
         let plan = SpeedPlan {
             camshaft_rpm: 1000.0,
@@ -774,7 +758,7 @@ mod tests {
             settling_revolutions: 0,
             theta_start: m.theta_start,
         };
-        m.excitation(&refined(&plan, 3), 3).coarsened(&plan);
+        m.excitation(&plan, 3).refined(&[3]);
     }
 
     fn layout_of(file: &str) -> MetricLayout {

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 
 use super::output::RunOutput;
 use crate::integrate::cpu::{self, Recording};
-use crate::integrate::plan::{CamErrors, SUBSTEPS};
+use crate::integrate::plan::CamErrors;
 use crate::integrate::SpringMarginLaw;
 use crate::metrics::registry as metric;
 use crate::metrics::Status;
@@ -577,11 +577,10 @@ fn kinematic_reference(
     let plan = &exc.plan;
     let every = speed.record_every_steps.max(1);
     let kv = net.coordinates[net.valve].kinematic_ratio;
-    let spr = plan.steps_per_revolution;
     let law = SpringMarginLaw::of(net);
     let step_angle_deg = plan.step_angle().to_degrees();
     for m in 0..speed.samples {
-        let p = &exc.points[2 * SUBSTEPS * ((m * every) % spr)];
+        let p = exc.step_points(m * every)[0];
         // Off its seat only where the cam has taken up the clearance.
         let open = kv * p.lift - net.valve_lash > 0.0;
         let lift = (kv * p.lift - net.valve_lash).max(0.0);

@@ -150,7 +150,7 @@ pub fn gpu_context() -> Option<GpuContext> {
 }
 
 /// The times (s from the table's start) of the excitation-table points of `plan`:
-/// `2·SUBSTEPS` a step, the layout `Excitation::step_points` and `substep_points` read.
+/// `2·SUBSTEPS` a step, the layout `Excitation::step_points` and `step_detail` read.
 /// For tests that tabulate a cam of their own.
 pub fn table_times(plan: &valvetol::integrate::plan::SpeedPlan) -> impl Iterator<Item = f64> {
     let per_step = 2 * valvetol::integrate::plan::SUBSTEPS;

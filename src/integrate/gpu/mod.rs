@@ -901,6 +901,11 @@ pub fn run_speed_gpu(
     let ok = crate::integrate::set_up(variants);
     if let Some(&first) = ok.first() {
         let st = structure(&variants[first].network, layout)?;
+        // The shader reads every point of the grid: a built table, never a view.
+        assert!(
+            exc.is_built(),
+            "the GPU backend integrates over a built table"
+        );
         let table: Vec<layout::ExcitationPoint> = exc.points.iter().map(Into::into).collect();
         let shared = Shared {
             shapes: faults::upload(

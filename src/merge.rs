@@ -317,6 +317,7 @@ pub fn merge(dirs: &[PathBuf]) -> Result<Merged, MergeError> {
             warnings: gathered.warnings,
             rounds: None,
             sobol: None,
+            tables: Vec::new(),
         },
         shards: serde_json::Value::Array(gathered.provenance),
     })

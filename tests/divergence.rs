@@ -76,6 +76,7 @@ fn variants_beyond_the_step_stability_limit_are_marked_diverged_and_excluded() {
         warnings: vec![],
         rounds: None,
         sobol: None,
+        tables: Vec::new(),
     };
     let res = &out.results[0];
     let diverged = res.iter().filter(|r| r.status == Status::Diverged).count();

@@ -38,7 +38,7 @@ use crate::analysis::{CriterionAtSpeed, CriterionResult};
 use crate::integrate::{self, PreparedVariant, VariantResult};
 use crate::metrics::registry as metric;
 use crate::metrics::{MetricKind, MetricLayout, Status};
-use crate::model::plan::{Excitation, SpeedPlan};
+use crate::model::plan::Excitation;
 use crate::pipeline::output::RunOutput;
 use crate::sampling::VariantDraw;
 use crate::stats::{self, Verdict};
@@ -152,17 +152,15 @@ fn integrate_at(
     r
 }
 
-/// The excitation tables of speed plan `plan` at its step h, at h/2 and at h/4. Only
-/// the run's own table (h) is built; the other two are views on it
-/// ([`Excitation::refined`]), point for point what building them would give, which
-/// evaluate the cam law only for the lifts of the h/4 grid and, during the runs, for
-/// the steps taken as substeps: about 1.3 table lengths of work instead of 4, and one
-/// table's memory instead of 7.
-fn tables(model: &crate::model::Model, plan: &SpeedPlan, profile_order: u32) -> [Excitation; 3] {
-    let h = model.excitation(plan, profile_order);
+/// The excitation tables at the step h of table `h` (the run's own: [`RunOutput::table`]),
+/// at h/2 and at h/4. The other two are views on it ([`Excitation::refined`]), point for
+/// point what building them would give, which evaluate the cam law only for the lifts
+/// of the h/4 grid and, during the runs, for the steps taken as substeps: about a third
+/// of a table length of work instead of 4, and no table's memory instead of 7.
+fn tables(h: &Excitation) -> [Excitation; 3] {
     let [h2, h4] = <[Excitation; 2]>::try_from(h.refined(&[2, 4]))
         .unwrap_or_else(|_| unreachable!("two factors, two views"));
-    [h, h2, h4]
+    [h.clone(), h2, h4]
 }
 
 /// The `trains` of `picks` (nominal first, then variants by position in
@@ -369,7 +367,7 @@ pub fn measure<E: Send>(
             .map(|(p, _)| p.map_or_else(|| nominal_train(out), |i| out.prepared(i)))
             .collect();
         let tabulating = super::timing::phase("analysis: check tables");
-        let [exc_h, exc_h2, exc_h4] = tables(&out.model, plan, out.study.profile_error_order);
+        let [exc_h, exc_h2, exc_h4] = tables(&out.table(si));
         drop(tabulating);
         // The three integrations are independent; each is one block or less, so run
         // side by side they keep both cores busy. The results do not depend on it.
@@ -624,6 +622,7 @@ mod tests {
     //! its own element's columns.
 
     use super::*;
+    use crate::model::plan::SpeedPlan;
 
     /// A CPU run of `file` with `samples` variants over two revolutions.
     fn short_run(file: &str, samples: u64) -> RunOutput {
@@ -733,7 +732,7 @@ mod tests {
                     step: 2.0 * std::f64::consts::PI / plan.omega / 360.0,
                     ..plan
                 };
-                let [h, h2, h4] = tables(&model, &plan, order);
+                let [h, h2, h4] = tables(&model.excitation(&plan, order));
                 for (table, k) in [&h, &h2, &h4].into_iter().zip([1, 2, 4]) {
                     let built = model.excitation(&plan.refined(k), order);
                     let name = format!("{} at {} rpm, h/{k}", path.display(), plan.camshaft_rpm);

@@ -730,7 +730,7 @@ pub fn record(out: &RunOutput) -> anyhow::Result<Histories> {
     for si in history_speeds(out) {
         super::interrupt::check()?;
         let plan = &out.plans[si];
-        let exc = model.excitation(plan, out.study.profile_error_order);
+        let exc = out.table(si);
         let every = record_every(plan.steps_per_revolution);
         let deciding = deciding_variants(out, si);
         let band = if limit >= 2 {

@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::integrate::{PreparedVariant, VariantRecord, VariantResult};
 use crate::metrics::MetricLayout;
-use crate::model::plan::SpeedPlan;
+use crate::model::plan::{Excitation, SpeedPlan};
 use crate::model::Model;
 use crate::stats::Verdict;
 use crate::study::{Study, StudyError, Tolerance};
@@ -76,9 +76,26 @@ pub struct RunOutput {
     /// With `[sensitivity] method = "sobol"`: the pick-freeze design's results, apart
     /// from the Monte-Carlo variants (never in their statistics or `variants.csv`).
     pub sobol: Option<SobolDesign>,
+    /// The excitation table of each speed the run integrated over, kept for the
+    /// discretisation check and the histories ([`RunOutput::table`]); empty where the
+    /// output was assembled from files (a merge).
+    pub tables: Vec<Excitation>,
 }
 
 impl RunOutput {
+    /// The excitation table of speed `si`: the run's own where it kept it, else built
+    /// (the same bits: a table depends on the model, the plan and the profile order
+    /// alone).
+    pub fn table(&self, si: usize) -> std::borrow::Cow<'_, Excitation> {
+        match self.tables.get(si).filter(|t| t.plan == self.plans[si]) {
+            Some(t) => std::borrow::Cow::Borrowed(t),
+            None => std::borrow::Cow::Owned(
+                self.model
+                    .excitation(&self.plans[si], self.study.profile_error_order),
+            ),
+        }
+    }
+
     /// Variant `i` (a position in [`RunOutput::variants`]) set up again — network, cam
     /// errors, start state — exactly as the run set it up.
     pub fn prepared(&self, i: usize) -> PreparedVariant {

@@ -175,10 +175,9 @@ pub fn run_sobol_design(
     }
     let draws = crate::sampling::sobol_design(&out.study, &out.tolerances, base);
     let variants = integrate::prepare_draws(&out.study, &out.model, &out.tolerances, draws);
-    let excitations: Vec<Excitation> = out
-        .plans
-        .iter()
-        .map(|p| out.model.excitation(p, out.study.profile_error_order))
+    // The run's tables (a cheap copy: the points are shared).
+    let excitations: Vec<Excitation> = (0..out.plans.len())
+        .map(|si| out.table(si).into_owned())
         .collect();
     let mut fallback = Fallback::default();
     let results = integrate_chunk(
@@ -331,6 +330,7 @@ pub fn run_range(
         warnings: fallback.warnings,
         rounds: None,
         sobol: None,
+        tables: excitations,
     })
 }
 

@@ -200,6 +200,16 @@ fn a_run_stopped_in_any_phase_resumes_to_the_uninterrupted_results() {
             // A catchable signal: the run stops at its next chunk or file, within the
             // time one chunk or one history takes (well under 10 s here), says how to
             // resume and exits 128 + the signal number.
+            // A signal after the run has written its last output and cleared partial/
+            // comes outside its graceful section, where the default action ends the
+            // process (`valvetol::interrupt`'s contract): a finished folder, checked below.
+            "INT" | "TERM"
+                if status.code().is_none()
+                    && out.join("summary.json").exists()
+                    && !out.join("partial").exists() =>
+            {
+                eprintln!("{ctx}: came after the run had finished writing");
+            }
             "INT" | "TERM" => {
                 let code = if *sig == "INT" { 130 } else { 143 };
                 assert_eq!(status.code(), Some(code), "{ctx}: {stderr}");

@@ -6,7 +6,9 @@
 //! times), shared by every variant at that speed. A variant's own cam errors
 //! (eccentricity, profile error) are sinusoids in cam angle whose coefficients it
 //! carries ([`CamErrors`]); [`LaneCam::at`] combines them with the table. Both backends
-//! read this one table.
+//! read this one table. A finer grid of the same speed (the discretisation check's h/2
+//! and h/4) is a view on it ([`Excitation::refined`]) that the CPU integrator reads as it
+//! reads a built table, with the same bits.
 
 use std::f64::consts::PI;
 use std::sync::Arc;

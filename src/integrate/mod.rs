@@ -209,16 +209,10 @@ pub fn event_threshold(net: &Network, exc: &Excitation) -> f64 {
 /// The largest kinematic valve lift `max(0, κ_valve·h − valve_lash)` of `net` over the
 /// nominal lift in `exc`, m.
 pub fn kinematic_lift_max(net: &Network, exc: &Excitation) -> f64 {
-    kinematic_lift_max_of(net, lift_extremes(exc))
+    kinematic_lift_max_of(net, exc.lift_range())
 }
 
-/// The smallest and largest nominal lift in `exc`, m (found when the table was built), for a
-/// block of variants to share ([`kinematic_lift_max_of`]).
-pub fn lift_extremes(exc: &Excitation) -> (f64, f64) {
-    exc.lift_range()
-}
-
-/// [`kinematic_lift_max`] from the table's [`lift_extremes`]. The same number: `κ·h − lash`
+/// [`kinematic_lift_max`] from the table's lift range ([`Excitation::lift_range`]). The same number: `κ·h − lash`
 /// is monotonic in `h` (and so is its rounding), so its largest value over the table is
 /// at the largest lift for `κ ≥ 0` and at the smallest for `κ < 0`.
 pub fn kinematic_lift_max_of(net: &Network, (lo, hi): (f64, f64)) -> f64 {

@@ -13,8 +13,8 @@
 //! [`Contact`], [`Gas`], [`Hydraulic`], [`Friction`]): reciprocals precomputed (`1/depth`,
 //! `1/Δp_t`), the Hertz power picked once per element ([`HertzPower`]), so an evaluation
 //! is the same instruction sequence for every lane. Every evaluation is a fixed sequence
-//! of IEEE operations in the order written, a multiply-add fused exactly where it is
-//! written [`Real::mul_add`] (one rounding, as IEEE 754 defines it, on every instruction
+//! of IEEE operations in the order written, a multiply-add fused exactly where the code
+//! writes [`Real::mul_add`] (one rounding, as IEEE 754 defines it, on every instruction
 //! path), so each lane of a [`Lanes`] evaluation has the bits of the `f64` evaluation of
 //! its own coefficients —
 //! save the 3/2 Hertz power, which each type forms its own way, within 3.4e-16 of the

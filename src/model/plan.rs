@@ -420,11 +420,7 @@ impl Excitation {
         for p in &mut points[peak..] {
             p.after_peak = 1.0;
         }
-        let lift_range = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.lift), hi.max(p.lift))
-            });
+        let lift_range = lift_range_of(&points);
         Excitation {
             plan: plan.clone(),
             points: Arc::new(points),
@@ -454,11 +450,7 @@ impl Excitation {
             2 * SUBSTEPS * plan.steps_per_revolution + 1,
             "from_points: one point a half substep"
         );
-        let lift_range = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.lift), hi.max(p.lift))
-            });
+        let lift_range = lift_range_of(&points);
         Excitation {
             peak: points
                 .iter()
@@ -660,6 +652,15 @@ impl Excitation {
         self.law = Some(Arc::new(law));
         self
     }
+}
+
+/// The smallest and largest lift of `points`, m.
+fn lift_range_of(points: &[ExcitationPoint]) -> (f64, f64) {
+    points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.lift), hi.max(p.lift))
+        })
 }
 
 /// The index of the first table point of the largest nominal lift: the event's peak

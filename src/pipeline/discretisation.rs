@@ -154,9 +154,10 @@ fn integrate_at(
 
 /// The excitation tables at the step h of table `h` (the run's own: [`RunOutput::table`]),
 /// at h/2 and at h/4. The other two are views on it ([`Excitation::refined`]), point for
-/// point what building them would give, which evaluate the cam law only for the lifts
-/// of the h/4 grid and, during the runs, for the steps taken as substeps: about a third
-/// of a table length of work instead of 4, and no table's memory instead of 7.
+/// point what building them would give. They evaluate the cam law only for the lifts of
+/// the h/4 grid (about as long as building the table at h, measured) and, during the
+/// runs, for the steps taken as substeps; and they hold no points of their own (but a
+/// copy where a view re-marks its peak), against 1 + 2 + 4 tables' memory built.
 fn tables(h: &Excitation) -> [Excitation; 3] {
     let [h2, h4] = <[Excitation; 2]>::try_from(h.refined(&[2, 4]))
         .unwrap_or_else(|_| unreachable!("two factors, two views"));

@@ -434,7 +434,7 @@ impl<'a, const N: usize> Measurer<'a, N> {
             )
         });
         let plan = &exc.plan;
-        let extremes = crate::integrate::lift_extremes(exc);
+        let extremes = exc.lift_range();
         let block = stepper.block;
         Measurer {
             plan: MetricPlan {
